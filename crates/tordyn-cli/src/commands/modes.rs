@@ -1,0 +1,127 @@
+//! `tordyn modes MODEL`: natural frequencies, mode shapes, energies, damping ratios.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use tordyn_core::assembly::RingState;
+use tordyn_core::modal::{analyze_modes, ModalAnalysis, ModeOptions};
+use tordyn_core::Model;
+
+use super::load_model;
+use crate::output::{self, OutputFile};
+use crate::{InputError, Rings};
+
+#[derive(Args)]
+pub struct ModesArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Damper rings free (not part of the undamped problem) or locked to their stations.
+    #[arg(long, value_enum, default_value_t = Rings::Free)]
+    pub rings: Rings,
+    /// Number of modes, rigid-body modes included.
+    #[arg(long, default_value_t = 10)]
+    pub count: usize,
+    /// Print the results as JSON to standard output instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write modes.csv, mode_shapes.csv, energies.csv, modes.json and modes.svg into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: &ModesArgs) -> anyhow::Result<()> {
+    if args.count == 0 {
+        return Err(InputError("--count must be at least 1".into()).into());
+    }
+    let model = load_model(&args.model)?;
+    let options = ModeOptions {
+        count: args.count,
+        rings: match args.rings {
+            Rings::Free => RingState::Free,
+            Rings::Locked => RingState::Locked,
+        },
+        ..ModeOptions::default()
+    };
+    let modal = analyze_modes(&model, &options).context("modal analysis failed")?;
+    check_finite(&modal)?;
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "model": model.name,
+        "structural_model": "fem",
+        "rings": modal.rings,
+        "mass": modal.mass,
+        "nodes": modal.nodes,
+        "modes": modal.modes,
+        "stations": modal.stations,
+        "node_positions_m": modal.node_positions_m,
+    }))?;
+    if let Some(dir) = &args.out {
+        // Everything is rendered first; files are written only when all of it succeeded.
+        let files = vec![
+            OutputFile::new("modes.csv", output::modes_csv(&modal)?),
+            OutputFile::new("mode_shapes.csv", output::mode_shapes_csv(&modal)?),
+            OutputFile::new("energies.csv", output::energies_csv(&modal)?),
+            OutputFile::new("modes.json", json.clone()),
+            OutputFile::new("modes.svg", output::plot::mode_shapes_svg(&model, &modal)?),
+        ];
+        output::write_all(dir, &files)?;
+    }
+    if args.json {
+        println!("{json}");
+    } else {
+        print_table(&model, &modal);
+        if let Some(dir) = &args.out {
+            println!(
+                "wrote modes.csv, mode_shapes.csv, energies.csv, modes.json, modes.svg to {}",
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn check_finite(modal: &ModalAnalysis) -> anyhow::Result<()> {
+    for m in &modal.modes {
+        let ok = m.frequency_hz.is_finite()
+            && m.modal_inertia_kg_m2.is_finite()
+            && m.shape.iter().all(|v| v.is_finite());
+        if !ok {
+            anyhow::bail!(
+                "mode {} is not finite: numerical failure, nothing written",
+                m.index
+            );
+        }
+    }
+    Ok(())
+}
+
+fn print_table(model: &Model, modal: &ModalAnalysis) {
+    println!(
+        "{} - FEM, {} nodes, {} mass, damper rings {}",
+        model.name, modal.nodes, modal.mass, modal.rings
+    );
+    println!(
+        "{:>4}  {:>10}  {:>5}  {:>9}  {:>12}  largest strain energy",
+        "mode", "f [Hz]", "rigid", "zeta [-]", "J_mod [kgm2]"
+    );
+    for m in &modal.modes {
+        let zeta = m
+            .damping_ratio
+            .map_or("-".to_string(), |z| format!("{z:.5}"));
+        let strain = m
+            .strain_energy
+            .as_ref()
+            .and_then(|s| s.iter().max_by(|a, b| a.fraction.total_cmp(&b.fraction)))
+            .map_or("-".to_string(), |s| {
+                format!("{} ({:.0} %)", s.name, 100.0 * s.fraction)
+            });
+        println!(
+            "{:>4}  {:>10.3}  {:>5}  {:>9}  {:>12.5e}  {strain}",
+            m.index,
+            m.frequency_hz,
+            if m.rigid { "yes" } else { "no" },
+            zeta,
+            m.modal_inertia_kg_m2
+        );
+    }
+}

@@ -1,0 +1,70 @@
+//! `tordyn`: command-line torsional-vibration analysis of drive trains with MR dampers.
+//!
+//! The binary turns commands into `tordyn_core` calls and results into files. Exit codes:
+//! 0 success, 1 numerical or I/O failure, 2 bad input (model file or arguments).
+
+mod commands;
+mod output;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// Torsional-vibration analysis and semi-active control of drive trains with MR dampers.
+#[derive(Parser)]
+#[command(name = "tordyn", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a model file and summarize it (stations, elements, sensors, total inertia).
+    Check {
+        /// Model file (TOML).
+        model: PathBuf,
+    },
+    /// Natural frequencies, mode shapes, modal energies and damping ratios (FEM model).
+    Modes(commands::modes::ModesArgs),
+}
+
+/// Damper-ring state for the undamped problem.
+#[derive(Clone, Copy, Debug, ValueEnum, Default)]
+pub enum Rings {
+    /// Rings coupled only through the fluid: not part of the undamped problem.
+    #[default]
+    Free,
+    /// Rings stuck to their stations: ring inertia added (lock-up).
+    Locked,
+}
+
+/// An error caused by the user's input: exit code 2.
+#[derive(Debug)]
+pub struct InputError(pub String);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Check { model } => commands::check::run(&model),
+        Command::Modes(args) => commands::modes::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let input = e.downcast_ref::<tordyn_core::ModelError>().is_some()
+                || e.downcast_ref::<InputError>().is_some();
+            eprintln!("error: {e:#}");
+            ExitCode::from(if input { 2 } else { 1 })
+        }
+    }
+}

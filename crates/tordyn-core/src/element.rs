@@ -1,0 +1,174 @@
+//! Structural elements of the chain, described once for both structural models.
+//!
+//! A [`ShaftSegment`] is the paper's continuous visco-elastic macro-element (eq. 3.1):
+//! `G J_E (1 + tau d/dt) theta'' - c theta_t - rho (J_E + J_I) theta_tt = q`. The hybrid model
+//! uses its exact dynamic stiffness; the FEM model (eq. 3.5) its linear-element matrices, which
+//! are the low-frequency expansion of the same physics. A [`Coupling`] is a massless discrete
+//! spring-damper between two stations.
+
+use crate::model::MassFormulation;
+
+/// Continuous shaft segment (paper eq. 3.1). SI units throughout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShaftSegment {
+    pub name: String,
+    /// Length l, m.
+    pub length_m: f64,
+    /// Shear (Kirchhoff) modulus G at the segment's operating temperature, Pa.
+    pub shear_modulus_pa: f64,
+    /// Density rho, kg/m^3.
+    pub density_kg_m3: f64,
+    /// Elastic (geometric) polar moment J_E, m^4: carries stiffness and inertia.
+    pub polar_moment_m4: f64,
+    /// Inertia-only layer J_I, m^4 (shrink-fitted rotor coils, hubs): inertia, no stiffness.
+    pub inertia_layer_m4: f64,
+    /// Voigt retardation time tau, s.
+    pub retardation_time_s: f64,
+    /// External (absolute) damping c per unit length, N m s/rad per m.
+    pub external_damping_nms_per_rad_m: f64,
+    /// Operating temperature, deg C, when the material's G depends on it.
+    pub temperature_c: Option<f64>,
+}
+
+impl ShaftSegment {
+    /// Torsional rigidity G J_E, N m^2/rad.
+    pub fn torsional_rigidity_nm2(&self) -> f64 {
+        self.shear_modulus_pa * self.polar_moment_m4
+    }
+
+    /// Inertia per unit length rho (J_E + J_I), kg m^2/m.
+    pub fn inertia_per_length_kg_m(&self) -> f64 {
+        self.density_kg_m3 * (self.polar_moment_m4 + self.inertia_layer_m4)
+    }
+
+    /// Total polar inertia of the segment, kg m^2.
+    pub fn total_inertia_kg_m2(&self) -> f64 {
+        self.inertia_per_length_kg_m() * self.length_m
+    }
+
+    /// Static torsional stiffness G J_E / l, N m/rad.
+    pub fn stiffness_nm_per_rad(&self) -> f64 {
+        self.torsional_rigidity_nm2() / self.length_m
+    }
+
+    /// Torsional wave speed c_e = sqrt(G J_E / (rho (J_E + J_I))), m/s.
+    pub fn wave_speed_m_s(&self) -> f64 {
+        (self.torsional_rigidity_nm2() / self.inertia_per_length_kg_m()).sqrt()
+    }
+
+    /// Matrices of one linear two-node element of length `h_m` cut from this segment
+    /// (paper eq. 3.5, physics-notes §2): stiffness, mass and damping, each as the
+    /// symmetric 2x2 `[[a, b], [b, a]]` stored as `(a, b)`.
+    ///
+    /// Damping: Voigt retardation gives `tau K_e` (stiffness-proportional); external damping
+    /// `c` is distributed like the inertia, so it takes the mass matrix's shape with
+    /// `c` in place of `rho (J_E + J_I)`.
+    pub fn element_matrices(&self, h_m: f64, mass: MassFormulation) -> ElementMatrices {
+        let k = self.torsional_rigidity_nm2() / h_m;
+        let shape = |per_length: f64| match mass {
+            MassFormulation::Consistent => (per_length * h_m / 3.0, per_length * h_m / 6.0),
+            MassFormulation::Lumped => (per_length * h_m / 2.0, 0.0),
+        };
+        let (m_diag, m_off) = shape(self.inertia_per_length_kg_m());
+        let (c_diag, c_off) = shape(self.external_damping_nms_per_rad_m);
+        let tau = self.retardation_time_s;
+        ElementMatrices {
+            stiffness: (k, -k),
+            mass: (m_diag, m_off),
+            damping: (tau * k + c_diag, -tau * k + c_off),
+        }
+    }
+
+    /// Number of clamped-clamped natural frequencies of this segment below `omega_rad_s`:
+    /// `floor(omega l / (pi c_e))`, the element term J0 of the Wittrick-Williams count.
+    pub fn clamped_mode_count(&self, omega_rad_s: f64) -> usize {
+        (omega_rad_s * self.length_m / (std::f64::consts::PI * self.wave_speed_m_s())).floor()
+            as usize
+    }
+}
+
+/// Local matrices of a two-node element, each symmetric `[[a, b], [b, a]]` stored as `(a, b)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElementMatrices {
+    /// N m/rad.
+    pub stiffness: (f64, f64),
+    /// kg m^2.
+    pub mass: (f64, f64),
+    /// N m s/rad.
+    pub damping: (f64, f64),
+}
+
+/// Discrete torsional coupling between two stations: massless spring with viscous damping.
+/// Its halves' inertias are rigid bodies at the stations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Coupling {
+    pub name: String,
+    /// k, N m/rad.
+    pub stiffness_nm_per_rad: f64,
+    /// Viscous damping, N m s/rad (the file's `damping_nms_per_rad` plus k tau).
+    pub damping_nms_per_rad: f64,
+    /// Axial length used to draw the train, m (no physical effect).
+    pub length_m: f64,
+}
+
+impl Coupling {
+    /// Element matrices: spring and damper, no mass.
+    pub fn element_matrices(&self) -> ElementMatrices {
+        let k = self.stiffness_nm_per_rad;
+        let d = self.damping_nms_per_rad;
+        ElementMatrices {
+            stiffness: (k, -k),
+            mass: (0.0, 0.0),
+            damping: (d, -d),
+        }
+    }
+}
+
+/// Polar moment of a tube, m^4: `pi (d_o^4 - d_i^4) / 32`.
+pub fn tube_polar_moment_m4(outer_diameter_m: f64, inner_diameter_m: f64) -> f64 {
+    std::f64::consts::PI * (outer_diameter_m.powi(4) - inner_diameter_m.powi(4)) / 32.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steel_bar() -> ShaftSegment {
+        ShaftSegment {
+            name: "s".into(),
+            length_m: 1.0,
+            shear_modulus_pa: 80e9,
+            density_kg_m3: 7850.0,
+            polar_moment_m4: tube_polar_moment_m4(0.03, 0.0),
+            inertia_layer_m4: 0.0,
+            retardation_time_s: 1e-4,
+            external_damping_nms_per_rad_m: 0.5,
+            temperature_c: None,
+        }
+    }
+
+    #[test]
+    fn wave_speed_of_solid_steel_is_sqrt_g_over_rho() {
+        let s = steel_bar();
+        assert!((s.wave_speed_m_s() - (80e9f64 / 7850.0).sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn element_mass_sums_to_segment_inertia() {
+        let s = steel_bar();
+        for mass in [MassFormulation::Consistent, MassFormulation::Lumped] {
+            let e = s.element_matrices(0.25, mass);
+            let total = 2.0 * (e.mass.0 + e.mass.1);
+            assert!((total - s.total_inertia_kg_m2() / 4.0).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn voigt_damping_is_tau_times_stiffness_plus_external() {
+        let s = steel_bar();
+        let e = s.element_matrices(0.5, MassFormulation::Consistent);
+        let c = s.external_damping_nms_per_rad_m;
+        assert!((e.damping.0 - (1e-4 * e.stiffness.0 + c * 0.5 / 3.0)).abs() < 1e-9);
+        assert!((e.damping.1 - (1e-4 * e.stiffness.1 + c * 0.5 / 6.0)).abs() < 1e-9);
+    }
+}

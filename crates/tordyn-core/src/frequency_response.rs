@@ -1,0 +1,131 @@
+//! Linear frequency response of the train with viscous MR dampers (paper sec. 5: the friction
+//! term of eq. 2.1 neglected, as for eq. 5.1).
+//!
+//! With a ring of inertia J_r coupled through viscous d, the ring's equation
+//! `-omega^2 J_r Theta_r = i omega d (Theta_s - Theta_r)` is condensed into the station's
+//! diagonal as the impedance `z = i omega d (-omega^2 J_r) / (i omega d - omega^2 J_r)`, which
+//! keeps the dynamic stiffness `D(omega) = K - omega^2 M + i omega C + Z` tridiagonal: one O(n)
+//! complex solve per frequency. `d -> 0` gives the free-ring train, `d -> infinity` adds the
+//! ring inertia (lock-up).
+
+use num_complex::Complex64;
+
+use crate::assembly::chain::solve_tridiagonal;
+use crate::assembly::{FemModel, RingState};
+use crate::model::{MeshSettings, Model, SensorKind, StationId};
+
+/// Why a frequency response could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrfError {
+    #[error("the excitation station `{0}` is fixed")]
+    FixedInput(String),
+    #[error("one damping value per damper is needed: {expected} dampers, {found} values")]
+    DamperCount { expected: usize, found: usize },
+    #[error("the dynamic stiffness is singular at {frequency_hz} Hz (an undamped resonance on the grid?)")]
+    Singular { frequency_hz: f64 },
+}
+
+/// Ring impedance added to its station's dynamic stiffness, N m/rad.
+pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: f64) -> Complex64 {
+    let iwd = Complex64::new(0.0, omega_rad_s * d_nms_per_rad);
+    let inertial = Complex64::new(-omega_rad_s * omega_rad_s * ring_inertia_kg_m2, 0.0);
+    if d_nms_per_rad == 0.0 {
+        return Complex64::new(0.0, 0.0);
+    }
+    iwd * inertial / (iwd + inertial)
+}
+
+/// Frequency-response evaluator for one mesh: amplitude of a sensor per unit harmonic torque
+/// at a station.
+pub struct FrequencyResponse<'m> {
+    model: &'m Model,
+    fem: FemModel,
+    free: Vec<usize>,
+    free_index: Vec<Option<usize>>,
+}
+
+impl<'m> FrequencyResponse<'m> {
+    /// Assemble the model (free rings; the rings enter through their impedance).
+    pub fn new(model: &'m Model, mesh: &MeshSettings) -> Self {
+        let fem = FemModel::assemble(model, mesh, RingState::Free);
+        let free: Vec<usize> = (0..fem.len()).filter(|&i| !fem.fixed[i]).collect();
+        let mut free_index = vec![None; fem.len()];
+        for (k, &i) in free.iter().enumerate() {
+            free_index[i] = Some(k);
+        }
+        FrequencyResponse {
+            model,
+            fem,
+            free,
+            free_index,
+        }
+    }
+
+    /// Complex amplitude of `sensor` for a unit torque (1 N m) at `input`, at `omega_rad_s`,
+    /// with viscous coefficient `damper_d[j]` (N m s/rad) in damper `j`. Units: N m per N m
+    /// for torque sensors, rad/(N m) for angle, rad/s/(N m) for speed.
+    pub fn response(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        damper_d: &[f64],
+        omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError> {
+        let model = self.model;
+        if damper_d.len() != model.dampers.len() {
+            return Err(FrfError::DamperCount {
+                expected: model.dampers.len(),
+                found: damper_d.len(),
+            });
+        }
+        let input_node = self.fem.station_node[input];
+        let Some(input_dof) = self.free_index[input_node] else {
+            return Err(FrfError::FixedInput(model.stations[input].name.clone()));
+        };
+        let w = omega_rad_s;
+        let (k, m, c) = (&self.fem.stiffness, &self.fem.mass, &self.fem.damping);
+        let entry = |kk: f64, mm: f64, cc: f64| Complex64::new(kk - w * w * mm, w * cc);
+        let mut diag: Vec<Complex64> = self
+            .free
+            .iter()
+            .map(|&i| entry(k.diag[i], m.diag[i], c.diag[i]))
+            .collect();
+        let off: Vec<Complex64> = self
+            .free
+            .windows(2)
+            .map(|p| {
+                if p[1] == p[0] + 1 {
+                    entry(k.off[p[0]], m.off[p[0]], c.off[p[0]])
+                } else {
+                    Complex64::new(0.0, 0.0)
+                }
+            })
+            .collect();
+        for (damper, &d) in model.dampers.iter().zip(damper_d) {
+            if let Some(dof) = self.free_index[self.fem.station_node[damper.station]] {
+                diag[dof] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
+            }
+        }
+        let mut rhs = vec![Complex64::new(0.0, 0.0); self.free.len()];
+        rhs[input_dof] = Complex64::new(1.0, 0.0);
+        let frequency_hz = crate::units::rad_s_to_hz(w);
+        let x = solve_tridiagonal(&off, &diag, &off, &rhs)
+            .ok_or(FrfError::Singular { frequency_hz })?;
+        let theta = |node: usize| self.free_index[node].map_or(Complex64::new(0.0, 0.0), |k| x[k]);
+        Ok(match *sensor {
+            SensorKind::Torque {
+                element,
+                position_m,
+            } => {
+                let (a, sign) = self.fem.torque_sub_element(element, position_m);
+                let l = self.fem.link(element);
+                let z = Complex64::new(l.matrices.stiffness.0, w * l.internal_damping_nms_per_rad);
+                z * (theta(a + 1) - theta(a)) * sign
+            }
+            SensorKind::Angle { station } => theta(self.fem.station_node[station]),
+            SensorKind::Speed { station } => {
+                theta(self.fem.station_node[station]) * Complex64::new(0.0, w)
+            }
+        })
+    }
+}
