@@ -66,7 +66,7 @@ pub fn lowest_eigenpairs(
     while sturm_count(k, m, hi) < count {
         hi *= 4.0;
     }
-    let values: Vec<f64> = (0..count)
+    let bisected: Vec<f64> = (0..count)
         .into_par_iter()
         .map(|j| bisect(k, m, j, lo, hi, scale))
         .collect();
@@ -76,7 +76,7 @@ pub fn lowest_eigenpairs(
     let mut clusters: Vec<Vec<usize>> = Vec::new();
     for j in 0..count {
         match clusters.last_mut() {
-            Some(c) if close(values[c[c.len() - 1]], values[j]) => c.push(j),
+            Some(c) if close(bisected[c[c.len() - 1]], bisected[j]) => c.push(j),
             _ => clusters.push(vec![j]),
         }
     }
@@ -85,12 +85,19 @@ pub fn lowest_eigenpairs(
         .map(|c| {
             let mut found: Vec<Vec<f64>> = Vec::with_capacity(c.len());
             for (seed, &j) in c.iter().enumerate() {
-                found.push(inverse_iteration(k, m, values[j], scale, &found, seed)?);
+                found.push(inverse_iteration(k, m, bisected[j], scale, &found, seed)?);
             }
             Ok(found)
         })
         .collect::<Result<_, EigenError>>()?;
-    let vectors = per_cluster.into_iter().flatten().collect();
+    let vectors: Vec<Vec<f64>> = per_cluster.into_iter().flatten().collect();
+    // The Rayleigh quotient of the converged vector is accurate to O(|dx|^2): it recovers
+    // eigenvalues far below the bisection's absolute resolution eps * scale, notably the
+    // exact zero of a rigid-body mode.
+    let values = vectors
+        .iter()
+        .map(|v| k.form(v, v) / m.form(v, v))
+        .collect();
     Ok(Eigenpairs { values, vectors })
 }
 

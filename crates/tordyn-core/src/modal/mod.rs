@@ -127,14 +127,23 @@ pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalys
     let k = fem.stiffness.restrict(&keep);
     let m = fem.mass.restrict(&keep);
     let c = fem.damping.restrict(&keep);
-    let pairs = eigen::lowest_eigenpairs(&k, &m, options.count)?;
-    let rigid_count = usize::from(!fem.is_grounded());
+    let mut pairs = eigen::lowest_eigenpairs(&k, &m, options.count)?;
     let scale = (0..k.len())
         .map(|i| k.diag[i] / m.diag[i])
         .fold(0.0, f64::max);
+    // A free chain turns rigidly: K 1 = 0 exactly, so the rigid mode is the uniform vector with
+    // lambda = 0. Bisection resolves lambda only to ~eps * scale (a few 1e-5 Hz on the lab
+    // rig), so once the Sturm count has found this one eigenvalue near zero, take the exact pair.
+    let rigid_found = !fem.is_grounded() && pairs.values[0].abs() <= 1e-8 * scale;
+    if rigid_found {
+        let ones = vec![1.0; k.len()];
+        let norm = m.form(&ones, &ones).sqrt();
+        pairs.values[0] = 0.0;
+        pairs.vectors[0] = vec![1.0 / norm; k.len()];
+    }
     let mut modes = Vec::with_capacity(pairs.values.len());
     for (j, (&lambda, vec)) in pairs.values.iter().zip(&pairs.vectors).enumerate() {
-        let rigid = j < rigid_count && lambda.abs() <= 1e-8 * scale;
+        let rigid = j == 0 && rigid_found;
         let omega = lambda.max(0.0).sqrt();
         let damped = (options.damped && !rigid)
             .then(|| damped::damped_mode(&k, &m, &c, omega, vec))

@@ -1,0 +1,161 @@
+//! FEM natural frequencies against closed forms (physics-notes §1-2).
+//!
+//! Tolerances are the leading discretization error of linear elements, `(k h)^2 / 24`
+//! relative, with a factor 1.2 for the next term: a defect larger than discretization fails.
+
+mod common;
+
+use common::*;
+use std::f64::consts::PI;
+use tordyn_core::model::MassFormulation;
+
+#[test]
+fn free_free_shaft_matches_n_c_over_2l() {
+    let (l, n_el) = (1.2, 400);
+    let m = model(&uniform_shaft(l, 0.03, 0.0, 0.0, false));
+    let f = frequencies_hz(&m, n_el, MassFormulation::Consistent, 6);
+    let c = steel_wave_speed();
+    assert!(f[0].abs() < 1e-6, "rigid mode at {} Hz", f[0]);
+    for n in 1..6 {
+        let exact = n as f64 * c / (2.0 * l);
+        let rel = (f[n] - exact) / exact;
+        let bound = 1.2 * fem_error_bound(exact, c, l / n_el as f64);
+        assert!(
+            rel > 0.0 && rel < bound,
+            "mode {n}: {} vs {exact} Hz, rel {rel:e} bound {bound:e}",
+            f[n]
+        );
+    }
+}
+
+#[test]
+fn fixed_free_shaft_matches_odd_quarter_waves() {
+    let (l, n_el) = (0.8, 400);
+    let m = model(&uniform_shaft(l, 0.02, 0.0, 0.0, true));
+    let f = frequencies_hz(&m, n_el, MassFormulation::Consistent, 5);
+    let c = steel_wave_speed();
+    for n in 1..=5 {
+        let exact = (2 * n - 1) as f64 * c / (4.0 * l);
+        let rel = (f[n - 1] - exact) / exact;
+        let bound = 1.2 * fem_error_bound(exact, c, l / n_el as f64);
+        assert!(
+            rel > 0.0 && rel < bound,
+            "mode {n}: {} vs {exact} Hz, rel {rel:e}",
+            f[n - 1]
+        );
+    }
+}
+
+#[test]
+fn shaft_with_end_disks_matches_transcendental_equation() {
+    // (mu1 mu2 lambda^2 - 1) sin(lambda) - (mu1 + mu2) lambda cos(lambda) = 0, lambda = w L / c.
+    let (l, d, n_el): (f64, f64, usize) = (0.9, 0.025, 600);
+    let js = RHO_KG_M3 * PI * d.powi(4) / 32.0 * l;
+    let (j1, j2) = (0.8 * js, 2.5 * js);
+    let (mu1, mu2) = (j1 / js, j2 / js);
+    let eq = |lam: f64| (mu1 * mu2 * lam * lam - 1.0) * lam.sin() - (mu1 + mu2) * lam * lam.cos();
+    let lambdas = roots(eq, 1e-6, 3.0 * PI, 30000);
+    assert!(lambdas.len() >= 3);
+    let m = model(&uniform_shaft(l, d, j1, j2, false));
+    let f = frequencies_hz(&m, n_el, MassFormulation::Consistent, 4);
+    let c = steel_wave_speed();
+    for (i, lam) in lambdas.iter().take(3).enumerate() {
+        let exact = lam * c / (2.0 * PI * l);
+        let rel = ((f[i + 1] - exact) / exact).abs();
+        let bound = 1.2 * fem_error_bound(exact, c, l / n_el as f64);
+        assert!(
+            rel < bound,
+            "mode {}: {} vs {exact} Hz, rel {rel:e}",
+            i + 1,
+            f[i + 1]
+        );
+    }
+}
+
+#[test]
+fn two_inertia_chain_matches_closed_form() {
+    let (j1, j2, k): (f64, f64, f64) = (0.03, 0.012, 4.0e4);
+    let m = model(&inertia_chain(&[j1, j2], &[k]));
+    let f = frequencies_hz(&m, 1, MassFormulation::Consistent, 2);
+    let exact = (k * (j1 + j2) / (j1 * j2)).sqrt() / (2.0 * PI);
+    assert!(f[0].abs() < 1e-6);
+    assert!(
+        ((f[1] - exact) / exact).abs() < 1e-12,
+        "{} vs {exact}",
+        f[1]
+    );
+}
+
+#[test]
+fn three_inertia_chain_matches_closed_form() {
+    // J1 J2 J3 w^4 - [k1 J3 (J1 + J2) + k2 J1 (J2 + J3)] w^2 + k1 k2 (J1 + J2 + J3) = 0.
+    let (j1, j2, j3, k1, k2): (f64, f64, f64, f64, f64) = (0.02, 0.005, 0.04, 3.0e4, 1.2e4);
+    let a = j1 * j2 * j3;
+    let b = -(k1 * j3 * (j1 + j2) + k2 * j1 * (j2 + j3));
+    let c = k1 * k2 * (j1 + j2 + j3);
+    let disc = (b * b - 4.0 * a * c).sqrt();
+    let exact = [
+        ((-b - disc) / (2.0 * a)).sqrt() / (2.0 * PI),
+        ((-b + disc) / (2.0 * a)).sqrt() / (2.0 * PI),
+    ];
+    let m = model(&inertia_chain(&[j1, j2, j3], &[k1, k2]));
+    let f = frequencies_hz(&m, 1, MassFormulation::Consistent, 3);
+    for i in 0..2 {
+        assert!(
+            ((f[i + 1] - exact[i]) / exact[i]).abs() < 1e-12,
+            "mode {}: {} vs {}",
+            i + 2,
+            f[i + 1],
+            exact[i]
+        );
+    }
+}
+
+/// Observed order p = log2(e(h) / e(h/2)) of the FEM error against the closed form, for the
+/// first three elastic modes of a free-free shaft.
+fn convergence_orders(mass: MassFormulation) -> Vec<(f64, f64)> {
+    let l = 1.0;
+    let m = model(&uniform_shaft(l, 0.03, 0.0, 0.0, false));
+    let c = steel_wave_speed();
+    let meshes = [40, 80, 160];
+    let f: Vec<Vec<f64>> = meshes
+        .iter()
+        .map(|&n| frequencies_hz(&m, n, mass, 4))
+        .collect();
+    (1..4)
+        .map(|n| {
+            let exact = n as f64 * c / (2.0 * l);
+            let e: Vec<f64> = f.iter().map(|fs| (fs[n] - exact) / exact).collect();
+            ((e[0] / e[1]).log2(), (e[1] / e[2]).log2().copysign(e[2]))
+        })
+        .collect()
+}
+
+#[test]
+fn consistent_mass_converges_at_second_order_from_above() {
+    for (n, (p1, p2)) in convergence_orders(MassFormulation::Consistent)
+        .into_iter()
+        .enumerate()
+    {
+        assert!(
+            (1.9..=2.1).contains(&p1) && (1.9..=2.1).contains(&p2),
+            "mode {}: orders {p1}, {p2}",
+            n + 1
+        );
+    }
+}
+
+#[test]
+fn lumped_mass_converges_at_second_order_from_below() {
+    for (n, (p1, p2)) in convergence_orders(MassFormulation::Lumped)
+        .into_iter()
+        .enumerate()
+    {
+        // Negative error (from below) makes the signed second order negative.
+        assert!(
+            (1.9..=2.1).contains(&p1) && (-2.1..=-1.9).contains(&p2),
+            "mode {}: orders {p1}, {p2}",
+            n + 1
+        );
+    }
+}

@@ -1,0 +1,111 @@
+//! Closed forms and model builders shared by the validation tests.
+#![allow(dead_code)]
+
+use std::f64::consts::PI;
+
+use tordyn_core::modal::{analyze_modes, ModeOptions};
+use tordyn_core::model::{MassFormulation, MeshSettings};
+use tordyn_core::{parse_model, Model};
+
+pub const G_PA: f64 = 80e9;
+pub const RHO_KG_M3: f64 = 7850.0;
+
+/// Wave speed of solid steel, m/s.
+pub fn steel_wave_speed() -> f64 {
+    (G_PA / RHO_KG_M3).sqrt()
+}
+
+/// One uniform solid steel shaft of `length_m` and diameter `d_m` between stations a and b,
+/// with optional end disks (kg m^2) and an optional fixed end at a.
+pub fn uniform_shaft(length_m: f64, d_m: f64, disk_a: f64, disk_b: f64, fixed_a: bool) -> String {
+    let mut s = format!(
+        "[[material]]\nname = \"steel\"\nshear_modulus_pa = {G_PA:e}\ndensity_kg_m3 = {RHO_KG_M3}\n\
+         [[station]]\nname = \"a\"\nfixed = {fixed_a}\n[[station]]\nname = \"b\"\n\
+         [[shaft]]\nname = \"s\"\nfrom = \"a\"\nto = \"b\"\nlength_m = {length_m}\nouter_diameter_m = {d_m}\nmaterial = \"steel\"\n"
+    );
+    for (st, j) in [("a", disk_a), ("b", disk_b)] {
+        if j > 0.0 {
+            s += &format!(
+                "[[rigid_body]]\nname = \"disk-{st}\"\nstation = \"{st}\"\ninertia_kg_m2 = {j:e}\n"
+            );
+        }
+    }
+    s
+}
+
+/// Chain of rigid inertias joined by massless couplings (no shaft: the FEM model is exact).
+pub fn inertia_chain(inertias: &[f64], stiffnesses: &[f64]) -> String {
+    let mut s = String::new();
+    for (i, j) in inertias.iter().enumerate() {
+        s += &format!("[[station]]\nname = \"s{i}\"\n[[rigid_body]]\nname = \"j{i}\"\nstation = \"s{i}\"\ninertia_kg_m2 = {j:e}\n");
+    }
+    for (i, k) in stiffnesses.iter().enumerate() {
+        s += &format!("[[coupling]]\nname = \"k{i}\"\nfrom = \"s{i}\"\nto = \"s{}\"\nstiffness_nm_per_rad = {k:e}\n", i + 1);
+    }
+    s
+}
+
+pub fn model(text: &str) -> Model {
+    parse_model(text, "test.toml").unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+/// Natural frequencies in Hz (rigid modes included) with a given number of elements per
+/// segment and mass formulation.
+pub fn frequencies_hz(
+    model: &Model,
+    elements: usize,
+    mass: MassFormulation,
+    count: usize,
+) -> Vec<f64> {
+    let mesh = MeshSettings {
+        max_element_length_m: f64::INFINITY,
+        elements_per_segment: elements,
+        mass,
+    };
+    let opts = ModeOptions {
+        count,
+        mesh: Some(mesh),
+        damped: false,
+        ..ModeOptions::default()
+    };
+    analyze_modes(model, &opts)
+        .unwrap()
+        .modes
+        .iter()
+        .map(|m| m.frequency_hz)
+        .collect()
+}
+
+/// Leading discretization error of linear elements for a mode of wavenumber k on mesh h:
+/// `(k h)^2 / 24` relative (physics-notes §2; consistent +, lumped -).
+pub fn fem_error_bound(frequency_hz: f64, wave_speed: f64, h_m: f64) -> f64 {
+    let kh = 2.0 * PI * frequency_hz / wave_speed * h_m;
+    kh * kh / 24.0
+}
+
+/// Roots of `f` on (a, b) by sign changes on a fine scan plus bisection.
+pub fn roots(f: impl Fn(f64) -> f64, a: f64, b: f64, scan: usize) -> Vec<f64> {
+    let mut out = Vec::new();
+    let step = (b - a) / scan as f64;
+    let mut x0 = a;
+    let mut f0 = f(x0);
+    for i in 1..=scan {
+        let x1 = a + step * i as f64;
+        let f1 = f(x1);
+        if f0 * f1 < 0.0 {
+            let (mut lo, mut hi) = (x0, x1);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if f(lo) * f(mid) <= 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            out.push(0.5 * (lo + hi));
+        }
+        x0 = x1;
+        f0 = f1;
+    }
+    out
+}
