@@ -16,14 +16,13 @@ fn free_free_shaft_matches_n_c_over_2l() {
     let f = frequencies_hz(&m, n_el, MassFormulation::Consistent, 6);
     let c = steel_wave_speed();
     assert!(f[0].abs() < 1e-6, "rigid mode at {} Hz", f[0]);
-    for n in 1..6 {
+    for (n, &f_n) in f.iter().enumerate().skip(1) {
         let exact = n as f64 * c / (2.0 * l);
-        let rel = (f[n] - exact) / exact;
+        let rel = (f_n - exact) / exact;
         let bound = 1.2 * fem_error_bound(exact, c, l / n_el as f64);
         assert!(
             rel > 0.0 && rel < bound,
-            "mode {n}: {} vs {exact} Hz, rel {rel:e} bound {bound:e}",
-            f[n]
+            "mode {n}: {f_n} vs {exact} Hz, rel {rel:e} bound {bound:e}"
         );
     }
 }

@@ -71,7 +71,7 @@ pub fn damped_mode(
             .collect();
         let u = solve_tridiagonal(&off, &diag, &off, &rhs)?;
         let vu = vx(&u);
-        if !(vu.norm() > 0.0) {
+        if vu.norm() == 0.0 || !vu.norm().is_finite() {
             return None;
         }
         let step = 1.0 / vu;

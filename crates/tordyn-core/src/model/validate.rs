@@ -613,7 +613,7 @@ impl Validator<'_> {
     fn strictly_increasing(&self, what: &str, v: &S<Vec<f64>>) -> Res<()> {
         let xs = v.get_ref();
         for (i, w) in xs.windows(2).enumerate() {
-            if !(w[1] > w[0]) || !w[0].is_finite() || !w[1].is_finite() {
+            if w[1] <= w[0] || !w[0].is_finite() || !w[1].is_finite() {
                 return Err(self.err(
                     Kind::Unsorted,
                     v.span(),

@@ -1,0 +1,155 @@
+//! End-to-end tests of the `tordyn` binary: exit codes, outputs, and no partial output.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tordyn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(args)
+        .output()
+        .expect("run tordyn")
+}
+
+fn lab_rig() -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml").to_string()
+}
+
+/// A fresh empty directory under the target dir (no temp-dir crate needed).
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn check_summarizes_the_lab_rig() {
+    let out = tordyn(&["check", &lab_rig()]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("stations (10)"), "{text}");
+    assert!(text.contains("torque-meter-I"), "{text}");
+    assert!(text.contains("total inertia"), "{text}");
+}
+
+#[test]
+fn modes_json_has_the_contract_keys() {
+    let out = tordyn(&["modes", &lab_rig(), "--json", "--count", "4"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let modes = v["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 4);
+    for m in modes {
+        for key in ["index", "frequency_hz", "rigid", "damping_ratio"] {
+            assert!(m.get(key).is_some(), "missing {key}");
+        }
+    }
+    assert_eq!(modes[0]["rigid"], true);
+    assert!(modes[0]["damping_ratio"].is_null());
+    let f1 = modes[1]["frequency_hz"].as_f64().unwrap();
+    assert!((f1 - 54.4).abs() < 0.272, "{f1}");
+    assert!(modes[1]["damping_ratio"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn locked_rings_lower_the_first_frequency() {
+    let out = tordyn(&[
+        "modes",
+        &lab_rig(),
+        "--json",
+        "--count",
+        "3",
+        "--rings",
+        "locked",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f1 = v["modes"][1]["frequency_hz"].as_f64().unwrap();
+    assert!((f1 - 49.0).abs() < 1.47, "{f1}");
+    assert_eq!(v["rings"], "locked");
+}
+
+#[test]
+fn modes_out_writes_csv_json_and_svg() {
+    let dir = scratch("modes_out");
+    let out = tordyn(&["modes", &lab_rig(), "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "modes.csv",
+        "mode_shapes.csv",
+        "energies.csv",
+        "modes.json",
+        "modes.svg",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(dir.join("modes.csv")).unwrap();
+    assert!(
+        csv.starts_with("index,frequency_hz,rigid,damping_ratio"),
+        "{csv}"
+    );
+    assert_eq!(csv.lines().count(), 11);
+    let svg = std::fs::read_to_string(dir.join("modes.svg")).unwrap();
+    for label in [
+        "Axial position along the train [m]",
+        "Normalized twist angle",
+        "mode 2: 54.4",
+        "damper-1",
+    ] {
+        assert!(svg.contains(label), "SVG lacks `{label}`");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn bad_model_exits_2_with_location_and_writes_nothing() {
+    let dir = scratch("bad_model");
+    let model = dir.join("bad.toml");
+    let text = std::fs::read_to_string(lab_rig()).unwrap().replacen(
+        "length_m = 0.205",
+        "length_m = -0.205",
+        1,
+    );
+    std::fs::write(&model, &text).unwrap();
+    let out_dir = dir.join("out");
+    let out = tordyn(&[
+        "modes",
+        model.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    let line = text[..text.find("-0.205").unwrap()].matches('\n').count() + 1;
+    assert!(
+        err.contains(&format!(
+            "bad.toml:{line}:12: shaft `shaft-2`: length_m must be positive, found -0.205"
+        )),
+        "{err}"
+    );
+    assert!(err.contains("allowed: a finite number > 0"), "{err}");
+    assert!(!out_dir.exists(), "output directory must not be created");
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn missing_file_and_bad_arguments_exit_2() {
+    let out = tordyn(&["check", "/nonexistent/model.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = tordyn(&["modes", &lab_rig(), "--rings", "sticky"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = tordyn(&["modes", &lab_rig(), "--count", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+}
