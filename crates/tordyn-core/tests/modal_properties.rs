@@ -150,3 +150,39 @@ fn damping_ratio_of_voigt_damping_is_tau_omega_over_two() {
         );
     }
 }
+
+/// The O(n) damped-mode solver must converge on long chains too: uniform Voigt damping on a
+/// 20 000-element shaft gives zeta_r = tau omega_r / 2 exactly.
+#[test]
+fn damped_modes_converge_on_a_long_chain() {
+    let text = uniform_shaft(2.0, 0.05, 0.0, 0.0, false).replace(
+        "material = \"steel\"\n",
+        "material = \"steel\"\nretardation_time_s = 1e-5\n",
+    );
+    let m = model(&text);
+    let mesh = tordyn_core::model::MeshSettings {
+        max_element_length_m: f64::INFINITY,
+        elements_per_segment: 20_000,
+        mass: tordyn_core::model::MassFormulation::Consistent,
+    };
+    let modal = analyze_modes(
+        &m,
+        &ModeOptions {
+            count: 6,
+            mesh: Some(mesh),
+            ..ModeOptions::default()
+        },
+    )
+    .unwrap();
+    for mode in modal.modes.iter().filter(|m| !m.rigid) {
+        let expected = 1e-5 * 2.0 * std::f64::consts::PI * mode.frequency_hz / 2.0;
+        let z = mode
+            .damping_ratio
+            .unwrap_or_else(|| panic!("mode {} did not converge", mode.index));
+        assert!(
+            (z - expected).abs() < 1e-8 * expected,
+            "mode {}: {z} vs {expected}",
+            mode.index
+        );
+    }
+}

@@ -54,6 +54,7 @@ pub fn damped_mode(
     // Start at the first-order perturbation estimate lambda = -c_r/2 + i omega.
     let c_r = c.form(phi, phi) / m.form(phi, phi);
     let mut lambda = Complex64::new(-0.5 * c_r, omega_rad_s);
+    let mut previous = f64::INFINITY;
     for _ in 0..60 {
         let l2 = lambda * lambda;
         let q = |kk: f64, mm: f64, cc: f64| cx(kk) + l2 * mm + lambda * cc;
@@ -80,9 +81,13 @@ pub fn damped_mode(
         if !lambda.re.is_finite() || !lambda.im.is_finite() {
             return None;
         }
-        if step.norm() <= 1e-13 * lambda.norm() {
+        // Converged when the step is at the rounding level, or when it has become small and
+        // stopped shrinking (on long chains rounding in the solve sets a floor above 1e-13).
+        let size = step.norm() / lambda.norm();
+        if size <= 1e-13 || (size <= 1e-9 && size >= 0.5 * previous) {
             return Some(ComplexMode { lambda });
         }
+        previous = size;
     }
     None
 }
