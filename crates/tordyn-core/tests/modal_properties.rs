@@ -6,16 +6,6 @@ use common::*;
 use tordyn_core::assembly::chain::sturm_count;
 use tordyn_core::assembly::{FemModel, RingState};
 use tordyn_core::modal::{analyze_modes, share_sum, ModeOptions};
-use tordyn_core::parse_model;
-
-fn lab_rig() -> tordyn_core::Model {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/lab-rig.toml"
-    ))
-    .unwrap();
-    parse_model(&text, "lab-rig.toml").unwrap()
-}
 
 #[test]
 fn energy_fractions_sum_to_one() {

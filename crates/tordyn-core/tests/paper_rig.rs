@@ -1,19 +1,13 @@
 //! The shipped lab rig against the paper's figures (sec. 5, Figs. 7 and 10).
 
+mod common;
+
+use common::lab_rig;
 use tordyn_core::assembly::RingState;
 use tordyn_core::frequency_response::FrequencyResponse;
 use tordyn_core::modal::{analyze_modes, ModeOptions};
 use tordyn_core::units::hz_to_rad_s;
-use tordyn_core::{parse_model, Model};
-
-fn lab_rig() -> Model {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/lab-rig.toml"
-    ))
-    .unwrap();
-    parse_model(&text, "lab-rig.toml").unwrap()
-}
+use tordyn_core::Model;
 
 fn elastic_hz(rings: RingState) -> Vec<f64> {
     let modal = analyze_modes(

@@ -109,3 +109,10 @@ pub fn roots(f: impl Fn(f64) -> f64, a: f64, b: f64, scan: usize) -> Vec<f64> {
     }
     out
 }
+
+/// The shipped example `examples/lab-rig.toml`.
+pub fn lab_rig() -> Model {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    parse_model(&text, "lab-rig.toml").unwrap()
+}
