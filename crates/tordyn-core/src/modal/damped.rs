@@ -82,9 +82,10 @@ pub fn damped_mode(
             return None;
         }
         // Converged when the step is at the rounding level, or when it has become small and
-        // stopped shrinking (on long chains rounding in the solve sets a floor above 1e-13).
+        // stopped shrinking: forming Q(lambda) = K + lambda^2 M + lambda C cancels digits, so on
+        // long chains (1e5 elements: relative noise ~1e-7) Newton stalls at a floor.
         let size = step.norm() / lambda.norm();
-        if size <= 1e-13 || (size <= 1e-9 && size >= 0.5 * previous) {
+        if size <= 1e-13 || (size <= 1e-6 && size >= 0.5 * previous) {
             return Some(ComplexMode { lambda });
         }
         previous = size;
