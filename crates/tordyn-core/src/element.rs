@@ -6,6 +6,8 @@
 //! are the low-frequency expansion of the same physics. A [`Coupling`] is a massless discrete
 //! spring-damper between two stations.
 
+use num_complex::Complex64;
+
 use crate::model::MassFormulation;
 
 /// Continuous shaft segment (paper eq. 3.1). SI units throughout.
@@ -79,6 +81,64 @@ impl ShaftSegment {
         }
     }
 
+    /// Wavenumber kappa, 1/m, of harmonic motion at `omega_rad_s` (physics-notes §1):
+    /// `kappa^2 = (rho (J_E + J_I) omega^2 - i omega c) / (G* J_E)`, `G* = G (1 + i omega tau)`.
+    /// With `damped = false` tau and c are ignored and kappa = omega / c_e is real.
+    pub fn wavenumber(&self, omega_rad_s: f64, damped: bool) -> Complex64 {
+        let w = omega_rad_s;
+        let (g_star, c) = self.complex_rigidity(w, damped);
+        let num = Complex64::new(self.inertia_per_length_kg_m() * w * w, -w * c);
+        (num / g_star).sqrt()
+    }
+
+    /// `(G* J_E, c)`: complex torsional rigidity (N m^2) and the external damping used.
+    fn complex_rigidity(&self, omega_rad_s: f64, damped: bool) -> (Complex64, f64) {
+        let tau = if damped { self.retardation_time_s } else { 0.0 };
+        let c = if damped {
+            self.external_damping_nms_per_rad_m
+        } else {
+            0.0
+        };
+        (
+            Complex64::new(1.0, omega_rad_s * tau) * self.torsional_rigidity_nm2(),
+            c,
+        )
+    }
+
+    /// Exact dynamic stiffness of the continuous segment (paper eq. 3.1 for harmonic motion,
+    /// physics-notes §1): nodal torques = `[[a, b], [b, a]] [Theta_1, Theta_2]` with
+    /// `a = z cos(kappa l) / sin(kappa l)`, `b = -z / sin(kappa l)`, `z = G* J_E kappa`.
+    /// Returns `(a, b)` in N m/rad. Its expansion in omega starts with the consistent FE
+    /// element `K_e - omega^2 M_e` of the whole segment.
+    pub fn dynamic_stiffness(&self, omega_rad_s: f64, damped: bool) -> (Complex64, Complex64) {
+        self.piece_dynamic_stiffness(omega_rad_s, damped, self.length_m)
+    }
+
+    /// [`Self::dynamic_stiffness`] of a piece of length `length_m` cut from this segment (the
+    /// hybrid model subdivides long segments to keep their poles out of the band; exact all
+    /// the same).
+    pub fn piece_dynamic_stiffness(
+        &self,
+        omega_rad_s: f64,
+        damped: bool,
+        length_m: f64,
+    ) -> (Complex64, Complex64) {
+        let (g_star, _) = self.complex_rigidity(omega_rad_s, damped);
+        let kappa = self.wavenumber(omega_rad_s, damped);
+        let kl = kappa * length_m;
+        if kl.norm() < 1e-4 {
+            // Series of kl cot(kl) and kl / sin(kl) avoid 0/0 near omega = 0.
+            let k2 = kl * kl;
+            let static_k = g_star / length_m;
+            let a = static_k * (1.0 - k2 / 3.0 - k2 * k2 / 45.0);
+            let b = -static_k * (1.0 + k2 / 6.0 + 7.0 * k2 * k2 / 360.0);
+            return (a, b);
+        }
+        let z = g_star * kappa;
+        let s = kl.sin();
+        (z * kl.cos() / s, -z / s)
+    }
+
     /// Number of clamped-clamped natural frequencies of this segment below `omega_rad_s`:
     /// `floor(omega l / (pi c_e))`, the element term J0 of the Wittrick-Williams count.
     pub fn clamped_mode_count(&self, omega_rad_s: f64) -> usize {
@@ -124,6 +184,19 @@ impl Coupling {
     }
 }
 
+impl Coupling {
+    /// Dynamic stiffness `(k + i omega d) [[1, -1], [-1, 1]]` as `(a, b)`, N m/rad.
+    pub fn dynamic_stiffness(&self, omega_rad_s: f64, damped: bool) -> (Complex64, Complex64) {
+        let d = if damped {
+            self.damping_nms_per_rad
+        } else {
+            0.0
+        };
+        let z = Complex64::new(self.stiffness_nm_per_rad, omega_rad_s * d);
+        (z, -z)
+    }
+}
+
 /// Polar moment of a tube, m^4: `pi (d_o^4 - d_i^4) / 32`.
 pub fn tube_polar_moment_m4(outer_diameter_m: f64, inner_diameter_m: f64) -> f64 {
     std::f64::consts::PI * (outer_diameter_m.powi(4) - inner_diameter_m.powi(4)) / 32.0
@@ -161,6 +234,46 @@ mod tests {
             let total = 2.0 * (e.mass.0 + e.mass.1);
             assert!((total - s.total_inertia_kg_m2() / 4.0).abs() < 1e-15);
         }
+    }
+
+    /// D_e(omega) = K_e - omega^2 M_e(consistent) + O(omega^4): the FE element is the
+    /// low-frequency expansion of the exact one (physics-notes §1).
+    #[test]
+    fn consistent_element_is_the_low_frequency_expansion_of_the_exact_one() {
+        let s = steel_bar();
+        let e = s.element_matrices(s.length_m, MassFormulation::Consistent);
+        for w in [1.0, 10.0, 100.0] {
+            let (a, b) = s.dynamic_stiffness(w, false);
+            let fe_a = e.stiffness.0 - w * w * e.mass.0;
+            let fe_b = e.stiffness.1 - w * w * e.mass.1;
+            // The remainder is O(omega^4): it falls by 10^4 per decade of omega.
+            let kl = w * s.length_m / s.wave_speed_m_s();
+            let scale = e.stiffness.0 * kl.powi(4);
+            assert!(
+                (a.re - fe_a).abs() < scale && (b.re - fe_b).abs() < scale,
+                "w {w}"
+            );
+            assert!(a.im == 0.0 && b.im == 0.0);
+        }
+        // Exact: a = z cot(kl), b = -z / sin(kl) away from the series branch.
+        let w = 2000.0;
+        let kl = w * s.length_m / s.wave_speed_m_s();
+        let z = s.torsional_rigidity_nm2() * w / s.wave_speed_m_s();
+        let (a, b) = s.dynamic_stiffness(w, false);
+        assert!((a.re - z * kl.cos() / kl.sin()).abs() < 1e-9 * z);
+        assert!((b.re + z / kl.sin()).abs() < 1e-9 * z);
+    }
+
+    #[test]
+    fn series_branch_joins_the_closed_form_smoothly() {
+        let s = steel_bar();
+        let w = 0.99e-4 * s.wave_speed_m_s() / s.length_m; // just inside the series branch
+        let (a, b) = s.dynamic_stiffness(w, true);
+        let kl = s.wavenumber(w, true) * s.length_m;
+        let (g, _) = s.complex_rigidity(w, true);
+        let z = g * kl / s.length_m;
+        assert!((a - z * kl.cos() / kl.sin()).norm() < 1e-9 * a.norm());
+        assert!((b + z / kl.sin()).norm() < 1e-9 * b.norm());
     }
 
     #[test]

@@ -22,6 +22,7 @@ pub mod element;
 pub mod frequency_response;
 pub mod modal;
 pub mod model;
+pub mod numeric;
 pub mod units;
 
 pub use model::{parse_model, Model, ModelError};

@@ -94,15 +94,25 @@ impl SymTridiagonal {
 /// An exactly zero pivot is replaced by a tiny positive one, the standard tie-breaking rule:
 /// an eigenvalue equal to `sigma` then counts as not below it.
 pub fn sturm_count(k: &SymTridiagonal, m: &SymTridiagonal, sigma: f64) -> usize {
-    let n = k.len();
+    negative_pivots(
+        k.len(),
+        |i| k.diag[i] - sigma * m.diag[i],
+        |i| k.off[i] - sigma * m.off[i],
+    )
+}
+
+/// Number of negative pivots in the LDL^T factorization of the symmetric tridiagonal matrix
+/// with diagonal `diag(i)` and off-diagonal `off(i)` (row i to i+1): its count of negative
+/// eigenvalues. An exactly zero pivot is replaced by a tiny positive one.
+pub fn negative_pivots(n: usize, diag: impl Fn(usize) -> f64, off: impl Fn(usize) -> f64) -> usize {
     let mut count = 0;
     let mut pivot = 1.0;
     for i in 0..n {
-        let a = k.diag[i] - sigma * m.diag[i];
+        let a = diag(i);
         let d = if i == 0 {
             a
         } else {
-            let b = k.off[i - 1] - sigma * m.off[i - 1];
+            let b = off(i - 1);
             a - b * b / pivot
         };
         pivot = if d == 0.0 {
@@ -115,6 +125,35 @@ pub fn sturm_count(k: &SymTridiagonal, m: &SymTridiagonal, sigma: f64) -> usize 
         }
     }
     count
+}
+
+/// `sign(det A) |det A|^(1/n)` of a symmetric tridiagonal matrix, from its LDL^T pivots:
+/// continuous, changes sign where det A does, and never overflows (the geometric mean of the
+/// pivots instead of their product).
+pub fn signed_det_root(a: &SymTridiagonal) -> f64 {
+    let n = a.len();
+    let mut negative = false;
+    let mut log_sum = 0.0;
+    let mut pivot = 1.0;
+    for i in 0..n {
+        let d = if i == 0 {
+            a.diag[0]
+        } else {
+            a.diag[i] - a.off[i - 1] * a.off[i - 1] / pivot
+        };
+        if d == 0.0 {
+            return 0.0;
+        }
+        negative ^= d < 0.0;
+        log_sum += d.abs().ln();
+        pivot = d;
+    }
+    let root = (log_sum / n.max(1) as f64).exp();
+    if negative {
+        -root
+    } else {
+        root
+    }
 }
 
 /// Scalar field a tridiagonal solve works in (real for eigenvectors, complex for forced and

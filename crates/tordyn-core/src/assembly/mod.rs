@@ -5,6 +5,8 @@
 
 pub mod chain;
 pub mod fem;
+pub mod hybrid;
 
 pub use chain::SymTridiagonal;
 pub use fem::{FemModel, RingState};
+pub use hybrid::HybridModel;

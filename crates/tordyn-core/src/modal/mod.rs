@@ -3,6 +3,7 @@
 
 pub mod damped;
 pub mod eigen;
+pub mod exact;
 
 use serde::Serialize;
 
