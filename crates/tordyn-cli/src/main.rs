@@ -26,7 +26,7 @@ enum Command {
         /// Model file (TOML).
         model: PathBuf,
     },
-    /// Natural frequencies, mode shapes, modal energies and damping ratios (FEM model).
+    /// Natural frequencies, mode shapes, modal energies and damping ratios.
     Modes(commands::modes::ModesArgs),
 }
 
@@ -38,6 +38,26 @@ pub enum Rings {
     Free,
     /// Rings stuck to their stations: ring inertia added (lock-up).
     Locked,
+}
+
+/// Structural model of the train.
+#[derive(Clone, Copy, Debug, ValueEnum, Default)]
+pub enum Structure {
+    /// Finite elements (paper eq. 3.5), mesh from the model file.
+    #[default]
+    Fem,
+    /// Continuous macro-elements with exact eigenfunctions (paper eqs. 3.1-3.3).
+    Hybrid,
+}
+
+impl Structure {
+    /// The library's name for it.
+    pub fn core(self) -> tordyn_core::modal::StructuralModel {
+        match self {
+            Structure::Fem => tordyn_core::modal::StructuralModel::Fem,
+            Structure::Hybrid => tordyn_core::modal::StructuralModel::Hybrid,
+        }
+    }
 }
 
 /// An error caused by the user's input: exit code 2.

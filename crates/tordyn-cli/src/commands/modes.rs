@@ -10,12 +10,15 @@ use tordyn_core::Model;
 
 use super::load_model;
 use crate::output::{self, OutputFile};
-use crate::{InputError, Rings};
+use crate::{InputError, Rings, Structure};
 
 #[derive(Args)]
 pub struct ModesArgs {
     /// Model file (TOML).
     pub model: PathBuf,
+    /// Structural model: finite elements or exact continuous macro-elements.
+    #[arg(long = "model", value_enum, default_value_t = Structure::Fem)]
+    pub structure: Structure,
     /// Damper rings free (not part of the undamped problem) or locked to their stations.
     #[arg(long, value_enum, default_value_t = Rings::Free)]
     pub rings: Rings,
@@ -36,6 +39,7 @@ pub fn run(args: &ModesArgs) -> anyhow::Result<()> {
     }
     let model = load_model(&args.model)?;
     let options = ModeOptions {
+        structure: args.structure.core(),
         count: args.count,
         rings: match args.rings {
             Rings::Free => RingState::Free,
@@ -47,7 +51,7 @@ pub fn run(args: &ModesArgs) -> anyhow::Result<()> {
     check_finite(&modal)?;
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "model": model.name,
-        "structural_model": "fem",
+        "structural_model": modal.structural_model,
         "rings": modal.rings,
         "mass": modal.mass,
         "nodes": modal.nodes,
@@ -96,10 +100,11 @@ fn check_finite(modal: &ModalAnalysis) -> anyhow::Result<()> {
 }
 
 fn print_table(model: &Model, modal: &ModalAnalysis) {
-    println!(
-        "{} - FEM, {} nodes, {} mass, damper rings {}",
-        model.name, modal.nodes, modal.mass, modal.rings
-    );
+    let structure = match modal.structural_model {
+        "hybrid" => "hybrid model (exact continuous elements)".to_string(),
+        _ => format!("FEM, {} nodes, {} mass", modal.nodes, modal.mass),
+    };
+    println!("{} - {structure}, damper rings {}", model.name, modal.rings);
     println!(
         "{:>4}  {:>10}  {:>5}  {:>9}  {:>12}  largest strain energy",
         "mode", "f [Hz]", "rigid", "zeta [-]", "J_mod [kgm2]"

@@ -4,6 +4,7 @@
 pub mod damped;
 pub mod eigen;
 pub mod exact;
+pub mod hybrid;
 
 use serde::Serialize;
 
@@ -13,9 +14,31 @@ use crate::units::rad_s_to_hz;
 
 pub use eigen::EigenError;
 
+/// Which structural model of the train (paper sec. 3) an analysis uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StructuralModel {
+    /// Finite elements (eq. 3.5), mesh from the model file.
+    #[default]
+    Fem,
+    /// Continuous macro-elements with exact eigenfunctions (eqs. 3.1-3.3).
+    Hybrid,
+}
+
+impl StructuralModel {
+    /// Name as on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StructuralModel::Fem => "fem",
+            StructuralModel::Hybrid => "hybrid",
+        }
+    }
+}
+
 /// What to compute.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModeOptions {
+    /// FEM (default) or hybrid.
+    pub structure: StructuralModel,
     /// Number of modes, rigid-body modes included.
     pub count: usize,
     /// Damper rings free (default) or locked to their stations.
@@ -29,6 +52,7 @@ pub struct ModeOptions {
 impl Default for ModeOptions {
     fn default() -> Self {
         ModeOptions {
+            structure: StructuralModel::Fem,
             count: 10,
             rings: RingState::Free,
             mesh: None,
@@ -83,6 +107,8 @@ pub struct Mode {
 /// Result of a modal analysis.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModalAnalysis {
+    /// `fem` or `hybrid`.
+    pub structural_model: &'static str,
     /// Ring state used.
     pub rings: &'static str,
     /// Mass formulation used.
@@ -103,6 +129,8 @@ pub struct ModalAnalysis {
 pub enum ModalError {
     #[error(transparent)]
     Eigen(#[from] EigenError),
+    #[error(transparent)]
+    Exact(#[from] exact::ExactError),
     #[error("mode count must be at least 1")]
     NoModes,
 }
@@ -121,6 +149,9 @@ impl RingState {
 pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalysis, ModalError> {
     if options.count == 0 {
         return Err(ModalError::NoModes);
+    }
+    if options.structure == StructuralModel::Hybrid {
+        return Ok(hybrid::hybrid_analysis(model, options.count, options.rings, options.damped)?);
     }
     let mesh = options.mesh.unwrap_or(model.mesh);
     let fem = FemModel::assemble(model, &mesh, options.rings);
@@ -177,6 +208,7 @@ pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalys
         });
     }
     Ok(ModalAnalysis {
+        structural_model: "fem",
         rings: options.rings.as_str(),
         mass: mesh.mass.as_str(),
         nodes: fem.len(),
