@@ -4,7 +4,7 @@ mod common;
 
 use common::lab_rig;
 use tordyn_core::assembly::RingState;
-use tordyn_core::frequency_response::FrequencyResponse;
+use tordyn_core::frequency_response::{FemResponse, Response};
 use tordyn_core::modal::{analyze_modes, ModeOptions};
 use tordyn_core::units::hz_to_rad_s;
 use tordyn_core::Model;
@@ -44,7 +44,7 @@ fn locked_ring_frequencies_drop_to_about_49_and_85_hz() {
 }
 
 /// max over 20-150 Hz of |torque at torque-meter I / brake torque| with both dampers at d.
-fn worst_case_response(frf: &FrequencyResponse, model: &Model, d: f64) -> f64 {
+fn worst_case_response(frf: &FemResponse, model: &Model, d: f64) -> f64 {
     let input = model.station("brake").unwrap();
     let sensor = model.sensor("torque-meter-I").unwrap().kind;
     let dampers = vec![d; model.dampers.len()];
@@ -91,7 +91,7 @@ fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f64, f64
 #[test]
 fn open_loop_optimum_lies_at_1_0_to_1_5_nms_per_rad() {
     let model = lab_rig();
-    let frf = FrequencyResponse::new(&model, &model.mesh);
+    let frf = FemResponse::new(&model, &model.mesh);
     // Coarse logarithmic scan, then golden section on log d.
     let grid: Vec<f64> = (0..=24)
         .map(|i| 0.2 * 50f64.powf(i as f64 / 24.0))
@@ -131,7 +131,7 @@ fn open_loop_optimum_lies_at_1_0_to_1_5_nms_per_rad() {
 #[test]
 fn frf_peaks_move_from_free_to_locked_frequencies() {
     let model = lab_rig();
-    let frf = FrequencyResponse::new(&model, &model.mesh);
+    let frf = FemResponse::new(&model, &model.mesh);
     let input = model.station("brake").unwrap();
     let sensor = model.sensor("torque-meter-I").unwrap().kind;
     let peaks = |d: f64| -> Vec<f64> {

@@ -51,8 +51,15 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
             .unwrap_or(1.0)
             .max(1e-6);
         let elastic: Vec<_> = modal.modes.iter().filter(|m| !m.rigid).take(6).collect();
-        let structure = if modal.structural_model == "hybrid" { "hybrid model" } else { "FEM" };
-        let title = format!("{}: mode shapes ({structure}, rings {})", model.name, modal.rings);
+        let structure = if modal.structural_model == "hybrid" {
+            "hybrid model"
+        } else {
+            "FEM"
+        };
+        let title = format!(
+            "{}: mode shapes ({structure}, rings {})",
+            model.name, modal.rings
+        );
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 22))
             .margin(18)

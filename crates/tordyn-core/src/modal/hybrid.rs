@@ -11,7 +11,12 @@ use super::{EnergyShare, ModalAnalysis, Mode, SensorValue};
 /// Exact modes of `model` as a [`ModalAnalysis`]. Damping ratios are the modal projection of
 /// the structural damping, `zeta_m = D_mm / (2 gamma_m^2 omega_m)` (paper eq. 3.3: exact for
 /// stiffness- or mass-proportional damping, first order otherwise).
-pub fn hybrid_analysis(model: &Model, count: usize, rings: RingState, damped: bool) -> Result<ModalAnalysis, ExactError> {
+pub fn hybrid_analysis(
+    model: &Model,
+    count: usize,
+    rings: RingState,
+    damped: bool,
+) -> Result<ModalAnalysis, ExactError> {
     let hybrid = HybridModel::new(model, rings);
     let exact = exact_modes(&hybrid, count)?;
     // Sample points: every station plus interior points of each shaft at the mesh density.
@@ -51,14 +56,16 @@ pub fn hybrid_analysis(model: &Model, count: usize, rings: RingState, damped: bo
         .map(|(j, m)| {
             let forms = modal_forms(&hybrid, m, m);
             let omega = m.omega_rad_s;
-            let zeta = (damped && !m.rigid).then(|| forms.damping / (2.0 * m.modal_inertia_kg_m2 * omega));
+            let zeta =
+                (damped && !m.rigid).then(|| forms.damping / (2.0 * m.modal_inertia_kg_m2 * omega));
             Mode {
                 index: j + 1,
                 frequency_hz: rad_s_to_hz(omega),
                 rigid: m.rigid,
                 modal_inertia_kg_m2: m.modal_inertia_kg_m2,
                 damping_ratio: zeta,
-                damped_frequency_hz: zeta.map(|z| rad_s_to_hz(omega * (1.0 - z * z).max(0.0).sqrt())),
+                damped_frequency_hz: zeta
+                    .map(|z| rad_s_to_hz(omega * (1.0 - z * z).max(0.0).sqrt())),
                 shape: samples
                     .iter()
                     .map(|s| match *s {
@@ -79,7 +86,11 @@ pub fn hybrid_analysis(model: &Model, count: usize, rings: RingState, damped: bo
         nodes: positions.len(),
         node_positions_m: positions,
         node_station,
-        stations: model.stations.iter().map(|s| (s.name.clone(), s.position_m)).collect(),
+        stations: model
+            .stations
+            .iter()
+            .map(|s| (s.name.clone(), s.position_m))
+            .collect(),
         modes,
     })
 }
@@ -97,7 +108,10 @@ fn shaft_integrals(hybrid: &HybridModel, m: &ExactMode, k: usize, shaft: usize) 
         strain += w * m.slope(k, x).powi(2);
         kinetic += w * m.value(hybrid, k, x).powi(2);
     }
-    (s.torsional_rigidity_nm2() * strain, s.inertia_per_length_kg_m() * kinetic)
+    (
+        s.torsional_rigidity_nm2() * strain,
+        s.inertia_per_length_kg_m() * kinetic,
+    )
 }
 
 fn normalized(mut shares: Vec<EnergyShare>) -> Vec<EnergyShare> {
@@ -119,7 +133,10 @@ fn strain_shares(hybrid: &HybridModel, m: &ExactMode) -> Vec<EnergyShare> {
                 name: model.element_name(l.element).to_string(),
                 fraction: match l.element {
                     ElementId::Shaft(i) => shaft_integrals(hybrid, m, k, i).0,
-                    ElementId::Coupling(i) => model.couplings[i].stiffness_nm_per_rad * (m.station_angle[k + 1] - m.station_angle[k]).powi(2),
+                    ElementId::Coupling(i) => {
+                        model.couplings[i].stiffness_nm_per_rad
+                            * (m.station_angle[k + 1] - m.station_angle[k]).powi(2)
+                    }
                 },
             })
             .collect(),
@@ -133,16 +150,25 @@ fn kinetic_shares(hybrid: &HybridModel, m: &ExactMode) -> Vec<EnergyShare> {
         .iter()
         .enumerate()
         .filter_map(|(k, l)| match l.element {
-            ElementId::Shaft(i) => Some(EnergyShare { name: model.shafts[i].name.clone(), fraction: shaft_integrals(hybrid, m, k, i).1 }),
+            ElementId::Shaft(i) => Some(EnergyShare {
+                name: model.shafts[i].name.clone(),
+                fraction: shaft_integrals(hybrid, m, k, i).1,
+            }),
             ElementId::Coupling(_) => None,
         })
         .collect();
     for b in &model.rigid_bodies {
-        shares.push(EnergyShare { name: b.name.clone(), fraction: b.inertia_kg_m2 * m.station_angle[b.station].powi(2) });
+        shares.push(EnergyShare {
+            name: b.name.clone(),
+            fraction: b.inertia_kg_m2 * m.station_angle[b.station].powi(2),
+        });
     }
     if hybrid.rings == RingState::Locked {
         for d in &model.dampers {
-            shares.push(EnergyShare { name: format!("{} ring", d.name), fraction: d.ring_inertia_kg_m2 * m.station_angle[d.station].powi(2) });
+            shares.push(EnergyShare {
+                name: format!("{} ring", d.name),
+                fraction: d.ring_inertia_kg_m2 * m.station_angle[d.station].powi(2),
+            });
         }
     }
     normalized(shares)
@@ -157,7 +183,10 @@ pub fn sensor_values(hybrid: &HybridModel, m: &ExactMode) -> Vec<SensorValue> {
         .map(|s| SensorValue {
             name: s.name.clone(),
             value: match s.kind {
-                SensorKind::Torque { element, position_m } => modal_torque(hybrid, m, element, position_m),
+                SensorKind::Torque {
+                    element,
+                    position_m,
+                } => modal_torque(hybrid, m, element, position_m),
                 SensorKind::Angle { station } => m.station_angle[station],
                 SensorKind::Speed { station } => m.omega_rad_s * m.station_angle[station],
             },
@@ -167,7 +196,12 @@ pub fn sensor_values(hybrid: &HybridModel, m: &ExactMode) -> Vec<SensorValue> {
 
 /// Elastic torque of a mode in `element` at `position_m` from its `from` end, N m per unit
 /// modal amplitude: `G J_E V'(x)` for a shaft, `k dV` for a coupling, signed along `from -> to`.
-pub fn modal_torque(hybrid: &HybridModel, m: &ExactMode, element: ElementId, position_m: f64) -> f64 {
+pub fn modal_torque(
+    hybrid: &HybridModel,
+    m: &ExactMode,
+    element: ElementId,
+    position_m: f64,
+) -> f64 {
     let model = hybrid.model;
     let link = model.link_of(element);
     let k = link.left;
@@ -175,9 +209,15 @@ pub fn modal_torque(hybrid: &HybridModel, m: &ExactMode, element: ElementId, pos
     sign * match element {
         ElementId::Shaft(i) => {
             let s = &model.shafts[i];
-            let x = if link.reversed { s.length_m - position_m } else { position_m };
+            let x = if link.reversed {
+                s.length_m - position_m
+            } else {
+                position_m
+            };
             s.torsional_rigidity_nm2() * m.slope(k, x)
         }
-        ElementId::Coupling(i) => model.couplings[i].stiffness_nm_per_rad * (m.station_angle[k + 1] - m.station_angle[k]),
+        ElementId::Coupling(i) => {
+            model.couplings[i].stiffness_nm_per_rad * (m.station_angle[k + 1] - m.station_angle[k])
+        }
     }
 }

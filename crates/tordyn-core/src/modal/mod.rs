@@ -5,6 +5,7 @@ pub mod damped;
 pub mod eigen;
 pub mod exact;
 pub mod hybrid;
+pub mod reduced;
 
 use serde::Serialize;
 
@@ -151,7 +152,12 @@ pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalys
         return Err(ModalError::NoModes);
     }
     if options.structure == StructuralModel::Hybrid {
-        return Ok(hybrid::hybrid_analysis(model, options.count, options.rings, options.damped)?);
+        return Ok(hybrid::hybrid_analysis(
+            model,
+            options.count,
+            options.rings,
+            options.damped,
+        )?);
     }
     let mesh = options.mesh.unwrap_or(model.mesh);
     let fem = FemModel::assemble(model, &mesh, options.rings);

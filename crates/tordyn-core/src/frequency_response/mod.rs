@@ -1,5 +1,7 @@
 //! Linear frequency response of the train with viscous MR dampers (paper sec. 5: the friction
-//! term of eq. 2.1 neglected, as for eq. 5.1).
+//! term of eq. 2.1 neglected, as for eq. 5.1), by three independent paths behind one trait:
+//! the FEM model ([`FemResponse`]), the hybrid model's exact dynamic stiffness
+//! ([`exact::ExactResponse`]) and the modal model ([`crate::modal::reduced::ModalModel`]).
 //!
 //! With a ring of inertia J_r coupled through viscous d, the ring's equation
 //! `-omega^2 J_r Theta_r = i omega d (Theta_s - Theta_r)` is condensed into the station's
@@ -35,16 +37,31 @@ pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: 
     iwd * inertial / (iwd + inertial)
 }
 
-/// Frequency-response evaluator for one mesh: amplitude of a sensor per unit harmonic torque
-/// at a station.
-pub struct FrequencyResponse<'m> {
+pub mod exact;
+
+/// Complex amplitude of a sensor per unit harmonic torque at a station.
+pub trait Response {
+    /// Response of `sensor` to a unit torque (1 N m) at `input`, at `omega_rad_s`, with viscous
+    /// coefficient `damper_d[j]` (N m s/rad) in damper `j`. Units: N m per N m for torque
+    /// sensors, rad/(N m) for angle, rad/s/(N m) for speed.
+    fn response(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        damper_d: &[f64],
+        omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError>;
+}
+
+/// FEM frequency response for one mesh.
+pub struct FemResponse<'m> {
     model: &'m Model,
     fem: FemModel,
     free: Vec<usize>,
     free_index: Vec<Option<usize>>,
 }
 
-impl<'m> FrequencyResponse<'m> {
+impl<'m> FemResponse<'m> {
     /// Assemble the model (free rings; the rings enter through their impedance).
     pub fn new(model: &'m Model, mesh: &MeshSettings) -> Self {
         let fem = FemModel::assemble(model, mesh, RingState::Free);
@@ -53,18 +70,17 @@ impl<'m> FrequencyResponse<'m> {
         for (k, &i) in free.iter().enumerate() {
             free_index[i] = Some(k);
         }
-        FrequencyResponse {
+        FemResponse {
             model,
             fem,
             free,
             free_index,
         }
     }
+}
 
-    /// Complex amplitude of `sensor` for a unit torque (1 N m) at `input`, at `omega_rad_s`,
-    /// with viscous coefficient `damper_d[j]` (N m s/rad) in damper `j`. Units: N m per N m
-    /// for torque sensors, rad/(N m) for angle, rad/s/(N m) for speed.
-    pub fn response(
+impl Response for FemResponse<'_> {
+    fn response(
         &self,
         input: StationId,
         sensor: &SensorKind,

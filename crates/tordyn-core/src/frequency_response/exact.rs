@@ -1,0 +1,101 @@
+//! Exact frequency response of the hybrid model: the assembled complex dynamic stiffness
+//! `D(omega) Theta = T` over the stations (paper eq. 3.1 with Voigt and external damping),
+//! damper rings condensed as impedances; no modal truncation. The reference for the modal
+//! model.
+
+use num_complex::Complex64;
+
+use super::{ring_impedance, FrfError, Response};
+use crate::assembly::chain::solve_tridiagonal;
+use crate::assembly::{HybridModel, RingState};
+use crate::model::{ElementId, Model, SensorKind, StationId};
+
+/// Exact frequency response up to a highest frequency (segments are cut into exact pieces
+/// without clamped poles below it, which keeps the solve well conditioned).
+pub struct ExactResponse<'m> {
+    hybrid: HybridModel<'m>,
+}
+
+impl<'m> ExactResponse<'m> {
+    /// Evaluator valid (well conditioned) up to `omega_max_rad_s`; exact at any frequency.
+    pub fn new(model: &'m Model, omega_max_rad_s: f64) -> Self {
+        ExactResponse {
+            hybrid: HybridModel::resolving(model, RingState::Free, omega_max_rad_s),
+        }
+    }
+}
+
+impl Response for ExactResponse<'_> {
+    fn response(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        damper_d: &[f64],
+        omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError> {
+        let h = &self.hybrid;
+        let model = h.model;
+        if damper_d.len() != model.dampers.len() {
+            return Err(FrfError::DamperCount {
+                expected: model.dampers.len(),
+                found: damper_d.len(),
+            });
+        }
+        let Some(input_dof) = h.dof[h.station_node[input]] else {
+            return Err(FrfError::FixedInput(model.stations[input].name.clone()));
+        };
+        let w = omega_rad_s;
+        let mut extra = vec![Complex64::default(); model.stations.len()];
+        for (damper, &d) in model.dampers.iter().zip(damper_d) {
+            extra[damper.station] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
+        }
+        let (diag, off) = h.dynamic_stiffness(w, true, &extra);
+        let mut rhs = vec![Complex64::default(); h.len()];
+        rhs[input_dof] = Complex64::new(1.0, 0.0);
+        let frequency_hz = crate::units::rad_s_to_hz(w);
+        let x = solve_tridiagonal(&off, &diag, &off, &rhs)
+            .ok_or(FrfError::Singular { frequency_hz })?;
+        let node = |i: usize| h.dof[i].map_or(Complex64::default(), |k| x[k]);
+        Ok(match *sensor {
+            SensorKind::Torque {
+                element,
+                position_m,
+            } => {
+                let link = model.link_of(element);
+                let k = link.left;
+                let sign = if link.reversed { -1.0 } else { 1.0 };
+                match element {
+                    ElementId::Coupling(i) => {
+                        let c = &model.couplings[i];
+                        let z = Complex64::new(c.stiffness_nm_per_rad, w * c.damping_nms_per_rad);
+                        z * (node(h.station_node[k + 1]) - node(h.station_node[k])) * sign
+                    }
+                    ElementId::Shaft(i) => {
+                        // T = G* J_E V'(x) with V = Theta_0 cos(kappa x) + C sin(kappa x) fixed
+                        // by the piece that holds x.
+                        let s = &model.shafts[i];
+                        let x_chain = if link.reversed {
+                            s.length_m - position_m
+                        } else {
+                            position_m
+                        };
+                        let hl = h.piece_length_m(k);
+                        let piece = ((x_chain / hl).floor() as usize).min(h.pieces[k] - 1);
+                        let n0 = h.station_node[k] + piece;
+                        let (a, b) = (node(n0), node(n0 + 1));
+                        let kappa = s.wavenumber(w, true);
+                        let kh = kappa * hl;
+                        let c = (b - a * kh.cos()) / kh.sin();
+                        let xi = kappa * (x_chain - piece as f64 * hl);
+                        let slope = kappa * (c * xi.cos() - a * xi.sin());
+                        let g_star = Complex64::new(1.0, w * s.retardation_time_s)
+                            * s.torsional_rigidity_nm2();
+                        g_star * slope * sign
+                    }
+                }
+            }
+            SensorKind::Angle { station } => node(h.station_node[station]),
+            SensorKind::Speed { station } => node(h.station_node[station]) * Complex64::new(0.0, w),
+        })
+    }
+}

@@ -1,0 +1,190 @@
+//! The modal model of the hybrid train (paper eqs. 3.3-3.4): N analytic modes plus one
+//! coordinate per damper ring,
+//!
+//! `M_0 r'' + (D_0 + D_C(d)) r' + K_0 r = F(t)`,
+//!
+//! with `M_0 = diag(gamma_m^2, J_j)`, `K_0 = diag(gamma_m^2 omega_m^2, 0)`, `D_0` the
+//! projection of the Voigt, external, coupling and rigid-body damping on the modes (diagonal
+//! when the damping is proportional, full otherwise) and `D_C` the dampers' coupling matrix:
+//! damper j at station s adds `d_j u u^T` with `u = (V_1(x_s), ..., V_N(x_s), -e_j)`.
+//! The frequency-response and time-domain analyses use it through this API.
+
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use num_complex::Complex64;
+
+use crate::assembly::{HybridModel, RingState};
+use crate::frequency_response::{FrfError, Response};
+use crate::model::{ElementId, Model, SensorKind, StationId};
+
+use super::exact::{exact_modes, modal_forms, ExactError, ExactMode};
+
+/// Modal model of eq. (3.4).
+#[derive(Debug, Clone)]
+pub struct ModalModel<'m> {
+    pub model: &'m Model,
+    hybrid: HybridModel<'m>,
+    /// The modes kept (rigid mode first when the train is free).
+    pub modes: Vec<ExactMode>,
+    /// `D_0`, N x N, N m s/rad (in modal coordinates).
+    pub structural_damping: Vec<Vec<f64>>,
+}
+
+impl<'m> ModalModel<'m> {
+    /// The `count` lowest modes.
+    pub fn with_modes(model: &'m Model, count: usize) -> Result<Self, ExactError> {
+        let hybrid = HybridModel::new(model, RingState::Free);
+        let modes = exact_modes(&hybrid, count)?.modes;
+        let structural_damping = modes
+            .iter()
+            .map(|a| {
+                modes
+                    .iter()
+                    .map(|b| modal_forms(&hybrid, a, b).damping)
+                    .collect()
+            })
+            .collect();
+        Ok(ModalModel {
+            model,
+            hybrid,
+            modes,
+            structural_damping,
+        })
+    }
+
+    /// Every mode below `factor` times `f_max_hz` (the paper's choice: 1.5), at least `minimum`.
+    pub fn for_band(
+        model: &'m Model,
+        f_max_hz: f64,
+        factor: f64,
+        minimum: usize,
+    ) -> Result<Self, ExactError> {
+        let hybrid = HybridModel::resolving(
+            model,
+            RingState::Free,
+            crate::units::hz_to_rad_s(factor * f_max_hz),
+        );
+        let below = hybrid.natural_frequencies_below(crate::units::hz_to_rad_s(factor * f_max_hz));
+        Self::with_modes(model, below.max(minimum))
+    }
+
+    /// Number of modal coordinates N.
+    pub fn mode_count(&self) -> usize {
+        self.modes.len()
+    }
+
+    /// Size N + R of eq. (3.4) (R damper rings).
+    pub fn size(&self) -> usize {
+        self.modes.len() + self.model.dampers.len()
+    }
+
+    /// `(M, D, K)` of eq. (3.4) as dense row-major (N+R)^2 matrices for viscous damper
+    /// coefficients `damper_d` (N m s/rad, one per damper).
+    pub fn matrices(&self, damper_d: &[f64]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+        let n = self.modes.len();
+        let size = self.size();
+        let mut m = vec![vec![0.0; size]; size];
+        let mut d = vec![vec![0.0; size]; size];
+        let mut k = vec![vec![0.0; size]; size];
+        for (i, mode) in self.modes.iter().enumerate() {
+            m[i][i] = mode.modal_inertia_kg_m2;
+            k[i][i] = mode.modal_inertia_kg_m2 * mode.omega_rad_s * mode.omega_rad_s;
+            d[i][..n].copy_from_slice(&self.structural_damping[i]);
+        }
+        for (j, (damper, &dj)) in self.model.dampers.iter().zip(damper_d).enumerate() {
+            m[n + j][n + j] = damper.ring_inertia_kg_m2;
+            let mut u: Vec<f64> = self
+                .modes
+                .iter()
+                .map(|md| md.station_angle[damper.station])
+                .collect();
+            u.resize(size, 0.0);
+            u[n + j] = -1.0;
+            for a in 0..size {
+                for b in 0..size {
+                    d[a][b] += dj * u[a] * u[b];
+                }
+            }
+        }
+        (m, d, k)
+    }
+
+    /// Generalized force of a unit torque at `station`: `Q_m = V_m(x_s)` (rings: 0).
+    pub fn excitation(&self, station: StationId) -> Vec<f64> {
+        let mut f: Vec<f64> = self
+            .modes
+            .iter()
+            .map(|m| m.station_angle[station])
+            .collect();
+        f.resize(self.size(), 0.0);
+        f
+    }
+
+    /// Output row: the sensor reading is `row . r` for complex amplitudes r at `omega_rad_s`.
+    /// Torque: `sum_m G J_E V_m'(x) (1 + i omega tau) xi_m` (shaft) or `(k + i omega d) dV_m`.
+    pub fn sensor_row(&self, sensor: &SensorKind, omega_rad_s: f64) -> Vec<Complex64> {
+        let w = omega_rad_s;
+        let mut row: Vec<Complex64> = self
+            .modes
+            .iter()
+            .map(|m| match *sensor {
+                SensorKind::Torque {
+                    element,
+                    position_m,
+                } => {
+                    let elastic = super::hybrid::modal_torque(&self.hybrid, m, element, position_m);
+                    let factor = match element {
+                        ElementId::Shaft(i) => {
+                            Complex64::new(1.0, w * self.model.shafts[i].retardation_time_s)
+                        }
+                        ElementId::Coupling(i) => {
+                            let c = &self.model.couplings[i];
+                            Complex64::new(1.0, w * c.damping_nms_per_rad / c.stiffness_nm_per_rad)
+                        }
+                    };
+                    factor * elastic
+                }
+                SensorKind::Angle { station } => Complex64::new(m.station_angle[station], 0.0),
+                SensorKind::Speed { station } => Complex64::new(0.0, w * m.station_angle[station]),
+            })
+            .collect();
+        row.resize(self.size(), Complex64::default());
+        row
+    }
+}
+
+impl Response for ModalModel<'_> {
+    fn response(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        damper_d: &[f64],
+        omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError> {
+        let model = self.model;
+        if damper_d.len() != model.dampers.len() {
+            return Err(FrfError::DamperCount {
+                expected: model.dampers.len(),
+                found: damper_d.len(),
+            });
+        }
+        let w = omega_rad_s;
+        let (m, d, k) = self.matrices(damper_d);
+        let size = self.size();
+        let a = Mat::<Complex64>::from_fn(size, size, |i, j| {
+            Complex64::new(k[i][j] - w * w * m[i][j], w * d[i][j])
+        });
+        let f = self.excitation(input);
+        let b = Mat::<Complex64>::from_fn(size, 1, |i, _| Complex64::new(f[i], 0.0));
+        let r = a.partial_piv_lu().solve(&b);
+        let row = self.sensor_row(sensor, w);
+        let out: Complex64 = (0..size).map(|i| row[i] * r[(i, 0)]).sum();
+        if out.re.is_finite() && out.im.is_finite() {
+            Ok(out)
+        } else {
+            Err(FrfError::Singular {
+                frequency_hz: crate::units::rad_s_to_hz(w),
+            })
+        }
+    }
+}
