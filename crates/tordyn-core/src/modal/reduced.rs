@@ -19,6 +19,17 @@ use crate::model::{ElementId, Model, SensorKind, StationId};
 
 use super::exact::{exact_modes, modal_forms, ExactError, ExactMode};
 
+/// Dense matrices of eq. (3.4), row-major, size N + R.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModalMatrices {
+    /// M_0: modal inertias and ring inertias, kg m^2.
+    pub mass: Vec<Vec<f64>>,
+    /// D_0 + D_C, N m s/rad.
+    pub damping: Vec<Vec<f64>>,
+    /// K_0, N m/rad.
+    pub stiffness: Vec<Vec<f64>>,
+}
+
 /// Modal model of eq. (3.4).
 #[derive(Debug, Clone)]
 pub struct ModalModel<'m> {
@@ -78,9 +89,9 @@ impl<'m> ModalModel<'m> {
         self.modes.len() + self.model.dampers.len()
     }
 
-    /// `(M, D, K)` of eq. (3.4) as dense row-major (N+R)^2 matrices for viscous damper
-    /// coefficients `damper_d` (N m s/rad, one per damper).
-    pub fn matrices(&self, damper_d: &[f64]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    /// Matrices of eq. (3.4) for viscous damper coefficients `damper_d` (N m s/rad, one per
+    /// damper).
+    pub fn matrices(&self, damper_d: &[f64]) -> ModalMatrices {
         let n = self.modes.len();
         let size = self.size();
         let mut m = vec![vec![0.0; size]; size];
@@ -106,7 +117,7 @@ impl<'m> ModalModel<'m> {
                 }
             }
         }
-        (m, d, k)
+        ModalMatrices { mass: m, damping: d, stiffness: k }
     }
 
     /// Generalized force of a unit torque at `station`: `Q_m = V_m(x_s)` (rings: 0).
@@ -169,7 +180,7 @@ impl Response for ModalModel<'_> {
             });
         }
         let w = omega_rad_s;
-        let (m, d, k) = self.matrices(damper_d);
+        let ModalMatrices { mass: m, damping: d, stiffness: k } = self.matrices(damper_d);
         let size = self.size();
         let a = Mat::<Complex64>::from_fn(size, size, |i, j| {
             Complex64::new(k[i][j] - w * w * m[i][j], w * d[i][j])
