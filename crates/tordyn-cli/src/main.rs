@@ -28,6 +28,10 @@ enum Command {
     },
     /// Natural frequencies, mode shapes, modal energies and damping ratios.
     Modes(commands::modes::ModesArgs),
+    /// Hybrid (exact) against FEM natural frequencies, with the FEM error against mesh density.
+    Compare(commands::compare::CompareArgs),
+    /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
+    Tune(commands::tune::TuneArgs),
 }
 
 /// Damper-ring state for the undamped problem.
@@ -38,6 +42,16 @@ pub enum Rings {
     Free,
     /// Rings stuck to their stations: ring inertia added (lock-up).
     Locked,
+}
+
+impl Rings {
+    /// The library's ring state.
+    pub fn core(self) -> tordyn_core::assembly::RingState {
+        match self {
+            Rings::Free => tordyn_core::assembly::RingState::Free,
+            Rings::Locked => tordyn_core::assembly::RingState::Locked,
+        }
+    }
 }
 
 /// Structural model of the train.
@@ -77,6 +91,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Check { model } => commands::check::run(&model),
         Command::Modes(args) => commands::modes::run(&args),
+        Command::Compare(args) => commands::compare::run(&args),
+        Command::Tune(args) => commands::tune::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -153,3 +153,94 @@ fn missing_file_and_bad_arguments_exit_2() {
     let out = tordyn(&["modes", &lab_rig(), "--count", "0"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn modes_hybrid_matches_fem_on_the_lab_rig() {
+    let out = tordyn(&[
+        "modes",
+        &lab_rig(),
+        "--json",
+        "--count",
+        "3",
+        "--model",
+        "hybrid",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["structural_model"], "hybrid");
+    let f = v["modes"][2]["frequency_hz"].as_f64().unwrap();
+    assert!((f - 112.7).abs() < 0.5635, "{f}");
+}
+
+#[test]
+fn compare_writes_table_json_and_convergence_plot() {
+    let dir = scratch("compare");
+    let out = tordyn(&["compare", &lab_rig(), "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("compare.json")).unwrap()).unwrap();
+    for p in v["observed_order"].as_array().unwrap() {
+        let p = p.as_f64().unwrap();
+        assert!((1.9..=2.1).contains(&p), "order {p}");
+    }
+    let rel = v["modes"][1]["relative_difference"].as_f64().unwrap();
+    assert!(rel > 0.0 && rel < 1e-6, "{rel}");
+    let svg = std::fs::read_to_string(dir.join("compare.svg")).unwrap();
+    assert!(svg.contains("Finite elements per shaft segment"));
+}
+
+#[test]
+fn tune_writes_a_model_that_keeps_comments_and_meets_the_targets() {
+    let dir = scratch("tune");
+    let detuned = dir.join("detuned.toml");
+    let text = std::fs::read_to_string(lab_rig()).unwrap().replacen(
+        "stiffness_nm_per_rad = 1223.0",
+        "stiffness_nm_per_rad = 1400.0",
+        1,
+    );
+    std::fs::write(&detuned, &text).unwrap();
+    let tuned = dir.join("tuned.toml");
+    let out = tordyn(&[
+        "tune",
+        detuned.to_str().unwrap(),
+        "--target",
+        "54.4,112.7",
+        "--write",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let written = std::fs::read_to_string(&tuned).unwrap();
+    assert!(
+        written.contains("# LORD RD-2087-01 as identified by Gorczyca & Rosol (2011)"),
+        "comments must survive"
+    );
+    let out = tordyn(&[
+        "modes",
+        tuned.to_str().unwrap(),
+        "--json",
+        "--count",
+        "3",
+        "--model",
+        "hybrid",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (i, want) in [(1, 54.4), (2, 112.7)] {
+        let f = v["modes"][i]["frequency_hz"].as_f64().unwrap();
+        assert!(((f - want) / want).abs() < 1e-4, "{f} vs {want}");
+    }
+    let out = tordyn(&["tune", &lab_rig(), "--target", "100,101"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot reach the targets"));
+}

@@ -30,12 +30,15 @@ pub struct ShaftSegment {
     pub external_damping_nms_per_rad_m: f64,
     /// Operating temperature, deg C, when the material's G depends on it.
     pub temperature_c: Option<f64>,
+    /// Tuning factor on the torsional rigidity G J_E (model tuning after Laschet 1988, paper
+    /// sec. 5); 1 for an untuned segment. Leaves the inertia unchanged.
+    pub stiffness_factor: f64,
 }
 
 impl ShaftSegment {
-    /// Torsional rigidity G J_E, N m^2/rad.
+    /// Torsional rigidity G J_E (times the tuning factor), N m^2/rad.
     pub fn torsional_rigidity_nm2(&self) -> f64 {
-        self.shear_modulus_pa * self.polar_moment_m4
+        self.stiffness_factor * self.shear_modulus_pa * self.polar_moment_m4
     }
 
     /// Inertia per unit length rho (J_E + J_I), kg m^2/m.
@@ -217,6 +220,7 @@ mod tests {
             retardation_time_s: 1e-4,
             external_damping_nms_per_rad_m: 0.5,
             temperature_c: None,
+            stiffness_factor: 1.0,
         }
     }
 

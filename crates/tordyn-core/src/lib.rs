@@ -23,6 +23,7 @@ pub mod frequency_response;
 pub mod modal;
 pub mod model;
 pub mod numeric;
+pub mod tune;
 pub mod units;
 
 pub use model::{parse_model, Model, ModelError};

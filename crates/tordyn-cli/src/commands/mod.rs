@@ -1,7 +1,9 @@
 //! One module per command.
 
 pub mod check;
+pub mod compare;
 pub mod modes;
+pub mod tune;
 
 use std::path::Path;
 

@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use tordyn_core::assembly::RingState;
 use tordyn_core::modal::{analyze_modes, ModalAnalysis, ModeOptions};
 use tordyn_core::Model;
 
@@ -41,10 +40,7 @@ pub fn run(args: &ModesArgs) -> anyhow::Result<()> {
     let options = ModeOptions {
         structure: args.structure.core(),
         count: args.count,
-        rings: match args.rings {
-            Rings::Free => RingState::Free,
-            Rings::Locked => RingState::Locked,
-        },
+        rings: args.rings.core(),
         ..ModeOptions::default()
     };
     let modal = analyze_modes(&model, &options).context("modal analysis failed")?;

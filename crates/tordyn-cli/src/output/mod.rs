@@ -38,7 +38,23 @@ pub fn write_all(dir: &Path, files: &[OutputFile]) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn csv_string(
+/// Write one file atomically (temporary name, then rename).
+pub fn write_all_to(path: &Path, contents: &str) -> anyhow::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .context("output path has no file name")?
+        .to_string_lossy();
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let tmp = dir.join(format!(".{name}.partial"));
+    std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+pub fn csv_string(
     write: impl FnOnce(&mut csv::Writer<Vec<u8>>) -> csv::Result<()>,
 ) -> anyhow::Result<String> {
     let mut w = csv::Writer::from_writer(Vec::new());

@@ -228,6 +228,12 @@ pub fn exact_modes(hybrid: &HybridModel, count: usize) -> Result<ExactModes, Exa
         return Err(ExactError::NoFreedom);
     }
     let rigid = usize::from(!hybrid.is_grounded());
+    // Without continuous segments the train has exactly one mode per free station.
+    let count = if hybrid.model.shafts.is_empty() {
+        count.min(hybrid.len())
+    } else {
+        count
+    };
     // Upper bound: double until the count, on a model cut to resolve that band, reaches `count`.
     let mut hi = 2.0 * std::f64::consts::PI;
     let mut evaluations = 0;

@@ -117,7 +117,11 @@ impl<'m> ModalModel<'m> {
                 }
             }
         }
-        ModalMatrices { mass: m, damping: d, stiffness: k }
+        ModalMatrices {
+            mass: m,
+            damping: d,
+            stiffness: k,
+        }
     }
 
     /// Generalized force of a unit torque at `station`: `Q_m = V_m(x_s)` (rings: 0).
@@ -180,7 +184,11 @@ impl Response for ModalModel<'_> {
             });
         }
         let w = omega_rad_s;
-        let ModalMatrices { mass: m, damping: d, stiffness: k } = self.matrices(damper_d);
+        let ModalMatrices {
+            mass: m,
+            damping: d,
+            stiffness: k,
+        } = self.matrices(damper_d);
         let size = self.size();
         let a = Mat::<Complex64>::from_fn(size, size, |i, j| {
             Complex64::new(k[i][j] - w * w * m[i][j], w * d[i][j])

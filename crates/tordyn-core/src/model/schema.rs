@@ -95,6 +95,7 @@ pub struct RawShaft {
     pub temperature_c: Option<S<f64>>,
     pub retardation_time_s: Option<S<f64>>,
     pub external_damping_nms_per_rad_m: Option<S<f64>>,
+    pub stiffness_factor: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -121,6 +121,10 @@ impl Validator<'_> {
                 r.external_damping_nms_per_rad_m.as_ref(),
             )?,
             temperature_c,
+            stiffness_factor: match &r.stiffness_factor {
+                Some(f) => self.positive(&format!("shaft `{name}`: stiffness_factor"), f)?,
+                None => 1.0,
+            },
         })
     }
 
