@@ -18,6 +18,8 @@
 //! fields whose names end in `_hz`.
 
 pub mod assembly;
+pub mod control;
+pub mod damper;
 pub mod element;
 pub mod frequency_response;
 pub mod modal;

@@ -39,8 +39,10 @@ pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: 
 
 pub mod exact;
 
+pub mod surface;
+
 /// Complex amplitude of a sensor per unit harmonic torque at a station.
-pub trait Response {
+pub trait Response: Send + Sync {
     /// Response of `sensor` to a unit torque (1 N m) at `input`, at `omega_rad_s`, with viscous
     /// coefficient `damper_d[j]` (N m s/rad) in damper `j`. Units: N m per N m for torque
     /// sensors, rad/(N m) for angle, rad/s/(N m) for speed.
@@ -51,6 +53,50 @@ pub trait Response {
         damper_d: &[f64],
         omega_rad_s: f64,
     ) -> Result<Complex64, FrfError>;
+}
+
+/// Which computation of the frequency response.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Path {
+    /// FEM model (eq. 3.5) on the model file's mesh.
+    #[default]
+    Fem,
+    /// Hybrid model, exact dynamic stiffness (no truncation).
+    Exact,
+    /// Hybrid modal model (eq. 3.4), modes below 1.5 f_max, at least 6.
+    Modal,
+}
+
+impl Path {
+    /// Name as on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Path::Fem => "fem",
+            Path::Exact => "hybrid-exact",
+            Path::Modal => "hybrid-modal",
+        }
+    }
+}
+
+/// The evaluator of `path` for frequencies up to `f_max_hz`.
+pub fn evaluator<'m>(
+    model: &'m Model,
+    path: Path,
+    f_max_hz: f64,
+) -> Result<Box<dyn Response + 'm>, crate::modal::exact::ExactError> {
+    Ok(match path {
+        Path::Fem => Box::new(FemResponse::new(model, &model.mesh)),
+        Path::Exact => Box::new(exact::ExactResponse::new(
+            model,
+            crate::units::hz_to_rad_s(f_max_hz.max(1.0)),
+        )),
+        Path::Modal => Box::new(crate::modal::reduced::ModalModel::for_band(
+            model,
+            f_max_hz.max(1.0),
+            1.5,
+            6,
+        )?),
+    })
 }
 
 /// FEM frequency response for one mesh.

@@ -85,6 +85,10 @@ pub struct Damper {
     pub ring_inertia_kg_m2: f64,
     /// Index into [`Model::characteristics`].
     pub characteristic: usize,
+    /// Torque law of the fluid coupling (default: exact Bingham, eq. 2.1).
+    pub law: crate::damper::TorqueLaw,
+    /// Coil current lag (time-domain work).
+    pub coil: crate::damper::CoilLag,
 }
 
 /// What drives a motor station. Park's-equation machines come with the motor issue.

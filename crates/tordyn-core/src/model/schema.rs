@@ -137,6 +137,19 @@ pub struct RawDamper {
     pub station: S<String>,
     pub ring_inertia_kg_m2: S<f64>,
     pub characteristic: S<String>,
+    pub law: Option<S<String>>,
+    pub regularization_speed_rad_s: Option<S<f64>>,
+    pub bouc_wen: Option<S<RawBoucWen>>,
+    pub coil_time_constant_s: Option<S<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBoucWen {
+    pub a: f64,
+    pub beta: f64,
+    pub gamma: f64,
+    pub n: f64,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1,10 +1,69 @@
 //! Validation of single items: mesh settings, shaft segments, materials, current tables.
 
 use super::*;
+use crate::damper::{BoucWen, TorqueLaw};
 use crate::element::{tube_polar_moment_m4, ShaftSegment};
+use crate::model::schema::RawDamper;
 use crate::model::{MassFormulation, MeshSettings};
 
 impl Validator<'_> {
+    /// The torque law of a damper: `bingham` (default), `tanh` or `bouc-wen` with its keys.
+    pub(super) fn damper_law(&self, r: &RawDamper) -> Res<TorqueLaw> {
+        let name = r.name.get_ref();
+        let law = r.law.as_ref().map_or("bingham", |l| l.get_ref().as_str());
+        match law {
+            "bingham" => Ok(TorqueLaw::Bingham),
+            "tanh" => {
+                let Some(eps) = &r.regularization_speed_rad_s else {
+                    return Err(self.err(
+                        Kind::Missing,
+                        r.name.span(),
+                        format!(
+                            "damper `{name}` with law = \"tanh\" needs regularization_speed_rad_s"
+                        ),
+                        "regularization_speed_rad_s = <slip speed scale, rad/s, > 0>",
+                    ));
+                };
+                Ok(TorqueLaw::Tanh {
+                    regularization_speed_rad_s: self.positive("regularization_speed_rad_s", eps)?,
+                })
+            }
+            "bouc-wen" => {
+                let Some(bw) = &r.bouc_wen else {
+                    return Err(self.err(
+                        Kind::Missing,
+                        r.name.span(),
+                        format!("damper `{name}` with law = \"bouc-wen\" needs a bouc_wen table"),
+                        "bouc_wen = { a = .., beta = .., gamma = .., n = .. }",
+                    ));
+                };
+                let p = bw.get_ref();
+                if !(p.a > 0.0
+                    && p.beta + p.gamma > 0.0
+                    && p.n >= 1.0
+                    && [p.a, p.beta, p.gamma, p.n].iter().all(|v| v.is_finite()))
+                {
+                    return Err(self.err(Kind::OutOfRange, bw.span(), format!("damper `{name}`: Bouc-Wen parameters a = {}, beta = {}, gamma = {}, n = {}", p.a, p.beta, p.gamma, p.n), "a > 0, beta + gamma > 0, n >= 1"));
+                }
+                Ok(TorqueLaw::BoucWen(BoucWen {
+                    a: p.a,
+                    beta: p.beta,
+                    gamma: p.gamma,
+                    n: p.n,
+                }))
+            }
+            other => {
+                let span = r.law.as_ref().map_or(r.name.span(), |l| l.span());
+                Err(self.err(
+                    Kind::OutOfRange,
+                    span,
+                    format!("unknown damper law `{other}`"),
+                    "`bingham`, `tanh`, `bouc-wen`",
+                ))
+            }
+        }
+    }
+
     pub(super) fn mesh(&self, raw: Option<&S<RawMesh>>) -> Res<MeshSettings> {
         let mut mesh = MeshSettings::default();
         let Some(raw) = raw else { return Ok(mesh) };

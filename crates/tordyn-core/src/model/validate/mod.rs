@@ -311,6 +311,11 @@ impl Validator<'_> {
                     &characteristics_idx,
                     &r.characteristic,
                 )?,
+                law: self.damper_law(r)?,
+                coil: crate::damper::CoilLag {
+                    time_constant_s: self
+                        .non_negative("coil_time_constant_s", r.coil_time_constant_s.as_ref())?,
+                },
             });
         }
         let mut motors = Vec::new();

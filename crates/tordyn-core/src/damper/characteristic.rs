@@ -1,0 +1,219 @@
+//! Current characteristic of an MR damper (paper Fig. 4): friction torque M_F(i) and viscous
+//! coefficient d(i) by monotone piecewise-linear interpolation of the file's table, with
+//! extrapolation only where the file allows it, and flagged.
+//!
+//! Piecewise linear is the monotone interpolant with no overshoot between points: a
+//! quadratic through the paper's three d points dips below d(0) (physics-notes §3).
+
+use serde::Serialize;
+
+use crate::model::CurrentCharacteristic;
+
+/// A value read off a characteristic, with whether it needed extrapolation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Interpolated {
+    pub value: f64,
+    /// True when the current lies beyond the table (allowed by `extrapolate = true`).
+    pub extrapolated: bool,
+}
+
+/// Why a characteristic could not be evaluated or inverted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CharacteristicError {
+    #[error("current {current_a} A lies outside the table of `{name}` ({min_a} to {max_a} A) and the file does not allow extrapolation")]
+    OutOfTable {
+        name: String,
+        current_a: f64,
+        min_a: f64,
+        max_a: f64,
+    },
+    #[error("d = {d_nms_per_rad} N m s/rad lies outside what `{name}` can realize ({min} to {max} N m s/rad)")]
+    Unrealizable {
+        name: String,
+        d_nms_per_rad: f64,
+        min: f64,
+        max: f64,
+    },
+}
+
+/// Evaluation of a [`CurrentCharacteristic`].
+#[derive(Debug, Clone, Copy)]
+pub struct Characteristic<'a> {
+    pub table: &'a CurrentCharacteristic,
+}
+
+/// Highest current reached by extrapolation when inverting d(i), A (the admissible limit of
+/// the paper's damper is 1.5 A; beyond twice the table the line is meaningless).
+const EXTRAPOLATION_LIMIT: f64 = 2.0;
+
+impl<'a> Characteristic<'a> {
+    pub fn new(table: &'a CurrentCharacteristic) -> Self {
+        Characteristic { table }
+    }
+
+    fn eval(&self, ys: &[f64], current_a: f64) -> Result<Interpolated, CharacteristicError> {
+        let xs = &self.table.current_a;
+        let (lo, hi) = (xs[0], xs[xs.len() - 1]);
+        let outside = current_a < lo || current_a > hi;
+        if outside && !self.table.extrapolate {
+            return Err(CharacteristicError::OutOfTable {
+                name: self.table.name.clone(),
+                current_a,
+                min_a: lo,
+                max_a: hi,
+            });
+        }
+        if xs.len() == 1 {
+            return Ok(Interpolated {
+                value: ys[0],
+                extrapolated: outside,
+            });
+        }
+        let i = match xs.iter().position(|&x| x >= current_a) {
+            Some(0) => 0,
+            Some(i) => i - 1,
+            None => xs.len() - 2,
+        };
+        let t = (current_a - xs[i]) / (xs[i + 1] - xs[i]);
+        // Below the table extrapolation would run to negative values: hold the first point.
+        let value = if current_a < lo {
+            ys[0]
+        } else {
+            (ys[i] + t * (ys[i + 1] - ys[i])).max(0.0)
+        };
+        Ok(Interpolated {
+            value,
+            extrapolated: outside,
+        })
+    }
+
+    /// Friction torque M_F(i), N m.
+    pub fn friction_torque_nm(&self, current_a: f64) -> Result<Interpolated, CharacteristicError> {
+        self.eval(&self.table.friction_torque_nm, current_a)
+    }
+
+    /// Viscous coefficient d(i), N m s/rad.
+    pub fn viscous_damping_nms_per_rad(
+        &self,
+        current_a: f64,
+    ) -> Result<Interpolated, CharacteristicError> {
+        self.eval(&self.table.viscous_damping_nms_per_rad, current_a)
+    }
+
+    /// The current realizing `d` (inverse of d(i), the lowest such current on a flat part).
+    pub fn current_for_damping(
+        &self,
+        d_nms_per_rad: f64,
+    ) -> Result<Interpolated, CharacteristicError> {
+        let xs = &self.table.current_a;
+        let ys = &self.table.viscous_damping_nms_per_rad;
+        let top = if self.table.extrapolate {
+            EXTRAPOLATION_LIMIT * xs[xs.len() - 1]
+        } else {
+            xs[xs.len() - 1]
+        };
+        let d_top = self
+            .viscous_damping_nms_per_rad(top)
+            .map(|v| v.value)
+            .unwrap_or(ys[ys.len() - 1]);
+        let unrealizable = || CharacteristicError::Unrealizable {
+            name: self.table.name.clone(),
+            d_nms_per_rad,
+            min: ys[0],
+            max: d_top,
+        };
+        if d_nms_per_rad < ys[0] || d_nms_per_rad > d_top {
+            return Err(unrealizable());
+        }
+        let mut grid: Vec<f64> = xs.clone();
+        if top > xs[xs.len() - 1] {
+            grid.push(top);
+        }
+        let at = |i: f64| {
+            self.viscous_damping_nms_per_rad(i)
+                .map(|v| v.value)
+                .unwrap_or(f64::NAN)
+        };
+        for w in grid.windows(2) {
+            let (d0, d1) = (at(w[0]), at(w[1]));
+            if d_nms_per_rad >= d0 && d_nms_per_rad <= d1 {
+                let t = if d1 > d0 {
+                    (d_nms_per_rad - d0) / (d1 - d0)
+                } else {
+                    0.0
+                };
+                let current = w[0] + t * (w[1] - w[0]);
+                return Ok(Interpolated {
+                    value: current,
+                    extrapolated: current > xs[xs.len() - 1],
+                });
+            }
+        }
+        Err(unrealizable())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rd_2087(extrapolate: bool) -> CurrentCharacteristic {
+        CurrentCharacteristic {
+            name: "RD-2087-01".into(),
+            current_a: vec![0.0, 0.5, 1.0],
+            friction_torque_nm: vec![0.02, 0.23, 0.40],
+            viscous_damping_nms_per_rad: vec![0.2, 0.25, 1.3],
+            extrapolate,
+        }
+    }
+
+    #[test]
+    fn table_points_are_reproduced_and_interpolation_is_monotone() {
+        let t = rd_2087(false);
+        let c = Characteristic::new(&t);
+        assert_eq!(c.viscous_damping_nms_per_rad(0.5).unwrap().value, 0.25);
+        assert_eq!(c.friction_torque_nm(1.0).unwrap().value, 0.40);
+        let mut last = 0.0;
+        for k in 0..=100 {
+            let d = c.viscous_damping_nms_per_rad(k as f64 * 0.01).unwrap();
+            assert!(d.value >= last && !d.extrapolated);
+            assert!(d.value >= 0.2, "never below d(0), unlike a quadratic fit");
+            last = d.value;
+        }
+    }
+
+    #[test]
+    fn extrapolation_only_where_allowed_and_flagged() {
+        let strict = rd_2087(false);
+        assert!(matches!(
+            Characteristic::new(&strict).viscous_damping_nms_per_rad(1.5),
+            Err(CharacteristicError::OutOfTable { .. })
+        ));
+        let loose = rd_2087(true);
+        let d = Characteristic::new(&loose)
+            .viscous_damping_nms_per_rad(1.5)
+            .unwrap();
+        assert!(d.extrapolated);
+        assert!((d.value - (1.3 + 0.5 * (1.3 - 0.25) / 0.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn current_for_damping_inverts_d_of_i() {
+        let t = rd_2087(true);
+        let c = Characteristic::new(&t);
+        for i in [0.1, 0.5, 0.77, 1.0, 1.4] {
+            let d = c.viscous_damping_nms_per_rad(i).unwrap().value;
+            let back = c.current_for_damping(d).unwrap();
+            assert!(
+                (back.value - i).abs() < 1e-12,
+                "{i} -> {d} -> {}",
+                back.value
+            );
+            assert_eq!(back.extrapolated, i > 1.0);
+        }
+        assert!(matches!(
+            c.current_for_damping(0.1),
+            Err(CharacteristicError::Unrealizable { .. })
+        ));
+    }
+}

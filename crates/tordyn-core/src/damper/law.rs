@@ -1,0 +1,183 @@
+//! Torque laws of the fluid coupling between shaft and ring, and the coil's current lag.
+
+use serde::Serialize;
+
+/// Parameters of the Bouc-Wen hysteresis (Spencer et al. 1997, "Phenomenological model for
+/// magnetorheological dampers", in rotary form): `M = -(d dOmega + alpha z)`,
+/// `z' = -gamma |dOmega| z |z|^(n-1) - beta dOmega |z|^n + A dOmega`. The hysteretic part
+/// saturates at `alpha z_max` with `z_max = (A / (beta + gamma))^(1/n)`; tordyn sets
+/// `alpha = M_F(i) / z_max` so that the plateau equals the table's friction torque.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BoucWen {
+    /// A, dimensionless.
+    pub a: f64,
+    /// beta, 1/rad^n.
+    pub beta: f64,
+    /// gamma, 1/rad^n.
+    pub gamma: f64,
+    /// n, dimensionless exponent >= 1.
+    pub n: f64,
+}
+
+impl BoucWen {
+    /// Saturation value of the evolutionary variable z, rad.
+    pub fn z_max(&self) -> f64 {
+        (self.a / (self.beta + self.gamma)).powf(1.0 / self.n)
+    }
+
+    /// `dz/dt` for slip speed `slip_rad_s`.
+    pub fn z_rate(&self, z: f64, slip_rad_s: f64) -> f64 {
+        let az = z.abs();
+        -self.gamma * slip_rad_s.abs() * z * az.powf(self.n - 1.0)
+            - self.beta * slip_rad_s * az.powf(self.n)
+            + self.a * slip_rad_s
+    }
+
+    /// Damper torque on the shaft, N m, for friction level `friction_torque_nm` (M_F(i)),
+    /// viscous `d`, slip speed and hysteretic state z.
+    pub fn torque_nm(
+        &self,
+        friction_torque_nm: f64,
+        d_nms_per_rad: f64,
+        slip_rad_s: f64,
+        z: f64,
+    ) -> f64 {
+        -(d_nms_per_rad * slip_rad_s + friction_torque_nm / self.z_max() * z)
+    }
+}
+
+/// How the fluid transmits torque between shaft and ring.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "law", rename_all = "kebab-case")]
+pub enum TorqueLaw {
+    /// Bingham plastic, paper eq. (2.1): `M_D = -M_F sgn(dOmega) - d dOmega`, with exact
+    /// stick (the ring locked while the torque needed to hold it stays below M_F).
+    Bingham,
+    /// Regularized Bingham: `-M_F tanh(dOmega / speed) - d dOmega`; converges to the exact law
+    /// as `regularization_speed_rad_s -> 0`.
+    Tanh { regularization_speed_rad_s: f64 },
+    /// Bouc-Wen hysteresis with the plateau at M_F(i).
+    BoucWen(BoucWen),
+}
+
+impl TorqueLaw {
+    /// Torque on the shaft, N m, while slipping at `slip_rad_s` (not defined by Bingham at 0 slip:
+    /// there the integrator's stick logic decides; this returns the viscous part only).
+    /// Bouc-Wen needs its state z (rad); the other laws ignore it.
+    pub fn torque_nm(
+        &self,
+        friction_torque_nm: f64,
+        d_nms_per_rad: f64,
+        slip_rad_s: f64,
+        z: f64,
+    ) -> f64 {
+        match *self {
+            TorqueLaw::Bingham => {
+                -friction_torque_nm * sign(slip_rad_s) - d_nms_per_rad * slip_rad_s
+            }
+            TorqueLaw::Tanh {
+                regularization_speed_rad_s,
+            } => {
+                -friction_torque_nm * (slip_rad_s / regularization_speed_rad_s).tanh()
+                    - d_nms_per_rad * slip_rad_s
+            }
+            TorqueLaw::BoucWen(bw) => {
+                bw.torque_nm(friction_torque_nm, d_nms_per_rad, slip_rad_s, z)
+            }
+        }
+    }
+}
+
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// First-order lag between commanded and actual coil current: `T di/dt = i_cmd - i`
+/// (L/R of 10-50 ms voltage-driven, 2-5 ms with a current driver; physics-notes §3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CoilLag {
+    /// T, s (0: no lag).
+    pub time_constant_s: f64,
+}
+
+impl CoilLag {
+    /// Current after `dt_s` from `current_a` toward `command_a` (exact for a held command).
+    pub fn step(&self, current_a: f64, command_a: f64, dt_s: f64) -> f64 {
+        if self.time_constant_s <= 0.0 {
+            return command_a;
+        }
+        command_a + (current_a - command_a) * (-dt_s / self.time_constant_s).exp()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tanh_law_converges_to_bingham_away_from_zero_slip() {
+        let exact = TorqueLaw::Bingham;
+        for eps in [1e-1, 1e-2, 1e-3] {
+            let reg = TorqueLaw::Tanh {
+                regularization_speed_rad_s: eps,
+            };
+            for slip in [-2.0, -0.5, 0.3, 1.0] {
+                let err = (reg.torque_nm(0.4, 1.3, slip, 0.0)
+                    - exact.torque_nm(0.4, 1.3, slip, 0.0))
+                .abs();
+                // |tanh(x) - sgn(x)| <= 2 exp(-2 |x|).
+                assert!(
+                    err <= 0.4 * 2.0 * (-2.0 * f64::abs(slip) / eps).exp() + 1e-15,
+                    "eps {eps} slip {slip}: {err}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn bouc_wen_plateau_equals_the_friction_torque() {
+        let bw = BoucWen {
+            a: 1.0,
+            beta: 300.0,
+            gamma: 300.0,
+            n: 2.0,
+        };
+        // Slip at a constant 1 rad/s until z saturates (RK4).
+        let (mut z, dt) = (0.0, 1e-5);
+        for _ in 0..20_000 {
+            let f = |z: f64| bw.z_rate(z, 1.0);
+            let (k1, k2) = (f(z), f(z + 0.5 * dt * f(z)));
+            let k3 = f(z + 0.5 * dt * k2);
+            let k4 = f(z + dt * k3);
+            z += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        }
+        // For n = 2 and constant slip, z(t) = z_max tanh(sqrt(A (beta + gamma)) t).
+        let exact = bw.z_max()
+            * (bw.a * (bw.beta + bw.gamma))
+                .sqrt()
+                .mul_add(0.2, 0.0)
+                .tanh();
+        assert!((z - exact).abs() < 1e-10 * bw.z_max(), "{z} vs {exact}");
+        // The plateau of the hysteretic torque is M_F.
+        let plateau = bw.torque_nm(0.4, 0.0, 1.0, bw.z_max());
+        assert!((plateau + 0.4).abs() < 1e-12, "{plateau}");
+    }
+
+    #[test]
+    fn coil_lag_reaches_63_percent_after_one_time_constant() {
+        let lag = CoilLag {
+            time_constant_s: 0.02,
+        };
+        let mut i = 0.0;
+        for _ in 0..20 {
+            i = lag.step(i, 1.0, 0.001);
+        }
+        assert!((i - (1.0 - (-1.0f64).exp())).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,76 @@
+//! FRF over a grid of frequencies and damper coefficients (the paper's Fig. 7 surface),
+//! parallel over the damping values.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::{FrfError, Response};
+use crate::model::{SensorKind, StationId};
+use crate::units::hz_to_rad_s;
+
+/// Which dampers a damping value applies to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DamperSetting {
+    /// Every damper gets the value (default).
+    AllEqual,
+    /// Only the dampers flagged true get the value; the others keep `others_nms_per_rad`.
+    Some {
+        vary: Vec<bool>,
+        others_nms_per_rad: f64,
+    },
+}
+
+impl DamperSetting {
+    /// Per-damper coefficients for one grid value.
+    pub fn coefficients(&self, dampers: usize, d: f64) -> Vec<f64> {
+        match self {
+            DamperSetting::AllEqual => vec![d; dampers],
+            DamperSetting::Some {
+                vary,
+                others_nms_per_rad,
+            } => vary
+                .iter()
+                .map(|&v| if v { d } else { *others_nms_per_rad })
+                .collect(),
+        }
+    }
+}
+
+/// |FRF| on a (d, f) grid: `amplitude[j][i]` at `d_nms_per_rad[j]`, `frequency_hz[i]`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrfSurface {
+    pub frequency_hz: Vec<f64>,
+    pub d_nms_per_rad: Vec<f64>,
+    pub amplitude: Vec<Vec<f64>>,
+}
+
+/// Evaluate the FRF amplitude of `sensor` for a unit torque at `input` on the grid.
+pub fn frf_surface(
+    response: &dyn Response,
+    dampers: usize,
+    input: StationId,
+    sensor: &SensorKind,
+    frequency_hz: &[f64],
+    d_nms_per_rad: &[f64],
+    setting: &DamperSetting,
+) -> Result<FrfSurface, FrfError> {
+    let amplitude = d_nms_per_rad
+        .par_iter()
+        .map(|&d| {
+            let coefficients = setting.coefficients(dampers, d);
+            frequency_hz
+                .iter()
+                .map(|&f| {
+                    response
+                        .response(input, sensor, &coefficients, hz_to_rad_s(f))
+                        .map(|z| z.norm())
+                })
+                .collect::<Result<Vec<f64>, FrfError>>()
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(FrfSurface {
+        frequency_hz: frequency_hz.to_vec(),
+        d_nms_per_rad: d_nms_per_rad.to_vec(),
+        amplitude,
+    })
+}
