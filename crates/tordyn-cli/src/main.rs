@@ -30,6 +30,8 @@ enum Command {
     Modes(commands::modes::ModesArgs),
     /// Hybrid (exact) against FEM natural frequencies, with the FEM error against mesh density.
     Compare(commands::compare::CompareArgs),
+    /// MR damper characteristics M_F(i), d(i) and torque against slip speed (paper Figs. 4-5).
+    Damper(commands::damper::DamperArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
 }
@@ -93,6 +95,7 @@ fn main() -> ExitCode {
         Command::Modes(args) => commands::modes::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
         Command::Tune(args) => commands::tune::run(&args),
+        Command::Damper(args) => commands::damper::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,6 +2,8 @@
 
 pub mod check;
 pub mod compare;
+pub mod damper;
+pub mod grid;
 pub mod modes;
 pub mod tune;
 

@@ -9,7 +9,10 @@ use plotters::style::FontStyle;
 use tordyn_core::modal::ModalAnalysis;
 use tordyn_core::Model;
 
-static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+pub mod chart;
+pub mod frf;
+
+static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 /// Register the bundled font under the family name used by every plot.
@@ -33,7 +36,7 @@ pub const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+pub fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e:?}")
 }
 
