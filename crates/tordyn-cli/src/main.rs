@@ -32,6 +32,10 @@ enum Command {
     Compare(commands::compare::CompareArgs),
     /// MR damper characteristics M_F(i), d(i) and torque against slip speed (paper Figs. 4-5).
     Damper(commands::damper::DamperArgs),
+    /// Frequency response over frequency and damper coefficient (paper Fig. 7).
+    Frf(commands::frf::FrfArgs),
+    /// The open-loop optimum damper coefficient and current, eq. (5.1), and the root locus.
+    Optimize(commands::optimize::OptimizeArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
 }
@@ -96,6 +100,8 @@ fn main() -> ExitCode {
         Command::Compare(args) => commands::compare::run(&args),
         Command::Tune(args) => commands::tune::run(&args),
         Command::Damper(args) => commands::damper::run(&args),
+        Command::Frf(args) => commands::frf::run(&args),
+        Command::Optimize(args) => commands::optimize::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -244,3 +244,114 @@ fn tune_writes_a_model_that_keeps_comments_and_meets_the_targets() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot reach the targets"));
 }
+
+#[test]
+fn damper_writes_figs_4_and_5() {
+    let dir = scratch("damper");
+    let out = tordyn(&["damper", &lab_rig(), "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("damper_characteristic.csv")).unwrap();
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("RD-2087-01,1.000000,4.000000e-1,1.300000e0,false")),
+        "table point at 1 A"
+    );
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("RD-2087-01,1.500000,") && l.ends_with("true")),
+        "1.5 A flagged as extrapolated"
+    );
+    let svg = std::fs::read_to_string(dir.join("damper_torque.svg")).unwrap();
+    assert!(svg.contains("i = 1.5 A (extrapolated)") && svg.contains("Slip speed"));
+}
+
+#[test]
+fn frf_writes_curves_and_surface() {
+    let dir = scratch("frf");
+    let out = tordyn(&[
+        "frf",
+        &lab_rig(),
+        "--model",
+        "hybrid",
+        "--f",
+        "40:60:0.5",
+        "--d",
+        "0:2:0.5",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let surface = std::fs::read_to_string(dir.join("frf_surface.csv")).unwrap();
+    assert_eq!(surface.lines().count(), 1 + 41 * 5);
+    let curves = std::fs::read_to_string(dir.join("frf_curves.csv")).unwrap();
+    assert!(curves.starts_with("frequency_hz,amplitude_at_d_0.2,amplitude_at_d_0.25,amplitude_at_d_1.3,amplitude_at_d_2"), "{}", curves.lines().next().unwrap());
+    assert!(std::fs::read_to_string(dir.join("frf_surface.svg"))
+        .unwrap()
+        .contains("Damper viscous coefficient d [N m s/rad]"));
+    let bad = tordyn(&[
+        "frf",
+        &lab_rig(),
+        "--f",
+        "60:40:1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+#[test]
+fn optimize_json_has_the_contract_keys_and_the_paper_range() {
+    let dir = scratch("optimize");
+    let out = tordyn(&[
+        "optimize",
+        &lab_rig(),
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "optimal_damping_nms_per_rad",
+        "min_max_frf",
+        "peak_frequency_hz",
+        "current_a",
+        "passive_max_frf",
+        "reduction",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    let d0 = v["optimal_damping_nms_per_rad"].as_f64().unwrap();
+    assert!((1.0..=1.5).contains(&d0), "{d0}");
+    let i0 = v["current_a"].as_f64().unwrap();
+    assert!((0.85..=1.1).contains(&i0), "{i0}");
+    assert!(v["reduction"].as_f64().unwrap() > 2.0);
+    assert!(dir.join("root_locus.svg").is_file() && dir.join("optimum.json").is_file());
+    // A band whose optimum lies beyond any current gives current_a = null with a reason.
+    let text = std::fs::read_to_string(lab_rig())
+        .unwrap()
+        .replacen("extrapolate = true", "extrapolate = false", 1)
+        .replacen("[0.20, 0.25, 1.30]", "[0.20, 0.25, 0.30]", 1);
+    let model = dir.join("weak.toml");
+    std::fs::write(&model, text).unwrap();
+    let out = tordyn(&["optimize", model.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["current_a"].is_null());
+    assert!(
+        v["reason"].as_str().unwrap().contains("outside what"),
+        "{}",
+        v["reason"]
+    );
+}

@@ -26,30 +26,70 @@ pub struct DamperArgs {
     pub out: PathBuf,
 }
 
+type Points = Vec<(f64, f64)>;
+
 pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
     let model = load_model(&args.model)?;
     if model.characteristics.is_empty() {
-        return Err(InputError(format!("{} has no [[characteristic]]", args.model.display())).into());
+        return Err(InputError(format!(
+            "{} has no [[characteristic]]",
+            args.model.display()
+        ))
+        .into());
     }
-    if !(args.max_slip > 0.0 && args.max_slip.is_finite()) || args.currents.iter().any(|i| !(*i >= 0.0 && i.is_finite())) {
+    if !(args.max_slip > 0.0 && args.max_slip.is_finite())
+        || args.currents.iter().any(|i| !(*i >= 0.0 && i.is_finite()))
+    {
         return Err(InputError("--max-slip must be > 0 and --currents >= 0".into()).into());
     }
-    let mut char_rows = vec![vec!["characteristic".to_string(), "current_a".into(), "friction_torque_nm".into(), "viscous_damping_nms_per_rad".into(), "extrapolated".into()]];
-    let mut torque_rows = vec![vec!["characteristic".to_string(), "current_a".into(), "slip_speed_rad_s".into(), "damper_torque_nm".into(), "extrapolated".into()]];
+    let mut char_rows = vec![vec![
+        "characteristic".to_string(),
+        "current_a".into(),
+        "friction_torque_nm".into(),
+        "viscous_damping_nms_per_rad".into(),
+        "extrapolated".into(),
+    ]];
+    let mut torque_rows = vec![vec![
+        "characteristic".to_string(),
+        "current_a".into(),
+        "slip_speed_rad_s".into(),
+        "damper_torque_nm".into(),
+        "extrapolated".into(),
+    ]];
     let mut panels = Vec::new();
     let mut torque_panels = Vec::new();
     for table in &model.characteristics {
         let c = Characteristic::new(table);
         let i_last = table.current_a[table.current_a.len() - 1];
-        let i_max = if table.extrapolate { args.currents.iter().copied().fold(i_last, f64::max) } else { i_last };
+        let i_max = if table.extrapolate {
+            args.currents.iter().copied().fold(i_last, f64::max)
+        } else {
+            i_last
+        };
         let n = 200;
         let mut mf = (Vec::new(), Vec::new());
         let mut d = (Vec::new(), Vec::new());
-        for k in 0..=n {
-            let i = table.current_a[0] + (i_max - table.current_a[0]) * k as f64 / n as f64;
+        // A uniform grid plus the table's own points (so the CSV holds them exactly).
+        let mut grid: Vec<f64> = (0..=n)
+            .map(|k| table.current_a[0] + (i_max - table.current_a[0]) * k as f64 / n as f64)
+            .chain(table.current_a.iter().copied())
+            .collect();
+        grid.sort_by(f64::total_cmp);
+        grid.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+        for &i in &grid {
             let (f, v) = (c.friction_torque_nm(i)?, c.viscous_damping_nms_per_rad(i)?);
-            char_rows.push(vec![table.name.clone(), format!("{i:.6}"), format!("{:.6e}", f.value), format!("{:.6e}", v.value), f.extrapolated.to_string()]);
-            let (target_f, target_d) = if f.extrapolated { (&mut mf.1, &mut d.1) } else { (&mut mf.0, &mut d.0) };
+            char_rows.push(vec![
+                table.name.clone(),
+                format!("{i:.6}"),
+                format!("{:.6e}", f.value),
+                format!("{:.6e}", v.value),
+                f.extrapolated.to_string(),
+            ]);
+            let (target_f, target_d) = if f.extrapolated {
+                (&mut mf.1, &mut d.1)
+            } else {
+                (&mut mf.0, &mut d.0)
+            };
             target_f.push((i, f.value));
             target_d.push((i, v.value));
         }
@@ -58,21 +98,63 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
             mf.1.insert(0, (i_last, c.friction_torque_nm(i_last)?.value));
             d.1.insert(0, (i_last, c.viscous_damping_nms_per_rad(i_last)?.value));
         }
-        let table_points = |ys: &[f64]| Series { label: "identified (table)".into(), points: table.current_a.iter().copied().zip(ys.iter().copied()).collect(), dashed: false, markers: true, color: Some(3) };
-        let curves = |(inside, outside): (Vec<(f64, f64)>, Vec<(f64, f64)>), ys: &[f64]| {
-            let mut v = vec![Series { label: "interpolated".into(), points: inside, dashed: false, markers: false, color: Some(0) }];
+        let table_points = |ys: &[f64]| Series {
+            label: "identified (table)".into(),
+            points: table
+                .current_a
+                .iter()
+                .copied()
+                .zip(ys.iter().copied())
+                .collect(),
+            dashed: false,
+            markers: true,
+            color: Some(3),
+        };
+        let curves = |(inside, outside): (Points, Points), ys: &[f64]| {
+            let mut v = vec![Series {
+                label: "interpolated".into(),
+                points: inside,
+                dashed: false,
+                markers: false,
+                color: Some(0),
+            }];
             if !outside.is_empty() {
-                v.push(Series { label: "extrapolated".into(), points: outside, dashed: true, markers: false, color: Some(0) });
+                v.push(Series {
+                    label: "extrapolated".into(),
+                    points: outside,
+                    dashed: true,
+                    markers: false,
+                    color: Some(0),
+                });
             }
             v.push(table_points(ys));
             v
         };
-        panels.push((Axes::new(format!("{}: friction torque M_F(i) (paper Fig. 4a)", table.name), "Coil current i [A]", "Friction torque M_F [N m]").legend_left(), curves(mf, &table.friction_torque_nm)));
-        panels.push((Axes::new(format!("{}: viscous coefficient d(i) (paper Fig. 4b)", table.name), "Coil current i [A]", "Viscous coefficient d [N m s/rad]").legend_left(), curves(d, &table.viscous_damping_nms_per_rad)));
+        panels.push((
+            Axes::new(
+                format!("{}: friction torque M_F(i) (paper Fig. 4a)", table.name),
+                "Coil current i [A]",
+                "Friction torque M_F [N m]",
+            )
+            .legend_left(),
+            curves(mf, &table.friction_torque_nm),
+        ));
+        panels.push((
+            Axes::new(
+                format!("{}: viscous coefficient d(i) (paper Fig. 4b)", table.name),
+                "Coil current i [A]",
+                "Viscous coefficient d [N m s/rad]",
+            )
+            .legend_left(),
+            curves(d, &table.viscous_damping_nms_per_rad),
+        ));
         let mut series = Vec::new();
         for &i in &args.currents {
             let (Ok(f), Ok(v)) = (c.friction_torque_nm(i), c.viscous_damping_nms_per_rad(i)) else {
-                eprintln!("note: {} A lies outside `{}` and is not extrapolated: skipped", i, table.name);
+                eprintln!(
+                    "note: {} A lies outside `{}` and is not extrapolated: skipped",
+                    i, table.name
+                );
                 continue;
             };
             let extrapolated = f.extrapolated || v.extrapolated;
@@ -80,26 +162,59 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 .map(|k| {
                     let slip = args.max_slip * k as f64 / 200.0;
                     let m = -TorqueLaw::Bingham.torque_nm(f.value, v.value, slip, 0.0);
-                    torque_rows.push(vec![table.name.clone(), format!("{i}"), format!("{slip:.6}"), format!("{m:.6e}"), extrapolated.to_string()]);
+                    torque_rows.push(vec![
+                        table.name.clone(),
+                        format!("{i}"),
+                        format!("{slip:.6}"),
+                        format!("{m:.6e}"),
+                        extrapolated.to_string(),
+                    ]);
                     (slip, m)
                 })
                 .collect();
-            let label = format!("i = {i} A{}", if extrapolated { " (extrapolated)" } else { "" });
-            series.push(Series { label, points: pts, dashed: extrapolated, markers: false, color: None });
+            let label = format!(
+                "i = {i} A{}",
+                if extrapolated { " (extrapolated)" } else { "" }
+            );
+            series.push(Series {
+                label,
+                points: pts,
+                dashed: extrapolated,
+                markers: false,
+                color: None,
+            });
         }
         torque_panels.push((
-            Axes::new(format!("{}: damper torque, eq. (2.1) (paper Fig. 5)", table.name), "Slip speed dOmega = Omega_shaft - Omega_ring [rad/s]", "Damper torque -M_D [N m]").legend_left(),
+            Axes::new(
+                format!("{}: damper torque, eq. (2.1) (paper Fig. 5)", table.name),
+                "Slip speed dOmega = Omega_shaft - Omega_ring [rad/s]",
+                "Damper torque -M_D [N m]",
+            )
+            .legend_left(),
             series,
         ));
     }
     let files = vec![
         OutputFile::new("damper_characteristic.csv", rows_csv(&char_rows)?),
-        OutputFile::new("damper_characteristic.svg", chart::svg((1100, 480 * model.characteristics.len() as u32), 2, &panels)?),
+        OutputFile::new(
+            "damper_characteristic.svg",
+            chart::svg((1100, 480 * model.characteristics.len() as u32), 2, &panels)?,
+        ),
         OutputFile::new("damper_torque.csv", rows_csv(&torque_rows)?),
-        OutputFile::new("damper_torque.svg", chart::svg((900, 560 * model.characteristics.len() as u32), 1, &torque_panels)?),
+        OutputFile::new(
+            "damper_torque.svg",
+            chart::svg(
+                (900, 560 * model.characteristics.len() as u32),
+                1,
+                &torque_panels,
+            )?,
+        ),
     ];
     output::write_all(&args.out, &files)?;
-    println!("wrote damper_characteristic.csv/.svg and damper_torque.csv/.svg to {}", args.out.display());
+    println!(
+        "wrote damper_characteristic.csv/.svg and damper_torque.csv/.svg to {}",
+        args.out.display()
+    );
     Ok(())
 }
 

@@ -19,13 +19,27 @@ impl FromStr for Range {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let parts: Vec<&str> = s.split(':').collect();
-        let bad = || format!("`{s}` is not a range A:B:STEP with A < B and STEP > 0 (e.g. 0:150:0.1)");
+        let bad =
+            || format!("`{s}` is not a range A:B:STEP with A < B and STEP > 0 (e.g. 0:150:0.1)");
         if parts.len() != 3 {
             return Err(bad());
         }
-        let v: Vec<f64> = parts.iter().map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
-        let r = Range { start: v[0], end: v[1], step: v[2] };
-        if !(r.start.is_finite() && r.end.is_finite() && r.step > 0.0 && r.end > r.start && r.start >= 0.0) {
+        let v: Vec<f64> = parts
+            .iter()
+            .map(|p| p.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| bad())?;
+        let r = Range {
+            start: v[0],
+            end: v[1],
+            step: v[2],
+        };
+        if !(r.start.is_finite()
+            && r.end.is_finite()
+            && r.step > 0.0
+            && r.end > r.start
+            && r.start >= 0.0)
+        {
             return Err(bad());
         }
         if (r.end - r.start) / r.step > 1e6 {
@@ -62,20 +76,46 @@ pub fn parse_band(s: &str) -> Result<(f64, f64), String> {
 /// last station.
 pub fn input_station(model: &Model, name: Option<&str>) -> anyhow::Result<StationId> {
     match name {
-        Some(n) => model.station(n).ok_or_else(|| InputError(format!("no station named `{n}`; stations: {}", model.stations.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "))).into()),
-        None => Ok(model.loads.first().map_or(model.stations.len() - 1, |l| l.station)),
+        Some(n) => model.station(n).ok_or_else(|| {
+            InputError(format!(
+                "no station named `{n}`; stations: {}",
+                model
+                    .stations
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+            .into()
+        }),
+        None => Ok(model
+            .loads
+            .first()
+            .map_or(model.stations.len() - 1, |l| l.station)),
     }
 }
 
 /// The response sensor: `--sensor`, else `torque-meter-I`, else the first sensor.
 pub fn sensor_names(model: &Model, names: &[String]) -> anyhow::Result<Vec<String>> {
     if names.is_empty() {
-        let default = model.sensor("torque-meter-I").or(model.sensors.first()).ok_or_else(|| InputError("the model has no [[sensor]]".into()))?;
+        let default = model
+            .sensor("torque-meter-I")
+            .or(model.sensors.first())
+            .ok_or_else(|| InputError("the model has no [[sensor]]".into()))?;
         return Ok(vec![default.name.clone()]);
     }
     for n in names {
         if model.sensor(n).is_none() {
-            return Err(InputError(format!("no sensor named `{n}`; sensors: {}", model.sensors.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "))).into());
+            return Err(InputError(format!(
+                "no sensor named `{n}`; sensors: {}",
+                model
+                    .sensors
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+            .into());
         }
     }
     Ok(names.to_vec())

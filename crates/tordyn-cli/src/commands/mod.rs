@@ -3,8 +3,10 @@
 pub mod check;
 pub mod compare;
 pub mod damper;
+pub mod frf;
 pub mod grid;
 pub mod modes;
+pub mod optimize;
 pub mod tune;
 
 use std::path::Path;

@@ -19,7 +19,13 @@ pub struct Series {
 
 impl Series {
     pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
-        Series { label: label.into(), points, dashed: false, markers: false, color: None }
+        Series {
+            label: label.into(),
+            points,
+            dashed: false,
+            markers: false,
+            color: None,
+        }
     }
 }
 
@@ -36,8 +42,19 @@ pub struct Axes {
 
 impl Axes {
     /// Linear axes with a title and axis descriptions (units in brackets).
-    pub fn new(title: impl Into<String>, x_desc: impl Into<String>, y_desc: impl Into<String>) -> Self {
-        Axes { title: title.into(), x_desc: x_desc.into(), y_desc: y_desc.into(), x_log: false, y_log: false, legend: SeriesLabelPosition::UpperRight }
+    pub fn new(
+        title: impl Into<String>,
+        x_desc: impl Into<String>,
+        y_desc: impl Into<String>,
+    ) -> Self {
+        Axes {
+            title: title.into(),
+            x_desc: x_desc.into(),
+            y_desc: y_desc.into(),
+            x_log: false,
+            y_log: false,
+            legend: SeriesLabelPosition::UpperRight,
+        }
     }
 
     /// The legend at the upper left instead.
@@ -54,8 +71,13 @@ impl Axes {
 }
 
 fn bounds(series: &[Series], log: bool, pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
-    let vals = series.iter().flat_map(|s| s.points.iter().map(&pick)).filter(|v| v.is_finite() && (!log || *v > 0.0));
-    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let vals = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(&pick))
+        .filter(|v| v.is_finite() && (!log || *v > 0.0));
+    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -68,7 +90,11 @@ fn bounds(series: &[Series], log: bool, pick: impl Fn(&(f64, f64)) -> f64) -> (f
 }
 
 /// Draw a line chart into an area.
-pub fn draw_lines(area: &DrawingArea<SVGBackend, Shift>, axes: &Axes, series: &[Series]) -> anyhow::Result<()> {
+pub fn draw_lines(
+    area: &DrawingArea<SVGBackend, Shift>,
+    axes: &Axes,
+    series: &[Series],
+) -> anyhow::Result<()> {
     let (x0, x1) = bounds(series, axes.x_log, |p| p.0);
     let (y0, y1) = bounds(series, axes.y_log, |p| p.1);
     macro_rules! render {
@@ -88,26 +114,47 @@ pub fn draw_lines(area: &DrawingArea<SVGBackend, Shift>, axes: &Axes, series: &[
             for (i, s) in series.iter().enumerate() {
                 let color = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
                 let style = color.stroke_width(2);
-                let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && (!axes.x_log || p.0 > 0.0) && (!axes.y_log || p.1 > 0.0)).collect();
+                let pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| {
+                        p.0.is_finite()
+                            && p.1.is_finite()
+                            && (!axes.x_log || p.0 > 0.0)
+                            && (!axes.y_log || p.1 > 0.0)
+                    })
+                    .collect();
                 if s.markers {
-                    let anno = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(plot_err)?;
+                    let anno = chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                        .map_err(plot_err)?;
                     if !s.label.is_empty() {
-                        anno.label(s.label.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                        anno.label(s.label.clone())
+                            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
                     }
                     continue;
                 }
                 let anno = if s.dashed {
-                    chart.draw_series(DashedLineSeries::new(pts.clone(), 7, 5, style)).map_err(plot_err)?
+                    chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 7, 5, style))
+                        .map_err(plot_err)?
                 } else {
-                    chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(plot_err)?
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), style))
+                        .map_err(plot_err)?
                 };
                 if !s.label.is_empty() {
                     if s.dashed {
                         anno.label(s.label.clone()).legend(move |(x, y)| {
-                            EmptyElement::at((x, y)) + PathElement::new(vec![(0, 0), (7, 0)], color.stroke_width(2)) + PathElement::new(vec![(12, 0), (19, 0)], color.stroke_width(2))
+                            EmptyElement::at((x, y))
+                                + PathElement::new(vec![(0, 0), (7, 0)], color.stroke_width(2))
+                                + PathElement::new(vec![(12, 0), (19, 0)], color.stroke_width(2))
                         });
                     } else {
-                        anno.label(s.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                        anno.label(s.label.clone()).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                        });
                     }
                 }
             }
@@ -126,21 +173,36 @@ pub fn draw_lines(area: &DrawingArea<SVGBackend, Shift>, axes: &Axes, series: &[
     macro_rules! builder {
         () => {{
             let mut b = ChartBuilder::on(area);
-            b.caption(axes.title.as_str(), ("sans-serif", 19)).margin(14).x_label_area_size(44).y_label_area_size(72);
+            b.caption(axes.title.as_str(), ("sans-serif", 19))
+                .margin(14)
+                .x_label_area_size(44)
+                .y_label_area_size(72);
             b
         }};
     }
     match (axes.x_log, axes.y_log) {
-        (false, false) => render!(builder!().build_cartesian_2d(x0..x1, y0..y1).map_err(plot_err)?),
-        (true, false) => render!(builder!().build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(plot_err)?),
-        (false, true) => render!(builder!().build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(plot_err)?),
-        (true, true) => render!(builder!().build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(plot_err)?),
+        (false, false) => render!(builder!()
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plot_err)?),
+        (true, false) => render!(builder!()
+            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+            .map_err(plot_err)?),
+        (false, true) => render!(builder!()
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .map_err(plot_err)?),
+        (true, true) => render!(builder!()
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(plot_err)?),
     }
     Ok(())
 }
 
 /// A whole SVG of `panels` charts stacked vertically (or side by side with `columns`).
-pub fn svg(size: (u32, u32), columns: usize, panels: &[(Axes, Vec<Series>)]) -> anyhow::Result<String> {
+pub fn svg(
+    size: (u32, u32),
+    columns: usize,
+    panels: &[(Axes, Vec<Series>)],
+) -> anyhow::Result<String> {
     register_font();
     let mut out = String::new();
     {

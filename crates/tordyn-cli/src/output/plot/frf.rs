@@ -7,7 +7,17 @@ use super::chart::short;
 use super::{plot_err, register_font};
 
 /// Viridis, 9 stops.
-const VIRIDIS: [(u8, u8, u8); 9] = [(68, 1, 84), (71, 44, 122), (59, 81, 139), (44, 113, 142), (33, 144, 141), (39, 173, 129), (92, 200, 99), (170, 220, 50), (253, 231, 37)];
+const VIRIDIS: [(u8, u8, u8); 9] = [
+    (68, 1, 84),
+    (71, 44, 122),
+    (59, 81, 139),
+    (44, 113, 142),
+    (33, 144, 141),
+    (39, 173, 129),
+    (92, 200, 99),
+    (170, 220, 50),
+    (253, 231, 37),
+];
 
 fn colour(t: f64) -> RGBColor {
     let t = t.clamp(0.0, 1.0) * (VIRIDIS.len() - 1) as f64;
@@ -20,7 +30,12 @@ fn colour(t: f64) -> RGBColor {
 
 /// Heat map of |FRF| over frequency (x) and damper coefficient (y). Frequency columns are
 /// merged (maximum kept, so no peak is lost) to at most `max_columns` cells.
-pub fn surface_svg(s: &FrfSurface, title: &str, value_desc: &str, max_columns: usize) -> anyhow::Result<String> {
+pub fn surface_svg(
+    s: &FrfSurface,
+    title: &str,
+    value_desc: &str,
+    max_columns: usize,
+) -> anyhow::Result<String> {
     register_font();
     let nf = s.frequency_hz.len();
     let merge = nf.div_ceil(max_columns.max(1)).max(1);
@@ -29,20 +44,52 @@ pub fn surface_svg(s: &FrfSurface, title: &str, value_desc: &str, max_columns: u
         .map(|i0| {
             let i1 = (i0 + merge).min(nf);
             let f0 = s.frequency_hz[i0];
-            let f1 = if i1 < nf { s.frequency_hz[i1] } else { s.frequency_hz[nf - 1] + (s.frequency_hz[nf - 1] - s.frequency_hz[nf.saturating_sub(2)]).max(1e-9) };
-            let maxes = s.amplitude.iter().map(|row| row[i0..i1].iter().copied().fold(0.0, f64::max)).collect();
+            let f1 = if i1 < nf {
+                s.frequency_hz[i1]
+            } else {
+                s.frequency_hz[nf - 1]
+                    + (s.frequency_hz[nf - 1] - s.frequency_hz[nf.saturating_sub(2)]).max(1e-9)
+            };
+            let maxes = s
+                .amplitude
+                .iter()
+                .map(|row| row[i0..i1].iter().copied().fold(0.0, f64::max))
+                .collect();
             (f0, f1, maxes)
         })
         .collect();
-    let positive = s.amplitude.iter().flatten().copied().filter(|v| *v > 0.0 && v.is_finite());
+    let positive = s
+        .amplitude
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|v| *v > 0.0 && v.is_finite());
     let (lo, hi) = positive.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let (llo, lhi) = (lo.max(hi * 1e-4).ln(), hi.max(f64::MIN_POSITIVE).ln());
-    let t = |v: f64| if lhi > llo { (v.max(f64::MIN_POSITIVE).ln() - llo) / (lhi - llo) } else { 0.5 };
+    let t = |v: f64| {
+        if lhi > llo {
+            (v.max(f64::MIN_POSITIVE).ln() - llo) / (lhi - llo)
+        } else {
+            0.5
+        }
+    };
     let nd = s.d_nms_per_rad.len();
     let d_edges: Vec<f64> = (0..=nd)
         .map(|j| match j {
-            0 => s.d_nms_per_rad[0] - 0.5 * (s.d_nms_per_rad.get(1).unwrap_or(&(s.d_nms_per_rad[0] + 1.0)) - s.d_nms_per_rad[0]),
-            j if j == nd => s.d_nms_per_rad[nd - 1] + 0.5 * (s.d_nms_per_rad[nd - 1] - s.d_nms_per_rad[nd.saturating_sub(2)]).max(1e-9),
+            0 => {
+                s.d_nms_per_rad[0]
+                    - 0.5
+                        * (s.d_nms_per_rad
+                            .get(1)
+                            .unwrap_or(&(s.d_nms_per_rad[0] + 1.0))
+                            - s.d_nms_per_rad[0])
+            }
+            j if j == nd => {
+                s.d_nms_per_rad[nd - 1]
+                    + 0.5
+                        * (s.d_nms_per_rad[nd - 1] - s.d_nms_per_rad[nd.saturating_sub(2)])
+                            .max(1e-9)
+            }
             j => 0.5 * (s.d_nms_per_rad[j - 1] + s.d_nms_per_rad[j]),
         })
         .collect();
@@ -62,7 +109,12 @@ pub fn surface_svg(s: &FrfSurface, title: &str, value_desc: &str, max_columns: u
         chart
             .draw_series(columns.iter().flat_map(|(f0, f1, maxes)| {
                 let d_edges = &d_edges;
-                (0..nd).map(move |j| Rectangle::new([(*f0, d_edges[j]), (*f1, d_edges[j + 1])], colour(t(maxes[j])).filled()))
+                (0..nd).map(move |j| {
+                    Rectangle::new(
+                        [(*f0, d_edges[j]), (*f1, d_edges[j + 1])],
+                        colour(t(maxes[j])).filled(),
+                    )
+                })
             }))
             .map_err(plot_err)?;
         chart
@@ -89,7 +141,10 @@ pub fn surface_svg(s: &FrfSurface, title: &str, value_desc: &str, max_columns: u
         cb.draw_series((0..steps).map(|k| {
             let a = (vlo.ln() + (vhi.ln() - vlo.ln()) * k as f64 / steps as f64).exp();
             let b = (vlo.ln() + (vhi.ln() - vlo.ln()) * (k + 1) as f64 / steps as f64).exp();
-            Rectangle::new([(0.0, a), (1.0, b)], colour(k as f64 / steps as f64).filled())
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                colour(k as f64 / steps as f64).filled(),
+            )
         }))
         .map_err(plot_err)?;
         cb.configure_mesh()

@@ -1,0 +1,262 @@
+//! `tordyn frf MODEL`: frequency response of the linearized train (friction neglected, as for
+//! eq. 5.1): FRF curves for chosen d and the (f, d) surface of the paper's Fig. 7.
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use tordyn_core::damper::Characteristic;
+use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
+use tordyn_core::frequency_response::{evaluator, Path};
+use tordyn_core::model::SensorKind;
+use tordyn_core::Model;
+
+use super::grid::{evaluable_hz, input_station, sensor_names, Range};
+use super::load_model;
+use crate::output::plot::chart::{self, Axes, Series};
+use crate::output::{self, OutputFile};
+use crate::InputError;
+
+/// How the frequency response is computed.
+#[derive(Clone, Copy, Debug, ValueEnum, Default)]
+pub enum FrfModel {
+    /// Finite elements (eq. 3.5).
+    #[default]
+    Fem,
+    /// Hybrid model, exact dynamic stiffness (no truncation).
+    Hybrid,
+    /// Hybrid modal model (eq. 3.4).
+    Modal,
+}
+
+impl FrfModel {
+    pub fn path(self) -> Path {
+        match self {
+            FrfModel::Fem => Path::Fem,
+            FrfModel::Hybrid => Path::Exact,
+            FrfModel::Modal => Path::Modal,
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct FrfArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Structural model.
+    #[arg(long = "model", value_enum, default_value_t = FrfModel::Fem)]
+    pub structure: FrfModel,
+    /// Frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz).
+    #[arg(long = "f", default_value = "0:150:0.1")]
+    pub f: Range,
+    /// Damper coefficient grid A:B:STEP, N m s/rad (the surface).
+    #[arg(long = "d", default_value = "0:5:0.05")]
+    pub d: Range,
+    /// Excitation station (default: the station of the first load, the brake).
+    #[arg(long)]
+    pub input: Option<String>,
+    /// Response sensor (default: torque-meter-I).
+    #[arg(long)]
+    pub sensor: Option<String>,
+    /// Apply the grid value only to these dampers (repeatable); the others keep --others.
+    #[arg(long, value_name = "DAMPER")]
+    pub vary: Vec<String>,
+    /// Coefficient of the dampers not varied, N m s/rad (default: their d at 0 A).
+    #[arg(long, value_name = "D")]
+    pub others: Option<f64>,
+    /// d values of the FRF curves, N m s/rad (default: d at 0, 0.5 and 1 A, and the grid end).
+    #[arg(long, value_delimiter = ',')]
+    pub curves: Vec<f64>,
+    /// Output directory for frf_curves.{csv,svg} and frf_surface.{csv,svg}.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// d of each damper's characteristic at `current_a`, if defined.
+pub fn damping_at(model: &Model, current_a: f64) -> Option<Vec<f64>> {
+    model
+        .dampers
+        .iter()
+        .map(|d| {
+            Characteristic::new(&model.characteristics[d.characteristic])
+                .viscous_damping_nms_per_rad(current_a)
+                .ok()
+                .map(|v| v.value)
+        })
+        .collect()
+}
+
+pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
+    let model = load_model(&args.model)?;
+    if model.dampers.is_empty() {
+        return Err(InputError(format!(
+            "{} has no [[damper]]: nothing to vary",
+            args.model.display()
+        ))
+        .into());
+    }
+    let input = input_station(&model, args.input.as_deref())?;
+    let sensor_name = sensor_names(&model, args.sensor.as_slice())?.remove(0);
+    let sensor = model.sensor(&sensor_name).expect("checked").kind;
+    let setting = if args.vary.is_empty() {
+        DamperSetting::AllEqual
+    } else {
+        let mut vary = vec![false; model.dampers.len()];
+        for v in &args.vary {
+            let i = model
+                .dampers
+                .iter()
+                .position(|d| &d.name == v)
+                .ok_or_else(|| InputError(format!("no damper named `{v}`")))?;
+            vary[i] = true;
+        }
+        let others = args
+            .others
+            .or_else(|| damping_at(&model, 0.0).map(|d| d[0]))
+            .unwrap_or(0.0);
+        DamperSetting::Some {
+            vary,
+            others_nms_per_rad: others,
+        }
+    };
+    let freqs: Vec<f64> = args.f.values();
+    let evaluated: Vec<f64> = freqs.iter().map(|&f| evaluable_hz(f)).collect();
+    let response = evaluator(&model, args.structure.path(), args.f.end)?;
+    let surface = frf_surface(
+        response.as_ref(),
+        model.dampers.len(),
+        input,
+        &sensor,
+        &evaluated,
+        &args.d.values(),
+        &setting,
+    )?;
+    let mut curve_d = args.curves.clone();
+    if curve_d.is_empty() {
+        for i in [0.0, 0.5, 1.0] {
+            if let Some(d) = damping_at(&model, i) {
+                curve_d.push(d[0]);
+            }
+        }
+        curve_d.push(args.d.end);
+    }
+    let curves = frf_surface(
+        response.as_ref(),
+        model.dampers.len(),
+        input,
+        &sensor,
+        &evaluated,
+        &curve_d,
+        &setting,
+    )?;
+    if surface
+        .amplitude
+        .iter()
+        .flatten()
+        .chain(curves.amplitude.iter().flatten())
+        .any(|v| !v.is_finite())
+    {
+        anyhow::bail!("the frequency response is not finite: numerical failure, nothing written");
+    }
+    let unit = match sensor {
+        SensorKind::Torque { .. } => "N m / N m",
+        SensorKind::Angle { .. } => "rad / N m",
+        SensorKind::Speed { .. } => "rad/s / N m",
+    };
+    let what = format!(
+        "|{sensor_name} / torque at {}| [{unit}]",
+        model.stations[input].name
+    );
+    let title = format!(
+        "{}: FRF ({}), {}",
+        model.name,
+        args.structure.path().as_str(),
+        what
+    );
+    let series: Vec<Series> = curves
+        .d_nms_per_rad
+        .iter()
+        .zip(&curves.amplitude)
+        .map(|(d, a)| {
+            Series::line(
+                format!("d = {d:.3} N m s/rad"),
+                freqs.iter().copied().zip(a.iter().copied()).collect(),
+            )
+        })
+        .collect();
+    let mut axes = Axes::new(title.clone(), "Excitation frequency [Hz]", what.clone());
+    axes.y_log = true;
+    let files = vec![
+        OutputFile::new("frf_curves.csv", curves_csv(&freqs, &curves)?),
+        OutputFile::new(
+            "frf_curves.svg",
+            chart::svg((1000, 600), 1, &[(axes, series)])?,
+        ),
+        OutputFile::new("frf_surface.csv", surface_csv(&freqs, &surface)?),
+        OutputFile::new(
+            "frf_surface.svg",
+            output::plot::frf::surface_svg(
+                &FrfSurface {
+                    frequency_hz: freqs.clone(),
+                    ..surface.clone()
+                },
+                &format!("{}: FRF surface over f and d (paper Fig. 7)", model.name),
+                &what,
+                400,
+            )?,
+        ),
+    ];
+    output::write_all(&args.out, &files)?;
+    println!(
+        "{} FRF at {} for a torque at {} ({} frequencies x {} damping values):",
+        args.structure.path().as_str(),
+        sensor_name,
+        model.stations[input].name,
+        freqs.len(),
+        surface.d_nms_per_rad.len()
+    );
+    for (d, a) in curves.d_nms_per_rad.iter().zip(&curves.amplitude) {
+        let (i, peak) = a
+            .iter()
+            .enumerate()
+            .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+        println!(
+            "  d = {d:>7.3} N m s/rad: peak {peak:.4} {unit} at {:.2} Hz",
+            freqs[i]
+        );
+    }
+    println!(
+        "wrote frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn curves_csv(freqs: &[f64], c: &FrfSurface) -> anyhow::Result<String> {
+    output::csv_string(|w| {
+        let mut header = vec!["frequency_hz".to_string()];
+        header.extend(
+            c.d_nms_per_rad
+                .iter()
+                .map(|d| format!("amplitude_at_d_{d}")),
+        );
+        w.write_record(&header)?;
+        for (i, f) in freqs.iter().enumerate() {
+            let mut row = vec![format!("{f}")];
+            row.extend(c.amplitude.iter().map(|a| format!("{:.9e}", a[i])));
+            w.write_record(&row)?;
+        }
+        Ok(())
+    })
+}
+
+fn surface_csv(freqs: &[f64], s: &FrfSurface) -> anyhow::Result<String> {
+    output::csv_string(|w| {
+        w.write_record(["d_nms_per_rad", "frequency_hz", "amplitude"])?;
+        for (d, row) in s.d_nms_per_rad.iter().zip(&s.amplitude) {
+            for (f, a) in freqs.iter().zip(row) {
+                w.write_record([format!("{d}"), format!("{f}"), format!("{a:.9e}")])?;
+            }
+        }
+        Ok(())
+    })
+}

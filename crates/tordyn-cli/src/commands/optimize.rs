@@ -1,0 +1,279 @@
+//! `tordyn optimize MODEL`: the open-loop optimum of eq. (5.1), the current that realizes it,
+//! and the root locus from free to locked rings.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use serde_json::json;
+use tordyn_core::control::open_loop::{optimize, worst_case, OptimumProblem};
+use tordyn_core::control::root_locus::root_locus;
+use tordyn_core::damper::Characteristic;
+use tordyn_core::frequency_response::evaluator;
+use tordyn_core::modal::reduced::ModalModel;
+
+use super::frf::{damping_at, FrfModel};
+use super::grid::{input_station, parse_band, sensor_names};
+use super::load_model;
+use crate::output::plot::chart::{self, Axes, Series};
+use crate::output::{self, OutputFile};
+use crate::InputError;
+
+#[derive(Args)]
+pub struct OptimizeArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Structural model.
+    #[arg(long = "model", value_enum, default_value_t = FrfModel::Hybrid)]
+    pub structure: FrfModel,
+    /// Frequency band A:B of the worst case, Hz.
+    #[arg(long, default_value = "0:150", value_parser = parse_band)]
+    pub band: (f64, f64),
+    /// Sensors whose worst case is minimized together (default: torque-meter-I).
+    #[arg(long, value_delimiter = ',')]
+    pub sensor: Vec<String>,
+    /// Excitation station (default: the station of the first load, the brake).
+    #[arg(long)]
+    pub input: Option<String>,
+    /// One coefficient per damper instead of a common one.
+    #[arg(long)]
+    pub per_damper: bool,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write optimum.json and root_locus.{csv,svg} into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
+    let model = load_model(&args.model)?;
+    if model.dampers.is_empty() {
+        return Err(InputError(format!(
+            "{} has no [[damper]]: nothing to optimize",
+            args.model.display()
+        ))
+        .into());
+    }
+    let sensors = sensor_names(&model, &args.sensor)?;
+    let problem = OptimumProblem {
+        input: input_station(&model, args.input.as_deref())?,
+        sensors: sensors
+            .iter()
+            .map(|n| (n.clone(), model.sensor(n).expect("checked").kind))
+            .collect(),
+        band_hz: (args.band.0.max(1e-3), args.band.1),
+        scan_step_hz: ((args.band.1 - args.band.0) / 1500.0).max(1e-4),
+        dampers: model.dampers.len(),
+        per_damper: args.per_damper,
+        d_range: (1e-3, 1e3),
+    };
+    let response = evaluator(&model, args.structure.path(), args.band.1)?;
+    let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
+    let passive_d = damping_at(&model, 0.0).ok_or_else(|| {
+        InputError("a characteristic does not cover 0 A: no passive reference".into())
+    })?;
+    let passive = worst_case(response.as_ref(), &problem, &passive_d)?;
+    if !(opt.worst_case.max_frf.is_finite() && passive.max_frf.is_finite()) {
+        anyhow::bail!("the worst-case response is not finite: numerical failure, nothing written");
+    }
+    let currents: Vec<serde_json::Value> = model
+        .dampers
+        .iter()
+        .zip(&opt.optimal_damping_nms_per_rad)
+        .map(|(damper, &d)| match Characteristic::new(&model.characteristics[damper.characteristic]).current_for_damping(d) {
+            Ok(i) => json!({ "damper": damper.name, "current_a": i.value, "extrapolated": i.extrapolated }),
+            Err(e) => json!({ "damper": damper.name, "current_a": null, "reason": e.to_string() }),
+        })
+        .collect();
+    let first = &currents[0];
+    let d0 = &opt.optimal_damping_nms_per_rad;
+    let result = json!({
+        "model": model.name,
+        "structural_model": args.structure.path().as_str(),
+        "band_hz": [problem.band_hz.0, problem.band_hz.1],
+        "input": model.stations[problem.input].name,
+        "sensors": sensors,
+        "optimal_damping_nms_per_rad": if args.per_damper { json!(d0) } else { json!(d0[0]) },
+        "min_max_frf": opt.worst_case.max_frf,
+        "peak_frequency_hz": opt.worst_case.peak_frequency_hz,
+        "peak_sensor": opt.worst_case.sensor,
+        "current_a": if args.per_damper { json!(currents.iter().map(|c| c["current_a"].clone()).collect::<Vec<_>>()) } else { first["current_a"].clone() },
+        "current_extrapolated": currents.iter().any(|c| c["extrapolated"] == true),
+        "reason": currents.iter().find_map(|c| c.get("reason").cloned()),
+        "currents": currents,
+        "passive_damping_nms_per_rad": passive_d,
+        "passive_max_frf": passive.max_frf,
+        "passive_peak_frequency_hz": passive.peak_frequency_hz,
+        "reduction": passive.max_frf / opt.worst_case.max_frf,
+        "evaluations": opt.evaluations,
+    });
+    let json = serde_json::to_string_pretty(&result)?;
+    if let Some(dir) = &args.out {
+        let modal = ModalModel::for_band(&model, args.band.1, 1.5, 12)?;
+        let grid: Vec<f64> = (0..=120)
+            .map(|k| 10f64.powf(-3.0 + 7.0 * k as f64 / 120.0))
+            .collect();
+        let locus = root_locus(&modal, &grid, 3);
+        let csv = output::csv_string(|w| {
+            let mut header = vec!["d_nms_per_rad".to_string()];
+            for b in 1..=locus.branches.len() {
+                header.push(format!("mode_{b}_frequency_hz"));
+                header.push(format!("mode_{b}_damping_ratio"));
+            }
+            w.write_record(&header)?;
+            for (k, d) in locus.d_nms_per_rad.iter().enumerate() {
+                let mut row = vec![format!("{d:.6e}")];
+                for b in &locus.branches {
+                    row.push(format!("{:.9e}", b.frequency_hz[k]));
+                    row.push(format!("{:.9e}", b.damping_ratio[k]));
+                }
+                w.write_record(&row)?;
+            }
+            Ok(())
+        })?;
+        let line = |v: &[f64]| {
+            grid.iter()
+                .copied()
+                .zip(v.iter().copied())
+                .collect::<Vec<_>>()
+        };
+        let freq: Vec<Series> = locus
+            .branches
+            .iter()
+            .enumerate()
+            .map(|(i, b)| Series::line(format!("mode {}", i + 1), line(&b.frequency_hz)))
+            .collect();
+        let zeta: Vec<Series> = locus
+            .branches
+            .iter()
+            .enumerate()
+            .map(|(i, b)| Series::line(format!("mode {}", i + 1), line(&b.damping_ratio)))
+            .collect();
+        let mark = |series: &mut Vec<Series>, values: &[f64]| {
+            let ys: Vec<f64> = values
+                .iter()
+                .flat_map(|s| s.is_finite().then_some(*s))
+                .collect();
+            let (lo, hi) = ys
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            series.push(Series {
+                label: format!("d0 = {:.3} N m s/rad", d0[0]),
+                points: vec![(d0[0], lo), (d0[0], hi)],
+                dashed: true,
+                markers: false,
+                color: Some(7),
+            });
+        };
+        let mut freq = freq;
+        let mut zeta = zeta;
+        mark(
+            &mut freq,
+            &locus
+                .branches
+                .iter()
+                .flat_map(|b| b.frequency_hz.clone())
+                .collect::<Vec<_>>(),
+        );
+        mark(
+            &mut zeta,
+            &locus
+                .branches
+                .iter()
+                .flat_map(|b| b.damping_ratio.clone())
+                .collect::<Vec<_>>(),
+        );
+        let title = format!(
+            "{}: root locus against the damper coefficient (free rings -> lock-up)",
+            model.name
+        );
+        let files = vec![
+            OutputFile::new("optimum.json", json.clone()),
+            OutputFile::new("root_locus.csv", csv),
+            OutputFile::new(
+                "root_locus.svg",
+                chart::svg(
+                    (1000, 820),
+                    1,
+                    &[
+                        (
+                            Axes::new(
+                                title,
+                                "Damper viscous coefficient d (both dampers) [N m s/rad]",
+                                "Natural frequency |lambda| / 2 pi [Hz]",
+                            )
+                            .log_x()
+                            .legend_left(),
+                            freq,
+                        ),
+                        (
+                            Axes::new(
+                                "",
+                                "Damper viscous coefficient d (both dampers) [N m s/rad]",
+                                "Damping ratio -Re(lambda) / |lambda| [-]",
+                            )
+                            .log_x()
+                            .legend_left(),
+                            zeta,
+                        ),
+                    ],
+                )?,
+            ),
+        ];
+        output::write_all(dir, &files)?;
+    }
+    if args.json {
+        println!("{json}");
+        return Ok(());
+    }
+    println!(
+        "{} - open-loop optimum, eq. (5.1) ({} model, {} to {} Hz, sensors {})",
+        model.name,
+        args.structure.path().as_str(),
+        problem.band_hz.0,
+        problem.band_hz.1,
+        sensors.join(", ")
+    );
+    for (damper, d) in model.dampers.iter().zip(d0) {
+        println!("  {}: d0 = {d:.4} N m s/rad", damper.name);
+    }
+    for c in &currents {
+        match c["current_a"].as_f64() {
+            Some(i) => println!(
+                "  {}: i0 = {i:.3} A{}",
+                c["damper"].as_str().unwrap_or(""),
+                if c["extrapolated"] == true {
+                    " (extrapolated beyond the table)"
+                } else {
+                    ""
+                }
+            ),
+            None => println!(
+                "  {}: no current realizes d0: {}",
+                c["damper"].as_str().unwrap_or(""),
+                c["reason"].as_str().unwrap_or("")
+            ),
+        }
+    }
+    println!(
+        "  worst case at d0: {:.4} at {:.2} Hz ({})",
+        opt.worst_case.max_frf, opt.worst_case.peak_frequency_hz, opt.worst_case.sensor
+    );
+    println!(
+        "  passive (0 A, d = {:?}): {:.4} at {:.2} Hz; reduction {:.2}x",
+        passive_d,
+        passive.max_frf,
+        passive.peak_frequency_hz,
+        passive.max_frf / opt.worst_case.max_frf
+    );
+    if let Some(dir) = &args.out {
+        println!(
+            "wrote optimum.json, root_locus.csv, root_locus.svg to {}",
+            dir.display()
+        );
+    }
+    Ok(())
+}
