@@ -325,3 +325,28 @@ fn temperature_dependent_modulus_is_interpolated_and_bounded() {
     assert_eq!(e.kind, Kind::OutOfRange);
     assert!(e.message.contains("outside the table"), "{e}");
 }
+
+#[test]
+fn damper_laws_are_validated() {
+    let e = expect(
+        "characteristic = \"mr\"",
+        "characteristic = \"mr\"\nlaw = \"tanh\"",
+        Kind::Missing,
+        "\"d1\"",
+    );
+    assert!(e.message.contains("regularization_speed_rad_s"), "{e}");
+    let e = expect(
+        "characteristic = \"mr\"",
+        "characteristic = \"mr\"\nlaw = \"coulomb\"",
+        Kind::OutOfRange,
+        "\"coulomb\"",
+    );
+    assert!(e.allowed.as_deref().unwrap().contains("bouc-wen"), "{e}");
+    let ok = VALID.replacen("characteristic = \"mr\"", "characteristic = \"mr\"\nlaw = \"bouc-wen\"\nbouc_wen = { a = 1.0, beta = 300.0, gamma = 300.0, n = 2.0 }\ncoil_time_constant_s = 0.02", 1);
+    let m = parse_model(&ok, "rig.toml").unwrap();
+    assert!(matches!(
+        m.dampers[0].law,
+        tordyn_core::damper::TorqueLaw::BoucWen(_)
+    ));
+    assert_eq!(m.dampers[0].coil.time_constant_s, 0.02);
+}
