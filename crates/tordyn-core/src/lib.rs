@@ -22,9 +22,11 @@ pub mod control;
 pub mod damper;
 pub mod element;
 pub mod frequency_response;
+pub mod integration;
 pub mod modal;
 pub mod model;
 pub mod numeric;
+pub mod signal;
 pub mod tune;
 pub mod units;
 

@@ -143,6 +143,52 @@ pub struct ModalForms {
     pub damping: f64,
 }
 
+/// Damping form of two modes split by source: one entry per chain link (its Voigt or coupling
+/// damping plus external damping), then one per rigid body with absolute damping.
+pub fn damping_by_element(
+    hybrid: &HybridModel,
+    a: &ExactMode,
+    b: &ExactMode,
+) -> Vec<(String, f64)> {
+    let model = hybrid.model;
+    let mut out: Vec<(String, f64)> = model
+        .links
+        .iter()
+        .enumerate()
+        .map(|(k, link)| {
+            let value = match link.element {
+                ElementId::Shaft(i) => {
+                    let sh = &model.shafts[i];
+                    let (mut vv, mut ss) = (0.0, 0.0);
+                    for (x, w) in quadrature(sh.length_m, a.kappa[k].max(b.kappa[k])) {
+                        vv += w * a.value(hybrid, k, x) * b.value(hybrid, k, x);
+                        ss += w * a.slope(k, x) * b.slope(k, x);
+                    }
+                    sh.retardation_time_s * sh.torsional_rigidity_nm2() * ss
+                        + sh.external_damping_nms_per_rad_m * vv
+                }
+                ElementId::Coupling(i) => {
+                    model.couplings[i].damping_nms_per_rad
+                        * (a.station_angle[k + 1] - a.station_angle[k])
+                        * (b.station_angle[k + 1] - b.station_angle[k])
+                }
+            };
+            (model.element_name(link.element).to_string(), value)
+        })
+        .collect();
+    for body in &model.rigid_bodies {
+        if body.external_damping_nms_per_rad > 0.0 {
+            out.push((
+                body.name.clone(),
+                body.external_damping_nms_per_rad
+                    * a.station_angle[body.station]
+                    * b.station_angle[body.station],
+            ));
+        }
+    }
+    out
+}
+
 /// Mass, stiffness and damping forms of two modes.
 pub fn modal_forms(hybrid: &HybridModel, a: &ExactMode, b: &ExactMode) -> ModalForms {
     let model = hybrid.model;

@@ -168,6 +168,32 @@ impl<'m> ModalModel<'m> {
     }
 }
 
+impl ModalModel<'_> {
+    /// |FRF| at torque-meter I (or the first sensor) for a unit torque at the first load's
+    /// station, all dampers at `d`: a convenience for tests and reports.
+    pub fn frf_at(&self, model: &Model, f_hz: f64, d: f64) -> f64 {
+        let input = model
+            .loads
+            .first()
+            .map_or(model.stations.len() - 1, |l| l.station);
+        let sensor = model
+            .sensor("torque-meter-I")
+            .or(model.sensors.first())
+            .map(|s| s.kind);
+        match sensor {
+            Some(s) => self
+                .response(
+                    input,
+                    &s,
+                    &vec![d; model.dampers.len()],
+                    crate::units::hz_to_rad_s(f_hz),
+                )
+                .map_or(f64::NAN, |z| z.norm()),
+            None => f64::NAN,
+        }
+    }
+}
+
 impl Response for ModalModel<'_> {
     fn response(
         &self,

@@ -1,0 +1,181 @@
+//! The FEM model (eq. 3.5) as a [`LinearStructure`]: tridiagonal matrices, O(n) steps.
+
+use num_complex::Complex64;
+
+use super::structure::LinearStructure;
+use crate::assembly::chain::{solve_tridiagonal, SymTridiagonal};
+use crate::assembly::{FemModel, RingState};
+use crate::frequency_response::ring_impedance;
+use crate::model::{MeshSettings, Model, SensorKind, StationId};
+
+/// FEM structure for time integration (free rings: they are the integrator's coordinates).
+pub struct FemStructure<'m> {
+    model: &'m Model,
+    fem: FemModel,
+    free: Vec<usize>,
+    dof: Vec<Option<usize>>,
+    k: SymTridiagonal,
+    m: SymTridiagonal,
+    c: SymTridiagonal,
+    damper_dof: Vec<Option<usize>>,
+}
+
+impl<'m> FemStructure<'m> {
+    pub fn new(model: &'m Model, mesh: &MeshSettings) -> Self {
+        let fem = FemModel::assemble(model, mesh, RingState::Free);
+        let keep: Vec<bool> = fem.fixed.iter().map(|f| !f).collect();
+        let free: Vec<usize> = (0..fem.len()).filter(|&i| keep[i]).collect();
+        let mut dof = vec![None; fem.len()];
+        for (k, &i) in free.iter().enumerate() {
+            dof[i] = Some(k);
+        }
+        let damper_dof = model
+            .dampers
+            .iter()
+            .map(|d| dof[fem.station_node[d.station]])
+            .collect();
+        FemStructure {
+            model,
+            k: fem.stiffness.restrict(&keep),
+            m: fem.mass.restrict(&keep),
+            c: fem.damping.restrict(&keep),
+            fem,
+            free,
+            dof,
+            damper_dof,
+        }
+    }
+
+    fn node_value(&self, node: usize, x: &[f64]) -> f64 {
+        self.dof[node].map_or(0.0, |k| x[k])
+    }
+}
+
+impl LinearStructure for FemStructure<'_> {
+    fn dofs(&self) -> usize {
+        self.free.len()
+    }
+    fn mul_mass(&self, v: &[f64]) -> Vec<f64> {
+        self.m.mul_vec(v)
+    }
+    fn mul_damping(&self, v: &[f64]) -> Vec<f64> {
+        self.c.mul_vec(v)
+    }
+    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64> {
+        self.k.mul_vec(q)
+    }
+    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
+        let mut diag: Vec<f64> = (0..self.k.len())
+            .map(|i| self.m.diag[i] + a * self.c.diag[i] + b * self.k.diag[i])
+            .collect();
+        let off: Vec<f64> = (0..self.k.off.len())
+            .map(|i| self.m.off[i] + a * self.c.off[i] + b * self.k.off[i])
+            .collect();
+        for (j, &alpha) in alphas.iter().enumerate() {
+            if let Some(k) = self.damper_dof[j] {
+                diag[k] += alpha;
+            }
+        }
+        solve_tridiagonal(&off, &diag, &off, rhs)
+    }
+    fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
+        self.damper_dof[j].map_or(0.0, |k| v[k])
+    }
+    fn add_at_damper(&self, j: usize, scale: f64, rhs: &mut [f64]) {
+        if let Some(k) = self.damper_dof[j] {
+            rhs[k] += scale;
+        }
+    }
+    fn add_torque(&self, station: StationId, torque_nm: f64, rhs: &mut [f64]) {
+        if let Some(k) = self.dof[self.fem.station_node[station]] {
+            rhs[k] += torque_nm;
+        }
+    }
+    fn at_station(&self, station: StationId, x: &[f64]) -> f64 {
+        self.node_value(self.fem.station_node[station], x)
+    }
+    fn sensor(&self, sensor: &SensorKind, q: &[f64], v: &[f64]) -> f64 {
+        match *sensor {
+            SensorKind::Torque {
+                element,
+                position_m,
+            } => {
+                let (a, sign) = self.fem.torque_sub_element(element, position_m);
+                let l = self.fem.link(element);
+                let dq = self.node_value(a + 1, q) - self.node_value(a, q);
+                let dv = self.node_value(a + 1, v) - self.node_value(a, v);
+                sign * (l.matrices.stiffness.0 * dq + l.internal_damping_nms_per_rad * dv)
+            }
+            SensorKind::Angle { station } => self.at_station(station, q),
+            SensorKind::Speed { station } => self.at_station(station, v),
+        }
+    }
+    fn dissipation(&self, v: &[f64]) -> Vec<(String, f64)> {
+        let full: Vec<f64> = (0..self.fem.len()).map(|i| self.node_value(i, v)).collect();
+        let mut out: Vec<(String, f64)> = self
+            .fem
+            .links
+            .iter()
+            .map(|l| {
+                let (a, b) = l.matrices.damping;
+                let p: f64 = (0..l.elements)
+                    .map(|j| {
+                        let (x, y) = (full[l.first_node + j], full[l.first_node + j + 1]);
+                        a * (x * x + y * y) + 2.0 * b * x * y
+                    })
+                    .sum();
+                (self.model.element_name(l.element).to_string(), p)
+            })
+            .collect();
+        for body in &self.model.rigid_bodies {
+            if body.external_damping_nms_per_rad > 0.0 {
+                let w = full[self.fem.station_node[body.station]];
+                out.push((body.name.clone(), body.external_damping_nms_per_rad * w * w));
+            }
+        }
+        out
+    }
+    fn harmonic(
+        &self,
+        omega: f64,
+        loads: &[(StationId, Complex64)],
+        d: &[f64],
+    ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
+        let w = omega;
+        let e = |kk: f64, mm: f64, cc: f64| Complex64::new(kk - w * w * mm, w * cc);
+        let mut diag: Vec<Complex64> = (0..self.k.len())
+            .map(|i| e(self.k.diag[i], self.m.diag[i], self.c.diag[i]))
+            .collect();
+        let off: Vec<Complex64> = (0..self.k.off.len())
+            .map(|i| e(self.k.off[i], self.m.off[i], self.c.off[i]))
+            .collect();
+        for (j, damper) in self.model.dampers.iter().enumerate() {
+            if let Some(k) = self.damper_dof[j] {
+                diag[k] += ring_impedance(w, damper.ring_inertia_kg_m2, d[j]);
+            }
+        }
+        let mut rhs = vec![Complex64::default(); self.k.len()];
+        for &(s, t) in loads {
+            if let Some(k) = self.dof[self.fem.station_node[s]] {
+                rhs[k] += t;
+            }
+        }
+        let x = solve_tridiagonal(&off, &diag, &off, &rhs)?;
+        let rings = self
+            .model
+            .dampers
+            .iter()
+            .enumerate()
+            .map(|(j, damper)| {
+                let s = self.damper_dof[j].map_or(Complex64::default(), |k| x[k]);
+                let iwd = Complex64::new(0.0, w * d[j]);
+                if d[j] == 0.0 {
+                    Complex64::default()
+                } else {
+                    iwd * s / (iwd - w * w * damper.ring_inertia_kg_m2)
+                }
+            })
+            .collect();
+        Some((x, rings))
+    }
+}

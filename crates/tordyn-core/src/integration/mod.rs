@@ -1,0 +1,25 @@
+//! Time integration of the train with MR dampers under the exact Bingham law (paper eqs. 2.1,
+//! 3.2, with 3.4 or 3.5).
+//!
+//! **Integrator.** The trapezoidal rule (Newmark's average acceleration) with a fixed step:
+//! unconditionally stable (the FEM model's high element modes cannot blow up), second order,
+//! and with an exact discrete energy identity, so the energy balance closes to rounding. The
+//! step is chosen from the highest frequency that matters: the trapezoidal rule's relative
+//! frequency error is `(omega h)^2 / 12`, so `h = sqrt(12 tol) / omega_max`.
+//!
+//! **Stick-slip.** Each ring is either slipping (friction torque `-M_F sgn(slip)` constant over
+//! the step, viscous part implicit) or stuck (ring speed = station speed exactly: the ring is
+//! added inertia). Re-sticking (slip crosses zero) and break-away (the torque needed to hold the
+//! ring exceeds M_F) are located inside the step by regula falsi on the sub-step length, the
+//! step is split there and the mode switched: no creep, no chatter.
+
+pub mod fem;
+pub mod modal;
+mod stepper;
+pub mod structure;
+
+pub use stepper::{
+    simulate, EnergyBalance, Event, EventKind, Excitation, MotorTorque, SimError, SimOptions,
+    Start, TimeHistory,
+};
+pub use structure::LinearStructure;

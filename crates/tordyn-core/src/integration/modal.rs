@@ -1,0 +1,266 @@
+//! The hybrid modal model (eq. 3.4, without the ring coordinates, which the integrator owns)
+//! as a [`LinearStructure`].
+
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use num_complex::Complex64;
+
+use super::structure::LinearStructure;
+use crate::assembly::{HybridModel, RingState};
+use crate::frequency_response::ring_impedance;
+use crate::modal::exact::damping_by_element;
+use crate::modal::hybrid::modal_torque;
+use crate::modal::reduced::ModalModel;
+use crate::model::{ElementId, Model, SensorKind, StationId};
+
+/// Modal structure: coordinates are the modal amplitudes xi_m.
+pub struct ModalStructure<'m> {
+    model: &'m Model,
+    hybrid: HybridModel<'m>,
+    modal: ModalModel<'m>,
+    /// Per element: (name, N x N damping form).
+    damping_parts: Vec<(String, Vec<Vec<f64>>)>,
+    /// Torque of each mode per sensor: (elastic, rate) coefficients.
+    sensor_rows: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+impl<'m> ModalStructure<'m> {
+    pub fn new(modal: ModalModel<'m>) -> Self {
+        let model = modal.model;
+        let hybrid = HybridModel::new(model, RingState::Free);
+        let n = modal.modes.len();
+        let mut damping_parts: Vec<(String, Vec<Vec<f64>>)> = Vec::new();
+        for a in 0..n {
+            for b in 0..n {
+                for (k, (name, v)) in damping_by_element(&hybrid, &modal.modes[a], &modal.modes[b])
+                    .into_iter()
+                    .enumerate()
+                {
+                    if damping_parts.len() <= k {
+                        damping_parts.push((name, vec![vec![0.0; n]; n]));
+                    }
+                    damping_parts[k].1[a][b] = v;
+                }
+            }
+        }
+        let sensor_rows = model
+            .sensors
+            .iter()
+            .map(|s| match s.kind {
+                SensorKind::Torque {
+                    element,
+                    position_m,
+                } => {
+                    let elastic: Vec<f64> = modal
+                        .modes
+                        .iter()
+                        .map(|m| modal_torque(&hybrid, m, element, position_m))
+                        .collect();
+                    let ratio = match element {
+                        ElementId::Shaft(i) => model.shafts[i].retardation_time_s,
+                        ElementId::Coupling(i) => {
+                            model.couplings[i].damping_nms_per_rad
+                                / model.couplings[i].stiffness_nm_per_rad
+                        }
+                    };
+                    let rate = elastic.iter().map(|e| e * ratio).collect();
+                    (elastic, rate)
+                }
+                _ => (Vec::new(), Vec::new()),
+            })
+            .collect();
+        ModalStructure {
+            model,
+            hybrid,
+            modal,
+            damping_parts,
+            sensor_rows,
+        }
+    }
+
+    fn column(&self, station: StationId) -> Vec<f64> {
+        self.modal
+            .modes
+            .iter()
+            .map(|m| m.station_angle[station])
+            .collect()
+    }
+}
+
+impl LinearStructure for ModalStructure<'_> {
+    fn dofs(&self) -> usize {
+        self.modal.modes.len()
+    }
+    fn mul_mass(&self, v: &[f64]) -> Vec<f64> {
+        self.modal
+            .modes
+            .iter()
+            .zip(v)
+            .map(|(m, x)| m.modal_inertia_kg_m2 * x)
+            .collect()
+    }
+    fn mul_damping(&self, v: &[f64]) -> Vec<f64> {
+        self.modal
+            .structural_damping
+            .iter()
+            .map(|row| row.iter().zip(v).map(|(a, b)| a * b).sum())
+            .collect()
+    }
+    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64> {
+        self.modal
+            .modes
+            .iter()
+            .zip(q)
+            .map(|(m, x)| m.modal_inertia_kg_m2 * m.omega_rad_s * m.omega_rad_s * x)
+            .collect()
+    }
+    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
+        let n = self.dofs();
+        let u: Vec<Vec<f64>> = self
+            .model
+            .dampers
+            .iter()
+            .map(|d| self.column(d.station))
+            .collect();
+        let mat = Mat::<f64>::from_fn(n, n, |i, j| {
+            let mode = &self.modal.modes[i];
+            let diag = if i == j {
+                mode.modal_inertia_kg_m2 * (1.0 + b * mode.omega_rad_s * mode.omega_rad_s)
+            } else {
+                0.0
+            };
+            diag + a * self.modal.structural_damping[i][j]
+                + alphas
+                    .iter()
+                    .zip(&u)
+                    .map(|(al, uj)| al * uj[i] * uj[j])
+                    .sum::<f64>()
+        });
+        let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
+        let x = mat.partial_piv_lu().solve(&r);
+        let out: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+        out.iter().all(|v| v.is_finite()).then_some(out)
+    }
+    fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
+        let s = self.model.dampers[j].station;
+        self.modal
+            .modes
+            .iter()
+            .zip(v)
+            .map(|(m, x)| m.station_angle[s] * x)
+            .sum()
+    }
+    fn add_at_damper(&self, j: usize, scale: f64, rhs: &mut [f64]) {
+        self.add_torque(self.model.dampers[j].station, scale, rhs);
+    }
+    fn add_torque(&self, station: StationId, torque_nm: f64, rhs: &mut [f64]) {
+        for (r, m) in rhs.iter_mut().zip(&self.modal.modes) {
+            *r += m.station_angle[station] * torque_nm;
+        }
+    }
+    fn at_station(&self, station: StationId, x: &[f64]) -> f64 {
+        self.modal
+            .modes
+            .iter()
+            .zip(x)
+            .map(|(m, v)| m.station_angle[station] * v)
+            .sum()
+    }
+    fn sensor(&self, sensor: &SensorKind, q: &[f64], v: &[f64]) -> f64 {
+        match *sensor {
+            SensorKind::Torque { .. } => {
+                let idx = self.model.sensors.iter().position(|s| &s.kind == sensor);
+                let (elastic, rate) = match idx {
+                    Some(i) => (self.sensor_rows[i].0.clone(), self.sensor_rows[i].1.clone()),
+                    None => return f64::NAN,
+                };
+                elastic.iter().zip(q).map(|(e, x)| e * x).sum::<f64>()
+                    + rate.iter().zip(v).map(|(r, x)| r * x).sum::<f64>()
+            }
+            SensorKind::Angle { station } => self.at_station(station, q),
+            SensorKind::Speed { station } => self.at_station(station, v),
+        }
+    }
+    fn dissipation(&self, v: &[f64]) -> Vec<(String, f64)> {
+        self.damping_parts
+            .iter()
+            .map(|(name, d)| {
+                (
+                    name.clone(),
+                    d.iter()
+                        .zip(v)
+                        .map(|(row, vi)| vi * row.iter().zip(v).map(|(a, b)| a * b).sum::<f64>())
+                        .sum(),
+                )
+            })
+            .collect()
+    }
+    fn harmonic(
+        &self,
+        omega: f64,
+        loads: &[(StationId, Complex64)],
+        d: &[f64],
+    ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
+        let n = self.dofs();
+        let w = omega;
+        let u: Vec<Vec<f64>> = self
+            .model
+            .dampers
+            .iter()
+            .map(|dm| self.column(dm.station))
+            .collect();
+        let z: Vec<Complex64> = self
+            .model
+            .dampers
+            .iter()
+            .zip(d)
+            .map(|(dm, &dj)| ring_impedance(w, dm.ring_inertia_kg_m2, dj))
+            .collect();
+        let mat = Mat::<Complex64>::from_fn(n, n, |i, j| {
+            let mode = &self.modal.modes[i];
+            let k = if i == j {
+                mode.modal_inertia_kg_m2 * (mode.omega_rad_s * mode.omega_rad_s - w * w)
+            } else {
+                0.0
+            };
+            Complex64::new(k, w * self.modal.structural_damping[i][j])
+                + z.iter()
+                    .zip(&u)
+                    .map(|(zj, uj)| zj * (uj[i] * uj[j]))
+                    .sum::<Complex64>()
+        });
+        let mut f = vec![Complex64::default(); n];
+        for &(s, t) in loads {
+            for (fi, m) in f.iter_mut().zip(&self.modal.modes) {
+                *fi += t * m.station_angle[s];
+            }
+        }
+        let r = Mat::<Complex64>::from_fn(n, 1, |i, _| f[i]);
+        let x = mat.partial_piv_lu().solve(&r);
+        let xs: Vec<Complex64> = (0..n).map(|i| x[(i, 0)]).collect();
+        let rings = self
+            .model
+            .dampers
+            .iter()
+            .zip(d)
+            .zip(&u)
+            .map(|((dm, &dj), uj)| {
+                let s: Complex64 = uj.iter().zip(&xs).map(|(a, b)| b * *a).sum();
+                let iwd = Complex64::new(0.0, w * dj);
+                if dj == 0.0 {
+                    Complex64::default()
+                } else {
+                    iwd * s / (iwd - w * w * dm.ring_inertia_kg_m2)
+                }
+            })
+            .collect();
+        Some((xs, rings))
+    }
+}
+
+impl ModalStructure<'_> {
+    /// The hybrid model behind the modes.
+    pub fn hybrid(&self) -> &HybridModel<'_> {
+        &self.hybrid
+    }
+}

@@ -1,0 +1,619 @@
+//! The trapezoidal stepper with exact Bingham stick-slip events and energy accounting.
+
+use num_complex::Complex64;
+use serde::Serialize;
+
+use super::structure::LinearStructure;
+use crate::model::{Model, StationId};
+use crate::signal::excitation::TimeFunction;
+
+/// An external torque on a station.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Excitation {
+    pub station: StationId,
+    pub torque: TimeFunction,
+}
+
+/// A state-dependent torque on a station (motors): `torque_nm(t, station speed)`. Until the
+/// Park's-equation machine lands: constant, or linear in speed (`t0 - slope * speed`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MotorTorque {
+    Constant {
+        station: StationId,
+        torque_nm: f64,
+    },
+    LinearInSpeed {
+        station: StationId,
+        torque_nm: f64,
+        slope_nms_per_rad: f64,
+    },
+}
+
+impl MotorTorque {
+    fn station(&self) -> StationId {
+        match *self {
+            MotorTorque::Constant { station, .. } | MotorTorque::LinearInSpeed { station, .. } => {
+                station
+            }
+        }
+    }
+    fn torque(&self, speed_rad_s: f64) -> f64 {
+        match *self {
+            MotorTorque::Constant { torque_nm, .. } => torque_nm,
+            MotorTorque::LinearInSpeed {
+                torque_nm,
+                slope_nms_per_rad,
+                ..
+            } => torque_nm - slope_nms_per_rad * speed_rad_s,
+        }
+    }
+}
+
+/// Initial state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// At rest.
+    Rest,
+    /// The linear (friction-free, viscous rings) harmonic steady state of the harmonic parts of
+    /// the excitations at `frequency_hz`: shortens the transient of a steady-state run.
+    Harmonic { frequency_hz: f64 },
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Fixed step, s.
+    pub dt_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Record every n-th step.
+    pub record_every: usize,
+    pub start: Start,
+    /// Friction torque M_F per damper, N m (0: viscous only).
+    pub friction_nm: Vec<f64>,
+    /// Viscous coefficient d per damper, N m s/rad.
+    pub viscous_nms_per_rad: Vec<f64>,
+}
+
+/// Stick-slip transitions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventKind {
+    /// The ring locked to the shaft (slip reached zero with the holding torque below M_F).
+    Stick,
+    /// The holding torque exceeded M_F: the ring slips again.
+    BreakAway,
+}
+
+/// A located transition.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Event {
+    pub time_s: f64,
+    pub damper: usize,
+    pub kind: EventKind,
+}
+
+/// Energy over the run, J. `residual = stored_change - (work_in - dissipated)`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnergyBalance {
+    pub work_in_j: f64,
+    /// Structural dissipation by element (Voigt, couplings, external).
+    pub structural_dissipation_j: Vec<(String, f64)>,
+    /// Dissipation in each damper (friction and viscous).
+    pub damper_dissipation_j: Vec<f64>,
+    pub stored_change_j: f64,
+    pub residual_j: f64,
+    /// |residual| / max(|work in|, total dissipation, |stored change|).
+    pub relative_residual: f64,
+}
+
+/// Recorded time histories.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimeHistory {
+    pub time_s: Vec<f64>,
+    /// Per sensor: name and values (N m, rad or rad/s).
+    pub sensors: Vec<(String, Vec<f64>)>,
+    /// Per damper: slip speed shaft - ring, rad/s.
+    pub slip_rad_s: Vec<Vec<f64>>,
+    /// Per damper: torque on the shaft, N m.
+    pub damper_torque_nm: Vec<Vec<f64>>,
+    pub events: Vec<Event>,
+    pub energy: EnergyBalance,
+    pub steps: usize,
+}
+
+/// Why a simulation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("the step matrix is singular at t = {t_s} s")]
+    Singular { t_s: f64 },
+    #[error("the solution is not finite at t = {t_s} s (divergence)")]
+    NonFinite { t_s: f64 },
+    #[error("invalid settings: {0}")]
+    Settings(String),
+    #[error("the harmonic start could not be computed")]
+    Start,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Ring {
+    Stuck,
+    Slipping(f64),
+}
+
+#[derive(Clone, Debug)]
+struct State {
+    t: f64,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    w: Vec<f64>,
+    rings: Vec<Ring>,
+}
+
+struct Problem<'a> {
+    s: &'a dyn LinearStructure,
+    excitations: &'a [Excitation],
+    motors: &'a [MotorTorque],
+    j: Vec<f64>,
+    mf: Vec<f64>,
+    d: Vec<f64>,
+}
+
+/// Result of one trapezoidal (sub-)step.
+struct Step {
+    next: State,
+    work: f64,
+    structural: Vec<(String, f64)>,
+    damper: Vec<f64>,
+}
+
+impl Problem<'_> {
+    fn forces(&self, t: f64, v: &[f64]) -> Vec<f64> {
+        let mut f = vec![0.0; self.s.dofs()];
+        for e in self.excitations {
+            self.s.add_torque(e.station, e.torque.at(t), &mut f);
+        }
+        for m in self.motors {
+            let speed = self.s.at_station(m.station(), v);
+            self.s.add_torque(m.station(), m.torque(speed), &mut f);
+        }
+        f
+    }
+
+    fn step(&self, x: &State, h: f64) -> Option<Step> {
+        let s = self.s;
+        let n = s.dofs();
+        let f0 = self.forces(x.t, &x.v);
+        // Motor torques use the start-of-step speed at both ends (explicit in the motor).
+        let f1 = {
+            let mut f = vec![0.0; n];
+            for e in self.excitations {
+                s.add_torque(e.station, e.torque.at(x.t + h), &mut f);
+            }
+            for m in self.motors {
+                s.add_torque(
+                    m.station(),
+                    m.torque(s.at_station(m.station(), &x.v)),
+                    &mut f,
+                );
+            }
+            f
+        };
+        let mv = s.mul_mass(&x.v);
+        let cv = s.mul_damping(&x.v);
+        let kv = s.mul_stiffness(&x.v);
+        let kq = s.mul_stiffness(&x.q);
+        let mut rhs: Vec<f64> = (0..n)
+            .map(|i| {
+                mv[i] - 0.5 * h * cv[i] - h * kq[i] - 0.25 * h * h * kv[i]
+                    + 0.5 * h * (f0[i] + f1[i])
+            })
+            .collect();
+        let mut alphas = vec![0.0; self.j.len()];
+        for (k, ring) in x.rings.iter().enumerate() {
+            let (jr, d) = (self.j[k], self.d[k]);
+            let bv0 = s.at_damper(k, &x.v);
+            match *ring {
+                Ring::Stuck => {
+                    alphas[k] = jr;
+                    s.add_at_damper(k, jr * bv0, &mut rhs);
+                }
+                Ring::Slipping(sign) => {
+                    let g = jr + 0.5 * h * d;
+                    alphas[k] = jr * 0.5 * h * d / g;
+                    s.add_at_damper(
+                        k,
+                        -jr * (-h * d * x.w[k] + h * self.mf[k] * sign + 0.5 * h * d * bv0) / g,
+                        &mut rhs,
+                    );
+                }
+            }
+        }
+        let v1 = s.solve(0.5 * h, 0.25 * h * h, &alphas, &rhs)?;
+        let q1: Vec<f64> = (0..n)
+            .map(|i| x.q[i] + 0.5 * h * (x.v[i] + v1[i]))
+            .collect();
+        let mut w1 = x.w.clone();
+        let mut damper = vec![0.0; self.j.len()];
+        for (k, ring) in x.rings.iter().enumerate() {
+            let (jr, d) = (self.j[k], self.d[k]);
+            let bv0 = s.at_damper(k, &x.v);
+            let bv1 = s.at_damper(k, &v1);
+            w1[k] = match *ring {
+                Ring::Stuck => bv1,
+                Ring::Slipping(sign) => {
+                    ((jr - 0.5 * h * d) * x.w[k]
+                        + h * self.mf[k] * sign
+                        + 0.5 * h * d * (bv0 + bv1))
+                        / (jr + 0.5 * h * d)
+                }
+            };
+            // Mean damper torque on the shaft and the energy it took out.
+            let t_mean = -jr * (w1[k] - x.w[k]) / h;
+            let slip_mean = 0.5 * (bv0 + bv1) - 0.5 * (x.w[k] + w1[k]);
+            damper[k] = -h * t_mean * slip_mean;
+        }
+        let vbar: Vec<f64> = (0..n).map(|i| 0.5 * (x.v[i] + v1[i])).collect();
+        let work = h * (0..n).map(|i| 0.5 * (f0[i] + f1[i]) * vbar[i]).sum::<f64>();
+        let structural = s
+            .dissipation(&vbar)
+            .into_iter()
+            .map(|(name, p)| (name, h * p))
+            .collect();
+        if !(v1.iter().chain(&q1).chain(&w1).all(|z| z.is_finite())) {
+            return None;
+        }
+        Some(Step {
+            next: State {
+                t: x.t + h,
+                q: q1,
+                v: v1,
+                w: w1,
+                rings: x.rings.clone(),
+            },
+            work,
+            structural,
+            damper,
+        })
+    }
+
+    /// Torque on the shaft needed to keep each stuck ring with its station, at the state.
+    fn holding_torques(&self, x: &State) -> Option<Vec<f64>> {
+        let s = self.s;
+        let n = s.dofs();
+        let f = self.forces(x.t, &x.v);
+        let cv = s.mul_damping(&x.v);
+        let kq = s.mul_stiffness(&x.q);
+        let mut rhs: Vec<f64> = (0..n).map(|i| f[i] - cv[i] - kq[i]).collect();
+        let mut alphas = vec![0.0; self.j.len()];
+        for (k, ring) in x.rings.iter().enumerate() {
+            match *ring {
+                Ring::Stuck => alphas[k] = self.j[k],
+                Ring::Slipping(sign) => {
+                    let slip = s.at_damper(k, &x.v) - x.w[k];
+                    s.add_at_damper(k, -self.mf[k] * sign - self.d[k] * slip, &mut rhs);
+                }
+            }
+        }
+        let a = s.solve(0.0, 0.0, &alphas, &rhs)?;
+        Some(
+            x.rings
+                .iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    if *r == Ring::Stuck {
+                        -self.j[k] * s.at_damper(k, &a)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    /// Event function of ring k at a state: crosses zero where the ring changes mode.
+    fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
+        match x.rings[k] {
+            Ring::Slipping(sign) => sign * (self.s.at_damper(k, &x.v) - x.w[k]),
+            Ring::Stuck => self.mf[k] - hold.as_ref().map_or(0.0, |h| h[k].abs()),
+        }
+    }
+
+    fn energy(&self, x: &State) -> f64 {
+        let s = self.s;
+        let mv = s.mul_mass(&x.v);
+        let kq = s.mul_stiffness(&x.q);
+        0.5 * mv.iter().zip(&x.v).map(|(a, b)| a * b).sum::<f64>()
+            + 0.5 * kq.iter().zip(&x.q).map(|(a, b)| a * b).sum::<f64>()
+            + 0.5 * self.j.iter().zip(&x.w).map(|(j, w)| j * w * w).sum::<f64>()
+    }
+
+    /// Mode of a ring whose slip has just reached zero, or which starts from rest relative to
+    /// its station: stuck if the holding torque stays within M_F, else slipping the way the
+    /// holding torque pushes.
+    fn settle(&self, x: &mut State, k: usize) -> Option<Option<EventKind>> {
+        x.w[k] = self.s.at_damper(k, &x.v);
+        x.rings[k] = Ring::Stuck;
+        let hold = self.holding_torques(x)?[k];
+        if hold.abs() <= self.mf[k] {
+            Some(Some(EventKind::Stick))
+        } else {
+            x.rings[k] = Ring::Slipping(-hold.signum());
+            Some(None)
+        }
+    }
+}
+
+/// Simulate `structure` under `excitations` and `motors` (constant coil currents: M_F and d per
+/// damper in `options`).
+pub fn simulate(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    excitations: &[Excitation],
+    motors: &[MotorTorque],
+    options: &SimOptions,
+) -> Result<TimeHistory, SimError> {
+    let nd = model.dampers.len();
+    if options.friction_nm.len() != nd || options.viscous_nms_per_rad.len() != nd {
+        return Err(SimError::Settings(format!(
+            "{nd} dampers need {nd} friction and viscous values"
+        )));
+    }
+    if !(options.dt_s > 0.0 && options.duration_s > 0.0 && options.record_every > 0) {
+        return Err(SimError::Settings(
+            "dt, duration and record interval must be positive".into(),
+        ));
+    }
+    let p = Problem {
+        s: structure,
+        excitations,
+        motors,
+        j: model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect(),
+        mf: options.friction_nm.clone(),
+        d: options.viscous_nms_per_rad.clone(),
+    };
+    let n = structure.dofs();
+    let mut x = State {
+        t: 0.0,
+        q: vec![0.0; n],
+        v: vec![0.0; n],
+        w: vec![0.0; nd],
+        rings: vec![Ring::Slipping(1.0); nd],
+    };
+    if let Start::Harmonic { frequency_hz } = options.start {
+        let w = 2.0 * std::f64::consts::PI * frequency_hz;
+        // A sin(w t + phi) = Re(-i A e^{i phi} e^{i w t}).
+        let loads: Vec<(StationId, Complex64)> = excitations
+            .iter()
+            .filter_map(|e| match e.torque {
+                TimeFunction::Harmonic {
+                    amplitude_nm,
+                    frequency_hz: f,
+                    phase_rad,
+                    ..
+                } if (f - frequency_hz).abs() <= 1e-12 * f.max(1.0) => Some((
+                    e.station,
+                    Complex64::new(0.0, -amplitude_nm) * Complex64::from_polar(1.0, phase_rad),
+                )),
+                _ => None,
+            })
+            .collect();
+        let (qs, rings) = structure
+            .harmonic(w, &loads, &options.viscous_nms_per_rad)
+            .ok_or(SimError::Start)?;
+        x.q = qs.iter().map(|z| z.re).collect();
+        x.v = qs.iter().map(|z| (Complex64::new(0.0, w) * z).re).collect();
+        x.w = rings
+            .iter()
+            .map(|z| (Complex64::new(0.0, w) * z).re)
+            .collect();
+    }
+    for k in 0..nd {
+        let slip = structure.at_damper(k, &x.v) - x.w[k];
+        if slip != 0.0 {
+            x.rings[k] = Ring::Slipping(slip.signum());
+        } else if p.mf[k] > 0.0 {
+            p.settle(&mut x, k).ok_or(SimError::Singular { t_s: 0.0 })?;
+        }
+    }
+    let steps = (options.duration_s / options.dt_s).round() as usize;
+    let e0 = p.energy(&x);
+    let mut history = TimeHistory {
+        time_s: Vec::new(),
+        sensors: model
+            .sensors
+            .iter()
+            .map(|s| (s.name.clone(), Vec::new()))
+            .collect(),
+        slip_rad_s: vec![Vec::new(); nd],
+        damper_torque_nm: vec![Vec::new(); nd],
+        events: Vec::new(),
+        energy: EnergyBalance {
+            work_in_j: 0.0,
+            structural_dissipation_j: Vec::new(),
+            damper_dissipation_j: vec![0.0; nd],
+            stored_change_j: 0.0,
+            residual_j: 0.0,
+            relative_residual: 0.0,
+        },
+        steps,
+    };
+    let mut structural: Vec<(String, f64)> = Vec::new();
+    let record = |x: &State, history: &mut TimeHistory| -> Result<(), SimError> {
+        history.time_s.push(x.t);
+        for (k, sensor) in model.sensors.iter().enumerate() {
+            history.sensors[k]
+                .1
+                .push(structure.sensor(&sensor.kind, &x.q, &x.v));
+        }
+        let hold = if x.rings.contains(&Ring::Stuck) {
+            p.holding_torques(x)
+                .ok_or(SimError::Singular { t_s: x.t })?
+        } else {
+            vec![0.0; nd]
+        };
+        for k in 0..nd {
+            let slip = structure.at_damper(k, &x.v) - x.w[k];
+            history.slip_rad_s[k].push(slip);
+            history.damper_torque_nm[k].push(match x.rings[k] {
+                Ring::Stuck => hold[k],
+                Ring::Slipping(sign) => -p.mf[k] * sign - p.d[k] * slip,
+            });
+        }
+        Ok(())
+    };
+    record(&x, &mut history)?;
+    let mut accumulate = |st: &Step, history: &mut TimeHistory| {
+        history.energy.work_in_j += st.work;
+        if structural.is_empty() {
+            structural = st
+                .structural
+                .iter()
+                .map(|(n, _)| (n.clone(), 0.0))
+                .collect();
+        }
+        for (acc, (_, e)) in structural.iter_mut().zip(&st.structural) {
+            acc.1 += e;
+        }
+        for (acc, e) in history
+            .energy
+            .damper_dissipation_j
+            .iter_mut()
+            .zip(&st.damper)
+        {
+            *acc += e;
+        }
+    };
+    for step_index in 1..=steps {
+        let t_end = step_index as f64 * options.dt_s;
+        let mut guard = 0;
+        while x.t < t_end - 1e-12 * options.dt_s {
+            let h = t_end - x.t;
+            let trial = p.step(&x, h).ok_or(SimError::NonFinite { t_s: x.t })?;
+            let hold_end = if trial.next.rings.contains(&Ring::Stuck) {
+                p.holding_torques(&trial.next)
+            } else {
+                None
+            };
+            // Earliest ring whose event function changes sign in this step.
+            let mut earliest: Option<(usize, f64)> = None;
+            for k in 0..nd {
+                if p.mf[k] <= 0.0 && matches!(x.rings[k], Ring::Slipping(_)) {
+                    continue; // no friction: a viscous ring never sticks
+                }
+                if p.event_value(&trial.next, k, &hold_end) < 0.0 {
+                    let theta = locate(&p, &x, h, k).ok_or(SimError::NonFinite { t_s: x.t })?;
+                    if earliest.is_none_or(|(_, t)| theta < t) {
+                        earliest = Some((k, theta));
+                    }
+                }
+            }
+            guard += 1;
+            match earliest {
+                Some((k, theta)) if guard < 64 => {
+                    let sub = p
+                        .step(&x, theta * h)
+                        .ok_or(SimError::NonFinite { t_s: x.t })?;
+                    accumulate(&sub, &mut history);
+                    x = sub.next;
+                    let kind = match x.rings[k] {
+                        Ring::Slipping(_) => {
+                            p.settle(&mut x, k).ok_or(SimError::Singular { t_s: x.t })?
+                        }
+                        Ring::Stuck => {
+                            let hold = p
+                                .holding_torques(&x)
+                                .ok_or(SimError::Singular { t_s: x.t })?[k];
+                            x.rings[k] = Ring::Slipping(-hold.signum());
+                            Some(EventKind::BreakAway)
+                        }
+                    };
+                    if let Some(kind) = kind {
+                        history.events.push(Event {
+                            time_s: x.t,
+                            damper: k,
+                            kind,
+                        });
+                    }
+                }
+                _ => {
+                    accumulate(&trial, &mut history);
+                    x = trial.next;
+                }
+            }
+        }
+        x.t = t_end;
+        if step_index % options.record_every == 0 {
+            record(&x, &mut history)?;
+        }
+    }
+    let e1 = p.energy(&x);
+    let dissipated: f64 = structural.iter().map(|s| s.1).sum::<f64>()
+        + history.energy.damper_dissipation_j.iter().sum::<f64>();
+    let e = &mut history.energy;
+    e.structural_dissipation_j = structural;
+    e.stored_change_j = e1 - e0;
+    e.residual_j = e.stored_change_j - (e.work_in_j - dissipated);
+    let scale = e
+        .work_in_j
+        .abs()
+        .max(dissipated)
+        .max(e.stored_change_j.abs())
+        .max(f64::MIN_POSITIVE);
+    e.relative_residual = e.residual_j.abs() / scale;
+    Ok(history)
+}
+
+/// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero
+/// (Illinois regula falsi on the sub-step length).
+fn locate(p: &Problem, x: &State, h: f64, k: usize) -> Option<f64> {
+    let g = |theta: f64| -> Option<f64> {
+        let st = p.step(x, theta * h)?;
+        let hold = if st.next.rings[k] == Ring::Stuck {
+            p.holding_torques(&st.next)
+        } else {
+            None
+        };
+        Some(p.event_value(&st.next, k, &hold))
+    };
+    let (mut a, mut b) = (0.0, 1.0);
+    let hold0 = if x.rings[k] == Ring::Stuck {
+        p.holding_torques(x)
+    } else {
+        None
+    };
+    let mut ga = p.event_value(x, k, &hold0);
+    let mut gb = g(1.0)?;
+    if ga <= 0.0 {
+        return Some(1e-9);
+    }
+    let mut side = 0;
+    for _ in 0..60 {
+        let c = (a * gb - b * ga) / (gb - ga);
+        let c = if c.is_finite() && c > a && c < b {
+            c
+        } else {
+            0.5 * (a + b)
+        };
+        let gc = g(c)?;
+        if gc > 0.0 {
+            a = c;
+            ga = gc;
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = c;
+            gb = gc;
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
+        }
+        if b - a < 1e-12 {
+            break;
+        }
+    }
+    Some(b.max(1e-9))
+}

@@ -1,0 +1,42 @@
+//! The linear structure seen by the time integrator: `M v' + C v + K q = F + sum_j b_j T_j`,
+//! with `b_j` mapping the coordinates to damper j's station. Implemented by the FEM model
+//! (eq. 3.5, tridiagonal, O(n) per step) and by the modal model (eq. 3.4, N x N dense).
+
+use num_complex::Complex64;
+
+use crate::model::{SensorKind, StationId};
+
+/// A linear structure in coordinates q (rad for FEM nodes, modal amplitudes for the modal model).
+pub trait LinearStructure: Send + Sync {
+    /// Number of coordinates.
+    fn dofs(&self) -> usize;
+    /// `M v`.
+    fn mul_mass(&self, v: &[f64]) -> Vec<f64>;
+    /// `C v` (structural damping: Voigt, external, couplings, rigid bodies).
+    fn mul_damping(&self, v: &[f64]) -> Vec<f64>;
+    /// `K q`.
+    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64>;
+    /// Solve `(M + a C + b K + sum_j alpha_j b_j b_j^T) x = rhs`; None if singular.
+    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>>;
+    /// `b_j^T v`: the value at damper j's station.
+    fn at_damper(&self, j: usize, v: &[f64]) -> f64;
+    /// `rhs += scale b_j`.
+    fn add_at_damper(&self, j: usize, scale: f64, rhs: &mut [f64]);
+    /// `rhs += torque` applied at a station.
+    fn add_torque(&self, station: StationId, torque_nm: f64, rhs: &mut [f64]);
+    /// Angle (from q) or speed (from v) of a station.
+    fn at_station(&self, station: StationId, x: &[f64]) -> f64;
+    /// Sensor reading: torque `k dq + c_internal dv` in an element, or station angle/speed.
+    fn sensor(&self, sensor: &SensorKind, q: &[f64], v: &[f64]) -> f64;
+    /// Structural dissipation rate split by element: `(name, v^T C_e v)`, W.
+    fn dissipation(&self, v: &[f64]) -> Vec<(String, f64)>;
+    /// Complex coordinate amplitudes of the harmonic steady state for station torques
+    /// `loads` (complex amplitudes at `omega`), with viscous rings of coefficients `d`
+    /// condensed; returns (coordinates, ring angle amplitudes).
+    fn harmonic(
+        &self,
+        omega_rad_s: f64,
+        loads: &[(StationId, Complex64)],
+        d: &[f64],
+    ) -> Option<(Vec<Complex64>, Vec<Complex64>)>;
+}

@@ -1,0 +1,157 @@
+//! Time functions of external torques: constant, harmonic, steps, chirps and tables.
+
+use serde::Serialize;
+
+/// A torque as a function of time, N m.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum TimeFunction {
+    /// `torque_nm`.
+    Constant { torque_nm: f64 },
+    /// `mean_nm + amplitude_nm sin(2 pi frequency_hz t + phase_rad)`.
+    Harmonic {
+        mean_nm: f64,
+        amplitude_nm: f64,
+        frequency_hz: f64,
+        phase_rad: f64,
+    },
+    /// `before_nm` until `time_s`, then `after_nm`.
+    Step {
+        time_s: f64,
+        before_nm: f64,
+        after_nm: f64,
+    },
+    /// Linear chirp from `f0_hz` at t = 0 to `f1_hz` at `duration_s`, amplitude `amplitude_nm`
+    /// about `mean_nm`: `sin(2 pi (f0 t + (f1 - f0) t^2 / (2 T)))`.
+    Chirp {
+        mean_nm: f64,
+        amplitude_nm: f64,
+        f0_hz: f64,
+        f1_hz: f64,
+        duration_s: f64,
+    },
+    /// Piecewise-linear table (time s, torque N m), held constant outside.
+    Table { points: Vec<(f64, f64)> },
+}
+
+impl TimeFunction {
+    /// Value at `t_s`, N m.
+    pub fn at(&self, t_s: f64) -> f64 {
+        use std::f64::consts::PI;
+        match self {
+            TimeFunction::Constant { torque_nm } => *torque_nm,
+            TimeFunction::Harmonic {
+                mean_nm,
+                amplitude_nm,
+                frequency_hz,
+                phase_rad,
+            } => mean_nm + amplitude_nm * (2.0 * PI * frequency_hz * t_s + phase_rad).sin(),
+            TimeFunction::Step {
+                time_s,
+                before_nm,
+                after_nm,
+            } => {
+                if t_s < *time_s {
+                    *before_nm
+                } else {
+                    *after_nm
+                }
+            }
+            TimeFunction::Chirp {
+                mean_nm,
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+            } => {
+                let t = t_s.min(*duration_s);
+                let phase = 2.0 * PI * (f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * duration_s));
+                let extra = if t_s > *duration_s {
+                    2.0 * PI * f1_hz * (t_s - duration_s)
+                } else {
+                    0.0
+                };
+                mean_nm + amplitude_nm * (phase + extra).sin()
+            }
+            TimeFunction::Table { points } => {
+                if points.is_empty() {
+                    return 0.0;
+                }
+                if t_s <= points[0].0 {
+                    return points[0].1;
+                }
+                for w in points.windows(2) {
+                    if t_s <= w[1].0 {
+                        let u = (t_s - w[0].0) / (w[1].0 - w[0].0);
+                        return w[0].1 + u * (w[1].1 - w[0].1);
+                    }
+                }
+                points[points.len() - 1].1
+            }
+        }
+    }
+
+    /// Parse a two-column CSV (time_s, torque_nm; a header line is allowed).
+    pub fn from_csv(text: &str) -> Result<TimeFunction, String> {
+        let mut points = Vec::new();
+        for (n, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let cols: Vec<&str> = line.split(',').map(str::trim).collect();
+            let parsed =
+                (cols.len() == 2).then(|| (cols[0].parse::<f64>(), cols[1].parse::<f64>()));
+            match parsed {
+                Some((Ok(t), Ok(v))) if t.is_finite() && v.is_finite() => points.push((t, v)),
+                _ if n == 0 && points.is_empty() => continue, // header
+                _ => {
+                    return Err(format!(
+                        "line {}: expected `time_s, torque_nm`, found `{line}`",
+                        n + 1
+                    ))
+                }
+            }
+        }
+        if points.windows(2).any(|w| w[1].0 <= w[0].0) {
+            return Err("times must increase strictly".into());
+        }
+        if points.is_empty() {
+            return Err("no data rows".into());
+        }
+        Ok(TimeFunction::Table { points })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chirp_instantaneous_frequency_sweeps_linearly() {
+        let c = TimeFunction::Chirp {
+            mean_nm: 0.0,
+            amplitude_nm: 1.0,
+            f0_hz: 10.0,
+            f1_hz: 30.0,
+            duration_s: 2.0,
+        };
+        // Phase derivative at t = 1 s is 2 pi * 20 Hz: zero crossings 25 ms apart there.
+        let phase = |t: f64| 2.0 * std::f64::consts::PI * (10.0 * t + 20.0 * t * t / 4.0);
+        let h = 1e-6;
+        let f_inst = (phase(1.0 + h) - phase(1.0 - h)) / (2.0 * h) / (2.0 * std::f64::consts::PI);
+        assert!((f_inst - 20.0).abs() < 1e-6);
+        assert!((c.at(1.0) - phase(1.0).sin()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn table_interpolates_and_csv_parses_with_header() {
+        let f = TimeFunction::from_csv("time_s,torque_nm\n0,0\n1,10\n2,0\n").unwrap();
+        assert_eq!(f.at(0.5), 5.0);
+        assert_eq!(f.at(3.0), 0.0);
+        assert!(TimeFunction::from_csv("0,1\n0,2\n").is_err());
+        assert!(TimeFunction::from_csv("0,1\nx,2\n")
+            .unwrap_err()
+            .contains("line 2"));
+    }
+}

@@ -1,0 +1,4 @@
+//! Excitation signals and spectra.
+
+pub mod excitation;
+pub mod spectrum;
