@@ -452,11 +452,11 @@ pub fn simulate(
         } else {
             vec![0.0; nd]
         };
-        for k in 0..nd {
+        for (k, &held) in hold.iter().enumerate() {
             let slip = structure.at_damper(k, &x.v) - x.w[k];
             history.slip_rad_s[k].push(slip);
             history.damper_torque_nm[k].push(match x.rings[k] {
-                Ring::Stuck => hold[k],
+                Ring::Stuck => held,
                 Ring::Slipping(sign) => -p.mf[k] * sign - p.d[k] * slip,
             });
         }
