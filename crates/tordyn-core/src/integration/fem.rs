@@ -2,7 +2,19 @@
 
 use num_complex::Complex64;
 
-use super::structure::LinearStructure;
+use super::structure::{Factored, LinearStructure};
+
+/// An assembled symmetric tridiagonal step matrix (its pivoted solve is O(n) anyway).
+struct Tridiagonal {
+    diag: Vec<f64>,
+    off: Vec<f64>,
+}
+
+impl Factored for Tridiagonal {
+    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
+        solve_tridiagonal(&self.off, &self.diag, &self.off, rhs)
+    }
+}
 use crate::assembly::chain::{solve_tridiagonal, SymTridiagonal};
 use crate::assembly::{FemModel, RingState};
 use crate::frequency_response::ring_impedance;
@@ -64,7 +76,7 @@ impl LinearStructure for FemStructure<'_> {
     fn mul_stiffness(&self, q: &[f64]) -> Vec<f64> {
         self.k.mul_vec(q)
     }
-    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
+    fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
         let mut diag: Vec<f64> = (0..self.k.len())
             .map(|i| self.m.diag[i] + a * self.c.diag[i] + b * self.k.diag[i])
             .collect();
@@ -76,7 +88,7 @@ impl LinearStructure for FemStructure<'_> {
                 diag[k] += alpha;
             }
         }
-        solve_tridiagonal(&off, &diag, &off, rhs)
+        Some(Box::new(Tridiagonal { diag, off }))
     }
     fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
         self.damper_dof[j].map_or(0.0, |k| v[k])

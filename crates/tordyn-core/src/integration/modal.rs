@@ -5,7 +5,19 @@ use faer::linalg::solvers::Solve;
 use faer::Mat;
 use num_complex::Complex64;
 
-use super::structure::LinearStructure;
+use super::structure::{Factored, LinearStructure};
+
+/// LU of a dense step matrix.
+struct Dense(faer::linalg::solvers::PartialPivLu<f64>);
+
+impl Factored for Dense {
+    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
+        let r = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+        let x = self.0.solve(&r);
+        let out: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
+        out.iter().all(|v| v.is_finite()).then_some(out)
+    }
+}
 use crate::assembly::{HybridModel, RingState};
 use crate::frequency_response::ring_impedance;
 use crate::modal::exact::damping_by_element;
@@ -114,7 +126,7 @@ impl LinearStructure for ModalStructure<'_> {
             .map(|(m, x)| m.modal_inertia_kg_m2 * m.omega_rad_s * m.omega_rad_s * x)
             .collect()
     }
-    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
+    fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
         let n = self.dofs();
         let u: Vec<Vec<f64>> = self
             .model
@@ -136,10 +148,7 @@ impl LinearStructure for ModalStructure<'_> {
                     .map(|(al, uj)| al * uj[i] * uj[j])
                     .sum::<f64>()
         });
-        let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
-        let x = mat.partial_piv_lu().solve(&r);
-        let out: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-        out.iter().all(|v| v.is_finite()).then_some(out)
+        Some(Box::new(Dense(mat.partial_piv_lu())))
     }
     fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
         let s = self.model.dampers[j].station;

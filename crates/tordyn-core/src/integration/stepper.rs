@@ -59,9 +59,29 @@ pub enum Start {
     Harmonic { frequency_hz: f64 },
 }
 
+/// Run until the response is periodic: after each period of `period_steps` steps, compare the
+/// last period of every sensor with the one before; stop when they differ by at most
+/// `tolerance` times the period's largest |value| for `consecutive` periods in a row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyState {
+    pub period_steps: usize,
+    pub tolerance: f64,
+    pub consecutive: usize,
+}
+
+/// Whether and when a periodic steady state was reached.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SteadyOutcome {
+    pub reached: bool,
+    /// Periods simulated.
+    pub periods: usize,
+}
+
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimOptions {
+    /// Stop early at a periodic steady state (then `duration_s` is the upper limit).
+    pub steady: Option<SteadyState>,
     /// Fixed step, s.
     pub dt_s: f64,
     /// Duration, s.
@@ -120,6 +140,8 @@ pub struct TimeHistory {
     pub events: Vec<Event>,
     pub energy: EnergyBalance,
     pub steps: usize,
+    /// Set when the run looked for a periodic steady state.
+    pub steady_state: Option<SteadyOutcome>,
 }
 
 /// Why a simulation failed.
@@ -150,8 +172,17 @@ struct State {
     rings: Vec<Ring>,
 }
 
+/// Step matrices are reused while the step length and the ring modes repeat.
+type FactorKey = (u64, u64, Vec<bool>);
+
 struct Problem<'a> {
     s: &'a dyn LinearStructure,
+    cache: std::sync::Mutex<
+        Vec<(
+            FactorKey,
+            std::sync::Arc<dyn super::structure::Factored + 'a>,
+        )>,
+    >,
     excitations: &'a [Excitation],
     motors: &'a [MotorTorque],
     j: Vec<f64>,
@@ -167,7 +198,40 @@ struct Step {
     damper: Vec<f64>,
 }
 
-impl Problem<'_> {
+impl<'a> Problem<'a> {
+    /// Solve with `M + a C + b K + sum alpha b b^T`, the factor cached for its key.
+    fn solve_cached(
+        &self,
+        a: f64,
+        b: f64,
+        alphas: &[f64],
+        stuck: Vec<bool>,
+        rhs: &[f64],
+    ) -> Option<Vec<f64>> {
+        let key: FactorKey = (a.to_bits(), b.to_bits(), stuck);
+        let found = self
+            .cache
+            .lock()
+            .ok()?
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, f)| f.clone());
+        let factor = match found {
+            Some(f) => f,
+            None => {
+                let f: std::sync::Arc<dyn super::structure::Factored + 'a> =
+                    std::sync::Arc::from(self.s.factor(a, b, alphas)?);
+                let mut cache = self.cache.lock().ok()?;
+                if cache.len() >= 16 {
+                    cache.remove(0);
+                }
+                cache.push((key, f.clone()));
+                f
+            }
+        };
+        factor.solve(rhs)
+    }
+
     fn forces(&self, t: f64, v: &[f64]) -> Vec<f64> {
         let mut f = vec![0.0; self.s.dofs()];
         for e in self.excitations {
@@ -229,7 +293,8 @@ impl Problem<'_> {
                 }
             }
         }
-        let v1 = s.solve(0.5 * h, 0.25 * h * h, &alphas, &rhs)?;
+        let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
+        let v1 = self.solve_cached(0.5 * h, 0.25 * h * h, &alphas, stuck, &rhs)?;
         let q1: Vec<f64> = (0..n)
             .map(|i| x.q[i] + 0.5 * h * (x.v[i] + v1[i]))
             .collect();
@@ -295,7 +360,8 @@ impl Problem<'_> {
                 }
             }
         }
-        let a = s.solve(0.0, 0.0, &alphas, &rhs)?;
+        let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
+        let a = self.solve_cached(0.0, 0.0, &alphas, stuck, &rhs)?;
         Some(
             x.rings
                 .iter()
@@ -366,6 +432,7 @@ pub fn simulate(
     }
     let p = Problem {
         s: structure,
+        cache: std::sync::Mutex::new(Vec::new()),
         excitations,
         motors,
         j: model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect(),
@@ -428,6 +495,7 @@ pub fn simulate(
         slip_rad_s: vec![Vec::new(); nd],
         damper_torque_nm: vec![Vec::new(); nd],
         events: Vec::new(),
+        steady_state: None,
         energy: EnergyBalance {
             work_in_j: 0.0,
             structural_dissipation_j: Vec::new(),
@@ -484,6 +552,14 @@ pub fn simulate(
             *acc += e;
         }
     };
+    if let Some(st) = options.steady {
+        if st.period_steps == 0 || st.period_steps % options.record_every != 0 {
+            return Err(SimError::Settings(
+                "the steady-state period must be a whole number of recording intervals".into(),
+            ));
+        }
+    }
+    let mut calm = 0;
     for step_index in 1..=steps {
         let t_end = step_index as f64 * options.dt_s;
         let mut guard = 0;
@@ -546,6 +622,28 @@ pub fn simulate(
         if step_index % options.record_every == 0 {
             record(&x, &mut history)?;
         }
+        if let Some(st) = options.steady {
+            if step_index % st.period_steps == 0 {
+                let periods = step_index / st.period_steps;
+                if periodic(
+                    &history,
+                    st.period_steps / options.record_every,
+                    st.tolerance,
+                ) {
+                    calm += 1;
+                } else {
+                    calm = 0;
+                }
+                history.steady_state = Some(SteadyOutcome {
+                    reached: calm >= st.consecutive,
+                    periods,
+                });
+                if calm >= st.consecutive {
+                    history.steps = step_index;
+                    break;
+                }
+            }
+        }
     }
     let e1 = p.energy(&x);
     let dissipated: f64 = structural.iter().map(|s| s.1).sum::<f64>()
@@ -562,6 +660,25 @@ pub fn simulate(
         .max(f64::MIN_POSITIVE);
     e.relative_residual = e.residual_j.abs() / scale;
     Ok(history)
+}
+
+/// Whether the last `period` samples of every sensor repeat the `period` before them.
+fn periodic(history: &TimeHistory, period: usize, tolerance: f64) -> bool {
+    history.sensors.iter().all(|(_, y)| {
+        if y.len() < 2 * period + 1 {
+            return false;
+        }
+        let n = y.len();
+        let last = &y[n - period..];
+        let before = &y[n - 2 * period..n - period];
+        let scale = last
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()))
+            .max(f64::MIN_POSITIVE);
+        last.iter()
+            .zip(before)
+            .all(|(a, b)| (a - b).abs() <= tolerance * scale)
+    })
 }
 
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero

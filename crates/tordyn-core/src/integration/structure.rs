@@ -6,6 +6,12 @@ use num_complex::Complex64;
 
 use crate::model::{SensorKind, StationId};
 
+/// A factored step matrix.
+pub trait Factored: Send + Sync {
+    /// `x` with `A x = rhs`; None if the result is not finite.
+    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>>;
+}
+
 /// A linear structure in coordinates q (rad for FEM nodes, modal amplitudes for the modal model).
 pub trait LinearStructure: Send + Sync {
     /// Number of coordinates.
@@ -17,7 +23,11 @@ pub trait LinearStructure: Send + Sync {
     /// `K q`.
     fn mul_stiffness(&self, q: &[f64]) -> Vec<f64>;
     /// Solve `(M + a C + b K + sum_j alpha_j b_j b_j^T) x = rhs`; None if singular.
-    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>>;
+    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
+        self.factor(a, b, alphas)?.solve(rhs)
+    }
+    /// Factor `M + a C + b K + sum_j alpha_j b_j b_j^T` for repeated solves.
+    fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>>;
     /// `b_j^T v`: the value at damper j's station.
     fn at_damper(&self, j: usize, v: &[f64]) -> f64;
     /// `rhs += scale b_j`.
