@@ -39,6 +39,7 @@ fn options(
     start: Start,
 ) -> SimOptions {
     SimOptions {
+        steady: None,
         dt_s: 1.0 / (f_hz * per_period as f64),
         duration_s: periods as f64 / f_hz,
         record_every: 1,
