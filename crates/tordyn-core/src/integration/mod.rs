@@ -15,6 +15,7 @@
 
 pub mod fem;
 pub mod modal;
+pub mod steady;
 mod stepper;
 pub mod structure;
 

@@ -1,0 +1,126 @@
+//! Steady-state amplitude characteristics (paper Figs. 10-11): for one load frequency and one
+//! coil current, run the nonlinear train to its periodic steady state and take the amplitude of
+//! each sensor at the load frequency (FFT over whole periods) and as half peak-to-peak.
+
+use serde::Serialize;
+
+use super::stepper::{simulate, Excitation, MotorTorque, SimError, SimOptions, Start, SteadyState};
+use super::structure::LinearStructure;
+use crate::damper::characteristic::CharacteristicError;
+use crate::damper::Characteristic;
+use crate::model::{Model, StationId};
+use crate::signal::excitation::TimeFunction;
+use crate::signal::spectrum::{amplitude_at, half_peak_to_peak};
+
+/// Settings of a steady-state point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadySettings {
+    /// Excitation station and its harmonic amplitude, N m.
+    pub load: (StationId, f64),
+    /// Highest structural frequency the step must resolve, Hz (at least 20 steps per its period).
+    pub resolve_hz: f64,
+    /// Minimum steps per load period (a power of two keeps the FFT fast).
+    pub min_steps_per_period: usize,
+    /// Relative period-to-period change accepted as periodic.
+    pub tolerance: f64,
+    /// Periods over which the amplitudes are taken (after the steady state is reached).
+    pub analysis_periods: usize,
+    /// Longest run, s.
+    pub max_duration_s: f64,
+    /// Include the friction torque M_F(i) (false: viscous only, the FRF's assumption).
+    pub friction: bool,
+}
+
+impl Default for SteadySettings {
+    fn default() -> Self {
+        SteadySettings { load: (0, 1.0), resolve_hz: 170.0, min_steps_per_period: 128, tolerance: 2e-3, analysis_periods: 4, max_duration_s: 8.0, friction: true }
+    }
+}
+
+/// Amplitude of one sensor.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensorAmplitude {
+    pub sensor: String,
+    /// Amplitude at the load frequency, by FFT, N m (or rad, rad/s).
+    pub fft: f64,
+    /// Half peak-to-peak over the analysis periods.
+    pub half_peak_to_peak: f64,
+}
+
+/// One point of an amplitude characteristic.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SteadyPoint {
+    pub current_a: f64,
+    pub frequency_hz: f64,
+    pub amplitudes: Vec<SensorAmplitude>,
+    /// Whether the periodic steady state was detected before `max_duration_s`.
+    pub periodic: bool,
+    pub periods: usize,
+    /// M_F or d came from extrapolating a characteristic.
+    pub extrapolated: bool,
+    pub events: usize,
+}
+
+/// Why a point failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SteadyError {
+    #[error(transparent)]
+    Characteristic(#[from] CharacteristicError),
+    #[error(transparent)]
+    Simulation(#[from] SimError),
+}
+
+/// M_F and d of every damper at `current_a`, and whether any was extrapolated.
+pub fn damper_parameters(model: &Model, current_a: f64) -> Result<(Vec<f64>, Vec<f64>, bool), CharacteristicError> {
+    let mut extrapolated = false;
+    let mut mf = Vec::new();
+    let mut d = Vec::new();
+    for damper in &model.dampers {
+        let c = Characteristic::new(&model.characteristics[damper.characteristic]);
+        let f = c.friction_torque_nm(current_a)?;
+        let v = c.viscous_damping_nms_per_rad(current_a)?;
+        extrapolated |= f.extrapolated || v.extrapolated;
+        mf.push(f.value);
+        d.push(v.value);
+    }
+    Ok((mf, d, extrapolated))
+}
+
+/// Steps per load period: at least `min`, and 20 per period of `resolve_hz`, rounded up to a
+/// power of two.
+pub fn steps_per_period(frequency_hz: f64, s: &SteadySettings) -> usize {
+    let need = (20.0 * s.resolve_hz / frequency_hz).ceil() as usize;
+    need.max(s.min_steps_per_period).next_power_of_two()
+}
+
+/// The periodic steady state at one load frequency and current.
+pub fn steady_point(model: &Model, structure: &dyn LinearStructure, frequency_hz: f64, current_a: f64, settings: &SteadySettings) -> Result<SteadyPoint, SteadyError> {
+    let (mf, d, extrapolated) = damper_parameters(model, current_a)?;
+    let per = steps_per_period(frequency_hz, settings);
+    let excitation = [Excitation { station: settings.load.0, torque: TimeFunction::Harmonic { mean_nm: 0.0, amplitude_nm: settings.load.1, frequency_hz, phase_rad: 0.0 } }];
+    let periods_max = ((settings.max_duration_s * frequency_hz).ceil() as usize).max(settings.analysis_periods + 3);
+    let options = SimOptions {
+        steady: Some(SteadyState { period_steps: per, tolerance: settings.tolerance, consecutive: 2 }),
+        dt_s: 1.0 / (frequency_hz * per as f64),
+        duration_s: periods_max as f64 / frequency_hz,
+        record_every: 1,
+        start: Start::Harmonic { frequency_hz },
+        friction_nm: if settings.friction { mf } else { vec![0.0; d.len()] },
+        viscous_nms_per_rad: d,
+    };
+    let motors: [MotorTorque; 0] = [];
+    let history = simulate(model, structure, &excitation, &motors, &options)?;
+    let outcome = history.steady_state.expect("requested");
+    // Amplitudes over the last whole periods (the final sample closes the last period).
+    let take = per * settings.analysis_periods.min(outcome.periods.max(1));
+    let periods = take / per;
+    let amplitudes = history
+        .sensors
+        .iter()
+        .map(|(name, y)| {
+            let tail = &y[y.len() - 1 - take..y.len() - 1];
+            SensorAmplitude { sensor: name.clone(), fft: amplitude_at(tail, periods), half_peak_to_peak: half_peak_to_peak(tail) }
+        })
+        .collect();
+    Ok(SteadyPoint { current_a, frequency_hz, amplitudes, periodic: outcome.reached, periods: outcome.periods, extrapolated, events: history.events.len() })
+}
