@@ -36,6 +36,8 @@ enum Command {
     Frf(commands::frf::FrfArgs),
     /// The open-loop optimum damper coefficient and current, eq. (5.1), and the root locus.
     Optimize(commands::optimize::OptimizeArgs),
+    /// Time histories of the nonlinear train with stick-slip MR dampers (paper Figs. 8-9).
+    Simulate(commands::simulate::SimulateArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
 }
@@ -102,6 +104,7 @@ fn main() -> ExitCode {
         Command::Damper(args) => commands::damper::run(&args),
         Command::Frf(args) => commands::frf::run(&args),
         Command::Optimize(args) => commands::optimize::run(&args),
+        Command::Simulate(args) => commands::simulate::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

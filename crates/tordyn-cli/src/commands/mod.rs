@@ -7,6 +7,8 @@ pub mod frf;
 pub mod grid;
 pub mod modes;
 pub mod optimize;
+pub mod simulate;
+pub mod structure;
 pub mod tune;
 
 use std::path::Path;

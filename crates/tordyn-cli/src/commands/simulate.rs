@@ -1,0 +1,157 @@
+//! `tordyn simulate MODEL`: time histories of the nonlinear train (exact Bingham stick-slip)
+//! under harmonic brake excitation for several constant currents (paper Figs. 8-9).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use rayon::prelude::*;
+use tordyn_core::integration::steady::{damper_parameters, steps_per_period, SteadySettings};
+use tordyn_core::integration::{simulate, Excitation, SimOptions, Start, TimeHistory};
+use tordyn_core::signal::excitation::TimeFunction;
+use tordyn_core::signal::spectrum::{amplitude_at, half_peak_to_peak};
+
+use super::load_model;
+use super::structure::{build, file_load, TimeModel};
+use crate::output::plot::chart::{self, Axes, Series};
+use crate::output::{self, OutputFile};
+use crate::InputError;
+
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Constant coil currents, A (one run each).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0])]
+    pub current: Vec<f64>,
+    /// Load frequency, Hz (default: the model's harmonic load).
+    #[arg(long)]
+    pub load_frequency: Option<f64>,
+    /// Load amplitude, N m (default: the model's harmonic load).
+    #[arg(long)]
+    pub amplitude: Option<f64>,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub duration: f64,
+    /// Structural model.
+    #[arg(long = "model", value_enum, default_value_t = TimeModel::Hybrid)]
+    pub structure: TimeModel,
+    /// Start at rest instead of the linear harmonic steady state.
+    #[arg(long)]
+    pub from_rest: bool,
+    /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
+    let model = load_model(&args.model)?;
+    let (station, file_amplitude, file_frequency) = file_load(&model).ok_or_else(|| InputError(format!("{} has no harmonic [[load]] to excite the train", args.model.display())))?;
+    let f = args.load_frequency.unwrap_or(file_frequency);
+    let amplitude = args.amplitude.unwrap_or(file_amplitude);
+    if !(f > 0.0 && f.is_finite() && args.duration > 0.0 && args.duration <= 60.0 && amplitude.is_finite()) {
+        return Err(InputError("need --load-frequency > 0, 0 < --duration <= 60 s and a finite --amplitude".into()).into());
+    }
+    for &i in &args.current {
+        damper_parameters(&model, i).map_err(|e| InputError(format!("--current {i}: {e}")))?;
+    }
+    let structure = build(&model, args.structure, 150.0_f64.max(f), 12)?;
+    let per = steps_per_period(f, &SteadySettings { min_steps_per_period: 256, ..SteadySettings::default() });
+    let excitation = [Excitation { station, torque: TimeFunction::Harmonic { mean_nm: 0.0, amplitude_nm: amplitude, frequency_hz: f, phase_rad: 0.0 } }];
+    let runs: Vec<(f64, TimeHistory, bool)> = args
+        .current
+        .par_iter()
+        .map(|&i| {
+            let (mf, d, extrapolated) = damper_parameters(&model, i)?;
+            let options = SimOptions {
+                steady: None,
+                dt_s: 1.0 / (f * per as f64),
+                duration_s: args.duration,
+                record_every: 1,
+                start: if args.from_rest { Start::Rest } else { Start::Harmonic { frequency_hz: f } },
+                friction_nm: mf,
+                viscous_nms_per_rad: d,
+            };
+            let h = simulate(&model, structure.as_ref(), &excitation, &[], &options).with_context(|| format!("simulation at {i} A failed"))?;
+            Ok((i, h, extrapolated))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
+    let dampers: Vec<String> = model.dampers.iter().map(|d| d.name.clone()).collect();
+    let csv = output::csv_string(|w| {
+        let mut header = vec!["current_a".to_string(), "time_s".into()];
+        header.extend(names.iter().cloned());
+        header.extend(dampers.iter().map(|d| format!("slip_{d}_rad_s")));
+        header.extend(dampers.iter().map(|d| format!("torque_{d}_nm")));
+        w.write_record(&header)?;
+        for (i, h, _) in &runs {
+            for k in 0..h.time_s.len() {
+                let mut row = vec![format!("{i}"), format!("{:.9e}", h.time_s[k])];
+                row.extend(h.sensors.iter().map(|(_, y)| format!("{:.9e}", y[k])));
+                row.extend(h.slip_rad_s.iter().map(|y| format!("{:.9e}", y[k])));
+                row.extend(h.damper_torque_nm.iter().map(|y| format!("{:.9e}", y[k])));
+                w.write_record(&row)?;
+            }
+        }
+        Ok(())
+    })?;
+    let events = output::csv_string(|w| {
+        w.write_record(["current_a", "time_s", "damper", "event"])?;
+        for (i, h, _) in &runs {
+            for e in &h.events {
+                w.write_record([format!("{i}"), format!("{:.12e}", e.time_s), dampers[e.damper].clone(), format!("{:?}", e.kind).to_lowercase()])?;
+            }
+        }
+        Ok(())
+    })?;
+    let periods = ((args.duration * f).floor() as usize).min(4);
+    let summary: Vec<serde_json::Value> = runs
+        .iter()
+        .map(|(i, h, extrapolated)| {
+            let amps: Vec<serde_json::Value> = h
+                .sensors
+                .iter()
+                .map(|(name, y)| {
+                    let take = per * periods;
+                    let tail = &y[y.len() - 1 - take..y.len() - 1];
+                    serde_json::json!({ "sensor": name, "amplitude_nm": amplitude_at(tail, periods), "half_peak_to_peak_nm": half_peak_to_peak(tail) })
+                })
+                .collect();
+            serde_json::json!({ "current_a": i, "extrapolated": extrapolated, "events": h.events.len(), "energy": h.energy, "last_periods": periods, "amplitudes": amps })
+        })
+        .collect();
+    let json = serde_json::to_string_pretty(&serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }))?;
+    // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid.
+    let window = args.duration.min(0.2);
+    let panels: Vec<(Axes, Vec<Series>)> = names
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| matches!(model.sensors[*k].kind, tordyn_core::model::SensorKind::Torque { .. }))
+        .map(|(k, name)| {
+            let series = runs
+                .iter()
+                .map(|(i, h, ex)| {
+                    let pts = h.time_s.iter().zip(&h.sensors[k].1).filter(|(t, _)| **t >= args.duration - window).map(|(t, y)| (*t, *y)).collect();
+                    Series::line(format!("i = {i} A{}", if *ex { " (extrapolated)" } else { "" }), pts)
+                })
+                .collect();
+            (Axes::new(format!("{}: dynamic torque at {name}, load {amplitude} N m at {f} Hz ({})", model.name, args.structure.as_str()), "Time [s]", format!("Torque at {name} [N m]")), series)
+        })
+        .collect();
+    let height = 380 * panels.len().max(1) as u32;
+    let files = vec![
+        OutputFile::new("simulate.csv", csv),
+        OutputFile::new("events.csv", events),
+        OutputFile::new("simulate.json", json),
+        OutputFile::new("simulate.svg", chart::svg((1000, height), 1, &panels)?),
+    ];
+    output::write_all(&args.out, &files)?;
+    println!("{} - {} model, load {amplitude} N m at {f} Hz on {}, {} s, dt {:.3e} s", model.name, args.structure.as_str(), model.stations[station].name, args.duration, 1.0 / (f * per as f64));
+    for (i, h, ex) in &runs {
+        let take = per * periods;
+        let amps: Vec<String> = h.sensors.iter().map(|(n, y)| format!("{n} {:.4}", amplitude_at(&y[y.len() - 1 - take..y.len() - 1], periods))).collect();
+        println!("  i = {i} A{}: {} stick-slip events, energy residual {:.1e}; amplitude over the last {periods} periods: {}", if *ex { " (extrapolated)" } else { "" }, h.events.len(), h.energy.relative_residual, amps.join(", "));
+    }
+    println!("wrote simulate.csv, events.csv, simulate.json, simulate.svg to {}", args.out.display());
+    Ok(())
+}
