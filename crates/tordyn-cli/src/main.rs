@@ -38,6 +38,8 @@ enum Command {
     Optimize(commands::optimize::OptimizeArgs),
     /// Time histories of the nonlinear train with stick-slip MR dampers (paper Figs. 8-9).
     Simulate(commands::simulate::SimulateArgs),
+    /// Amplitude characteristics over load frequency for several currents (paper Figs. 10-11).
+    Sweep(commands::sweep::SweepArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
 }
@@ -105,6 +107,7 @@ fn main() -> ExitCode {
         Command::Frf(args) => commands::frf::run(&args),
         Command::Optimize(args) => commands::optimize::run(&args),
         Command::Simulate(args) => commands::simulate::run(&args),
+        Command::Sweep(args) => commands::sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -220,18 +220,43 @@ fn steady_point_reaches_a_periodic_state_and_matches_the_frf_without_friction() 
     use tordyn_core::integration::steady::{steady_point, SteadySettings};
     let rig = lab_rig();
     let s = FemStructure::new(&rig, &rig.mesh);
-    let settings = SteadySettings { load: (rig.station("brake").unwrap(), 2.5), friction: false, ..SteadySettings::default() };
+    let settings = SteadySettings {
+        load: (rig.station("brake").unwrap(), 2.5),
+        friction: false,
+        ..SteadySettings::default()
+    };
     for (f, i) in [(54.0, 0.0), (54.0, 1.0), (100.0, 0.5)] {
         let p = steady_point(&rig, &s, f, i, &settings).unwrap();
-        let d = tordyn_core::integration::steady::damper_parameters(&rig, i).unwrap().1;
-        let frf = evaluator(&rig, Path::Fem, 150.0).unwrap().response(rig.station("brake").unwrap(), &rig.sensor("torque-meter-I").unwrap().kind, &d, hz_to_rad_s(f)).unwrap().norm() * 2.5;
+        let d = tordyn_core::integration::steady::damper_parameters(&rig, i)
+            .unwrap()
+            .1;
+        let frf = evaluator(&rig, Path::Fem, 150.0)
+            .unwrap()
+            .response(
+                rig.station("brake").unwrap(),
+                &rig.sensor("torque-meter-I").unwrap().kind,
+                &d,
+                hz_to_rad_s(f),
+            )
+            .unwrap()
+            .norm()
+            * 2.5;
         let sim = p.amplitudes[0].fft;
-        eprintln!("{f} Hz, {i} A, no friction: {sim:.5} vs FRF {frf:.5} after {} periods", p.periods);
+        eprintln!(
+            "{f} Hz, {i} A, no friction: {sim:.5} vs FRF {frf:.5} after {} periods",
+            p.periods
+        );
         assert!(p.periodic);
         assert!(((sim - frf) / frf).abs() < 0.005, "{sim} vs {frf}");
     }
-    let with_friction = SteadySettings { friction: true, ..settings };
+    let with_friction = SteadySettings {
+        friction: true,
+        ..settings
+    };
     let p = steady_point(&rig, &s, 54.0, 1.0, &with_friction).unwrap();
-    eprintln!("54 Hz, 1 A, friction: {:.5} (FFT) {:.5} (half p-p), {} periods, {} events", p.amplitudes[0].fft, p.amplitudes[0].half_peak_to_peak, p.periods, p.events);
+    eprintln!(
+        "54 Hz, 1 A, friction: {:.5} (FFT) {:.5} (half p-p), {} periods, {} events",
+        p.amplitudes[0].fft, p.amplitudes[0].half_peak_to_peak, p.periods, p.events
+    );
     assert!(p.periodic);
 }

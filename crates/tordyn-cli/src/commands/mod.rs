@@ -9,6 +9,7 @@ pub mod modes;
 pub mod optimize;
 pub mod simulate;
 pub mod structure;
+pub mod sweep;
 pub mod tune;
 
 use std::path::Path;

@@ -46,18 +46,45 @@ pub struct SimulateArgs {
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let model = load_model(&args.model)?;
-    let (station, file_amplitude, file_frequency) = file_load(&model).ok_or_else(|| InputError(format!("{} has no harmonic [[load]] to excite the train", args.model.display())))?;
+    let (station, file_amplitude, file_frequency) = file_load(&model).ok_or_else(|| {
+        InputError(format!(
+            "{} has no harmonic [[load]] to excite the train",
+            args.model.display()
+        ))
+    })?;
     let f = args.load_frequency.unwrap_or(file_frequency);
     let amplitude = args.amplitude.unwrap_or(file_amplitude);
-    if !(f > 0.0 && f.is_finite() && args.duration > 0.0 && args.duration <= 60.0 && amplitude.is_finite()) {
-        return Err(InputError("need --load-frequency > 0, 0 < --duration <= 60 s and a finite --amplitude".into()).into());
+    if !(f > 0.0
+        && f.is_finite()
+        && args.duration > 0.0
+        && args.duration <= 60.0
+        && amplitude.is_finite())
+    {
+        return Err(InputError(
+            "need --load-frequency > 0, 0 < --duration <= 60 s and a finite --amplitude".into(),
+        )
+        .into());
     }
     for &i in &args.current {
         damper_parameters(&model, i).map_err(|e| InputError(format!("--current {i}: {e}")))?;
     }
     let structure = build(&model, args.structure, 150.0_f64.max(f), 12)?;
-    let per = steps_per_period(f, &SteadySettings { min_steps_per_period: 256, ..SteadySettings::default() });
-    let excitation = [Excitation { station, torque: TimeFunction::Harmonic { mean_nm: 0.0, amplitude_nm: amplitude, frequency_hz: f, phase_rad: 0.0 } }];
+    let per = steps_per_period(
+        f,
+        &SteadySettings {
+            min_steps_per_period: 256,
+            ..SteadySettings::default()
+        },
+    );
+    let excitation = [Excitation {
+        station,
+        torque: TimeFunction::Harmonic {
+            mean_nm: 0.0,
+            amplitude_nm: amplitude,
+            frequency_hz: f,
+            phase_rad: 0.0,
+        },
+    }];
     let runs: Vec<(f64, TimeHistory, bool)> = args
         .current
         .par_iter()
@@ -68,11 +95,16 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                 dt_s: 1.0 / (f * per as f64),
                 duration_s: args.duration,
                 record_every: 1,
-                start: if args.from_rest { Start::Rest } else { Start::Harmonic { frequency_hz: f } },
+                start: if args.from_rest {
+                    Start::Rest
+                } else {
+                    Start::Harmonic { frequency_hz: f }
+                },
                 friction_nm: mf,
                 viscous_nms_per_rad: d,
             };
-            let h = simulate(&model, structure.as_ref(), &excitation, &[], &options).with_context(|| format!("simulation at {i} A failed"))?;
+            let h = simulate(&model, structure.as_ref(), &excitation, &[], &options)
+                .with_context(|| format!("simulation at {i} A failed"))?;
             Ok((i, h, extrapolated))
         })
         .collect::<anyhow::Result<_>>()?;
@@ -99,7 +131,12 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         w.write_record(["current_a", "time_s", "damper", "event"])?;
         for (i, h, _) in &runs {
             for e in &h.events {
-                w.write_record([format!("{i}"), format!("{:.12e}", e.time_s), dampers[e.damper].clone(), format!("{:?}", e.kind).to_lowercase()])?;
+                w.write_record([
+                    format!("{i}"),
+                    format!("{:.12e}", e.time_s),
+                    dampers[e.damper].clone(),
+                    format!("{:?}", e.kind).to_lowercase(),
+                ])?;
             }
         }
         Ok(())
@@ -120,22 +157,49 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             serde_json::json!({ "current_a": i, "extrapolated": extrapolated, "events": h.events.len(), "energy": h.energy, "last_periods": periods, "amplitudes": amps })
         })
         .collect();
-    let json = serde_json::to_string_pretty(&serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }))?;
+    let json = serde_json::to_string_pretty(
+        &serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }),
+    )?;
     // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid.
     let window = args.duration.min(0.2);
     let panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
         .enumerate()
-        .filter(|(k, _)| matches!(model.sensors[*k].kind, tordyn_core::model::SensorKind::Torque { .. }))
+        .filter(|(k, _)| {
+            matches!(
+                model.sensors[*k].kind,
+                tordyn_core::model::SensorKind::Torque { .. }
+            )
+        })
         .map(|(k, name)| {
             let series = runs
                 .iter()
                 .map(|(i, h, ex)| {
-                    let pts = h.time_s.iter().zip(&h.sensors[k].1).filter(|(t, _)| **t >= args.duration - window).map(|(t, y)| (*t, *y)).collect();
-                    Series::line(format!("i = {i} A{}", if *ex { " (extrapolated)" } else { "" }), pts)
+                    let pts = h
+                        .time_s
+                        .iter()
+                        .zip(&h.sensors[k].1)
+                        .filter(|(t, _)| **t >= args.duration - window)
+                        .map(|(t, y)| (*t, *y))
+                        .collect();
+                    Series::line(
+                        format!("i = {i} A{}", if *ex { " (extrapolated)" } else { "" }),
+                        pts,
+                    )
                 })
                 .collect();
-            (Axes::new(format!("{}: dynamic torque at {name}, load {amplitude} N m at {f} Hz ({})", model.name, args.structure.as_str()), "Time [s]", format!("Torque at {name} [N m]")), series)
+            (
+                Axes::new(
+                    format!(
+                        "{}: dynamic torque at {name}, load {amplitude} N m at {f} Hz ({})",
+                        model.name,
+                        args.structure.as_str()
+                    ),
+                    "Time [s]",
+                    format!("Torque at {name} [N m]"),
+                ),
+                series,
+            )
         })
         .collect();
     let height = 380 * panels.len().max(1) as u32;
@@ -146,12 +210,31 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         OutputFile::new("simulate.svg", chart::svg((1000, height), 1, &panels)?),
     ];
     output::write_all(&args.out, &files)?;
-    println!("{} - {} model, load {amplitude} N m at {f} Hz on {}, {} s, dt {:.3e} s", model.name, args.structure.as_str(), model.stations[station].name, args.duration, 1.0 / (f * per as f64));
+    println!(
+        "{} - {} model, load {amplitude} N m at {f} Hz on {}, {} s, dt {:.3e} s",
+        model.name,
+        args.structure.as_str(),
+        model.stations[station].name,
+        args.duration,
+        1.0 / (f * per as f64)
+    );
     for (i, h, ex) in &runs {
         let take = per * periods;
-        let amps: Vec<String> = h.sensors.iter().map(|(n, y)| format!("{n} {:.4}", amplitude_at(&y[y.len() - 1 - take..y.len() - 1], periods))).collect();
+        let amps: Vec<String> = h
+            .sensors
+            .iter()
+            .map(|(n, y)| {
+                format!(
+                    "{n} {:.4}",
+                    amplitude_at(&y[y.len() - 1 - take..y.len() - 1], periods)
+                )
+            })
+            .collect();
         println!("  i = {i} A{}: {} stick-slip events, energy residual {:.1e}; amplitude over the last {periods} periods: {}", if *ex { " (extrapolated)" } else { "" }, h.events.len(), h.energy.relative_residual, amps.join(", "));
     }
-    println!("wrote simulate.csv, events.csv, simulate.json, simulate.svg to {}", args.out.display());
+    println!(
+        "wrote simulate.csv, events.csv, simulate.json, simulate.svg to {}",
+        args.out.display()
+    );
     Ok(())
 }

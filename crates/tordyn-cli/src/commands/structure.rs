@@ -28,10 +28,17 @@ impl TimeModel {
 
 /// Modes of the modal model for time-domain work: all below 1.5 f_max, at least `minimum`
 /// (12 reach 1 % at torque-meter I on the lab rig, see the frequency-response tests).
-pub fn build<'m>(model: &'m Model, kind: TimeModel, f_max_hz: f64, minimum: usize) -> anyhow::Result<Box<dyn LinearStructure + 'm>> {
+pub fn build<'m>(
+    model: &'m Model,
+    kind: TimeModel,
+    f_max_hz: f64,
+    minimum: usize,
+) -> anyhow::Result<Box<dyn LinearStructure + 'm>> {
     Ok(match kind {
         TimeModel::Fem => Box::new(FemStructure::new(model, &model.mesh)),
-        TimeModel::Hybrid => Box::new(ModalStructure::new(ModalModel::for_band(model, f_max_hz, 1.5, minimum)?)),
+        TimeModel::Hybrid => Box::new(ModalStructure::new(ModalModel::for_band(
+            model, f_max_hz, 1.5, minimum,
+        )?)),
     })
 }
 
@@ -40,7 +47,11 @@ pub fn build<'m>(model: &'m Model, kind: TimeModel, f_max_hz: f64, minimum: usiz
 pub fn file_load(model: &Model) -> Option<(usize, f64, f64)> {
     use tordyn_core::model::LoadKind;
     model.loads.iter().find_map(|l| match l.kind {
-        LoadKind::Harmonic { amplitude_nm, frequency_hz, .. } => Some((l.station, amplitude_nm, frequency_hz)),
+        LoadKind::Harmonic {
+            amplitude_nm,
+            frequency_hz,
+            ..
+        } => Some((l.station, amplitude_nm, frequency_hz)),
         LoadKind::Constant { .. } => None,
     })
 }

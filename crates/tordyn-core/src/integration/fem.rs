@@ -122,30 +122,32 @@ impl LinearStructure for FemStructure<'_> {
             SensorKind::Speed { station } => self.at_station(station, v),
         }
     }
-    fn dissipation(&self, v: &[f64]) -> Vec<(String, f64)> {
-        let full: Vec<f64> = (0..self.fem.len()).map(|i| self.node_value(i, v)).collect();
-        let mut out: Vec<(String, f64)> = self
+    fn dissipation_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self
             .fem
             .links
             .iter()
-            .map(|l| {
-                let (a, b) = l.matrices.damping;
-                let p: f64 = (0..l.elements)
-                    .map(|j| {
-                        let (x, y) = (full[l.first_node + j], full[l.first_node + j + 1]);
-                        a * (x * x + y * y) + 2.0 * b * x * y
-                    })
-                    .sum();
-                (self.model.element_name(l.element).to_string(), p)
-            })
+            .map(|l| self.model.element_name(l.element).to_string())
             .collect();
-        for body in &self.model.rigid_bodies {
-            if body.external_damping_nms_per_rad > 0.0 {
-                let w = full[self.fem.station_node[body.station]];
-                out.push((body.name.clone(), body.external_damping_nms_per_rad * w * w));
-            }
+        names.extend(
+            self.model
+                .rigid_bodies
+                .iter()
+                .filter(|b| b.external_damping_nms_per_rad > 0.0)
+                .map(|b| b.name.clone()),
+        );
+        names
+    }
+    fn dissipation_state_len(&self) -> usize {
+        self.dissipation_names().len()
+    }
+    fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64) {
+        for (acc, p) in state.iter_mut().zip(self.dissipation(v)) {
+            *acc += weight * p;
         }
-        out
+    }
+    fn dissipation_of(&self, state: &[f64]) -> Vec<f64> {
+        state.to_vec()
     }
     fn harmonic(
         &self,
@@ -189,5 +191,36 @@ impl LinearStructure for FemStructure<'_> {
             })
             .collect();
         Some((x, rings))
+    }
+}
+
+impl FemStructure<'_> {
+    /// `v^T C_e v` per dissipation term, W.
+    fn dissipation(&self, v: &[f64]) -> Vec<f64> {
+        let at = |node: usize| self.node_value(node, v);
+        let mut out: Vec<f64> = self
+            .fem
+            .links
+            .iter()
+            .map(|l| {
+                let (a, b) = l.matrices.damping;
+                (0..l.elements)
+                    .map(|j| {
+                        let (x, y) = (at(l.first_node + j), at(l.first_node + j + 1));
+                        a * (x * x + y * y) + 2.0 * b * x * y
+                    })
+                    .sum()
+            })
+            .collect();
+        for body in self
+            .model
+            .rigid_bodies
+            .iter()
+            .filter(|b| b.external_damping_nms_per_rad > 0.0)
+        {
+            let w = at(self.fem.station_node[body.station]);
+            out.push(body.external_damping_nms_per_rad * w * w);
+        }
+        out
     }
 }

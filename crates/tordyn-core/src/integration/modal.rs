@@ -1,20 +1,26 @@
 //! The hybrid modal model (eq. 3.4, without the ring coordinates, which the integrator owns)
 //! as a [`LinearStructure`].
 
-use faer::linalg::solvers::Solve;
+use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::Mat;
 use num_complex::Complex64;
 
 use super::structure::{Factored, LinearStructure};
 
-/// LU of a dense step matrix.
-struct Dense(faer::linalg::solvers::PartialPivLu<f64>);
+/// Inverse of a small dense step matrix (N <= a few dozen): each step is then one N x N
+/// product instead of two triangular solves with their dispatch overhead.
+struct Dense {
+    n: usize,
+    inverse: Vec<f64>,
+}
 
 impl Factored for Dense {
     fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
-        let r = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
-        let x = self.0.solve(&r);
-        let out: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
+        let out: Vec<f64> = self
+            .inverse
+            .chunks_exact(self.n)
+            .map(|row| row.iter().zip(rhs).map(|(a, b)| a * b).sum())
+            .collect();
         out.iter().all(|v| v.is_finite()).then_some(out)
     }
 }
@@ -128,27 +134,16 @@ impl LinearStructure for ModalStructure<'_> {
     }
     fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
         let n = self.dofs();
-        let u: Vec<Vec<f64>> = self
-            .model
-            .dampers
-            .iter()
-            .map(|d| self.column(d.station))
+        let mat = self.step_matrix(a, b, alphas);
+        let inv = mat.partial_piv_lu().inverse();
+        let inverse: Vec<f64> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .map(|(i, j)| inv[(i, j)])
             .collect();
-        let mat = Mat::<f64>::from_fn(n, n, |i, j| {
-            let mode = &self.modal.modes[i];
-            let diag = if i == j {
-                mode.modal_inertia_kg_m2 * (1.0 + b * mode.omega_rad_s * mode.omega_rad_s)
-            } else {
-                0.0
-            };
-            diag + a * self.modal.structural_damping[i][j]
-                + alphas
-                    .iter()
-                    .zip(&u)
-                    .map(|(al, uj)| al * uj[i] * uj[j])
-                    .sum::<f64>()
-        });
-        Some(Box::new(Dense(mat.partial_piv_lu())))
+        inverse
+            .iter()
+            .all(|v| v.is_finite())
+            .then(|| Box::new(Dense { n, inverse }) as Box<dyn Factored>)
     }
     fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
         let s = self.model.dampers[j].station;
@@ -178,31 +173,60 @@ impl LinearStructure for ModalStructure<'_> {
     fn sensor(&self, sensor: &SensorKind, q: &[f64], v: &[f64]) -> f64 {
         match *sensor {
             SensorKind::Torque { .. } => {
-                let idx = self.model.sensors.iter().position(|s| &s.kind == sensor);
-                let (elastic, rate) = match idx {
-                    Some(i) => (self.sensor_rows[i].0.clone(), self.sensor_rows[i].1.clone()),
-                    None => return f64::NAN,
-                };
-                elastic.iter().zip(q).map(|(e, x)| e * x).sum::<f64>()
-                    + rate.iter().zip(v).map(|(r, x)| r * x).sum::<f64>()
+                match self.model.sensors.iter().position(|s| &s.kind == sensor) {
+                    Some(i) => {
+                        let (elastic, rate) = &self.sensor_rows[i];
+                        elastic.iter().zip(q).map(|(e, x)| e * x).sum::<f64>()
+                            + rate.iter().zip(v).map(|(r, x)| r * x).sum::<f64>()
+                    }
+                    None => f64::NAN,
+                }
             }
             SensorKind::Angle { station } => self.at_station(station, q),
             SensorKind::Speed { station } => self.at_station(station, v),
         }
     }
-    fn dissipation(&self, v: &[f64]) -> Vec<(String, f64)> {
+    fn dissipation_names(&self) -> Vec<String> {
+        self.damping_parts.iter().map(|(n, _)| n.clone()).collect()
+    }
+    fn dissipation_state_len(&self) -> usize {
+        let n = self.dofs();
+        n * n
+    }
+    fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64) {
+        // Running sum of weight * v v^T; the per-element split is tr(D_e S) at the end.
+        let n = v.len();
+        for i in 0..n {
+            let wi = weight * v[i];
+            for (s, vj) in state[i * n..(i + 1) * n].iter_mut().zip(v) {
+                *s += wi * vj;
+            }
+        }
+    }
+    fn dissipation_of(&self, state: &[f64]) -> Vec<f64> {
+        let n = self.dofs();
         self.damping_parts
             .iter()
-            .map(|(name, d)| {
-                (
-                    name.clone(),
-                    d.iter()
-                        .zip(v)
-                        .map(|(row, vi)| vi * row.iter().zip(v).map(|(a, b)| a * b).sum::<f64>())
-                        .sum(),
-                )
+            .map(|(_, d)| {
+                (0..n)
+                    .map(|i| {
+                        d[i].iter()
+                            .zip(&state[i * n..(i + 1) * n])
+                            .map(|(a, b)| a * b)
+                            .sum::<f64>()
+                    })
+                    .sum()
             })
             .collect()
+    }
+    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
+        // One-off solves (event sub-steps): LU, not the inverse the cached factor keeps.
+        let n = self.dofs();
+        let mat = self.step_matrix(a, b, alphas);
+        let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
+        let x = mat.partial_piv_lu().solve(&r);
+        let out: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+        out.iter().all(|v| v.is_finite()).then_some(out)
     }
     fn harmonic(
         &self,
@@ -268,6 +292,31 @@ impl LinearStructure for ModalStructure<'_> {
 }
 
 impl ModalStructure<'_> {
+    /// `M + a C + b K + sum_j alpha_j u_j u_j^T`.
+    fn step_matrix(&self, a: f64, b: f64, alphas: &[f64]) -> Mat<f64> {
+        let n = self.dofs();
+        let u: Vec<Vec<f64>> = self
+            .model
+            .dampers
+            .iter()
+            .map(|d| self.column(d.station))
+            .collect();
+        Mat::<f64>::from_fn(n, n, |i, j| {
+            let mode = &self.modal.modes[i];
+            let diag = if i == j {
+                mode.modal_inertia_kg_m2 * (1.0 + b * mode.omega_rad_s * mode.omega_rad_s)
+            } else {
+                0.0
+            };
+            diag + a * self.modal.structural_damping[i][j]
+                + alphas
+                    .iter()
+                    .zip(&u)
+                    .map(|(al, uj)| al * uj[i] * uj[j])
+                    .sum::<f64>()
+        })
+    }
+
     /// The hybrid model behind the modes.
     pub fn hybrid(&self) -> &HybridModel<'_> {
         &self.hybrid

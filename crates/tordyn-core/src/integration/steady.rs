@@ -2,7 +2,7 @@
 //! coil current, run the nonlinear train to its periodic steady state and take the amplitude of
 //! each sensor at the load frequency (FFT over whole periods) and as half peak-to-peak.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::stepper::{simulate, Excitation, MotorTorque, SimError, SimOptions, Start, SteadyState};
 use super::structure::LinearStructure;
@@ -33,12 +33,20 @@ pub struct SteadySettings {
 
 impl Default for SteadySettings {
     fn default() -> Self {
-        SteadySettings { load: (0, 1.0), resolve_hz: 170.0, min_steps_per_period: 128, tolerance: 2e-3, analysis_periods: 4, max_duration_s: 8.0, friction: true }
+        SteadySettings {
+            load: (0, 1.0),
+            resolve_hz: 170.0,
+            min_steps_per_period: 128,
+            tolerance: 2e-3,
+            analysis_periods: 4,
+            max_duration_s: 4.0,
+            friction: true,
+        }
     }
 }
 
 /// Amplitude of one sensor.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SensorAmplitude {
     pub sensor: String,
     /// Amplitude at the load frequency, by FFT, N m (or rad, rad/s).
@@ -48,7 +56,7 @@ pub struct SensorAmplitude {
 }
 
 /// One point of an amplitude characteristic.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SteadyPoint {
     pub current_a: f64,
     pub frequency_hz: f64,
@@ -71,7 +79,10 @@ pub enum SteadyError {
 }
 
 /// M_F and d of every damper at `current_a`, and whether any was extrapolated.
-pub fn damper_parameters(model: &Model, current_a: f64) -> Result<(Vec<f64>, Vec<f64>, bool), CharacteristicError> {
+pub fn damper_parameters(
+    model: &Model,
+    current_a: f64,
+) -> Result<(Vec<f64>, Vec<f64>, bool), CharacteristicError> {
     let mut extrapolated = false;
     let mut mf = Vec::new();
     let mut d = Vec::new();
@@ -94,18 +105,41 @@ pub fn steps_per_period(frequency_hz: f64, s: &SteadySettings) -> usize {
 }
 
 /// The periodic steady state at one load frequency and current.
-pub fn steady_point(model: &Model, structure: &dyn LinearStructure, frequency_hz: f64, current_a: f64, settings: &SteadySettings) -> Result<SteadyPoint, SteadyError> {
+pub fn steady_point(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    frequency_hz: f64,
+    current_a: f64,
+    settings: &SteadySettings,
+) -> Result<SteadyPoint, SteadyError> {
     let (mf, d, extrapolated) = damper_parameters(model, current_a)?;
     let per = steps_per_period(frequency_hz, settings);
-    let excitation = [Excitation { station: settings.load.0, torque: TimeFunction::Harmonic { mean_nm: 0.0, amplitude_nm: settings.load.1, frequency_hz, phase_rad: 0.0 } }];
-    let periods_max = ((settings.max_duration_s * frequency_hz).ceil() as usize).max(settings.analysis_periods + 3);
+    let excitation = [Excitation {
+        station: settings.load.0,
+        torque: TimeFunction::Harmonic {
+            mean_nm: 0.0,
+            amplitude_nm: settings.load.1,
+            frequency_hz,
+            phase_rad: 0.0,
+        },
+    }];
+    let periods_max = ((settings.max_duration_s * frequency_hz).ceil() as usize)
+        .max(settings.analysis_periods + 3);
     let options = SimOptions {
-        steady: Some(SteadyState { period_steps: per, tolerance: settings.tolerance, consecutive: 2 }),
+        steady: Some(SteadyState {
+            period_steps: per,
+            tolerance: settings.tolerance,
+            consecutive: 2,
+        }),
         dt_s: 1.0 / (frequency_hz * per as f64),
         duration_s: periods_max as f64 / frequency_hz,
         record_every: 1,
         start: Start::Harmonic { frequency_hz },
-        friction_nm: if settings.friction { mf } else { vec![0.0; d.len()] },
+        friction_nm: if settings.friction {
+            mf
+        } else {
+            vec![0.0; d.len()]
+        },
         viscous_nms_per_rad: d,
     };
     let motors: [MotorTorque; 0] = [];
@@ -119,8 +153,20 @@ pub fn steady_point(model: &Model, structure: &dyn LinearStructure, frequency_hz
         .iter()
         .map(|(name, y)| {
             let tail = &y[y.len() - 1 - take..y.len() - 1];
-            SensorAmplitude { sensor: name.clone(), fft: amplitude_at(tail, periods), half_peak_to_peak: half_peak_to_peak(tail) }
+            SensorAmplitude {
+                sensor: name.clone(),
+                fft: amplitude_at(tail, periods),
+                half_peak_to_peak: half_peak_to_peak(tail),
+            }
         })
         .collect();
-    Ok(SteadyPoint { current_a, frequency_hz, amplitudes, periodic: outcome.reached, periods: outcome.periods, extrapolated, events: history.events.len() })
+    Ok(SteadyPoint {
+        current_a,
+        frequency_hz,
+        amplitudes,
+        periodic: outcome.reached,
+        periods: outcome.periods,
+        extrapolated,
+        events: history.events.len(),
+    })
 }

@@ -183,6 +183,7 @@ struct Problem<'a> {
             std::sync::Arc<dyn super::structure::Factored + 'a>,
         )>,
     >,
+
     excitations: &'a [Excitation],
     motors: &'a [MotorTorque],
     j: Vec<f64>,
@@ -194,7 +195,8 @@ struct Problem<'a> {
 struct Step {
     next: State,
     work: f64,
-    structural: Vec<(String, f64)>,
+    vbar: Vec<f64>,
+    h: f64,
     damper: Vec<f64>,
 }
 
@@ -320,11 +322,6 @@ impl<'a> Problem<'a> {
         }
         let vbar: Vec<f64> = (0..n).map(|i| 0.5 * (x.v[i] + v1[i])).collect();
         let work = h * (0..n).map(|i| 0.5 * (f0[i] + f1[i]) * vbar[i]).sum::<f64>();
-        let structural = s
-            .dissipation(&vbar)
-            .into_iter()
-            .map(|(name, p)| (name, h * p))
-            .collect();
         if !(v1.iter().chain(&q1).chain(&w1).all(|z| z.is_finite())) {
             return None;
         }
@@ -337,7 +334,8 @@ impl<'a> Problem<'a> {
                 rings: x.rings.clone(),
             },
             work,
-            structural,
+            vbar,
+            h,
             damper,
         })
     }
@@ -465,15 +463,33 @@ pub fn simulate(
                 _ => None,
             })
             .collect();
-        let (qs, rings) = structure
-            .harmonic(w, &loads, &options.viscous_nms_per_rad)
+        // If the rings locked to their stations would need less than M_F to follow them, the
+        // steady state has them stuck: start from the locked linear state (the viscous one
+        // would leave a transient that the lightly damped locked train sheds only slowly).
+        let locked = structure
+            .harmonic(w, &loads, &vec![1e12; nd])
             .ok_or(SimError::Start)?;
+        let holds = (0..nd).all(|k| {
+            let theta: Complex64 = structure_at_damper_complex(structure, k, &locked.0);
+            p.mf[k] > 0.0 && p.j[k] * w * w * theta.norm() < p.mf[k]
+        });
+        let (qs, rings) = if holds && nd > 0 {
+            locked
+        } else {
+            structure
+                .harmonic(w, &loads, &options.viscous_nms_per_rad)
+                .ok_or(SimError::Start)?
+        };
         x.q = qs.iter().map(|z| z.re).collect();
         x.v = qs.iter().map(|z| (Complex64::new(0.0, w) * z).re).collect();
-        x.w = rings
-            .iter()
-            .map(|z| (Complex64::new(0.0, w) * z).re)
-            .collect();
+        x.w = if holds && nd > 0 {
+            (0..nd).map(|k| structure.at_damper(k, &x.v)).collect()
+        } else {
+            rings
+                .iter()
+                .map(|z| (Complex64::new(0.0, w) * z).re)
+                .collect()
+        };
     }
     for k in 0..nd {
         let slip = structure.at_damper(k, &x.v) - x.w[k];
@@ -506,7 +522,7 @@ pub fn simulate(
         },
         steps,
     };
-    let mut structural: Vec<(String, f64)> = Vec::new();
+    let mut dissipation_state = vec![0.0; structure.dissipation_state_len()];
     let record = |x: &State, history: &mut TimeHistory| -> Result<(), SimError> {
         history.time_s.push(x.t);
         for (k, sensor) in model.sensors.iter().enumerate() {
@@ -533,16 +549,7 @@ pub fn simulate(
     record(&x, &mut history)?;
     let mut accumulate = |st: &Step, history: &mut TimeHistory| {
         history.energy.work_in_j += st.work;
-        if structural.is_empty() {
-            structural = st
-                .structural
-                .iter()
-                .map(|(n, _)| (n.clone(), 0.0))
-                .collect();
-        }
-        for (acc, (_, e)) in structural.iter_mut().zip(&st.structural) {
-            acc.1 += e;
-        }
+        structure.accumulate_dissipation(&mut dissipation_state, &st.vbar, st.h);
         for (acc, e) in history
             .energy
             .damper_dissipation_j
@@ -646,6 +653,11 @@ pub fn simulate(
         }
     }
     let e1 = p.energy(&x);
+    let structural: Vec<(String, f64)> = structure
+        .dissipation_names()
+        .into_iter()
+        .zip(structure.dissipation_of(&dissipation_state))
+        .collect();
     let dissipated: f64 = structural.iter().map(|s| s.1).sum::<f64>()
         + history.energy.damper_dissipation_j.iter().sum::<f64>();
     let e = &mut history.energy;
@@ -660,6 +672,13 @@ pub fn simulate(
         .max(f64::MIN_POSITIVE);
     e.relative_residual = e.residual_j.abs() / scale;
     Ok(history)
+}
+
+/// `b_k^T z` for complex coordinates.
+fn structure_at_damper_complex(s: &dyn LinearStructure, k: usize, z: &[Complex64]) -> Complex64 {
+    let re: Vec<f64> = z.iter().map(|c| c.re).collect();
+    let im: Vec<f64> = z.iter().map(|c| c.im).collect();
+    Complex64::new(s.at_damper(k, &re), s.at_damper(k, &im))
 }
 
 /// Whether the last `period` samples of every sensor repeat the `period` before them.

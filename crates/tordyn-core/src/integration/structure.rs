@@ -38,8 +38,15 @@ pub trait LinearStructure: Send + Sync {
     fn at_station(&self, station: StationId, x: &[f64]) -> f64;
     /// Sensor reading: torque `k dq + c_internal dv` in an element, or station angle/speed.
     fn sensor(&self, sensor: &SensorKind, q: &[f64], v: &[f64]) -> f64;
-    /// Structural dissipation rate split by element: `(name, v^T C_e v)`, W.
-    fn dissipation(&self, v: &[f64]) -> Vec<(String, f64)>;
+    /// Names of the structural dissipation terms (elements, damped rigid bodies).
+    fn dissipation_names(&self) -> Vec<String>;
+    /// Length of the running sum [`Self::accumulate_dissipation`] keeps.
+    fn dissipation_state_len(&self) -> usize;
+    /// Add `weight * (v^T C_e v)` for every term to the running sum (or a sufficient statistic
+    /// of it: the modal model sums the outer product `v v^T` and splits it at the end).
+    fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64);
+    /// Dissipated energy per term, J, from the running sum.
+    fn dissipation_of(&self, state: &[f64]) -> Vec<f64>;
     /// Complex coordinate amplitudes of the harmonic steady state for station torques
     /// `loads` (complex amplitudes at `omega`), with viscous rings of coefficients `d`
     /// condensed; returns (coordinates, ring angle amplitudes).

@@ -1,0 +1,285 @@
+//! `tordyn sweep MODEL`: amplitude characteristics (paper Figs. 10-11): for each current and
+//! load frequency the periodic steady state of the nonlinear train, and the amplitude of every
+//! sensor at the load frequency (FFT) and as half peak-to-peak. Parallel over the points, with
+//! a progress bar; finished points go to `sweep.partial.jsonl` so an interrupted sweep resumes.
+
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use tordyn_core::integration::steady::{
+    damper_parameters, steady_point, SteadyPoint, SteadySettings,
+};
+
+use super::grid::Range;
+use super::load_model;
+use super::structure::{build, file_load, TimeModel};
+use crate::output::plot::chart::{self, Axes, Series};
+use crate::output::{self, OutputFile};
+use crate::InputError;
+
+#[derive(Args)]
+pub struct SweepArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Constant coil currents, A.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0, 1.5])]
+    pub currents: Vec<f64>,
+    /// Load frequencies A:B:STEP, Hz.
+    #[arg(long = "f", default_value = "0.5:150:0.5")]
+    pub f: Range,
+    /// Load amplitude, N m (default: the model's harmonic load, 0.25 x nominal on the lab rig).
+    #[arg(long)]
+    pub amplitude: Option<f64>,
+    /// Structural model.
+    #[arg(long = "model", value_enum, default_value_t = TimeModel::Hybrid)]
+    pub structure: TimeModel,
+    /// Neglect the friction torque M_F (viscous dampers only, as the FRF).
+    #[arg(long)]
+    pub no_friction: bool,
+    /// Print the curves as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory for sweep.csv, sweep.json and sweep.svg (and the resume file).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
+    let model = load_model(&args.model)?;
+    let (station, file_amplitude, _) = file_load(&model)
+        .ok_or_else(|| InputError(format!("{} has no harmonic [[load]]", args.model.display())))?;
+    let amplitude = args.amplitude.unwrap_or(file_amplitude);
+    if args.f.start <= 0.0 {
+        return Err(InputError(
+            "sweep frequencies must be > 0 Hz (a steady state at 0 Hz is static)".into(),
+        )
+        .into());
+    }
+    let mut extrapolated = Vec::new();
+    for &i in &args.currents {
+        let (_, _, ex) =
+            damper_parameters(&model, i).map_err(|e| InputError(format!("--currents {i}: {e}")))?;
+        extrapolated.push(ex);
+    }
+    let freqs = args.f.values();
+    let settings = SteadySettings {
+        load: (station, amplitude),
+        friction: !args.no_friction,
+        ..SteadySettings::default()
+    };
+    let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
+    let key = serde_json::json!({ "model": std::fs::read_to_string(&args.model)?, "structural_model": args.structure.as_str(), "amplitude_nm": amplitude, "friction": settings.friction }).to_string();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let partial_path = args.out.join("sweep.partial.jsonl");
+    let mut done = read_partial(&partial_path, &key)?;
+    let todo: Vec<(f64, f64)> = args
+        .currents
+        .iter()
+        .flat_map(|&i| freqs.iter().map(move |&f| (i, f)))
+        .filter(|(i, f)| {
+            !done
+                .iter()
+                .any(|p| p.current_a == *i && p.frequency_hz == *f)
+        })
+        .collect();
+    let resumed = args.currents.len() * freqs.len() - todo.len();
+    let partial = Mutex::new({
+        let new = !partial_path.exists() || resumed == 0;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(!new)
+            .write(true)
+            .truncate(new)
+            .open(&partial_path)?;
+        if new {
+            writeln!(f, "{key}")?;
+        }
+        f
+    });
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .progress_chars("=> "),
+    );
+    bar.set_message(format!(
+        "sweep ({} model{})",
+        args.structure.as_str(),
+        if resumed > 0 {
+            format!(", {resumed} points resumed")
+        } else {
+            String::new()
+        }
+    ));
+    let started = std::time::Instant::now();
+    let fresh: Vec<SteadyPoint> = todo
+        .par_iter()
+        .map(|&(i, f)| {
+            let p = steady_point(&model, structure.as_ref(), f, i, &settings)
+                .with_context(|| format!("steady state at {i} A, {f} Hz"))?;
+            let line = serde_json::to_string(&p)?;
+            if let Ok(mut file) = partial.lock() {
+                writeln!(file, "{line}")?;
+                file.flush()?;
+            }
+            bar.inc(1);
+            Ok(p)
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    done.extend(fresh);
+    done.sort_by(|a, b| {
+        a.current_a
+            .total_cmp(&b.current_a)
+            .then(a.frequency_hz.total_cmp(&b.frequency_hz))
+    });
+    if done
+        .iter()
+        .any(|p| p.amplitudes.iter().any(|a| !a.fft.is_finite()))
+    {
+        anyhow::bail!("a steady-state amplitude is not finite: numerical failure, nothing written");
+    }
+    let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
+    let mut curves = Vec::new();
+    for &i in &args.currents {
+        let pts: Vec<&SteadyPoint> = done.iter().filter(|p| p.current_a == i).collect();
+        for (k, name) in names.iter().enumerate() {
+            curves.push(serde_json::json!({
+                "current_a": i,
+                "sensor": name,
+                "frequency_hz": pts.iter().map(|p| p.frequency_hz).collect::<Vec<_>>(),
+                "amplitude_nm": pts.iter().map(|p| p.amplitudes[k].fft).collect::<Vec<_>>(),
+                "half_peak_to_peak_nm": pts.iter().map(|p| p.amplitudes[k].half_peak_to_peak).collect::<Vec<_>>(),
+                "periodic": pts.iter().map(|p| p.periodic).collect::<Vec<_>>(),
+                "extrapolated": pts.first().is_some_and(|p| p.extrapolated),
+            }));
+        }
+    }
+    let not_periodic = done.iter().filter(|p| !p.periodic).count();
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "model": model.name, "structural_model": args.structure.as_str(), "load_station": model.stations[station].name,
+        "load_amplitude_nm": amplitude, "friction": settings.friction, "points": done.len(), "not_periodic": not_periodic, "curves": curves,
+    }))?;
+    let csv = output::csv_string(|w| {
+        let mut header = vec![
+            "current_a".to_string(),
+            "frequency_hz".into(),
+            "periodic".into(),
+            "periods".into(),
+            "events".into(),
+            "extrapolated".into(),
+        ];
+        for n in &names {
+            header.push(format!("{n}_fft"));
+            header.push(format!("{n}_half_peak_to_peak"));
+        }
+        w.write_record(&header)?;
+        for p in &done {
+            let mut row = vec![
+                format!("{}", p.current_a),
+                format!("{}", p.frequency_hz),
+                p.periodic.to_string(),
+                p.periods.to_string(),
+                p.events.to_string(),
+                p.extrapolated.to_string(),
+            ];
+            for a in &p.amplitudes {
+                row.push(format!("{:.9e}", a.fft));
+                row.push(format!("{:.9e}", a.half_peak_to_peak));
+            }
+            w.write_record(&row)?;
+        }
+        Ok(())
+    })?;
+    let panels: Vec<(Axes, Vec<Series>)> = names
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| matches!(model.sensors[*k].kind, tordyn_core::model::SensorKind::Torque { .. }))
+        .map(|(k, name)| {
+            let series = args
+                .currents
+                .iter()
+                .zip(&extrapolated)
+                .map(|(&i, &ex)| {
+                    let pts = done.iter().filter(|p| p.current_a == i).map(|p| (p.frequency_hz, p.amplitudes[k].fft)).collect();
+                    Series::line(format!("i = {i} A{}", if ex { " (extrapolated)" } else { "" }), pts)
+                })
+                .collect();
+            let mut axes = Axes::new(format!("{}: amplitude characteristic at {name} (paper Figs. 10-11), load {amplitude} N m", model.name), "Load frequency [Hz]", format!("Torque amplitude at {name} [N m]"));
+            axes.y_log = true;
+            (axes, series)
+        })
+        .collect();
+    let files = vec![
+        OutputFile::new("sweep.csv", csv),
+        OutputFile::new("sweep.json", json.clone()),
+        OutputFile::new(
+            "sweep.svg",
+            chart::svg((1000, 420 * panels.len().max(1) as u32), 1, &panels)?,
+        ),
+    ];
+    output::write_all(&args.out, &files)?;
+    std::fs::remove_file(&partial_path).ok();
+    if args.json {
+        println!("{json}");
+        return Ok(());
+    }
+    println!("{} - amplitude characteristics ({} model, load {amplitude} N m at {}, friction {}): {} points ({} resumed) in {wall:.1} s", model.name, args.structure.as_str(), model.stations[station].name, if settings.friction { "on" } else { "off" }, done.len(), resumed);
+    for &i in &args.currents {
+        for (k, name) in names.iter().enumerate().filter(|(k, _)| {
+            matches!(
+                model.sensors[*k].kind,
+                tordyn_core::model::SensorKind::Torque { .. }
+            )
+        }) {
+            let best = done
+                .iter()
+                .filter(|p| p.current_a == i)
+                .max_by(|a, b| a.amplitudes[k].fft.total_cmp(&b.amplitudes[k].fft));
+            if let Some(p) = best {
+                println!(
+                    "  i = {i} A, {name}: peak {:.3} N m at {} Hz",
+                    p.amplitudes[k].fft, p.frequency_hz
+                );
+            }
+        }
+    }
+    if not_periodic > 0 {
+        println!("  note: {not_periodic} points did not reach a periodic state within {} s (beating); their amplitudes are over the last periods", settings.max_duration_s);
+    }
+    println!(
+        "wrote sweep.csv, sweep.json, sweep.svg to {}",
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Points of an interrupted sweep with the same settings (first line of the file).
+fn read_partial(path: &std::path::Path, key: &str) -> anyhow::Result<Vec<SteadyPoint>> {
+    let Ok(file) = std::fs::File::open(path) else {
+        return Ok(Vec::new());
+    };
+    let mut lines = std::io::BufReader::new(file).lines();
+    match lines.next() {
+        Some(Ok(first)) if first == key => {}
+        _ => return Ok(Vec::new()),
+    }
+    let mut points = Vec::new();
+    for line in lines {
+        let line = line?;
+        // A line cut by the interruption is simply recomputed.
+        if let Ok(p) = serde_json::from_str::<SteadyPoint>(&line) {
+            points.push(p);
+        }
+    }
+    Ok(points)
+}
