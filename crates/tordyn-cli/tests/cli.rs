@@ -355,3 +355,55 @@ fn optimize_json_has_the_contract_keys_and_the_paper_range() {
         v["reason"]
     );
 }
+
+#[test]
+fn simulate_writes_histories_for_several_currents() {
+    let dir = scratch("simulate");
+    let out = tordyn(&["simulate", &lab_rig(), "--current", "0,1", "--duration", "0.1", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("simulate.json")).unwrap()).unwrap();
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in runs {
+        assert!(r["energy"]["relative_residual"].as_f64().unwrap() < 1e-4);
+    }
+    let csv = std::fs::read_to_string(dir.join("simulate.csv")).unwrap();
+    assert!(csv.starts_with("current_a,time_s,torque-meter-I,torque-meter-II,mid-train,motor-speed,slip_MR-damper-1_rad_s"));
+    assert!(std::fs::read_to_string(dir.join("simulate.svg")).unwrap().contains("Time [s]"));
+    let bad = tordyn(&["simulate", &lab_rig(), "--current", "3", "--out", dir.to_str().unwrap()]);
+    assert_eq!(bad.status.code(), Some(2), "3 A exceeds the admissible max_current_a = 1.5 A and must be refused");
+}
+
+#[test]
+fn sweep_json_curves_and_resume_without_redoing_points() {
+    let dir = scratch("sweep");
+    let args = ["sweep", &lab_rig(), "--currents", "0,1", "--f", "50:52:1", "--json", "--out", dir.to_str().unwrap()];
+    let out = tordyn(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let curves = v["curves"].as_array().unwrap();
+    assert_eq!(curves.len(), 2 * 4);
+    for c in curves {
+        for key in ["current_a", "sensor", "frequency_hz", "amplitude_nm"] {
+            assert!(c.get(key).is_some(), "missing {key}");
+        }
+        assert_eq!(c["frequency_hz"].as_array().unwrap().len(), 3);
+    }
+    assert!(!dir.join("sweep.partial.jsonl").exists(), "the resume file is removed after a complete sweep");
+    // An interrupted sweep: a resume file holding one finished point with a marker amplitude.
+    let first = &v["curves"][0];
+    let text = std::fs::read_to_string(lab_rig()).unwrap();
+    let key = serde_json::json!({ "model": text, "structural_model": "hybrid", "amplitude_nm": 2.5, "friction": true }).to_string();
+    let marker = serde_json::json!({ "current_a": 0.0, "frequency_hz": 50.0, "amplitudes": [
+        { "sensor": "torque-meter-I", "fft": 123.0, "half_peak_to_peak": 123.0 },
+        { "sensor": "torque-meter-II", "fft": 1.0, "half_peak_to_peak": 1.0 },
+        { "sensor": "mid-train", "fft": 1.0, "half_peak_to_peak": 1.0 },
+        { "sensor": "motor-speed", "fft": 1.0, "half_peak_to_peak": 1.0 }],
+        "periodic": true, "periods": 1, "extrapolated": false, "events": 0 });
+    std::fs::write(dir.join("sweep.partial.jsonl"), format!("{key}\n{marker}\n")).unwrap();
+    let out = tordyn(&args);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["curves"][0]["amplitude_nm"][0], 123.0, "the finished point was reused, not recomputed");
+    assert_eq!(v["curves"][0]["amplitude_nm"][1], first["amplitude_nm"][1]);
+}

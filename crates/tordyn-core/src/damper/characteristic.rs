@@ -20,7 +20,7 @@ pub struct Interpolated {
 /// Why a characteristic could not be evaluated or inverted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CharacteristicError {
-    #[error("current {current_a} A lies outside the table of `{name}` ({min_a} to {max_a} A) and the file does not allow extrapolation")]
+    #[error("current {current_a} A lies outside what `{name}` admits ({min_a} to {max_a} A; set extrapolate and max_current_a in the file to widen it)")]
     OutOfTable {
         name: String,
         current_a: f64,
@@ -42,10 +42,6 @@ pub struct Characteristic<'a> {
     pub table: &'a CurrentCharacteristic,
 }
 
-/// Highest current reached by extrapolation when inverting d(i), A (the admissible limit of
-/// the paper's damper is 1.5 A; beyond twice the table the line is meaningless).
-const EXTRAPOLATION_LIMIT: f64 = 2.0;
-
 impl<'a> Characteristic<'a> {
     pub fn new(table: &'a CurrentCharacteristic) -> Self {
         Characteristic { table }
@@ -55,7 +51,7 @@ impl<'a> Characteristic<'a> {
         let xs = &self.table.current_a;
         let (lo, hi) = (xs[0], xs[xs.len() - 1]);
         let outside = current_a < lo || current_a > hi;
-        if outside && !self.table.extrapolate {
+        if (outside && !self.table.extrapolate) || current_a > self.table.max_current_a {
             return Err(CharacteristicError::OutOfTable {
                 name: self.table.name.clone(),
                 current_a,
@@ -108,7 +104,7 @@ impl<'a> Characteristic<'a> {
         let xs = &self.table.current_a;
         let ys = &self.table.viscous_damping_nms_per_rad;
         let top = if self.table.extrapolate {
-            EXTRAPOLATION_LIMIT * xs[xs.len() - 1]
+            self.table.max_current_a.max(xs[xs.len() - 1])
         } else {
             xs[xs.len() - 1]
         };
@@ -164,6 +160,7 @@ mod tests {
             friction_torque_nm: vec![0.02, 0.23, 0.40],
             viscous_damping_nms_per_rad: vec![0.2, 0.25, 1.3],
             extrapolate,
+            max_current_a: if extrapolate { 2.0 } else { 1.0 },
         }
     }
 

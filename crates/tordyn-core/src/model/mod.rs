@@ -73,6 +73,9 @@ pub struct CurrentCharacteristic {
     pub viscous_damping_nms_per_rad: Vec<f64>,
     /// Whether values beyond the table may be extrapolated (and then flagged).
     pub extrapolate: bool,
+    /// Largest admissible coil current, A (default: the table's last current, or twice it
+    /// when extrapolating).
+    pub max_current_a: f64,
 }
 
 /// A rotary MR damper: an inertial ring on the shaft at `station`, coupled through the fluid

@@ -128,6 +128,7 @@ pub struct RawCharacteristic {
     pub viscous_damping_nms_per_rad: S<Vec<f64>>,
     #[serde(default)]
     pub extrapolate: bool,
+    pub max_current_a: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

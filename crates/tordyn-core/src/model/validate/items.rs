@@ -307,6 +307,10 @@ impl Validator<'_> {
             friction_torque_nm: r.friction_torque_nm.get_ref().clone(),
             viscous_damping_nms_per_rad: r.viscous_damping_nms_per_rad.get_ref().clone(),
             extrapolate: r.extrapolate,
+            max_current_a: match &r.max_current_a {
+                Some(m) => self.positive(&format!("characteristic `{name}`: max_current_a"), m)?,
+                None => r.current_a.get_ref()[n - 1] * if r.extrapolate { 2.0 } else { 1.0 },
+            },
         })
     }
 }
