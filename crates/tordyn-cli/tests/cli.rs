@@ -359,9 +359,23 @@ fn optimize_json_has_the_contract_keys_and_the_paper_range() {
 #[test]
 fn simulate_writes_histories_for_several_currents() {
     let dir = scratch("simulate");
-    let out = tordyn(&["simulate", &lab_rig(), "--current", "0,1", "--duration", "0.1", "--out", dir.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("simulate.json")).unwrap()).unwrap();
+    let out = tordyn(&[
+        "simulate",
+        &lab_rig(),
+        "--current",
+        "0,1",
+        "--duration",
+        "0.1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("simulate.json")).unwrap()).unwrap();
     let runs = v["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     for r in runs {
@@ -369,17 +383,44 @@ fn simulate_writes_histories_for_several_currents() {
     }
     let csv = std::fs::read_to_string(dir.join("simulate.csv")).unwrap();
     assert!(csv.starts_with("current_a,time_s,torque-meter-I,torque-meter-II,mid-train,motor-speed,slip_MR-damper-1_rad_s"));
-    assert!(std::fs::read_to_string(dir.join("simulate.svg")).unwrap().contains("Time [s]"));
-    let bad = tordyn(&["simulate", &lab_rig(), "--current", "3", "--out", dir.to_str().unwrap()]);
-    assert_eq!(bad.status.code(), Some(2), "3 A exceeds the admissible max_current_a = 1.5 A and must be refused");
+    assert!(std::fs::read_to_string(dir.join("simulate.svg"))
+        .unwrap()
+        .contains("Time [s]"));
+    let bad = tordyn(&[
+        "simulate",
+        &lab_rig(),
+        "--current",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        bad.status.code(),
+        Some(2),
+        "3 A exceeds the admissible max_current_a = 1.5 A and must be refused"
+    );
 }
 
 #[test]
 fn sweep_json_curves_and_resume_without_redoing_points() {
     let dir = scratch("sweep");
-    let args = ["sweep", &lab_rig(), "--currents", "0,1", "--f", "50:52:1", "--json", "--out", dir.to_str().unwrap()];
+    let args = [
+        "sweep",
+        &lab_rig(),
+        "--currents",
+        "0,1",
+        "--f",
+        "50:52:1",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
     let out = tordyn(&args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let curves = v["curves"].as_array().unwrap();
     assert_eq!(curves.len(), 2 * 4);
@@ -389,7 +430,10 @@ fn sweep_json_curves_and_resume_without_redoing_points() {
         }
         assert_eq!(c["frequency_hz"].as_array().unwrap().len(), 3);
     }
-    assert!(!dir.join("sweep.partial.jsonl").exists(), "the resume file is removed after a complete sweep");
+    assert!(
+        !dir.join("sweep.partial.jsonl").exists(),
+        "the resume file is removed after a complete sweep"
+    );
     // An interrupted sweep: a resume file holding one finished point with a marker amplitude.
     let first = &v["curves"][0];
     let text = std::fs::read_to_string(lab_rig()).unwrap();
@@ -400,10 +444,76 @@ fn sweep_json_curves_and_resume_without_redoing_points() {
         { "sensor": "mid-train", "fft": 1.0, "half_peak_to_peak": 1.0 },
         { "sensor": "motor-speed", "fft": 1.0, "half_peak_to_peak": 1.0 }],
         "periodic": true, "periods": 1, "extrapolated": false, "events": 0 });
-    std::fs::write(dir.join("sweep.partial.jsonl"), format!("{key}\n{marker}\n")).unwrap();
+    std::fs::write(
+        dir.join("sweep.partial.jsonl"),
+        format!("{key}\n{marker}\n"),
+    )
+    .unwrap();
     let out = tordyn(&args);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["curves"][0]["amplitude_nm"][0], 123.0, "the finished point was reused, not recomputed");
+    assert_eq!(
+        v["curves"][0]["amplitude_nm"][0], 123.0,
+        "the finished point was reused, not recomputed"
+    );
     assert_eq!(v["curves"][0]["amplitude_nm"][1], first["amplitude_nm"][1]);
+}
+
+#[test]
+fn simulate_applies_step_chirp_and_csv_table_loads() {
+    let dir = scratch("loads");
+    std::fs::write(
+        dir.join("pulse.csv"),
+        "time_s,torque_nm\n0,0\n0.02,1.0\n0.04,0\n",
+    )
+    .unwrap();
+    let mut text = std::fs::read_to_string(lab_rig()).unwrap();
+    text += "\n[[load]]\nname = \"pulse\"\nstation = \"motor\"\nkind = \"table\"\nfile = \"pulse.csv\"\n\
+             [[load]]\nname = \"run-up\"\nstation = \"brake\"\nkind = \"chirp\"\namplitude_nm = 0.5\nf0_hz = 10.0\nf1_hz = 100.0\nduration_s = 0.1\n\
+             [[load]]\nname = \"kick\"\nstation = \"motor\"\nkind = \"step\"\ntorque_nm = 0.0\ntime_s = 0.05\nafter_nm = 0.3\n";
+    let model = dir.join("loads.toml");
+    std::fs::write(&model, &text).unwrap();
+    let base = dir.join("base");
+    let with = dir.join("with");
+    let out = tordyn(&[
+        "simulate",
+        &lab_rig(),
+        "--current",
+        "0.5",
+        "--duration",
+        "0.1",
+        "--out",
+        base.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let out = tordyn(&[
+        "simulate",
+        model.to_str().unwrap(),
+        "--current",
+        "0.5",
+        "--duration",
+        "0.1",
+        "--out",
+        with.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let a = std::fs::read_to_string(base.join("simulate.csv")).unwrap();
+    let b = std::fs::read_to_string(with.join("simulate.csv")).unwrap();
+    assert_eq!(a.lines().count(), b.lines().count());
+    assert_ne!(a, b, "the extra loads must change the response");
+    std::fs::write(dir.join("pulse.csv"), "time_s,torque_nm\n0,0\n0,1\n").unwrap();
+    let out = tordyn(&[
+        "simulate",
+        model.to_str().unwrap(),
+        "--out",
+        with.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("pulse.csv: times must increase strictly")
+    );
 }

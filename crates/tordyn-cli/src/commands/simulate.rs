@@ -7,12 +7,11 @@ use anyhow::Context;
 use clap::Args;
 use rayon::prelude::*;
 use tordyn_core::integration::steady::{damper_parameters, steps_per_period, SteadySettings};
-use tordyn_core::integration::{simulate, Excitation, SimOptions, Start, TimeHistory};
-use tordyn_core::signal::excitation::TimeFunction;
+use tordyn_core::integration::{simulate, SimOptions, Start, TimeHistory};
 use tordyn_core::signal::spectrum::{amplitude_at, half_peak_to_peak};
 
 use super::load_model;
-use super::structure::{build, file_load, TimeModel};
+use super::structure::{build, dynamic_loads, file_load, TimeModel};
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};
 use crate::InputError;
@@ -24,7 +23,8 @@ pub struct SimulateArgs {
     /// Constant coil currents, A (one run each).
     #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0])]
     pub current: Vec<f64>,
-    /// Load frequency, Hz (default: the model's harmonic load).
+    /// Load frequency, Hz (default: the model's harmonic load). All dynamic loads of the file act
+    /// (harmonic, step, chirp, table); constant means are left out (motor and brake balance).
     #[arg(long)]
     pub load_frequency: Option<f64>,
     /// Load amplitude, N m (default: the model's harmonic load).
@@ -76,15 +76,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             ..SteadySettings::default()
         },
     );
-    let excitation = [Excitation {
-        station,
-        torque: TimeFunction::Harmonic {
-            mean_nm: 0.0,
-            amplitude_nm: amplitude,
-            frequency_hz: f,
-            phase_rad: 0.0,
-        },
-    }];
+    let excitation = dynamic_loads(&model, &args.model, Some((f, amplitude)))?;
     let runs: Vec<(f64, TimeHistory, bool)> = args
         .current
         .par_iter()

@@ -3,9 +3,13 @@
 use clap::ValueEnum;
 use tordyn_core::integration::fem::FemStructure;
 use tordyn_core::integration::modal::ModalStructure;
+use tordyn_core::integration::Excitation;
 use tordyn_core::integration::LinearStructure;
 use tordyn_core::modal::reduced::ModalModel;
+use tordyn_core::signal::excitation::TimeFunction;
 use tordyn_core::Model;
+
+use crate::InputError;
 
 /// Structural model of a time-domain run.
 #[derive(Clone, Copy, Debug, ValueEnum, Default, PartialEq, Eq)]
@@ -52,6 +56,86 @@ pub fn file_load(model: &Model) -> Option<(usize, f64, f64)> {
             frequency_hz,
             ..
         } => Some((l.station, amplitude_nm, frequency_hz)),
-        LoadKind::Constant { .. } => None,
+        _ => None,
     })
+}
+
+/// The dynamic parts of the model's loads as time functions: harmonic (the first one with
+/// `harmonic` = (frequency Hz, amplitude N m) replaced when given), steps, chirps and CSV
+/// tables (read relative to the model file). Constant means are left out: the driving motor
+/// balances the brake's mean torque, and the paper studies the dynamic torque.
+pub fn dynamic_loads(
+    model: &Model,
+    model_path: &std::path::Path,
+    harmonic: Option<(f64, f64)>,
+) -> anyhow::Result<Vec<Excitation>> {
+    use tordyn_core::model::LoadKind;
+    let mut out = Vec::new();
+    let mut replaced = false;
+    for l in &model.loads {
+        let torque = match &l.kind {
+            LoadKind::Constant { .. } => continue,
+            LoadKind::Harmonic {
+                amplitude_nm,
+                frequency_hz,
+                ..
+            } => {
+                let (f, a) = match harmonic {
+                    Some(h) if !replaced => {
+                        replaced = true;
+                        h
+                    }
+                    _ => (*frequency_hz, *amplitude_nm),
+                };
+                TimeFunction::Harmonic {
+                    mean_nm: 0.0,
+                    amplitude_nm: a,
+                    frequency_hz: f,
+                    phase_rad: 0.0,
+                }
+            }
+            LoadKind::Step {
+                torque_nm,
+                time_s,
+                after_nm,
+            } => TimeFunction::Step {
+                time_s: *time_s,
+                before_nm: 0.0,
+                after_nm: after_nm - torque_nm,
+            },
+            LoadKind::Chirp {
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+                ..
+            } => TimeFunction::Chirp {
+                mean_nm: 0.0,
+                amplitude_nm: *amplitude_nm,
+                f0_hz: *f0_hz,
+                f1_hz: *f1_hz,
+                duration_s: *duration_s,
+            },
+            LoadKind::Table { file } => {
+                let path = model_path
+                    .parent()
+                    .unwrap_or(std::path::Path::new("."))
+                    .join(file);
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    InputError(format!(
+                        "load `{}`: cannot read {}: {e}",
+                        l.name,
+                        path.display()
+                    ))
+                })?;
+                TimeFunction::from_csv(&text)
+                    .map_err(|e| InputError(format!("{}: {e}", path.display())))?
+            }
+        };
+        out.push(Excitation {
+            station: l.station,
+            torque,
+        });
+    }
+    Ok(out)
 }

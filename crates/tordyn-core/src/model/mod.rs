@@ -124,6 +124,23 @@ pub enum LoadKind {
         amplitude_nm: f64,
         frequency_hz: f64,
     },
+    /// `torque_nm` until `time_s`, then `after_nm`.
+    Step {
+        torque_nm: f64,
+        time_s: f64,
+        after_nm: f64,
+    },
+    /// Linear chirp about `torque_nm` from `f0_hz` to `f1_hz` over `duration_s`.
+    Chirp {
+        torque_nm: f64,
+        amplitude_nm: f64,
+        f0_hz: f64,
+        f1_hz: f64,
+        duration_s: f64,
+    },
+    /// Tabulated torque: two-column CSV (time_s, torque_nm), path relative to the model file.
+    /// The library does not read files: callers load it.
+    Table { file: String },
 }
 
 /// A load (brake, driven machine) at a station.

@@ -173,6 +173,12 @@ pub struct RawLoad {
     pub torque_nm: Option<S<f64>>,
     pub amplitude_nm: Option<S<f64>>,
     pub frequency_hz: Option<S<f64>>,
+    pub time_s: Option<S<f64>>,
+    pub after_nm: Option<S<f64>>,
+    pub f0_hz: Option<S<f64>>,
+    pub f1_hz: Option<S<f64>>,
+    pub duration_s: Option<S<f64>>,
+    pub file: Option<S<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -361,12 +361,47 @@ impl Validator<'_> {
                     amplitude_nm: self.non_negative("amplitude_nm", r.amplitude_nm.as_ref())?,
                     frequency_hz: self.non_negative("frequency_hz", r.frequency_hz.as_ref())?,
                 },
+                "step" => LoadKind::Step {
+                    torque_nm,
+                    time_s: self.non_negative("time_s", r.time_s.as_ref())?,
+                    after_nm: self.finite("after_nm", r.after_nm.as_ref())?,
+                },
+                "chirp" => {
+                    let Some(duration) = &r.duration_s else {
+                        return Err(self.err(
+                            Kind::Missing,
+                            l.span(),
+                            format!("chirp load `{}` needs duration_s", r.name.get_ref()),
+                            "duration_s = <sweep time, s, > 0>",
+                        ));
+                    };
+                    LoadKind::Chirp {
+                        torque_nm,
+                        amplitude_nm: self.non_negative("amplitude_nm", r.amplitude_nm.as_ref())?,
+                        f0_hz: self.non_negative("f0_hz", r.f0_hz.as_ref())?,
+                        f1_hz: self.non_negative("f1_hz", r.f1_hz.as_ref())?,
+                        duration_s: self.positive("duration_s", duration)?,
+                    }
+                }
+                "table" => {
+                    let Some(file) = &r.file else {
+                        return Err(self.err(
+                            Kind::Missing,
+                            l.span(),
+                            format!("table load `{}` needs file", r.name.get_ref()),
+                            "file = \"<two-column CSV: time_s, torque_nm>\"",
+                        ));
+                    };
+                    LoadKind::Table {
+                        file: file.get_ref().clone(),
+                    }
+                }
                 other => {
                     return Err(self.err(
                         Kind::OutOfRange,
                         r.kind.span(),
                         format!("unknown load kind `{other}`"),
-                        "`constant`, `harmonic`",
+                        "`constant`, `harmonic`, `step`, `chirp`, `table`",
                     ))
                 }
             };
