@@ -6,6 +6,7 @@ use common::lab_rig;
 use tordyn_core::assembly::RingState;
 use tordyn_core::frequency_response::{FemResponse, Response};
 use tordyn_core::modal::{analyze_modes, ModeOptions};
+use tordyn_core::numeric::golden_section_min;
 use tordyn_core::units::hz_to_rad_s;
 use tordyn_core::Model;
 
@@ -63,27 +64,7 @@ fn worst_case_response(frf: &FemResponse, model: &Model, d: f64) -> f64 {
         }
     }
     let neg = |f: f64| -at(f);
-    -golden(neg, best_f - 0.05, best_f + 0.05, 1e-6).1
-}
-
-/// Minimum of a unimodal function on [a, b]: (argmin, min).
-fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f64, f64) {
-    let r = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
-    let (mut fc, mut fd) = (f(c), f(d));
-    while b - a > tol {
-        if fc < fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - r * (b - a);
-            fc = f(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + r * (b - a);
-            fd = f(d);
-        }
-    }
-    let x = 0.5 * (a + b);
-    (x, f(x))
+    -golden_section_min(neg, best_f - 0.05, best_f + 0.05, 1e-6).1
 }
 
 /// Quick linear FRF scan for the open-loop optimum of eq. (5.1) before the damper optimizer
@@ -107,7 +88,7 @@ fn open_loop_optimum_lies_at_1_0_to_1_5_nms_per_rad() {
         i > 0 && i < grid.len() - 1,
         "minimum at the edge of the scan"
     );
-    let (log_d0, min_max) = golden(
+    let (log_d0, min_max) = golden_section_min(
         |ld| worst_case_response(&frf, &model, ld.exp()),
         grid[i - 1].ln(),
         grid[i + 1].ln(),

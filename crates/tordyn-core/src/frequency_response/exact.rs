@@ -35,12 +35,7 @@ impl Response for ExactResponse<'_> {
     ) -> Result<Complex64, FrfError> {
         let h = &self.hybrid;
         let model = h.model;
-        if damper_d.len() != model.dampers.len() {
-            return Err(FrfError::DamperCount {
-                expected: model.dampers.len(),
-                found: damper_d.len(),
-            });
-        }
+        crate::frequency_response::check_damper_count(model, damper_d)?;
         let Some(input_dof) = h.dof[h.station_node[input]] else {
             return Err(FrfError::FixedInput(model.stations[input].name.clone()));
         };

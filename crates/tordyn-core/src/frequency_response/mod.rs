@@ -27,6 +27,18 @@ pub enum FrfError {
     Singular { frequency_hz: f64 },
 }
 
+/// One coefficient per damper, or the error every path reports.
+pub(crate) fn check_damper_count(model: &Model, damper_d: &[f64]) -> Result<(), FrfError> {
+    if damper_d.len() == model.dampers.len() {
+        Ok(())
+    } else {
+        Err(FrfError::DamperCount {
+            expected: model.dampers.len(),
+            found: damper_d.len(),
+        })
+    }
+}
+
 /// Ring impedance added to its station's dynamic stiffness, N m/rad.
 pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: f64) -> Complex64 {
     let iwd = Complex64::new(0.0, omega_rad_s * d_nms_per_rad);
@@ -134,12 +146,7 @@ impl Response for FemResponse<'_> {
         omega_rad_s: f64,
     ) -> Result<Complex64, FrfError> {
         let model = self.model;
-        if damper_d.len() != model.dampers.len() {
-            return Err(FrfError::DamperCount {
-                expected: model.dampers.len(),
-                found: damper_d.len(),
-            });
-        }
+        check_damper_count(model, damper_d)?;
         let input_node = self.fem.station_node[input];
         let Some(input_dof) = self.free_index[input_node] else {
             return Err(FrfError::FixedInput(model.stations[input].name.clone()));

@@ -6,7 +6,7 @@ use crate::model::{ElementId, Model, SensorKind};
 use crate::units::rad_s_to_hz;
 
 use super::exact::{exact_modes, modal_forms, quadrature, ExactError, ExactMode};
-use super::{EnergyShare, ModalAnalysis, Mode, SensorValue};
+use super::{normalized, EnergyShare, ModalAnalysis, Mode, SensorValue};
 
 /// Exact modes of `model` as a [`ModalAnalysis`]. Damping ratios are the modal projection of
 /// the structural damping, `zeta_m = D_mm / (2 gamma_m^2 omega_m)` (paper eq. 3.3: exact for
@@ -112,14 +112,6 @@ fn shaft_integrals(hybrid: &HybridModel, m: &ExactMode, k: usize, shaft: usize) 
         s.torsional_rigidity_nm2() * strain,
         s.inertia_per_length_kg_m() * kinetic,
     )
-}
-
-fn normalized(mut shares: Vec<EnergyShare>) -> Vec<EnergyShare> {
-    let total: f64 = shares.iter().map(|s| s.fraction).sum();
-    if total > 0.0 {
-        shares.iter_mut().for_each(|s| s.fraction /= total);
-    }
-    shares
 }
 
 fn strain_shares(hybrid: &HybridModel, m: &ExactMode) -> Vec<EnergyShare> {

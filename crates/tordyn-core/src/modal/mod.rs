@@ -250,7 +250,7 @@ fn link_energy(
         .sum()
 }
 
-fn normalized(mut shares: Vec<EnergyShare>) -> Vec<EnergyShare> {
+pub(crate) fn normalized(mut shares: Vec<EnergyShare>) -> Vec<EnergyShare> {
     let total: f64 = shares.iter().map(|s| s.fraction).sum();
     if total > 0.0 {
         shares.iter_mut().for_each(|s| s.fraction /= total);

@@ -203,12 +203,7 @@ impl Response for ModalModel<'_> {
         omega_rad_s: f64,
     ) -> Result<Complex64, FrfError> {
         let model = self.model;
-        if damper_d.len() != model.dampers.len() {
-            return Err(FrfError::DamperCount {
-                expected: model.dampers.len(),
-                found: damper_d.len(),
-            });
-        }
+        crate::frequency_response::check_damper_count(model, damper_d)?;
         let w = omega_rad_s;
         let ModalMatrices {
             mass: m,
