@@ -39,6 +39,21 @@ pub(crate) fn check_damper_count(model: &Model, damper_d: &[f64]) -> Result<(), 
     }
 }
 
+/// Complex ring angle for a station angle `station`: `Theta_r = i w d Theta_s / (i w d - w^2 J_r)`
+/// (0 for a ring without coupling, d = 0).
+pub fn ring_angle(
+    omega_rad_s: f64,
+    ring_inertia_kg_m2: f64,
+    d_nms_per_rad: f64,
+    station: Complex64,
+) -> Complex64 {
+    if d_nms_per_rad == 0.0 {
+        return Complex64::default();
+    }
+    let iwd = Complex64::new(0.0, omega_rad_s * d_nms_per_rad);
+    iwd * station / (iwd - omega_rad_s * omega_rad_s * ring_inertia_kg_m2)
+}
+
 /// Ring impedance added to its station's dynamic stiffness, N m/rad.
 pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: f64) -> Complex64 {
     let iwd = Complex64::new(0.0, omega_rad_s * d_nms_per_rad);

@@ -17,7 +17,7 @@ impl Factored for Tridiagonal {
 }
 use crate::assembly::chain::{solve_tridiagonal, SymTridiagonal};
 use crate::assembly::{FemModel, RingState};
-use crate::frequency_response::ring_impedance;
+use crate::frequency_response::{ring_angle, ring_impedance};
 use crate::model::{MeshSettings, Model, SensorKind, StationId};
 
 /// FEM structure for time integration (free rings: they are the integrator's coordinates).
@@ -182,12 +182,7 @@ impl LinearStructure for FemStructure<'_> {
             .enumerate()
             .map(|(j, damper)| {
                 let s = self.damper_dof[j].map_or(Complex64::default(), |k| x[k]);
-                let iwd = Complex64::new(0.0, w * d[j]);
-                if d[j] == 0.0 {
-                    Complex64::default()
-                } else {
-                    iwd * s / (iwd - w * w * damper.ring_inertia_kg_m2)
-                }
+                ring_angle(w, damper.ring_inertia_kg_m2, d[j], s)
             })
             .collect();
         Some((x, rings))

@@ -25,7 +25,7 @@ impl Factored for Dense {
     }
 }
 use crate::assembly::{HybridModel, RingState};
-use crate::frequency_response::ring_impedance;
+use crate::frequency_response::{ring_angle, ring_impedance};
 use crate::modal::exact::damping_by_element;
 use crate::modal::hybrid::modal_torque;
 use crate::modal::reduced::ModalModel;
@@ -279,12 +279,7 @@ impl LinearStructure for ModalStructure<'_> {
             .zip(&u)
             .map(|((dm, &dj), uj)| {
                 let s: Complex64 = uj.iter().zip(&xs).map(|(a, b)| b * *a).sum();
-                let iwd = Complex64::new(0.0, w * dj);
-                if dj == 0.0 {
-                    Complex64::default()
-                } else {
-                    iwd * s / (iwd - w * w * dm.ring_inertia_kg_m2)
-                }
+                ring_angle(w, dm.ring_inertia_kg_m2, dj, s)
             })
             .collect();
         Some((xs, rings))
