@@ -350,3 +350,17 @@ fn damper_laws_are_validated() {
     ));
     assert_eq!(m.dampers[0].coil.time_constant_s, 0.02);
 }
+
+#[test]
+fn a_station_without_inertia_is_rejected() {
+    // Station c is reached only by the massless coupling once its disk is gone.
+    let text = VALID.replacen(
+        "[[rigid_body]]\nname = \"disk\"\nstation = \"c\"\ninertia_kg_m2 = 0.01\n",
+        "",
+        1,
+    );
+    let e = parse_model(&text, "rig.toml").unwrap_err();
+    assert_eq!(e.kind, Kind::Missing, "{e}");
+    assert!(e.message.contains("station `c` has no inertia"), "{e}");
+    assert_eq!(e.line, 10, "{e}");
+}

@@ -487,6 +487,17 @@ impl Validator<'_> {
                 kind,
             });
         }
+        // Couplings are massless: a free station needs a rigid body or a shaft end.
+        for (k, st) in stations.iter().enumerate() {
+            let shaft_end = links
+                .iter()
+                .enumerate()
+                .any(|(i, l)| matches!(l.element, ElementId::Shaft(_)) && (i == k || i + 1 == k));
+            if !st.fixed && !shaft_end && !rigid_bodies.iter().any(|b| b.station == k) {
+                let fi = order[k];
+                return Err(self.err(Kind::Missing, raw.station[fi].span(), format!("station `{}` has no inertia: only couplings meet there", st.name), "a [[rigid_body]] at the station (e.g. the coupling half), a shaft ending there, or fixed = true"));
+            }
+        }
         let meta = raw.model.unwrap_or(RawMeta {
             name: None,
             description: None,
