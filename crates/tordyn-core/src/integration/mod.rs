@@ -18,9 +18,11 @@ pub mod modal;
 pub mod steady;
 mod stepper;
 pub mod structure;
+mod types;
 
-pub use stepper::{
-    simulate, EnergyBalance, Event, EventKind, Excitation, MotorTorque, SimError, SimOptions,
-    Start, TimeHistory,
-};
+pub use stepper::simulate;
 pub use structure::LinearStructure;
+pub use types::{
+    EnergyBalance, Event, EventKind, Excitation, MotorTorque, SimError, SimOptions, Start,
+    SteadyOutcome, SteadyState, TimeHistory,
+};

@@ -4,8 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::stepper::{simulate, Excitation, MotorTorque, SimError, SimOptions, Start, SteadyState};
+use super::stepper::simulate;
 use super::structure::LinearStructure;
+use super::types::{Excitation, MotorTorque, SimError, SimOptions, Start, SteadyState};
 use crate::damper::characteristic::CharacteristicError;
 use crate::damper::Characteristic;
 use crate::model::{Model, StationId};

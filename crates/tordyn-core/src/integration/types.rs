@@ -1,0 +1,156 @@
+//! Inputs and outputs of a time-domain run: excitations, motors, settings, histories.
+
+use serde::Serialize;
+
+use crate::model::StationId;
+use crate::signal::excitation::TimeFunction;
+
+/// An external torque on a station.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Excitation {
+    pub station: StationId,
+    pub torque: TimeFunction,
+}
+
+/// A state-dependent torque on a station (motors): `torque_nm(t, station speed)`. Until the
+/// Park's-equation machine lands: constant, or linear in speed (`t0 - slope * speed`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MotorTorque {
+    Constant {
+        station: StationId,
+        torque_nm: f64,
+    },
+    LinearInSpeed {
+        station: StationId,
+        torque_nm: f64,
+        slope_nms_per_rad: f64,
+    },
+}
+
+impl MotorTorque {
+    pub(super) fn station(&self) -> StationId {
+        match *self {
+            MotorTorque::Constant { station, .. } | MotorTorque::LinearInSpeed { station, .. } => {
+                station
+            }
+        }
+    }
+    pub(super) fn torque(&self, speed_rad_s: f64) -> f64 {
+        match *self {
+            MotorTorque::Constant { torque_nm, .. } => torque_nm,
+            MotorTorque::LinearInSpeed {
+                torque_nm,
+                slope_nms_per_rad,
+                ..
+            } => torque_nm - slope_nms_per_rad * speed_rad_s,
+        }
+    }
+}
+
+/// Initial state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// At rest.
+    Rest,
+    /// The linear (friction-free, viscous rings) harmonic steady state of the harmonic parts of
+    /// the excitations at `frequency_hz`: shortens the transient of a steady-state run.
+    Harmonic { frequency_hz: f64 },
+}
+
+/// Run until the response is periodic: after each period of `period_steps` steps, compare the
+/// last period of every sensor with the one before; stop when they differ by at most
+/// `tolerance` times the period's largest |value| for `consecutive` periods in a row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyState {
+    pub period_steps: usize,
+    pub tolerance: f64,
+    pub consecutive: usize,
+}
+
+/// Whether and when a periodic steady state was reached.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SteadyOutcome {
+    pub reached: bool,
+    /// Periods simulated.
+    pub periods: usize,
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Stop early at a periodic steady state (then `duration_s` is the upper limit).
+    pub steady: Option<SteadyState>,
+    /// Fixed step, s.
+    pub dt_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Record every n-th step.
+    pub record_every: usize,
+    pub start: Start,
+    /// Friction torque M_F per damper, N m (0: viscous only).
+    pub friction_nm: Vec<f64>,
+    /// Viscous coefficient d per damper, N m s/rad.
+    pub viscous_nms_per_rad: Vec<f64>,
+}
+
+/// Stick-slip transitions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventKind {
+    /// The ring locked to the shaft (slip reached zero with the holding torque below M_F).
+    Stick,
+    /// The holding torque exceeded M_F: the ring slips again.
+    BreakAway,
+}
+
+/// A located transition.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Event {
+    pub time_s: f64,
+    pub damper: usize,
+    pub kind: EventKind,
+}
+
+/// Energy over the run, J. `residual = stored_change - (work_in - dissipated)`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnergyBalance {
+    pub work_in_j: f64,
+    /// Structural dissipation by element (Voigt, couplings, external).
+    pub structural_dissipation_j: Vec<(String, f64)>,
+    /// Dissipation in each damper (friction and viscous).
+    pub damper_dissipation_j: Vec<f64>,
+    pub stored_change_j: f64,
+    pub residual_j: f64,
+    /// |residual| / max(|work in|, total dissipation, |stored change|).
+    pub relative_residual: f64,
+}
+
+/// Recorded time histories.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimeHistory {
+    pub time_s: Vec<f64>,
+    /// Per sensor: name and values (N m, rad or rad/s).
+    pub sensors: Vec<(String, Vec<f64>)>,
+    /// Per damper: slip speed shaft - ring, rad/s.
+    pub slip_rad_s: Vec<Vec<f64>>,
+    /// Per damper: torque on the shaft, N m.
+    pub damper_torque_nm: Vec<Vec<f64>>,
+    pub events: Vec<Event>,
+    pub energy: EnergyBalance,
+    pub steps: usize,
+    /// Set when the run looked for a periodic steady state.
+    pub steady_state: Option<SteadyOutcome>,
+}
+
+/// Why a simulation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("the step matrix is singular at t = {t_s} s")]
+    Singular { t_s: f64 },
+    #[error("the solution is not finite at t = {t_s} s (divergence)")]
+    NonFinite { t_s: f64 },
+    #[error("invalid settings: {0}")]
+    Settings(String),
+    #[error("the harmonic start could not be computed")]
+    Start,
+}
