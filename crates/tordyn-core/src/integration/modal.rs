@@ -220,13 +220,39 @@ impl LinearStructure for ModalStructure<'_> {
             .collect()
     }
     fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
-        // One-off solves (event sub-steps): LU, not the inverse the cached factor keeps.
+        // One-off solves (event sub-steps) of an N ~ 12 system: Gaussian elimination in place,
+        // hand-written because a general dense LU's setup costs more than the arithmetic here.
         let n = self.dofs();
         let mat = self.step_matrix(a, b, alphas);
-        let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
-        let x = mat.partial_piv_lu().solve(&r);
-        let out: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-        out.iter().all(|v| v.is_finite()).then_some(out)
+        let mut m: Vec<f64> = (0..n * n).map(|k| mat[(k / n, k % n)]).collect();
+        let mut x = rhs.to_vec();
+        for c in 0..n {
+            let p = (c..n).max_by(|&i, &j| m[i * n + c].abs().total_cmp(&m[j * n + c].abs()))?;
+            if m[p * n + c] == 0.0 {
+                return None;
+            }
+            if p != c {
+                for k in 0..n {
+                    m.swap(c * n + k, p * n + k);
+                }
+                x.swap(c, p);
+            }
+            let pivot = m[c * n + c];
+            for i in c + 1..n {
+                let f = m[i * n + c] / pivot;
+                if f != 0.0 {
+                    for k in c..n {
+                        m[i * n + k] -= f * m[c * n + k];
+                    }
+                    x[i] -= f * x[c];
+                }
+            }
+        }
+        for i in (0..n).rev() {
+            let tail: f64 = (i + 1..n).map(|k| m[i * n + k] * x[k]).sum();
+            x[i] = (x[i] - tail) / m[i * n + i];
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
     }
     fn harmonic(
         &self,

@@ -26,6 +26,8 @@ struct State {
 type FactorKey = (u64, u64, Vec<bool>);
 
 struct Problem<'a> {
+    /// The fixed step whose factors are cached, s.
+    nominal_h: f64,
     s: &'a dyn LinearStructure,
     cache: std::sync::Mutex<
         Vec<(
@@ -146,7 +148,12 @@ impl<'a> Problem<'a> {
             }
         }
         let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
-        let v1 = self.solve_cached(0.5 * h, 0.25 * h * h, &alphas, stuck, &rhs)?;
+        // Sub-steps that locate events have one-off lengths: solve those directly.
+        let v1 = if h.to_bits() == self.nominal_h.to_bits() {
+            self.solve_cached(0.5 * h, 0.25 * h * h, &alphas, stuck, &rhs)?
+        } else {
+            s.solve(0.5 * h, 0.25 * h * h, &alphas, &rhs)?
+        };
         let q1: Vec<f64> = (0..n)
             .map(|i| x.q[i] + 0.5 * h * (x.v[i] + v1[i]))
             .collect();
@@ -281,6 +288,7 @@ pub fn simulate(
     let p = Problem {
         s: structure,
         cache: std::sync::Mutex::new(Vec::new()),
+        nominal_h: options.dt_s,
         excitations,
         motors,
         j: model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect(),
