@@ -334,8 +334,7 @@ pub fn simulate(
         let (qs, rings) = if holds && nd > 0 {
             locked
         } else {
-            structure
-                .harmonic(w, &loads, &options.viscous_nms_per_rad)
+            equivalent_linear(structure, w, &loads, &p.mf, &options.viscous_nms_per_rad)
                 .ok_or(SimError::Start)?
         };
         x.q = qs.iter().map(|z| z.re).collect();
@@ -530,6 +529,48 @@ pub fn simulate(
         .max(f64::MIN_POSITIVE);
     e.relative_residual = e.residual_j.abs() / scale;
     Ok(history)
+}
+
+/// The harmonic state with each ring's friction replaced by its describing-function viscous
+/// equivalent `d_eq = 4 M_F / (pi omega |Theta_s - Theta_r|)` (harmonic balance of a Coulomb
+/// torque), found by a damped fixed-point iteration: a start much closer to the stick-slip
+/// steady state than the friction-free one.
+fn equivalent_linear(
+    s: &dyn LinearStructure,
+    w: f64,
+    loads: &[(StationId, Complex64)],
+    mf: &[f64],
+    d: &[f64],
+) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
+    let mut d_eq = d.to_vec();
+    let mut state = s.harmonic(w, loads, &d_eq)?;
+    if mf.iter().all(|&m| m == 0.0) {
+        return Some(state);
+    }
+    for _ in 0..30 {
+        let next: Vec<f64> = (0..d.len())
+            .map(|k| {
+                let station = structure_at_damper_complex(s, k, &state.0);
+                let relative = (station - state.1[k]).norm();
+                if relative > 0.0 {
+                    d[k] + 4.0 * mf[k] / (std::f64::consts::PI * w * relative)
+                } else {
+                    d[k]
+                }
+            })
+            .map(|v| v.min(1e6))
+            .collect();
+        let change = next
+            .iter()
+            .zip(&d_eq)
+            .fold(0.0f64, |a, (n, o)| a.max((n - o).abs() / o.max(1e-12)));
+        d_eq = d_eq.iter().zip(&next).map(|(o, n)| 0.5 * (o + n)).collect();
+        state = s.harmonic(w, loads, &d_eq)?;
+        if change < 1e-6 {
+            break;
+        }
+    }
+    Some(state)
 }
 
 /// `b_k^T z` for complex coordinates.
