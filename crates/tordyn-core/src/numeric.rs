@@ -98,6 +98,43 @@ pub fn golden_section_min(
     (x, f(x))
 }
 
+/// Solve the small dense system `a x = b` (rows of `a`) by Gaussian elimination with partial
+/// pivoting. Returns None when a pivot is at most `pivot_tolerance` times the largest entry
+/// (0: only an exact zero), or the result is not finite. For the few-unknown systems of the
+/// tuning Newton step and the modal time step, where a general LU's setup outweighs the
+/// arithmetic and the caller wants a verdict on singularity.
+pub fn solve_dense(
+    mut a: Vec<Vec<f64>>,
+    mut b: Vec<f64>,
+    pivot_tolerance: f64,
+) -> Option<Vec<f64>> {
+    let n = b.len();
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for c in 0..n {
+        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[p][c] == 0.0 || a[p][c].abs() <= pivot_tolerance * scale {
+            return None;
+        }
+        a.swap(c, p);
+        b.swap(c, p);
+        let pivot_row = a[c].clone();
+        for i in c + 1..n {
+            let f = a[i][c] / pivot_row[c];
+            if f != 0.0 {
+                for (x, y) in a[i][c..].iter_mut().zip(&pivot_row[c..]) {
+                    *x -= f * y;
+                }
+                b[i] -= f * b[c];
+            }
+        }
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        x[i] = (b[i] - (i + 1..n).map(|j| a[i][j] * x[j]).sum::<f64>()) / a[i][i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
 /// Nodes and weights of the n-point Gauss-Legendre rule on [-1, 1] (Newton on P_n).
 pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
     let mut rule = Vec::with_capacity(n);
@@ -150,6 +187,31 @@ mod tests {
         // Degree 15 is exact for 8 points: int x^14 = 2/15.
         let i: f64 = rule.iter().map(|(x, w)| w * x.powi(14)).sum();
         assert!((i - 2.0 / 15.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn solve_dense_pivots_and_reports_singular_systems() {
+        // A zero leading entry needs the row interchange.
+        let x = solve_dense(
+            vec![
+                vec![0.0, 2.0, 1.0],
+                vec![1.0, 1.0, 0.0],
+                vec![3.0, 0.0, 1.0],
+            ],
+            vec![6.0, 3.0, 5.0],
+            0.0,
+        )
+        .unwrap();
+        for (got, want) in x.iter().zip([1.0, 2.0, 2.0]) {
+            assert!((got - want).abs() < 1e-14, "{x:?}");
+        }
+        assert!(solve_dense(vec![vec![1.0, 2.0], vec![2.0, 4.0]], vec![1.0, 2.0], 0.0).is_none());
+        assert!(solve_dense(
+            vec![vec![1.0, 2.0], vec![1.0, 2.0 + 1e-12]],
+            vec![1.0, 2.0],
+            1e-9
+        )
+        .is_none());
     }
 
     #[test]

@@ -10,6 +10,7 @@ use serde::Serialize;
 use crate::assembly::RingState;
 use crate::modal::{analyze_modes, ModalError, ModeOptions, StructuralModel};
 use crate::model::{ElementId, Model};
+use crate::numeric::solve_dense;
 
 /// A tunable parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -255,7 +256,7 @@ pub fn tune(model: &Model, targets_hz: &[f64], options: &TuneOptions) -> Result<
                     .collect()
             })
             .collect();
-        let step = solve_small(jac, residual.clone()).ok_or_else(|| TuneError::Unreachable {
+        let step = solve_dense(jac, residual.clone(), 1e-9).ok_or_else(|| TuneError::Unreachable {
             parameters: describe(model),
             reason: "their sensitivities are linearly dependent (the chosen parameters move the target modes together)".into(),
         })?;
@@ -352,32 +353,4 @@ fn determinant(mut a: Vec<Vec<f64>>) -> f64 {
         }
     }
     det
-}
-
-/// Gaussian elimination with partial pivoting for the small dense Newton system, hand-written
-/// because the tuning needs a verdict on (near) singularity, which a plain LU solve does not give.
-fn solve_small(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
-    let n = b.len();
-    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    for c in 0..n {
-        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
-        if a[p][c].abs() <= 1e-9 * scale {
-            return None;
-        }
-        a.swap(c, p);
-        b.swap(c, p);
-        let pivot_row = a[c].clone();
-        for i in c + 1..n {
-            let f = a[i][c] / pivot_row[c];
-            for (x, y) in a[i][c..].iter_mut().zip(&pivot_row[c..]) {
-                *x -= f * y;
-            }
-            b[i] -= f * b[c];
-        }
-    }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        x[i] = (b[i] - (i + 1..n).map(|j| a[i][j] * x[j]).sum::<f64>()) / a[i][i];
-    }
-    Some(x)
 }

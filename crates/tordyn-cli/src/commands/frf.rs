@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use tordyn_core::damper::Characteristic;
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
 use tordyn_core::frequency_response::{evaluator, Path};
+use tordyn_core::integration::steady::damper_parameters;
 use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
 
@@ -73,16 +73,7 @@ pub struct FrfArgs {
 
 /// d of each damper's characteristic at `current_a`, if defined.
 pub fn damping_at(model: &Model, current_a: f64) -> Option<Vec<f64>> {
-    model
-        .dampers
-        .iter()
-        .map(|d| {
-            Characteristic::new(&model.characteristics[d.characteristic])
-                .viscous_damping_nms_per_rad(current_a)
-                .ok()
-                .map(|v| v.value)
-        })
-        .collect()
+    damper_parameters(model, current_a).ok().map(|(_, d, _)| d)
 }
 
 pub fn run(args: &FrfArgs) -> anyhow::Result<()> {

@@ -30,6 +30,7 @@ use crate::modal::exact::damping_by_element;
 use crate::modal::hybrid::modal_torque;
 use crate::modal::reduced::ModalModel;
 use crate::model::{ElementId, Model, SensorKind, StationId};
+use crate::numeric::solve_dense;
 
 /// Modal structure: coordinates are the modal amplitudes xi_m.
 pub struct ModalStructure<'m> {
@@ -220,39 +221,16 @@ impl LinearStructure for ModalStructure<'_> {
             .collect()
     }
     fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
-        // One-off solves (event sub-steps) of an N ~ 12 system: Gaussian elimination in place,
-        // hand-written because a general dense LU's setup costs more than the arithmetic here.
+        // One-off solves (event sub-steps) of an N ~ 12 system: direct elimination, no factor.
         let n = self.dofs();
         let mat = self.step_matrix(a, b, alphas);
-        let mut m: Vec<f64> = (0..n * n).map(|k| mat[(k / n, k % n)]).collect();
-        let mut x = rhs.to_vec();
-        for c in 0..n {
-            let p = (c..n).max_by(|&i, &j| m[i * n + c].abs().total_cmp(&m[j * n + c].abs()))?;
-            if m[p * n + c] == 0.0 {
-                return None;
-            }
-            if p != c {
-                for k in 0..n {
-                    m.swap(c * n + k, p * n + k);
-                }
-                x.swap(c, p);
-            }
-            let pivot = m[c * n + c];
-            for i in c + 1..n {
-                let f = m[i * n + c] / pivot;
-                if f != 0.0 {
-                    for k in c..n {
-                        m[i * n + k] -= f * m[c * n + k];
-                    }
-                    x[i] -= f * x[c];
-                }
-            }
-        }
-        for i in (0..n).rev() {
-            let tail: f64 = (i + 1..n).map(|k| m[i * n + k] * x[k]).sum();
-            x[i] = (x[i] - tail) / m[i * n + i];
-        }
-        x.iter().all(|v| v.is_finite()).then_some(x)
+        solve_dense(
+            (0..n)
+                .map(|i| (0..n).map(|j| mat[(i, j)]).collect())
+                .collect(),
+            rhs.to_vec(),
+            0.0,
+        )
     }
     fn harmonic(
         &self,

@@ -103,20 +103,7 @@ impl<'a> Problem<'a> {
         let n = s.dofs();
         let f0 = self.forces(x.t, &x.v);
         // Motor torques use the start-of-step speed at both ends (explicit in the motor).
-        let f1 = {
-            let mut f = vec![0.0; n];
-            for e in self.excitations {
-                s.add_torque(e.station, e.torque.at(x.t + h), &mut f);
-            }
-            for m in self.motors {
-                s.add_torque(
-                    m.station(),
-                    m.torque(s.at_station(m.station(), &x.v)),
-                    &mut f,
-                );
-            }
-            f
-        };
+        let f1 = self.forces(x.t + h, &x.v);
         let mv = s.mul_mass(&x.v);
         let cv = s.mul_damping(&x.v);
         let kv = s.mul_stiffness(&x.v);
