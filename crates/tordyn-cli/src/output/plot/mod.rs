@@ -143,98 +143,65 @@ pub fn convergence_svg(
     c: &crate::commands::compare::Comparison,
     hybrid_hz: &[f64],
 ) -> anyhow::Result<String> {
-    register_font();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let nodes: Vec<f64> = c
+    use chart::{Axes, Series};
+    let mut series = Vec::new();
+    for (i, f) in hybrid_hz.iter().enumerate() {
+        let points: Vec<(f64, f64)> = c
             .refinement
             .iter()
-            .map(|l| l.elements_per_segment as f64)
+            .filter_map(|l| {
+                l.relative_errors
+                    .get(i)
+                    .map(|e| (l.elements_per_segment as f64, e.abs()))
+            })
+            .filter(|p| p.1 > 0.0)
             .collect();
-        let errors: Vec<f64> = c
-            .refinement
-            .iter()
-            .flat_map(|l| l.relative_errors.iter().map(|e| e.abs()))
-            .filter(|e| *e > 0.0)
-            .collect();
-        let (x0, x1) = (nodes[0] * 0.8, nodes[nodes.len() - 1] * 1.25);
-        let (y0, y1) = (
-            errors.iter().copied().fold(f64::INFINITY, f64::min) * 0.5,
-            errors.iter().copied().fold(0.0, f64::max) * 2.0,
-        );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{}: FEM error against the exact hybrid model", c.model),
-                ("sans-serif", 22),
-            )
-            .margin(18)
-            .x_label_area_size(48)
-            .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("Finite elements per shaft segment [-]")
-            .y_desc("|f_FEM - f_exact| / f_exact [-]")
-            .light_line_style(WHITE.mix(0.0))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 16))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
-            .draw()
-            .map_err(plot_err)?;
-        for (i, f) in hybrid_hz.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            let points: Vec<(f64, f64)> = c
-                .refinement
-                .iter()
-                .filter_map(|l| {
-                    l.relative_errors
-                        .get(i)
-                        .map(|e| (l.elements_per_segment as f64, e.abs()))
-                })
-                .filter(|p| p.1 > 0.0)
-                .collect();
-            chart
-                .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))
-                .map_err(plot_err)?
-                .label(format!("mode at {f:.2} Hz"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                .map_err(plot_err)?;
-        }
-        // Reference slope: error proportional to h^2, i.e. to nodes^-2, through the first mode.
-        if let Some(first) = c.refinement.first().and_then(|l| l.relative_errors.first()) {
-            let e0 = first.abs();
-            let reference: Vec<(f64, f64)> = nodes
-                .iter()
-                .map(|&n| (n, e0 * (nodes[0] / n).powi(2)))
-                .collect();
-            chart
-                .draw_series(DashedLineSeries::new(
-                    reference,
-                    6,
-                    4,
-                    BLACK.mix(0.6).stroke_width(1),
-                ))
-                .map_err(plot_err)?
-                .label("O(h^2) reference")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
+        series.push(Series {
+            label: format!("mode at {f:.2} Hz"),
+            points: points.clone(),
+            dashed: false,
+            markers: false,
+            color: Some(i),
+        });
+        series.push(Series {
+            label: String::new(),
+            points,
+            dashed: false,
+            markers: true,
+            color: Some(i),
+        });
     }
-    Ok(svg)
+    // Reference slope: error proportional to h^2, i.e. to (elements per segment)^-2, through the
+    // first mode's coarsest point.
+    if let (Some(first), Some(e0)) = (
+        c.refinement.first(),
+        c.refinement.first().and_then(|l| l.relative_errors.first()),
+    ) {
+        let n0 = first.elements_per_segment as f64;
+        let points = c
+            .refinement
+            .iter()
+            .map(|l| {
+                (
+                    l.elements_per_segment as f64,
+                    e0.abs() * (n0 / l.elements_per_segment as f64).powi(2),
+                )
+            })
+            .collect();
+        series.push(Series {
+            label: "O(h^2) reference".into(),
+            points,
+            dashed: true,
+            markers: false,
+            color: Some(PALETTE.len() - 1),
+        });
+    }
+    let mut axes = Axes::new(
+        format!("{}: FEM error against the exact hybrid model", c.model),
+        "Finite elements per shaft segment [-]",
+        "|f_FEM - f_exact| / f_exact [-]",
+    )
+    .log_x();
+    axes.y_log = true;
+    chart::svg((900, 600), 1, &[(axes, series)])
 }
