@@ -19,6 +19,16 @@ pub enum RingState {
     Locked,
 }
 
+impl RingState {
+    /// Name as on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RingState::Free => "free",
+            RingState::Locked => "locked",
+        }
+    }
+}
+
 /// One finite-element node.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Node {
@@ -200,15 +210,5 @@ impl FemModel {
     /// Whether any node is held fixed (a grounded train has no rigid-body mode).
     pub fn is_grounded(&self) -> bool {
         self.fixed.iter().any(|&f| f)
-    }
-}
-
-impl MassFormulation {
-    /// Name as written in the model file.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            MassFormulation::Consistent => "consistent",
-            MassFormulation::Lumped => "lumped",
-        }
     }
 }

@@ -136,16 +136,6 @@ pub enum ModalError {
     NoModes,
 }
 
-impl RingState {
-    /// Name as on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            RingState::Free => "free",
-            RingState::Locked => "locked",
-        }
-    }
-}
-
 /// Undamped (and damped) modes of the FEM model of `model`.
 pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalysis, ModalError> {
     if options.count == 0 {

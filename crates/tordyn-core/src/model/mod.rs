@@ -179,6 +179,16 @@ pub enum MassFormulation {
     Lumped,
 }
 
+impl MassFormulation {
+    /// Name as written in the model file.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MassFormulation::Consistent => "consistent",
+            MassFormulation::Lumped => "lumped",
+        }
+    }
+}
+
 /// How shaft segments are divided into finite elements.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeshSettings {
