@@ -5,7 +5,7 @@
 //! The matrices stay tridiagonal: nothing here is dense.
 
 use crate::element::ElementMatrices;
-use crate::model::{ElementId, MassFormulation, MeshSettings, Model, StationId};
+use crate::model::{ElementId, MeshSettings, Model, StationId};
 
 use super::chain::SymTridiagonal;
 
