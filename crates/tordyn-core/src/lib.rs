@@ -13,6 +13,8 @@
 //! | eq. (3.5) | finite-element model M s'' + C s' + K s = F (tridiagonal) | [`assembly::fem`] |
 //! | sec. 3 | natural frequencies, mode shapes, modal energies, damped modes | [`modal`] |
 //! | eq. (2.1) | MR damper torque: ring impedance for the linear response | [`frequency_response`] |
+//! | eq. (4.1) | asynchronous motor and brake by Park's equations, operating point | [`motor`] |
+//! | eqs. (3.4), (3.5) | nonlinear time integration with stick-slip and motors | [`integration`] |
 //!
 //! All quantities are SI (rad, rad/s, N m, kg m^2); frequencies in Hz appear only in result
 //! fields whose names end in `_hz`.
@@ -25,6 +27,7 @@ pub mod frequency_response;
 pub mod integration;
 pub mod modal;
 pub mod model;
+pub mod motor;
 pub mod numeric;
 pub mod signal;
 pub mod tune;

@@ -94,11 +94,28 @@ pub struct Damper {
     pub coil: crate::damper::CoilLag,
 }
 
-/// What drives a motor station. Park's-equation machines come with the motor issue.
+/// What drives a motor station.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MotorKind {
-    /// Constant driving torque, N m.
+    /// Constant driving torque, N m (an ideal drive).
     ConstantTorque { torque_nm: f64 },
+    /// An induction machine by Park's equations (eq. 4.1) on a grid or V/f supply.
+    Asynchronous {
+        machine: crate::motor::InductionMachine,
+        supply: crate::motor::Supply,
+    },
+}
+
+/// A load realized by an induction machine under field-oriented torque control (the
+/// programmable brake): its torque follows the load's programmed torque through the current
+/// loops.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadMachine {
+    pub machine: crate::motor::InductionMachine,
+    /// Rotor flux reference, Wb.
+    pub rotor_flux_wb: f64,
+    /// Bandwidth of the current loops, Hz.
+    pub current_bandwidth_hz: f64,
 }
 
 /// A driving motor at a station (its rotor inertia is a [`RigidBody`]).
@@ -149,6 +166,8 @@ pub struct Load {
     pub name: String,
     pub station: StationId,
     pub kind: LoadKind,
+    /// The machine producing the torque; None: an ideal torque source.
+    pub machine: Option<LoadMachine>,
 }
 
 /// What a sensor measures.

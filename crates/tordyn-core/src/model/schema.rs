@@ -162,6 +162,37 @@ pub struct RawMotor {
     pub torque_nm: Option<S<f64>>,
     pub nominal_torque_nm: Option<S<f64>>,
     pub nominal_speed_rpm: Option<S<f64>>,
+    pub machine: Option<S<RawMachine>>,
+    pub supply: Option<S<RawSupply>>,
+}
+
+/// Electrical parameters of an induction machine (all required).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMachine {
+    pub stator_resistance_ohm: S<f64>,
+    pub rotor_resistance_ohm: S<f64>,
+    pub stator_leakage_inductance_h: S<f64>,
+    pub rotor_leakage_inductance_h: S<f64>,
+    pub magnetizing_inductance_h: S<f64>,
+    pub pole_pairs: S<i64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSupply {
+    pub kind: S<String>,
+    pub phase_voltage_v: S<f64>,
+    pub frequency_hz: S<f64>,
+    pub ramp_time_s: Option<S<f64>>,
+    pub boost_voltage_v: Option<S<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTorqueControl {
+    pub rotor_flux_wb: S<f64>,
+    pub current_bandwidth_hz: S<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -179,6 +210,9 @@ pub struct RawLoad {
     pub f1_hz: Option<S<f64>>,
     pub duration_s: Option<S<f64>>,
     pub file: Option<S<String>>,
+    pub amplitude_of_nominal: Option<S<f64>>,
+    pub machine: Option<S<RawMachine>>,
+    pub torque_control: Option<S<RawTorqueControl>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -91,6 +91,19 @@ impl TimeFunction {
         }
     }
 
+    /// The torque about which the function varies, N m: the constant, the harmonic's or chirp's
+    /// mean, the level before a step, a table's first value (the start of a run).
+    pub fn mean_nm(&self) -> f64 {
+        match self {
+            TimeFunction::Constant { torque_nm } => *torque_nm,
+            TimeFunction::Harmonic { mean_nm, .. } | TimeFunction::Chirp { mean_nm, .. } => {
+                *mean_nm
+            }
+            TimeFunction::Step { before_nm, .. } => *before_nm,
+            TimeFunction::Table { points } => points.first().map_or(0.0, |p| p.1),
+        }
+    }
+
     /// Parse a two-column CSV (time_s, torque_nm; a header line is allowed).
     pub fn from_csv(text: &str) -> Result<TimeFunction, String> {
         let mut points = Vec::new();

@@ -10,6 +10,7 @@ use super::*;
 use crate::element::Coupling;
 
 mod items;
+mod machines;
 mod topology;
 
 /// Parse and validate a model file. `file` names the source in messages only; no file is read.
@@ -321,19 +322,7 @@ impl Validator<'_> {
         let mut motors = Vec::new();
         for m in &raw.motor {
             let r = m.get_ref();
-            let kind = match r.kind.get_ref().as_str() {
-                "constant-torque" => MotorKind::ConstantTorque {
-                    torque_nm: self.finite("torque_nm", r.torque_nm.as_ref())?,
-                },
-                other => {
-                    return Err(self.err(
-                        Kind::OutOfRange,
-                        r.kind.span(),
-                        format!("unknown motor kind `{other}`"),
-                        "`constant-torque` (asynchronous machines come in a later version)",
-                    ))
-                }
-            };
+            let kind = self.motor_kind(r, m.span())?;
             motors.push(Motor {
                 name: r.name.get_ref().clone(),
                 station: station(&r.station)?,
@@ -350,6 +339,7 @@ impl Validator<'_> {
                     .transpose()?,
             });
         }
+        let nominal_nm = motors.iter().find_map(|m| m.nominal_torque_nm);
         let mut loads = Vec::new();
         for l in &raw.load {
             let r = l.get_ref();
@@ -358,7 +348,7 @@ impl Validator<'_> {
                 "constant" => LoadKind::Constant { torque_nm },
                 "harmonic" => LoadKind::Harmonic {
                     torque_nm,
-                    amplitude_nm: self.non_negative("amplitude_nm", r.amplitude_nm.as_ref())?,
+                    amplitude_nm: self.load_amplitude(r, nominal_nm)?,
                     frequency_hz: self.non_negative("frequency_hz", r.frequency_hz.as_ref())?,
                 },
                 "step" => LoadKind::Step {
@@ -377,7 +367,7 @@ impl Validator<'_> {
                     };
                     LoadKind::Chirp {
                         torque_nm,
-                        amplitude_nm: self.non_negative("amplitude_nm", r.amplitude_nm.as_ref())?,
+                        amplitude_nm: self.load_amplitude(r, nominal_nm)?,
                         f0_hz: self.non_negative("f0_hz", r.f0_hz.as_ref())?,
                         f1_hz: self.non_negative("f1_hz", r.f1_hz.as_ref())?,
                         duration_s: self.positive("duration_s", duration)?,
@@ -409,6 +399,7 @@ impl Validator<'_> {
                 name: r.name.get_ref().clone(),
                 station: station(&r.station)?,
                 kind,
+                machine: self.load_machine(r, l.span())?,
             });
         }
         let mut sensors = Vec::new();

@@ -1,0 +1,317 @@
+//! Torque sources on the train's stations as the time integrator sees them: electrical states
+//! with affine dynamics `x' = A(t, Omega) x + b(t, Omega)`, a torque `T(t, x, Omega)`, and the
+//! trapezoidal step of the states for a given end speed.
+
+use serde::Serialize;
+
+use super::induction::InductionMachine;
+use super::supply::Supply;
+use crate::model::StationId;
+use crate::numeric::solve_dense;
+use crate::signal::excitation::TimeFunction;
+
+/// Field-oriented torque control around an induction machine (the programmable brake): a
+/// current-controlled inverter impresses the stator currents, PI current loops in the rotor-flux
+/// frame act as first-order lags of bandwidth `current_bandwidth_hz`, and indirect field
+/// orientation commands `i_d* = psi*/M`, `i_q* = 2 L_r T*(t) / (3 p M psi*)`, slip frequency
+/// `R_r M i_q* / (L_r psi*)`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TorqueControl {
+    /// The programmed torque T*(t), N m.
+    pub reference: TimeFunction,
+    /// Rotor flux reference psi*, Wb (amplitude-invariant).
+    pub rotor_flux_wb: f64,
+    pub current_bandwidth_hz: f64,
+}
+
+/// What produces a drive's torque.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum TorqueSource {
+    /// An ideal source of constant torque, N m.
+    Constant { torque_nm: f64 },
+    /// `torque_nm - slope_nms_per_rad * Omega` (a linearized motor characteristic).
+    LinearInSpeed {
+        torque_nm: f64,
+        slope_nms_per_rad: f64,
+    },
+    /// An induction machine on a voltage supply, by Park's equations (eq. 4.1); states: the
+    /// flux linkages `[psi_as, psi_bs, psi_dr, psi_qr]`, Wb.
+    Induction {
+        machine: InductionMachine,
+        supply: Supply,
+    },
+    /// An induction machine under field-oriented torque control; states: rotor flux and stator
+    /// current in the commanded rotor-flux frame `[psi_d, psi_q, i_d, i_q]` (Wb, A). With the
+    /// controller's rotor model exact, the machine's speed cancels from these equations: the
+    /// brake is a torque source filtered by its current loops and flux dynamics.
+    FieldOriented {
+        machine: InductionMachine,
+        control: TorqueControl,
+    },
+}
+
+/// A torque source acting on a station.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Drive {
+    pub name: String,
+    pub station: StationId,
+    pub source: TorqueSource,
+}
+
+type Affine = ([[f64; 4]; 4], [f64; 4]);
+
+impl TorqueSource {
+    /// Number of electrical states.
+    pub fn state_len(&self) -> usize {
+        match self {
+            TorqueSource::Constant { .. } | TorqueSource::LinearInSpeed { .. } => 0,
+            TorqueSource::Induction { .. } | TorqueSource::FieldOriented { .. } => 4,
+        }
+    }
+
+    /// Whether the torque depends on the station speed (then the integrator couples it
+    /// implicitly with the train).
+    pub fn speed_dependent(&self) -> bool {
+        matches!(
+            self,
+            TorqueSource::LinearInSpeed { .. } | TorqueSource::Induction { .. }
+        )
+    }
+
+    /// Torque on the station, N m.
+    pub fn torque_nm(&self, x: &[f64], omega_rad_s: f64) -> f64 {
+        match self {
+            TorqueSource::Constant { torque_nm } => *torque_nm,
+            TorqueSource::LinearInSpeed {
+                torque_nm,
+                slope_nms_per_rad,
+            } => torque_nm - slope_nms_per_rad * omega_rad_s,
+            TorqueSource::Induction { machine, .. } => machine.torque_nm(&[x[0], x[1], x[2], x[3]]),
+            TorqueSource::FieldOriented { machine, .. } => {
+                1.5 * f64::from(machine.pole_pairs) * machine.magnetizing_h
+                    / machine.rotor_inductance_h()
+                    * (x[0] * x[3] - x[1] * x[2])
+            }
+        }
+    }
+
+    /// Stator current space-vector magnitude (phase peak), A; 0 for ideal sources.
+    pub fn stator_current_a(&self, x: &[f64]) -> f64 {
+        match self {
+            TorqueSource::Induction { machine, .. } => {
+                let i = machine.currents(&[x[0], x[1], x[2], x[3]]);
+                i[0].hypot(i[1])
+            }
+            TorqueSource::FieldOriented { .. } => x[2].hypot(x[3]),
+            _ => 0.0,
+        }
+    }
+
+    /// `A` and `b` of the electrical dynamics at `t`, speed `omega`.
+    fn affine(&self, t_s: f64, omega_rad_s: f64) -> Affine {
+        let mut a = [[0.0; 4]; 4];
+        let mut b = [0.0; 4];
+        match self {
+            TorqueSource::Induction { machine, supply } => {
+                // Columns of the linear map psi -> dpsi (zero supply), then the supply.
+                for (k, unit) in (0..4).map(|k| (k, unit_vector(k))) {
+                    let col = machine.flux_derivative(&unit, [0.0, 0.0], omega_rad_s);
+                    for r in 0..4 {
+                        a[r][k] = col[r];
+                    }
+                }
+                let u = supply.voltage(t_s);
+                b[0] = u[0];
+                b[1] = u[1];
+            }
+            TorqueSource::FieldOriented { machine, control } => {
+                let (m, lr, rr) = (
+                    machine.magnetizing_h,
+                    machine.rotor_inductance_h(),
+                    machine.rotor_resistance_ohm,
+                );
+                let (id, iq) = control.commanded_currents(machine, t_s);
+                let slip_w = rr * m * iq / (lr * control.rotor_flux_wb);
+                let wc = 2.0 * std::f64::consts::PI * control.current_bandwidth_hz;
+                a[0] = [-rr / lr, slip_w, rr * m / lr, 0.0];
+                a[1] = [-slip_w, -rr / lr, 0.0, rr * m / lr];
+                a[2][2] = -wc;
+                a[3][3] = -wc;
+                b = [0.0, 0.0, wc * id, wc * iq];
+            }
+            TorqueSource::Constant { .. } | TorqueSource::LinearInSpeed { .. } => {}
+        }
+        (a, b)
+    }
+
+    /// The trapezoidal step of the electrical states from `(t0, x0, omega0)` to `t1` at end
+    /// speed `omega1`: `(I - h/2 A1) x1 = x0 + h/2 (A0 x0 + b0 + b1)`. None if singular.
+    pub fn step(&self, t0: f64, x0: &[f64], omega0: f64, t1: f64, omega1: f64) -> Option<Vec<f64>> {
+        if self.state_len() == 0 {
+            return Some(Vec::new());
+        }
+        let h = t1 - t0;
+        let (a0, b0) = self.affine(t0, omega0);
+        let (a1, b1) = self.affine(t1, omega1);
+        let lhs: Vec<Vec<f64>> = (0..4)
+            .map(|r| {
+                (0..4)
+                    .map(|c| f64::from(u8::from(r == c)) - 0.5 * h * a1[r][c])
+                    .collect()
+            })
+            .collect();
+        let rhs: Vec<f64> = (0..4)
+            .map(|r| {
+                let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
+                x0[r] + 0.5 * h * (a0x + b0[r] + b1[r])
+            })
+            .collect();
+        solve_dense(lhs, rhs, 0.0)
+    }
+
+    /// Electrical states of the steady operation at constant speed `omega` at time `t_s`
+    /// (for the field-oriented brake: established flux, currents at the reference torque).
+    pub fn steady_states(&self, omega_rad_s: f64, t_s: f64) -> Vec<f64> {
+        match self {
+            TorqueSource::Constant { .. } | TorqueSource::LinearInSpeed { .. } => Vec::new(),
+            TorqueSource::Induction { machine, supply } => {
+                let (u, f) = supply.steady();
+                machine.steady_fluxes(omega_rad_s, u, f, t_s).to_vec()
+            }
+            TorqueSource::FieldOriented { machine, control } => {
+                let (id, iq) = control.commanded_currents(machine, t_s);
+                vec![control.rotor_flux_wb, 0.0, id, iq]
+            }
+        }
+    }
+
+    /// Steady (mean) torque at constant speed `omega`, N m: the T-circuit for a supplied
+    /// machine, the mean reference for a torque-controlled one.
+    pub fn steady_torque_nm(&self, omega_rad_s: f64) -> f64 {
+        match self {
+            TorqueSource::Induction { machine, supply } => {
+                let (u, f) = supply.steady();
+                let s = machine.slip(omega_rad_s, f);
+                if s == 0.0 {
+                    0.0
+                } else {
+                    machine.circuit(s, u, f).torque_nm
+                }
+            }
+            TorqueSource::FieldOriented { control, .. } => control.reference.mean_nm(),
+            other => other.torque_nm(&[], omega_rad_s),
+        }
+    }
+}
+
+impl TorqueControl {
+    /// Commanded `(i_d*, i_q*)`, A, at `t_s`.
+    fn commanded_currents(&self, machine: &InductionMachine, t_s: f64) -> (f64, f64) {
+        let m = machine.magnetizing_h;
+        let id = self.rotor_flux_wb / m;
+        let iq = 2.0 * machine.rotor_inductance_h() * self.reference.at(t_s)
+            / (3.0 * f64::from(machine.pole_pairs) * m * self.rotor_flux_wb);
+        (id, iq)
+    }
+}
+
+fn unit_vector(k: usize) -> [f64; 4] {
+    let mut e = [0.0; 4];
+    e[k] = 1.0;
+    e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lab_machine() -> InductionMachine {
+        InductionMachine {
+            stator_resistance_ohm: 4.85,
+            rotor_resistance_ohm: 3.805,
+            stator_leakage_h: 0.016,
+            rotor_leakage_h: 0.016,
+            magnetizing_h: 0.258,
+            pole_pairs: 2,
+        }
+    }
+
+    /// Integrate a source's states at constant speed for `duration` and return the torque
+    /// samples of the last `tail` seconds.
+    fn run(source: &TorqueSource, omega: f64, h: f64, duration: f64, tail: f64) -> Vec<f64> {
+        let mut x = vec![0.0; source.state_len()];
+        let n = (duration / h).round() as usize;
+        let keep = (tail / h).round() as usize;
+        let mut out = Vec::new();
+        for k in 0..n {
+            let t = k as f64 * h;
+            x = source.step(t, &x, omega, t + h, omega).unwrap();
+            if k + keep >= n {
+                out.push(source.torque_nm(&x, omega));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn field_oriented_torque_follows_the_reference_through_the_current_loop() {
+        let machine = lab_machine();
+        let fc = 1000.0;
+        for f in [5.0, 54.4, 150.0] {
+            let source = TorqueSource::FieldOriented {
+                machine,
+                control: TorqueControl {
+                    reference: TimeFunction::Harmonic {
+                        mean_nm: -10.0,
+                        amplitude_nm: 0.5,
+                        frequency_hz: f,
+                        phase_rad: 0.0,
+                    },
+                    rotor_flux_wb: 0.9,
+                    current_bandwidth_hz: fc,
+                },
+            };
+            // Starts from the steady states, so the flux transient is absent.
+            let h = 1e-5;
+            let periods = (1.0 * f).ceil();
+            let mut x = source.steady_states(0.0, 0.0);
+            let n = (periods / f / h).round() as usize;
+            let (mut s, mut c) = (0.0, 0.0);
+            let tail = (2.0 / f / h).round() as usize; // last two periods
+            for k in 0..n {
+                let t = k as f64 * h;
+                x = source.step(t, &x, 100.0, t + h, 100.0).unwrap();
+                if k + tail >= n {
+                    let w = 2.0 * std::f64::consts::PI * f * (t + h);
+                    let dt = source.torque_nm(&x, 0.0) + 10.0;
+                    s += dt * w.sin();
+                    c += dt * w.cos();
+                }
+            }
+            let amplitude = 2.0 * s.hypot(c) / tail as f64;
+            let expected = 0.5 / (1.0 + (f / fc).powi(2)).sqrt();
+            assert!(
+                (amplitude - expected).abs() < 0.01 * expected,
+                "{f} Hz: {amplitude} vs {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn constant_speed_park_torque_settles_to_the_circuit() {
+        let machine = lab_machine();
+        let source = TorqueSource::Induction {
+            machine,
+            supply: Supply::Grid {
+                phase_voltage_v: 220.0,
+                frequency_hz: 50.0,
+            },
+        };
+        let omega = 0.95 * machine.synchronous_speed_rad_s(50.0);
+        let samples = run(&source, omega, 2e-5, 1.5, 0.02);
+        let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+        let circuit = machine.circuit(0.05, 220.0, 50.0).torque_nm;
+        assert!((mean - circuit).abs() < 1e-3 * circuit, "{mean} {circuit}");
+    }
+}

@@ -1,0 +1,113 @@
+//! Asynchronous motors and the programmable brake (paper sec. 4, eq. 4.1).
+//!
+//! The driving motor is an induction machine on the grid or on a V/f inverter, by Park's four
+//! voltage equations ([`induction`]); its torque responds to the shaft's speed fluctuation and
+//! feeds back into the vibration, so the time integrator couples its states with the train
+//! ([`crate::integration`]). The brake is a second induction machine under field-oriented torque
+//! control ([`drive::TorqueControl`]), or an ideal torque source.
+//!
+//! [`operating_point`] finds the mean speed at which the motors carry the mean load, so a
+//! steady-state run starts there instead of running up first.
+
+pub mod drive;
+pub mod induction;
+pub mod supply;
+
+pub use drive::{Drive, TorqueControl, TorqueSource};
+pub use induction::{CircuitPoint, InductionMachine};
+pub use supply::Supply;
+
+use serde::Serialize;
+
+use crate::numeric::brent_root;
+
+/// The steady operation of the train at constant speed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OperatingPoint {
+    /// Mean speed, rad/s.
+    pub speed_rad_s: f64,
+    pub speed_rpm: f64,
+    /// Per drive: (name, mean torque N m, slip of an induction machine on a supply).
+    pub drives: Vec<(String, f64, Option<f64>)>,
+    /// Torque of the speed-proportional losses (external damping), N m.
+    pub loss_torque_nm: f64,
+}
+
+/// Why no operating point exists.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OperatingError {
+    #[error("no drive's torque depends on speed: the mean speed is undetermined")]
+    Undetermined,
+    #[error(
+        "the motors cannot carry the load: the net torque stays negative down to standstill \
+         (mean load {load_nm:.3} N m, largest motor torque {largest_nm:.3} N m)"
+    )]
+    Overloaded { load_nm: f64, largest_nm: f64 },
+}
+
+/// Mean speed where `sum_j T_j(Omega) + load_mean_nm - loss_nms_per_rad * Omega = 0` on the
+/// stable branch: searched downward from the highest synchronous speed (where an induction
+/// motor's torque vanishes), the first sign change refined by Brent's method.
+pub fn operating_point(
+    drives: &[Drive],
+    load_mean_nm: f64,
+    loss_nms_per_rad: f64,
+) -> Result<OperatingPoint, OperatingError> {
+    if !drives.iter().any(|d| d.source.speed_dependent()) {
+        return Err(OperatingError::Undetermined);
+    }
+    let net = |w: f64| {
+        drives
+            .iter()
+            .map(|d| d.source.steady_torque_nm(w))
+            .sum::<f64>()
+            + load_mean_nm
+            - loss_nms_per_rad * w
+    };
+    let top = drives
+        .iter()
+        .filter_map(|d| match &d.source {
+            TorqueSource::Induction { machine, supply } => {
+                Some(machine.synchronous_speed_rad_s(supply.steady().1))
+            }
+            TorqueSource::LinearInSpeed {
+                torque_nm,
+                slope_nms_per_rad,
+            } => Some(torque_nm / slope_nms_per_rad),
+            _ => None,
+        })
+        .fold(0.0f64, f64::max);
+    let n = 2000;
+    let mut hi = top;
+    let mut largest = f64::NEG_INFINITY;
+    for k in 1..=n {
+        let lo = top * (1.0 - k as f64 / n as f64);
+        let g = net(lo);
+        largest = largest.max(g - load_mean_nm + loss_nms_per_rad * lo);
+        if g > 0.0 && net(hi) <= 0.0 {
+            let (w, _) = brent_root(net, lo, hi, 1e-13 * top.max(1.0));
+            return Ok(OperatingPoint {
+                speed_rad_s: w,
+                speed_rpm: w * 30.0 / std::f64::consts::PI,
+                drives: drives
+                    .iter()
+                    .map(|d| {
+                        let slip = match &d.source {
+                            TorqueSource::Induction { machine, supply } => {
+                                Some(machine.slip(w, supply.steady().1))
+                            }
+                            _ => None,
+                        };
+                        (d.name.clone(), d.source.steady_torque_nm(w), slip)
+                    })
+                    .collect(),
+                loss_torque_nm: loss_nms_per_rad * w,
+            });
+        }
+        hi = lo;
+    }
+    Err(OperatingError::Overloaded {
+        load_nm: load_mean_nm,
+        largest_nm: largest,
+    })
+}
