@@ -46,6 +46,7 @@ fn options(
         start,
         friction_nm: vec![mf; 2],
         viscous_nms_per_rad: vec![d; 2],
+        coupling: Default::default(),
     }
 }
 

@@ -94,6 +94,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                 },
                 friction_nm: mf,
                 viscous_nms_per_rad: d,
+                coupling: Default::default(),
             };
             let h = simulate(&model, structure.as_ref(), &excitation, &[], &options)
                 .with_context(|| format!("simulation at {i} A failed"))?;

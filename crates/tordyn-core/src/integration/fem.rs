@@ -103,6 +103,9 @@ impl LinearStructure for FemStructure<'_> {
             rhs[k] += torque_nm;
         }
     }
+    fn uniform_rotation(&self) -> Option<Vec<f64>> {
+        (!self.fem.is_grounded()).then(|| vec![1.0; self.free.len()])
+    }
     fn at_station(&self, station: StationId, x: &[f64]) -> f64 {
         self.node_value(self.fem.station_node[station], x)
     }

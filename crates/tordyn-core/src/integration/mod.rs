@@ -12,17 +12,24 @@
 //! added inertia). Re-sticking (slip crosses zero) and break-away (the torque needed to hold the
 //! ring exceeds M_F) are located inside the step by regula falsi on the sub-step length, the
 //! step is split there and the mode switched: no creep, no chatter.
+//!
+//! **Motors.** Drives ([`crate::motor`]) carry electrical states integrated by the same
+//! trapezoidal rule; by default their end-of-step torques are solved together with the train
+//! (monolithic), optionally by the paper's step-by-step extrapolation ([`Coupling`]).
 
+mod coupling;
 pub mod fem;
 pub mod modal;
+mod start;
 pub mod steady;
 mod stepper;
 pub mod structure;
 mod types;
 
+pub use crate::motor::Drive;
 pub use stepper::simulate;
 pub use structure::LinearStructure;
 pub use types::{
-    EnergyBalance, Event, EventKind, Excitation, MotorTorque, SimError, SimOptions, Start,
-    SteadyOutcome, SteadyState, TimeHistory,
+    Coupling, DriveHistory, EnergyBalance, Event, EventKind, Excitation, SimError, SimOptions,
+    Start, SteadyOutcome, SteadyState, TimeHistory,
 };

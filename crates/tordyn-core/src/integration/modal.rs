@@ -163,6 +163,12 @@ impl LinearStructure for ModalStructure<'_> {
             *r += m.station_angle[station] * torque_nm;
         }
     }
+    fn uniform_rotation(&self) -> Option<Vec<f64>> {
+        let k = self.modal.modes.iter().position(|m| m.rigid)?;
+        let mut u = vec![0.0; self.dofs()];
+        u[k] = 1.0 / self.modal.modes[k].station_angle[0];
+        Some(u)
+    }
     fn at_station(&self, station: StationId, x: &[f64]) -> f64 {
         self.modal
             .modes

@@ -6,12 +6,24 @@ use serde::{Deserialize, Serialize};
 
 use super::stepper::simulate;
 use super::structure::LinearStructure;
-use super::types::{Excitation, MotorTorque, SimError, SimOptions, Start, SteadyState};
+use super::types::{Coupling, Excitation, SimError, SimOptions, Start, SteadyState};
 use crate::damper::characteristic::CharacteristicError;
 use crate::damper::Characteristic;
 use crate::model::{Model, StationId};
 use crate::signal::excitation::TimeFunction;
 use crate::signal::spectrum::{amplitude_at, half_peak_to_peak};
+
+/// What drives the train in a steady-state run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SteadyDrive {
+    /// An ideal drive: the motor balances the brake's mean torque exactly and only the
+    /// harmonic load acts (the FRF's assumption).
+    #[default]
+    Ideal,
+    /// The model's motors and brake machine in the loop, from their operating point.
+    Machines(Coupling),
+}
 
 /// Settings of a steady-state point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,6 +42,7 @@ pub struct SteadySettings {
     pub max_duration_s: f64,
     /// Include the friction torque M_F(i) (false: viscous only, the FRF's assumption).
     pub friction: bool,
+    pub drive: SteadyDrive,
 }
 
 impl Default for SteadySettings {
@@ -42,6 +55,7 @@ impl Default for SteadySettings {
             analysis_periods: 4,
             max_duration_s: 4.0,
             friction: true,
+            drive: SteadyDrive::Ideal,
         }
     }
 }
@@ -77,6 +91,8 @@ pub enum SteadyError {
     Characteristic(#[from] CharacteristicError),
     #[error(transparent)]
     Simulation(#[from] SimError),
+    #[error(transparent)]
+    Operating(#[from] crate::motor::OperatingError),
 }
 
 /// M_F and d of every damper at `current_a`, and whether any was extrapolated.
@@ -115,15 +131,53 @@ pub fn steady_point(
 ) -> Result<SteadyPoint, SteadyError> {
     let (mf, d, extrapolated) = damper_parameters(model, current_a)?;
     let per = steps_per_period(frequency_hz, settings);
-    let excitation = [Excitation {
-        station: settings.load.0,
-        torque: TimeFunction::Harmonic {
-            mean_nm: 0.0,
-            amplitude_nm: settings.load.1,
-            frequency_hz,
-            phase_rad: 0.0,
-        },
-    }];
+    let harmonic = |mean_nm: f64| TimeFunction::Harmonic {
+        mean_nm,
+        amplitude_nm: settings.load.1,
+        frequency_hz,
+        phase_rad: 0.0,
+    };
+    let (excitations, drives, start) = match settings.drive {
+        SteadyDrive::Ideal => (
+            vec![Excitation {
+                station: settings.load.0,
+                torque: harmonic(0.0),
+            }],
+            Vec::new(),
+            Start::Harmonic { frequency_hz },
+        ),
+        SteadyDrive::Machines(_) => {
+            // The load at the excitation station carries the harmonic about its mean; the
+            // other loads keep their means.
+            let mut placed = false;
+            let torques: Vec<TimeFunction> = model
+                .loads
+                .iter()
+                .map(|l| {
+                    let mean = l.kind.time_function().map_or(0.0, |f| f.mean_nm());
+                    if !placed && l.station == settings.load.0 {
+                        placed = true;
+                        harmonic(mean)
+                    } else {
+                        TimeFunction::Constant { torque_nm: mean }
+                    }
+                })
+                .collect();
+            let (drives, mut excitations) = crate::motor::model_drives(model, &torques);
+            if !placed {
+                excitations.push(Excitation {
+                    station: settings.load.0,
+                    torque: harmonic(0.0),
+                });
+            }
+            let op = crate::motor::operating_point_on(structure, &drives, &excitations)?;
+            let start = Start::Operating {
+                speed_rad_s: op.speed_rad_s,
+                frequency_hz: Some(frequency_hz),
+            };
+            (excitations, drives, start)
+        }
+    };
     let periods_max = ((settings.max_duration_s * frequency_hz).ceil() as usize)
         .max(settings.analysis_periods + 3);
     let options = SimOptions {
@@ -135,16 +189,19 @@ pub fn steady_point(
         dt_s: 1.0 / (frequency_hz * per as f64),
         duration_s: periods_max as f64 / frequency_hz,
         record_every: 1,
-        start: Start::Harmonic { frequency_hz },
+        start,
         friction_nm: if settings.friction {
             mf
         } else {
             vec![0.0; d.len()]
         },
         viscous_nms_per_rad: d,
+        coupling: match settings.drive {
+            SteadyDrive::Machines(c) => c,
+            SteadyDrive::Ideal => Coupling::Monolithic,
+        },
     };
-    let motors: [MotorTorque; 0] = [];
-    let history = simulate(model, structure, &excitation, &motors, &options)?;
+    let history = simulate(model, structure, &excitations, &drives, &options)?;
     let outcome = history.steady_state.expect("requested");
     // Amplitudes over the last whole periods (the final sample closes the last period).
     let take = per * settings.analysis_periods.min(outcome.periods.max(1));

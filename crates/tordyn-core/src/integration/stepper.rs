@@ -1,46 +1,52 @@
 //! The trapezoidal stepper with exact Bingham stick-slip events and energy accounting.
 
-use num_complex::Complex64;
+use std::sync::{Arc, Mutex};
 
-use super::structure::LinearStructure;
+use super::structure::{Factored, LinearStructure};
 use super::types::*;
-use crate::model::{Model, StationId};
-use crate::signal::excitation::TimeFunction;
+use crate::model::{Model, SensorKind};
+use crate::motor::Drive;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Ring {
+pub(super) enum Ring {
     Stuck,
     Slipping(f64),
 }
 
 #[derive(Clone, Debug)]
-struct State {
-    t: f64,
-    q: Vec<f64>,
-    v: Vec<f64>,
-    w: Vec<f64>,
-    rings: Vec<Ring>,
+pub(super) struct State {
+    pub(super) t: f64,
+    pub(super) q: Vec<f64>,
+    pub(super) v: Vec<f64>,
+    /// Ring speeds, rad/s.
+    pub(super) w: Vec<f64>,
+    pub(super) rings: Vec<Ring>,
+    /// Electrical states per drive.
+    pub(super) e: Vec<Vec<f64>>,
+    /// Per drive: station acceleration over the last step, rad/s^2 (for extrapolation).
+    pub(super) trend: Vec<f64>,
 }
 
 /// Step matrices are reused while the step length and the ring modes repeat.
 type FactorKey = (u64, u64, Vec<bool>);
 
-struct Problem<'a> {
+/// A factored step matrix and its responses to a unit torque at each drive's station.
+pub(super) struct StepFactor<'a> {
+    factor: Box<dyn Factored + 'a>,
+    pub(super) unit_responses: Vec<Vec<f64>>,
+}
+
+pub(super) struct Problem<'a> {
     /// The fixed step whose factors are cached, s.
     nominal_h: f64,
-    s: &'a dyn LinearStructure,
-    cache: std::sync::Mutex<
-        Vec<(
-            FactorKey,
-            std::sync::Arc<dyn super::structure::Factored + 'a>,
-        )>,
-    >,
-
-    excitations: &'a [Excitation],
-    motors: &'a [MotorTorque],
-    j: Vec<f64>,
-    mf: Vec<f64>,
-    d: Vec<f64>,
+    pub(super) s: &'a dyn LinearStructure,
+    cache: Mutex<Vec<(FactorKey, Arc<StepFactor<'a>>)>>,
+    pub(super) excitations: &'a [Excitation],
+    pub(super) drives: &'a [Drive],
+    pub(super) coupling: Coupling,
+    pub(super) j: Vec<f64>,
+    pub(super) mf: Vec<f64>,
+    pub(super) d: Vec<f64>,
 }
 
 /// Result of one trapezoidal (sub-)step.
@@ -53,47 +59,73 @@ struct Step {
 }
 
 impl<'a> Problem<'a> {
-    /// Solve with `M + a C + b K + sum alpha b b^T`, the factor cached for its key.
-    fn solve_cached(
+    /// Factor `M + a C + b K + sum alpha b b^T` with the drives' unit responses; cached by key
+    /// when `cache` is set (the nominal step and the holding-torque matrix repeat).
+    fn step_factor(
         &self,
         a: f64,
         b: f64,
         alphas: &[f64],
         stuck: Vec<bool>,
-        rhs: &[f64],
-    ) -> Option<Vec<f64>> {
+        cache: bool,
+    ) -> Option<Arc<StepFactor<'a>>> {
         let key: FactorKey = (a.to_bits(), b.to_bits(), stuck);
-        let found = self
-            .cache
-            .lock()
-            .ok()?
-            .iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, f)| f.clone());
-        let factor = match found {
-            Some(f) => f,
-            None => {
-                let f: std::sync::Arc<dyn super::structure::Factored + 'a> =
-                    std::sync::Arc::from(self.s.factor(a, b, alphas)?);
-                let mut cache = self.cache.lock().ok()?;
-                if cache.len() >= 16 {
-                    cache.remove(0);
-                }
-                cache.push((key, f.clone()));
-                f
+        if cache {
+            let found = self
+                .cache
+                .lock()
+                .ok()?
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map(|(_, f)| f.clone());
+            if found.is_some() {
+                return found;
             }
-        };
-        factor.solve(rhs)
+        }
+        let factor = self.s.factor(a, b, alphas)?;
+        let unit_responses = self
+            .drives
+            .iter()
+            .map(|d| {
+                let mut e = vec![0.0; self.s.dofs()];
+                self.s.add_torque(d.station, 1.0, &mut e);
+                factor.solve(&e)
+            })
+            .collect::<Option<Vec<_>>>()?;
+        let f = Arc::new(StepFactor {
+            factor,
+            unit_responses,
+        });
+        if cache {
+            let mut c = self.cache.lock().ok()?;
+            if c.len() >= 16 {
+                c.remove(0);
+            }
+            c.push((key, f.clone()));
+        }
+        Some(f)
     }
 
-    fn forces(&self, t: f64, v: &[f64]) -> Vec<f64> {
+    /// Station speed of drive j, rad/s.
+    pub(super) fn drive_speed(&self, j: usize, v: &[f64]) -> f64 {
+        self.s.at_station(self.drives[j].station, v)
+    }
+
+    /// External torques at `t`.
+    fn excitation_forces(&self, t: f64) -> Vec<f64> {
         let mut f = vec![0.0; self.s.dofs()];
         for e in self.excitations {
             self.s.add_torque(e.station, e.torque.at(t), &mut f);
         }
-        for m in self.motors {
-            let speed = self.s.at_station(m.station(), v);
-            self.s.add_torque(m.station(), m.torque(speed), &mut f);
+        f
+    }
+
+    /// External and drive torques at a state.
+    fn forces(&self, t: f64, v: &[f64], e: &[Vec<f64>]) -> Vec<f64> {
+        let mut f = self.excitation_forces(t);
+        for (j, d) in self.drives.iter().enumerate() {
+            let torque = d.source.torque_nm(&e[j], self.drive_speed(j, v));
+            self.s.add_torque(d.station, torque, &mut f);
         }
         f
     }
@@ -101,9 +133,8 @@ impl<'a> Problem<'a> {
     fn step(&self, x: &State, h: f64) -> Option<Step> {
         let s = self.s;
         let n = s.dofs();
-        let f0 = self.forces(x.t, &x.v);
-        // Motor torques use the start-of-step speed at both ends (explicit in the motor).
-        let f1 = self.forces(x.t + h, &x.v);
+        let f0 = self.forces(x.t, &x.v, &x.e);
+        let mut f1 = self.excitation_forces(x.t + h);
         let mv = s.mul_mass(&x.v);
         let cv = s.mul_damping(&x.v);
         let kv = s.mul_stiffness(&x.v);
@@ -135,12 +166,20 @@ impl<'a> Problem<'a> {
             }
         }
         let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
-        // Sub-steps that locate events have one-off lengths: solve those directly.
-        let v1 = if h.to_bits() == self.nominal_h.to_bits() {
-            self.solve_cached(0.5 * h, 0.25 * h * h, &alphas, stuck, &rhs)?
-        } else {
-            s.solve(0.5 * h, 0.25 * h * h, &alphas, &rhs)?
-        };
+        // Sub-steps that locate events have one-off lengths: factor those without caching.
+        let cache = h.to_bits() == self.nominal_h.to_bits();
+        let factor = self.step_factor(0.5 * h, 0.25 * h * h, &alphas, stuck, cache)?;
+        let mut v1 = factor.factor.solve(&rhs)?;
+        let (torques, e1) = self.couple(x, h, &v1, &factor.unit_responses)?;
+        for (j, (d, torque)) in self.drives.iter().zip(&torques).enumerate() {
+            for (v, g) in v1.iter_mut().zip(&factor.unit_responses[j]) {
+                *v += 0.5 * h * torque * g;
+            }
+            s.add_torque(d.station, *torque, &mut f1);
+        }
+        let trend: Vec<f64> = (0..self.drives.len())
+            .map(|j| (self.drive_speed(j, &v1) - self.drive_speed(j, &x.v)) / h)
+            .collect();
         let q1: Vec<f64> = (0..n)
             .map(|i| x.q[i] + 0.5 * h * (x.v[i] + v1[i]))
             .collect();
@@ -176,6 +215,8 @@ impl<'a> Problem<'a> {
                 v: v1,
                 w: w1,
                 rings: x.rings.clone(),
+                e: e1,
+                trend,
             },
             work,
             vbar,
@@ -188,7 +229,7 @@ impl<'a> Problem<'a> {
     fn holding_torques(&self, x: &State) -> Option<Vec<f64>> {
         let s = self.s;
         let n = s.dofs();
-        let f = self.forces(x.t, &x.v);
+        let f = self.forces(x.t, &x.v, &x.e);
         let cv = s.mul_damping(&x.v);
         let kq = s.mul_stiffness(&x.q);
         let mut rhs: Vec<f64> = (0..n).map(|i| f[i] - cv[i] - kq[i]).collect();
@@ -203,7 +244,10 @@ impl<'a> Problem<'a> {
             }
         }
         let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
-        let a = self.solve_cached(0.0, 0.0, &alphas, stuck, &rhs)?;
+        let a = self
+            .step_factor(0.0, 0.0, &alphas, stuck, true)?
+            .factor
+            .solve(&rhs)?;
         Some(
             x.rings
                 .iter()
@@ -252,13 +296,13 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Simulate `structure` under `excitations` and `motors` (constant coil currents: M_F and d per
+/// Simulate `structure` under `excitations` and `drives` (constant coil currents: M_F and d per
 /// damper in `options`).
 pub fn simulate(
     model: &Model,
     structure: &dyn LinearStructure,
     excitations: &[Excitation],
-    motors: &[MotorTorque],
+    drives: &[Drive],
     options: &SimOptions,
 ) -> Result<TimeHistory, SimError> {
     let nd = model.dampers.len();
@@ -274,10 +318,11 @@ pub fn simulate(
     }
     let p = Problem {
         s: structure,
-        cache: std::sync::Mutex::new(Vec::new()),
+        cache: Mutex::new(Vec::new()),
         nominal_h: options.dt_s,
         excitations,
-        motors,
+        drives,
+        coupling: options.coupling,
         j: model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect(),
         mf: options.friction_nm.clone(),
         d: options.viscous_nms_per_rad.clone(),
@@ -289,52 +334,13 @@ pub fn simulate(
         v: vec![0.0; n],
         w: vec![0.0; nd],
         rings: vec![Ring::Slipping(1.0); nd],
-    };
-    if let Start::Harmonic { frequency_hz } = options.start {
-        let w = 2.0 * std::f64::consts::PI * frequency_hz;
-        // A sin(w t + phi) = Re(-i A e^{i phi} e^{i w t}).
-        let loads: Vec<(StationId, Complex64)> = excitations
+        e: drives
             .iter()
-            .filter_map(|e| match e.torque {
-                TimeFunction::Harmonic {
-                    amplitude_nm,
-                    frequency_hz: f,
-                    phase_rad,
-                    ..
-                } if (f - frequency_hz).abs() <= 1e-12 * f.max(1.0) => Some((
-                    e.station,
-                    Complex64::new(0.0, -amplitude_nm) * Complex64::from_polar(1.0, phase_rad),
-                )),
-                _ => None,
-            })
-            .collect();
-        // If the rings locked to their stations would need less than M_F to follow them, the
-        // steady state has them stuck: start from the locked linear state (the viscous one
-        // would leave a transient that the lightly damped locked train sheds only slowly).
-        let locked = structure
-            .harmonic(w, &loads, &vec![1e12; nd])
-            .ok_or(SimError::Start)?;
-        let holds = (0..nd).all(|k| {
-            let theta: Complex64 = structure_at_damper_complex(structure, k, &locked.0);
-            p.mf[k] > 0.0 && p.j[k] * w * w * theta.norm() < p.mf[k]
-        });
-        let (qs, rings) = if holds && nd > 0 {
-            locked
-        } else {
-            equivalent_linear(structure, w, &loads, &p.mf, &options.viscous_nms_per_rad)
-                .ok_or(SimError::Start)?
-        };
-        x.q = qs.iter().map(|z| z.re).collect();
-        x.v = qs.iter().map(|z| (Complex64::new(0.0, w) * z).re).collect();
-        x.w = if holds && nd > 0 {
-            (0..nd).map(|k| structure.at_damper(k, &x.v)).collect()
-        } else {
-            rings
-                .iter()
-                .map(|z| (Complex64::new(0.0, w) * z).re)
-                .collect()
-        };
-    }
+            .map(|d| vec![0.0; d.source.state_len()])
+            .collect(),
+        trend: vec![0.0; drives.len()],
+    };
+    super::start::initial_state(&p, &mut x, options.start)?;
     for k in 0..nd {
         let slip = structure.at_damper(k, &x.v) - x.w[k];
         if slip != 0.0 {
@@ -355,6 +361,15 @@ pub fn simulate(
         slip_rad_s: vec![Vec::new(); nd],
         damper_torque_nm: vec![Vec::new(); nd],
         events: Vec::new(),
+        drives: drives
+            .iter()
+            .map(|d| DriveHistory {
+                name: d.name.clone(),
+                torque_nm: Vec::new(),
+                speed_rad_s: Vec::new(),
+                stator_current_a: Vec::new(),
+            })
+            .collect(),
         steady_state: None,
         energy: EnergyBalance {
             work_in_j: 0.0,
@@ -388,6 +403,12 @@ pub fn simulate(
                 Ring::Slipping(sign) => -p.mf[k] * sign - p.d[k] * slip,
             });
         }
+        for (j, (d, h)) in drives.iter().zip(&mut history.drives).enumerate() {
+            let speed = p.drive_speed(j, &x.v);
+            h.torque_nm.push(d.source.torque_nm(&x.e[j], speed));
+            h.speed_rad_s.push(speed);
+            h.stator_current_a.push(d.source.stator_current_a(&x.e[j]));
+        }
         Ok(())
     };
     record(&x, &mut history)?;
@@ -409,6 +430,16 @@ pub fn simulate(
                 "the steady-state period must be a whole number of recording intervals".into(),
             ));
         }
+    }
+    // Angles of a rotating train grow without bound: periodicity is judged on torques and
+    // speeds (on everything when no sensor is of those kinds).
+    let mut watched: Vec<bool> = model
+        .sensors
+        .iter()
+        .map(|s| !matches!(s.kind, SensorKind::Angle { .. }))
+        .collect();
+    if !watched.contains(&true) {
+        watched.fill(true);
     }
     let mut calm = 0;
     for step_index in 1..=steps {
@@ -478,6 +509,7 @@ pub fn simulate(
                 let periods = step_index / st.period_steps;
                 if periodic(
                     &history,
+                    &watched,
                     st.period_steps / options.record_every,
                     st.tolerance,
                 ) {
@@ -518,72 +550,28 @@ pub fn simulate(
     Ok(history)
 }
 
-/// The harmonic state with each ring's friction replaced by its describing-function viscous
-/// equivalent `d_eq = 4 M_F / (pi omega |Theta_s - Theta_r|)` (harmonic balance of a Coulomb
-/// torque), found by a damped fixed-point iteration: a start much closer to the stick-slip
-/// steady state than the friction-free one.
-fn equivalent_linear(
-    s: &dyn LinearStructure,
-    w: f64,
-    loads: &[(StationId, Complex64)],
-    mf: &[f64],
-    d: &[f64],
-) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
-    let mut d_eq = d.to_vec();
-    let mut state = s.harmonic(w, loads, &d_eq)?;
-    if mf.iter().all(|&m| m == 0.0) {
-        return Some(state);
-    }
-    for _ in 0..30 {
-        let next: Vec<f64> = (0..d.len())
-            .map(|k| {
-                let station = structure_at_damper_complex(s, k, &state.0);
-                let relative = (station - state.1[k]).norm();
-                if relative > 0.0 {
-                    d[k] + 4.0 * mf[k] / (std::f64::consts::PI * w * relative)
-                } else {
-                    d[k]
-                }
-            })
-            .map(|v| v.min(1e6))
-            .collect();
-        let change = next
-            .iter()
-            .zip(&d_eq)
-            .fold(0.0f64, |a, (n, o)| a.max((n - o).abs() / o.max(1e-12)));
-        d_eq = d_eq.iter().zip(&next).map(|(o, n)| 0.5 * (o + n)).collect();
-        state = s.harmonic(w, loads, &d_eq)?;
-        if change < 1e-6 {
-            break;
-        }
-    }
-    Some(state)
-}
-
-/// `b_k^T z` for complex coordinates.
-fn structure_at_damper_complex(s: &dyn LinearStructure, k: usize, z: &[Complex64]) -> Complex64 {
-    let re: Vec<f64> = z.iter().map(|c| c.re).collect();
-    let im: Vec<f64> = z.iter().map(|c| c.im).collect();
-    Complex64::new(s.at_damper(k, &re), s.at_damper(k, &im))
-}
-
-/// Whether the last `period` samples of every sensor repeat the `period` before them.
-fn periodic(history: &TimeHistory, period: usize, tolerance: f64) -> bool {
-    history.sensors.iter().all(|(_, y)| {
-        if y.len() < 2 * period + 1 {
-            return false;
-        }
-        let n = y.len();
-        let last = &y[n - period..];
-        let before = &y[n - 2 * period..n - period];
-        let scale = last
-            .iter()
-            .fold(0.0f64, |a, v| a.max(v.abs()))
-            .max(f64::MIN_POSITIVE);
-        last.iter()
-            .zip(before)
-            .all(|(a, b)| (a - b).abs() <= tolerance * scale)
-    })
+/// Whether the last `period` samples of every watched sensor repeat the `period` before them.
+fn periodic(history: &TimeHistory, watched: &[bool], period: usize, tolerance: f64) -> bool {
+    history
+        .sensors
+        .iter()
+        .zip(watched)
+        .filter(|(_, w)| **w)
+        .all(|((_, y), _)| {
+            if y.len() < 2 * period + 1 {
+                return false;
+            }
+            let n = y.len();
+            let last = &y[n - period..];
+            let before = &y[n - 2 * period..n - period];
+            let scale = last
+                .iter()
+                .fold(0.0f64, |a, v| a.max(v.abs()))
+                .max(f64::MIN_POSITIVE);
+            last.iter()
+                .zip(before)
+                .all(|(a, b)| (a - b).abs() <= tolerance * scale)
+        })
 }
 
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero

@@ -34,6 +34,9 @@ pub trait LinearStructure: Send + Sync {
     fn add_at_damper(&self, j: usize, scale: f64, rhs: &mut [f64]);
     /// `rhs += torque` applied at a station.
     fn add_torque(&self, station: StationId, torque_nm: f64, rhs: &mut [f64]);
+    /// Coordinates of a uniform rotation of the whole train at 1 rad/s (the rigid-body mode),
+    /// None if the train is held to ground somewhere.
+    fn uniform_rotation(&self) -> Option<Vec<f64>>;
     /// Angle (from q) or speed (from v) of a station.
     fn at_station(&self, station: StationId, x: &[f64]) -> f64;
     /// Sensor reading: torque `k dq + c_internal dv` in an element, or station angle/speed.

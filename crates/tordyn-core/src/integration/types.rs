@@ -1,6 +1,6 @@
 //! Inputs and outputs of a time-domain run: excitations, motors, settings, histories.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::model::StationId;
 use crate::signal::excitation::TimeFunction;
@@ -12,39 +12,18 @@ pub struct Excitation {
     pub torque: TimeFunction,
 }
 
-/// A state-dependent torque on a station (motors): `torque_nm(t, station speed)`. Until the
-/// Park's-equation machine lands: constant, or linear in speed (`t0 - slope * speed`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum MotorTorque {
-    Constant {
-        station: StationId,
-        torque_nm: f64,
-    },
-    LinearInSpeed {
-        station: StationId,
-        torque_nm: f64,
-        slope_nms_per_rad: f64,
-    },
-}
-
-impl MotorTorque {
-    pub(super) fn station(&self) -> StationId {
-        match *self {
-            MotorTorque::Constant { station, .. } | MotorTorque::LinearInSpeed { station, .. } => {
-                station
-            }
-        }
-    }
-    pub(super) fn torque(&self, speed_rad_s: f64) -> f64 {
-        match *self {
-            MotorTorque::Constant { torque_nm, .. } => torque_nm,
-            MotorTorque::LinearInSpeed {
-                torque_nm,
-                slope_nms_per_rad,
-                ..
-            } => torque_nm - slope_nms_per_rad * speed_rad_s,
-        }
-    }
+/// How the motors' electrical states are coupled with the train in a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Coupling {
+    /// Electrical and mechanical states solved together by the trapezoidal rule (Newton on the
+    /// drive torques at the end of the step): second order, no splitting error.
+    #[default]
+    Monolithic,
+    /// The paper's step-by-step extrapolation (sec. 4): each step integrates the motor with the
+    /// station speed extrapolated linearly from the last step, then the train with the motor
+    /// torque so found.
+    Extrapolated,
 }
 
 /// Initial state.
@@ -55,6 +34,13 @@ pub enum Start {
     /// The linear (friction-free, viscous rings) harmonic steady state of the harmonic parts of
     /// the excitations at `frequency_hz`: shortens the transient of a steady-state run.
     Harmonic { frequency_hz: f64 },
+    /// Steady operation at `speed_rad_s`: the train rotating uniformly, twisted by the mean
+    /// torques, the drives' electrical states in their steady state at that speed; plus the
+    /// harmonic state of [`Start::Harmonic`] when `frequency_hz` is given.
+    Operating {
+        speed_rad_s: f64,
+        frequency_hz: Option<f64>,
+    },
 }
 
 /// Run until the response is periodic: after each period of `period_steps` steps, compare the
@@ -91,6 +77,8 @@ pub struct SimOptions {
     pub friction_nm: Vec<f64>,
     /// Viscous coefficient d per damper, N m s/rad.
     pub viscous_nms_per_rad: Vec<f64>,
+    /// Coupling of the drives' electrical states with the train.
+    pub coupling: Coupling,
 }
 
 /// Stick-slip transitions.
@@ -136,10 +124,24 @@ pub struct TimeHistory {
     /// Per damper: torque on the shaft, N m.
     pub damper_torque_nm: Vec<Vec<f64>>,
     pub events: Vec<Event>,
+    /// Per drive: torque, station speed and stator current.
+    pub drives: Vec<DriveHistory>,
     pub energy: EnergyBalance,
     pub steps: usize,
     /// Set when the run looked for a periodic steady state.
     pub steady_state: Option<SteadyOutcome>,
+}
+
+/// Recorded quantities of one drive.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DriveHistory {
+    pub name: String,
+    /// Torque on the station, N m.
+    pub torque_nm: Vec<f64>,
+    /// Station speed, rad/s.
+    pub speed_rad_s: Vec<f64>,
+    /// Stator current space-vector magnitude (phase peak), A; 0 for ideal sources.
+    pub stator_current_a: Vec<f64>,
 }
 
 /// Why a simulation failed.
@@ -153,4 +155,6 @@ pub enum SimError {
     Settings(String),
     #[error("the harmonic start could not be computed")]
     Start,
+    #[error("the operating-point start needs a train free to rotate (no grounded station)")]
+    Grounded,
 }

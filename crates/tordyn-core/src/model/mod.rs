@@ -160,6 +160,49 @@ pub enum LoadKind {
     Table { file: String },
 }
 
+impl LoadKind {
+    /// The load as a time function with its mean; None for a table (the caller reads the file).
+    pub fn time_function(&self) -> Option<crate::signal::excitation::TimeFunction> {
+        use crate::signal::excitation::TimeFunction as F;
+        Some(match *self {
+            LoadKind::Constant { torque_nm } => F::Constant { torque_nm },
+            LoadKind::Harmonic {
+                torque_nm,
+                amplitude_nm,
+                frequency_hz,
+            } => F::Harmonic {
+                mean_nm: torque_nm,
+                amplitude_nm,
+                frequency_hz,
+                phase_rad: 0.0,
+            },
+            LoadKind::Step {
+                torque_nm,
+                time_s,
+                after_nm,
+            } => F::Step {
+                time_s,
+                before_nm: torque_nm,
+                after_nm,
+            },
+            LoadKind::Chirp {
+                torque_nm,
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+            } => F::Chirp {
+                mean_nm: torque_nm,
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+            },
+            LoadKind::Table { .. } => return None,
+        })
+    }
+}
+
 /// A load (brake, driven machine) at a station.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Load {

@@ -19,7 +19,78 @@ pub use supply::Supply;
 
 use serde::Serialize;
 
+use crate::integration::{Excitation, LinearStructure};
+use crate::model::{Model, MotorKind};
 use crate::numeric::brent_root;
+use crate::signal::excitation::TimeFunction;
+
+/// The model's machines in the loop: every motor a drive (Park's equations for an asynchronous
+/// one), every load with a machine a field-oriented drive following `load_torques[i]`, the other
+/// loads external torques. `load_torques[i]` is the torque of model load i (with its mean).
+pub fn model_drives(model: &Model, load_torques: &[TimeFunction]) -> (Vec<Drive>, Vec<Excitation>) {
+    let mut drives: Vec<Drive> = model
+        .motors
+        .iter()
+        .map(|m| Drive {
+            name: m.name.clone(),
+            station: m.station,
+            source: match &m.kind {
+                MotorKind::ConstantTorque { torque_nm } => TorqueSource::Constant {
+                    torque_nm: *torque_nm,
+                },
+                MotorKind::Asynchronous { machine, supply } => TorqueSource::Induction {
+                    machine: *machine,
+                    supply: *supply,
+                },
+            },
+        })
+        .collect();
+    let mut excitations = Vec::new();
+    for (load, torque) in model.loads.iter().zip(load_torques) {
+        match &load.machine {
+            Some(m) => drives.push(Drive {
+                name: load.name.clone(),
+                station: load.station,
+                source: TorqueSource::FieldOriented {
+                    machine: m.machine,
+                    control: TorqueControl {
+                        reference: torque.clone(),
+                        rotor_flux_wb: m.rotor_flux_wb,
+                        current_bandwidth_hz: m.current_bandwidth_hz,
+                    },
+                },
+            }),
+            None => excitations.push(Excitation {
+                station: load.station,
+                torque: torque.clone(),
+            }),
+        }
+    }
+    (drives, excitations)
+}
+
+/// Whether the model has a machine whose torque depends on its speed (an asynchronous motor).
+pub fn has_machines(model: &Model) -> bool {
+    model
+        .motors
+        .iter()
+        .any(|m| matches!(m.kind, MotorKind::Asynchronous { .. }))
+}
+
+/// The operating point of `drives` and `excitations` on `structure`: the mean excitation
+/// torques and the external damping of the uniform rotation enter the torque balance.
+pub fn operating_point_on(
+    structure: &dyn LinearStructure,
+    drives: &[Drive],
+    excitations: &[Excitation],
+) -> Result<OperatingPoint, OperatingError> {
+    let loss = structure.uniform_rotation().map_or(0.0, |u| {
+        let cu = structure.mul_damping(&u);
+        u.iter().zip(&cu).map(|(a, b)| a * b).sum()
+    });
+    let load: f64 = excitations.iter().map(|e| e.torque.mean_nm()).sum();
+    operating_point(drives, load, loss)
+}
 
 /// The steady operation of the train at constant speed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
