@@ -35,13 +35,11 @@ impl Problem<'_> {
             torque.is_finite().then_some((e1, torque))
         };
         if self.coupling == Coupling::Extrapolated {
-            let mut torques = Vec::with_capacity(nd);
-            let mut states = Vec::with_capacity(nd);
-            for j in 0..nd {
-                let (e1, torque) = electrical(j, omega0[j] + h * x.trend[j])?;
-                torques.push(torque);
-                states.push(e1);
-            }
+            let (states, torques) = (0..nd)
+                .map(|j| electrical(j, omega0[j] + h * x.trend[j]))
+                .collect::<Option<Vec<_>>>()?
+                .into_iter()
+                .unzip();
             return Some((torques, states));
         }
         let base: Vec<f64> = (0..nd).map(|j| self.drive_speed(j, v_base)).collect();
