@@ -36,7 +36,12 @@ pub enum TorqueSource {
         slope_nms_per_rad: f64,
     },
     /// An induction machine on a voltage supply, by Park's equations (eq. 4.1); states: the
-    /// flux linkages `[psi_as, psi_bs, psi_dr, psi_qr]`, Wb.
+    /// flux linkages `[psi_as, psi_bs, psi_dr, psi_qr]`, Wb, in the frame that rotates with the
+    /// supply voltage vector. That is the general-frame form of the same four equations (torque,
+    /// powers and current magnitudes are frame-invariant), chosen because the trapezoidal rule
+    /// then sees slip-frequency dynamics only: in the stationary frame its phase error on the
+    /// supply frequency, `(omega_s h)^2 / 12`, would act as a slip error, amplified by `1 / s`
+    /// in the torque near synchronous speed.
     Induction {
         machine: InductionMachine,
         supply: Supply,
@@ -96,6 +101,19 @@ impl TorqueSource {
         }
     }
 
+    /// Electrical input and copper-loss power, W, of a supplied machine at `t_s` (None for
+    /// other sources).
+    pub fn electrical_power_w(&self, t_s: f64, x: &[f64]) -> Option<(f64, f64)> {
+        match self {
+            TorqueSource::Induction { machine, supply } => {
+                let psi = [x[0], x[1], x[2], x[3]];
+                let u = [2f64.sqrt() * supply.amplitude_and_angle(t_s).0, 0.0];
+                Some((machine.input_power_w(&psi, u), machine.copper_loss_w(&psi)))
+            }
+            _ => None,
+        }
+    }
+
     /// Stator current space-vector magnitude (phase peak), A; 0 for ideal sources.
     pub fn stator_current_a(&self, x: &[f64]) -> f64 {
         match self {
@@ -114,16 +132,20 @@ impl TorqueSource {
         let mut b = [0.0; 4];
         match self {
             TorqueSource::Induction { machine, supply } => {
-                // Columns of the linear map psi -> dpsi (zero supply), then the supply.
+                // Columns of the linear map psi -> dpsi (zero supply) in the stationary frame,
+                // then the frame's rotation -j w_f psi on stator and rotor, then the supply.
                 for (k, unit) in (0..4).map(|k| (k, unit_vector(k))) {
                     let col = machine.flux_derivative(&unit, [0.0, 0.0], omega_rad_s);
                     for r in 0..4 {
                         a[r][k] = col[r];
                     }
                 }
-                let u = supply.voltage(t_s);
-                b[0] = u[0];
-                b[1] = u[1];
+                let wf = 2.0 * std::f64::consts::PI * supply.frequency_hz(t_s);
+                for axis in [0, 2] {
+                    a[axis][axis + 1] += wf;
+                    a[axis + 1][axis] -= wf;
+                }
+                b[0] = 2f64.sqrt() * supply.amplitude_and_angle(t_s).0;
             }
             TorqueSource::FieldOriented { machine, control } => {
                 let (m, lr, rr) = (
@@ -176,8 +198,10 @@ impl TorqueSource {
         match self {
             TorqueSource::Constant { .. } | TorqueSource::LinearInSpeed { .. } => Vec::new(),
             TorqueSource::Induction { machine, supply } => {
+                // Constant in the supply frame: the phasor solution for a real voltage vector.
                 let (u, f) = supply.steady();
-                machine.steady_fluxes(omega_rad_s, u, f, t_s).to_vec()
+                let _ = t_s;
+                machine.steady_fluxes(omega_rad_s, u, f, 0.0).to_vec()
             }
             TorqueSource::FieldOriented { machine, control } => {
                 let (id, iq) = control.commanded_currents(machine, t_s);

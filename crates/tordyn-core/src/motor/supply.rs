@@ -41,7 +41,7 @@ impl Supply {
     }
 
     /// `(U(t), theta(t))`: rms phase voltage, V, and the voltage vector's angle, rad.
-    fn amplitude_and_angle(&self, t_s: f64) -> (f64, f64) {
+    pub fn amplitude_and_angle(&self, t_s: f64) -> (f64, f64) {
         match *self {
             Supply::Grid {
                 phase_voltage_v,

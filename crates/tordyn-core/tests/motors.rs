@@ -1,0 +1,266 @@
+//! Asynchronous machines by Park's equations (paper eq. 4.1): the time-integrated model
+//! against the T-equivalent circuit, its power balance, the no-load speed, and the machines
+//! coupled to the lab rig (operating point, monolithic against extrapolated coupling).
+
+mod common;
+
+use common::lab_rig;
+use tordyn_core::integration::fem::FemStructure;
+use tordyn_core::integration::{simulate, Coupling, Excitation, SimOptions, Start};
+use tordyn_core::motor::{
+    model_drives, operating_point_on, Drive, InductionMachine, Supply, TorqueSource,
+};
+use tordyn_core::parse_model;
+use tordyn_core::signal::excitation::TimeFunction;
+use tordyn_core::signal::spectrum::amplitude_at;
+
+/// MATLAB/SimPowerSystems 5 HP, 400 V, 50 Hz, 4 poles (physics-notes sec. 5).
+fn five_hp() -> (InductionMachine, f64, f64) {
+    let m = InductionMachine {
+        stator_resistance_ohm: 1.405,
+        rotor_resistance_ohm: 1.395,
+        stator_leakage_h: 0.178039 - 0.1722,
+        rotor_leakage_h: 0.178039 - 0.1722,
+        magnetizing_h: 0.1722,
+        pole_pairs: 2,
+    };
+    (m, 400.0 / 3f64.sqrt(), 50.0)
+}
+
+/// Krause's 50 hp, 460 V, 60 Hz, 4 poles (X at 60 Hz: 0.302, 13.08, 0.302 ohm).
+fn fifty_hp() -> (InductionMachine, f64, f64) {
+    let w = 2.0 * std::f64::consts::PI * 60.0;
+    let m = InductionMachine {
+        stator_resistance_ohm: 0.087,
+        rotor_resistance_ohm: 0.228,
+        stator_leakage_h: 0.302 / w,
+        rotor_leakage_h: 0.302 / w,
+        magnetizing_h: 13.08 / w,
+        pole_pairs: 2,
+    };
+    (m, 460.0 / 3f64.sqrt(), 60.0)
+}
+
+/// Integrate Park's equations at constant speed with the trapezoidal rule until the transient
+/// has died out; return (mean torque, mean input power, mean copper loss) over the last
+/// supply period.
+fn park_at_constant_speed(machine: InductionMachine, u: f64, f: f64, slip: f64) -> [f64; 3] {
+    let source = TorqueSource::Induction {
+        machine,
+        supply: Supply::Grid {
+            phase_voltage_v: u,
+            frequency_hz: f,
+        },
+    };
+    let omega = (1.0 - slip) * machine.synchronous_speed_rad_s(f);
+    let per = 2000;
+    let h = 1.0 / (f * per as f64);
+    // The slowest electrical transient: the rotor's open-circuit time constant L_r / R_r.
+    let settle = 50.0 * machine.rotor_inductance_h() / machine.rotor_resistance_ohm;
+    let periods = (settle * f).ceil() as usize + 1;
+    let mut x = vec![0.0; 4];
+    let mut sums = [0.0; 3];
+    for k in 0..periods * per {
+        let t = k as f64 * h;
+        x = source.step(t, &x, omega, t + h, omega).unwrap();
+        if k >= (periods - 1) * per {
+            let (input, copper) = source.electrical_power_w(t + h, &x).unwrap();
+            sums[0] += source.torque_nm(&x, omega) / per as f64;
+            sums[1] += input / per as f64;
+            sums[2] += copper / per as f64;
+        }
+    }
+    sums
+}
+
+#[test]
+fn park_torque_against_slip_equals_the_t_circuit() {
+    for (name, (machine, u, f)) in [("5 hp", five_hp()), ("50 hp", fifty_hp())] {
+        for slip in [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 0.6, 1.0] {
+            let park = park_at_constant_speed(machine, u, f, slip)[0];
+            let circuit = machine.circuit(slip, u, f).torque_nm;
+            let rel = (park - circuit).abs() / circuit.abs();
+            assert!(
+                rel < 5e-3,
+                "{name}, s = {slip}: Park {park} N m, circuit {circuit}"
+            );
+            // Far tighter than the issue's 0.5 %: the fluxes are constant in the supply frame,
+            // so the steady state is the exact one; what remains is rounding and the transient.
+            assert!(rel < 1e-7, "{name}, s = {slip}: {rel:e}");
+        }
+    }
+}
+
+#[test]
+fn steady_power_balance_closes() {
+    for (machine, u, f) in [five_hp(), fifty_hp()] {
+        for slip in [0.02, 0.2] {
+            let [torque, input, copper] = park_at_constant_speed(machine, u, f, slip);
+            let omega = (1.0 - slip) * machine.synchronous_speed_rad_s(f);
+            let rel = (input - copper - torque * omega).abs() / input;
+            assert!(rel < 1e-4, "s = {slip}: {rel:e}");
+        }
+    }
+}
+
+/// A motor rotor on a stiff coupling to a second inertia, with `motor` as its machine.
+fn two_inertia_with_motor() -> String {
+    "[[station]]\nname = \"a\"\n[[station]]\nname = \"b\"\n\
+     [[rigid_body]]\nname = \"rotor\"\nstation = \"a\"\ninertia_kg_m2 = 0.0131\n\
+     [[rigid_body]]\nname = \"load\"\nstation = \"b\"\ninertia_kg_m2 = 0.01\n\
+     [[coupling]]\nname = \"c\"\nfrom = \"a\"\nto = \"b\"\nstiffness_nm_per_rad = 2000.0\nretardation_time_s = 1e-4\n\
+     [[sensor]]\nname = \"shaft\"\nkind = \"torque\"\nelement = \"c\"\n\
+     [[motor]]\nname = \"m\"\nstation = \"a\"\nkind = \"asynchronous\"\n\
+     [motor.machine]\nstator_resistance_ohm = 1.405\nrotor_resistance_ohm = 1.395\n\
+     stator_leakage_inductance_h = 0.005839\nrotor_leakage_inductance_h = 0.005839\n\
+     magnetizing_inductance_h = 0.1722\npole_pairs = 2\n\
+     [motor.supply]\nkind = \"grid\"\nphase_voltage_v = 230.94\nfrequency_hz = 50.0\n"
+        .to_string()
+}
+
+#[test]
+fn direct_on_line_start_reaches_synchronous_speed_at_no_load() {
+    let model = parse_model(&two_inertia_with_motor(), "two-inertia.toml").unwrap();
+    let structure = FemStructure::new(&model, &model.mesh);
+    let (drives, excitations) = model_drives(&model, &[]);
+    let options = SimOptions {
+        steady: None,
+        dt_s: 1e-4,
+        duration_s: 1.5,
+        record_every: 10,
+        start: Start::Rest,
+        friction_nm: vec![],
+        viscous_nms_per_rad: vec![],
+        coupling: Coupling::Monolithic,
+    };
+    let h = simulate(&model, &structure, &excitations, &drives, &options).unwrap();
+    let speed = h.drives[0].speed_rad_s.last().copied().unwrap();
+    let sync = 2.0 * std::f64::consts::PI * 50.0 / 2.0;
+    assert!(
+        (speed - sync).abs() < 1e-6 * sync,
+        "{speed} rad/s vs {sync}"
+    );
+    // The run-up passes the breakdown torque (about 92 N m for this machine).
+    let peak = h.drives[0].torque_nm.iter().fold(0.0f64, |m, t| m.max(*t));
+    assert!(peak > 85.0, "{peak}");
+    // All of the motor's mechanical work went into kinetic energy and coupling damping.
+    assert!(
+        h.energy.relative_residual < 1e-9,
+        "{:e}",
+        h.energy.relative_residual
+    );
+}
+
+fn brake_excitations(model: &tordyn_core::Model, amplitude: f64, f: f64) -> Vec<TimeFunction> {
+    model
+        .loads
+        .iter()
+        .map(|_| TimeFunction::Harmonic {
+            mean_nm: -10.0,
+            amplitude_nm: amplitude,
+            frequency_hz: f,
+            phase_rad: 0.0,
+        })
+        .collect()
+}
+
+#[test]
+fn the_operating_point_is_an_equilibrium_of_the_lab_rig() {
+    let rig = lab_rig();
+    let structure = FemStructure::new(&rig, &rig.mesh);
+    let (drives, excitations) = model_drives(&rig, &brake_excitations(&rig, 0.0, 50.0));
+    let op = operating_point_on(&structure, &drives, &excitations).unwrap();
+    // The drive carries the brake's 10 N m at the machine's nominal speed, about 1420 rpm.
+    assert!((op.drives[0].1 - 10.0).abs() < 1e-9, "{:?}", op.drives);
+    assert!((op.speed_rpm - 1420.0).abs() < 2.0, "{}", op.speed_rpm);
+    let options = SimOptions {
+        steady: None,
+        dt_s: 1e-4,
+        duration_s: 0.3,
+        record_every: 20,
+        start: Start::Operating {
+            speed_rad_s: op.speed_rad_s,
+            frequency_hz: None,
+        },
+        friction_nm: vec![0.0; 2],
+        viscous_nms_per_rad: vec![0.2; 2],
+        coupling: Coupling::Monolithic,
+    };
+    let h = simulate(&rig, &structure, &excitations, &drives, &options).unwrap();
+    for (name, y) in &h.sensors {
+        let (lo, hi) = y
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+        let scale = y[0].abs().max(1.0);
+        assert!((hi - lo) < 1e-8 * scale, "{name}: {lo} .. {hi}");
+    }
+    assert!(
+        (h.sensors[0].1[0].abs() - 10.0).abs() < 1e-6,
+        "{}",
+        h.sensors[0].1[0]
+    );
+}
+
+fn rig_amplitudes(coupling: Coupling, dt_s: f64) -> Vec<f64> {
+    let rig = lab_rig();
+    let structure = FemStructure::new(&rig, &rig.mesh);
+    let f = 54.4;
+    let (drives, excitations): (Vec<Drive>, Vec<Excitation>) =
+        model_drives(&rig, &brake_excitations(&rig, 2.5, f));
+    let op = operating_point_on(&structure, &drives, &excitations).unwrap();
+    let periods = 60;
+    let per = (1.0 / (f * dt_s)).round() as usize;
+    let options = SimOptions {
+        steady: None,
+        dt_s: 1.0 / (f * per as f64),
+        duration_s: periods as f64 / f,
+        record_every: 1,
+        start: Start::Operating {
+            speed_rad_s: op.speed_rad_s,
+            frequency_hz: Some(f),
+        },
+        friction_nm: vec![0.0; 2],
+        viscous_nms_per_rad: vec![1.3; 2],
+        coupling,
+    };
+    let h = simulate(&rig, &structure, &excitations, &drives, &options).unwrap();
+    let take = 8 * per;
+    let mut out: Vec<f64> = h
+        .sensors
+        .iter()
+        .map(|(_, y)| amplitude_at(&y[y.len() - 1 - take..y.len() - 1], 8))
+        .collect();
+    let torque = &h.drives[0].torque_nm;
+    out.push(amplitude_at(
+        &torque[torque.len() - 1 - take..torque.len() - 1],
+        8,
+    ));
+    out
+}
+
+#[test]
+fn extrapolated_coupling_converges_to_the_monolithic_one() {
+    let mut differences = Vec::new();
+    for per in [64.0, 128.0, 256.0] {
+        let dt = 1.0 / (54.4 * per);
+        let mono = rig_amplitudes(Coupling::Monolithic, dt);
+        let extra = rig_amplitudes(Coupling::Extrapolated, dt);
+        // The motor's torque ripple at the load frequency is part of the response.
+        assert!(mono[4] > 0.05, "motor ripple {}", mono[4]);
+        let worst = mono
+            .iter()
+            .zip(&extra)
+            .map(|(m, e)| (m - e).abs() / m.abs())
+            .fold(0.0f64, f64::max);
+        differences.push(worst);
+    }
+    // Linear extrapolation of the speed: the splitting error is second order in the step.
+    assert!(differences[2] < 2e-3, "{differences:?}");
+    for w in differences.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!(
+            (1.8..2.2).contains(&order),
+            "order {order}: {differences:?}"
+        );
+    }
+}
