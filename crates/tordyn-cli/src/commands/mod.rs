@@ -8,6 +8,7 @@ pub mod grid;
 pub mod modes;
 pub mod optimize;
 pub mod simulate;
+pub mod startup;
 pub mod structure;
 pub mod sweep;
 pub mod tune;

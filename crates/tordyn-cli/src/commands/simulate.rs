@@ -8,10 +8,13 @@ use clap::Args;
 use rayon::prelude::*;
 use tordyn_core::integration::steady::{damper_parameters, steps_per_period, SteadySettings};
 use tordyn_core::integration::{simulate, SimOptions, Start, TimeHistory};
+use tordyn_core::motor::{model_drives, operating_point_on};
 use tordyn_core::signal::spectrum::{amplitude_at, half_peak_to_peak};
 
 use super::load_model;
-use super::structure::{build, dynamic_loads, file_load, TimeModel};
+use super::structure::{
+    build, dynamic_loads, file_load, full_loads, DriveArgs, DriveKind, TimeModel,
+};
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};
 use crate::InputError;
@@ -30,15 +33,22 @@ pub struct SimulateArgs {
     /// Load amplitude, N m (default: the model's harmonic load).
     #[arg(long)]
     pub amplitude: Option<f64>,
-    /// Simulated time, s.
-    #[arg(long, default_value_t = 0.5)]
-    pub duration: f64,
+    /// Simulated time, s [default: 0.5, 1 with --start-up].
+    #[arg(long)]
+    pub duration: Option<f64>,
     /// Structural model.
     #[arg(long = "model", value_enum, default_value_t = TimeModel::Hybrid)]
     pub structure: TimeModel,
-    /// Start at rest instead of the linear harmonic steady state.
+    /// Start at rest instead of the linear harmonic steady state (at the operating point with
+    /// machines).
     #[arg(long)]
     pub from_rest: bool,
+    #[command(flatten)]
+    pub drive: DriveArgs,
+    /// Direct-on-line start-up of the motor from standstill against the brake's mean torque:
+    /// speed, motor torque, stator current and the torque-meter torques (startup.*).
+    #[arg(long)]
+    pub start_up: bool,
     /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -46,6 +56,10 @@ pub struct SimulateArgs {
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let model = load_model(&args.model)?;
+    if args.start_up {
+        return super::startup::run(args, &model);
+    }
+    let duration = args.duration.unwrap_or(0.5);
     let (station, file_amplitude, file_frequency) = file_load(&model).ok_or_else(|| {
         InputError(format!(
             "{} has no harmonic [[load]] to excite the train",
@@ -54,12 +68,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     })?;
     let f = args.load_frequency.unwrap_or(file_frequency);
     let amplitude = args.amplitude.unwrap_or(file_amplitude);
-    if !(f > 0.0
-        && f.is_finite()
-        && args.duration > 0.0
-        && args.duration <= 60.0
-        && amplitude.is_finite())
-    {
+    if !(f > 0.0 && f.is_finite() && duration > 0.0 && duration <= 60.0 && amplitude.is_finite()) {
         return Err(InputError(
             "need --load-frequency > 0, 0 < --duration <= 60 s and a finite --amplitude".into(),
         )
@@ -76,7 +85,29 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             ..SteadySettings::default()
         },
     );
-    let excitation = dynamic_loads(&model, &args.model, Some((f, amplitude)))?;
+    let drive = args.drive.resolve(&model)?;
+    let (excitation, drives, start) = match drive {
+        DriveKind::Ideal => (
+            dynamic_loads(&model, &args.model, Some((f, amplitude)))?,
+            Vec::new(),
+            if args.from_rest {
+                Start::Rest
+            } else {
+                Start::Harmonic { frequency_hz: f }
+            },
+        ),
+        DriveKind::Machines => {
+            let loads = full_loads(&model, &args.model, Some((f, amplitude)))?;
+            let (drives, excitation) = model_drives(&model, &loads);
+            let op = operating_point_on(structure.as_ref(), &drives, &excitation)
+                .map_err(|e| InputError(format!("operating point: {e}")))?;
+            let start = Start::Operating {
+                speed_rad_s: op.speed_rad_s,
+                frequency_hz: (!args.from_rest).then_some(f),
+            };
+            (excitation, drives, start)
+        }
+    };
     let runs: Vec<(f64, TimeHistory, bool)> = args
         .current
         .par_iter()
@@ -85,18 +116,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             let options = SimOptions {
                 steady: None,
                 dt_s: 1.0 / (f * per as f64),
-                duration_s: args.duration,
+                duration_s: duration,
                 record_every: 1,
-                start: if args.from_rest {
-                    Start::Rest
-                } else {
-                    Start::Harmonic { frequency_hz: f }
-                },
+                start,
                 friction_nm: mf,
                 viscous_nms_per_rad: d,
-                coupling: Default::default(),
+                coupling: args.drive.coupling(),
             };
-            let h = simulate(&model, structure.as_ref(), &excitation, &[], &options)
+            let h = simulate(&model, structure.as_ref(), &excitation, &drives, &options)
                 .with_context(|| format!("simulation at {i} A failed"))?;
             Ok((i, h, extrapolated))
         })
@@ -108,6 +135,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         header.extend(names.iter().cloned());
         header.extend(dampers.iter().map(|d| format!("slip_{d}_rad_s")));
         header.extend(dampers.iter().map(|d| format!("torque_{d}_nm")));
+        header.extend(drives.iter().map(|d| format!("drive_torque_{}_nm", d.name)));
         w.write_record(&header)?;
         for (i, h, _) in &runs {
             for k in 0..h.time_s.len() {
@@ -115,6 +143,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                 row.extend(h.sensors.iter().map(|(_, y)| format!("{:.9e}", y[k])));
                 row.extend(h.slip_rad_s.iter().map(|y| format!("{:.9e}", y[k])));
                 row.extend(h.damper_torque_nm.iter().map(|y| format!("{:.9e}", y[k])));
+                row.extend(h.drives.iter().map(|d| format!("{:.9e}", d.torque_nm[k])));
                 w.write_record(&row)?;
             }
         }
@@ -134,7 +163,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
-    let periods = ((args.duration * f).floor() as usize).min(4);
+    let periods = ((duration * f).floor() as usize).min(4);
     let summary: Vec<serde_json::Value> = runs
         .iter()
         .map(|(i, h, extrapolated)| {
@@ -151,10 +180,10 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         })
         .collect();
     let json = serde_json::to_string_pretty(
-        &serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }),
+        &serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "drive": drive.as_str(), "coupling": args.drive.coupling(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }),
     )?;
     // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid.
-    let window = args.duration.min(0.2);
+    let window = duration.min(0.2);
     let panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
         .enumerate()
@@ -172,7 +201,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                         .time_s
                         .iter()
                         .zip(&h.sensors[k].1)
-                        .filter(|(t, _)| **t >= args.duration - window)
+                        .filter(|(t, _)| **t >= duration - window)
                         .map(|(t, y)| (*t, *y))
                         .collect();
                     Series::line(
@@ -208,7 +237,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         model.name,
         args.structure.as_str(),
         model.stations[station].name,
-        args.duration,
+        duration,
         1.0 / (f * per as f64)
     );
     for (i, h, ex) in &runs {

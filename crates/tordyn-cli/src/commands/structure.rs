@@ -3,6 +3,7 @@
 use clap::ValueEnum;
 use tordyn_core::integration::fem::FemStructure;
 use tordyn_core::integration::modal::ModalStructure;
+use tordyn_core::integration::steady::SteadyDrive;
 use tordyn_core::integration::Excitation;
 use tordyn_core::integration::LinearStructure;
 use tordyn_core::modal::reduced::ModalModel;
@@ -116,21 +117,7 @@ pub fn dynamic_loads(
                 f1_hz: *f1_hz,
                 duration_s: *duration_s,
             },
-            LoadKind::Table { file } => {
-                let path = model_path
-                    .parent()
-                    .unwrap_or(std::path::Path::new("."))
-                    .join(file);
-                let text = std::fs::read_to_string(&path).map_err(|e| {
-                    InputError(format!(
-                        "load `{}`: cannot read {}: {e}",
-                        l.name,
-                        path.display()
-                    ))
-                })?;
-                TimeFunction::from_csv(&text)
-                    .map_err(|e| InputError(format!("{}: {e}", path.display())))?
-            }
+            LoadKind::Table { .. } => table_load(l, model_path)?,
         };
         out.push(Excitation {
             station: l.station,
@@ -138,4 +125,131 @@ pub fn dynamic_loads(
         });
     }
     Ok(out)
+}
+
+/// What drives the train in a time-domain run.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum DriveKind {
+    /// Ideal drive: the motor balances the brake's mean torque exactly, only the dynamic load
+    /// acts (the FRF's assumption).
+    Ideal,
+    /// The model's asynchronous motor and brake machine in the loop (Park's equations), from
+    /// their operating point.
+    Machines,
+}
+
+/// Drive options shared by `simulate` and `sweep`.
+#[derive(clap::Args, Clone, Copy, Debug)]
+pub struct DriveArgs {
+    /// Drive model [default: machines when the model has an asynchronous motor, else ideal].
+    #[arg(long, value_enum)]
+    pub drive: Option<DriveKind>,
+    /// Coupling of the motor's electrical states with the train.
+    #[arg(long, value_enum, default_value_t = CouplingArg::Monolithic)]
+    pub coupling: CouplingArg,
+}
+
+/// `--coupling`.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CouplingArg {
+    /// Motor and train solved together in every step.
+    Monolithic,
+    /// The paper's step-by-step extrapolation of the motor speed.
+    Extrapolated,
+}
+
+impl DriveArgs {
+    /// The drive to use on `model`; machines requested on a model without them is an input error.
+    pub fn resolve(&self, model: &Model) -> anyhow::Result<DriveKind> {
+        let has = tordyn_core::motor::has_machines(model);
+        match self.drive {
+            Some(DriveKind::Machines) if !has => Err(InputError(
+                "--drive machines needs a [[motor]] with kind = \"asynchronous\" in the model"
+                    .into(),
+            )
+            .into()),
+            Some(d) => Ok(d),
+            None if has => Ok(DriveKind::Machines),
+            None => Ok(DriveKind::Ideal),
+        }
+    }
+
+    pub fn coupling(&self) -> tordyn_core::integration::Coupling {
+        match self.coupling {
+            CouplingArg::Monolithic => tordyn_core::integration::Coupling::Monolithic,
+            CouplingArg::Extrapolated => tordyn_core::integration::Coupling::Extrapolated,
+        }
+    }
+
+    /// Setting of the steady-state runs.
+    pub fn steady(&self, model: &Model) -> anyhow::Result<SteadyDrive> {
+        Ok(match self.resolve(model)? {
+            DriveKind::Ideal => SteadyDrive::Ideal,
+            DriveKind::Machines => SteadyDrive::Machines(self.coupling()),
+        })
+    }
+}
+
+impl DriveKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DriveKind::Ideal => "ideal",
+            DriveKind::Machines => "machines",
+        }
+    }
+}
+
+/// The model's loads with their means as time functions (tables read relative to the model
+/// file); the first harmonic load's frequency and amplitude replaced by `harmonic` when given.
+pub fn full_loads(
+    model: &Model,
+    model_path: &std::path::Path,
+    harmonic: Option<(f64, f64)>,
+) -> anyhow::Result<Vec<TimeFunction>> {
+    let mut replaced = false;
+    model
+        .loads
+        .iter()
+        .map(|l| {
+            let f = match l.kind.time_function() {
+                Some(TimeFunction::Harmonic { mean_nm, .. }) if harmonic.is_some() && !replaced => {
+                    replaced = true;
+                    let (f, a) = harmonic.unwrap_or_default();
+                    TimeFunction::Harmonic {
+                        mean_nm,
+                        amplitude_nm: a,
+                        frequency_hz: f,
+                        phase_rad: 0.0,
+                    }
+                }
+                Some(f) => f,
+                None => table_load(l, model_path)?,
+            };
+            Ok(f)
+        })
+        .collect()
+}
+
+fn table_load(
+    l: &tordyn_core::model::Load,
+    model_path: &std::path::Path,
+) -> anyhow::Result<TimeFunction> {
+    let tordyn_core::model::LoadKind::Table { file } = &l.kind else {
+        unreachable!("only tables have no time function")
+    };
+    let path = model_path
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(file);
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        InputError(format!(
+            "load `{}`: cannot read {}: {e}",
+            l.name,
+            path.display()
+        ))
+    })?;
+    Ok(
+        TimeFunction::from_csv(&text)
+            .map_err(|e| InputError(format!("{}: {e}", path.display())))?,
+    )
 }

@@ -17,7 +17,7 @@ use tordyn_core::integration::steady::{
 
 use super::grid::Range;
 use super::load_model;
-use super::structure::{build, file_load, TimeModel};
+use super::structure::{build, file_load, DriveArgs, TimeModel};
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};
 use crate::InputError;
@@ -41,6 +41,8 @@ pub struct SweepArgs {
     /// Neglect the friction torque M_F (viscous dampers only, as the FRF).
     #[arg(long)]
     pub no_friction: bool,
+    #[command(flatten)]
+    pub drive: DriveArgs,
     /// Print the curves as JSON.
     #[arg(long)]
     pub json: bool,
@@ -70,10 +72,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let settings = SteadySettings {
         load: (station, amplitude),
         friction: !args.no_friction,
+        drive: args.drive.steady(&model)?,
         ..SteadySettings::default()
     };
+    let drive_name = args.drive.resolve(&model)?.as_str();
     let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
-    let key = serde_json::json!({ "model": std::fs::read_to_string(&args.model)?, "structural_model": args.structure.as_str(), "amplitude_nm": amplitude, "friction": settings.friction }).to_string();
+    let key = serde_json::json!({ "model": std::fs::read_to_string(&args.model)?, "structural_model": args.structure.as_str(), "amplitude_nm": amplitude, "friction": settings.friction, "drive": settings.drive }).to_string();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let partial_path = args.out.join("sweep.partial.jsonl");
@@ -149,6 +153,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         anyhow::bail!("a steady-state amplitude is not finite: numerical failure, nothing written");
     }
     let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
+    let drive_names: Vec<String> = done
+        .first()
+        .map(|p| p.drive_torques.iter().map(|a| a.sensor.clone()).collect())
+        .unwrap_or_default();
     let mut curves = Vec::new();
     for &i in &args.currents {
         let pts: Vec<&SteadyPoint> = done.iter().filter(|p| p.current_a == i).collect();
@@ -166,7 +174,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     }
     let not_periodic = done.iter().filter(|p| !p.periodic).count();
     let json = serde_json::to_string_pretty(&serde_json::json!({
-        "model": model.name, "structural_model": args.structure.as_str(), "load_station": model.stations[station].name,
+        "model": model.name, "structural_model": args.structure.as_str(), "drive": drive_name, "coupling": args.drive.coupling(), "load_station": model.stations[station].name,
         "load_amplitude_nm": amplitude, "friction": settings.friction, "points": done.len(), "not_periodic": not_periodic, "curves": curves,
     }))?;
     let csv = output::csv_string(|w| {
@@ -182,6 +190,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             header.push(format!("{n}_fft"));
             header.push(format!("{n}_half_peak_to_peak"));
         }
+        for n in &drive_names {
+            header.push(format!("{n}_torque_fft"));
+            header.push(format!("{n}_torque_half_peak_to_peak"));
+        }
         w.write_record(&header)?;
         for p in &done {
             let mut row = vec![
@@ -192,7 +204,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 p.events.to_string(),
                 p.extrapolated.to_string(),
             ];
-            for a in &p.amplitudes {
+            for a in p.amplitudes.iter().chain(&p.drive_torques) {
                 row.push(format!("{:.9e}", a.fft));
                 row.push(format!("{:.9e}", a.half_peak_to_peak));
             }
@@ -200,7 +212,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
-    let panels: Vec<(Axes, Vec<Series>)> = names
+    let mut panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
         .enumerate()
         .filter(|(k, _)| matches!(model.sensors[*k].kind, tordyn_core::model::SensorKind::Torque { .. }))
@@ -214,11 +226,37 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                     Series::line(format!("i = {i} A{}", if ex { " (extrapolated)" } else { "" }), pts)
                 })
                 .collect();
-            let mut axes = Axes::new(format!("{}: amplitude characteristic at {name} (paper Figs. 10-11), load {amplitude} N m", model.name), "Load frequency [Hz]", format!("Torque amplitude at {name} [N m]"));
+            let mut axes = Axes::new(format!("{}: amplitude characteristic at {name} (paper Figs. 10-11), load {amplitude} N m, {drive_name} drive", model.name), "Load frequency [Hz]", format!("Torque amplitude at {name} [N m]"));
             axes.y_log = true;
             (axes, series)
         })
         .collect();
+    if let Some(motor) = drive_names.first() {
+        // The motor's own torque at the load frequency (paper sec. 5: the motor answers the
+        // brake's excitation with a torque component of the same frequency).
+        let series = args
+            .currents
+            .iter()
+            .map(|&i| {
+                let pts = done
+                    .iter()
+                    .filter(|p| p.current_a == i)
+                    .map(|p| (p.frequency_hz, p.drive_torques[0].fft))
+                    .collect();
+                Series::line(format!("i = {i} A"), pts)
+            })
+            .collect();
+        let mut axes = Axes::new(
+            format!(
+                "{}: electro-magnetic torque of `{motor}` at the load frequency (eq. 4.1)",
+                model.name
+            ),
+            "Load frequency [Hz]",
+            "Motor torque amplitude [N m]",
+        );
+        axes.y_log = true;
+        panels.push((axes, series));
+    }
     let files = vec![
         OutputFile::new("sweep.csv", csv),
         OutputFile::new("sweep.json", json.clone()),
@@ -233,7 +271,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         println!("{json}");
         return Ok(());
     }
-    println!("{} - amplitude characteristics ({} model, load {amplitude} N m at {}, friction {}): {} points ({} resumed) in {wall:.1} s", model.name, args.structure.as_str(), model.stations[station].name, if settings.friction { "on" } else { "off" }, done.len(), resumed);
+    println!("{} - amplitude characteristics ({} model, {drive_name} drive, load {amplitude} N m at {}, friction {}): {} points ({} resumed) in {wall:.1} s", model.name, args.structure.as_str(), model.stations[station].name, if settings.friction { "on" } else { "off" }, done.len(), resumed);
     for &i in &args.currents {
         for (k, name) in names.iter().enumerate().filter(|(k, _)| {
             matches!(

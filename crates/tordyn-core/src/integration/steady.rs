@@ -76,6 +76,10 @@ pub struct SteadyPoint {
     pub current_a: f64,
     pub frequency_hz: f64,
     pub amplitudes: Vec<SensorAmplitude>,
+    /// Torque of each drive (motor, brake machine) at the load frequency, N m: the motor's
+    /// torque component induced by the vibration.
+    #[serde(default)]
+    pub drive_torques: Vec<SensorAmplitude>,
     /// Whether the periodic steady state was detected before `max_duration_s`.
     pub periodic: bool,
     pub periods: usize,
@@ -185,6 +189,8 @@ pub fn steady_point(
             period_steps: per,
             tolerance: settings.tolerance,
             consecutive: 2,
+            // The analysed periods come after the two that showed periodicity.
+            min_periods: settings.analysis_periods + 2,
         }),
         dt_s: 1.0 / (frequency_hz * per as f64),
         duration_s: periods_max as f64 / frequency_hz,
@@ -206,22 +212,29 @@ pub fn steady_point(
     // Amplitudes over the last whole periods (the final sample closes the last period).
     let take = per * settings.analysis_periods.min(outcome.periods.max(1));
     let periods = take / per;
+    let amplitude = |name: &str, y: &[f64]| {
+        let tail = &y[y.len() - 1 - take..y.len() - 1];
+        SensorAmplitude {
+            sensor: name.to_string(),
+            fft: amplitude_at(tail, periods),
+            half_peak_to_peak: half_peak_to_peak(tail),
+        }
+    };
     let amplitudes = history
         .sensors
         .iter()
-        .map(|(name, y)| {
-            let tail = &y[y.len() - 1 - take..y.len() - 1];
-            SensorAmplitude {
-                sensor: name.clone(),
-                fft: amplitude_at(tail, periods),
-                half_peak_to_peak: half_peak_to_peak(tail),
-            }
-        })
+        .map(|(name, y)| amplitude(name, y))
+        .collect();
+    let drive_torques = history
+        .drives
+        .iter()
+        .map(|d| amplitude(&d.name, &d.torque_nm))
         .collect();
     Ok(SteadyPoint {
         current_a,
         frequency_hz,
         amplitudes,
+        drive_torques,
         periodic: outcome.reached,
         periods: outcome.periods,
         extrapolated,

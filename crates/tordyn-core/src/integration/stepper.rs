@@ -518,10 +518,10 @@ pub fn simulate(
                     calm = 0;
                 }
                 history.steady_state = Some(SteadyOutcome {
-                    reached: calm >= st.consecutive,
+                    reached: calm >= st.consecutive && periods >= st.min_periods,
                     periods,
                 });
-                if calm >= st.consecutive {
+                if calm >= st.consecutive && periods >= st.min_periods {
                     history.steps = step_index;
                     break;
                 }

@@ -45,12 +45,14 @@ pub enum Start {
 
 /// Run until the response is periodic: after each period of `period_steps` steps, compare the
 /// last period of every sensor with the one before; stop when they differ by at most
-/// `tolerance` times the period's largest |value| for `consecutive` periods in a row.
+/// `tolerance` times the period's largest |value| for `consecutive` periods in a row, and at
+/// least `min_periods` periods have run (so the periods analysed afterwards are all settled).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteadyState {
     pub period_steps: usize,
     pub tolerance: f64,
     pub consecutive: usize,
+    pub min_periods: usize,
 }
 
 /// Whether and when a periodic steady state was reached.
