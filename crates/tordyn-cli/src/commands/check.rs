@@ -61,11 +61,30 @@ pub fn run(path: &Path) -> anyhow::Result<()> {
             model.characteristics[d.characteristic].name
         );
     }
-    println!(
-        "motors ({}), loads ({})",
-        model.motors.len(),
-        model.loads.len()
-    );
+    println!("motors ({}), loads ({})", model.motors.len(), model.loads.len());
+    for m in &model.motors {
+        if let tordyn_core::model::MotorKind::Asynchronous { machine, supply } = &m.kind {
+            let (u, f) = supply.steady();
+            let sync_rpm = machine.synchronous_speed_rad_s(f) * 30.0 / std::f64::consts::PI;
+            let (sb, tb) = machine.breakdown(u, f);
+            let start = machine.circuit(1.0, u, f);
+            println!(
+                "  {:<24} asynchronous, {} pole pairs, {u} V / {f} Hz: synchronous {sync_rpm:.1} rpm, breakdown {tb:.2} N m at slip {sb:.3}, starting torque {:.2} N m at {:.1} A",
+                m.name, machine.pole_pairs, start.torque_nm, start.stator_current_a
+            );
+            if let Some(n) = m.nominal_speed_rpm {
+                let c = machine.circuit(1.0 - n / sync_rpm, u, f);
+                println!(
+                    "  {:<24} at the nominal {n} rpm (T-circuit): {:.3} N m, {:.2} A, input {:.0} W{}",
+                    "",
+                    c.torque_nm,
+                    c.stator_current_a,
+                    c.input_power_w,
+                    m.nominal_torque_nm.map_or(String::new(), |t| format!(" (file: nominal torque {t} N m)"))
+                );
+            }
+        }
+    }
     println!("sensors ({}):", model.sensors.len());
     for s in &model.sensors {
         let what = match s.kind {
