@@ -437,7 +437,7 @@ fn sweep_json_curves_and_resume_without_redoing_points() {
     // An interrupted sweep: a resume file holding one finished point with a marker amplitude.
     let first = &v["curves"][0];
     let text = std::fs::read_to_string(lab_rig()).unwrap();
-    let key = serde_json::json!({ "model": text, "structural_model": "hybrid", "amplitude_nm": 2.5, "friction": true }).to_string();
+    let key = serde_json::json!({ "model": text, "structural_model": "hybrid", "amplitude_nm": 2.5, "friction": true, "drive": { "machines": "monolithic" } }).to_string();
     let marker = serde_json::json!({ "current_a": 0.0, "frequency_hz": 50.0, "amplitudes": [
         { "sensor": "torque-meter-I", "fft": 123.0, "half_peak_to_peak": 123.0 },
         { "sensor": "torque-meter-II", "fft": 1.0, "half_peak_to_peak": 1.0 },
@@ -516,4 +516,62 @@ fn simulate_applies_step_chirp_and_csv_table_loads() {
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("pulse.csv: times must increase strictly")
     );
+}
+
+#[test]
+fn start_up_runs_the_motor_to_its_operating_point() {
+    let dir = scratch("startup");
+    let out = tordyn(&[
+        "simulate",
+        &lab_rig(),
+        "--start-up",
+        "--duration",
+        "0.6",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("startup.json")).unwrap()).unwrap();
+    let op = json["operating_point"]["speed_rpm"].as_f64().unwrap();
+    let end = json["final_speed_rpm"].as_f64().unwrap();
+    // The motor carries the brake's 10 N m at its nominal speed, and gets there.
+    assert!((op - 1420.0).abs() < 2.0, "{op}");
+    assert!((end - op).abs() < 0.5, "{end} vs {op}");
+    // Direct on line: the starting transient overshoots the steady 10 N m in the train.
+    let peak = json["sensors"][0]["peak_abs_nm"].as_f64().unwrap();
+    assert!(peak > 20.0, "{peak}");
+    let svg = std::fs::read_to_string(dir.join("startup.svg")).unwrap();
+    assert!(svg.contains("Speed [rpm]") && svg.contains("Current [A]"));
+}
+
+#[test]
+fn machines_requested_without_a_motor_is_an_input_error() {
+    let dir = scratch("no-machines");
+    let model = dir.join("ideal.toml");
+    // The ideal variant of the rig: a constant-torque motor, its machine tables dropped.
+    let original = std::fs::read_to_string(lab_rig()).unwrap();
+    let start = original.find("[motor.machine]").unwrap();
+    let end = original.find("# The programmable brake").unwrap();
+    let ideal = format!("{}{}", &original[..start], &original[end..]).replace(
+        "kind = \"asynchronous\"",
+        "kind = \"constant-torque\"\ntorque_nm = 10.0",
+    );
+    std::fs::write(&model, ideal).unwrap();
+    let out = tordyn(&[
+        "simulate",
+        model.to_str().unwrap(),
+        "--drive",
+        "machines",
+        "--out",
+        dir.join("out").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("asynchronous"), "{err}");
+    assert!(!dir.join("out").exists());
 }

@@ -61,7 +61,11 @@ pub fn run(path: &Path) -> anyhow::Result<()> {
             model.characteristics[d.characteristic].name
         );
     }
-    println!("motors ({}), loads ({})", model.motors.len(), model.loads.len());
+    println!(
+        "motors ({}), loads ({})",
+        model.motors.len(),
+        model.loads.len()
+    );
     for m in &model.motors {
         if let tordyn_core::model::MotorKind::Asynchronous { machine, supply } = &m.kind {
             let (u, f) = supply.steady();
