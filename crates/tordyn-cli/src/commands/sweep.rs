@@ -154,8 +154,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     }
     let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
     let drive_names: Vec<String> = done
-        .first()
-        .map(|p| p.drive_torques.iter().map(|a| a.sensor.clone()).collect())
+        .iter()
+        .map(|p| {
+            p.drive_torques
+                .iter()
+                .map(|a| a.sensor.clone())
+                .collect::<Vec<_>>()
+        })
+        .max_by_key(Vec::len)
         .unwrap_or_default();
     let mut curves = Vec::new();
     for &i in &args.currents {
@@ -204,9 +210,19 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 p.events.to_string(),
                 p.extrapolated.to_string(),
             ];
-            for a in p.amplitudes.iter().chain(&p.drive_torques) {
+            for a in &p.amplitudes {
                 row.push(format!("{:.9e}", a.fft));
                 row.push(format!("{:.9e}", a.half_peak_to_peak));
+            }
+            for k in 0..drive_names.len() {
+                // A point resumed from an older run may lack the drive torques: empty fields.
+                match p.drive_torques.get(k) {
+                    Some(a) => row.extend([
+                        format!("{:.9e}", a.fft),
+                        format!("{:.9e}", a.half_peak_to_peak),
+                    ]),
+                    None => row.extend([String::new(), String::new()]),
+                }
             }
             w.write_record(&row)?;
         }
@@ -241,7 +257,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 let pts = done
                     .iter()
                     .filter(|p| p.current_a == i)
-                    .map(|p| (p.frequency_hz, p.drive_torques[0].fft))
+                    .filter_map(|p| Some((p.frequency_hz, p.drive_torques.first()?.fft)))
                     .collect();
                 Series::line(format!("i = {i} A"), pts)
             })
