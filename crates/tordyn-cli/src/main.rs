@@ -42,6 +42,8 @@ enum Command {
     Sweep(commands::sweep::SweepArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
+    /// The paper's whole semi-active design study with an HTML report (index.html).
+    Study(commands::study::StudyArgs),
 }
 
 /// Damper-ring state for the undamped problem.
@@ -108,6 +110,7 @@ fn main() -> ExitCode {
         Command::Optimize(args) => commands::optimize::run(&args),
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Sweep(args) => commands::sweep::run(&args),
+        Command::Study(args) => commands::study::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

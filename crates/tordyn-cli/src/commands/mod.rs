@@ -7,9 +7,11 @@ pub mod frf;
 pub mod grid;
 pub mod modes;
 pub mod optimize;
+pub mod report;
 pub mod simulate;
 pub mod startup;
 pub mod structure;
+pub mod study;
 pub mod sweep;
 pub mod tune;
 

@@ -1,0 +1,189 @@
+//! The study's `index.html`: every figure inline (no network, no external file), a sentence
+//! or two on each, and the key numbers read back from the steps' JSON results.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use tordyn_core::Model;
+
+use super::study::{read_json, StudySettings};
+
+/// Elastic natural frequencies (rigid mode dropped), Hz, from a modes.json.
+fn frequencies(dir: &Path) -> anyhow::Result<Vec<f64>> {
+    let v = read_json(&dir.join("modes.json"))?;
+    Ok(v["modes"]
+        .as_array()
+        .map(|m| {
+            m.iter()
+                .filter_map(|x| x["frequency_hz"].as_f64())
+                .filter(|f| *f > 1e-6)
+                .collect()
+        })
+        .unwrap_or_default())
+}
+
+/// An SVG file for inlining: without its XML declaration, scaled to the page width.
+fn svg(path: &Path) -> anyhow::Result<String> {
+    let text = std::fs::read_to_string(path)?;
+    let body = match text.find("<svg") {
+        Some(k) => &text[k..],
+        None => &text,
+    };
+    Ok(body.replacen(
+        "<svg",
+        "<svg class=\"figure\" preserveAspectRatio=\"xMidYMin meet\"",
+        1,
+    ))
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Peak amplitude per (sensor, current) of the sweep.
+fn sweep_peaks(out: &Path) -> anyhow::Result<Vec<(String, f64, f64, f64)>> {
+    let v = read_json(&out.join("sweep/sweep.json"))?;
+    let mut peaks = Vec::new();
+    for c in v["curves"].as_array().into_iter().flatten() {
+        let (Some(sensor), Some(current)) = (c["sensor"].as_str(), c["current_a"].as_f64()) else {
+            continue;
+        };
+        let f: Vec<f64> = c["frequency_hz"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|x| x.as_f64())
+            .collect();
+        let a: Vec<f64> = c["amplitude_nm"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|x| x.as_f64())
+            .collect();
+        if let Some((k, peak)) = a.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1)) {
+            peaks.push((sensor.to_string(), current, *peak, f[k]));
+        }
+    }
+    Ok(peaks)
+}
+
+pub fn html(
+    model: &Model,
+    out: &Path,
+    settings: &StudySettings,
+    machines: bool,
+) -> anyhow::Result<String> {
+    let opt = read_json(&out.join("optimize/optimum.json"))?;
+    let mut h = String::new();
+    let title = format!("tordyn study: {}", escape(&model.name));
+    write!(h, "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{title}</title>\n<style>\
+body{{font-family:'DejaVu Sans',Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}}\
+h1{{font-size:1.6em}} h2{{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ccc}}\
+table{{border-collapse:collapse;margin:0.5em 0}} td,th{{border:1px solid #bbb;padding:0.25em 0.6em;text-align:right}}\
+th{{background:#f0f0f0}} td:first-child,th:first-child{{text-align:left}}\
+svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 1.5em}} .note{{color:#555;font-size:0.92em}}\
+</style></head><body>\n<h1>{title}</h1>\n<p>{}</p>\n", escape(&model.description))?;
+    // Key numbers.
+    h += "<h2>Key numbers</h2>\n<table><tr><th>natural frequency</th><th>FEM, rings free</th><th>hybrid, rings free</th><th>FEM, rings locked</th><th>hybrid, rings locked</th></tr>\n";
+    let sets: Vec<Vec<f64>> = ["fem-free", "hybrid-free", "fem-locked", "hybrid-locked"]
+        .iter()
+        .map(|s| frequencies(&out.join(format!("modes-{s}"))))
+        .collect::<anyhow::Result<_>>()?;
+    for k in 0..3 {
+        write!(h, "<tr><td>mode {}</td>", k + 1)?;
+        for s in &sets {
+            match s.get(k) {
+                Some(f) => write!(h, "<td>{f:.3} Hz</td>")?,
+                None => h += "<td>-</td>",
+            }
+        }
+        h += "</tr>\n";
+    }
+    h += "</table>\n";
+    let d0 = opt["optimal_damping_nms_per_rad"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    let i0 = opt["current_a"].as_f64().unwrap_or(f64::NAN);
+    write!(
+        h,
+        "<table><tr><th>open-loop optimum, eq. (5.1)</th><th>value</th></tr>\
+<tr><td>optimal damping d0 per damper</td><td>{d0:.3} N m s/rad</td></tr>\
+<tr><td>current i0 realizing it{}</td><td>{i0:.3} A</td></tr>\
+<tr><td>max FRF, passive (0 A) / optimum at {}</td><td>{:.3} / {:.3}</td></tr>\
+<tr><td>FRF reduction factor</td><td>{:.2}x</td></tr></table>\n",
+        if opt["current_extrapolated"].as_bool() == Some(true) {
+            " (beyond the table: extrapolated)"
+        } else {
+            ""
+        },
+        escape(opt["peak_sensor"].as_str().unwrap_or("-")),
+        opt["passive_max_frf"].as_f64().unwrap_or(f64::NAN),
+        opt["min_max_frf"].as_f64().unwrap_or(f64::NAN),
+        opt["reduction"].as_f64().unwrap_or(f64::NAN),
+    )?;
+    let peaks = sweep_peaks(out)?;
+    h += "<table><tr><th>resonance amplitude (nonlinear, with friction)</th>";
+    for c in &settings.currents_a {
+        write!(h, "<th>{c} A</th>")?;
+    }
+    h += "<th>reduction 0 A &rarr; best</th></tr>\n";
+    let mut names: Vec<&str> = peaks.iter().map(|p| p.0.as_str()).collect();
+    names.dedup();
+    for name in names {
+        let row: Vec<&(String, f64, f64, f64)> = peaks.iter().filter(|p| p.0 == name).collect();
+        write!(h, "<tr><td>{}</td>", escape(name))?;
+        for p in &row {
+            write!(h, "<td>{:.3} at {:.1} Hz</td>", p.2, p.3)?;
+        }
+        let passive = row.iter().find(|p| p.1 == 0.0).map(|p| p.2);
+        let best = row.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
+        match passive {
+            Some(p) => write!(h, "<td>{:.2}x</td></tr>\n", p / best)?,
+            None => h += "<td>-</td></tr>\n",
+        }
+    }
+    h += "</table>\n<p class=\"note\">Torques in N m (speed sensors in rad/s), amplitude at the load frequency by FFT over whole periods of the periodic steady state.</p>\n";
+    if machines {
+        let s = read_json(&out.join("startup/startup.json"))?;
+        write!(
+            h,
+            "<p>Operating point: {:.1} rpm (motor slip {:.4}); direct-on-line start-up reaches 95 % of it in {:.3} s with a peak motor torque of {:.1} N m.</p>\n",
+            s["operating_point"]["speed_rpm"].as_f64().unwrap_or(f64::NAN),
+            s["operating_point"]["drives"][0][2].as_f64().unwrap_or(f64::NAN),
+            s["time_to_95_percent_speed_s"].as_f64().unwrap_or(f64::NAN),
+            s["peak_motor_torque_nm"].as_f64().unwrap_or(f64::NAN),
+        )?;
+    }
+    let figures: Vec<(&str, &str, String)> = vec![
+        ("Mode shapes, rings free (hybrid model)", "Angle of every station in the lowest modes from the exact eigenfunctions of the continuous macro-elements. The damper rings are free, coupled to the shaft only through the fluid.", "modes-hybrid-free/modes.svg".into()),
+        ("Mode shapes, rings locked", "The same with the rings stuck to the shaft (the lock-up at high current): the added inertia lowers the first two frequencies.", "modes-hybrid-locked/modes.svg".into()),
+        ("FEM against the hybrid model", "Relative error of the finite-element frequencies against the exact ones as the mesh is refined; the slope shows the method's second order.", "compare/compare.svg".into()),
+        ("MR damper characteristics (paper Figs. 4-5)", "Friction torque and viscous coefficient against coil current, as identified for the LORD RD-2087-01; dashed parts are extrapolated beyond the table.", "damper/damper_characteristic.svg".into()),
+        ("Damper torque against slip speed", "Eq. (2.1) at several currents: the friction step M_F(i) plus the viscous slope d(i).", "damper/damper_torque.svg".into()),
+        ("Frequency response over frequency and damping (paper Fig. 7)", "Linear FRF at the sensor as a function of load frequency and damper coefficient: small d leaves the free-ring resonances, large d locks the rings; between lies the optimum.", "frf/frf_surface.svg".into()),
+        ("Root locus of the optimum", "Damped natural frequencies as the damper coefficient grows: the modes move from the free-ring to the locked-ring frequencies, with the most damping near d0.", "optimize/root_locus.svg".into()),
+        ("Time histories at resonance (paper Figs. 8-9)", "Dynamic torques under harmonic brake excitation at the passive resonance, for 0 A, 0.5 A and the optimum current, with exact stick-slip of the rings.", "simulate/simulate.svg".into()),
+        ("Amplitude characteristics (paper Figs. 10-11)", "Steady-state amplitude at the load frequency against load frequency for each current, with the motor and the brake machine in the loop: the 0-3 Hz electro-mechanical interaction, the resonance cut by the optimal current, and the lock-up at 1.5 A that moves the peaks down.", "sweep/sweep.svg".into()),
+    ];
+    let mut figures = figures;
+    if machines {
+        figures.push(("Direct-on-line start-up", "The motor switched on at standstill against the brake's mean torque: speed, electro-magnetic torque (eq. 4.1), stator current, and the torques in the train as the run-up passes the resonances.", "startup/startup.svg".into()));
+    }
+    for (name, text, file) in &figures {
+        let path = out.join(file);
+        if !path.exists() {
+            continue;
+        }
+        write!(
+            h,
+            "<h2>{}</h2>\n<p>{}</p>\n{}\n",
+            escape(name),
+            escape(text),
+            svg(&path)?
+        )?;
+    }
+    h += "<p class=\"note\">Every figure's data are in CSV and JSON beside it in the study directory. Generated by tordyn.</p>\n</body></html>\n";
+    Ok(h)
+}

@@ -1,0 +1,217 @@
+//! `tordyn study MODEL --out DIR`: the paper's whole method in one command. check -> modes
+//! (free and locked rings, hybrid and FEM) -> hybrid/FEM comparison -> damper characteristics
+//! -> FRF surface -> optimum current (eq. 5.1) -> time histories at resonance for 0 A, 0.5 A and
+//! the optimum -> amplitude characteristics with the motors -> a direct-on-line start-up ->
+//! a self-contained `index.html` (see `report`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Args, Parser};
+use serde::Deserialize;
+
+use super::load_model;
+use crate::InputError;
+
+#[derive(Args)]
+pub struct StudyArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Study settings (TOML: band_hz, frequency_step_hz, currents_a, sensors,
+    /// load_amplitude_nm); the defaults reproduce the paper.
+    #[arg(long, value_name = "FILE")]
+    pub study: Option<PathBuf>,
+    /// Output directory: one subdirectory per step and index.html.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// The study's settings; every key optional.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudySettings {
+    /// Frequency band of the FRF optimum and the amplitude characteristics, Hz.
+    pub band_hz: [f64; 2],
+    /// Load-frequency step of the amplitude characteristics, Hz.
+    pub frequency_step_hz: f64,
+    /// Currents of the amplitude characteristics, A.
+    pub currents_a: Vec<f64>,
+    /// Sensors the optimum minimizes (empty: the first torque sensor).
+    pub sensors: Vec<String>,
+    /// Harmonic load amplitude, N m (default: the model's load, 0.25 x nominal on the lab rig).
+    pub load_amplitude_nm: Option<f64>,
+}
+
+impl Default for StudySettings {
+    fn default() -> Self {
+        StudySettings {
+            band_hz: [0.5, 150.5],
+            frequency_step_hz: 1.0,
+            currents_a: vec![0.0, 0.5, 1.0, 1.5],
+            sensors: Vec::new(),
+            load_amplitude_nm: None,
+        }
+    }
+}
+
+/// Parse a command's arguments as the command line would.
+fn parse<A: Args>(argv: &[String]) -> anyhow::Result<A> {
+    #[derive(Parser)]
+    #[command(no_binary_name = true)]
+    struct Wrapper<T: Args> {
+        #[command(flatten)]
+        inner: T,
+    }
+    Ok(Wrapper::<A>::try_parse_from(argv)
+        .map_err(|e| anyhow::anyhow!("internal argument error: {e}"))?
+        .inner)
+}
+
+fn args(items: &[&str]) -> Vec<String> {
+    items.iter().map(|s| s.to_string()).collect()
+}
+
+fn step(title: &str, n: usize) {
+    println!("\n== [{n}/10] {title}");
+}
+
+pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let model = load_model(&a.model)?;
+    let settings: StudySettings = match &a.study {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| InputError(format!("cannot read {}: {e}", path.display())))?;
+            toml::from_str(&text).map_err(|e| InputError(format!("{}: {e}", path.display())))?
+        }
+        None => StudySettings::default(),
+    };
+    let [f0, f1] = settings.band_hz;
+    if !(f0 > 0.0 && f1 > f0 && settings.frequency_step_hz > 0.0 && !settings.currents_a.is_empty())
+    {
+        return Err(InputError(
+            "study: need 0 < band_hz[0] < band_hz[1], frequency_step_hz > 0 and at least one current".into(),
+        )
+        .into());
+    }
+    let m = a.model.display().to_string();
+    let out = |sub: &str| a.out.join(sub).display().to_string();
+    let sensors = settings.sensors.join(",");
+    let with_sensors = |mut v: Vec<String>| {
+        if !sensors.is_empty() {
+            v.extend(args(&["--sensor", &sensors]));
+        }
+        v
+    };
+    step("check", 1);
+    super::check::run(&a.model)?;
+    step("modes: FEM and hybrid, free and locked rings", 2);
+    for (structure, rings) in [
+        ("fem", "free"),
+        ("fem", "locked"),
+        ("hybrid", "free"),
+        ("hybrid", "locked"),
+    ] {
+        let dir = out(&format!("modes-{structure}-{rings}"));
+        super::modes::run(&parse(&args(&[
+            &m, "--model", structure, "--rings", rings, "--count", "6", "--out", &dir,
+        ]))?)?;
+    }
+    step("hybrid against FEM", 3);
+    super::compare::run(&parse(&args(&[&m, "--out", &out("compare")]))?)?;
+    step("damper characteristics (Figs. 4-5)", 4);
+    super::damper::run(&parse(&args(&[&m, "--out", &out("damper")]))?)?;
+    step("FRF surface (Fig. 7)", 5);
+    let band = format!("{f0}:{f1}");
+    super::frf::run(&parse(&with_sensors(args(&[
+        &m,
+        "--f",
+        &format!("{f0}:{f1}:0.1"),
+        "--out",
+        &out("frf"),
+    ])))?)?;
+    step("optimum damping and current, eq. (5.1)", 6);
+    super::optimize::run(&parse(&with_sensors(args(&[
+        &m,
+        "--band",
+        &band,
+        "--out",
+        &out("optimize"),
+    ])))?)?;
+    let optimum: serde_json::Value = read_json(&a.out.join("optimize/optimum.json"))?;
+    let i0 = optimum["current_a"].as_f64();
+    let f_res = optimum["passive_peak_frequency_hz"].as_f64().unwrap_or(f0);
+    step("time histories at resonance (Figs. 8-9)", 7);
+    let mut currents = vec![0.0, 0.5];
+    currents.extend(i0);
+    let currents = currents
+        .iter()
+        .map(|c| format!("{c:.4}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let mut sim = args(&[
+        &m,
+        "--current",
+        &currents,
+        "--load-frequency",
+        &format!("{f_res:.2}"),
+        "--duration",
+        "0.5",
+        "--out",
+        &out("simulate"),
+    ]);
+    if let Some(amp) = settings.load_amplitude_nm {
+        sim.extend(args(&["--amplitude", &amp.to_string()]));
+    }
+    super::simulate::run(&parse(&sim)?)?;
+    step("amplitude characteristics with the motors (Figs. 10-11)", 8);
+    let list = settings
+        .currents_a
+        .iter()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    let mut sweep = args(&[
+        &m,
+        "--currents",
+        &list,
+        "--f",
+        &format!("{f0}:{f1}:{}", settings.frequency_step_hz),
+        "--out",
+        &out("sweep"),
+    ]);
+    if let Some(amp) = settings.load_amplitude_nm {
+        sweep.extend(args(&["--amplitude", &amp.to_string()]));
+    }
+    super::sweep::run(&parse(&sweep)?)?;
+    let machines = tordyn_core::motor::has_machines(&model);
+    if machines {
+        step("direct-on-line start-up", 9);
+        super::simulate::run(&parse(&args(&[
+            &m,
+            "--start-up",
+            "--out",
+            &out("startup"),
+        ]))?)?;
+    }
+    step("report", 10);
+    let html = super::report::html(&model, &a.out, &settings, machines)?;
+    crate::output::write_all(
+        &a.out,
+        &[crate::output::OutputFile::new("index.html", html)],
+    )?;
+    println!(
+        "\nstudy of {} finished in {:.1} s: open {}",
+        model.name,
+        started.elapsed().as_secs_f64(),
+        a.out.join("index.html").display()
+    );
+    Ok(())
+}
+
+/// Read a JSON result of an earlier step.
+pub fn read_json(path: &Path) -> anyhow::Result<serde_json::Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
