@@ -575,3 +575,76 @@ fn machines_requested_without_a_motor_is_an_input_error() {
     assert!(err.contains("asynchronous"), "{err}");
     assert!(!dir.join("out").exists());
 }
+
+#[test]
+fn study_writes_a_self_contained_report_with_every_figure() {
+    let dir = scratch("study");
+    // A short study: the paper's steps on a coarse grid around the first resonance.
+    let settings = dir.join("study.toml");
+    std::fs::write(
+        &settings,
+        "band_hz = [40.0, 60.0]\nfrequency_step_hz = 5.0\ncurrents_a = [0.0, 1.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("report");
+    let run = tordyn(&[
+        "study",
+        &lab_rig(),
+        "--study",
+        settings.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    // Self-contained: figures inline, nothing fetched (the SVG namespace URI is not a fetch).
+    for fetch in ["src=", "href=\"http", "url(http", "@import"] {
+        assert!(!html.contains(fetch), "{fetch}");
+    }
+    assert!(
+        html.matches("<svg class=\"figure\"").count() >= 10,
+        "figures missing"
+    );
+    for needle in [
+        "Key numbers",
+        "optimal damping d0",
+        "Amplitude characteristics",
+        "Operating point",
+    ] {
+        assert!(html.contains(needle), "{needle}");
+    }
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("index.html"), "{stdout}");
+    // A bad study file is an input error, with nothing written.
+    std::fs::write(&settings, "band_hz = [60.0, 40.0]\n").unwrap();
+    let bad = dir.join("bad");
+    let run = tordyn(&[
+        "study",
+        &lab_rig(),
+        "--study",
+        settings.to_str().unwrap(),
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(!bad.exists());
+    std::fs::write(&settings, "band = [40.0, 60.0]\n").unwrap();
+    let run = tordyn(&[
+        "study",
+        &lab_rig(),
+        "--study",
+        settings.to_str().unwrap(),
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&run.stderr).contains("line 1"),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}

@@ -129,8 +129,12 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 1.5em}} .note{{c
         write!(h, "<th>{c} A</th>")?;
     }
     h += "<th>reduction 0 A &rarr; best</th></tr>\n";
-    let mut names: Vec<&str> = peaks.iter().map(|p| p.0.as_str()).collect();
-    names.dedup();
+    let mut names: Vec<&str> = Vec::new();
+    for p in &peaks {
+        if !names.contains(&p.0.as_str()) {
+            names.push(p.0.as_str());
+        }
+    }
     for name in names {
         let row: Vec<&(String, f64, f64, f64)> = peaks.iter().filter(|p| p.0 == name).collect();
         write!(h, "<tr><td>{}</td>", escape(name))?;

@@ -117,11 +117,17 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
         "peak_stator_current_a": motor.stator_current_a.iter().fold(0.0f64, |m, v| m.max(*v)),
         "sensors": peaks, "stick_slip_events": h.events.len(), "energy": h.energy,
     }))?;
+    // At most ~4000 points per curve in the figure (the CSV keeps every recorded sample).
+    let stride = (h.time_s.len() / 4000).max(1);
     let line = |label: &str, y: &[f64]| {
-        Series::line(
-            label,
-            h.time_s.iter().copied().zip(y.iter().copied()).collect(),
-        )
+        let points = h
+            .time_s
+            .iter()
+            .zip(y)
+            .step_by(stride)
+            .map(|(t, v)| (*t, *v))
+            .collect();
+        Series::line(label, points)
     };
     let mut panels = vec![
         (

@@ -46,7 +46,7 @@ impl Default for StudySettings {
     fn default() -> Self {
         StudySettings {
             band_hz: [0.5, 150.5],
-            frequency_step_hz: 1.0,
+            frequency_step_hz: 0.5,
             currents_a: vec![0.0, 0.5, 1.0, 1.5],
             sensors: Vec::new(),
             load_amplitude_nm: None,
@@ -126,7 +126,8 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
     super::frf::run(&parse(&with_sensors(args(&[
         &m,
         "--f",
-        &format!("{f0}:{f1}:0.1"),
+        // 0.5 Hz columns keep the inline heat map light; the optimum refines its peaks itself.
+        &format!("{f0}:{f1}:0.5"),
         "--out",
         &out("frf"),
     ])))?)?;
