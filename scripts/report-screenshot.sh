@@ -21,10 +21,10 @@ if [ ! -f "$study/index.html" ]; then
 fi
 rm -f "$png"
 "$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars \
-    --window-size=1200,7000 --screenshot="$(realpath -m "$png")" \
+    --window-size=1200,16000 --screenshot="$(realpath -m "$png")" \
     "file://$(realpath "$study/index.html")" 2>/dev/null
 size=$(stat -c %s "$png" 2>/dev/null || echo 0)
-# A blank 1200x7000 page compresses to a few kB; the report with its figures is far larger.
+# A blank 1200x16000 page compresses to a few kB; the report with its figures is far larger.
 if [ "$size" -lt 200000 ]; then
     echo "screenshot $png missing or blank ($size bytes)" >&2
     exit 1

@@ -151,6 +151,43 @@ fn direct_on_line_start_reaches_synchronous_speed_at_no_load() {
     );
 }
 
+#[test]
+fn a_vf_ramp_start_draws_less_current_and_reaches_the_same_speed() {
+    let dol = two_inertia_with_motor();
+    let ramp = dol.replace(
+        "kind = \"grid\"",
+        "kind = \"vf-ramp\"\nramp_time_s = 1.0\nboost_voltage_v = 15.0",
+    );
+    let run = |text: &str| {
+        let model = parse_model(text, "two-inertia.toml").unwrap();
+        let structure = FemStructure::new(&model, &model.mesh);
+        let (drives, excitations) = model_drives(&model, &[]);
+        let options = SimOptions {
+            steady: None,
+            dt_s: 1e-4,
+            duration_s: 2.0,
+            record_every: 10,
+            start: Start::Rest,
+            friction_nm: vec![],
+            viscous_nms_per_rad: vec![],
+            coupling: Coupling::Monolithic,
+        };
+        simulate(&model, &structure, &excitations, &drives, &options).unwrap()
+    };
+    let (a, b) = (run(&dol), run(&ramp));
+    let peak = |h: &tordyn_core::integration::TimeHistory| {
+        h.drives[0]
+            .stator_current_a
+            .iter()
+            .fold(0.0f64, |m, i| m.max(*i))
+    };
+    let sync = std::f64::consts::PI * 50.0;
+    let end = |h: &tordyn_core::integration::TimeHistory| *h.drives[0].speed_rad_s.last().unwrap();
+    assert!((end(&a) - sync).abs() < 1e-6 * sync && (end(&b) - sync).abs() < 1e-4 * sync);
+    // The inverter keeps the slip small all the way up: a fraction of the starting current.
+    assert!(peak(&b) < 0.5 * peak(&a), "{} vs {}", peak(&b), peak(&a));
+}
+
 fn brake_excitations(model: &tordyn_core::Model, amplitude: f64, f: f64) -> Vec<TimeFunction> {
     model
         .loads

@@ -364,3 +364,120 @@ fn a_station_without_inertia_is_rejected() {
     assert!(e.message.contains("station `c` has no inertia"), "{e}");
     assert_eq!(e.line, 10, "{e}");
 }
+
+const MOTOR: &str = r#"
+[[motor]]
+name = "m"
+station = "a"
+kind = "asynchronous"
+nominal_torque_nm = 10.0
+[motor.machine]
+stator_resistance_ohm = 4.85
+rotor_resistance_ohm = 3.805
+stator_leakage_inductance_h = 0.016
+rotor_leakage_inductance_h = 0.016
+magnetizing_inductance_h = 0.258
+pole_pairs = 2
+[motor.supply]
+kind = "grid"
+phase_voltage_v = 220.0
+frequency_hz = 50.0
+
+[[load]]
+name = "brake"
+station = "c"
+kind = "harmonic"
+torque_nm = -10.0
+amplitude_of_nominal = 0.25
+frequency_hz = 54.4
+"#;
+
+/// Like `expect`, on `VALID` with the motor and load appended.
+fn expect_machine(from: &str, to: &str, kind: Kind, at: &str) -> ModelError {
+    assert_eq!(
+        MOTOR.matches(from).count(),
+        1,
+        "edit target `{from}` must be unique"
+    );
+    let text = format!("{VALID}{}", MOTOR.replacen(from, to, 1));
+    let err = parse_model(&text, "rig.toml").expect_err("the edited model must be rejected");
+    assert_eq!(err.kind, kind, "{err}");
+    let offset = text
+        .rfind(at)
+        .unwrap_or_else(|| panic!("`{at}` not in edited text"));
+    let line = text[..offset].matches('\n').count() + 1;
+    let column = offset - text[..offset].rfind('\n').map_or(0, |i| i + 1) + 1;
+    assert_eq!((err.line, err.column), (line, column), "{err}");
+    err
+}
+
+#[test]
+fn asynchronous_motor_and_relative_amplitude_parse() {
+    let m = parse_model(&format!("{VALID}{MOTOR}"), "rig.toml").unwrap();
+    match &m.loads[0].kind {
+        tordyn_core::model::LoadKind::Harmonic { amplitude_nm, .. } => {
+            assert!((amplitude_nm - 2.5).abs() < 1e-12)
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(tordyn_core::motor::has_machines(&m));
+}
+
+#[test]
+fn machine_errors_point_at_the_value() {
+    let e = expect_machine(
+        "pole_pairs = 2",
+        "pole_pairs = 0",
+        Kind::OutOfRange,
+        "0\n[motor.supply]",
+    );
+    assert!(
+        e.allowed.as_deref().unwrap_or("").contains("pole pairs"),
+        "{e}"
+    );
+    let e = expect_machine(
+        "kind = \"grid\"",
+        "kind = \"dc\"",
+        Kind::OutOfRange,
+        "\"dc\"",
+    );
+    assert!(
+        e.allowed.as_deref().unwrap_or("").contains("vf-ramp"),
+        "{e}"
+    );
+    expect_machine(
+        "rotor_resistance_ohm = 3.805",
+        "rotor_resistance_ohm = -1.0",
+        Kind::OutOfRange,
+        "-1.0",
+    );
+    let e = expect_machine(
+        "kind = \"asynchronous\"",
+        "kind = \"diesel\"",
+        Kind::OutOfRange,
+        "\"diesel\"",
+    );
+    assert!(
+        e.allowed.as_deref().unwrap_or("").contains("asynchronous"),
+        "{e}"
+    );
+    let e = expect_machine(
+        "magnetizing_inductance_h = 0.258\n",
+        "",
+        Kind::Missing,
+        "[motor.machine]",
+    );
+    assert!(e.message.contains("magnetizing_inductance_h"), "{e}");
+}
+
+#[test]
+fn relative_amplitude_needs_a_nominal_torque_and_excludes_an_absolute_one() {
+    let e = expect_machine("nominal_torque_nm = 10.0\n", "", Kind::Missing, "0.25");
+    assert!(e.message.contains("nominal_torque_nm"), "{e}");
+    expect_machine(
+        "amplitude_of_nominal = 0.25",
+        "amplitude_nm = 2.5\namplitude_of_nominal = 0.25",
+        Kind::Duplicate,
+        "2.5\namplitude_of",
+    );
+}

@@ -213,9 +213,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             (
                 Axes::new(
                     format!(
-                        "{}: dynamic torque at {name}, load {amplitude} N m at {f} Hz ({})",
+                        "{}: {} at {name}, load {amplitude} N m at {f} Hz ({}, {} drive)",
                         model.name,
-                        args.structure.as_str()
+                        match drive {
+                            DriveKind::Ideal => "dynamic torque",
+                            DriveKind::Machines => "torque (mean load included)",
+                        },
+                        args.structure.as_str(),
+                        drive.as_str()
                     ),
                     "Time [s]",
                     format!("Torque at {name} [N m]"),
