@@ -36,6 +36,13 @@ fn svg(path: &Path) -> anyhow::Result<String> {
     ))
 }
 
+/// A JSON number with `digits` decimals, or "-" when absent (never "NaN" in the report).
+fn number(v: &serde_json::Value, digits: usize) -> String {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .map_or("-".to_string(), |x| format!("{x:.digits$}"))
+}
+
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -102,26 +109,27 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 1.5em}} .note{{c
         h += "</tr>\n";
     }
     h += "</table>\n";
-    let d0 = opt["optimal_damping_nms_per_rad"]
-        .as_f64()
-        .unwrap_or(f64::NAN);
-    let i0 = opt["current_a"].as_f64().unwrap_or(f64::NAN);
-    write!(
+    writeln!(
         h,
         "<table><tr><th>open-loop optimum, eq. (5.1)</th><th>value</th></tr>\
-<tr><td>optimal damping d0 per damper</td><td>{d0:.3} N m s/rad</td></tr>\
-<tr><td>current i0 realizing it{}</td><td>{i0:.3} A</td></tr>\
-<tr><td>max FRF, passive (0 A) / optimum at {}</td><td>{:.3} / {:.3}</td></tr>\
-<tr><td>FRF reduction factor</td><td>{:.2}x</td></tr></table>\n",
-        if opt["current_extrapolated"].as_bool() == Some(true) {
-            " (beyond the table: extrapolated)"
-        } else {
-            ""
+<tr><td>optimal damping d0 per damper</td><td>{} N m s/rad</td></tr>\
+<tr><td>current i0 realizing it{}</td><td>{} A</td></tr>\
+<tr><td>max FRF, passive (0 A) / optimum at {}</td><td>{} / {}</td></tr>\
+<tr><td>FRF reduction factor</td><td>{}x</td></tr></table>",
+        number(&opt["optimal_damping_nms_per_rad"], 3),
+        match (
+            opt["current_extrapolated"].as_bool(),
+            opt["reason"].as_str()
+        ) {
+            (_, Some(reason)) => format!(" (none: {})", escape(reason)),
+            (Some(true), _) => " (beyond the table: extrapolated)".to_string(),
+            _ => String::new(),
         },
+        number(&opt["current_a"], 3),
         escape(opt["peak_sensor"].as_str().unwrap_or("-")),
-        opt["passive_max_frf"].as_f64().unwrap_or(f64::NAN),
-        opt["min_max_frf"].as_f64().unwrap_or(f64::NAN),
-        opt["reduction"].as_f64().unwrap_or(f64::NAN),
+        number(&opt["passive_max_frf"], 3),
+        number(&opt["min_max_frf"], 3),
+        number(&opt["reduction"], 2),
     )?;
     let peaks = sweep_peaks(out)?;
     h += "<table><tr><th>resonance amplitude (nonlinear, with friction)</th>";
@@ -144,20 +152,20 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 1.5em}} .note{{c
         let passive = row.iter().find(|p| p.1 == 0.0).map(|p| p.2);
         let best = row.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
         match passive {
-            Some(p) => write!(h, "<td>{:.2}x</td></tr>\n", p / best)?,
+            Some(p) => writeln!(h, "<td>{:.2}x</td></tr>", p / best)?,
             None => h += "<td>-</td></tr>\n",
         }
     }
     h += "</table>\n<p class=\"note\">Torques in N m (speed sensors in rad/s), amplitude at the load frequency by FFT over whole periods of the periodic steady state.</p>\n";
     if machines {
         let s = read_json(&out.join("startup/startup.json"))?;
-        write!(
+        writeln!(
             h,
-            "<p>Operating point: {:.1} rpm (motor slip {:.4}); direct-on-line start-up reaches 95 % of it in {:.3} s with a peak motor torque of {:.1} N m.</p>\n",
-            s["operating_point"]["speed_rpm"].as_f64().unwrap_or(f64::NAN),
-            s["operating_point"]["drives"][0][2].as_f64().unwrap_or(f64::NAN),
-            s["time_to_95_percent_speed_s"].as_f64().unwrap_or(f64::NAN),
-            s["peak_motor_torque_nm"].as_f64().unwrap_or(f64::NAN),
+            "<p>Operating point: {} rpm (motor slip {}); direct-on-line start-up reaches 95 % of it in {} s with a peak motor torque of {} N m.</p>",
+            number(&s["operating_point"]["speed_rpm"], 1),
+            number(&s["operating_point"]["drives"][0][2], 4),
+            number(&s["time_to_95_percent_speed_s"], 3),
+            number(&s["peak_motor_torque_nm"], 1),
         )?;
     }
     let figures: Vec<(&str, &str, String)> = vec![
