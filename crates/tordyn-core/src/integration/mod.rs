@@ -18,6 +18,7 @@
 //! (monolithic), optionally by the paper's step-by-step extrapolation ([`Coupling`]).
 
 mod coupling;
+mod events;
 pub mod fem;
 pub mod modal;
 mod start;

@@ -2,6 +2,7 @@
 
 use std::sync::{Arc, Mutex};
 
+use super::events::{locate, periodic};
 use super::structure::{Factored, LinearStructure};
 use super::types::*;
 use crate::model::{Model, SensorKind};
@@ -50,8 +51,8 @@ pub(super) struct Problem<'a> {
 }
 
 /// Result of one trapezoidal (sub-)step.
-struct Step {
-    next: State,
+pub(super) struct Step {
+    pub(super) next: State,
     work: f64,
     vbar: Vec<f64>,
     h: f64,
@@ -130,7 +131,7 @@ impl<'a> Problem<'a> {
         f
     }
 
-    fn step(&self, x: &State, h: f64) -> Option<Step> {
+    pub(super) fn step(&self, x: &State, h: f64) -> Option<Step> {
         let s = self.s;
         let n = s.dofs();
         let f0 = self.forces(x.t, &x.v, &x.e);
@@ -226,7 +227,7 @@ impl<'a> Problem<'a> {
     }
 
     /// Torque on the shaft needed to keep each stuck ring with its station, at the state.
-    fn holding_torques(&self, x: &State) -> Option<Vec<f64>> {
+    pub(super) fn holding_torques(&self, x: &State) -> Option<Vec<f64>> {
         let s = self.s;
         let n = s.dofs();
         let f = self.forces(x.t, &x.v, &x.e);
@@ -264,7 +265,7 @@ impl<'a> Problem<'a> {
     }
 
     /// Event function of ring k at a state: crosses zero where the ring changes mode.
-    fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
+    pub(super) fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
         match x.rings[k] {
             Ring::Slipping(sign) => sign * (self.s.at_damper(k, &x.v) - x.w[k]),
             Ring::Stuck => self.mf[k] - hold.as_ref().map_or(0.0, |h| h[k].abs()),
@@ -548,82 +549,4 @@ pub fn simulate(
         .max(f64::MIN_POSITIVE);
     e.relative_residual = e.residual_j.abs() / scale;
     Ok(history)
-}
-
-/// Whether the last `period` samples of every watched sensor repeat the `period` before them.
-fn periodic(history: &TimeHistory, watched: &[bool], period: usize, tolerance: f64) -> bool {
-    history
-        .sensors
-        .iter()
-        .zip(watched)
-        .filter(|(_, w)| **w)
-        .all(|((_, y), _)| {
-            if y.len() < 2 * period + 1 {
-                return false;
-            }
-            let n = y.len();
-            let last = &y[n - period..];
-            let before = &y[n - 2 * period..n - period];
-            let scale = last
-                .iter()
-                .fold(0.0f64, |a, v| a.max(v.abs()))
-                .max(f64::MIN_POSITIVE);
-            last.iter()
-                .zip(before)
-                .all(|(a, b)| (a - b).abs() <= tolerance * scale)
-        })
-}
-
-/// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero
-/// (Illinois regula falsi on the sub-step length).
-fn locate(p: &Problem, x: &State, h: f64, k: usize) -> Option<f64> {
-    let g = |theta: f64| -> Option<f64> {
-        let st = p.step(x, theta * h)?;
-        let hold = if st.next.rings[k] == Ring::Stuck {
-            p.holding_torques(&st.next)
-        } else {
-            None
-        };
-        Some(p.event_value(&st.next, k, &hold))
-    };
-    let (mut a, mut b) = (0.0, 1.0);
-    let hold0 = if x.rings[k] == Ring::Stuck {
-        p.holding_torques(x)
-    } else {
-        None
-    };
-    let mut ga = p.event_value(x, k, &hold0);
-    let mut gb = g(1.0)?;
-    if ga <= 0.0 {
-        return Some(1e-9);
-    }
-    let mut side = 0;
-    for _ in 0..60 {
-        let c = (a * gb - b * ga) / (gb - ga);
-        let c = if c.is_finite() && c > a && c < b {
-            c
-        } else {
-            0.5 * (a + b)
-        };
-        let gc = g(c)?;
-        if gc > 0.0 {
-            a = c;
-            ga = gc;
-            if side == -1 {
-                gb *= 0.5;
-            }
-            side = -1;
-        } else {
-            b = c;
-            gb = gc;
-            if side == 1 {
-                ga *= 0.5;
-            }
-            side = 1;
-        }
-        if b - a < 1e-12 {
-            break;
-        }
-    }
-    Some(b.max(1e-9))
 }
