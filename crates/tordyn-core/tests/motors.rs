@@ -301,3 +301,71 @@ fn extrapolated_coupling_converges_to_the_monolithic_one() {
         );
     }
 }
+
+#[test]
+fn the_motor_in_the_loop_acts_as_its_linearized_impedance() {
+    use num_complex::Complex64;
+    // Two inertias with the 5 hp motor, a harmonic load of 0.2 N m about -20 N m at the other.
+    let text = two_inertia_with_motor()
+        + "[[load]]\nname = \"brake\"\nstation = \"b\"\nkind = \"harmonic\"\ntorque_nm = -20.0\namplitude_nm = 0.2\nfrequency_hz = 1.0\n";
+    let model = parse_model(&text, "two-inertia.toml").unwrap();
+    let structure = FemStructure::new(&model, &model.mesh);
+    let (j1, j2, k, c) = (0.0131, 0.01, 2000.0, 1e-4 * 2000.0);
+    // Quasi-static limit: the linearized response equals the slope of the T-circuit curve.
+    let (drives, _) = model_drives(&model, &[TimeFunction::Constant { torque_nm: -20.0 }]);
+    let loads = [TimeFunction::Constant { torque_nm: -20.0 }];
+    let (_, exc) = model_drives(&model, &loads);
+    let op = operating_point_on(&structure, &drives, &exc).unwrap();
+    let w0 = op.speed_rad_s;
+    let slope = (drives[0].source.steady_torque_nm(w0 + 1e-4)
+        - drives[0].source.steady_torque_nm(w0 - 1e-4))
+        / 2e-4;
+    let z0 = drives[0].source.speed_response(w0, 1e-4).unwrap();
+    assert!(
+        (z0.re - slope).abs() < 1e-5 * slope.abs() && z0.im.abs() < 1e-3 * slope.abs(),
+        "{z0} vs {slope}"
+    );
+    for f in [2.0, 15.0, 60.0, 94.0] {
+        let w = 2.0 * std::f64::consts::PI * f;
+        let z = drives[0].source.speed_response(w0, f).unwrap();
+        // Linear FRF: [J1 s^2 + c s + k - Z s, -(c s + k); -(c s + k), J2 s^2 + c s + k] theta = [0; F].
+        let s = Complex64::new(0.0, w);
+        let a11 = j1 * s * s + c * s + k - z * s;
+        let a12 = -(c * s + k);
+        let a22 = j2 * s * s + c * s + k;
+        let det = a11 * a22 - a12 * a12;
+        let (t1, t2) = (-a12 * 0.2 / det, a11 * 0.2 / det);
+        let frf = ((c * s + k) * (t2 - t1)).norm();
+        // Time domain, friction-free, from the operating point.
+        let loads = [TimeFunction::Harmonic {
+            mean_nm: -20.0,
+            amplitude_nm: 0.2,
+            frequency_hz: f,
+            phase_rad: 0.0,
+        }];
+        let (drives, excitations) = model_drives(&model, &loads);
+        let per = 256;
+        let periods = (1.5 * f).ceil() as usize + 8;
+        let options = SimOptions {
+            steady: None,
+            dt_s: 1.0 / (f * per as f64),
+            duration_s: periods as f64 / f,
+            record_every: 1,
+            start: Start::Operating {
+                speed_rad_s: w0,
+                frequency_hz: Some(f),
+            },
+            friction_nm: vec![],
+            viscous_nms_per_rad: vec![],
+            coupling: Coupling::Monolithic,
+        };
+        let h = simulate(&model, &structure, &excitations, &drives, &options).unwrap();
+        let y = &h.sensors[0].1;
+        let take = 4 * per;
+        let amplitude = amplitude_at(&y[y.len() - 1 - take..y.len() - 1], 4);
+        assert!(
+            (amplitude - frf).abs() < 1e-3 * frf,
+            "{f} Hz: time domain {amplitude}, linearized FRF {frf}"
+        );
+    }
+}

@@ -229,6 +229,68 @@ impl TorqueSource {
     }
 }
 
+impl TorqueSource {
+    /// Small-signal torque response to a speed oscillation `dOmega e^{j w t}` about steady
+    /// operation at `omega0`: `dT / dOmega`, N m s/rad, complex, at `frequency_hz`. Its real
+    /// part is minus the electro-magnetic damping the machine adds at its station, its imaginary
+    /// part over `w` minus an electro-magnetic stiffness. From Park's equations linearized about
+    /// their steady state: `(j w - A0) dx = (dA/dOmega) x0 dOmega`, `dT = grad T(x0) . dx`.
+    pub fn speed_response(&self, omega0: f64, frequency_hz: f64) -> Option<num_complex::Complex64> {
+        use num_complex::Complex64;
+        match self {
+            TorqueSource::Constant { .. } | TorqueSource::FieldOriented { .. } => {
+                return Some(Complex64::new(0.0, 0.0))
+            }
+            TorqueSource::LinearInSpeed {
+                slope_nms_per_rad, ..
+            } => return Some(Complex64::new(-slope_nms_per_rad, 0.0)),
+            TorqueSource::Induction { .. } => {}
+        }
+        // Steady operation: after any ramp, where the supply frame sees constant states.
+        let t = match self {
+            TorqueSource::Induction {
+                supply: Supply::VfRamp { ramp_s, .. },
+                ..
+            } => 2.0 * ramp_s,
+            _ => 0.0,
+        };
+        let x0 = self.steady_states(omega0, t);
+        let (a0, _) = self.affine(t, omega0);
+        // A is affine in Omega: a unit difference gives dA/dOmega exactly.
+        let (a1, _) = self.affine(t, omega0 + 1.0);
+        let g: Vec<f64> = (0..4)
+            .map(|r| (0..4).map(|c| (a1[r][c] - a0[r][c]) * x0[c]).sum())
+            .collect();
+        // (j w - A0)(xr + j xi) = g as a real 8 x 8 system.
+        let w = 2.0 * std::f64::consts::PI * frequency_hz;
+        let mut m = vec![vec![0.0; 8]; 8];
+        for r in 0..4 {
+            for c in 0..4 {
+                m[r][c] = -a0[r][c];
+                m[r + 4][c + 4] = -a0[r][c];
+            }
+            m[r][r + 4] = -w;
+            m[r + 4][r] = w;
+        }
+        let mut rhs = g.clone();
+        rhs.extend([0.0; 4]);
+        let dx = solve_dense(m, rhs, 0.0)?;
+        // The torque is quadratic in the states: central differences give its gradient exactly.
+        let grad: Vec<f64> = (0..4)
+            .map(|k| {
+                let (mut up, mut down) = (x0.clone(), x0.clone());
+                let e = 1e-3 * (1.0 + x0[k].abs());
+                up[k] += e;
+                down[k] -= e;
+                (self.torque_nm(&up, omega0) - self.torque_nm(&down, omega0)) / (2.0 * e)
+            })
+            .collect();
+        let re: f64 = (0..4).map(|k| grad[k] * dx[k]).sum();
+        let im: f64 = (0..4).map(|k| grad[k] * dx[k + 4]).sum();
+        Some(Complex64::new(re, im))
+    }
+}
+
 impl TorqueControl {
     /// Commanded `(i_d*, i_q*)`, A, at `t_s`.
     fn commanded_currents(&self, machine: &InductionMachine, t_s: f64) -> (f64, f64) {
