@@ -6,7 +6,7 @@ mod common;
 
 use common::lab_rig;
 use tordyn_core::integration::fem::FemStructure;
-use tordyn_core::integration::{simulate, Coupling, Excitation, SimOptions, Start};
+use tordyn_core::integration::{simulate, Coupling, Excitation, SimOptions, Start, TimeHistory};
 use tordyn_core::motor::{
     model_drives, operating_point_on, Drive, InductionMachine, Supply, TorqueSource,
 };
@@ -118,22 +118,27 @@ fn two_inertia_with_motor() -> String {
         .to_string()
 }
 
-#[test]
-fn direct_on_line_start_reaches_synchronous_speed_at_no_load() {
-    let model = parse_model(&two_inertia_with_motor(), "two-inertia.toml").unwrap();
+/// Start the no-load two-inertia model of `text` from rest and run it for `duration_s`.
+fn start_from_rest(text: &str, duration_s: f64) -> TimeHistory {
+    let model = parse_model(text, "two-inertia.toml").unwrap();
     let structure = FemStructure::new(&model, &model.mesh);
     let (drives, excitations) = model_drives(&model, &[]);
     let options = SimOptions {
         steady: None,
         dt_s: 1e-4,
-        duration_s: 1.5,
+        duration_s,
         record_every: 10,
         start: Start::Rest,
         friction_nm: vec![],
         viscous_nms_per_rad: vec![],
         coupling: Coupling::Monolithic,
     };
-    let h = simulate(&model, &structure, &excitations, &drives, &options).unwrap();
+    simulate(&model, &structure, &excitations, &drives, &options).unwrap()
+}
+
+#[test]
+fn direct_on_line_start_reaches_synchronous_speed_at_no_load() {
+    let h = start_from_rest(&two_inertia_with_motor(), 1.5);
     let speed = h.drives[0].speed_rad_s.last().copied().unwrap();
     let sync = 2.0 * std::f64::consts::PI * 50.0 / 2.0;
     assert!(
@@ -158,31 +163,15 @@ fn a_vf_ramp_start_draws_less_current_and_reaches_the_same_speed() {
         "kind = \"grid\"",
         "kind = \"vf-ramp\"\nramp_time_s = 1.0\nboost_voltage_v = 15.0",
     );
-    let run = |text: &str| {
-        let model = parse_model(text, "two-inertia.toml").unwrap();
-        let structure = FemStructure::new(&model, &model.mesh);
-        let (drives, excitations) = model_drives(&model, &[]);
-        let options = SimOptions {
-            steady: None,
-            dt_s: 1e-4,
-            duration_s: 2.0,
-            record_every: 10,
-            start: Start::Rest,
-            friction_nm: vec![],
-            viscous_nms_per_rad: vec![],
-            coupling: Coupling::Monolithic,
-        };
-        simulate(&model, &structure, &excitations, &drives, &options).unwrap()
-    };
-    let (a, b) = (run(&dol), run(&ramp));
-    let peak = |h: &tordyn_core::integration::TimeHistory| {
+    let (a, b) = (start_from_rest(&dol, 2.0), start_from_rest(&ramp, 2.0));
+    let peak = |h: &TimeHistory| {
         h.drives[0]
             .stator_current_a
             .iter()
             .fold(0.0f64, |m, i| m.max(*i))
     };
     let sync = std::f64::consts::PI * 50.0;
-    let end = |h: &tordyn_core::integration::TimeHistory| *h.drives[0].speed_rad_s.last().unwrap();
+    let end = |h: &TimeHistory| *h.drives[0].speed_rad_s.last().unwrap();
     assert!((end(&a) - sync).abs() < 1e-6 * sync && (end(&b) - sync).abs() < 1e-4 * sync);
     // The inverter keeps the slip small all the way up: a fraction of the starting current.
     assert!(peak(&b) < 0.5 * peak(&a), "{} vs {}", peak(&b), peak(&a));
