@@ -99,6 +99,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         DriveKind::Machines => {
             let loads = full_loads(&model, &args.model, Some((f, amplitude)))?;
             let (drives, excitation) = model_drives(&model, &loads);
+            let drives: Vec<_> = drives.into_iter().map(|d| d.settled()).collect();
             let op = operating_point_on(structure.as_ref(), &drives, &excitation)
                 .map_err(|e| InputError(format!("operating point: {e}")))?;
             let start = Start::Operating {

@@ -168,6 +168,7 @@ pub fn steady_point(
                 })
                 .collect();
             let (drives, mut excitations) = crate::motor::model_drives(model, &torques);
+            let drives: Vec<_> = drives.into_iter().map(|d| d.settled()).collect();
             if !placed {
                 excitations.push(Excitation {
                     station: settings.load.0,

@@ -66,6 +66,21 @@ pub struct Drive {
 
 type Affine = ([[f64; 4]; 4], [f64; 4]);
 
+impl Drive {
+    /// The drive in steady operation: a V/f ramp taken as finished (its final voltage and
+    /// frequency from t = 0), for runs that start at the operating point.
+    pub fn settled(mut self) -> Drive {
+        if let TorqueSource::Induction { supply, .. } = &mut self.source {
+            let (phase_voltage_v, frequency_hz) = supply.steady();
+            *supply = Supply::Grid {
+                phase_voltage_v,
+                frequency_hz,
+            };
+        }
+        self
+    }
+}
+
 impl TorqueSource {
     /// Number of electrical states.
     pub fn state_len(&self) -> usize {
