@@ -177,7 +177,11 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 1.5em}} .note{{c
         ("Frequency response over frequency and damping (paper Fig. 7)", "Linear FRF at the sensor as a function of load frequency and damper coefficient: small d leaves the free-ring resonances, large d locks the rings; between lies the optimum.", "frf/frf_surface.svg".into()),
         ("Root locus of the optimum", "Damped natural frequencies as the damper coefficient grows: the modes move from the free-ring to the locked-ring frequencies, with the most damping near d0.", "optimize/root_locus.svg".into()),
         ("Time histories at resonance (paper Figs. 8-9)", "Dynamic torques under harmonic brake excitation at the passive resonance, for 0 A, 0.5 A and the optimum current, with exact stick-slip of the rings.", "simulate/simulate.svg".into()),
-        ("Amplitude characteristics (paper Figs. 10-11)", "Steady-state amplitude at the load frequency against load frequency for each current, with the motor and the brake machine in the loop: the 0-3 Hz electro-mechanical interaction, the resonance cut by the optimal current, and the lock-up at 1.5 A that moves the peaks down.", "sweep/sweep.svg".into()),
+        ("Amplitude characteristics (paper Figs. 10-11)", if machines {
+            "Steady-state amplitude at the load frequency against load frequency for each current, with the motor and the brake machine in the loop: the 0-3 Hz electro-mechanical interaction, the resonance cut by the optimal current, and the lock-up at high current that moves the peaks down. The last panel is the motor's own torque at the load frequency."
+        } else {
+            "Steady-state amplitude at the load frequency against load frequency for each current, with an ideal drive (the model has no asynchronous motor): the resonance cut by the optimal current, and the lock-up at high current that moves the peaks down."
+        }, "sweep/sweep.svg".into()),
     ];
     let mut figures = figures;
     if machines {
