@@ -12,7 +12,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use tordyn_core::integration::steady::{
-    damper_parameters, steady_point, SteadyPoint, SteadySettings,
+    damper_parameters, steady_operating_point, steady_point, SteadyPoint, SteadySettings,
 };
 
 use super::grid::Range;
@@ -77,6 +77,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     };
     let drive_name = args.drive.resolve(&model)?.as_str();
     let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
+    let operating = steady_operating_point(&model, structure.as_ref(), &settings)
+        .map_err(|e| InputError(format!("operating point: {e}")))?;
+    if let (Some(op), false) = (&operating, args.json) {
+        println!(
+            "operating point: {:.1} rpm; every point starts there",
+            op.speed_rpm
+        );
+    }
     let key = serde_json::json!({ "model": std::fs::read_to_string(&args.model)?, "structural_model": args.structure.as_str(), "amplitude_nm": amplitude, "friction": settings.friction, "drive": settings.drive }).to_string();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -180,7 +188,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     }
     let not_periodic = done.iter().filter(|p| !p.periodic).count();
     let json = serde_json::to_string_pretty(&serde_json::json!({
-        "model": model.name, "structural_model": args.structure.as_str(), "drive": drive_name, "coupling": args.drive.coupling(), "load_station": model.stations[station].name,
+        "model": model.name, "structural_model": args.structure.as_str(), "drive": drive_name, "coupling": args.drive.coupling(), "operating_point": operating, "load_station": model.stations[station].name,
         "load_amplitude_nm": amplitude, "friction": settings.friction, "points": done.len(), "not_periodic": not_periodic, "curves": curves,
     }))?;
     let csv = output::csv_string(|w| {

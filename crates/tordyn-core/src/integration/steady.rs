@@ -125,6 +125,56 @@ pub fn steps_per_period(frequency_hz: f64, s: &SteadySettings) -> usize {
     need.max(s.min_steps_per_period).next_power_of_two()
 }
 
+/// The model's machines and loads for a steady run: the load at the excitation station carries
+/// the harmonic `harmonic(mean)` about its mean, the other loads keep their means; V/f ramps
+/// count as finished.
+fn machines_in_loop(
+    model: &Model,
+    settings: &SteadySettings,
+    harmonic: impl Fn(f64) -> TimeFunction,
+) -> (Vec<Excitation>, Vec<crate::motor::Drive>) {
+    let mut placed = false;
+    let torques: Vec<TimeFunction> = model
+        .loads
+        .iter()
+        .map(|l| {
+            let mean = l.kind.time_function().map_or(0.0, |f| f.mean_nm());
+            if !placed && l.station == settings.load.0 {
+                placed = true;
+                harmonic(mean)
+            } else {
+                TimeFunction::Constant { torque_nm: mean }
+            }
+        })
+        .collect();
+    let (drives, mut excitations) = crate::motor::model_drives(model, &torques);
+    if !placed {
+        excitations.push(Excitation {
+            station: settings.load.0,
+            torque: harmonic(0.0),
+        });
+    }
+    (
+        excitations,
+        drives.into_iter().map(|d| d.settled()).collect(),
+    )
+}
+
+/// The operating point the steady runs of `settings` start from (None with an ideal drive):
+/// lets a caller refuse an overloaded train before any run.
+pub fn steady_operating_point(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    settings: &SteadySettings,
+) -> Result<Option<crate::motor::OperatingPoint>, crate::motor::OperatingError> {
+    if settings.drive == SteadyDrive::Ideal {
+        return Ok(None);
+    }
+    let mean = |m: f64| TimeFunction::Constant { torque_nm: m };
+    let (excitations, drives) = machines_in_loop(model, settings, mean);
+    crate::motor::operating_point_on(structure, &drives, &excitations).map(Some)
+}
+
 /// The periodic steady state at one load frequency and current.
 pub fn steady_point(
     model: &Model,
@@ -151,30 +201,7 @@ pub fn steady_point(
             Start::Harmonic { frequency_hz },
         ),
         SteadyDrive::Machines(_) => {
-            // The load at the excitation station carries the harmonic about its mean; the
-            // other loads keep their means.
-            let mut placed = false;
-            let torques: Vec<TimeFunction> = model
-                .loads
-                .iter()
-                .map(|l| {
-                    let mean = l.kind.time_function().map_or(0.0, |f| f.mean_nm());
-                    if !placed && l.station == settings.load.0 {
-                        placed = true;
-                        harmonic(mean)
-                    } else {
-                        TimeFunction::Constant { torque_nm: mean }
-                    }
-                })
-                .collect();
-            let (drives, mut excitations) = crate::motor::model_drives(model, &torques);
-            let drives: Vec<_> = drives.into_iter().map(|d| d.settled()).collect();
-            if !placed {
-                excitations.push(Excitation {
-                    station: settings.load.0,
-                    torque: harmonic(0.0),
-                });
-            }
+            let (excitations, drives) = machines_in_loop(model, settings, harmonic);
             let op = crate::motor::operating_point_on(structure, &drives, &excitations)?;
             let start = Start::Operating {
                 speed_rad_s: op.speed_rad_s,

@@ -111,7 +111,7 @@ pub enum OperatingError {
     Undetermined,
     #[error(
         "the motors cannot carry the load: the net torque stays negative down to standstill \
-         (mean load {load_nm:.3} N m, largest motor torque {largest_nm:.3} N m)"
+         (the load needs {load_nm:.3} N m, the motors give at most {largest_nm:.3} N m)"
     )]
     Overloaded { load_nm: f64, largest_nm: f64 },
 }
@@ -150,11 +150,19 @@ pub fn operating_point(
         .fold(0.0f64, f64::max);
     let n = 2000;
     let mut hi = top;
+    // Torque of the speed-dependent drives (the motors) and of everything else (the load).
+    let motors = |w: f64| {
+        drives
+            .iter()
+            .filter(|d| d.source.speed_dependent())
+            .map(|d| d.source.steady_torque_nm(w))
+            .sum::<f64>()
+    };
     let mut largest = f64::NEG_INFINITY;
     for k in 1..=n {
         let lo = top * (1.0 - k as f64 / n as f64);
         let g = net(lo);
-        largest = largest.max(g - load_mean_nm + loss_nms_per_rad * lo);
+        largest = largest.max(motors(lo));
         if g > 0.0 && net(hi) <= 0.0 {
             let (w, _) = brent_root(net, lo, hi, 1e-13 * top.max(1.0));
             return Ok(OperatingPoint {
@@ -178,7 +186,7 @@ pub fn operating_point(
         hi = lo;
     }
     Err(OperatingError::Overloaded {
-        load_nm: load_mean_nm,
+        load_nm: motors(0.0) - net(0.0),
         largest_nm: largest,
     })
 }
