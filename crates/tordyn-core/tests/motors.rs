@@ -267,7 +267,10 @@ fn rig_amplitudes(coupling: Coupling, dt_s: f64) -> Vec<f64> {
 #[test]
 fn extrapolated_coupling_converges_to_the_monolithic_one() {
     let mut differences = Vec::new();
-    for per in [64.0, 128.0, 256.0] {
+    // Coarse to moderate steps: finer than ~200 steps per period the splitting error (2e-4)
+    // meets the extrapolated scheme's own noise floor (high-frequency content at ~3e-5 of the
+    // amplitudes), and the observed order stops meaning anything.
+    for per in [32.0, 64.0, 128.0] {
         let dt = 1.0 / (54.4 * per);
         let mono = rig_amplitudes(Coupling::Monolithic, dt);
         let extra = rig_amplitudes(Coupling::Extrapolated, dt);

@@ -447,7 +447,13 @@ pub fn simulate(
         let t_end = step_index as f64 * options.dt_s;
         let mut guard = 0;
         while x.t < t_end - 1e-12 * options.dt_s {
-            let h = t_end - x.t;
+            // A whole step is exactly the nominal one (t_end - t rounds differently far from
+            // t = 0, and would defeat the cached factors); after an event, the remainder.
+            let h = if guard == 0 {
+                options.dt_s
+            } else {
+                t_end - x.t
+            };
             let trial = p.step(&x, h).ok_or(SimError::NonFinite { t_s: x.t })?;
             let hold_end = if trial.next.rings.contains(&Ring::Stuck) {
                 p.holding_torques(&trial.next)
