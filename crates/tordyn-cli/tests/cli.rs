@@ -648,3 +648,33 @@ fn study_writes_a_self_contained_report_with_every_figure() {
         String::from_utf8_lossy(&run.stderr)
     );
 }
+
+#[test]
+fn optimize_with_the_motor_in_the_loop() {
+    let run = |extra: &[&str]| {
+        let model = lab_rig();
+        let mut a = vec!["optimize", model.as_str(), "--json"];
+        a.extend_from_slice(extra);
+        let out = tordyn(&a);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let ideal = run(&[]);
+    let motors = run(&["--motors"]);
+    assert_eq!(motors["motors"], true);
+    // The motor's damping lowers the passive peak; the optimum moves little.
+    let (p0, p1) = (
+        ideal["passive_max_frf"].as_f64().unwrap(),
+        motors["passive_max_frf"].as_f64().unwrap(),
+    );
+    assert!(p1 < 0.7 * p0, "{p1} vs {p0}");
+    let (d0, d1) = (
+        ideal["optimal_damping_nms_per_rad"].as_f64().unwrap(),
+        motors["optimal_damping_nms_per_rad"].as_f64().unwrap(),
+    );
+    assert!((d1 - d0).abs() < 0.1 * d0, "{d1} vs {d0}");
+}

@@ -361,3 +361,78 @@ fn the_motor_in_the_loop_acts_as_its_linearized_impedance() {
         );
     }
 }
+
+#[test]
+fn lab_rig_steady_state_with_the_motor_equals_the_frf_with_its_impedance() {
+    use tordyn_core::frequency_response::motors::WithMachines;
+    use tordyn_core::frequency_response::{FemResponse, Response};
+    use tordyn_core::model::SensorKind;
+    // The rig with its motor and an ideal brake (the FRF is per N m of applied brake torque).
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/lab-rig.toml"
+    ))
+    .unwrap();
+    let start = text.find("[load.machine]").unwrap();
+    let end = text.find("# ---- sensors").unwrap();
+    let text = format!("{}{}", &text[..start], &text[end..]);
+    let rig = parse_model(&text, "lab-rig-ideal-brake.toml").unwrap();
+    let structure = FemStructure::new(&rig, &rig.mesh);
+    let brake = rig.station("brake").unwrap();
+    let frf = WithMachines::new(
+        Box::new(FemResponse::new(&rig, &rig.mesh)),
+        tordyn_core::motor::machine_impedances(&rig).unwrap(),
+    );
+    let plain = FemResponse::new(&rig, &rig.mesh);
+    let d = 1.3;
+    for f in [20.0, 54.4, 100.0] {
+        let loads = [TimeFunction::Harmonic {
+            mean_nm: -10.0,
+            amplitude_nm: 0.5,
+            frequency_hz: f,
+            phase_rad: 0.0,
+        }];
+        let (drives, excitations) = model_drives(&rig, &loads);
+        let op = operating_point_on(&structure, &drives, &excitations).unwrap();
+        let per = 256;
+        let periods = (1.0 * f).ceil() as usize + 8;
+        let options = SimOptions {
+            steady: None,
+            dt_s: 1.0 / (f * per as f64),
+            duration_s: periods as f64 / f,
+            record_every: 1,
+            start: Start::Operating {
+                speed_rad_s: op.speed_rad_s,
+                frequency_hz: Some(f),
+            },
+            friction_nm: vec![0.0; 2],
+            viscous_nms_per_rad: vec![d; 2],
+            coupling: Coupling::Monolithic,
+        };
+        let h = simulate(&rig, &structure, &excitations, &drives, &options).unwrap();
+        let w = 2.0 * std::f64::consts::PI * f;
+        for (k, sensor) in rig.sensors.iter().enumerate() {
+            if !matches!(sensor.kind, SensorKind::Torque { .. }) {
+                continue;
+            }
+            let y = &h.sensors[k].1;
+            let take = 4 * per;
+            let time_domain = amplitude_at(&y[y.len() - 1 - take..y.len() - 1], 4);
+            let with_motor = 0.5
+                * frf
+                    .response(brake, &sensor.kind, &[d, d], w)
+                    .unwrap()
+                    .norm();
+            let ideal = 0.5
+                * plain
+                    .response(brake, &sensor.kind, &[d, d], w)
+                    .unwrap()
+                    .norm();
+            assert!(
+                (time_domain - with_motor).abs() < 1e-3 * with_motor,
+                "{f} Hz, {}: time domain {time_domain}, FRF with motor {with_motor}, ideal drive {ideal}",
+                sensor.name
+            );
+        }
+    }
+}

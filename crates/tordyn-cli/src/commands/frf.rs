@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
-use tordyn_core::frequency_response::{evaluator, Path};
+use tordyn_core::frequency_response::Path;
 use tordyn_core::integration::steady::damper_parameters;
 use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
@@ -54,6 +54,10 @@ pub struct FrfArgs {
     /// Excitation station (default: the station of the first load, the brake).
     #[arg(long)]
     pub input: Option<String>,
+    /// Include the asynchronous motor's linearized electro-magnetic impedance at its operating
+    /// point (default: an ideal drive, the paper's FRF).
+    #[arg(long)]
+    pub motors: bool,
     /// Response sensor (default: torque-meter-I).
     #[arg(long)]
     pub sensor: Option<String>,
@@ -111,7 +115,8 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
     };
     let freqs: Vec<f64> = args.f.values();
     let evaluated: Vec<f64> = freqs.iter().map(|&f| evaluable_hz(f)).collect();
-    let response = evaluator(&model, args.structure.path(), args.f.end)?;
+    let response =
+        super::structure::frf_evaluator(&model, args.structure.path(), args.f.end, args.motors)?;
     let surface = frf_surface(
         response.as_ref(),
         model.dampers.len(),

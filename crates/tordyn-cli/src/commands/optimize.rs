@@ -9,7 +9,6 @@ use serde_json::json;
 use tordyn_core::control::open_loop::{optimize, worst_case, OptimumProblem};
 use tordyn_core::control::root_locus::root_locus;
 use tordyn_core::damper::Characteristic;
-use tordyn_core::frequency_response::evaluator;
 use tordyn_core::modal::reduced::ModalModel;
 
 use super::frf::{damping_at, FrfModel};
@@ -35,6 +34,10 @@ pub struct OptimizeArgs {
     /// Excitation station (default: the station of the first load, the brake).
     #[arg(long)]
     pub input: Option<String>,
+    /// Include the asynchronous motor's linearized electro-magnetic impedance at its operating
+    /// point (default: an ideal drive, the paper's FRF).
+    #[arg(long)]
+    pub motors: bool,
     /// One coefficient per damper instead of a common one.
     #[arg(long)]
     pub per_damper: bool,
@@ -68,7 +71,8 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         per_damper: args.per_damper,
         d_range: (1e-3, 1e3),
     };
-    let response = evaluator(&model, args.structure.path(), args.band.1)?;
+    let response =
+        super::structure::frf_evaluator(&model, args.structure.path(), args.band.1, args.motors)?;
     let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
     let passive_d = damping_at(&model, 0.0).ok_or_else(|| {
         InputError("a characteristic does not cover 0 A: no passive reference".into())
@@ -91,6 +95,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
     let result = json!({
         "model": model.name,
         "structural_model": args.structure.path().as_str(),
+        "motors": args.motors,
         "band_hz": [problem.band_hz.0, problem.band_hz.1],
         "input": model.stations[problem.input].name,
         "sensors": sensors,

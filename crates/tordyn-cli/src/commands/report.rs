@@ -36,6 +36,9 @@ fn svg(path: &Path) -> anyhow::Result<String> {
     ))
 }
 
+/// One cell of the optimum table, from an optimum.json.
+type Cell = dyn Fn(&serde_json::Value) -> String;
+
 /// A JSON number with `digits` decimals, or "-" when absent (never "NaN" in the report).
 fn number(v: &serde_json::Value, digits: usize) -> String {
     v.as_f64()
@@ -109,27 +112,59 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 1.5em}} .note{{c
         h += "</tr>\n";
     }
     h += "</table>\n";
+    // The optimum for an ideal drive (the paper's FRF) and, with machines, with the motor's
+    // linearized impedance in the loop.
+    let mut optima = vec![("ideal drive", opt)];
+    let with_motor = out.join("optimize-motors/optimum.json");
+    if machines && with_motor.exists() {
+        optima.push(("motor in the loop", read_json(&with_motor)?));
+    }
+    h += "<table><tr><th>open-loop optimum, eq. (5.1)</th>";
+    for (label, _) in &optima {
+        write!(h, "<th>{label}</th>")?;
+    }
+    h += "</tr>\n";
+    let rows: [(&str, &Cell); 5] = [
+        ("optimal damping d0 per damper [N m s/rad]", &|o| {
+            number(&o["optimal_damping_nms_per_rad"], 3)
+        }),
+        ("current i0 realizing it [A]", &|o| match (
+            o["current_extrapolated"].as_bool(),
+            o["reason"].as_str(),
+        ) {
+            (_, Some(reason)) => format!("none: {}", escape(reason)),
+            (Some(true), _) => format!("{} (extrapolated)", number(&o["current_a"], 3)),
+            _ => number(&o["current_a"], 3),
+        }),
+        ("max FRF, passive (0 A)", &|o| {
+            format!(
+                "{} at {} Hz",
+                number(&o["passive_max_frf"], 3),
+                number(&o["passive_peak_frequency_hz"], 2)
+            )
+        }),
+        ("max FRF at the optimum", &|o| {
+            format!(
+                "{} at {} Hz",
+                number(&o["min_max_frf"], 3),
+                number(&o["peak_frequency_hz"], 2)
+            )
+        }),
+        ("FRF reduction factor", &|o| {
+            format!("{}x", number(&o["reduction"], 2))
+        }),
+    ];
+    for (name, cell) in rows {
+        write!(h, "<tr><td>{name}</td>")?;
+        for (_, o) in &optima {
+            write!(h, "<td>{}</td>", cell(o))?;
+        }
+        h += "</tr>\n";
+    }
     writeln!(
         h,
-        "<table><tr><th>open-loop optimum, eq. (5.1)</th><th>value</th></tr>\
-<tr><td>optimal damping d0 per damper</td><td>{} N m s/rad</td></tr>\
-<tr><td>current i0 realizing it{}</td><td>{} A</td></tr>\
-<tr><td>max FRF, passive (0 A) / optimum at {}</td><td>{} / {}</td></tr>\
-<tr><td>FRF reduction factor</td><td>{}x</td></tr></table>",
-        number(&opt["optimal_damping_nms_per_rad"], 3),
-        match (
-            opt["current_extrapolated"].as_bool(),
-            opt["reason"].as_str()
-        ) {
-            (_, Some(reason)) => format!(" (none: {})", escape(reason)),
-            (Some(true), _) => " (beyond the table: extrapolated)".to_string(),
-            _ => String::new(),
-        },
-        number(&opt["current_a"], 3),
-        escape(opt["peak_sensor"].as_str().unwrap_or("-")),
-        number(&opt["passive_max_frf"], 3),
-        number(&opt["min_max_frf"], 3),
-        number(&opt["reduction"], 2),
+        "</table>\n<p class=\"note\">FRF: torque at {} per N m at the brake, friction neglected.</p>",
+        escape(optima[0].1["peak_sensor"].as_str().unwrap_or("-"))
     )?;
     let peaks = sweep_peaks(out)?;
     h += "<table><tr><th>resonance amplitude (nonlinear, with friction)</th>";

@@ -253,3 +253,28 @@ fn table_load(
             .map_err(|e| InputError(format!("{}: {e}", path.display())))?,
     )
 }
+
+/// The frequency response of `path`, with the asynchronous machines' linearized impedance at
+/// their operating point when `motors` is set (an input error when the model has none).
+pub fn frf_evaluator<'m>(
+    model: &'m Model,
+    path: tordyn_core::frequency_response::Path,
+    f_max_hz: f64,
+    motors: bool,
+) -> anyhow::Result<Box<dyn tordyn_core::frequency_response::Response + 'm>> {
+    let inner = tordyn_core::frequency_response::evaluator(model, path, f_max_hz)?;
+    if !motors {
+        return Ok(inner);
+    }
+    if !tordyn_core::motor::has_machines(model) {
+        return Err(InputError(
+            "--motors needs a [[motor]] with kind = \"asynchronous\" in the model".into(),
+        )
+        .into());
+    }
+    let machines = tordyn_core::motor::machine_impedances(model)
+        .map_err(|e| InputError(format!("operating point: {e}")))?;
+    Ok(Box::new(
+        tordyn_core::frequency_response::motors::WithMachines::new(inner, machines),
+    ))
+}

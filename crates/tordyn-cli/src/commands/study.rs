@@ -131,7 +131,10 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         "--out",
         &out("frf"),
     ])))?)?;
-    step("optimum damping and current, eq. (5.1)", 6);
+    step(
+        "optimum damping and current, eq. (5.1), ideal drive and motor in the loop",
+        6,
+    );
     super::optimize::run(&parse(&with_sensors(args(&[
         &m,
         "--band",
@@ -139,6 +142,17 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         "--out",
         &out("optimize"),
     ])))?)?;
+    let machines = tordyn_core::motor::has_machines(&model);
+    if machines {
+        super::optimize::run(&parse(&with_sensors(args(&[
+            &m,
+            "--band",
+            &band,
+            "--motors",
+            "--out",
+            &out("optimize-motors"),
+        ])))?)?;
+    }
     let optimum: serde_json::Value = read_json(&a.out.join("optimize/optimum.json"))?;
     let i0 = optimum["current_a"].as_f64();
     let f_res = optimum["passive_peak_frequency_hz"].as_f64().unwrap_or(f0);
@@ -185,7 +199,6 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         sweep.extend(args(&["--amplitude", &amp.to_string()]));
     }
     super::sweep::run(&parse(&sweep)?)?;
-    let machines = tordyn_core::motor::has_machines(&model);
     if machines {
         step("direct-on-line start-up", 9);
         super::simulate::run(&parse(&args(&[

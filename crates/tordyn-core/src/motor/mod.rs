@@ -69,6 +69,50 @@ pub fn model_drives(model: &Model, load_torques: &[TimeFunction]) -> (Vec<Drive>
     (drives, excitations)
 }
 
+/// The linearized impedances `dT/dOmega` of the model's speed-dependent machines at their
+/// operating point under the loads' mean torques, for the frequency response with the motors
+/// in the loop ([`crate::frequency_response::motors::WithMachines`]). The operating point is
+/// found on the FEM structure (for its external damping).
+pub fn machine_impedances(
+    model: &Model,
+) -> Result<
+    Vec<(
+        crate::model::StationId,
+        crate::frequency_response::motors::Impedance<'static>,
+    )>,
+    OperatingError,
+> {
+    let means: Vec<TimeFunction> = model
+        .loads
+        .iter()
+        .map(|l| TimeFunction::Constant {
+            torque_nm: l.kind.time_function().map_or(0.0, |f| f.mean_nm()),
+        })
+        .collect();
+    let (drives, excitations) = model_drives(model, &means);
+    let drives: Vec<Drive> = drives.into_iter().map(Drive::settled).collect();
+    let structure = crate::integration::fem::FemStructure::new(model, &model.mesh);
+    let op = operating_point_on(&structure, &drives, &excitations)?;
+    let speed = op.speed_rad_s;
+    Ok(drives
+        .into_iter()
+        .filter(|d| d.source.speed_dependent())
+        .map(|d| {
+            let station = d.station;
+            let source = d.source;
+            // (j w - A0) is regular for a stable machine (A0's eigenvalues lie in the left
+            // half-plane), so the linearization does not fail on the imaginary axis.
+            let z: crate::frequency_response::motors::Impedance<'static> =
+                Box::new(move |w: f64| {
+                    source
+                        .speed_response(speed, w / (2.0 * std::f64::consts::PI))
+                        .unwrap_or_default()
+                });
+            (station, z)
+        })
+        .collect())
+}
+
 /// Whether the model has a machine whose torque depends on its speed (an asynchronous motor).
 pub fn has_machines(model: &Model) -> bool {
     model
