@@ -647,6 +647,35 @@ fn study_writes_a_self_contained_report_with_every_figure() {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
+    // A study that fails in a later step (no dampers to optimize) leaves nothing behind.
+    let rig = std::fs::read_to_string(lab_rig()).unwrap();
+    let (a, b) = (
+        rig.find("[[damper]]").unwrap(),
+        rig.find("# ---- motors").unwrap(),
+    );
+    let model = dir.join("no-dampers.toml");
+    std::fs::write(&model, format!("{}{}", &rig[..a], &rig[b..])).unwrap();
+    std::fs::write(
+        &settings,
+        "band_hz = [40.0, 60.0]\nfrequency_step_hz = 5.0\n",
+    )
+    .unwrap();
+    let run = tordyn(&[
+        "study",
+        model.to_str().unwrap(),
+        "--study",
+        settings.to_str().unwrap(),
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        run.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(!bad.exists());
+    assert!(!dir.join(".bad.study-partial").exists());
 }
 
 #[test]

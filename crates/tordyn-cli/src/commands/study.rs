@@ -12,6 +12,7 @@ use serde::Deserialize;
 
 use super::load_model;
 use crate::InputError;
+use tordyn_core::Model;
 
 #[derive(Args)]
 pub struct StudyArgs {
@@ -94,8 +95,58 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         )
         .into());
     }
+    // The steps write into a sibling work directory that replaces DIR's entries only when the
+    // whole study succeeded: a failed study leaves no partial output.
+    let work = work_dir(&a.out);
+    if work.exists() {
+        std::fs::remove_dir_all(&work)
+            .with_context(|| format!("cannot clear {}", work.display()))?;
+    }
+    let result = steps(a, &model, &settings, &work);
+    if let Err(e) = result {
+        let _ = std::fs::remove_dir_all(&work);
+        return Err(e);
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    for entry in std::fs::read_dir(&work)? {
+        let entry = entry?;
+        let target = a.out.join(entry.file_name());
+        if target.is_dir() {
+            std::fs::remove_dir_all(&target)?;
+        } else if target.exists() {
+            std::fs::remove_file(&target)?;
+        }
+        std::fs::rename(entry.path(), &target)
+            .with_context(|| format!("cannot move results to {}", target.display()))?;
+    }
+    std::fs::remove_dir_all(&work)?;
+    println!(
+        "\nstudy of {} finished in {:.1} s: open {}",
+        model.name,
+        started.elapsed().as_secs_f64(),
+        a.out.join("index.html").display()
+    );
+    Ok(())
+}
+
+/// `.NAME.study-partial` beside `out`.
+fn work_dir(out: &Path) -> PathBuf {
+    let name = out
+        .file_name()
+        .map_or("study".into(), |n| n.to_string_lossy().into_owned());
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    parent.join(format!(".{name}.study-partial"))
+}
+
+/// Run every step into `dir`.
+fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> anyhow::Result<()> {
+    let [f0, f1] = settings.band_hz;
     let m = a.model.display().to_string();
-    let out = |sub: &str| a.out.join(sub).display().to_string();
+    let out = |sub: &str| dir.join(sub).display().to_string();
     let sensors = settings.sensors.join(",");
     let with_sensors = |mut v: Vec<String>| {
         if !sensors.is_empty() {
@@ -142,7 +193,7 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         "--out",
         &out("optimize"),
     ])))?)?;
-    let machines = tordyn_core::motor::has_machines(&model);
+    let machines = tordyn_core::motor::has_machines(model);
     if machines {
         super::optimize::run(&parse(&with_sensors(args(&[
             &m,
@@ -153,7 +204,7 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
             &out("optimize-motors"),
         ])))?)?;
     }
-    let optimum: serde_json::Value = read_json(&a.out.join("optimize/optimum.json"))?;
+    let optimum: serde_json::Value = read_json(&dir.join("optimize/optimum.json"))?;
     let i0 = optimum["current_a"].as_f64();
     let f_res = optimum["passive_peak_frequency_hz"].as_f64().unwrap_or(f0);
     step("time histories at resonance (Figs. 8-9)", 7);
@@ -209,17 +260,8 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         ]))?)?;
     }
     step("report", 10);
-    let html = super::report::html(&model, &a.out, &settings, machines)?;
-    crate::output::write_all(
-        &a.out,
-        &[crate::output::OutputFile::new("index.html", html)],
-    )?;
-    println!(
-        "\nstudy of {} finished in {:.1} s: open {}",
-        model.name,
-        started.elapsed().as_secs_f64(),
-        a.out.join("index.html").display()
-    );
+    let html = super::report::html(model, dir, settings, machines)?;
+    crate::output::write_all(dir, &[crate::output::OutputFile::new("index.html", html)])?;
     Ok(())
 }
 
