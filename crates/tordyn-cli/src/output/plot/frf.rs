@@ -106,17 +106,27 @@ pub fn surface_svg(
             .y_label_area_size(72)
             .build_cartesian_2d(f_min..f_max, d_edges[0]..d_edges[nd])
             .map_err(plot_err)?;
-        chart
-            .draw_series(columns.iter().flat_map(|(f0, f1, maxes)| {
-                let d_edges = &d_edges;
-                (0..nd).map(move |j| {
-                    Rectangle::new(
-                        [(*f0, d_edges[j]), (*f1, d_edges[j + 1])],
-                        colour(t(maxes[j])).filled(),
-                    )
-                })
-            }))
-            .map_err(plot_err)?;
+        // Colours quantized to LEVELS steps (finer than the eye separates on viridis), and runs
+        // of equal colour along d drawn as one rectangle: the SVG shrinks several times.
+        const LEVELS: f64 = 128.0;
+        let level = |v: f64| (t(v).clamp(0.0, 1.0) * LEVELS).round() / LEVELS;
+        let mut cells = Vec::new();
+        for (f0, f1, maxes) in &columns {
+            let mut j = 0;
+            while j < nd {
+                let c = level(maxes[j]);
+                let mut end = j + 1;
+                while end < nd && level(maxes[end]) == c {
+                    end += 1;
+                }
+                cells.push(Rectangle::new(
+                    [(*f0, d_edges[j]), (*f1, d_edges[end])],
+                    colour(c).filled(),
+                ));
+                j = end;
+            }
+        }
+        chart.draw_series(cells).map_err(plot_err)?;
         chart
             .configure_mesh()
             .disable_mesh()
