@@ -95,6 +95,14 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         )
         .into());
     }
+    if let Some(bad) = settings.sensors.iter().find(|n| model.sensor(n).is_none()) {
+        let known: Vec<&str> = model.sensors.iter().map(|s| s.name.as_str()).collect();
+        return Err(InputError(format!(
+            "study: no sensor named `{bad}`; sensors: {}",
+            known.join(", ")
+        ))
+        .into());
+    }
     // The steps write into a sibling work directory that replaces DIR's entries only when the
     // whole study succeeded: a failed study leaves no partial output.
     let work = work_dir(&a.out);
@@ -174,14 +182,19 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
     super::damper::run(&parse(&args(&[&m, "--out", &out("damper")]))?)?;
     step("FRF surface (Fig. 7)", 5);
     let band = format!("{f0}:{f1}");
-    super::frf::run(&parse(&with_sensors(args(&[
+    let mut frf = args(&[
         &m,
         "--f",
         // 0.5 Hz columns keep the inline heat map light; the optimum refines its peaks itself.
         &format!("{f0}:{f1}:0.5"),
         "--out",
         &out("frf"),
-    ])))?)?;
+    ]);
+    // The surface shows one sensor: the first the optimum minimizes.
+    if let Some(first) = settings.sensors.first() {
+        frf.extend(args(&["--sensor", first]));
+    }
+    super::frf::run(&parse(&frf)?)?;
     step(
         "optimum damping and current, eq. (5.1), ideal drive and motor in the loop",
         6,
