@@ -26,7 +26,8 @@ use crate::signal::excitation::TimeFunction;
 
 /// The model's machines in the loop: every motor a drive (Park's equations for an asynchronous
 /// one), every load with a machine a field-oriented drive following `load_torques[i]`, the other
-/// loads external torques. `load_torques[i]` is the torque of model load i (with its mean).
+/// loads external torques. `load_torques[i]` is the torque of model load i (with its mean);
+/// loads beyond the slice are left out.
 pub fn model_drives(model: &Model, load_torques: &[TimeFunction]) -> (Vec<Drive>, Vec<Excitation>) {
     let mut drives: Vec<Drive> = model
         .motors
