@@ -45,8 +45,9 @@ pub struct SimulateArgs {
     pub from_rest: bool,
     #[command(flatten)]
     pub drive: DriveArgs,
-    /// Direct-on-line start-up of the motor from standstill against the brake's mean torque:
-    /// speed, motor torque, stator current and the torque-meter torques (startup.*).
+    /// Direct-on-line start-up of the motor from standstill against the brake's mean torque, at
+    /// the first --current: speed, motor torque, stator current and the torque-meter torques
+    /// (startup.*).
     #[arg(long)]
     pub start_up: bool,
     /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.
