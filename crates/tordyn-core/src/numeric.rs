@@ -1,5 +1,5 @@
-//! Small scalar numerics: Brent's root finder, golden-section minimization and Gauss-Legendre
-//! quadrature. Hand-written because each is a few dozen lines and the crates that offer them
+//! Small scalar numerics: Brent's root finder, golden-section minimization, Gauss-Legendre
+//! quadrature and small dense elimination. Hand-written because each is a few dozen lines and the crates that offer them
 //! (argmin, roots, gauss-quad) would bring a framework or a dependency tree for one function.
 
 /// Root of `f` in `[a, b]` where `f(a)` and `f(b)` have opposite signs, by Brent's method
@@ -98,21 +98,58 @@ pub fn golden_section_min(
     (x, f(x))
 }
 
-/// Solve the small dense system `a x = b` (rows of `a`) by Gaussian elimination with partial
-/// pivoting. Returns None when a pivot is at most `pivot_tolerance` times the largest entry
-/// (0: only an exact zero), or the result is not finite. For the few-unknown systems of the
-/// tuning Newton step and the modal time step, where a general LU's setup outweighs the
-/// arithmetic and the caller wants a verdict on singularity.
-pub fn solve_dense(
-    mut a: Vec<Vec<f64>>,
-    mut b: Vec<f64>,
+/// A real or complex entry of [`solve_dense`].
+pub trait Scalar:
+    Copy
+    + PartialEq
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::SubAssign
+    + std::iter::Sum
+{
+    const ZERO: Self;
+    /// |x|, for pivoting.
+    fn magnitude(self) -> f64;
+    fn is_finite(self) -> bool;
+}
+
+impl Scalar for f64 {
+    const ZERO: f64 = 0.0;
+    fn magnitude(self) -> f64 {
+        self.abs()
+    }
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+}
+
+impl Scalar for num_complex::Complex64 {
+    const ZERO: Self = num_complex::Complex64::new(0.0, 0.0);
+    fn magnitude(self) -> f64 {
+        self.norm()
+    }
+    fn is_finite(self) -> bool {
+        self.re.is_finite() && self.im.is_finite()
+    }
+}
+
+/// Solve the small dense system `a x = b` (rows of `a`, real or complex) by Gaussian
+/// elimination with partial pivoting. Returns None when a pivot is at most `pivot_tolerance`
+/// times the largest entry (0: only an exact zero), or the result is not finite. For the
+/// few-unknown systems of the tuning Newton step, the modal time step, the motor's electrical
+/// step and the Woodbury update of the FRF with motors, where a general LU's setup outweighs
+/// the arithmetic and the caller wants a verdict on singularity.
+pub fn solve_dense<T: Scalar>(
+    mut a: Vec<Vec<T>>,
+    mut b: Vec<T>,
     pivot_tolerance: f64,
-) -> Option<Vec<f64>> {
+) -> Option<Vec<T>> {
     let n = b.len();
-    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.magnitude()));
     for c in 0..n {
-        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
-        if a[p][c] == 0.0 || a[p][c].abs() <= pivot_tolerance * scale {
+        let p = (c..n).max_by(|&i, &j| a[i][c].magnitude().total_cmp(&a[j][c].magnitude()))?;
+        if a[p][c] == T::ZERO || a[p][c].magnitude() <= pivot_tolerance * scale {
             return None;
         }
         a.swap(c, p);
@@ -120,17 +157,18 @@ pub fn solve_dense(
         let pivot_row = a[c].clone();
         for i in c + 1..n {
             let f = a[i][c] / pivot_row[c];
-            if f != 0.0 {
+            if f != T::ZERO {
                 for (x, y) in a[i][c..].iter_mut().zip(&pivot_row[c..]) {
-                    *x -= f * y;
+                    *x -= f * *y;
                 }
-                b[i] -= f * b[c];
+                let bc = b[c];
+                b[i] -= f * bc;
             }
         }
     }
-    let mut x = vec![0.0; n];
+    let mut x = vec![T::ZERO; n];
     for i in (0..n).rev() {
-        x[i] = (b[i] - (i + 1..n).map(|j| a[i][j] * x[j]).sum::<f64>()) / a[i][i];
+        x[i] = (b[i] - (i + 1..n).map(|j| a[i][j] * x[j]).sum::<T>()) / a[i][i];
     }
     x.iter().all(|v| v.is_finite()).then_some(x)
 }

@@ -9,6 +9,7 @@ use num_complex::Complex64;
 
 use super::{FrfError, Response};
 use crate::model::{SensorKind, StationId};
+use crate::numeric::solve_dense;
 
 /// The impedance `dT/dOmega` (N m s/rad) of one machine against frequency, rad/s.
 pub type Impedance<'a> = Box<dyn Fn(f64) -> Complex64 + Send + Sync + 'a>;
@@ -66,7 +67,7 @@ impl Response for WithMachines<'_> {
             rhs[i] = delta[i] * angle(input, *si)?;
             from_machine.push(self.inner.response(*si, sensor, damper_d, omega_rad_s)?);
         }
-        let y = solve_complex(a, rhs).ok_or(FrfError::Singular {
+        let y = solve_dense(a, rhs, 0.0).ok_or(FrfError::Singular {
             frequency_hz: crate::units::rad_s_to_hz(omega_rad_s),
         })?;
         Ok(base
@@ -76,35 +77,4 @@ impl Response for WithMachines<'_> {
                 .map(|(s, y)| s * y)
                 .sum::<Complex64>())
     }
-}
-
-/// Gaussian elimination with partial pivoting for the few-unknown complex system of the
-/// Woodbury update (one unknown per machine).
-fn solve_complex(mut a: Vec<Vec<Complex64>>, mut b: Vec<Complex64>) -> Option<Vec<Complex64>> {
-    let n = b.len();
-    for c in 0..n {
-        let p = (c..n).max_by(|&i, &j| a[i][c].norm().total_cmp(&a[j][c].norm()))?;
-        if a[p][c].norm() == 0.0 {
-            return None;
-        }
-        a.swap(c, p);
-        b.swap(c, p);
-        let pivot_row = a[c].clone();
-        for i in c + 1..n {
-            let f = a[i][c] / pivot_row[c];
-            for (x, y) in a[i][c..].iter_mut().zip(&pivot_row[c..]) {
-                *x -= f * y;
-            }
-            let v = b[c];
-            b[i] -= f * v;
-        }
-    }
-    let mut x = vec![Complex64::new(0.0, 0.0); n];
-    for i in (0..n).rev() {
-        let s: Complex64 = (i + 1..n).map(|j| a[i][j] * x[j]).sum();
-        x[i] = (b[i] - s) / a[i][i];
-    }
-    x.iter()
-        .all(|v| v.re.is_finite() && v.im.is_finite())
-        .then_some(x)
 }
