@@ -58,6 +58,17 @@ pub struct LinkMesh {
     pub internal_damping_nms_per_rad: f64,
 }
 
+/// A torque sensor on the mesh: the sub-element holding the sensor starts at `node`; with
+/// stiffness and internal damping signed along the file's `from -> to` axis, the transmitted
+/// torque is `stiffness (theta[node + 1] - theta[node]) + damping (rate[node + 1] - rate[node])`
+/// (eq. 3.5's element torque, Voigt part included).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueGauge {
+    pub node: usize,
+    pub stiffness_nm_per_rad: f64,
+    pub damping_nms_per_rad: f64,
+}
+
 /// The assembled FEM model. Degrees of freedom are node angles, rad.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FemModel {
@@ -185,13 +196,25 @@ impl FemModel {
     /// `theta` (rad): `k_e (theta_{j+1} - theta_j)` of the sub-element holding the position,
     /// signed along the file's `from -> to` axis. Static (elastic) part only.
     pub fn element_torque(&self, element: ElementId, position_m: f64, theta: &[f64]) -> f64 {
-        let (a, sign) = self.torque_sub_element(element, position_m);
-        sign * self.link(element).matrices.stiffness.0 * (theta[a + 1] - theta[a])
+        let g = self.torque_gauge(element, position_m);
+        g.stiffness_nm_per_rad * (theta[g.node + 1] - theta[g.node])
+    }
+
+    /// How a torque sensor at `position_m` in `element` reads the nodal solution: see
+    /// [`TorqueGauge`].
+    pub fn torque_gauge(&self, element: ElementId, position_m: f64) -> TorqueGauge {
+        let (node, sign) = self.torque_sub_element(element, position_m);
+        let l = self.link(element);
+        TorqueGauge {
+            node,
+            stiffness_nm_per_rad: sign * l.matrices.stiffness.0,
+            damping_nms_per_rad: sign * l.internal_damping_nms_per_rad,
+        }
     }
 
     /// First node of the sub-element of `element` that holds `position_m` (from the file's
     /// `from` end), and the sign that turns chain order into the file's `from -> to` axis.
-    pub fn torque_sub_element(&self, element: ElementId, position_m: f64) -> (usize, f64) {
+    fn torque_sub_element(&self, element: ElementId, position_m: f64) -> (usize, f64) {
         let l = self.link(element);
         let total = l.element_length_m * l.elements as f64;
         let along_chain = if l.reversed {

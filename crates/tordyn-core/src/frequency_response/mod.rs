@@ -202,10 +202,9 @@ impl Response for FemResponse<'_> {
                 element,
                 position_m,
             } => {
-                let (a, sign) = self.fem.torque_sub_element(element, position_m);
-                let l = self.fem.link(element);
-                let z = Complex64::new(l.matrices.stiffness.0, w * l.internal_damping_nms_per_rad);
-                z * (theta(a + 1) - theta(a)) * sign
+                let g = self.fem.torque_gauge(element, position_m);
+                let z = Complex64::new(g.stiffness_nm_per_rad, w * g.damping_nms_per_rad);
+                z * (theta(g.node + 1) - theta(g.node))
             }
             SensorKind::Angle { station } => theta(self.fem.station_node[station]),
             SensorKind::Speed { station } => {

@@ -115,11 +115,10 @@ impl LinearStructure for FemStructure<'_> {
                 element,
                 position_m,
             } => {
-                let (a, sign) = self.fem.torque_sub_element(element, position_m);
-                let l = self.fem.link(element);
-                let dq = self.node_value(a + 1, q) - self.node_value(a, q);
-                let dv = self.node_value(a + 1, v) - self.node_value(a, v);
-                sign * (l.matrices.stiffness.0 * dq + l.internal_damping_nms_per_rad * dv)
+                let g = self.fem.torque_gauge(element, position_m);
+                let dq = self.node_value(g.node + 1, q) - self.node_value(g.node, q);
+                let dv = self.node_value(g.node + 1, v) - self.node_value(g.node, v);
+                g.stiffness_nm_per_rad * dq + g.damping_nms_per_rad * dv
             }
             SensorKind::Angle { station } => self.at_station(station, q),
             SensorKind::Speed { station } => self.at_station(station, v),
