@@ -74,6 +74,25 @@ impl SymTridiagonal {
         SymTridiagonal { diag, off }
     }
 
+    /// Diagonal and off-diagonal of the complex dynamic stiffness `K - omega^2 M + i omega C` of
+    /// three matrices of the same order (`self` = K), omega in rad/s.
+    pub fn dynamic_stiffness(
+        &self,
+        mass: &SymTridiagonal,
+        damping: &SymTridiagonal,
+        omega_rad_s: f64,
+    ) -> (Vec<Complex64>, Vec<Complex64>) {
+        let w = omega_rad_s;
+        let entry = |k: f64, m: f64, c: f64| Complex64::new(k - w * w * m, w * c);
+        let diag = (0..self.diag.len())
+            .map(|i| entry(self.diag[i], mass.diag[i], damping.diag[i]))
+            .collect();
+        let off = (0..self.off.len())
+            .map(|i| entry(self.off[i], mass.off[i], damping.off[i]))
+            .collect();
+        (diag, off)
+    }
+
     /// Dense copy (for tests and small problems).
     pub fn to_dense(&self) -> Vec<Vec<f64>> {
         let n = self.len();

@@ -10,6 +10,7 @@
 //! complex solve per frequency. `d -> 0` gives the free-ring train, `d -> infinity` adds the
 //! ring inertia (lock-up).
 
+use crate::assembly::SymTridiagonal;
 use num_complex::Complex64;
 
 use crate::assembly::chain::solve_tridiagonal;
@@ -131,8 +132,9 @@ pub fn evaluator<'m>(
 pub struct FemResponse<'m> {
     model: &'m Model,
     fem: FemModel,
-    free: Vec<usize>,
     free_index: Vec<Option<usize>>,
+    /// K, M and C restricted to the free nodes.
+    free_matrices: [SymTridiagonal; 3],
 }
 
 impl<'m> FemResponse<'m> {
@@ -144,11 +146,17 @@ impl<'m> FemResponse<'m> {
         for (k, &i) in free.iter().enumerate() {
             free_index[i] = Some(k);
         }
+        let keep: Vec<bool> = fem.fixed.iter().map(|f| !f).collect();
+        let free_matrices = [
+            fem.stiffness.restrict(&keep),
+            fem.mass.restrict(&keep),
+            fem.damping.restrict(&keep),
+        ];
         FemResponse {
             model,
             fem,
-            free,
             free_index,
+            free_matrices,
         }
     }
 }
@@ -168,30 +176,14 @@ impl Response for FemResponse<'_> {
             return Err(FrfError::FixedInput(model.stations[input].name.clone()));
         };
         let w = omega_rad_s;
-        let (k, m, c) = (&self.fem.stiffness, &self.fem.mass, &self.fem.damping);
-        let entry = |kk: f64, mm: f64, cc: f64| Complex64::new(kk - w * w * mm, w * cc);
-        let mut diag: Vec<Complex64> = self
-            .free
-            .iter()
-            .map(|&i| entry(k.diag[i], m.diag[i], c.diag[i]))
-            .collect();
-        let off: Vec<Complex64> = self
-            .free
-            .windows(2)
-            .map(|p| {
-                if p[1] == p[0] + 1 {
-                    entry(k.off[p[0]], m.off[p[0]], c.off[p[0]])
-                } else {
-                    Complex64::new(0.0, 0.0)
-                }
-            })
-            .collect();
+        let [k, m, c] = &self.free_matrices;
+        let (mut diag, off) = k.dynamic_stiffness(m, c, w);
         for (damper, &d) in model.dampers.iter().zip(damper_d) {
             if let Some(dof) = self.free_index[self.fem.station_node[damper.station]] {
                 diag[dof] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
             }
         }
-        let mut rhs = vec![Complex64::new(0.0, 0.0); self.free.len()];
+        let mut rhs = vec![Complex64::new(0.0, 0.0); diag.len()];
         rhs[input_dof] = Complex64::new(1.0, 0.0);
         let frequency_hz = crate::units::rad_s_to_hz(w);
         let x = solve_tridiagonal(&off, &diag, &off, &rhs)

@@ -158,13 +158,7 @@ impl LinearStructure for FemStructure<'_> {
         d: &[f64],
     ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
         let w = omega;
-        let e = |kk: f64, mm: f64, cc: f64| Complex64::new(kk - w * w * mm, w * cc);
-        let mut diag: Vec<Complex64> = (0..self.k.len())
-            .map(|i| e(self.k.diag[i], self.m.diag[i], self.c.diag[i]))
-            .collect();
-        let off: Vec<Complex64> = (0..self.k.off.len())
-            .map(|i| e(self.k.off[i], self.m.off[i], self.c.off[i]))
-            .collect();
+        let (mut diag, off) = self.k.dynamic_stiffness(&self.m, &self.c, w);
         for (j, damper) in self.model.dampers.iter().enumerate() {
             if let Some(k) = self.damper_dof[j] {
                 diag[k] += ring_impedance(w, damper.ring_inertia_kg_m2, d[j]);
