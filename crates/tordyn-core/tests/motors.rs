@@ -227,6 +227,41 @@ fn the_operating_point_is_an_equilibrium_of_the_lab_rig() {
     );
 }
 
+/// A friction-free run of `model` from its operating point `speed_rad_s` with the harmonic
+/// state at `f` Hz: `per` steps per load period for `periods` periods, every ring viscous `d`.
+#[allow(clippy::too_many_arguments)]
+fn harmonic_run(
+    model: &tordyn_core::Model,
+    structure: &FemStructure,
+    drives: &[Drive],
+    excitations: &[Excitation],
+    speed_rad_s: f64,
+    (f, per, periods): (f64, usize, usize),
+    d: f64,
+    coupling: Coupling,
+) -> TimeHistory {
+    let nd = model.dampers.len();
+    let options = SimOptions {
+        steady: None,
+        dt_s: 1.0 / (f * per as f64),
+        duration_s: periods as f64 / f,
+        record_every: 1,
+        start: Start::Operating {
+            speed_rad_s,
+            frequency_hz: Some(f),
+        },
+        friction_nm: vec![0.0; nd],
+        viscous_nms_per_rad: vec![d; nd],
+        coupling,
+    };
+    simulate(model, structure, excitations, drives, &options).unwrap()
+}
+
+/// Amplitude at the load frequency over the last `k` of the periods of `per` samples.
+fn last_periods_amplitude(y: &[f64], per: usize, k: usize) -> f64 {
+    amplitude_at(&y[y.len() - 1 - k * per..y.len() - 1], k)
+}
+
 fn rig_amplitudes(coupling: Coupling, dt_s: f64) -> Vec<f64> {
     let rig = lab_rig();
     let structure = FemStructure::new(&rig, &rig.mesh);
@@ -236,31 +271,22 @@ fn rig_amplitudes(coupling: Coupling, dt_s: f64) -> Vec<f64> {
     let op = operating_point_on(&structure, &drives, &excitations).unwrap();
     let periods = 60;
     let per = (1.0 / (f * dt_s)).round() as usize;
-    let options = SimOptions {
-        steady: None,
-        dt_s: 1.0 / (f * per as f64),
-        duration_s: periods as f64 / f,
-        record_every: 1,
-        start: Start::Operating {
-            speed_rad_s: op.speed_rad_s,
-            frequency_hz: Some(f),
-        },
-        friction_nm: vec![0.0; 2],
-        viscous_nms_per_rad: vec![1.3; 2],
+    let h = harmonic_run(
+        &rig,
+        &structure,
+        &drives,
+        &excitations,
+        op.speed_rad_s,
+        (f, per, periods),
+        1.3,
         coupling,
-    };
-    let h = simulate(&rig, &structure, &excitations, &drives, &options).unwrap();
-    let take = 8 * per;
+    );
     let mut out: Vec<f64> = h
         .sensors
         .iter()
-        .map(|(_, y)| amplitude_at(&y[y.len() - 1 - take..y.len() - 1], 8))
+        .map(|(_, y)| last_periods_amplitude(y, per, 8))
         .collect();
-    let torque = &h.drives[0].torque_nm;
-    out.push(amplitude_at(
-        &torque[torque.len() - 1 - take..torque.len() - 1],
-        8,
-    ));
+    out.push(last_periods_amplitude(&h.drives[0].torque_nm, per, 8));
     out
 }
 
@@ -338,23 +364,17 @@ fn the_motor_in_the_loop_acts_as_its_linearized_impedance() {
         let (drives, excitations) = model_drives(&model, &loads);
         let per = 256;
         let periods = (1.5 * f).ceil() as usize + 8;
-        let options = SimOptions {
-            steady: None,
-            dt_s: 1.0 / (f * per as f64),
-            duration_s: periods as f64 / f,
-            record_every: 1,
-            start: Start::Operating {
-                speed_rad_s: w0,
-                frequency_hz: Some(f),
-            },
-            friction_nm: vec![],
-            viscous_nms_per_rad: vec![],
-            coupling: Coupling::Monolithic,
-        };
-        let h = simulate(&model, &structure, &excitations, &drives, &options).unwrap();
-        let y = &h.sensors[0].1;
-        let take = 4 * per;
-        let amplitude = amplitude_at(&y[y.len() - 1 - take..y.len() - 1], 4);
+        let h = harmonic_run(
+            &model,
+            &structure,
+            &drives,
+            &excitations,
+            w0,
+            (f, per, periods),
+            0.0,
+            Coupling::Monolithic,
+        );
+        let amplitude = last_periods_amplitude(&h.sensors[0].1, per, 4);
         assert!(
             (amplitude - frf).abs() < 1e-3 * frf,
             "{f} Hz: time domain {amplitude}, linearized FRF {frf}"
@@ -396,28 +416,22 @@ fn lab_rig_steady_state_with_the_motor_equals_the_frf_with_its_impedance() {
         let op = operating_point_on(&structure, &drives, &excitations).unwrap();
         let per = 256;
         let periods = (1.0 * f).ceil() as usize + 8;
-        let options = SimOptions {
-            steady: None,
-            dt_s: 1.0 / (f * per as f64),
-            duration_s: periods as f64 / f,
-            record_every: 1,
-            start: Start::Operating {
-                speed_rad_s: op.speed_rad_s,
-                frequency_hz: Some(f),
-            },
-            friction_nm: vec![0.0; 2],
-            viscous_nms_per_rad: vec![d; 2],
-            coupling: Coupling::Monolithic,
-        };
-        let h = simulate(&rig, &structure, &excitations, &drives, &options).unwrap();
+        let h = harmonic_run(
+            &rig,
+            &structure,
+            &drives,
+            &excitations,
+            op.speed_rad_s,
+            (f, per, periods),
+            d,
+            Coupling::Monolithic,
+        );
         let w = 2.0 * std::f64::consts::PI * f;
         for (k, sensor) in rig.sensors.iter().enumerate() {
             if !matches!(sensor.kind, SensorKind::Torque { .. }) {
                 continue;
             }
-            let y = &h.sensors[k].1;
-            let take = 4 * per;
-            let time_domain = amplitude_at(&y[y.len() - 1 - take..y.len() - 1], 4);
+            let time_domain = last_periods_amplitude(&h.sensors[k].1, per, 4);
             let with_motor = 0.5
                 * frf
                     .response(brake, &sensor.kind, &[d, d], w)
