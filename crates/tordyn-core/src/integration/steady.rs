@@ -170,9 +170,7 @@ pub fn steady_operating_point(
     if settings.drive == SteadyDrive::Ideal {
         return Ok(None);
     }
-    let mean = |m: f64| TimeFunction::Constant { torque_nm: m };
-    let (excitations, drives) = machines_in_loop(model, settings, mean);
-    crate::motor::operating_point_on(structure, &drives, &excitations).map(Some)
+    crate::motor::mean_operation(model, structure).map(|(_, op)| Some(op))
 }
 
 /// The periodic steady state at one load frequency and current.

@@ -70,6 +70,25 @@ pub fn model_drives(model: &Model, load_torques: &[TimeFunction]) -> (Vec<Drive>
     (drives, excitations)
 }
 
+/// The model's drives in steady operation under the loads' mean torques (V/f ramps finished),
+/// and their operating point on `structure`.
+pub fn mean_operation(
+    model: &Model,
+    structure: &dyn LinearStructure,
+) -> Result<(Vec<Drive>, OperatingPoint), OperatingError> {
+    let means: Vec<TimeFunction> = model
+        .loads
+        .iter()
+        .map(|l| TimeFunction::Constant {
+            torque_nm: l.kind.time_function().map_or(0.0, |f| f.mean_nm()),
+        })
+        .collect();
+    let (drives, excitations) = model_drives(model, &means);
+    let drives: Vec<Drive> = drives.into_iter().map(Drive::settled).collect();
+    let op = operating_point_on(structure, &drives, &excitations)?;
+    Ok((drives, op))
+}
+
 /// The linearized impedances `dT/dOmega` of the model's speed-dependent machines at their
 /// operating point under the loads' mean torques, for the frequency response with the motors
 /// in the loop ([`crate::frequency_response::motors::WithMachines`]). The operating point is
@@ -83,17 +102,8 @@ pub fn machine_impedances(
     )>,
     OperatingError,
 > {
-    let means: Vec<TimeFunction> = model
-        .loads
-        .iter()
-        .map(|l| TimeFunction::Constant {
-            torque_nm: l.kind.time_function().map_or(0.0, |f| f.mean_nm()),
-        })
-        .collect();
-    let (drives, excitations) = model_drives(model, &means);
-    let drives: Vec<Drive> = drives.into_iter().map(Drive::settled).collect();
     let structure = crate::integration::fem::FemStructure::new(model, &model.mesh);
-    let op = operating_point_on(&structure, &drives, &excitations)?;
+    let (drives, op) = mean_operation(model, &structure)?;
     let speed = op.speed_rad_s;
     Ok(drives
         .into_iter()
