@@ -70,61 +70,17 @@ pub fn dynamic_loads(
     model_path: &std::path::Path,
     harmonic: Option<(f64, f64)>,
 ) -> anyhow::Result<Vec<Excitation>> {
-    use tordyn_core::model::LoadKind;
-    let mut out = Vec::new();
-    let mut replaced = false;
-    for l in &model.loads {
-        let torque = match &l.kind {
-            LoadKind::Constant { .. } => continue,
-            LoadKind::Harmonic {
-                amplitude_nm,
-                frequency_hz,
-                ..
-            } => {
-                let (f, a) = match harmonic {
-                    Some(h) if !replaced => {
-                        replaced = true;
-                        h
-                    }
-                    _ => (*frequency_hz, *amplitude_nm),
-                };
-                TimeFunction::Harmonic {
-                    mean_nm: 0.0,
-                    amplitude_nm: a,
-                    frequency_hz: f,
-                    phase_rad: 0.0,
-                }
-            }
-            LoadKind::Step {
-                torque_nm,
-                time_s,
-                after_nm,
-            } => TimeFunction::Step {
-                time_s: *time_s,
-                before_nm: 0.0,
-                after_nm: after_nm - torque_nm,
-            },
-            LoadKind::Chirp {
-                amplitude_nm,
-                f0_hz,
-                f1_hz,
-                duration_s,
-                ..
-            } => TimeFunction::Chirp {
-                mean_nm: 0.0,
-                amplitude_nm: *amplitude_nm,
-                f0_hz: *f0_hz,
-                f1_hz: *f1_hz,
-                duration_s: *duration_s,
-            },
-            LoadKind::Table { .. } => table_load(l, model_path)?,
-        };
-        out.push(Excitation {
-            station: l.station,
-            torque,
-        });
-    }
-    Ok(out)
+    Ok(model
+        .loads
+        .iter()
+        .zip(full_loads(model, model_path, harmonic)?)
+        .filter_map(|(l, f)| {
+            Some(Excitation {
+                station: l.station,
+                torque: f.dynamic_part()?,
+            })
+        })
+        .collect())
 }
 
 /// What drives the train in a time-domain run.

@@ -104,6 +104,48 @@ impl TimeFunction {
         }
     }
 
+    /// The function about zero (its mean removed: a step from 0 by the step's height), for an
+    /// ideal drive that balances the means; None for a constant. A table is taken as given.
+    pub fn dynamic_part(&self) -> Option<TimeFunction> {
+        Some(match self.clone() {
+            TimeFunction::Constant { .. } => return None,
+            TimeFunction::Harmonic {
+                amplitude_nm,
+                frequency_hz,
+                phase_rad,
+                ..
+            } => TimeFunction::Harmonic {
+                mean_nm: 0.0,
+                amplitude_nm,
+                frequency_hz,
+                phase_rad,
+            },
+            TimeFunction::Step {
+                time_s,
+                before_nm,
+                after_nm,
+            } => TimeFunction::Step {
+                time_s,
+                before_nm: 0.0,
+                after_nm: after_nm - before_nm,
+            },
+            TimeFunction::Chirp {
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+                ..
+            } => TimeFunction::Chirp {
+                mean_nm: 0.0,
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+            },
+            table @ TimeFunction::Table { .. } => table,
+        })
+    }
+
     /// Parse a two-column CSV (time_s, torque_nm; a header line is allowed).
     pub fn from_csv(text: &str) -> Result<TimeFunction, String> {
         let mut points = Vec::new();
@@ -139,6 +181,46 @@ impl TimeFunction {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dynamic_part_is_the_function_less_its_mean() {
+        let functions = [
+            TimeFunction::Harmonic {
+                mean_nm: -10.0,
+                amplitude_nm: 2.5,
+                frequency_hz: 54.4,
+                phase_rad: 0.3,
+            },
+            TimeFunction::Step {
+                time_s: 0.05,
+                before_nm: 2.0,
+                after_nm: 5.0,
+            },
+            TimeFunction::Chirp {
+                mean_nm: 1.0,
+                amplitude_nm: 0.5,
+                f0_hz: 10.0,
+                f1_hz: 100.0,
+                duration_s: 0.1,
+            },
+        ];
+        for f in &functions {
+            let d = f.dynamic_part().unwrap();
+            for t in [0.0, 0.013, 0.049, 0.05, 0.08, 0.2] {
+                assert!(
+                    (d.at(t) - (f.at(t) - f.mean_nm())).abs() < 1e-12,
+                    "{f:?} at {t}"
+                );
+            }
+        }
+        assert!(TimeFunction::Constant { torque_nm: 3.0 }
+            .dynamic_part()
+            .is_none());
+        let table = TimeFunction::Table {
+            points: vec![(0.0, 1.0), (1.0, 2.0)],
+        };
+        assert_eq!(table.dynamic_part(), Some(table));
+    }
 
     #[test]
     fn chirp_instantaneous_frequency_sweeps_linearly() {
