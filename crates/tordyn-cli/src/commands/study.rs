@@ -162,6 +162,12 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         }
         v
     };
+    let with_amplitude = |mut v: Vec<String>| {
+        if let Some(amp) = settings.load_amplitude_nm {
+            v.extend(args(&["--amplitude", &amp.to_string()]));
+        }
+        v
+    };
     step("check", 1);
     super::check::run(&a.model)?;
     step("modes: FEM and hybrid, free and locked rings", 2);
@@ -195,27 +201,24 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         frf.extend(args(&["--sensor", first]));
     }
     super::frf::run(&parse(&frf)?)?;
+    let machines = tordyn_core::motor::has_machines(model);
     step(
-        "optimum damping and current, eq. (5.1), ideal drive and motor in the loop",
+        if machines {
+            "optimum damping and current, eq. (5.1), ideal drive and motor in the loop"
+        } else {
+            "optimum damping and current, eq. (5.1)"
+        },
         6,
     );
-    super::optimize::run(&parse(&with_sensors(args(&[
-        &m,
-        "--band",
-        &band,
-        "--out",
-        &out("optimize"),
-    ])))?)?;
-    let machines = tordyn_core::motor::has_machines(model);
-    if machines {
-        super::optimize::run(&parse(&with_sensors(args(&[
-            &m,
-            "--band",
-            &band,
-            "--motors",
-            "--out",
-            &out("optimize-motors"),
-        ])))?)?;
+    for (sub, motors) in [("optimize", false), ("optimize-motors", true)] {
+        if motors && !machines {
+            continue;
+        }
+        let mut v = args(&[&m, "--band", &band, "--out", &out(sub)]);
+        if motors {
+            v.push("--motors".into());
+        }
+        super::optimize::run(&parse(&with_sensors(v))?)?;
     }
     let optimum: serde_json::Value = read_json(&dir.join("optimize/optimum.json"))?;
     let i0 = optimum["current_a"].as_f64();
@@ -228,7 +231,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         .map(|c| format!("{c:.4}"))
         .collect::<Vec<_>>()
         .join(",");
-    let mut sim = args(&[
+    let sim = args(&[
         &m,
         "--current",
         &currents,
@@ -239,10 +242,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         "--out",
         &out("simulate"),
     ]);
-    if let Some(amp) = settings.load_amplitude_nm {
-        sim.extend(args(&["--amplitude", &amp.to_string()]));
-    }
-    super::simulate::run(&parse(&sim)?)?;
+    super::simulate::run(&parse(&with_amplitude(sim))?)?;
     step("amplitude characteristics with the motors (Figs. 10-11)", 8);
     let list = settings
         .currents_a
@@ -250,7 +250,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         .map(|c| c.to_string())
         .collect::<Vec<_>>()
         .join(",");
-    let mut sweep = args(&[
+    let sweep = args(&[
         &m,
         "--currents",
         &list,
@@ -259,10 +259,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         "--out",
         &out("sweep"),
     ]);
-    if let Some(amp) = settings.load_amplitude_nm {
-        sweep.extend(args(&["--amplitude", &amp.to_string()]));
-    }
-    super::sweep::run(&parse(&sweep)?)?;
+    super::sweep::run(&parse(&with_amplitude(sweep))?)?;
     if machines {
         step("direct-on-line start-up", 9);
         super::simulate::run(&parse(&args(&[
