@@ -52,6 +52,15 @@ fn escape(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// The numbers of a JSON array (empty if it is none).
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|x| x.as_f64())
+        .collect()
+}
+
 /// Peak amplitude per (sensor, current) of the sweep.
 fn sweep_peaks(out: &Path) -> anyhow::Result<Vec<(String, f64, f64, f64)>> {
     let v = read_json(&out.join("sweep/sweep.json"))?;
@@ -60,18 +69,7 @@ fn sweep_peaks(out: &Path) -> anyhow::Result<Vec<(String, f64, f64, f64)>> {
         let (Some(sensor), Some(current)) = (c["sensor"].as_str(), c["current_a"].as_f64()) else {
             continue;
         };
-        let f: Vec<f64> = c["frequency_hz"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|x| x.as_f64())
-            .collect();
-        let a: Vec<f64> = c["amplitude_nm"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|x| x.as_f64())
-            .collect();
+        let (f, a) = (floats(&c["frequency_hz"]), floats(&c["amplitude_nm"]));
         if let Some((k, peak)) = a.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1)) {
             peaks.push((sensor.to_string(), current, *peak, f[k]));
         }
