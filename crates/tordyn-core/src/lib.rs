@@ -25,6 +25,7 @@ pub mod damper;
 pub mod element;
 pub mod frequency_response;
 pub mod integration;
+pub mod limits;
 pub mod modal;
 pub mod model;
 pub mod motor;

@@ -18,7 +18,7 @@ pub struct CompareArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Number of modes compared, rigid-body modes included.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u16).range(2..=1000), usize::from))]
     pub count: usize,
     /// Damper rings free or locked.
     #[arg(long, value_enum, default_value_t = Rings::Free)]

@@ -65,10 +65,10 @@ pub struct FrfArgs {
     #[arg(long, value_name = "DAMPER")]
     pub vary: Vec<String>,
     /// Coefficient of the dampers not varied, N m s/rad (default: their d at 0 A).
-    #[arg(long, value_name = "D")]
+    #[arg(long, value_name = "D", value_parser = super::values::damping_nms_per_rad)]
     pub others: Option<f64>,
     /// d values of the FRF curves, N m s/rad (default: d at 0, 0.5 and 1 A, and the grid end).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = super::values::damping_nms_per_rad)]
     pub curves: Vec<f64>,
     /// Output directory for frf_curves.{csv,svg} and frf_surface.{csv,svg}.
     #[arg(long, value_name = "DIR")]
@@ -89,6 +89,16 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    args.f.check_frequency("--f")?;
+    args.d.check_damping("--d")?;
+    let points = args.f.len() as f64 * (args.d.len() + args.curves.len().max(4)) as f64;
+    tordyn_core::limits::check(
+        "the FRF surface's (frequency, d) points",
+        points,
+        tordyn_core::limits::MAX_SURFACE_OUTPUT_POINTS as f64,
+        "choose larger steps in --f or --d",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
     let input = input_station(&model, args.input.as_deref())?;
     let sensor_name = sensor_names(&model, args.sensor.as_slice())?.remove(0);
     let sensor = model.sensor(&sensor_name).expect("checked").kind;
@@ -135,6 +145,9 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         }
         curve_d.push(args.d.end);
     }
+    // One curve per coefficient: d at 1 A may equal the grid end (two columns of one name).
+    curve_d.sort_by(f64::total_cmp);
+    curve_d.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
     let curves = frf_surface(
         response.as_ref(),
         model.dampers.len(),

@@ -14,6 +14,7 @@ pub mod structure;
 pub mod study;
 pub mod sweep;
 pub mod tune;
+pub mod values;
 
 use std::path::Path;
 
@@ -24,11 +25,21 @@ use crate::InputError;
 
 /// Read and validate a model file. Errors carry file, line and column.
 pub fn load_model(path: &Path) -> anyhow::Result<Model> {
-    let text = std::fs::read_to_string(path)
+    let bytes = std::fs::read(path)
         .map_err(|e| InputError(format!("cannot read model file {}: {e}", path.display())))
         .context("loading the model")?;
-    Ok(tordyn_core::parse_model(
-        &text,
+    Ok(tordyn_core::model::parse_model_bytes(
+        &bytes,
         &path.display().to_string(),
     )?)
+}
+
+/// A modal-analysis failure for the user: a request beyond the work limits is an input error
+/// (exit 2, with the numbers), anything else a numerical failure (exit 1).
+pub fn modal_error(e: tordyn_core::modal::ModalError) -> anyhow::Error {
+    use tordyn_core::modal::{exact::ExactError, ModalError};
+    match e {
+        ModalError::Exact(ExactError::TooLarge(limit)) => InputError(limit.to_string()).into(),
+        e => anyhow::Error::new(e).context("modal analysis failed"),
+    }
 }

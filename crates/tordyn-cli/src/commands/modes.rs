@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use tordyn_core::modal::{analyze_modes, ModalAnalysis, ModeOptions};
 use tordyn_core::Model;
@@ -22,7 +21,7 @@ pub struct ModesArgs {
     #[arg(long, value_enum, default_value_t = Rings::Free)]
     pub rings: Rings,
     /// Number of modes, rigid-body modes included.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u16).range(1..=1000), usize::from))]
     pub count: usize,
     /// Print the results as JSON to standard output instead of a table.
     #[arg(long)]
@@ -43,7 +42,7 @@ pub fn run(args: &ModesArgs) -> anyhow::Result<()> {
         rings: args.rings.core(),
         ..ModeOptions::default()
     };
-    let modal = analyze_modes(&model, &options).context("modal analysis failed")?;
+    let modal = analyze_modes(&model, &options).map_err(super::modal_error)?;
     check_finite(&modal)?;
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "model": model.name,

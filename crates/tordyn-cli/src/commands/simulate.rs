@@ -24,20 +24,20 @@ pub struct SimulateArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Constant coil currents, A (one run each).
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0])]
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0], value_parser = super::values::current_a)]
     pub current: Vec<f64>,
     /// Load frequency, Hz (default: the model's harmonic load). All dynamic loads of the file act
     /// (harmonic, step, chirp, table); constant means are left out (motor and brake balance).
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::load_frequency_hz)]
     pub load_frequency: Option<f64>,
     /// Load amplitude, N m (default: the model's harmonic load).
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
     /// Simulated time, s [default: 0.5, 1 with --start-up].
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::duration_s)]
     pub duration: Option<f64>,
     /// Structural model.
-    #[arg(long = "model", value_enum, default_value_t = TimeModel::Hybrid)]
+    #[arg(long = "model", value_enum, default_value_t = TimeModel::Modal)]
     pub structure: TimeModel,
     /// Start at rest instead of the linear harmonic steady state (at the operating point with
     /// machines).
@@ -86,6 +86,17 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             ..SteadySettings::default()
         },
     );
+    let steps = duration * f * per as f64;
+    tordyn_core::limits::check(
+        "the time steps of one run",
+        steps,
+        tordyn_core::limits::MAX_TIME_STEPS as f64,
+        format!(
+            "shorten --duration or lower --load-frequency ({per} steps per load period of {} Hz)",
+            tordyn_core::limits::readable(f)
+        ),
+    )
+    .map_err(|e| InputError(e.to_string()))?;
     let drive = args.drive.resolve(&model)?;
     let (excitation, drives, start) = match drive {
         DriveKind::Ideal => (

@@ -17,16 +17,18 @@ use crate::InputError;
 pub enum TimeModel {
     /// Finite elements (eq. 3.5), O(n) per step.
     Fem,
-    /// Hybrid modal model (eq. 3.4).
+    /// The hybrid model's modal equations (eq. 3.4): the exact eigenfunctions of the continuous
+    /// macro-elements, truncated. The same name as `frf --model modal`; `hybrid` elsewhere is
+    /// the untruncated hybrid model, which has no time-domain form.
     #[default]
-    Hybrid,
+    Modal,
 }
 
 impl TimeModel {
     pub fn as_str(self) -> &'static str {
         match self {
             TimeModel::Fem => "fem",
-            TimeModel::Hybrid => "hybrid",
+            TimeModel::Modal => "modal",
         }
     }
 }
@@ -41,9 +43,14 @@ pub fn build<'m>(
 ) -> anyhow::Result<Box<dyn LinearStructure + 'm>> {
     Ok(match kind {
         TimeModel::Fem => Box::new(FemStructure::new(model, &model.mesh)),
-        TimeModel::Hybrid => Box::new(ModalStructure::new(ModalModel::for_band(
-            model, f_max_hz, 1.5, minimum,
-        )?)),
+        TimeModel::Modal => Box::new(ModalStructure::new(
+            ModalModel::for_band(model, f_max_hz, 1.5, minimum).map_err(|e| match e {
+                tordyn_core::modal::exact::ExactError::TooLarge(limit) => {
+                    anyhow::Error::new(InputError(limit.to_string()))
+                }
+                e => anyhow::Error::new(e),
+            })?,
+        )),
     })
 }
 
@@ -218,6 +225,14 @@ pub fn frf_evaluator<'m>(
     f_max_hz: f64,
     motors: bool,
 ) -> anyhow::Result<Box<dyn tordyn_core::frequency_response::Response + 'm>> {
+    if !matches!(path, tordyn_core::frequency_response::Path::Fem) {
+        tordyn_core::assembly::HybridModel::try_resolving(
+            model,
+            tordyn_core::assembly::RingState::Free,
+            tordyn_core::units::hz_to_rad_s(1.5 * f_max_hz),
+        )
+        .map_err(|e| InputError(e.to_string()))?;
+    }
     let inner = tordyn_core::frequency_response::evaluator(model, path, f_max_hz)?;
     if !motors {
         return Ok(inner);

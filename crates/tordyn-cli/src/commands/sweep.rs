@@ -27,16 +27,16 @@ pub struct SweepArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Constant coil currents, A.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0, 1.5])]
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0, 1.5], value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
     /// Load frequencies A:B:STEP, Hz.
     #[arg(long = "f", default_value = "0.5:150:0.5")]
     pub f: Range,
     /// Load amplitude, N m (default: the model's harmonic load, 0.25 x nominal on the lab rig).
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
     /// Structural model.
-    #[arg(long = "model", value_enum, default_value_t = TimeModel::Hybrid)]
+    #[arg(long = "model", value_enum, default_value_t = TimeModel::Modal)]
     pub structure: TimeModel,
     /// Neglect the friction torque M_F (viscous dampers only, as the FRF).
     #[arg(long)]
@@ -50,6 +50,10 @@ pub struct SweepArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }
+
+/// Most time steps one sweep may take, in the worst case of no early periodicity: 2e10, about
+/// two hours on two cores (the lab rig's default sweep needs at most ~2e8).
+pub const MAX_SWEEP_STEPS: f64 = 2e10;
 
 pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let model = load_model(&args.model)?;
@@ -75,6 +79,29 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         drive: args.drive.steady(&model)?,
         ..SteadySettings::default()
     };
+    let per_point = freqs
+        .iter()
+        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, &settings))
+        .fold(0.0, f64::max);
+    tordyn_core::limits::check(
+        "the time steps of one steady-state point",
+        per_point,
+        tordyn_core::limits::MAX_TIME_STEPS as f64,
+        "raise the lowest frequency of --f (below ~0.1 Hz a period takes millions of steps)",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
+    let total: f64 = freqs
+        .iter()
+        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, &settings))
+        .sum::<f64>()
+        * args.currents.len() as f64;
+    tordyn_core::limits::check(
+        "the time steps of the whole sweep (at most)",
+        total,
+        MAX_SWEEP_STEPS,
+        "choose fewer frequencies (a larger STEP in --f) or fewer --currents",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
     let drive_name = args.drive.resolve(&model)?.as_str();
     let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
     let operating = steady_operating_point(&model, structure.as_ref(), &settings)

@@ -15,7 +15,7 @@ pub struct TuneArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Measured elastic natural frequencies to meet, Hz, ascending (e.g. 54.4,112.7).
-    #[arg(long, value_delimiter = ',', required = true)]
+    #[arg(long, value_delimiter = ',', required = true, value_parser = super::values::natural_frequency_hz)]
     pub target: Vec<f64>,
     /// Structural model used for the frequencies.
     #[arg(long = "model", value_enum, default_value_t = Structure::Hybrid)]

@@ -41,20 +41,66 @@ impl<'m> HybridModel<'m> {
 
     /// The model cut so that no piece has a clamped-clamped pole below `omega_max_rad_s`
     /// (each piece spans at most a quarter wave less a margin there).
+    ///
+    /// The cut is bounded by [`crate::limits::MAX_HYBRID_NODES`]: callers check
+    /// [`HybridModel::resolving_nodes`] first and refuse a band beyond it (a cut beyond the limit
+    /// is truncated there and would not resolve the band).
     pub fn resolving(model: &'m Model, rings: RingState, omega_max_rad_s: f64) -> Self {
+        let cap = crate::limits::MAX_HYBRID_NODES as f64;
         let pieces = model
             .links
             .iter()
-            .map(|l| match l.element {
-                ElementId::Shaft(i) => {
-                    let s = &model.shafts[i];
-                    let phase = omega_max_rad_s * s.length_m / s.wave_speed_m_s();
-                    ((phase / (0.45 * std::f64::consts::PI)).ceil() as usize).max(1)
-                }
-                ElementId::Coupling(_) => 1,
-            })
+            .map(|l| Self::pieces_needed(model, l.element, omega_max_rad_s).min(cap) as usize)
             .collect();
         Self::with_pieces(model, rings, pieces)
+    }
+
+    /// Exact pieces element `id` needs to resolve `omega_max_rad_s`, in floating point (a 1e300
+    /// rad/s band must not overflow the count).
+    fn pieces_needed(model: &Model, id: ElementId, omega_max_rad_s: f64) -> f64 {
+        match id {
+            ElementId::Shaft(i) => {
+                let s = &model.shafts[i];
+                let phase = omega_max_rad_s * s.length_m / s.wave_speed_m_s();
+                let pieces = (phase / (0.45 * std::f64::consts::PI)).ceil();
+                if pieces.is_nan() {
+                    f64::INFINITY
+                } else {
+                    pieces.max(1.0)
+                }
+            }
+            ElementId::Coupling(_) => 1.0,
+        }
+    }
+
+    /// Nodes of the model cut by [`HybridModel::resolving`] for `omega_max_rad_s`, before the
+    /// cap: what a caller checks against [`crate::limits::MAX_HYBRID_NODES`].
+    pub fn resolving_nodes(model: &Model, omega_max_rad_s: f64) -> f64 {
+        1.0 + model
+            .links
+            .iter()
+            .map(|l| Self::pieces_needed(model, l.element, omega_max_rad_s))
+            .sum::<f64>()
+    }
+
+    /// [`HybridModel::resolving`] after checking its size: an error with the numbers when the
+    /// cut would exceed [`crate::limits::MAX_HYBRID_NODES`].
+    pub fn try_resolving(
+        model: &'m Model,
+        rings: RingState,
+        omega_max_rad_s: f64,
+    ) -> Result<Self, crate::limits::LimitExceeded> {
+        crate::limits::check(
+            &format!(
+                "the hybrid model's exact pieces up to {} Hz",
+                crate::limits::readable(crate::units::rad_s_to_hz(omega_max_rad_s))
+            ),
+            Self::resolving_nodes(model, omega_max_rad_s),
+            crate::limits::MAX_HYBRID_NODES as f64,
+            "lower the band's top frequency or use --model fem (very soft, dense or long \
+             segments need one piece per quarter wave)",
+        )?;
+        Ok(Self::resolving(model, rings, omega_max_rad_s))
     }
 
     fn with_pieces(model: &'m Model, rings: RingState, pieces: Vec<usize>) -> Self {

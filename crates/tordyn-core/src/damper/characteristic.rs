@@ -7,6 +7,7 @@
 
 use serde::Serialize;
 
+use crate::limits::readable;
 use crate::model::CurrentCharacteristic;
 
 /// A value read off a characteristic, with whether it needed extrapolation.
@@ -20,14 +21,18 @@ pub struct Interpolated {
 /// Why a characteristic could not be evaluated or inverted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CharacteristicError {
-    #[error("current {current_a} A lies outside what `{name}` admits ({min_a} to {max_a} A; set extrapolate and max_current_a in the file to widen it)")]
+    #[error("current {} A lies outside what `{name}` admits ({} to {} A{})", readable(*current_a), readable(*min_a), readable(*max_a), if *can_widen { "; set extrapolate = true and max_current_a in the file to widen it" } else { "" })]
     OutOfTable {
         name: String,
         current_a: f64,
         min_a: f64,
+        /// The largest admissible current: the table's end, or `max_current_a` when
+        /// extrapolating.
         max_a: f64,
+        /// Whether the file could widen the range (it does not extrapolate yet).
+        can_widen: bool,
     },
-    #[error("d = {d_nms_per_rad} N m s/rad lies outside what `{name}` can realize ({min} to {max} N m s/rad)")]
+    #[error("d = {} N m s/rad lies outside what `{name}` can realize ({} to {} N m s/rad)", readable(*d_nms_per_rad), readable(*min), readable(*max))]
     Unrealizable {
         name: String,
         d_nms_per_rad: f64,
@@ -51,12 +56,20 @@ impl<'a> Characteristic<'a> {
         let xs = &self.table.current_a;
         let (lo, hi) = (xs[0], xs[xs.len() - 1]);
         let outside = current_a < lo || current_a > hi;
-        if (outside && !self.table.extrapolate) || current_a > self.table.max_current_a {
+        let max_a = if self.table.extrapolate {
+            self.table.max_current_a
+        } else {
+            hi.min(self.table.max_current_a)
+        };
+        // A NaN or negative current is never admissible: a coil current is a magnitude and the
+        // characteristic is defined from 0 A up.
+        if !(current_a >= 0.0 && current_a <= max_a) || (outside && !self.table.extrapolate) {
             return Err(CharacteristicError::OutOfTable {
                 name: self.table.name.clone(),
                 current_a,
                 min_a: lo,
-                max_a: hi,
+                max_a,
+                can_widen: !self.table.extrapolate,
             });
         }
         if xs.len() == 1 {

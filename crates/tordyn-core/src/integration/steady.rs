@@ -125,6 +125,22 @@ pub fn steps_per_period(frequency_hz: f64, s: &SteadySettings) -> usize {
     need.max(s.min_steps_per_period).next_power_of_two()
 }
 
+/// Most time steps [`steady_point`] can take at `frequency_hz` (it stops earlier once the
+/// response is periodic), in floating point so that an absurd frequency cannot overflow: what a
+/// caller checks against [`crate::limits::MAX_TIME_STEPS`] before a sweep.
+pub fn worst_case_steps(frequency_hz: f64, s: &SteadySettings) -> f64 {
+    let per = (20.0 * s.resolve_hz / frequency_hz)
+        .ceil()
+        .max(s.min_steps_per_period as f64)
+        .log2()
+        .ceil()
+        .exp2();
+    let periods = (s.max_duration_s * frequency_hz)
+        .ceil()
+        .max((s.analysis_periods + 3) as f64);
+    per * periods
+}
+
 /// The model's machines and loads for a steady run: the load at the excitation station carries
 /// the harmonic `harmonic(mean)` about its mean, the other loads keep their means; V/f ramps
 /// count as finished.

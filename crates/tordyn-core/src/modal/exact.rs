@@ -51,6 +51,8 @@ pub enum ExactError {
     NoUpperBound { count: usize, omega_rad_s: f64 },
     #[error("the mode shape at {omega_rad_s} rad/s could not be computed")]
     Shape { omega_rad_s: f64 },
+    #[error("{0}")]
+    TooLarge(crate::limits::LimitExceeded),
 }
 
 impl ExactMode {
@@ -284,7 +286,8 @@ pub fn exact_modes(hybrid: &HybridModel, count: usize) -> Result<ExactModes, Exa
     let mut hi = 2.0 * std::f64::consts::PI;
     let mut evaluations = 0;
     let refined = loop {
-        let refined = HybridModel::resolving(hybrid.model, hybrid.rings, hi);
+        let refined = HybridModel::try_resolving(hybrid.model, hybrid.rings, hi)
+            .map_err(ExactError::TooLarge)?;
         evaluations += 1;
         if refined.natural_frequencies_below(hi) >= count {
             break refined;

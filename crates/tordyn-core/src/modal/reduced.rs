@@ -70,11 +70,12 @@ impl<'m> ModalModel<'m> {
         factor: f64,
         minimum: usize,
     ) -> Result<Self, ExactError> {
-        let hybrid = HybridModel::resolving(
+        let hybrid = HybridModel::try_resolving(
             model,
             RingState::Free,
             crate::units::hz_to_rad_s(factor * f_max_hz),
-        );
+        )
+        .map_err(ExactError::TooLarge)?;
         let below = hybrid.natural_frequencies_below(crate::units::hz_to_rad_s(factor * f_max_hz));
         Self::with_modes(model, below.max(minimum))
     }

@@ -10,7 +10,7 @@ pub mod schema;
 mod validate;
 
 pub use error::{ModelError, ModelErrorKind};
-pub use validate::parse_model;
+pub use validate::{parse_model, parse_model_bytes};
 
 use crate::element::{Coupling, ShaftSegment};
 

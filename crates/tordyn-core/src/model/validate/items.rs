@@ -3,6 +3,7 @@
 use super::*;
 use crate::damper::{BoucWen, TorqueLaw};
 use crate::element::{tube_polar_moment_m4, ShaftSegment};
+use crate::limits::readable;
 use crate::model::schema::RawDamper;
 use crate::model::{MassFormulation, MeshSettings};
 
@@ -204,9 +205,11 @@ impl Validator<'_> {
                 self.strictly_increasing("temperature_c", &t.temperature_c)?;
                 for g in moduli {
                     if !(g.is_finite() && *g > 0.0) {
-                        return Err(self.err(Kind::OutOfRange, t.shear_modulus_pa.span(), format!("material `{mname}`: shear modulus {g} in table"), "finite moduli > 0"));
+                        return Err(self.err(Kind::OutOfRange, t.shear_modulus_pa.span(), format!("material `{mname}`: shear modulus {} in table", readable(*g)), "finite moduli > 0"));
                     }
                 }
+                self.bounded_values(&format!("material `{mname}`: shear_modulus_pa"), &t.shear_modulus_pa)?;
+                self.bounded_values(&format!("material `{mname}`: temperature_c"), &t.temperature_c)?;
                 let Some(temp) = temperature_c else {
                     return Err(self.err(Kind::Missing, shaft.name.span(), format!("shaft `{}` uses temperature-dependent material `{mname}` but gives no temperature_c", shaft.name.get_ref()), "temperature_c = <operating temperature, deg C>"));
                 };
@@ -216,6 +219,36 @@ impl Validator<'_> {
                 })
             }
         }
+    }
+
+    /// Every value of a table column within the key's accepted magnitudes (0 allowed where the
+    /// key may be zero).
+    fn bounded_values(&self, what: &str, v: &S<Vec<f64>>) -> Res<()> {
+        let Some(r) = super::ranges::bounds_for(what) else {
+            return Ok(());
+        };
+        for (i, &x) in v.get_ref().iter().enumerate() {
+            if !((r.lo..=r.hi).contains(&x) || x == 0.0 && r.lo >= 0.0) {
+                return Err(self.err(
+                    Kind::OutOfRange,
+                    v.span(),
+                    format!(
+                        "{what}: entry {} = {} {} is outside the physically meaningful range",
+                        i + 1,
+                        readable(x),
+                        r.unit
+                    ),
+                    &format!(
+                        "{} <= {} <= {} {}",
+                        readable(r.lo),
+                        super::ranges::key_of(what),
+                        readable(r.hi),
+                        r.unit
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn strictly_increasing(&self, what: &str, v: &S<Vec<f64>>) -> Res<()> {
@@ -228,8 +261,8 @@ impl Validator<'_> {
                     format!(
                         "{what} is not strictly increasing: entry {} is {} after {}",
                         i + 2,
-                        w[1],
-                        w[0]
+                        readable(w[1]),
+                        readable(w[0])
                     ),
                     "finite values in strictly increasing order",
                 ));
@@ -250,17 +283,21 @@ impl Validator<'_> {
             ));
         }
         self.strictly_increasing(&format!("characteristic `{name}`: current_a"), &r.current_a)?;
-        if r.current_a.get_ref()[0] < 0.0 {
+        // 0 A is always an operating state of an MR damper (coil off, and the fall-back on
+        // power loss): the passive reference of eq. (5.1) and every closed-loop strategy need
+        // it, so the table must start there rather than fail later in `optimize`.
+        if r.current_a.get_ref()[0] != 0.0 {
             return Err(self.err(
                 Kind::OutOfRange,
                 r.current_a.span(),
                 format!(
-                    "characteristic `{name}`: negative current {}",
-                    r.current_a.get_ref()[0]
+                    "characteristic `{name}`: the table starts at {} A, not at 0 A",
+                    readable(r.current_a.get_ref()[0])
                 ),
-                "currents >= 0 A",
+                "current_a starting at 0 (the coil off: the passive damper)",
             ));
         }
+        self.bounded_values(&format!("characteristic `{name}`: current_a"), &r.current_a)?;
         for (what, col) in [
             ("friction_torque_nm", &r.friction_torque_nm),
             (
@@ -288,14 +325,15 @@ impl Validator<'_> {
                     "finite values >= 0",
                 ));
             }
+            self.bounded_values(&format!("characteristic `{name}`: {what}"), col)?;
             if let Some(i) = v.windows(2).position(|w| w[1] < w[0]) {
                 return Err(self.err(
                     Kind::NonMonotone,
                     col.span(),
                     format!(
                         "characteristic `{name}`: {what} falls from {} to {} as the current rises",
-                        v[i],
-                        v[i + 1]
+                        readable(v[i]),
+                        readable(v[i + 1])
                     ),
                     "values that do not decrease with current (the MR effect grows with the field)",
                 ));

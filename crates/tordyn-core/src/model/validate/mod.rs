@@ -7,16 +7,41 @@ use std::ops::Range;
 use super::error::{ModelError, ModelErrorKind as Kind};
 use super::schema::*;
 use super::*;
-use crate::element::Coupling;
+use crate::element::{Coupling, ShaftSegment};
 
 mod items;
 mod machines;
+mod ranges;
 mod topology;
+
+use crate::limits::readable;
 
 /// Parse and validate a model file. `file` names the source in messages only; no file is read.
 pub fn parse_model(source: &str, file: &str) -> Result<Model, ModelError> {
     let raw: RawModel = toml::from_str(source).map_err(|e| toml_error(&e, file, source))?;
     Validator { file, source }.model(raw)
+}
+
+/// Parse and validate a model file given as raw bytes: text that is not UTF-8 is refused with
+/// the line and column of the first invalid byte (a Latin-1 comment, a binary file).
+pub fn parse_model_bytes(bytes: &[u8], file: &str) -> Result<Model, ModelError> {
+    let source = std::str::from_utf8(bytes).map_err(|e| {
+        let valid = &bytes[..e.valid_up_to()];
+        let valid = std::str::from_utf8(valid).unwrap_or_default();
+        let (line, column) = super::error::line_column(valid, valid.len());
+        ModelError {
+            kind: Kind::Syntax,
+            file: file.to_string(),
+            line,
+            column,
+            message: format!(
+                "byte 0x{:02x} is not valid UTF-8 (is the file saved as Latin-1?)",
+                bytes[e.valid_up_to()]
+            ),
+            allowed: Some("a UTF-8 text file (TOML)".to_string()),
+        }
+    })?;
+    parse_model(source, file)
 }
 
 fn toml_error(e: &toml::de::Error, file: &str, source: &str) -> ModelError {
@@ -73,46 +98,122 @@ impl Validator<'_> {
 
     pub(super) fn positive(&self, what: &str, v: &S<f64>) -> Res<f64> {
         let x = *v.get_ref();
-        if x.is_finite() && x > 0.0 {
-            Ok(x)
-        } else {
-            Err(self.err(
+        if !(x.is_finite() && x > 0.0) {
+            return Err(self.err(
                 Kind::OutOfRange,
                 v.span(),
-                format!("{what} must be positive, found {x}"),
-                "a finite number > 0",
-            ))
+                format!("{what} must be positive, found {}", readable(x)),
+                &self.allowed(what, "a finite number > 0", false),
+            ));
         }
+        self.bounded(what, v, false)
     }
 
     pub(super) fn non_negative(&self, what: &str, v: Option<&S<f64>>) -> Res<f64> {
         let Some(v) = v else { return Ok(0.0) };
         let x = *v.get_ref();
-        if x.is_finite() && x >= 0.0 {
-            Ok(x)
-        } else {
-            Err(self.err(
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(self.err(
                 Kind::OutOfRange,
                 v.span(),
-                format!("{what} must not be negative, found {x}"),
-                "a finite number >= 0",
-            ))
+                format!("{what} must not be negative, found {}", readable(x)),
+                &self.allowed(what, "a finite number >= 0", true),
+            ));
         }
+        self.bounded(what, v, true)
     }
 
     pub(super) fn finite(&self, what: &str, v: Option<&S<f64>>) -> Res<f64> {
         let Some(v) = v else { return Ok(0.0) };
         let x = *v.get_ref();
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(self.err(
+        if !x.is_finite() {
+            return Err(self.err(
                 Kind::OutOfRange,
                 v.span(),
                 format!("{what} must be finite, found {x}"),
-                "a finite number",
-            ))
+                &self.allowed(what, "a finite number", true),
+            ));
         }
+        self.bounded(what, v, true)
+    }
+
+    /// The value if it lies within the key's accepted magnitudes ([`ranges::bounds_for`]);
+    /// `zero_ok`: exactly 0 is accepted below the lower bound.
+    fn bounded(&self, what: &str, v: &S<f64>, zero_ok: bool) -> Res<f64> {
+        let x = *v.get_ref();
+        let Some(r) = ranges::bounds_for(what) else {
+            return Ok(x);
+        };
+        if (r.lo..=r.hi).contains(&x) || (zero_ok && x == 0.0) {
+            return Ok(x);
+        }
+        Err(self.err(
+            Kind::OutOfRange,
+            v.span(),
+            format!(
+                "{what} = {} {} is outside the physically meaningful range tordyn accepts",
+                readable(x),
+                r.unit
+            ),
+            &self.allowed(what, "", zero_ok),
+        ))
+    }
+
+    /// "lo <= key <= hi unit" for a key with bounds, else `fallback`.
+    fn allowed(&self, what: &str, fallback: &str, zero_ok: bool) -> String {
+        match ranges::bounds_for(what) {
+            Some(r) => {
+                let key = ranges::key_of(what);
+                let zero = if zero_ok && r.lo > 0.0 { ", or 0" } else { "" };
+                format!(
+                    "{} <= {key} <= {} {}{zero}",
+                    readable(r.lo),
+                    readable(r.hi),
+                    r.unit
+                )
+                .trim_end()
+                .to_string()
+            }
+            None => fallback.to_string(),
+        }
+    }
+
+    /// The FEM mesh within [`crate::limits::MAX_MESH_ELEMENTS`], counted in floating point so
+    /// that a 1e12 m shaft or a 1e-300 m element length cannot overflow the count.
+    fn mesh_size(&self, mesh: &MeshSettings, shafts: &[ShaftSegment], raw: &RawModel) -> Res<()> {
+        let per_shaft = |s: &ShaftSegment| {
+            (s.length_m / mesh.max_element_length_m)
+                .ceil()
+                .max(mesh.elements_per_segment as f64)
+        };
+        let total: f64 = shafts.iter().map(per_shaft).sum();
+        let limit = crate::limits::MAX_MESH_ELEMENTS as f64;
+        if total <= limit {
+            return Ok(());
+        }
+        let span = raw.mesh.as_ref().map_or_else(
+            || {
+                let worst = (0..shafts.len())
+                    .max_by(|&a, &b| per_shaft(&shafts[a]).total_cmp(&per_shaft(&shafts[b])))
+                    .unwrap_or(0);
+                raw.shaft[worst].get_ref().length_m.span()
+            },
+            |m| m.span(),
+        );
+        Err(self.err(
+            Kind::OutOfRange,
+            span,
+            format!(
+                "the finite-element mesh would have {} elements ({} shaft segments, \
+                 max_element_length_m = {} m, elements_per_segment = {}), above the limit of {}",
+                readable(total),
+                shafts.len(),
+                readable(mesh.max_element_length_m),
+                mesh.elements_per_segment,
+                readable(limit)
+            ),
+            "[mesh] settings giving at most 2e6 elements in all (the lab rig needs ~60)",
+        ))
     }
 
     /// Index names of one kind, rejecting duplicates and empty names.
@@ -216,6 +317,7 @@ impl Validator<'_> {
                 r.name.span(),
             ));
         }
+        self.mesh_size(&mesh, &shafts, &raw)?;
         let mut couplings = Vec::new();
         for c in &raw.coupling {
             let r = c.get_ref();

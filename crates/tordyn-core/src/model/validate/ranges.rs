@@ -1,0 +1,65 @@
+//! The magnitudes tordyn accepts for each key of the model file.
+//!
+//! A value that is finite and of the right sign can still be physically absurd (an inertia of
+//! 1.8e308 kg m^2, a 5e-324 m diameter, a 0.5 Pa shear modulus): such values overflow or
+//! underflow in the assembly and surface much later as "singular at 0.001 Hz" or as a hang.
+//! They are refused where they enter, with the range, which is generous for any machine drive
+//! train (from watch movements to ship shafting). The key's unit suffix names the unit.
+
+/// Accepted interval `lo <= x <= hi` of a key, in the key's unit. A key that may be zero (an
+/// optional damping, a coupling's drawing length, a solid shaft's inner diameter) also accepts
+/// exactly 0 below `lo`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Bounds {
+    pub lo: f64,
+    pub hi: f64,
+    pub unit: &'static str,
+}
+
+const fn b(lo: f64, hi: f64, unit: &'static str) -> Option<Bounds> {
+    Some(Bounds { lo, hi, unit })
+}
+
+/// The bounds of a key (the last word of `what`, e.g. "shaft `s1`: length_m" -> "length_m").
+/// Keys without an entry (dimensionless Bouc-Wen shape parameters) have none.
+pub(super) fn bounds_for(what: &str) -> Option<Bounds> {
+    let key = what.rsplit([' ', ':']).next().unwrap_or(what);
+    match key {
+        "length_m" | "max_element_length_m" => b(1e-6, 1e4, "m"),
+        "outer_diameter_m" | "inner_diameter_m" => b(1e-5, 10.0, "m"),
+        "polar_moment_m4" | "inertia_layer_m4" => b(1e-20, 1e3, "m^4"),
+        "inertia_layer_kg_m2_per_m" => b(0.0, 1e8, "kg m^2/m"),
+        "shear_modulus_pa" => b(1e3, 1e13, "Pa"),
+        "density_kg_m3" => b(1.0, 1e5, "kg/m^3"),
+        "inertia_kg_m2" | "ring_inertia_kg_m2" => b(1e-12, 1e8, "kg m^2"),
+        "external_damping_nms_per_rad" | "damping_nms_per_rad" => b(0.0, 1e9, "N m s/rad"),
+        "external_damping_nms_per_rad_m" => b(0.0, 1e9, "N m s/rad per m"),
+        "stiffness_nm_per_rad" => b(1e-3, 1e13, "N m/rad"),
+        "retardation_time_s" | "coil_time_constant_s" => b(0.0, 10.0, "s"),
+        "torque_nm" | "after_nm" | "amplitude_nm" | "nominal_torque_nm" => b(-1e9, 1e9, "N m"),
+        "nominal_speed_rpm" => b(0.0, 1e6, "rpm"),
+        "frequency_hz" | "f0_hz" | "f1_hz" => b(0.0, 1e5, "Hz"),
+        "current_bandwidth_hz" => b(1e-3, 1e6, "Hz"),
+        "time_s" | "duration_s" => b(0.0, 1e6, "s"),
+        "ramp_time_s" => b(1e-6, 1e5, "s"),
+        "temperature_c" => b(-273.15, 3000.0, "deg C"),
+        "stiffness_factor" => b(1e-6, 1e6, ""),
+        "amplitude_of_nominal" => b(0.0, 100.0, "x nominal torque"),
+        "stator_resistance_ohm" | "rotor_resistance_ohm" => b(1e-6, 1e4, "Ohm"),
+        "stator_leakage_inductance_h"
+        | "rotor_leakage_inductance_h"
+        | "magnetizing_inductance_h" => b(1e-9, 1e3, "H"),
+        "phase_voltage_v" | "boost_voltage_v" => b(0.0, 1e6, "V"),
+        "rotor_flux_wb" => b(1e-6, 1e3, "Wb"),
+        "max_current_a" | "current_a" => b(0.0, 1e3, "A"),
+        "friction_torque_nm" => b(0.0, 1e7, "N m"),
+        "viscous_damping_nms_per_rad" => b(0.0, 1e9, "N m s/rad"),
+        "regularization_speed_rad_s" => b(1e-9, 1e6, "rad/s"),
+        _ => None,
+    }
+}
+
+/// The key alone, for the "allowed" part of a message.
+pub(super) fn key_of(what: &str) -> &str {
+    what.rsplit([' ', ':']).next().unwrap_or(what)
+}
