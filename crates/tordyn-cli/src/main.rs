@@ -106,6 +106,8 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // Before any other thread: Ctrl-C removes this run's temporaries instead of leaving them.
+    output::temporary::install_interrupt_cleanup();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Check { model } => commands::check::run(&model),

@@ -1,11 +1,24 @@
 //! Result files: CSV and JSON renderers, SVG plots, and all-or-nothing writing.
+//!
+//! Every file reaches its final name by a rename from a hidden temporary `.NAME.partial` in
+//! the same directory. The temporaries are [`temporary::Temporary`] guards: an error (disk
+//! full, a directory where a file should go) or an interrupt removes every one of them, and
+//! directories created for the output are removed again if the write fails. A rerun of the
+//! same command replaces its own result names, as a rerun is meant to. A temporary left by a
+//! SIGKILL has the name the next write uses and is replaced by it.
 
 pub mod plot;
+pub mod temporary;
 
-use std::path::Path;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use anyhow::Context;
 use tordyn_core::modal::ModalAnalysis;
+
+use crate::InputError;
+use temporary::Kind;
 
 /// A rendered output file, not yet on disk.
 pub struct OutputFile {
@@ -19,39 +32,119 @@ impl OutputFile {
     }
 }
 
-/// Write all files into `dir` (created if needed): each goes to a temporary name first and is
-/// renamed into place, so an interrupted or failed run leaves no partial file.
-pub fn write_all(dir: &Path, files: &[OutputFile]) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
-    let mut temporary = Vec::new();
-    for f in files {
-        let tmp = dir.join(format!(".{}.partial", f.name));
-        std::fs::write(&tmp, &f.contents)
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        temporary.push((tmp, dir.join(f.name)));
+/// `(final, work)`: writes below `final` go below `work` instead (see [`stage`]).
+static STAGE: Mutex<Option<(PathBuf, PathBuf)>> = Mutex::new(None);
+
+/// Until the returned guard is dropped, every write below `final_dir` goes to the same
+/// relative path below `work_dir`, while the commands keep printing (and naming in their
+/// messages) the final paths. `study` runs its steps this way into a work directory that
+/// becomes the result only when every step succeeded.
+pub fn stage(final_dir: &Path, work_dir: &Path) -> StageGuard {
+    *STAGE.lock().unwrap_or_else(|e| e.into_inner()) =
+        Some((final_dir.to_path_buf(), work_dir.to_path_buf()));
+    StageGuard
+}
+
+/// Ends the redirection of [`stage`] when dropped.
+pub struct StageGuard;
+
+impl Drop for StageGuard {
+    fn drop(&mut self) {
+        *STAGE.lock().unwrap_or_else(|e| e.into_inner()) = None;
     }
-    for (tmp, target) in temporary {
-        std::fs::rename(&tmp, &target)
-            .with_context(|| format!("cannot write {}", target.display()))?;
+}
+
+/// Where a write to `path` really goes (itself unless a [`stage`] covers it).
+pub fn staged(path: &Path) -> PathBuf {
+    let stage = STAGE.lock().unwrap_or_else(|e| e.into_inner());
+    match stage
+        .as_ref()
+        .and_then(|(f, w)| Some((path.strip_prefix(f).ok()?, w)))
+    {
+        Some((rest, work)) => work.join(rest),
+        None => path.to_path_buf(),
+    }
+}
+
+/// Create the output directory `dir` (and its missing parents): the guards remove what was
+/// created unless kept. An existing non-directory at `dir` is the user's mistake: exit 2.
+pub fn create_output_dir(dir: &Path) -> anyhow::Result<Vec<temporary::Temporary>> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(InputError(format!(
+            "--out {} exists and is not a directory",
+            dir.display()
+        ))
+        .into());
+    }
+    temporary::create_dirs(dir)
+        .with_context(|| format!("cannot create output directory {}", dir.display()))
+}
+
+/// Write `contents` to the hidden temporary beside `target`; the guard removes it unless kept.
+fn write_temporary(target: &Path, contents: &str) -> anyhow::Result<temporary::Temporary> {
+    let name = target
+        .file_name()
+        .context("output path has no file name")?
+        .to_string_lossy();
+    let tmp = target.with_file_name(format!(".{name}.partial"));
+    let (guard, mut file) = temporary::create(&tmp, Kind::File, |p| std::fs::File::create(p))
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    file.write_all(contents.as_bytes())
+        .and_then(|()| file.flush())
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    Ok(guard)
+}
+
+/// A directory where a result file should go: refused before anything is written, so the
+/// renames cannot fail halfway for that reason.
+fn refuse_directory(target: &Path) -> anyhow::Result<()> {
+    if target.is_dir() {
+        anyhow::bail!(
+            "cannot write {}: a directory of that name is in the way",
+            target.display()
+        );
     }
     Ok(())
 }
 
-/// Write one file atomically (temporary name, then rename).
+/// Write all files into `dir` (created if needed): every file goes to a temporary first, and
+/// only when all are written are they renamed into place; on any error every temporary (and
+/// any directory created for them) is removed.
+pub fn write_all(dir: &Path, files: &[OutputFile]) -> anyhow::Result<()> {
+    let dir = staged(dir);
+    for f in files {
+        refuse_directory(&dir.join(f.name))?;
+    }
+    let created = create_output_dir(&dir)?;
+    let mut written = Vec::new();
+    for f in files {
+        let target = dir.join(f.name);
+        written.push((write_temporary(&target, &f.contents)?, target));
+    }
+    for (tmp, target) in written {
+        std::fs::rename(tmp.path(), &target)
+            .with_context(|| format!("cannot write {}", target.display()))?;
+        tmp.keep();
+    }
+    created.into_iter().for_each(temporary::Temporary::keep);
+    Ok(())
+}
+
+/// Write one file atomically (temporary name, then rename; the temporary is removed on error).
 pub fn write_all_to(path: &Path, contents: &str) -> anyhow::Result<()> {
+    let path = staged(path);
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .context("output path has no file name")?
-        .to_string_lossy();
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let tmp = dir.join(format!(".{name}.partial"));
-    std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+    refuse_directory(&path)?;
+    let created = create_output_dir(dir)?;
+    let tmp = write_temporary(&path, contents)?;
+    std::fs::rename(tmp.path(), &path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.keep();
+    created.into_iter().for_each(temporary::Temporary::keep);
+    Ok(())
 }
 
 pub fn csv_string(
