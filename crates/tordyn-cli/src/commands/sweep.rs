@@ -1,9 +1,12 @@
 //! `tordyn sweep MODEL`: amplitude characteristics (paper Figs. 10-11): for each current and
 //! load frequency the periodic steady state of the nonlinear train, and the amplitude of every
 //! sensor at the load frequency (FFT) and as half peak-to-peak. Parallel over the points, with
-//! a progress bar; finished points go to `sweep.partial.jsonl` so an interrupted sweep resumes.
+//! a progress bar; finished points go to `sweep.partial.jsonl` so an interrupted sweep resumes
+//! (see [`resume`]).
 
-use std::io::{BufRead, Write};
+mod resume;
+
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -75,6 +78,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         drive: args.drive.steady(&model)?,
         ..SteadySettings::default()
     };
+    check_lowest_frequency(freqs[0], &settings)?;
     let drive_name = args.drive.resolve(&model)?.as_str();
     let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
     let operating = steady_operating_point(&model, structure.as_ref(), &settings)
@@ -85,35 +89,48 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             op.speed_rpm
         );
     }
-    let key = serde_json::json!({ "model": std::fs::read_to_string(&args.model)?, "structural_model": args.structure.as_str(), "amplitude_nm": amplitude, "friction": settings.friction, "drive": settings.drive }).to_string();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let partial_path = args.out.join("sweep.partial.jsonl");
-    let mut done = read_partial(&partial_path, &key)?;
-    let todo: Vec<(f64, f64)> = args
+    let model_bytes = std::fs::read(&args.model)
+        .map_err(|e| InputError(format!("cannot read {}: {e}", args.model.display())))?;
+    let header = resume::header(&resume::SweepKey {
+        model_bytes: &model_bytes,
+        structural_model: args.structure.as_str(),
+        load_station: &model.stations[station].name,
+        settings: &settings,
+        currents_a: &args.currents,
+        band_hz: [args.f.start, args.f.end, args.f.step],
+    });
+    let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
+    let grid: Vec<(f64, f64)> = args
         .currents
         .iter()
         .flat_map(|&i| freqs.iter().map(move |&f| (i, f)))
+        .collect();
+    // The directories this run creates go again on failure (the guards), but stay after an
+    // interrupt when they hold the resume file.
+    let out = output::staged(&args.out);
+    let created = output::create_output_dir(&out)?;
+    let partial_path = out.join(resume::FILE);
+    let previous = resume::read(&partial_path, &header, &grid, &names)?;
+    let partial = Mutex::new(
+        resume::open(&partial_path, &header, &previous)
+            .with_context(|| format!("cannot write {}", partial_path.display()))?,
+    );
+    // From here the resume file is ours: removed on success and on failure, kept by an interrupt.
+    let partial_guard = resume::RemoveWhenDone(&partial_path);
+    let mut done = match previous {
+        resume::Resume::Fresh => Vec::new(),
+        resume::Resume::Continue { points, .. } => points,
+    };
+    let todo: Vec<(f64, f64)> = grid
+        .iter()
+        .copied()
         .filter(|(i, f)| {
             !done
                 .iter()
                 .any(|p| p.current_a == *i && p.frequency_hz == *f)
         })
         .collect();
-    let resumed = args.currents.len() * freqs.len() - todo.len();
-    let partial = Mutex::new({
-        let new = !partial_path.exists() || resumed == 0;
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(!new)
-            .write(true)
-            .truncate(new)
-            .open(&partial_path)?;
-        if new {
-            writeln!(f, "{key}")?;
-        }
-        f
-    });
+    let resumed = done.len();
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -137,10 +154,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         .map(|&(i, f)| {
             let p = steady_point(&model, structure.as_ref(), f, i, &settings)
                 .with_context(|| format!("steady state at {i} A, {f} Hz"))?;
-            let line = serde_json::to_string(&p)?;
+            // One write per line: an interruption can cut only the last line.
+            let line = format!("{}\n", serde_json::to_string(&p)?);
             if let Ok(mut file) = partial.lock() {
-                writeln!(file, "{line}")?;
-                file.flush()?;
+                file.write_all(line.as_bytes())
+                    .with_context(|| format!("cannot write {}", partial_path.display()))?;
             }
             bar.inc(1);
             Ok(p)
@@ -160,7 +178,6 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("a steady-state amplitude is not finite: numerical failure, nothing written");
     }
-    let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
     let drive_names: Vec<String> = done
         .iter()
         .map(|p| {
@@ -290,7 +307,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         ),
     ];
     output::write_all(&args.out, &files)?;
-    std::fs::remove_file(&partial_path).ok();
+    drop(partial_guard);
+    created
+        .into_iter()
+        .for_each(output::temporary::Temporary::keep);
     if args.json {
         println!("{json}");
         return Ok(());
@@ -325,23 +345,22 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Points of an interrupted sweep with the same settings (first line of the file).
-fn read_partial(path: &std::path::Path, key: &str) -> anyhow::Result<Vec<SteadyPoint>> {
-    let Ok(file) = std::fs::File::open(path) else {
-        return Ok(Vec::new());
-    };
-    let mut lines = std::io::BufReader::new(file).lines();
-    match lines.next() {
-        Some(Ok(first)) if first == key => {}
-        _ => return Ok(Vec::new()),
+/// Every point runs at least `analysis_periods + 3` load periods (two to detect periodicity,
+/// the analysed ones, one more), however low the frequency: refuse a band whose lowest
+/// frequency makes that longer than 60 s of simulated time (the limit of `simulate
+/// --duration`), which would otherwise run for hours.
+fn check_lowest_frequency(f_hz: f64, settings: &SteadySettings) -> anyhow::Result<()> {
+    const MAX_SIMULATED_S: f64 = 60.0;
+    let periods = (settings.analysis_periods + 3) as f64;
+    if periods / f_hz > MAX_SIMULATED_S {
+        return Err(InputError(format!(
+            "--f starts at {f_hz:e} Hz: a steady-state point needs {periods} load periods, \
+             {:e} s of simulated time there (at most {MAX_SIMULATED_S} s); start the band at \
+             {:.3} Hz or higher",
+            periods / f_hz,
+            (periods / MAX_SIMULATED_S * 1000.0).ceil() / 1000.0
+        ))
+        .into());
     }
-    let mut points = Vec::new();
-    for line in lines {
-        let line = line?;
-        // A line cut by the interruption is simply recomputed.
-        if let Ok(p) = serde_json::from_str::<SteadyPoint>(&line) {
-            points.push(p);
-        }
-    }
-    Ok(points)
+    Ok(())
 }
