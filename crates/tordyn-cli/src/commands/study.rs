@@ -2,7 +2,10 @@
 //! (free and locked rings, hybrid and FEM) -> hybrid/FEM comparison -> damper characteristics
 //! -> FRF surface -> optimum current (eq. 5.1) -> time histories at resonance for 0 A, 0.5 A and
 //! the optimum -> amplitude characteristics with the motors -> a direct-on-line start-up ->
-//! a self-contained `index.html` (see `report`).
+//! a self-contained `index.html` (see `report`). The output directory holds only files the
+//! study wrote and lists them in a manifest (see [`outdir`]).
+
+mod outdir;
 
 use std::path::{Path, PathBuf};
 
@@ -103,32 +106,13 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
-    // The steps write into a sibling work directory that replaces DIR's entries only when the
-    // whole study succeeded: a failed study leaves no partial output.
-    let work = work_dir(&a.out);
-    if work.exists() {
-        std::fs::remove_dir_all(&work)
-            .with_context(|| format!("cannot clear {}", work.display()))?;
-    }
-    let result = steps(a, &model, &settings, &work);
-    if let Err(e) = result {
-        let _ = std::fs::remove_dir_all(&work);
-        return Err(e);
-    }
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create {}", a.out.display()))?;
-    for entry in std::fs::read_dir(&work)? {
-        let entry = entry?;
-        let target = a.out.join(entry.file_name());
-        if target.is_dir() {
-            std::fs::remove_dir_all(&target)?;
-        } else if target.exists() {
-            std::fs::remove_file(&target)?;
-        }
-        std::fs::rename(entry.path(), &target)
-            .with_context(|| format!("cannot move results to {}", target.display()))?;
-    }
-    std::fs::remove_dir_all(&work)?;
+    // Before any step: the output directory must be new, empty or the study's own.
+    let dir = outdir::prepare(&a.out)?;
+    // The steps write below the work directory while naming the final paths.
+    let staging = crate::output::stage(&a.out, dir.work());
+    steps(a, &model, &settings, &a.out)?;
+    drop(staging);
+    dir.commit()?;
     println!(
         "\nstudy of {} finished in {:.1} s: open {}",
         model.name,
@@ -138,19 +122,7 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `.NAME.study-partial` beside `out`.
-fn work_dir(out: &Path) -> PathBuf {
-    let name = out
-        .file_name()
-        .map_or("study".into(), |n| n.to_string_lossy().into_owned());
-    let parent = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    parent.join(format!(".{name}.study-partial"))
-}
-
-/// Run every step into `dir`.
+/// Run every step into `dir` (the final output directory: the writes are staged).
 fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> anyhow::Result<()> {
     let [f0, f1] = settings.band_hz;
     let m = a.model.display().to_string();
@@ -220,7 +192,8 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         }
         super::optimize::run(&parse(&with_sensors(v))?)?;
     }
-    let optimum: serde_json::Value = read_json(&dir.join("optimize/optimum.json"))?;
+    let optimum: serde_json::Value =
+        read_json(&crate::output::staged(&dir.join("optimize/optimum.json")))?;
     let i0 = optimum["current_a"].as_f64();
     let f_res = optimum["passive_peak_frequency_hz"].as_f64().unwrap_or(f0);
     step("time histories at resonance (Figs. 8-9)", 7);
@@ -270,7 +243,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         ]))?)?;
     }
     step("report", 10);
-    let html = super::report::html(model, dir, settings, machines)?;
+    let html = super::report::html(model, &crate::output::staged(dir), settings, machines)?;
     crate::output::write_all(dir, &[crate::output::OutputFile::new("index.html", html)])?;
     Ok(())
 }
