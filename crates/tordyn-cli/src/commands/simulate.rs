@@ -75,6 +75,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         )
         .into());
     }
+    check_whole_period(duration, f)?;
     for &i in &args.current {
         damper_parameters(&model, i).map_err(|e| InputError(format!("--current {i}: {e}")))?;
     }
@@ -165,17 +166,38 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
+    // Amplitudes over the last whole load periods, at most 4 (the final sample closes the last
+    // period); check_whole_period made sure there is at least one.
     let periods = ((duration * f).floor() as usize).min(4);
+    let take = per * periods;
+    let mut amplitudes: Vec<Vec<(f64, f64)>> = Vec::new();
+    for (i, h, _) in &runs {
+        let mut per_sensor = Vec::new();
+        for (name, y) in &h.sensors {
+            let start = y.len().checked_sub(1 + take).with_context(|| {
+                format!("the run at {i} A holds fewer than {periods} whole load periods")
+            })?;
+            let tail = &y[start..y.len() - 1];
+            let (a, hpp) = (amplitude_at(tail, periods), half_peak_to_peak(tail));
+            if !(a.is_finite() && hpp.is_finite()) {
+                anyhow::bail!(
+                    "the amplitude at {name} at {i} A is not finite: numerical failure, nothing written"
+                );
+            }
+            per_sensor.push((a, hpp));
+        }
+        amplitudes.push(per_sensor);
+    }
     let summary: Vec<serde_json::Value> = runs
         .iter()
-        .map(|(i, h, extrapolated)| {
+        .zip(&amplitudes)
+        .map(|((i, h, extrapolated), amps)| {
             let amps: Vec<serde_json::Value> = h
                 .sensors
                 .iter()
-                .map(|(name, y)| {
-                    let take = per * periods;
-                    let tail = &y[y.len() - 1 - take..y.len() - 1];
-                    serde_json::json!({ "sensor": name, "amplitude_nm": amplitude_at(tail, periods), "half_peak_to_peak_nm": half_peak_to_peak(tail) })
+                .zip(amps)
+                .map(|((name, _), (a, hpp))| {
+                    serde_json::json!({ "sensor": name, "amplitude_nm": a, "half_peak_to_peak_nm": hpp })
                 })
                 .collect();
             serde_json::json!({ "current_a": i, "extrapolated": extrapolated, "events": h.events.len(), "energy": h.energy, "last_periods": periods, "amplitudes": amps })
@@ -247,17 +269,12 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         duration,
         1.0 / (f * per as f64)
     );
-    for (i, h, ex) in &runs {
-        let take = per * periods;
+    for ((i, h, ex), amps) in runs.iter().zip(&amplitudes) {
         let amps: Vec<String> = h
             .sensors
             .iter()
-            .map(|(n, y)| {
-                format!(
-                    "{n} {:.4}",
-                    amplitude_at(&y[y.len() - 1 - take..y.len() - 1], periods)
-                )
-            })
+            .zip(amps)
+            .map(|((n, _), (a, _))| format!("{n} {a:.4}"))
             .collect();
         println!("  i = {i} A{}: {} stick-slip events, energy residual {:.1e}; amplitude over the last {periods} periods: {}", if *ex { " (extrapolated)" } else { "" }, h.events.len(), h.energy.relative_residual, amps.join(", "));
     }
@@ -266,4 +283,39 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The amplitudes are taken over whole load periods: refuse a run shorter than one period
+/// (it would report none) before anything runs, naming the duration it needs.
+fn check_whole_period(duration_s: f64, f_hz: f64) -> Result<(), InputError> {
+    const MAX_DURATION_S: f64 = 60.0;
+    if duration_s * f_hz >= 1.0 {
+        return Ok(());
+    }
+    let period = 1.0 / f_hz;
+    if period > MAX_DURATION_S {
+        return Err(InputError(format!(
+            "one load period at {f_hz:e} Hz lasts {period:.3e} s, longer than the {MAX_DURATION_S} s \
+             limit of --duration (the amplitudes are taken over whole periods): set \
+             --load-frequency to at least {} Hz",
+            round_up(1.0 / MAX_DURATION_S)
+        )));
+    }
+    Err(InputError(format!(
+        "--duration {duration_s} s is shorter than one load period ({period:.4e} s at {f_hz} Hz): \
+         the amplitudes are taken over the last whole periods (up to 4); set --duration to at \
+         least {} s (one period){}",
+        round_up(period),
+        if 4.0 * period <= MAX_DURATION_S {
+            format!(", {} s for 4", round_up(4.0 * period))
+        } else {
+            String::new()
+        }
+    )))
+}
+
+/// `x` rounded up to 4 significant digits, so that the printed minimum is enough.
+fn round_up(x: f64) -> f64 {
+    let scale = 10f64.powi(3 - x.log10().floor() as i32);
+    (x * scale).ceil() / scale
 }
