@@ -402,7 +402,7 @@ fn simulate_writes_histories_for_several_currents() {
 }
 
 #[test]
-fn sweep_json_curves_and_resume_without_redoing_points() {
+fn sweep_json_curves_and_no_resume_file_left() {
     let dir = scratch("sweep");
     let args = [
         "sweep",
@@ -434,29 +434,7 @@ fn sweep_json_curves_and_resume_without_redoing_points() {
         !dir.join("sweep.partial.jsonl").exists(),
         "the resume file is removed after a complete sweep"
     );
-    // An interrupted sweep: a resume file holding one finished point with a marker amplitude.
-    let first = &v["curves"][0];
-    let text = std::fs::read_to_string(lab_rig()).unwrap();
-    let key = serde_json::json!({ "model": text, "structural_model": "hybrid", "amplitude_nm": 2.5, "friction": true, "drive": { "machines": "monolithic" } }).to_string();
-    let marker = serde_json::json!({ "current_a": 0.0, "frequency_hz": 50.0, "amplitudes": [
-        { "sensor": "torque-meter-I", "fft": 123.0, "half_peak_to_peak": 123.0 },
-        { "sensor": "torque-meter-II", "fft": 1.0, "half_peak_to_peak": 1.0 },
-        { "sensor": "mid-train", "fft": 1.0, "half_peak_to_peak": 1.0 },
-        { "sensor": "motor-speed", "fft": 1.0, "half_peak_to_peak": 1.0 }],
-        "periodic": true, "periods": 1, "extrapolated": false, "events": 0 });
-    std::fs::write(
-        dir.join("sweep.partial.jsonl"),
-        format!("{key}\n{marker}\n"),
-    )
-    .unwrap();
-    let out = tordyn(&args);
-    assert!(out.status.success());
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(
-        v["curves"][0]["amplitude_nm"][0], 123.0,
-        "the finished point was reused, not recomputed"
-    );
-    assert_eq!(v["curves"][0]["amplitude_nm"][1], first["amplitude_nm"][1]);
+    // Resuming an interrupted sweep: tests/files.rs (real resume files, header checks).
 }
 
 #[test]
