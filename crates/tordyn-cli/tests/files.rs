@@ -2,90 +2,12 @@
 //! load period (F07), temporaries and the study's output directory (F09). The models are
 //! copies of the defect reproducers' in `tests/defects/Fxx/`.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+mod common;
 
-fn tordyn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tordyn"))
-        .args(args)
-        .output()
-        .expect("run tordyn")
-}
+use std::path::Path;
+use std::process::Output;
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn defect(folder: &str, file: &str) -> String {
-    format!(
-        "{}/tests/defects/{folder}/{file}",
-        env!("CARGO_MANIFEST_DIR")
-    )
-}
-
-/// A fresh empty directory under the target dir.
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("files-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// Every entry below `dir`, relative, sorted (hidden ones included).
-fn tree(dir: &Path) -> Vec<String> {
-    fn walk(dir: &Path, prefix: &str, out: &mut Vec<String>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let e = e.unwrap();
-            let rel = format!("{prefix}{}", e.file_name().to_string_lossy());
-            if e.file_type().unwrap().is_dir() {
-                walk(&e.path(), &format!("{rel}/"), out);
-            }
-            out.push(rel);
-        }
-    }
-    let mut out = Vec::new();
-    walk(dir, "", &mut out);
-    out.sort();
-    out
-}
-
-fn signal(pid: u32, sig: &str) {
-    let ok = Command::new("kill")
-        .args([sig, &pid.to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill {sig} {pid}");
-}
-
-/// Start `tordyn args`, wait until `ready()` holds, then stop it (SIGSTOP, so no more
-/// progress), interrupt it (SIGINT) and let it handle the interrupt. Returns the exit status.
-fn interrupt_when(args: &[&str], ready: impl Fn() -> bool) -> std::process::ExitStatus {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tordyn"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    while !ready() {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run finished before it could be interrupted"
-        );
-        assert!(started.elapsed() < Duration::from_secs(60), "never ready");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    signal(child.id(), "-STOP");
-    signal(child.id(), "-INT");
-    signal(child.id(), "-CONT");
-    child.wait().unwrap()
-}
+use common::{defect, interrupt_when, scratch, stderr, stdout, tordyn, tree};
 
 const BAND: &str = "20:50:0.5";
 const CURRENTS: &str = "0,1";
