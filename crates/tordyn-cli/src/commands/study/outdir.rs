@@ -90,6 +90,16 @@ fn is_work_dir(path: &Path) -> bool {
             || std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none()))
 }
 
+/// The process id in the work directory's marker, if that process still runs (Linux: it has
+/// a `/proc` entry; elsewhere a leftover is taken as dead).
+fn running_study(work: &Path) -> Option<u32> {
+    let text = std::fs::read_to_string(work.join(MARKER)).ok()?;
+    let pid: u32 = text
+        .split_whitespace()
+        .find_map(|w| w.trim_end_matches(';').parse().ok())?;
+    (pid != std::process::id() && Path::new(&format!("/proc/{pid}")).exists()).then_some(pid)
+}
+
 fn read_manifest(path: &Path) -> anyhow::Result<Option<Manifest>> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
@@ -131,6 +141,13 @@ pub fn prepare(out: &Path) -> anyhow::Result<OutDir> {
         let manifest = read_manifest(&out.join(MANIFEST))?;
         previous = manifest.map(|m| m.files).unwrap_or_default();
         let work = out.join(WORK);
+        if let Some(pid) = running_study(&work) {
+            return Err(InputError(format!(
+                "another study (process {pid}) is writing into {}: wait for it or choose another --out",
+                out.display()
+            ))
+            .into());
+        }
         if is_work_dir(&work) {
             // A leftover of a killed study: ours, and of no use.
             std::fs::remove_dir_all(&work)
@@ -173,7 +190,10 @@ pub fn prepare(out: &Path) -> anyhow::Result<OutDir> {
         std::fs::create_dir(p)?;
         std::fs::write(
             p.join(MARKER),
-            "work directory of a running `tordyn study`; safe to delete when none runs\n",
+            format!(
+                "work directory of `tordyn study`, process {}; safe to delete when it no longer runs\n",
+                std::process::id()
+            ),
         )
     })
     .with_context(|| format!("cannot create {}", out.join(WORK).display()))?;
