@@ -117,6 +117,13 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     );
     // From here the resume file is ours: removed on success and on failure, kept by an interrupt.
     let partial_guard = resume::RemoveWhenDone(&partial_path);
+    if out == args.out {
+        // (Not inside a study: an interrupted study removes its work directory.)
+        output::temporary::on_interrupt_say(format!(
+            "the finished points are kept in {}: rerun the same command to resume",
+            partial_path.display()
+        ));
+    }
     let mut done = match previous {
         resume::Resume::Fresh => Vec::new(),
         resume::Resume::Continue { points, .. } => points,

@@ -32,6 +32,13 @@ struct Entry {
 
 static REGISTRY: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
 static NEXT_ID: AtomicU64 = AtomicU64::new(0);
+/// What an interrupt should tell the user besides the cleanup (see [`on_interrupt_say`]).
+static NOTE: Mutex<Option<String>> = Mutex::new(None);
+
+/// Print `note` if the run is interrupted (e.g. where the finished work is kept).
+pub fn on_interrupt_say(note: String) {
+    *NOTE.lock().unwrap_or_else(|e| e.into_inner()) = Some(note);
+}
 
 /// The registry, even if a panicking thread poisoned it (the list stays valid).
 fn registry() -> MutexGuard<'static, Vec<Entry>> {
@@ -154,6 +161,9 @@ pub fn install_interrupt_cleanup() {
                     remove(&e.path, e.kind);
                 }
                 eprintln!("\ninterrupted: temporary files removed");
+                if let Some(note) = NOTE.lock().ok().and_then(|n| n.clone()) {
+                    eprintln!("{note}");
+                }
                 std::process::exit(128 + sig);
             });
         if spawned.is_err() {
