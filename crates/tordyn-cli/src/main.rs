@@ -25,6 +25,9 @@ enum Command {
     Check {
         /// Model file (TOML).
         model: PathBuf,
+        /// Print the summary (with the machine figures and any warnings) as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Natural frequencies, mode shapes, modal energies and damping ratios.
     Modes(commands::modes::ModesArgs),
@@ -110,7 +113,7 @@ fn main() -> ExitCode {
     output::temporary::install_interrupt_cleanup();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Check { model } => commands::check::run(&model),
+        Command::Check { model, json } => commands::check::run(&model, json),
         Command::Modes(args) => commands::modes::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
         Command::Tune(args) => commands::tune::run(&args),

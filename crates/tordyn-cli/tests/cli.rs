@@ -425,8 +425,23 @@ fn sweep_json_curves_and_no_resume_file_left() {
     let curves = v["curves"].as_array().unwrap();
     assert_eq!(curves.len(), 2 * 4);
     for c in curves {
-        for key in ["current_a", "sensor", "frequency_hz", "amplitude_nm"] {
-            assert!(c.get(key).is_some(), "missing {key}");
+        // Keys carry the sensor's own unit: a speed amplitude is never `amplitude_nm`.
+        let unit = if c["sensor"] == "motor-speed" {
+            "rad_s"
+        } else {
+            "nm"
+        };
+        for key in [
+            "current_a",
+            "sensor",
+            "frequency_hz",
+            &format!("amplitude_{unit}"),
+            &format!("half_peak_to_peak_{unit}"),
+        ] {
+            assert!(c.get(key).is_some(), "missing {key} in {}", c["sensor"]);
+        }
+        if unit == "rad_s" {
+            assert!(c.get("amplitude_nm").is_none());
         }
         assert_eq!(c["frequency_hz"].as_array().unwrap().len(), 3);
     }

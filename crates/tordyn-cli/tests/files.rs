@@ -310,7 +310,10 @@ fn f07_one_load_period_gives_the_steady_amplitude() {
                 r["amplitudes"].as_array().unwrap().iter().map(move |a| {
                     (
                         periods,
-                        a["amplitude_nm"].as_f64().expect("a finite amplitude"),
+                        ["amplitude_nm", "amplitude_rad_s", "amplitude_rad"]
+                            .iter()
+                            .find_map(|k| a[*k].as_f64())
+                            .expect("a finite amplitude"),
                     )
                 })
             })

@@ -197,3 +197,14 @@ pub fn sensor_names(model: &Model, names: &[String]) -> anyhow::Result<Vec<Strin
 pub fn evaluable_hz(f: f64) -> f64 {
     f.max(1e-3)
 }
+
+/// The unit suffix of a sensor's values in result keys: `nm` (torque), `rad` (angle), `rad_s`
+/// (speed), so that `amplitude_nm` never holds a speed.
+pub fn unit_suffix(kind: &tordyn_core::model::SensorKind) -> &'static str {
+    use tordyn_core::model::SensorKind;
+    match kind {
+        SensorKind::Torque { .. } => "nm",
+        SensorKind::Angle { .. } => "rad",
+        SensorKind::Speed { .. } => "rad_s",
+    }
+}

@@ -69,7 +69,11 @@ fn sweep_peaks(out: &Path) -> anyhow::Result<Vec<(String, f64, f64, f64)>> {
         let (Some(sensor), Some(current)) = (c["sensor"].as_str(), c["current_a"].as_f64()) else {
             continue;
         };
-        let (f, a) = (floats(&c["frequency_hz"]), floats(&c["amplitude_nm"]));
+        let amplitude = ["amplitude_nm", "amplitude_rad_s", "amplitude_rad"]
+            .iter()
+            .find(|k| c.get(**k).is_some())
+            .map_or(&serde_json::Value::Null, |k| &c[*k]);
+        let (f, a) = (floats(&c["frequency_hz"]), floats(amplitude));
         if let Some((k, peak)) = a.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1)) {
             peaks.push((sensor.to_string(), current, *peak, f[k]));
         }

@@ -8,6 +8,7 @@ use clap::Args;
 use rayon::prelude::*;
 use tordyn_core::integration::steady::{damper_parameters, steps_per_period, SteadySettings};
 use tordyn_core::integration::{simulate, SimOptions, Start, TimeHistory};
+use tordyn_core::limits::readable;
 use tordyn_core::motor::{model_drives, operating_point_on};
 use tordyn_core::signal::spectrum::{amplitude_at, half_peak_to_peak};
 
@@ -208,7 +209,10 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                 .iter()
                 .zip(amps)
                 .map(|((name, _), (a, hpp))| {
-                    serde_json::json!({ "sensor": name, "amplitude_nm": a, "half_peak_to_peak_nm": hpp })
+                    let unit = model
+                        .sensor(name)
+                        .map_or("nm", |s| super::grid::unit_suffix(&s.kind));
+                    serde_json::json!({ "sensor": name, format!("amplitude_{unit}"): a, format!("half_peak_to_peak_{unit}"): hpp })
                 })
                 .collect();
             serde_json::json!({ "current_a": i, "extrapolated": extrapolated, "events": h.events.len(), "energy": h.energy, "last_periods": periods, "amplitudes": amps })
@@ -313,9 +317,12 @@ fn check_whole_period(duration_s: f64, f_hz: f64) -> Result<(), InputError> {
         )));
     }
     Err(InputError(format!(
-        "--duration {duration_s} s is shorter than one load period ({period:.4e} s at {f_hz} Hz): \
+        "--duration {} s is shorter than one load period ({} s at {} Hz): \
          the amplitudes are taken over the last whole periods (up to 4); set --duration to at \
          least {} s (one period){}",
+        readable(duration_s),
+        readable(period),
+        readable(f_hz),
         round_up(period),
         if 4.0 * period <= MAX_DURATION_S {
             format!(", {} s for 4", round_up(4.0 * period))

@@ -73,7 +73,7 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
             "time_s".to_string(),
             "motor_speed_rpm".into(),
             "motor_torque_nm".into(),
-            "stator_current_a".into(),
+            "stator_current_peak_a".into(),
         ];
         header.extend(
             h.drives

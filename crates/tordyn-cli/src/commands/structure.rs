@@ -193,7 +193,10 @@ pub fn full_loads(
         .collect()
 }
 
-fn table_load(
+/// A table load's time function, read from its CSV file (path relative to the model file).
+/// A missing or malformed table is the model file's fault: the message names the model file,
+/// line and column of the load's `file` key.
+pub fn table_load(
     l: &tordyn_core::model::Load,
     model_path: &std::path::Path,
 ) -> anyhow::Result<TimeFunction> {
@@ -204,17 +207,37 @@ fn table_load(
         .parent()
         .unwrap_or(std::path::Path::new("."))
         .join(file);
+    let place = locate(model_path, &format!("\"{file}\""));
     let text = std::fs::read_to_string(&path).map_err(|e| {
         InputError(format!(
-            "load `{}`: cannot read {}: {e}",
+            "{place}: load `{}`: cannot read its table {}: {e}",
             l.name,
             path.display()
         ))
     })?;
-    Ok(
-        TimeFunction::from_csv(&text)
-            .map_err(|e| InputError(format!("{}: {e}", path.display())))?,
-    )
+    Ok(TimeFunction::from_csv(&text).map_err(|e| {
+        InputError(format!(
+            "{place}: load `{}`: {}: {e}",
+            l.name,
+            path.display()
+        ))
+    })?)
+}
+
+/// `file:line:column` of the first occurrence of `needle` in the model file (the file alone
+/// when it cannot be found).
+fn locate(model_path: &std::path::Path, needle: &str) -> String {
+    let file = model_path.display().to_string();
+    let Ok(text) = std::fs::read_to_string(model_path) else {
+        return file;
+    };
+    match text.find(needle) {
+        Some(offset) => {
+            let (line, column) = tordyn_core::model::error::line_column(&text, offset);
+            format!("{file}:{line}:{column}")
+        }
+        None => file,
+    }
 }
 
 /// The frequency response of `path`, with the asynchronous machines' linearized impedance at

@@ -6,6 +6,7 @@
 //! study wrote and lists them in a manifest (see [`outdir`]).
 
 mod outdir;
+mod settings;
 
 use std::path::{Path, PathBuf};
 
@@ -14,7 +15,6 @@ use clap::{Args, Parser};
 use serde::Deserialize;
 
 use super::load_model;
-use crate::InputError;
 use tordyn_core::Model;
 
 #[derive(Args)]
@@ -82,30 +82,11 @@ fn step(title: &str, n: usize) {
 pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let model = load_model(&a.model)?;
-    let settings: StudySettings = match &a.study {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| InputError(format!("cannot read {}: {e}", path.display())))?;
-            toml::from_str(&text).map_err(|e| InputError(format!("{}: {e}", path.display())))?
-        }
+    let settings = match &a.study {
+        Some(path) => settings::read(path, &model)?,
         None => StudySettings::default(),
     };
-    let [f0, f1] = settings.band_hz;
-    if !(f0 > 0.0 && f1 > f0 && settings.frequency_step_hz > 0.0 && !settings.currents_a.is_empty())
-    {
-        return Err(InputError(
-            "study: need 0 < band_hz[0] < band_hz[1], frequency_step_hz > 0 and at least one current".into(),
-        )
-        .into());
-    }
-    if let Some(bad) = settings.sensors.iter().find(|n| model.sensor(n).is_none()) {
-        let known: Vec<&str> = model.sensors.iter().map(|s| s.name.as_str()).collect();
-        return Err(InputError(format!(
-            "study: no sensor named `{bad}`; sensors: {}",
-            known.join(", ")
-        ))
-        .into());
-    }
+    settings::check_work(&settings)?;
     // Before any step: the output directory must be new, empty or the study's own.
     let dir = outdir::prepare(&a.out)?;
     // The steps write below the work directory while naming the final paths.
@@ -141,7 +122,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         v
     };
     step("check", 1);
-    super::check::run(&a.model)?;
+    super::check::run(&a.model, false)?;
     step("modes: FEM and hybrid, free and locked rings", 2);
     for (structure, rings) in [
         ("fem", "free"),

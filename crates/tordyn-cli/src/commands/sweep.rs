@@ -82,30 +82,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         drive: args.drive.steady(&model)?,
         ..SteadySettings::default()
     };
-    check_lowest_frequency(freqs[0], &settings)?;
-    let per_point = freqs
-        .iter()
-        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, &settings))
-        .fold(0.0, f64::max);
-    tordyn_core::limits::check(
-        "the time steps of one steady-state point",
-        per_point,
-        tordyn_core::limits::MAX_TIME_STEPS as f64,
-        "raise the lowest frequency of --f (below ~0.1 Hz a period takes millions of steps)",
-    )
-    .map_err(|e| InputError(e.to_string()))?;
-    let total: f64 = freqs
-        .iter()
-        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, &settings))
-        .sum::<f64>()
-        * args.currents.len() as f64;
-    tordyn_core::limits::check(
-        "the time steps of the whole sweep (at most)",
-        total,
-        MAX_SWEEP_STEPS,
-        "choose fewer frequencies (a larger STEP in --f) or fewer --currents",
-    )
-    .map_err(|e| InputError(e.to_string()))?;
+    check_work(&freqs, args.currents.len(), &settings)?;
     let drive_name = args.drive.resolve(&model)?.as_str();
     let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
     let operating = steady_operating_point(&model, structure.as_ref(), &settings)
@@ -226,12 +203,15 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     for &i in &args.currents {
         let pts: Vec<&SteadyPoint> = done.iter().filter(|p| p.current_a == i).collect();
         for (k, name) in names.iter().enumerate() {
+            let unit = model
+                .sensor(name)
+                .map_or("nm", |s| super::grid::unit_suffix(&s.kind));
             curves.push(serde_json::json!({
                 "current_a": i,
                 "sensor": name,
                 "frequency_hz": pts.iter().map(|p| p.frequency_hz).collect::<Vec<_>>(),
-                "amplitude_nm": pts.iter().map(|p| p.amplitudes[k].fft).collect::<Vec<_>>(),
-                "half_peak_to_peak_nm": pts.iter().map(|p| p.amplitudes[k].half_peak_to_peak).collect::<Vec<_>>(),
+                format!("amplitude_{unit}"): pts.iter().map(|p| p.amplitudes[k].fft).collect::<Vec<_>>(),
+                format!("half_peak_to_peak_{unit}"): pts.iter().map(|p| p.amplitudes[k].half_peak_to_peak).collect::<Vec<_>>(),
                 "periodic": pts.iter().map(|p| p.periodic).collect::<Vec<_>>(),
                 "extrapolated": pts.first().is_some_and(|p| p.extrapolated),
             }));
@@ -383,6 +363,35 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
 /// the analysed ones, one more), however low the frequency: refuse a band whose lowest
 /// frequency makes that longer than 60 s of simulated time (the limit of `simulate
 /// --duration`), which would otherwise run for hours.
+/// Refuse, before any run, a sweep whose lowest frequency or total work exceeds the limits.
+pub fn check_work(freqs: &[f64], currents: usize, settings: &SteadySettings) -> anyhow::Result<()> {
+    check_lowest_frequency(freqs[0], settings)?;
+    let per_point = freqs
+        .iter()
+        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, settings))
+        .fold(0.0, f64::max);
+    tordyn_core::limits::check(
+        "the time steps of one steady-state point",
+        per_point,
+        tordyn_core::limits::MAX_TIME_STEPS as f64,
+        "raise the lowest frequency of --f (below ~0.1 Hz a period takes millions of steps)",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
+    let total: f64 = freqs
+        .iter()
+        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, settings))
+        .sum::<f64>()
+        * currents as f64;
+    tordyn_core::limits::check(
+        "the time steps of the whole sweep (at most)",
+        total,
+        MAX_SWEEP_STEPS,
+        "choose fewer frequencies (a larger STEP in --f) or fewer --currents",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
+    Ok(())
+}
+
 fn check_lowest_frequency(f_hz: f64, settings: &SteadySettings) -> anyhow::Result<()> {
     const MAX_SIMULATED_S: f64 = 60.0;
     let periods = (settings.analysis_periods + 3) as f64;
