@@ -1,3 +1,6 @@
+// Each test crate uses a subset of these helpers.
+#![allow(dead_code)]
+
 //! Helpers of the binary's end-to-end tests in `files.rs`: running the binary, scratch
 //! directories, directory listings, interrupting a run at a chosen moment.
 
