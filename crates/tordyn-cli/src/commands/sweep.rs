@@ -49,9 +49,10 @@ pub struct SweepArgs {
     /// Print the curves as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Output directory for sweep.csv, sweep.json and sweep.svg (and the resume file).
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// Output directory for sweep.csv, sweep.json and sweep.svg (and the resume file). Optional
+    /// with --json (then nothing is written and an interrupted sweep cannot resume).
+    #[arg(long, value_name = "DIR", required_unless_present = "json")]
+    pub out: Option<PathBuf>,
 }
 
 /// Most time steps one sweep may take, in the worst case of no early periodicity: 2e10, about
@@ -111,17 +112,26 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         .collect();
     // The directories this run creates go again on failure (the guards), but stay after an
     // interrupt when they hold the resume file.
-    let out = output::staged(&args.out);
-    let created = output::create_output_dir(&out)?;
-    let partial_path = out.join(resume::FILE);
-    let previous = resume::read(&partial_path, &header, &grid, &names)?;
-    let partial = Mutex::new(
-        resume::open(&partial_path, &header, &previous)
-            .with_context(|| format!("cannot write {}", partial_path.display()))?,
-    );
+    let out = args.out.as_deref().map(output::staged);
+    let created = match &out {
+        Some(dir) => output::create_output_dir(dir)?,
+        None => Vec::new(),
+    };
+    let partial_path = out.as_ref().map(|dir| dir.join(resume::FILE));
+    let previous = match &partial_path {
+        Some(path) => resume::read(path, &header, &grid, &names)?,
+        None => resume::Resume::Fresh,
+    };
+    let partial = match &partial_path {
+        Some(path) => Some(Mutex::new(
+            resume::open(path, &header, &previous)
+                .with_context(|| format!("cannot write {}", path.display()))?,
+        )),
+        None => None,
+    };
     // From here the resume file is ours: removed on success and on failure, kept by an interrupt.
-    let partial_guard = resume::RemoveWhenDone(&partial_path);
-    if out == args.out {
+    let partial_guard = partial_path.as_deref().map(resume::RemoveWhenDone);
+    if let (Some(partial_path), true) = (&partial_path, out.as_deref() == args.out.as_deref()) {
         // (Not inside a study: an interrupted study removes its work directory.)
         output::temporary::on_interrupt_say(format!(
             "the finished points are kept in {}: rerun the same command to resume",
@@ -167,9 +177,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("steady state at {i} A, {f} Hz"))?;
             // One write per line: an interruption can cut only the last line.
             let line = format!("{}\n", serde_json::to_string(&p)?);
-            if let Ok(mut file) = partial.lock() {
+            if let (Some(Ok(mut file)), Some(path)) =
+                (partial.as_ref().map(|m| m.lock()), &partial_path)
+            {
                 file.write_all(line.as_bytes())
-                    .with_context(|| format!("cannot write {}", partial_path.display()))?;
+                    .with_context(|| format!("cannot write {}", path.display()))?;
             }
             bar.inc(1);
             Ok(p)
@@ -320,7 +332,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             chart::svg((1000, 420 * panels.len().max(1) as u32), 1, &panels)?,
         ),
     ];
-    output::write_all(&args.out, &files)?;
+    if let Some(dir) = &args.out {
+        output::write_all(dir, &files)?;
+    }
     drop(partial_guard);
     created
         .into_iter()
@@ -352,10 +366,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     if not_periodic > 0 {
         println!("  note: {not_periodic} points did not reach a periodic state within {} s (beating); their amplitudes are over the last periods", settings.max_duration_s);
     }
-    println!(
-        "wrote sweep.csv, sweep.json, sweep.svg to {}",
-        args.out.display()
-    );
+    if let Some(dir) = &args.out {
+        println!(
+            "wrote sweep.csv, sweep.json, sweep.svg to {}",
+            dir.display()
+        );
+    }
     Ok(())
 }
 
