@@ -63,3 +63,39 @@ pub(super) fn bounds_for(what: &str) -> Option<Bounds> {
 pub(super) fn key_of(what: &str) -> &str {
     what.rsplit([' ', ':']).next().unwrap_or(what)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// docs/limits.md documents these ranges: the table there must be the one enforced here.
+    #[test]
+    fn the_documented_table_is_the_enforced_one() {
+        let doc = include_str!("../../../../../docs/limits.md");
+        let mut rows = 0;
+        for line in doc.lines().filter(|l| l.starts_with("| `")) {
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            let (keys, lo, hi) = (cells[1], cells[2], cells[3]);
+            if lo.parse::<f64>().is_err() {
+                continue; // the work-limits table
+            }
+            for key in keys.split(", ").map(|k| k.trim_matches('`')) {
+                let b = bounds_for(key).unwrap_or_else(|| panic!("{key} documented, not bounded"));
+                assert_eq!(
+                    (b.lo, b.hi),
+                    (lo.parse().unwrap(), hi.parse().unwrap()),
+                    "{key}"
+                );
+                rows += 1;
+            }
+        }
+        assert!(rows >= 40, "only {rows} keys documented");
+    }
+
+    #[test]
+    fn the_key_is_the_last_word() {
+        assert_eq!(key_of("shaft `s1`: length_m"), "length_m");
+        assert!(bounds_for("machine of `m`: rotor_resistance_ohm").is_some());
+        assert!(bounds_for("bouc_wen_a").is_none());
+    }
+}
