@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
 use tordyn_core::frequency_response::Path;
 use tordyn_core::integration::steady::damper_parameters;
+use tordyn_core::modal::truncation::{Truncation, TruncationCheck};
 use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
 
@@ -115,17 +116,6 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
     };
     let freqs: Vec<f64> = args.f.values();
     let evaluated: Vec<f64> = freqs.iter().map(|&f| evaluable_hz(f)).collect();
-    let response =
-        super::structure::frf_evaluator(&model, args.structure.path(), args.f.end, args.motors)?;
-    let surface = frf_surface(
-        response.as_ref(),
-        model.dampers.len(),
-        input,
-        &sensor,
-        &evaluated,
-        &args.d.values(),
-        &setting,
-    )?;
     let mut curve_d = args.curves.clone();
     if curve_d.is_empty() {
         for i in [0.0, 0.5, 1.0] {
@@ -135,6 +125,36 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         }
         curve_d.push(args.d.end);
     }
+    let d_grid = args.d.values();
+    let (response, truncation) = match args.structure.path() {
+        Path::Modal => {
+            // The curves' d and up to 11 values spread over the surface's d grid.
+            let step = (d_grid.len() / 10).max(1);
+            let mut checked: Vec<f64> = d_grid.iter().copied().step_by(step).collect();
+            checked.extend(d_grid.last().copied());
+            checked.extend(curve_d.iter().copied());
+            let mut check = TruncationCheck::every_sensor(&model, input, evaluated.clone(), &[]);
+            check.damper_settings = checked
+                .iter()
+                .map(|&d| setting.coefficients(model.dampers.len(), d))
+                .collect();
+            let (r, t) = super::structure::modal_frf_evaluator(&model, &check, args.motors)?;
+            (r, Some(t))
+        }
+        path => (
+            super::structure::frf_evaluator(&model, path, args.f.end, args.motors)?,
+            None,
+        ),
+    };
+    let surface = frf_surface(
+        response.as_ref(),
+        model.dampers.len(),
+        input,
+        &sensor,
+        &evaluated,
+        &d_grid,
+        &setting,
+    )?;
     let curves = frf_surface(
         response.as_ref(),
         model.dampers.len(),
@@ -220,11 +240,29 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             freqs[i]
         );
     }
+    if let Some(t) = &truncation {
+        println!("{}", truncation_line(t));
+    }
     println!(
         "wrote frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
         args.out.display()
     );
     Ok(())
+}
+
+/// The modal model's mode count and estimated truncation error, one line.
+pub fn truncation_line(t: &Truncation) -> String {
+    format!(
+        "  modal model: {} modes (rigid included) with the static correction of the rest; \
+         estimated truncation error {:.2e} of the peak |H| (target {:.0e}: largest over every \
+         sensor, frequency and d checked against the exact path; worst at {}, {:.2} Hz, d = {:?})",
+        t.modes,
+        t.estimated_error,
+        t.target,
+        t.worst_sensor,
+        t.worst_frequency_hz,
+        t.worst_damping_nms_per_rad
+    )
 }
 
 fn curves_csv(freqs: &[f64], c: &FrfSurface) -> anyhow::Result<String> {

@@ -6,10 +6,15 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
-use tordyn_core::control::open_loop::{optimize, worst_case, OptimumProblem};
+use tordyn_core::control::open_loop::{
+    check_worst_case, compare_with_passive, optimize, scan_grid, worst_case, Improvement,
+    OptimumProblem, OPTIMUM_TOLERANCE,
+};
 use tordyn_core::control::root_locus::root_locus;
 use tordyn_core::damper::Characteristic;
+use tordyn_core::frequency_response::Path;
 use tordyn_core::modal::reduced::ModalModel;
+use tordyn_core::modal::truncation::TruncationCheck;
 
 use super::frf::{damping_at, FrfModel};
 use super::grid::{input_station, parse_band, sensor_names};
@@ -71,16 +76,70 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         per_damper: args.per_damper,
         d_range: (1e-3, 1e3),
     };
-    let response =
-        super::structure::frf_evaluator(&model, args.structure.path(), args.band.1, args.motors)?;
-    let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
     let passive_d = damping_at(&model, 0.0).ok_or_else(|| {
         InputError("a characteristic does not cover 0 A: no passive reference".into())
     })?;
+    let (response, truncation) = match args.structure.path() {
+        Path::Modal => {
+            // The worst case's scan grid, every damper over the search range, and passive.
+            let grid = scan_grid(&problem, false);
+            let (lo, hi) = (problem.d_range.0.ln(), problem.d_range.1.ln());
+            let d: Vec<f64> = (0..13)
+                .map(|k| (lo + (hi - lo) * k as f64 / 12.0).exp())
+                .collect();
+            let mut check = TruncationCheck::every_sensor(&model, problem.input, grid, &d);
+            check.damper_settings.push(passive_d.clone());
+            let (r, t) = super::structure::modal_frf_evaluator(&model, &check, args.motors)?;
+            (r, Some(t))
+        }
+        path => (
+            super::structure::frf_evaluator(&model, path, args.band.1, args.motors)?,
+            None,
+        ),
+    };
+    let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
     let passive = worst_case(response.as_ref(), &problem, &passive_d)?;
     if !(opt.worst_case.max_frf.is_finite() && passive.max_frf.is_finite()) {
         anyhow::bail!("the worst-case response is not finite: numerical failure, nothing written");
     }
+    // Each worst case carries its own check before it is compared or written.
+    for (what, d, w) in [
+        (
+            "the optimum",
+            &opt.optimal_damping_nms_per_rad,
+            &opt.worst_case,
+        ),
+        ("the passive setting", &passive_d, &passive),
+    ] {
+        if let Some(defect) =
+            check_worst_case(response.as_ref(), &problem, d, w, OPTIMUM_TOLERANCE)?
+        {
+            anyhow::bail!(
+                "numerical failure at {what} (d = {d:?} N m s/rad): {defect}; nothing written"
+            );
+        }
+    }
+    let verdict = compare_with_passive(
+        &opt.worst_case,
+        &passive,
+        &passive_d,
+        &problem,
+        OPTIMUM_TOLERANCE,
+    );
+    if let Improvement::Worse { ratio } = verdict {
+        anyhow::bail!(
+            "numerical failure: the optimum's worst case {:.6e} at d = {:?} N m s/rad is {ratio:.4}x \
+             the passive {:.6e} at d = {passive_d:?} (inside the search range, so the search or \
+             the frequency response is not reliable on this model); nothing written",
+            opt.worst_case.max_frf,
+            opt.optimal_damping_nms_per_rad,
+            passive.max_frf
+        );
+    }
+    let reduction = match verdict {
+        Improvement::Reduced { reduction } => Some(reduction),
+        _ => None,
+    };
     let currents: Vec<serde_json::Value> = model
         .dampers
         .iter()
@@ -110,7 +169,10 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         "passive_damping_nms_per_rad": passive_d,
         "passive_max_frf": passive.max_frf,
         "passive_peak_frequency_hz": passive.peak_frequency_hz,
-        "reduction": passive.max_frf / opt.worst_case.max_frf,
+        "improvement": reduction.is_some(),
+        "reduction": reduction,
+        "optimizer_tolerance": OPTIMUM_TOLERANCE,
+        "modal_truncation": truncation,
         "evaluations": opt.evaluations,
     });
     let json = serde_json::to_string_pretty(&result)?;
@@ -267,13 +329,21 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         "  worst case at d0: {:.4} at {:.2} Hz ({})",
         opt.worst_case.max_frf, opt.worst_case.peak_frequency_hz, opt.worst_case.sensor
     );
-    println!(
-        "  passive (0 A, d = {:?}): {:.4} at {:.2} Hz; reduction {:.2}x",
-        passive_d,
-        passive.max_frf,
-        passive.peak_frequency_hz,
-        passive.max_frf / opt.worst_case.max_frf
-    );
+    match reduction {
+        Some(r) => println!(
+            "  passive (0 A, d = {:?}): {:.4} at {:.2} Hz; reduction {r:.2}x",
+            passive_d, passive.max_frf, passive.peak_frequency_hz
+        ),
+        None => println!(
+            "  passive (0 A, d = {:?}): {:.4} at {:.2} Hz; no improvement over passive: the \
+             dampers cannot lower the worst case by more than the optimizer tolerance ({:.0e} \
+             relative), so d0 above is no better than 0 A",
+            passive_d, passive.max_frf, passive.peak_frequency_hz, OPTIMUM_TOLERANCE
+        ),
+    }
+    if let Some(t) = &truncation {
+        println!("{}", super::frf::truncation_line(t));
+    }
     if let Some(dir) = &args.out {
         println!(
             "wrote optimum.json, root_locus.csv, root_locus.svg to {}",

@@ -219,8 +219,65 @@ pub fn frf_evaluator<'m>(
     motors: bool,
 ) -> anyhow::Result<Box<dyn tordyn_core::frequency_response::Response + 'm>> {
     let inner = tordyn_core::frequency_response::evaluator(model, path, f_max_hz)?;
+    Ok(match machines(model, motors)? {
+        Some(m) => m.around(inner),
+        None => inner,
+    })
+}
+
+/// The modal path with its mode count chosen by `check` against the exact path (motors
+/// around both when `motors` is set), and the truncation error reached.
+pub fn modal_frf_evaluator<'m>(
+    model: &'m Model,
+    check: &tordyn_core::modal::truncation::TruncationCheck,
+    motors: bool,
+) -> anyhow::Result<(
+    Box<dyn tordyn_core::frequency_response::Response + 'm>,
+    tordyn_core::modal::truncation::Truncation,
+)> {
+    let machines = machines(model, motors)?;
+    let wrap = |inner: Box<dyn tordyn_core::frequency_response::Response + 'm>| match &machines {
+        Some(m) => m.around(inner),
+        None => inner,
+    };
+    Ok(tordyn_core::modal::truncation::select_modes(
+        model, check, &wrap,
+    )?)
+}
+
+/// The machines' impedances, computed once and shared by every response they are put around.
+struct Machines(
+    std::sync::Arc<
+        Vec<(
+            tordyn_core::model::StationId,
+            tordyn_core::frequency_response::motors::Impedance<'static>,
+        )>,
+    >,
+);
+
+impl Machines {
+    fn around<'m>(
+        &self,
+        inner: Box<dyn tordyn_core::frequency_response::Response + 'm>,
+    ) -> Box<dyn tordyn_core::frequency_response::Response + 'm> {
+        let shared = (0..self.0.len())
+            .map(|i| {
+                let all = std::sync::Arc::clone(&self.0);
+                let z: tordyn_core::frequency_response::motors::Impedance<'static> =
+                    Box::new(move |w| (all[i].1)(w));
+                (self.0[i].0, z)
+            })
+            .collect();
+        Box::new(tordyn_core::frequency_response::motors::WithMachines::new(
+            inner, shared,
+        ))
+    }
+}
+
+/// The machines of `model` when `motors` is set (an input error when it has none).
+fn machines(model: &Model, motors: bool) -> anyhow::Result<Option<Machines>> {
     if !motors {
-        return Ok(inner);
+        return Ok(None);
     }
     if !tordyn_core::motor::has_machines(model) {
         return Err(InputError(
@@ -230,7 +287,5 @@ pub fn frf_evaluator<'m>(
     }
     let machines = tordyn_core::motor::machine_impedances(model)
         .map_err(|e| InputError(format!("operating point: {e}")))?;
-    Ok(Box::new(
-        tordyn_core::frequency_response::motors::WithMachines::new(inner, machines),
-    ))
+    Ok(Some(Machines(std::sync::Arc::new(machines))))
 }

@@ -52,17 +52,152 @@ pub struct Optimum {
     pub evaluations: usize,
 }
 
+/// Relative tolerance of the optimum's worst case. The outer search stops at 1e-7 in ln d;
+/// at a min-max optimum (two equal peaks) the cost is V-shaped, so its value is known to
+/// about 1e-7 relative; the inner peak refinement (1e-9 in f) errs to second order only.
+/// Ten times that is the margin below which a difference from the passive worst case is
+/// not a result.
+pub const OPTIMUM_TOLERANCE: f64 = 1e-6;
+
+/// How the optimum compares with the passive dampers (d at 0 A).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Improvement {
+    /// The optimum lowers the worst case by more than the tolerance:
+    /// `reduction = passive / optimum`.
+    Reduced { reduction: f64 },
+    /// Not below the passive worst case by more than the tolerance (or the passive setting
+    /// lies outside the search range and beats it): the dampers cannot help here.
+    NoImprovement,
+    /// Worse than the passive setting by more than the tolerance although the passive
+    /// coefficients lie inside the search range: the search or the FRF failed numerically.
+    Worse { ratio: f64 },
+}
+
+/// Judge `optimum` against `passive` (worst cases at d0 and at the passive coefficients
+/// `passive_d`, N m s/rad) with relative `tolerance` (normally [`OPTIMUM_TOLERANCE`]).
+pub fn compare_with_passive(
+    optimum: &WorstCase,
+    passive: &WorstCase,
+    passive_d: &[f64],
+    problem: &OptimumProblem,
+    tolerance: f64,
+) -> Improvement {
+    let (opt, pas) = (optimum.max_frf, passive.max_frf);
+    if opt < pas * (1.0 - tolerance) {
+        return Improvement::Reduced {
+            reduction: pas / opt,
+        };
+    }
+    let (lo, hi) = problem.d_range;
+    let passive_searched = passive_d.iter().all(|&d| (lo..=hi).contains(&d));
+    if opt > pas * (1.0 + tolerance) && passive_searched {
+        Improvement::Worse { ratio: opt / pas }
+    } else {
+        Improvement::NoImprovement
+    }
+}
+
 /// max over band and sensors of |FRF| for per-damper coefficients `d`.
 pub fn worst_case(
     response: &dyn Response,
     problem: &OptimumProblem,
     d: &[f64],
 ) -> Result<WorstCase, FrfError> {
+    worst_case_on(response, problem, d, &scan_grid(problem, false))
+}
+
+/// The scan frequencies of the inner maximum, Hz: the band in equal steps of at most
+/// `scan_step_hz`, or (`shifted`) the midpoints of those steps plus both band ends.
+pub fn scan_grid(problem: &OptimumProblem, shifted: bool) -> Vec<f64> {
     let (f0, f1) = problem.band_hz;
     let steps = ((f1 - f0) / problem.scan_step_hz).ceil().max(2.0) as usize;
-    let grid: Vec<f64> = (0..=steps)
-        .map(|i| f0 + (f1 - f0) * i as f64 / steps as f64)
-        .collect();
+    let at = |x: f64| f0 + (f1 - f0) * x / steps as f64;
+    if shifted {
+        std::iter::once(f0)
+            .chain((0..steps).map(|i| at(i as f64 + 0.5)))
+            .chain(std::iter::once(f1))
+            .collect()
+    } else {
+        (0..=steps).map(|i| at(i as f64)).collect()
+    }
+}
+
+/// Why a worst case is not a result (see [`check_worst_case`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WorstCaseDefect {
+    #[error(
+        "the worst case {first:.6e} at {first_hz} Hz is found as {again:.6e} at {again_hz} Hz \
+         from a scan grid shifted by half a step (a peak narrower than the step, or noise)"
+    )]
+    GridDependent {
+        first: f64,
+        first_hz: f64,
+        again: f64,
+        again_hz: f64,
+    },
+    #[error(
+        "the FRF is not smooth at its worst case: |H| = {below:.6e}, {at:.6e}, {above:.6e} at \
+         {frequency_hz} Hz and 1e-7 relative either side (rounding noise of an ill-conditioned solve)"
+    )]
+    NotSmooth {
+        frequency_hz: f64,
+        below: f64,
+        at: f64,
+        above: f64,
+    },
+}
+
+/// The result's own check of a worst case, two ways. (1) The refined maximum of a smooth FRF
+/// does not depend on the scan grid: it is found again from the half-step-shifted grid to
+/// `tolerance` (relative). (2) The FRF is smooth at the maximum: the second difference of
+/// |H| over `f (1 +- 1e-7)` is below `tolerance` of |H|; for a resonance of damping ratio
+/// zeta it is about `(1e-7 / zeta)^2`, below 1e-6 for any zeta above 1e-4, while rounding
+/// noise of an ill-conditioned solve is of the order of the value itself.
+pub fn check_worst_case(
+    response: &dyn Response,
+    problem: &OptimumProblem,
+    d: &[f64],
+    found: &WorstCase,
+    tolerance: f64,
+) -> Result<Option<WorstCaseDefect>, FrfError> {
+    let f = found.peak_frequency_hz;
+    if let Some((_, sensor)) = problem.sensors.iter().find(|(n, _)| *n == found.sensor) {
+        let at = |f: f64| {
+            response
+                .response(problem.input, sensor, d, hz_to_rad_s(f))
+                .map(|z| z.norm())
+        };
+        let (below, mid, above) = (at(f * (1.0 - 1e-7))?, at(f)?, at(f * (1.0 + 1e-7))?);
+        if !((below + above - 2.0 * mid).abs() <= tolerance * mid) {
+            return Ok(Some(WorstCaseDefect::NotSmooth {
+                frequency_hz: f,
+                below,
+                at: mid,
+                above,
+            }));
+        }
+    }
+    let again = worst_case_on(response, problem, d, &scan_grid(problem, true))?;
+    let scale = found.max_frf.abs().max(again.max_frf.abs());
+    Ok(
+        ((again.max_frf - found.max_frf).abs() > tolerance * scale).then_some(
+            WorstCaseDefect::GridDependent {
+                first: found.max_frf,
+                first_hz: found.peak_frequency_hz,
+                again: again.max_frf,
+                again_hz: again.peak_frequency_hz,
+            },
+        ),
+    )
+}
+
+fn worst_case_on(
+    response: &dyn Response,
+    problem: &OptimumProblem,
+    d: &[f64],
+    grid: &[f64],
+) -> Result<WorstCase, FrfError> {
+    let f0 = grid[0];
     let mut best = WorstCase {
         max_frf: -1.0,
         peak_frequency_hz: f0,

@@ -92,7 +92,8 @@ pub enum Path {
     Fem,
     /// Hybrid model, exact dynamic stiffness (no truncation).
     Exact,
-    /// Hybrid modal model (eq. 3.4), modes below 1.5 f_max, at least 6.
+    /// Hybrid modal model (eq. 3.4) with the static correction of the truncated modes, as
+    /// many modes as a 1 % accuracy target against [`Path::Exact`] needs.
     Modal,
 }
 
@@ -107,25 +108,45 @@ impl Path {
     }
 }
 
-/// The evaluator of `path` for frequencies up to `f_max_hz`.
+/// The evaluator of `path` for frequencies up to `f_max_hz`. The modal path is the smallest
+/// statically corrected modal model within 1 % of the exact path at every sensor for a torque
+/// at the first load's station, on 400 frequencies up to `f_max_hz` and d in {0, 1e-3 ..
+/// 1e3} N m s/rad ([`default_modal_check`]); callers that know their grid use
+/// [`crate::modal::truncation::select_modes`] and report the error it returns.
 pub fn evaluator<'m>(
     model: &'m Model,
     path: Path,
     f_max_hz: f64,
-) -> Result<Box<dyn Response + 'm>, crate::modal::exact::ExactError> {
+) -> Result<Box<dyn Response + 'm>, crate::modal::truncation::TruncationError> {
     Ok(match path {
         Path::Fem => Box::new(FemResponse::new(model, &model.mesh)),
         Path::Exact => Box::new(exact::ExactResponse::new(
             model,
             crate::units::hz_to_rad_s(f_max_hz.max(1.0)),
         )),
-        Path::Modal => Box::new(crate::modal::reduced::ModalModel::for_band(
-            model,
-            f_max_hz.max(1.0),
-            1.5,
-            6,
-        )?),
+        Path::Modal => {
+            let check = default_modal_check(model, f_max_hz.max(1.0));
+            crate::modal::truncation::select_modes(model, &check, &|r| r)?.0
+        }
     })
+}
+
+/// The check of [`evaluator`]'s modal path: every sensor, a unit torque at the first load's
+/// station (else the last station), 400 frequencies up to `f_max_hz`, every damper at 0 and
+/// at 13 values from 1e-3 to 1e3 N m s/rad (the optimizer's range).
+pub fn default_modal_check(
+    model: &Model,
+    f_max_hz: f64,
+) -> crate::modal::truncation::TruncationCheck {
+    let input = model
+        .loads
+        .first()
+        .map_or(model.stations.len() - 1, |l| l.station);
+    let frequencies = (1..=400).map(|i| f_max_hz * i as f64 / 400.0).collect();
+    let d: Vec<f64> = std::iter::once(0.0)
+        .chain((0..13).map(|k| 10f64.powf(-3.0 + 0.5 * k as f64)))
+        .collect();
+    crate::modal::truncation::TruncationCheck::every_sensor(model, input, frequencies, &d)
 }
 
 /// FEM frequency response for one mesh.

@@ -51,6 +51,8 @@ pub enum ExactError {
     NoUpperBound { count: usize, omega_rad_s: f64 },
     #[error("the mode shape at {omega_rad_s} rad/s could not be computed")]
     Shape { omega_rad_s: f64 },
+    #[error("the static flexibility of the train could not be computed (singular stiffness)")]
+    StaticFlexibility,
 }
 
 impl ExactMode {

@@ -6,6 +6,8 @@ pub mod eigen;
 pub mod exact;
 pub mod hybrid;
 pub mod reduced;
+pub mod residual;
+pub mod truncation;
 
 use serde::Serialize;
 

@@ -8,16 +8,25 @@
 //! when the damping is proportional, full otherwise) and `D_C` the dampers' coupling matrix:
 //! damper j at station s adds `d_j u u^T` with `u = (V_1(x_s), ..., V_N(x_s), -e_j)`.
 //! The frequency-response and time-domain analyses use it through this API.
+//!
+//! The frequency response adds by default the static (residual-flexibility) correction of
+//! the truncated modes ([`super::residual`]): the structure's receptance between two points
+//! is `Phi (K_0 - omega^2 M_0 + i omega D_0)^-1 Phi^T + R_N`, and the damper rings, condensed
+//! into their impedances, act on it through the receptances between the input, the damper
+//! stations and the sensor (a rank-R update, as the motors in
+//! [`crate::frequency_response::motors`]). Without the correction this is eq. (3.4) exactly.
 
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use num_complex::Complex64;
 
 use crate::assembly::{HybridModel, RingState};
-use crate::frequency_response::{FrfError, Response};
+use crate::frequency_response::{ring_impedance, FrfError, Response};
 use crate::model::{ElementId, Model, SensorKind, StationId};
+use crate::numeric::solve_dense;
 
 use super::exact::{exact_modes, modal_forms, ExactError, ExactMode};
+use super::residual::{residual, StaticFlexibility};
 
 /// Dense matrices of eq. (3.4), row-major, size N + R.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,10 +48,13 @@ pub struct ModalModel<'m> {
     pub modes: Vec<ExactMode>,
     /// `D_0`, N x N, N m s/rad (in modal coordinates).
     pub structural_damping: Vec<Vec<f64>>,
+    /// Elastic static flexibility for the residual correction of the frequency response;
+    /// `None`: plain truncation (eq. 3.4 as it stands).
+    flexibility: Option<StaticFlexibility>,
 }
 
 impl<'m> ModalModel<'m> {
-    /// The `count` lowest modes.
+    /// The `count` lowest modes, with the static correction of the truncated ones.
     pub fn with_modes(model: &'m Model, count: usize) -> Result<Self, ExactError> {
         let hybrid = HybridModel::new(model, RingState::Free);
         let modes = exact_modes(&hybrid, count)?.modes;
@@ -55,12 +67,42 @@ impl<'m> ModalModel<'m> {
                     .collect()
             })
             .collect();
+        let flexibility = Some(StaticFlexibility::new(model).ok_or(ExactError::StaticFlexibility)?);
         Ok(ModalModel {
             model,
             hybrid,
             modes,
             structural_damping,
+            flexibility,
         })
+    }
+
+    /// The same modes without the static correction: the plain truncated eq. (3.4), as the
+    /// time-domain integrator uses it.
+    pub fn without_static_correction(mut self) -> Self {
+        self.flexibility = None;
+        self
+    }
+
+    /// Whether the frequency response includes the truncated modes' static contribution.
+    pub fn has_static_correction(&self) -> bool {
+        self.flexibility.is_some()
+    }
+
+    /// The model of the `count` lowest of these modes (at most all of them), same correction:
+    /// trying mode counts needs one eigen-solution.
+    pub fn truncated(&self, count: usize) -> Self {
+        let n = count.clamp(1, self.modes.len());
+        ModalModel {
+            model: self.model,
+            hybrid: self.hybrid.clone(),
+            modes: self.modes[..n].to_vec(),
+            structural_damping: self.structural_damping[..n]
+                .iter()
+                .map(|row| row[..n].to_vec())
+                .collect(),
+            flexibility: self.flexibility.clone(),
+        }
     }
 
     /// Every mode below `factor` times `f_max_hz` (the paper's choice: 1.5), at least `minimum`.
@@ -148,16 +190,7 @@ impl<'m> ModalModel<'m> {
                     position_m,
                 } => {
                     let elastic = super::hybrid::modal_torque(&self.hybrid, m, element, position_m);
-                    let factor = match element {
-                        ElementId::Shaft(i) => {
-                            Complex64::new(1.0, w * self.model.shafts[i].retardation_time_s)
-                        }
-                        ElementId::Coupling(i) => {
-                            let c = &self.model.couplings[i];
-                            Complex64::new(1.0, w * c.damping_nms_per_rad / c.stiffness_nm_per_rad)
-                        }
-                    };
-                    factor * elastic
+                    self.torque_factor(element, w) * elastic
                 }
                 SensorKind::Angle { station } => Complex64::new(m.station_angle[station], 0.0),
                 SensorKind::Speed { station } => Complex64::new(0.0, w * m.station_angle[station]),
@@ -165,6 +198,52 @@ impl<'m> ModalModel<'m> {
             .collect();
         row.resize(self.size(), Complex64::default());
         row
+    }
+
+    /// Complex over elastic torque of an element, `1 + i omega tau` (Voigt shaft) or
+    /// `1 + i omega c / k` (coupling).
+    fn torque_factor(&self, element: ElementId, omega_rad_s: f64) -> Complex64 {
+        let w = omega_rad_s;
+        match element {
+            ElementId::Shaft(i) => Complex64::new(1.0, w * self.model.shafts[i].retardation_time_s),
+            ElementId::Coupling(i) => {
+                let c = &self.model.couplings[i];
+                Complex64::new(1.0, w * c.damping_nms_per_rad / c.stiffness_nm_per_rad)
+            }
+        }
+    }
+
+    /// The truncated modes' static reading of `sensor` per unit torque at `load` (0 without
+    /// the correction): [`residual`] of the sensor's functional, with the same complex
+    /// factor and `i omega` as the modal rows.
+    fn residual_reading(
+        &self,
+        sensor: &SensorKind,
+        load: StationId,
+        omega_rad_s: f64,
+    ) -> Complex64 {
+        let Some(flex) = &self.flexibility else {
+            return Complex64::default();
+        };
+        let angle = |station: StationId| {
+            residual(&self.modes, load, flex.angle(station, load), |m| {
+                m.station_angle[station]
+            })
+        };
+        match *sensor {
+            SensorKind::Torque {
+                element,
+                position_m,
+            } => {
+                let field = flex.torque(self.model, element, position_m, load);
+                let r = residual(&self.modes, load, field, |m| {
+                    super::hybrid::modal_torque(&self.hybrid, m, element, position_m)
+                });
+                self.torque_factor(element, omega_rad_s) * r
+            }
+            SensorKind::Angle { station } => Complex64::new(angle(station), 0.0),
+            SensorKind::Speed { station } => Complex64::new(0.0, omega_rad_s * angle(station)),
+        }
     }
 }
 
@@ -195,6 +274,9 @@ impl ModalModel<'_> {
 }
 
 impl Response for ModalModel<'_> {
+    /// Receptances of the modal structure (with the residual correction) between the input,
+    /// the damper stations and the sensor; the rings enter as their impedances `z_j` at their
+    /// stations: `(I + H_SS Z) Theta_S = H_S,in`, output `H_a,in - H_a,S Z Theta_S`.
     fn response(
         &self,
         input: StationId,
@@ -205,26 +287,65 @@ impl Response for ModalModel<'_> {
         let model = self.model;
         crate::frequency_response::check_damper_count(model, damper_d)?;
         let w = omega_rad_s;
-        let ModalMatrices {
-            mass: m,
-            damping: d,
-            stiffness: k,
-        } = self.matrices(damper_d);
-        let size = self.size();
-        let a = Mat::<Complex64>::from_fn(size, size, |i, j| {
-            Complex64::new(k[i][j] - w * w * m[i][j], w * d[i][j])
+        let singular = FrfError::Singular {
+            frequency_hz: crate::units::rad_s_to_hz(w),
+        };
+        let n = self.modes.len();
+        let a = Mat::<Complex64>::from_fn(n, n, |i, j| {
+            let mut z = Complex64::new(0.0, w * self.structural_damping[i][j]);
+            if i == j {
+                let m = &self.modes[i];
+                z += m.modal_inertia_kg_m2 * (m.omega_rad_s * m.omega_rad_s - w * w);
+            }
+            z
         });
-        let f = self.excitation(input);
-        let b = Mat::<Complex64>::from_fn(size, 1, |i, _| Complex64::new(f[i], 0.0));
-        let r = a.partial_piv_lu().solve(&b);
-        let row = self.sensor_row(sensor, w);
-        let out: Complex64 = (0..size).map(|i| row[i] * r[(i, 0)]).sum();
+        let points: Vec<StationId> = std::iter::once(input)
+            .chain(model.dampers.iter().map(|d| d.station))
+            .collect();
+        let b = Mat::<Complex64>::from_fn(n, points.len(), |i, p| {
+            Complex64::new(self.modes[i].station_angle[points[p]], 0.0)
+        });
+        let y = a.partial_piv_lu().solve(&b);
+        // Receptance of the functional `kind` (modal row `row`) for a unit torque at points[p].
+        let receptance = |kind: &SensorKind, row: &[Complex64], p: usize| -> Complex64 {
+            (0..n).map(|i| row[i] * y[(i, p)]).sum::<Complex64>()
+                + self.residual_reading(kind, points[p], w)
+        };
+        let out_row = self.sensor_row(sensor, w);
+        let direct = receptance(sensor, &out_row, 0);
+        let r = model.dampers.len();
+        let z: Vec<Complex64> = model
+            .dampers
+            .iter()
+            .zip(damper_d)
+            .map(|(dm, &d)| ring_impedance(w, dm.ring_inertia_kg_m2, d))
+            .collect();
+        let out = if r == 0 || z.iter().all(|z| *z == Complex64::default()) {
+            direct
+        } else {
+            let mut lhs = vec![vec![Complex64::default(); r]; r];
+            let mut rhs = vec![Complex64::default(); r];
+            for (j, dj) in model.dampers.iter().enumerate() {
+                let kind = SensorKind::Angle {
+                    station: dj.station,
+                };
+                let row = self.sensor_row(&kind, w);
+                for k in 0..r {
+                    lhs[j][k] = receptance(&kind, &row, k + 1) * z[k];
+                }
+                lhs[j][j] += 1.0;
+                rhs[j] = receptance(&kind, &row, 0);
+            }
+            let theta = solve_dense(lhs, rhs, 0.0).ok_or(singular.clone())?;
+            direct
+                - (0..r)
+                    .map(|k| receptance(sensor, &out_row, k + 1) * z[k] * theta[k])
+                    .sum::<Complex64>()
+        };
         if out.re.is_finite() && out.im.is_finite() {
             Ok(out)
         } else {
-            Err(FrfError::Singular {
-                frequency_hz: crate::units::rad_s_to_hz(w),
-            })
+            Err(singular)
         }
     }
 }
