@@ -106,13 +106,21 @@ pub struct Truncation {
 pub enum TruncationError {
     #[error(
         "the modal model does not reach {target:e} (peak-relative |H| error) with up to {max_modes} modes: \
-         {error:.3e} with {max_modes} (errors by mode count: {tried:?}); use the exact hybrid path"
+         {error:.3e} with {max_modes} (errors by mode count: {tried:?}); {}",
+        if *complete {
+            "these are all the train's modes, so the modal and exact paths disagree beyond truncation: \
+             one of them is not accurate on this model"
+        } else {
+            "use the exact hybrid path"
+        }
     )]
     NotReached {
         target: f64,
         max_modes: usize,
         error: f64,
         tried: Vec<(usize, f64)>,
+        /// The model has no more modes than were tried (a train of rigid bodies and couplings).
+        complete: bool,
     },
     #[error("the truncation check has no frequency, damper setting or sensor")]
     EmptyCheck,
@@ -264,5 +272,6 @@ pub fn select_modes<'m>(
         max_modes: available,
         error: last.unwrap_or(f64::INFINITY),
         tried,
+        complete: available < max_modes,
     })
 }
