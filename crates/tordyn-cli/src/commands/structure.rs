@@ -32,7 +32,8 @@ impl TimeModel {
 }
 
 /// Modes of the modal model for time-domain work: all below 1.5 f_max, at least `minimum`
-/// (12 reach 1 % at torque-meter I on the lab rig, see the frequency-response tests).
+/// (plain truncation, no static correction: 12 modes err by 8e-5 of the peak |H| at every
+/// sensor of the lab rig up to 150 Hz, `tordyn_core::modal::truncation::estimate`).
 pub fn build<'m>(
     model: &'m Model,
     kind: TimeModel,

@@ -168,7 +168,9 @@ pub fn check_worst_case(
                 .map(|z| z.norm())
         };
         let (below, mid, above) = (at(f * (1.0 - 1e-7))?, at(f)?, at(f * (1.0 + 1e-7))?);
-        if !((below + above - 2.0 * mid).abs() <= tolerance * mid) {
+        let second = (below + above - 2.0 * mid).abs();
+        // NaN fails the check as well.
+        if second.is_nan() || second > tolerance * mid {
             return Ok(Some(WorstCaseDefect::NotSmooth {
                 frequency_hz: f,
                 below,

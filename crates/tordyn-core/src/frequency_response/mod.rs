@@ -110,8 +110,8 @@ impl Path {
 
 /// The evaluator of `path` for frequencies up to `f_max_hz`. The modal path is the smallest
 /// statically corrected modal model within 1 % of the exact path at every sensor for a torque
-/// at the first load's station, on 400 frequencies up to `f_max_hz` and d in {0, 1e-3 ..
-/// 1e3} N m s/rad ([`default_modal_check`]); callers that know their grid use
+/// at the first load's station, on 401 frequencies up to `f_max_hz` and d from 1e-3 to 1e3
+/// N m s/rad ([`default_modal_check`]); callers that know their grid use
 /// [`crate::modal::truncation::select_modes`] and report the error it returns.
 pub fn evaluator<'m>(
     model: &'m Model,
@@ -132,8 +132,10 @@ pub fn evaluator<'m>(
 }
 
 /// The check of [`evaluator`]'s modal path: every sensor, a unit torque at the first load's
-/// station (else the last station), 400 frequencies up to `f_max_hz`, every damper at 0 and
-/// at 13 values from 1e-3 to 1e3 N m s/rad (the optimizer's range).
+/// station (else the last station), the midpoints of 400 equal steps up to `f_max_hz` and
+/// `f_max_hz` itself, every damper at 13 values from 1e-3 to 1e3 N m s/rad (the optimizer's
+/// range). d = 0 and grid points on round fractions of the band are left out: an undamped
+/// train's resonance landing exactly on a grid point makes both paths rounding noise there.
 pub fn default_modal_check(
     model: &Model,
     f_max_hz: f64,
@@ -142,10 +144,11 @@ pub fn default_modal_check(
         .loads
         .first()
         .map_or(model.stations.len() - 1, |l| l.station);
-    let frequencies = (1..=400).map(|i| f_max_hz * i as f64 / 400.0).collect();
-    let d: Vec<f64> = std::iter::once(0.0)
-        .chain((0..13).map(|k| 10f64.powf(-3.0 + 0.5 * k as f64)))
+    let frequencies = (1..=400)
+        .map(|i| f_max_hz * (i as f64 - 0.5) / 400.0)
+        .chain(std::iter::once(f_max_hz))
         .collect();
+    let d: Vec<f64> = (0..13).map(|k| 10f64.powf(-3.0 + 0.5 * k as f64)).collect();
     crate::modal::truncation::TruncationCheck::every_sensor(model, input, frequencies, &d)
 }
 

@@ -132,7 +132,10 @@ impl<'m> ModalModel<'m> {
     }
 
     /// Matrices of eq. (3.4) for viscous damper coefficients `damper_d` (N m s/rad, one per
-    /// damper).
+    /// damper). These are the plain truncation (the root locus and the time-domain model use
+    /// them); the static correction enters only [`Response::response`], where its
+    /// frequency-independent flexibility has no coordinate of its own. The error that
+    /// implies is [`super::truncation::estimate`] of `self.clone().without_static_correction()`.
     pub fn matrices(&self, damper_d: &[f64]) -> ModalMatrices {
         let n = self.modes.len();
         let size = self.size();

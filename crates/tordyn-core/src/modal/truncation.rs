@@ -196,7 +196,7 @@ pub fn truncation_error(
                 // A sensor the input does not reach (peak 0) is judged on the absolute error.
                 let e = if peak > 0.0 { diff / peak } else { diff };
                 // NaN counts as the worst error, never as a pass.
-                if !(e <= out.estimated_error) {
+                if e.is_nan() || e > out.estimated_error {
                     out.estimated_error = if e.is_nan() { f64::INFINITY } else { e };
                     out.worst_sensor = name.clone();
                     out.worst_frequency_hz = check.frequency_hz[i];
