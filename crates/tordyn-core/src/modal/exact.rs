@@ -53,6 +53,8 @@ pub enum ExactError {
     Shape { omega_rad_s: f64 },
     #[error("{0}")]
     TooLarge(crate::limits::LimitExceeded),
+    #[error("the static flexibility of the train could not be computed (singular stiffness)")]
+    StaticFlexibility,
 }
 
 impl ExactMode {
