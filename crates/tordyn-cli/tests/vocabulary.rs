@@ -12,7 +12,14 @@ fn lab_rig() -> String {
 #[test]
 fn hybrid_means_the_untruncated_model_and_modal_the_truncated_one_everywhere() {
     // The time domain has no untruncated hybrid form: `hybrid` is not offered there.
-    let o = tordyn(&["simulate", &lab_rig(), "--model", "hybrid", "--out", "unused"]);
+    let o = tordyn(&[
+        "simulate",
+        &lab_rig(),
+        "--model",
+        "hybrid",
+        "--out",
+        "unused",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("modal"), "{}", stderr(&o));
     // sweep --json needs no output directory and names the model it integrated.

@@ -31,11 +31,34 @@ pub struct ModesArgs {
     pub out: Option<PathBuf>,
 }
 
+/// Most mode-shape values one `modes` run computes and writes: 5e7 (~1 GB of CSV).
+pub const MAX_SHAPE_VALUES: f64 = 5e7;
+
 pub fn run(args: &ModesArgs) -> anyhow::Result<()> {
     if args.count == 0 {
         return Err(InputError("--count must be at least 1".into()).into());
     }
     let model = load_model(&args.model)?;
+    // The shapes go to mode_shapes.csv (one row per node, one column per mode) and into the
+    // JSON: bound their size before computing them.
+    let nodes: f64 = 1.0
+        + model
+            .links
+            .iter()
+            .map(|l| match l.element {
+                tordyn_core::model::ElementId::Shaft(i) => {
+                    model.mesh.elements_for(model.shafts[i].length_m) as f64
+                }
+                tordyn_core::model::ElementId::Coupling(_) => 1.0,
+            })
+            .sum::<f64>();
+    tordyn_core::limits::check(
+        "the mode-shape values (nodes x modes)",
+        nodes * args.count as f64,
+        MAX_SHAPE_VALUES,
+        "ask for fewer modes (--count) or use a coarser [mesh]",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
     let options = ModeOptions {
         structure: args.structure.core(),
         count: args.count,
