@@ -8,6 +8,7 @@ use crate::element::ElementMatrices;
 use crate::model::{ElementId, MeshSettings, Model, StationId};
 
 use super::chain::SymTridiagonal;
+use super::series::{ChainMatrices, Laplacian};
 
 /// How the MR damper rings enter the undamped structural problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -85,6 +86,9 @@ pub struct FemModel {
     /// Damping matrix, N m s/rad: Voigt (tau K per element), external c, coupling and
     /// rigid-body damping. MR dampers are not included (they depend on the current).
     pub damping: SymTridiagonal,
+    /// K, M and C in element form (edge weights and exact row sums): what the eigen solver,
+    /// the FRF and the damped modes work on, accurate for fine meshes and stiff couplings.
+    pub chain: ChainMatrices,
     /// Node angle held at zero.
     pub fixed: Vec<bool>,
     /// Lumped inertia per node from rigid bodies (and locked rings), kg m^2.
@@ -100,6 +104,9 @@ impl FemModel {
         }];
         let mut station_node = vec![0];
         let mut links = Vec::with_capacity(model.links.len());
+        // Row sum of each link's damping block: only external damping (the Voigt and coupling
+        // dashpots are (c, -c) blocks with row sum 0, which a computed a + b would not give).
+        let mut damping_row_sums = Vec::with_capacity(model.links.len());
         for (k, link) in model.links.iter().enumerate() {
             let first_node = nodes.len() - 1;
             let x0 = model.stations[k].position_m;
@@ -109,10 +116,12 @@ impl FemModel {
                     let n = mesh.elements_for(s.length_m);
                     let h = s.length_m / n as f64;
                     let e = s.element_matrices(h, mesh.mass);
+                    damping_row_sums.push(0.5 * s.external_damping_nms_per_rad_m * h);
                     (n, e, s.length_m, s.retardation_time_s * e.stiffness.0)
                 }
                 ElementId::Coupling(i) => {
                     let c = &model.couplings[i];
+                    damping_row_sums.push(0.0);
                     (1, c.element_matrices(), c.length_m, c.damping_nms_per_rad)
                 }
             };
@@ -137,11 +146,23 @@ impl FemModel {
         let mut stiffness = SymTridiagonal::zeros(n);
         let mut mass = SymTridiagonal::zeros(n);
         let mut damping = SymTridiagonal::zeros(n);
-        for l in &links {
+        let mut chain = ChainMatrices {
+            stiffness: Laplacian::zeros(n),
+            mass: Laplacian::zeros(n),
+            damping: Laplacian::zeros(n),
+        };
+        for (l, &c_row) in links.iter().zip(&damping_row_sums) {
+            let e = &l.matrices;
             for j in 0..l.elements {
-                stiffness.add_element(l.first_node + j, l.matrices.stiffness);
-                mass.add_element(l.first_node + j, l.matrices.mass);
-                damping.add_element(l.first_node + j, l.matrices.damping);
+                let i = l.first_node + j;
+                stiffness.add_element(i, e.stiffness);
+                mass.add_element(i, e.mass);
+                damping.add_element(i, e.damping);
+                // A spring block (k, -k) has row sum 0 exactly; a mass block's is the sum of
+                // two positive numbers.
+                chain.stiffness.add_element(i, e.stiffness.1, 0.0);
+                chain.mass.add_element(i, e.mass.1, e.mass.0 + e.mass.1);
+                chain.damping.add_element(i, e.damping.1, c_row);
             }
         }
         let mut lumped = vec![0.0; n];
@@ -149,6 +170,7 @@ impl FemModel {
             let node = station_node[b.station];
             lumped[node] += b.inertia_kg_m2;
             damping.diag[node] += b.external_damping_nms_per_rad;
+            chain.damping.row_sum[node] += b.external_damping_nms_per_rad;
         }
         if rings == RingState::Locked {
             for d in &model.dampers {
@@ -157,6 +179,7 @@ impl FemModel {
         }
         for (i, j) in lumped.iter().enumerate() {
             mass.diag[i] += j;
+            chain.mass.row_sum[i] += j;
         }
         let fixed = nodes
             .iter()
@@ -169,6 +192,7 @@ impl FemModel {
             stiffness,
             mass,
             damping,
+            chain,
             fixed,
             lumped_inertia_kg_m2: lumped,
         }
@@ -228,6 +252,12 @@ impl FemModel {
             0
         };
         (l.first_node + j, if l.reversed { -1.0 } else { 1.0 })
+    }
+
+    /// The element-form matrices of the free nodes (fixed nodes removed).
+    pub fn free_chain(&self) -> ChainMatrices {
+        let keep: Vec<bool> = self.fixed.iter().map(|f| !f).collect();
+        self.chain.restrict(&keep)
     }
 
     /// Whether any node is held fixed (a grounded train has no rigid-body mode).

@@ -10,10 +10,11 @@
 //! complex solve per frequency. `d -> 0` gives the free-ring train, `d -> infinity` adds the
 //! ring inertia (lock-up).
 
-use crate::assembly::SymTridiagonal;
+use std::cell::RefCell;
+
 use num_complex::Complex64;
 
-use crate::assembly::chain::solve_tridiagonal;
+use crate::assembly::series::{ChainMatrices, SeriesWork, SolveCheck};
 use crate::assembly::{FemModel, RingState};
 use crate::model::{MeshSettings, Model, SensorKind, StationId};
 
@@ -26,6 +27,38 @@ pub enum FrfError {
     DamperCount { expected: usize, found: usize },
     #[error("the dynamic stiffness is singular at {frequency_hz} Hz (an undamped resonance on the grid?)")]
     Singular { frequency_hz: f64 },
+    /// The solved system fails its residual check: the result would be rounding noise.
+    #[error("the response at {frequency_hz} Hz fails its residual check ({residual:.1e} > {bound:.0e}): the stiffness contrast of the model is beyond what double precision resolves")]
+    Residual {
+        frequency_hz: f64,
+        residual: f64,
+        bound: f64,
+    },
+}
+
+/// Largest accepted relative residual of a solved FEM dynamic-stiffness system (see
+/// [`crate::assembly::series::SolveCheck`]): the series-form solve reaches ~1e-15.
+pub const FRF_RESIDUAL_BOUND: f64 = 1e-8;
+
+/// Largest accepted amplification of a solved system (element torques over applied torque, a
+/// lower bound of the condition number): beyond it the rounding alone can make a relative
+/// error above ~1e-5, and the system is treated as singular (an undamped resonance).
+pub const AMPLIFICATION_BOUND: f64 = 1e11;
+
+/// The verdict on a solve's check at `frequency_hz`.
+pub(crate) fn accept(check: Option<SolveCheck>, frequency_hz: f64) -> Result<(), FrfError> {
+    let c = check.ok_or(FrfError::Singular { frequency_hz })?;
+    if c.amplification > AMPLIFICATION_BOUND {
+        return Err(FrfError::Singular { frequency_hz });
+    }
+    if c.residual > FRF_RESIDUAL_BOUND {
+        return Err(FrfError::Residual {
+            frequency_hz,
+            residual: c.residual,
+            bound: FRF_RESIDUAL_BOUND,
+        });
+    }
+    Ok(())
 }
 
 /// One coefficient per damper, or the error every path reports.
@@ -133,8 +166,13 @@ pub struct FemResponse<'m> {
     model: &'m Model,
     fem: FemModel,
     free_index: Vec<Option<usize>>,
-    /// K, M and C restricted to the free nodes.
-    free_matrices: [SymTridiagonal; 3],
+    /// K, M and C of the free nodes in element form.
+    chain: ChainMatrices,
+}
+
+thread_local! {
+    /// Buffers of the FRF solve, reused over the grid (one set per worker thread).
+    static FRF_WORK: RefCell<SeriesWork<Complex64>> = RefCell::new(SeriesWork::default());
 }
 
 impl<'m> FemResponse<'m> {
@@ -146,22 +184,20 @@ impl<'m> FemResponse<'m> {
         for (k, &i) in free.iter().enumerate() {
             free_index[i] = Some(k);
         }
-        let keep: Vec<bool> = fem.fixed.iter().map(|f| !f).collect();
-        let free_matrices = [
-            fem.stiffness.restrict(&keep),
-            fem.mass.restrict(&keep),
-            fem.damping.restrict(&keep),
-        ];
+        let chain = fem.free_chain();
         FemResponse {
             model,
             fem,
             free_index,
-            free_matrices,
+            chain,
         }
     }
 }
 
 impl Response for FemResponse<'_> {
+    /// One O(n) series-form solve of `D(omega) x = e_input` ([`ChainMatrices::solve`]),
+    /// checked by its residual and amplification ([`accept`]); torques from the solve's
+    /// twists, so a near-rigid coupling's torque is not a difference of nearly equal angles.
     fn response(
         &self,
         input: StationId,
@@ -176,32 +212,47 @@ impl Response for FemResponse<'_> {
             return Err(FrfError::FixedInput(model.stations[input].name.clone()));
         };
         let w = omega_rad_s;
-        let [k, m, c] = &self.free_matrices;
-        let (mut diag, off) = k.dynamic_stiffness(m, c, w);
-        for (damper, &d) in model.dampers.iter().zip(damper_d) {
-            if let Some(dof) = self.free_index[self.fem.station_node[damper.station]] {
-                diag[dof] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
-            }
-        }
-        let mut rhs = vec![Complex64::new(0.0, 0.0); diag.len()];
-        rhs[input_dof] = Complex64::new(1.0, 0.0);
+        let extra: Vec<(usize, Complex64)> = model
+            .dampers
+            .iter()
+            .zip(damper_d)
+            .filter_map(|(damper, &d)| {
+                self.free_index[self.fem.station_node[damper.station]]
+                    .map(|dof| (dof, ring_impedance(w, damper.ring_inertia_kg_m2, d)))
+            })
+            .collect();
         let frequency_hz = crate::units::rad_s_to_hz(w);
-        let x = solve_tridiagonal(&off, &diag, &off, &rhs)
-            .ok_or(FrfError::Singular { frequency_hz })?;
-        let theta = |node: usize| self.free_index[node].map_or(Complex64::new(0.0, 0.0), |k| x[k]);
-        Ok(match *sensor {
-            SensorKind::Torque {
-                element,
-                position_m,
-            } => {
-                let g = self.fem.torque_gauge(element, position_m);
-                let z = Complex64::new(g.stiffness_nm_per_rad, w * g.damping_nms_per_rad);
-                z * (theta(g.node + 1) - theta(g.node))
-            }
-            SensorKind::Angle { station } => theta(self.fem.station_node[station]),
-            SensorKind::Speed { station } => {
-                theta(self.fem.station_node[station]) * Complex64::new(0.0, w)
-            }
+        let one = Complex64::new(1.0, 0.0);
+        let zero = Complex64::new(0.0, 0.0);
+        FRF_WORK.with(|work| {
+            let work = &mut *work.borrow_mut();
+            let check = self.chain.solve(
+                Complex64::new(0.0, w),
+                &extra,
+                |i| if i == input_dof { one } else { zero },
+                FRF_RESIDUAL_BOUND,
+                work,
+            );
+            accept(check, frequency_hz)?;
+            let theta = |node: usize| self.free_index[node].map_or(zero, |k| work.x[k]);
+            Ok(match *sensor {
+                SensorKind::Torque {
+                    element,
+                    position_m,
+                } => {
+                    let g = self.fem.torque_gauge(element, position_m);
+                    let z = Complex64::new(g.stiffness_nm_per_rad, w * g.damping_nms_per_rad);
+                    let twist = match (self.free_index[g.node], self.free_index[g.node + 1]) {
+                        (Some(a), Some(b)) if b == a + 1 => work.twist[a],
+                        _ => theta(g.node + 1) - theta(g.node),
+                    };
+                    z * twist
+                }
+                SensorKind::Angle { station } => theta(self.fem.station_node[station]),
+                SensorKind::Speed { station } => {
+                    theta(self.fem.station_node[station]) * Complex64::new(0.0, w)
+                }
+            })
         })
     }
 }

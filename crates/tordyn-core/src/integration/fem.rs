@@ -16,8 +16,9 @@ impl Factored for Tridiagonal {
     }
 }
 use crate::assembly::chain::{solve_tridiagonal, SymTridiagonal};
+use crate::assembly::series::{ChainMatrices, SeriesWork};
 use crate::assembly::{FemModel, RingState};
-use crate::frequency_response::{ring_angle, ring_impedance};
+use crate::frequency_response::{accept, ring_angle, ring_impedance, FRF_RESIDUAL_BOUND};
 use crate::model::{MeshSettings, Model, SensorKind, StationId};
 
 /// FEM structure for time integration (free rings: they are the integrator's coordinates).
@@ -29,6 +30,8 @@ pub struct FemStructure<'m> {
     k: SymTridiagonal,
     m: SymTridiagonal,
     c: SymTridiagonal,
+    /// K, M, C of the free nodes in element form, for the harmonic start.
+    chain: ChainMatrices,
     damper_dof: Vec<Option<usize>>,
 }
 
@@ -51,6 +54,7 @@ impl<'m> FemStructure<'m> {
             k: fem.stiffness.restrict(&keep),
             m: fem.mass.restrict(&keep),
             c: fem.damping.restrict(&keep),
+            chain: fem.free_chain(),
             fem,
             free,
             dof,
@@ -151,6 +155,9 @@ impl LinearStructure for FemStructure<'_> {
     fn dissipation_of(&self, state: &[f64]) -> Vec<f64> {
         state.to_vec()
     }
+    /// The linear harmonic state by the series-form solve, refused (None) when its check
+    /// fails: at an undamped resonance the system is singular and a "solution" would be
+    /// rounding noise of 1e14 N m.
     fn harmonic(
         &self,
         omega: f64,
@@ -158,19 +165,31 @@ impl LinearStructure for FemStructure<'_> {
         d: &[f64],
     ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
         let w = omega;
-        let (mut diag, off) = self.k.dynamic_stiffness(&self.m, &self.c, w);
-        for (j, damper) in self.model.dampers.iter().enumerate() {
-            if let Some(k) = self.damper_dof[j] {
-                diag[k] += ring_impedance(w, damper.ring_inertia_kg_m2, d[j]);
-            }
-        }
+        let extra: Vec<(usize, Complex64)> = self
+            .model
+            .dampers
+            .iter()
+            .enumerate()
+            .filter_map(|(j, damper)| {
+                self.damper_dof[j].map(|k| (k, ring_impedance(w, damper.ring_inertia_kg_m2, d[j])))
+            })
+            .collect();
         let mut rhs = vec![Complex64::default(); self.k.len()];
         for &(s, t) in loads {
             if let Some(k) = self.dof[self.fem.station_node[s]] {
                 rhs[k] += t;
             }
         }
-        let x = solve_tridiagonal(&off, &diag, &off, &rhs)?;
+        let mut work = SeriesWork::default();
+        let check = self.chain.solve(
+            Complex64::new(0.0, w),
+            &extra,
+            |i| rhs[i],
+            FRF_RESIDUAL_BOUND,
+            &mut work,
+        );
+        accept(check, crate::units::rad_s_to_hz(w)).ok()?;
+        let x = work.x;
         let rings = self
             .model
             .dampers

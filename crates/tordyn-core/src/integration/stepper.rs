@@ -554,5 +554,19 @@ pub fn simulate(
         .max(e.stored_change_j.abs())
         .max(f64::MIN_POSITIVE);
     e.relative_residual = e.residual_j.abs() / scale;
+    // The trapezoidal rule's energy identity is exact, so the balance closes to rounding: a
+    // run that misses it (a start at an undamped resonance, a diverging run whose energies
+    // are rounding noise) is an error, not a result.
+    if !(e.relative_residual <= ENERGY_RESIDUAL_BOUND) {
+        return Err(SimError::EnergyBalance {
+            relative_residual: e.relative_residual,
+            bound: ENERGY_RESIDUAL_BOUND,
+        });
+    }
     Ok(history)
 }
+
+/// Largest accepted relative energy-balance residual of a run (see [`EnergyBalance`]).
+/// Monolithic runs close to ~1e-12, runs with stick-slip events or the extrapolated motor
+/// coupling to ~1e-6; 1e-3 flags a broken run without refusing a sound one.
+pub const ENERGY_RESIDUAL_BOUND: f64 = 1e-3;

@@ -155,8 +155,11 @@ pub enum SimError {
     NonFinite { t_s: f64 },
     #[error("invalid settings: {0}")]
     Settings(String),
-    #[error("the harmonic start could not be computed")]
+    #[error("the harmonic start could not be computed (no linear steady state: an undamped resonance at the load frequency?)")]
     Start,
+    /// The run's energy balance does not close: its histories are not a solution.
+    #[error("the energy balance of the run does not close (relative residual {relative_residual:.1e} > {bound:.0e}): the result is not trustworthy (an undamped resonance?)")]
+    EnergyBalance { relative_residual: f64, bound: f64 },
     #[error("the operating-point start needs a train free to rotate (no grounded station)")]
     Grounded,
 }

@@ -10,7 +10,7 @@
 
 use num_complex::Complex64;
 
-use crate::assembly::chain::{solve_tridiagonal, SymTridiagonal};
+use crate::assembly::series::{ChainMatrices, SeriesWork};
 
 /// A damped mode: `lambda = -zeta omega_n + i omega_n sqrt(1 - zeta^2)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,15 +35,10 @@ impl ComplexMode {
 }
 
 /// Refine the undamped pair `(omega_rad_s, phi)` to the damped eigenvalue it continues into.
+/// The matrices are in element form so that `Q(lambda)` keeps its small terms on fine meshes.
 /// Returns None when Newton's method does not converge (heavily overdamped mode).
-pub fn damped_mode(
-    k: &SymTridiagonal,
-    m: &SymTridiagonal,
-    c: &SymTridiagonal,
-    omega_rad_s: f64,
-    phi: &[f64],
-) -> Option<ComplexMode> {
-    let n = k.len();
+pub fn damped_mode(chain: &ChainMatrices, omega_rad_s: f64, phi: &[f64]) -> Option<ComplexMode> {
+    let (m, c) = (&chain.mass, &chain.damping);
     let cx = |v: f64| Complex64::new(v, 0.0);
     // Left vector v = M phi fixes the normalization v^T x = 1.
     let v: Vec<f64> = m.mul_vec(phi);
@@ -52,26 +47,24 @@ pub fn damped_mode(
     let s = vx(&x);
     x.iter_mut().for_each(|xi| *xi /= s);
     // Start at the first-order perturbation estimate lambda = -c_r/2 + i omega.
-    let c_r = c.form(phi, phi) / m.form(phi, phi);
+    let c_r = c.quadratic_form(phi) / m.quadratic_form(phi);
     let mut lambda = Complex64::new(-0.5 * c_r, omega_rad_s);
     let mut previous = f64::INFINITY;
+    let mut work = SeriesWork::default();
     for _ in 0..60 {
-        let l2 = lambda * lambda;
-        let q = |kk: f64, mm: f64, cc: f64| cx(kk) + l2 * mm + lambda * cc;
-        let diag: Vec<Complex64> = (0..n).map(|i| q(k.diag[i], m.diag[i], c.diag[i])).collect();
-        let off: Vec<Complex64> = (0..n.saturating_sub(1))
-            .map(|i| q(k.off[i], m.off[i], c.off[i]))
-            .collect();
         // Q'(lambda) x = (2 lambda M + C) x.
-        let mx = mul_complex(m, &x);
-        let cxv = mul_complex(c, &x);
+        let mx = m.mul_vec(&x);
+        let cxv = c.mul_vec(&x);
         let rhs: Vec<Complex64> = mx
             .iter()
             .zip(&cxv)
             .map(|(a, b)| a * 2.0 * lambda + b)
             .collect();
-        let u = solve_tridiagonal(&off, &diag, &off, &rhs)?;
-        let vu = vx(&u);
+        // Near convergence Q(lambda) is singular to rounding: that is the point of the
+        // iteration, so the solve's check is not a verdict here (the result is, by the step).
+        chain.solve(lambda, &[], |i| rhs[i], f64::INFINITY, &mut work)?;
+        let u = &work.x;
+        let vu = vx(u);
         if vu.norm() == 0.0 || !vu.norm().is_finite() {
             return None;
         }
@@ -82,8 +75,7 @@ pub fn damped_mode(
             return None;
         }
         // Converged when the step is at the rounding level, or when it has become small and
-        // stopped shrinking: forming Q(lambda) = K + lambda^2 M + lambda C cancels digits, so on
-        // long chains (1e5 elements: relative noise ~1e-7) Newton stalls at a floor.
+        // stopped shrinking (a floor set by the conditioning of the pair).
         let size = step.norm() / lambda.norm();
         if size <= 1e-13 || (size <= 1e-6 && size >= 0.5 * previous) {
             return Some(ComplexMode { lambda });
@@ -93,19 +85,11 @@ pub fn damped_mode(
     None
 }
 
-fn mul_complex(a: &SymTridiagonal, x: &[Complex64]) -> Vec<Complex64> {
-    let n = a.len();
-    let mut y: Vec<Complex64> = (0..n).map(|i| x[i] * a.diag[i]).collect();
-    for i in 0..n.saturating_sub(1) {
-        y[i] += x[i + 1] * a.off[i];
-        y[i + 1] += x[i] * a.off[i];
-    }
-    y
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::assembly::series::Laplacian;
+    use crate::assembly::SymTridiagonal;
     use crate::modal::eigen::lowest_eigenpairs;
 
     /// Dense state-space eigenvalues `A = [[0, I], [-M^-1 K, -M^-1 C]]` by faer.
@@ -152,8 +136,13 @@ mod tests {
         k.diag[0] += 500.0;
         let e = lowest_eigenpairs(&k, &m, 5).unwrap();
         let dense = dense_state_space(&k, &m, &c);
+        let chain = ChainMatrices {
+            stiffness: Laplacian::from_tridiagonal(&k),
+            mass: Laplacian::from_tridiagonal(&m),
+            damping: Laplacian::from_tridiagonal(&c),
+        };
         for j in 0..5 {
-            let mode = damped_mode(&k, &m, &c, e.values[j].sqrt(), &e.vectors[j]).unwrap();
+            let mode = damped_mode(&chain, e.values[j].sqrt(), &e.vectors[j]).unwrap();
             let nearest = dense
                 .iter()
                 .map(|z| (z - mode.lambda).norm())

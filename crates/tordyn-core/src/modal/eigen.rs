@@ -1,16 +1,42 @@
 //! Lowest eigenpairs of the tridiagonal pencil `K phi = lambda M phi`, in O(n) per
-//! factorization: Sturm-sequence bisection isolates each eigenvalue (none missed, none counted
-//! twice, by Sylvester's law of inertia), inverse iteration gives its vector.
+//! eigenvalue: Sturm-sequence bisection isolates each eigenvalue (none missed, none counted
+//! twice, by Sylvester's law of inertia), a twisted factorization gives its vector.
+//!
+//! Both work on the matrices in element form ([`Laplacian`]): edge stiffnesses and row sums
+//! instead of assembled entries, so that a fine mesh (`sigma m / k ~ 1e-24` at 1e6 elements
+//! per segment) or a near-rigid coupling next to soft ones keeps every digit of the low
+//! eigenvalues; the bisection stops at a relative width, not an absolute one set by the
+//! largest eigenvalue. Each pair is checked by its residual before it is returned.
 
 use rayon::prelude::*;
 
-use crate::assembly::chain::{solve_tridiagonal, sturm_count, SymTridiagonal};
+use crate::assembly::chain::SymTridiagonal;
+use crate::assembly::series::{series_negative_pivots, Laplacian};
 
-/// Eigenvalues `lambda = omega^2` (rad^2/s^2) with M-normalized vectors (`phi^T M phi = 1`).
+/// Largest accepted relative residual of an eigenpair, `||K phi - lambda M phi|| /
+/// (|| |K| |phi| || + lambda || |M| |phi| ||)` in element form ([`Laplacian::mul_abs`]): the
+/// pair is exact for element stiffnesses and inertias perturbed by about this fraction.
+/// Rounding the vector to f64 alone gives ~1e-16 / (phase per element), 3e-9 at 1e6 elements
+/// per segment of the lab rig; 1e-6 leaves room for finer segments and flags any real failure.
+pub const EIGEN_RESIDUAL_BOUND: f64 = 1e-6;
+
+/// Bisection steps per eigenvalue at most: ~5 to get within a factor 1e3, ~4 geometric, 52
+/// to full precision; the bound only turns a bug into an error instead of a hang.
+const MAX_BISECTION_STEPS: usize = 1000;
+
+/// Eigenvalues `lambda = omega^2` (rad^2/s^2) in ascending order with M-normalized vectors
+/// (`phi^T M phi = 1`), and for each its check.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Eigenpairs {
     pub values: Vec<f64>,
     pub vectors: Vec<Vec<f64>>,
+    /// Rigid-body mode: lambda exactly 0, the uniform rotation of a connected piece of the
+    /// chain that no fixed node or grounding spring holds (identified structurally, not by a
+    /// frequency threshold).
+    pub rigid: Vec<bool>,
+    /// Relative residual of each pair (see [`pair_residual`]), at most
+    /// [`EIGEN_RESIDUAL_BOUND`] or 64 times the pair's rounding floor.
+    pub residuals: Vec<f64>,
 }
 
 /// Why an eigenproblem could not be solved.
@@ -22,9 +48,25 @@ pub enum EigenError {
     /// A non-finite or non-positive-definite mass matrix.
     #[error("the mass matrix is not positive definite (a node without inertia?): pivot {pivot} at row {row}")]
     MassNotPositive { row: usize, pivot: f64 },
-    /// Inverse iteration produced no finite vector.
-    #[error("inverse iteration failed for eigenvalue {lambda} (rad/s)^2")]
+    /// The eigenvector could not be computed.
+    #[error("the mode shape for eigenvalue {lambda} (rad/s)^2 could not be computed")]
     InverseIteration { lambda: f64 },
+    /// A stiffness or inertia so large that the Sturm sequence overflows.
+    #[error("the Sturm sequence is not finite at {sigma} (rad/s)^2: stiffness or inertia values out of floating-point range")]
+    NotFinite { sigma: f64 },
+    /// No upper bound of the requested eigenvalues was found.
+    #[error("no upper bound found for {count} eigenvalues (largest tried {sigma} (rad/s)^2)")]
+    NoUpperBound { count: usize, sigma: f64 },
+    /// The bisection did not narrow its bracket.
+    #[error("the bisection for eigenvalue {index} did not converge")]
+    NoConvergence { index: usize },
+    /// A computed pair fails its residual check.
+    #[error("the eigenpair at {frequency_hz} Hz fails its residual check ({residual:.1e} > {bound:.0e}): the mesh or the stiffness contrast is beyond what double precision resolves")]
+    Residual {
+        frequency_hz: f64,
+        residual: f64,
+        bound: f64,
+    },
 }
 
 /// Check M > 0 by its LDL^T pivots.
@@ -44,139 +86,318 @@ fn check_mass(m: &SymTridiagonal) -> Result<(), EigenError> {
     Ok(())
 }
 
-/// The `count` lowest eigenpairs (fewer if the problem is smaller). Parallel over modes.
+/// The `count` lowest eigenpairs (fewer if the problem is smaller) of assembled matrices,
+/// through [`Laplacian::from_tridiagonal`] (row sums computed: for tests and small,
+/// well-scaled problems; the FEM model passes its exact element form to
+/// [`lowest_eigenpairs_chain`]).
 pub fn lowest_eigenpairs(
     k: &SymTridiagonal,
     m: &SymTridiagonal,
+    count: usize,
+) -> Result<Eigenpairs, EigenError> {
+    lowest_eigenpairs_chain(
+        &Laplacian::from_tridiagonal(k),
+        &Laplacian::from_tridiagonal(m),
+        count,
+    )
+}
+
+/// One connected piece of the chain: nodes `start..end`.
+struct Piece<'a> {
+    start: usize,
+    kw: &'a [f64],
+    kn: &'a [f64],
+    mw: &'a [f64],
+    mn: &'a [f64],
+}
+
+impl Piece<'_> {
+    fn len(&self) -> usize {
+        self.kn.len()
+    }
+    fn w(&self, sigma: f64, i: usize) -> f64 {
+        self.kw[i] - sigma * self.mw[i]
+    }
+    fn nu(&self, sigma: f64, i: usize) -> f64 {
+        self.kn[i] - sigma * self.mn[i]
+    }
+    fn count(&self, sigma: f64) -> Result<usize, EigenError> {
+        count_piece(self, sigma).ok_or(EigenError::NotFinite { sigma })
+    }
+    /// Free to rotate: no row of K has a grounding part.
+    fn rigid(&self) -> bool {
+        self.kn.iter().all(|&g| g == 0.0)
+    }
+}
+
+/// The Sturm count of a piece, without copying it.
+fn count_piece(p: &Piece, sigma: f64) -> Option<usize> {
+    series_negative_pivots(p.len(), |i| p.w(sigma, i), |i| p.nu(sigma, i))
+}
+
+/// The `count` lowest eigenpairs (fewer if the problem is smaller) of the pencil in element
+/// form, ascending, each checked by its residual. Parallel over eigenvalues.
+pub fn lowest_eigenpairs_chain(
+    k: &Laplacian,
+    m: &Laplacian,
     count: usize,
 ) -> Result<Eigenpairs, EigenError> {
     let n = k.len();
     if n == 0 {
         return Err(EigenError::NoFreedom);
     }
-    check_mass(m)?;
+    check_mass(&m.to_tridiagonal())?;
     let count = count.min(n);
-    // Scale of the spectrum: largest diagonal ratio bounds lambda_max from below.
-    let scale = (0..n)
-        .map(|i| k.diag[i].abs() / m.diag[i])
-        .fold(0.0, f64::max)
-        .max(f64::MIN_POSITIVE);
-    let lo = -1e-10 * scale;
-    let mut hi = scale;
-    while sturm_count(k, m, hi) < count {
-        hi *= 4.0;
-    }
-    let bisected: Vec<f64> = (0..count)
-        .into_par_iter()
-        .map(|j| bisect(k, m, j, lo, hi, scale))
-        .collect();
-    // Coincident eigenvalues (a chain split by fixed nodes into equal pieces) form clusters;
-    // inside a cluster each vector is deflated against the ones before it.
-    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * scale.max(a.abs());
-    let mut clusters: Vec<Vec<usize>> = Vec::new();
-    for j in 0..count {
-        match clusters.last_mut() {
-            Some(c) if close(bisected[c[c.len() - 1]], bisected[j]) => c.push(j),
-            _ => clusters.push(vec![j]),
+    // Pieces joined by neither K nor M are independent problems (a fixed node splits the
+    // chain): their spectra merge, and equal eigenvalues of equal pieces get vectors with
+    // disjoint support, orthogonal without deflation.
+    let splits = k.splits(m);
+    let mut pieces = Vec::new();
+    let mut start = 0;
+    for i in 0..=splits.len() {
+        if i == splits.len() || splits[i] {
+            let end = i + 1;
+            pieces.push(Piece {
+                start,
+                kw: &k.weight[start..end - 1],
+                kn: &k.row_sum[start..end],
+                mw: &m.weight[start..end - 1],
+                mn: &m.row_sum[start..end],
+            });
+            start = end;
         }
     }
-    let per_cluster: Vec<Vec<Vec<f64>>> = clusters
+    // (piece, local index) of every eigenvalue that can be among the `count` lowest.
+    let jobs: Vec<(usize, usize)> = pieces
+        .iter()
+        .enumerate()
+        .flat_map(|(p, piece)| (0..count.min(piece.len())).map(move |j| (p, j)))
+        .collect();
+    let bounds: Vec<f64> = pieces
+        .iter()
+        .map(|p| upper_bound(p, count.min(p.len())))
+        .collect::<Result<_, _>>()?;
+    let mut found: Vec<(f64, bool, usize, Vec<f64>)> = jobs
         .par_iter()
-        .map(|c| {
-            let mut found: Vec<Vec<f64>> = Vec::with_capacity(c.len());
-            for (seed, &j) in c.iter().enumerate() {
-                found.push(inverse_iteration(k, m, bisected[j], scale, &found, seed)?);
+        .map(|&(p, j)| {
+            let piece = &pieces[p];
+            if j == 0 && piece.rigid() {
+                let total: f64 = piece.mn.iter().sum();
+                return Ok((0.0, true, p, vec![1.0 / total.sqrt(); piece.len()]));
             }
-            Ok(found)
+            let lambda = bisect(piece, j, bounds[p])?;
+            let vector = twisted_vector(piece, lambda)
+                .filter(|v| v.iter().all(|x| x.is_finite()))
+                .ok_or(EigenError::InverseIteration { lambda })?;
+            Ok((lambda, false, p, vector))
         })
         .collect::<Result<_, EigenError>>()?;
-    let vectors: Vec<Vec<f64>> = per_cluster.into_iter().flatten().collect();
-    // The Rayleigh quotient of the converged vector is accurate to O(|dx|^2): it recovers
-    // eigenvalues far below the bisection's absolute resolution eps * scale, notably the
-    // exact zero of a rigid-body mode.
-    let values = vectors
-        .iter()
-        .map(|v| k.form(v, v) / m.form(v, v))
-        .collect();
-    Ok(Eigenpairs { values, vectors })
+    // Sort stably by eigenvalue: pieces in chain order, rigid modes first on ties.
+    found.sort_by(|a, b| a.0.total_cmp(&b.0));
+    found.truncate(count);
+    // Nearly equal eigenvalues inside one piece (weakly joined equal sub-trains) may share a
+    // twisted vector: M-orthogonalize them in order.
+    let mut vectors: Vec<Vec<f64>> = Vec::with_capacity(count);
+    let mut out = Eigenpairs {
+        values: Vec::with_capacity(count),
+        vectors: Vec::new(),
+        rigid: Vec::with_capacity(count),
+        residuals: Vec::with_capacity(count),
+    };
+    for (idx, (lambda, rigid, p, local)) in found.into_iter().enumerate() {
+        let piece = &pieces[p];
+        let mut v = vec![0.0; n];
+        v[piece.start..piece.start + piece.len()].copy_from_slice(&local);
+        for j in 0..idx {
+            let close = out.values[j] >= 0.0
+                && (out.values[j] - lambda).abs() <= 1e-9 * lambda.abs()
+                && vectors[j][piece.start..piece.start + piece.len()]
+                    .iter()
+                    .any(|&x| x != 0.0);
+            if close {
+                let mv = m.mul_vec(&vectors[j]);
+                let p: f64 = mv.iter().zip(&v).map(|(a, b)| a * b).sum();
+                v.iter_mut().zip(&vectors[j]).for_each(|(x, d)| *x -= p * d);
+                let norm = m.quadratic_form(&v).sqrt();
+                v.iter_mut().for_each(|x| *x /= norm);
+            }
+        }
+        let (residual, floor) = pair_residual(k, m, lambda, &v);
+        let bound = EIGEN_RESIDUAL_BOUND.max(64.0 * floor);
+        if !(residual <= bound) {
+            return Err(EigenError::Residual {
+                frequency_hz: crate::units::rad_s_to_hz(lambda.max(0.0).sqrt()),
+                residual,
+                bound,
+            });
+        }
+        out.values.push(lambda);
+        out.rigid.push(rigid);
+        out.residuals.push(residual);
+        vectors.push(v);
+    }
+    out.vectors = vectors;
+    Ok(out)
 }
 
-/// The eigenvalue with index `j` (0-based) by bisection on the Sturm count, to full precision.
-fn bisect(
-    k: &SymTridiagonal,
-    m: &SymTridiagonal,
-    j: usize,
-    mut lo: f64,
-    mut hi: f64,
-    scale: f64,
-) -> f64 {
-    // Invariant: count(lo) <= j < count(hi).
-    let atol = 4.0 * f64::EPSILON * scale;
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if hi - lo <= atol.max(4.0 * f64::EPSILON * mid.abs()) || mid <= lo || mid >= hi {
+/// `||K v - lambda M v|| / (|| |K| |v| || + lambda || |M| |v| ||)`, products in element form,
+/// and the floor that rounding `v` to f64 alone puts under it: `eps ||(sum |w| + |nu|) |v|||`
+/// over the same scale. The floor matters where stiff elements twist far less than the angles
+/// they turn through (a soft link between two stiff halves of a train): their torques are
+/// differences of nearly equal angles, whatever the eigensolver did.
+pub fn pair_residual(k: &Laplacian, m: &Laplacian, lambda: f64, v: &[f64]) -> (f64, f64) {
+    let kv = k.mul_vec(v);
+    let mv = m.mul_vec(v);
+    let norm = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let r: Vec<f64> = kv.iter().zip(&mv).map(|(a, b)| a - lambda * b).collect();
+    let scale = norm(&k.mul_abs(v)) + lambda.abs() * norm(&m.mul_abs(v));
+    let n = v.len();
+    let entry = |a: &Laplacian, i: usize| {
+        let w = |j: usize| a.weight.get(j).map_or(0.0, |w| w.abs());
+        a.row_sum[i].abs() + w(i) + if i > 0 { w(i - 1) } else { 0.0 }
+    };
+    let rounding: Vec<f64> = (0..n)
+        .map(|i| (entry(k, i) + lambda.abs() * entry(m, i)) * v[i].abs())
+        .collect();
+    let floor = f64::EPSILON * norm(&rounding);
+    if scale > 0.0 {
+        (norm(&r) / scale, floor / scale)
+    } else {
+        (norm(&r), 0.0)
+    }
+}
+
+/// A sigma with at least `needed` eigenvalues of the piece below it.
+fn upper_bound(p: &Piece, needed: usize) -> Result<f64, EigenError> {
+    if needed == 0 || (needed == 1 && p.rigid()) {
+        return Ok(0.0);
+    }
+    let n = p.len();
+    // max K_ii / M_ii bounds lambda_max from below and is usually near it.
+    let mut hi = (0..n)
+        .map(|i| {
+            let side = |j: Option<usize>| j.map_or((0.0, 0.0), |j| (p.kw[j], p.mw[j]));
+            let (kl, ml) = side(i.checked_sub(1));
+            let (kr, mr) = side((i + 1 < n).then_some(i));
+            (p.kn[i] + kl + kr).abs() / (p.mn[i] + ml + mr)
+        })
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
+    for _ in 0..64 {
+        if !hi.is_finite() {
             break;
         }
-        if sturm_count(k, m, mid) > j {
+        if p.count(hi)? >= needed {
+            return Ok(hi);
+        }
+        hi *= 4.0;
+    }
+    Err(EigenError::NoUpperBound {
+        count: needed,
+        sigma: hi,
+    })
+}
+
+/// The eigenvalue with index `j` (0-based, rigid mode counted) of the piece by bisection on
+/// the Sturm count in `(0, hi)`, to relative precision 2 eps: geometric steps while the
+/// bracket spans orders of magnitude, then halving.
+fn bisect(p: &Piece, j: usize, hi: f64) -> Result<f64, EigenError> {
+    // Invariant: count(lo) <= j < count(hi); eigenvalues are >= 0 (K is semi-definite).
+    let (mut lo, mut hi) = (0.0f64, hi);
+    for _ in 0..MAX_BISECTION_STEPS {
+        if lo > 0.0 && hi - lo <= 2.0 * f64::EPSILON * hi {
+            return Ok(0.5 * (lo + hi));
+        }
+        let mid = if lo == 0.0 {
+            hi * 1e-3
+        } else if hi > 4.0 * lo {
+            (lo * hi).sqrt()
+        } else {
+            0.5 * (lo + hi)
+        };
+        if mid <= lo || mid >= hi {
+            return Ok(0.5 * (lo + hi));
+        }
+        if p.count(mid)? > j {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    0.5 * (lo + hi)
+    Err(EigenError::NoConvergence { index: j })
 }
 
-fn normalize_m(m: &SymTridiagonal, x: &mut [f64]) {
-    let norm = m.form(x, x).sqrt();
-    for v in x.iter_mut() {
-        *v /= norm;
-    }
-}
-
-/// Eigenvector of an accurately known eigenvalue: a few solves of `(K - sigma M) x = M x`,
-/// M-orthogonal to `deflate` (vectors of the same eigenvalue found before).
-fn inverse_iteration(
-    k: &SymTridiagonal,
-    m: &SymTridiagonal,
-    lambda: f64,
-    scale: f64,
-    deflate: &[Vec<f64>],
-    seed: usize,
-) -> Result<Vec<f64>, EigenError> {
-    let n = k.len();
-    let sigma = lambda - 1e-13 * scale.max(lambda.abs());
-    let lower: Vec<f64> = (0..n.saturating_sub(1))
-        .map(|i| k.off[i] - sigma * m.off[i])
-        .collect();
-    let diag: Vec<f64> = (0..n).map(|i| k.diag[i] - sigma * m.diag[i]).collect();
-    // A start vector with no special symmetry, different for each member of a cluster.
-    let phase = 1.618 + seed as f64 * 0.913;
-    let mut x: Vec<f64> = (0..n)
-        .map(|i| 1.0 + 0.37 * ((i as f64) * phase).sin())
-        .collect();
-    for _ in 0..4 {
-        for d in deflate {
-            let p = m.form(d, &x);
-            for (xi, di) in x.iter_mut().zip(d) {
-                *xi -= p * di;
-            }
+/// Eigenvector of an accurately known eigenvalue by a twisted factorization of `K - lambda M`
+/// (Dhillon & Parlett 2004, "Multiple representations to compute orthogonal eigenvectors"):
+/// the series-form LDL^T from the left and from the right meet at the node `r` where the
+/// twisted pivot `gamma_r` is smallest; then `(K - lambda M) z = gamma_r e_r` with `z_r = 1`,
+/// the rest by the two one-sided recurrences `z_i = z_{i+1} (1 - s_i / d_i)`. M-normalized.
+fn twisted_vector(p: &Piece, lambda: f64) -> Option<Vec<f64>> {
+    let n = p.len();
+    let guard = |d: f64, w: f64| {
+        if d == 0.0 {
+            f64::MIN_POSITIVE.sqrt() * (1.0 + w.abs())
+        } else {
+            d
         }
-        let b = m.mul_vec(&x);
-        x = solve_tridiagonal(&lower, &diag, &lower, &b)
-            .ok_or(EigenError::InverseIteration { lambda })?;
-        normalize_m(m, &mut x);
-        if !x.iter().all(|v| v.is_finite()) {
-            return Err(EigenError::InverseIteration { lambda });
-        }
+    };
+    // From the left: ratio s_i / d_i and the left part of gamma, w_{i-1} s_{i-1} / d_{i-1}.
+    let mut ratio_left = vec![0.0; n];
+    let mut from_left = vec![0.0; n];
+    let mut s = p.nu(lambda, 0);
+    for i in 0..n - 1 {
+        let w = p.w(lambda, i);
+        let r = s / guard(w + s, w);
+        ratio_left[i] = r;
+        from_left[i + 1] = if w == 0.0 { 0.0 } else { w * r };
+        s = p.nu(lambda, i + 1) + from_left[i + 1];
     }
-    for d in deflate {
-        let p = m.form(d, &x);
-        for (xi, di) in x.iter_mut().zip(d) {
-            *xi -= p * di;
+    // From the right, with gamma_i = nu_i + from_left_i + from_right_i.
+    let mut ratio_right = vec![0.0; n];
+    let mut s = p.nu(lambda, n - 1);
+    let mut from_right = 0.0;
+    let mut best = (f64::INFINITY, n - 1);
+    for i in (0..n).rev() {
+        let gamma = p.nu(lambda, i) + from_left[i] + from_right;
+        if gamma.abs() < best.0 {
+            best = (gamma.abs(), i);
+        }
+        if i > 0 {
+            let w = p.w(lambda, i - 1);
+            let r = s / guard(w + s, w);
+            ratio_right[i] = r;
+            from_right = if w == 0.0 { 0.0 } else { w * r };
+            s = p.nu(lambda, i - 1) + from_right;
         }
     }
-    normalize_m(m, &mut x);
-    Ok(x)
+    let r = best.1;
+    let mut z = vec![0.0; n];
+    z[r] = 1.0;
+    let rescale = |z: &mut [f64]| {
+        z.iter_mut().for_each(|v| *v *= 1e-100);
+    };
+    for i in (0..r).rev() {
+        z[i] = z[i + 1] - ratio_left[i] * z[i + 1];
+        if z[i].abs() > 1e100 {
+            rescale(&mut z);
+        }
+    }
+    for i in r + 1..n {
+        z[i] = z[i - 1] - ratio_right[i] * z[i - 1];
+        if z[i].abs() > 1e100 {
+            rescale(&mut z);
+        }
+    }
+    let mass = Laplacian {
+        weight: p.mw.to_vec(),
+        row_sum: p.mn.to_vec(),
+    };
+    let norm = mass.quadratic_form(&z).sqrt();
+    if !(norm.is_finite() && norm > 0.0) {
+        return None;
+    }
+    z.iter_mut().for_each(|v| *v /= norm);
+    Some(z)
 }
 
 #[cfg(test)]

@@ -49,6 +49,7 @@ pub fn hybrid_analysis(
         node_station.push(Some(model.stations[0].name.clone()));
         samples.push(Sample::Station(0));
     }
+    let rigid_count = exact.modes.iter().filter(|m| m.rigid).count();
     let modes = exact
         .modes
         .iter()
@@ -62,6 +63,8 @@ pub fn hybrid_analysis(
                 index: j + 1,
                 frequency_hz: rad_s_to_hz(omega),
                 rigid: m.rigid,
+                // Rigid modes come first (omega = 0).
+                elastic_index: (!m.rigid).then(|| j + 1 - rigid_count),
                 modal_inertia_kg_m2: m.modal_inertia_kg_m2,
                 damping_ratio: zeta,
                 damped_frequency_hz: zeta

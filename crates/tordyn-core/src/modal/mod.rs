@@ -87,8 +87,13 @@ pub struct Mode {
     pub index: usize,
     /// Undamped natural frequency, Hz.
     pub frequency_hz: f64,
-    /// Rigid-body mode (zero frequency: the train turns without twisting).
+    /// Rigid-body mode (zero frequency: the train, or a piece of it that nothing holds,
+    /// turns without twisting). Identified structurally (a connected piece without fixed
+    /// node or grounding), not by a frequency threshold.
     pub rigid: bool,
+    /// 1-based number among the elastic modes (None for a rigid mode): the numbering to
+    /// show a user, the same in every command.
+    pub elastic_index: Option<usize>,
     /// Modal inertia `phi^T M phi` with the shape normalized to max |phi| = 1, kg m^2.
     pub modal_inertia_kg_m2: f64,
     /// Damping ratio of the damped complex mode; None when not computed or not oscillatory.
@@ -152,29 +157,16 @@ pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalys
     let mesh = options.mesh.unwrap_or(model.mesh);
     let fem = FemModel::assemble(model, &mesh, options.rings);
     let keep: Vec<bool> = fem.fixed.iter().map(|f| !f).collect();
-    let k = fem.stiffness.restrict(&keep);
-    let m = fem.mass.restrict(&keep);
-    let c = fem.damping.restrict(&keep);
-    let mut pairs = eigen::lowest_eigenpairs(&k, &m, options.count)?;
-    let scale = (0..k.len())
-        .map(|i| k.diag[i] / m.diag[i])
-        .fold(0.0, f64::max);
-    // A free chain turns rigidly: K 1 = 0 exactly, so the rigid mode is the uniform vector with
-    // lambda = 0. Bisection resolves lambda only to ~eps * scale (a few 1e-5 Hz on the lab
-    // rig), so once the Sturm count has found this one eigenvalue near zero, take the exact pair.
-    let rigid_found = !fem.is_grounded() && pairs.values[0].abs() <= 1e-8 * scale;
-    if rigid_found {
-        let ones = vec![1.0; k.len()];
-        let norm = m.form(&ones, &ones).sqrt();
-        pairs.values[0] = 0.0;
-        pairs.vectors[0] = vec![1.0 / norm; k.len()];
-    }
+    let chain = fem.free_chain();
+    let pairs = eigen::lowest_eigenpairs_chain(&chain.stiffness, &chain.mass, options.count)?;
     let mut modes = Vec::with_capacity(pairs.values.len());
+    let mut elastic = 0;
     for (j, (&lambda, vec)) in pairs.values.iter().zip(&pairs.vectors).enumerate() {
-        let rigid = j == 0 && rigid_found;
+        let rigid = pairs.rigid[j];
+        elastic += usize::from(!rigid);
         let omega = lambda.max(0.0).sqrt();
         let damped = (options.damped && !rigid)
-            .then(|| damped::damped_mode(&k, &m, &c, omega, vec))
+            .then(|| damped::damped_mode(&chain, omega, vec))
             .flatten()
             .filter(|d| d.lambda.im.abs() > 1e-9 * d.lambda.norm());
         // Expand to all nodes, normalize to max |phi| = 1 with the largest component positive.
@@ -194,7 +186,8 @@ pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalys
             index: j + 1,
             frequency_hz: rad_s_to_hz(omega),
             rigid,
-            modal_inertia_kg_m2: fem.mass.form(&shape, &shape),
+            elastic_index: (!rigid).then_some(elastic),
+            modal_inertia_kg_m2: fem.chain.mass.quadratic_form(&shape),
             damping_ratio: damped.map(|d| d.damping_ratio()),
             damped_frequency_hz: damped.map(|d| rad_s_to_hz(d.damped_rad_s())),
             strain_energy: (!rigid).then(|| strain_shares(model, &fem, &shape)),
@@ -224,6 +217,12 @@ pub fn analyze_modes(model: &Model, options: &ModeOptions) -> Result<ModalAnalys
 }
 
 /// Energy `1/2 x^T A_e x` of the sub-elements of one link.
+///
+/// Written as `1/4 ((a + b) (p + q)^2 + (a - b) (p - q)^2)`: both terms are >= 0 for a
+/// semi-definite block (`a >= |b|`), and a spring's `a + b = 0` drops out exactly. The
+/// expanded `a (p^2 + q^2) + 2 b p q` cancels when the element twists little against the
+/// angles it turns through (a soft shaft in a mode of the rest of the train) and gave
+/// negative strain energies of -3e-5 of the mode's total.
 fn link_energy(
     fem: &FemModel,
     element: ElementId,
@@ -235,7 +234,7 @@ fn link_energy(
     (0..l.elements)
         .map(|j| {
             let (p, q) = (x[l.first_node + j], x[l.first_node + j + 1]);
-            0.5 * (a * (p * p + q * q) + 2.0 * b * p * q)
+            0.25 * ((a + b) * (p + q).powi(2) + (a - b) * (p - q).powi(2))
         })
         .sum()
 }
