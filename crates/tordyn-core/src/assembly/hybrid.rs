@@ -10,7 +10,8 @@
 
 use num_complex::Complex64;
 
-use super::chain::{negative_pivots, SymTridiagonal};
+use super::chain::SymTridiagonal;
+use super::series::series_negative_pivots;
 use super::RingState;
 use crate::model::{ElementId, Model};
 
@@ -183,6 +184,85 @@ impl<'m> HybridModel<'m> {
             .collect();
         (d, o)
     }
+    /// The complex dynamic stiffness of the free nodes in element form (see
+    /// [`super::series`]): edge weights `-b` of the pieces and couplings, and row sums with
+    /// the station terms, `extra[s]` added at station `s`. A piece's row sum `a + b =
+    /// -z tan(kappa l / 2)` is evaluated as such, not as a sum that cancels.
+    pub fn series_dynamic_stiffness(
+        &self,
+        omega_rad_s: f64,
+        damped: bool,
+        extra: &[Complex64],
+    ) -> (Vec<Complex64>, Vec<Complex64>) {
+        let n = self.nodes();
+        let w = omega_rad_s;
+        let mut row = vec![Complex64::default(); n];
+        let mut weight = vec![Complex64::default(); n.saturating_sub(1)];
+        for s in 0..self.model.stations.len() {
+            let c = if damped {
+                self.station_damping_nms_per_rad[s]
+            } else {
+                0.0
+            };
+            row[self.station_node[s]] =
+                Complex64::new(-w * w * self.station_inertia_kg_m2[s], w * c)
+                    + extra.get(s).copied().unwrap_or_default();
+        }
+        for k in 0..self.model.links.len() {
+            let (_, b) = self.piece_stiffness(k, w, damped);
+            let sum = self.piece_row_sum(k, w, damped);
+            for j in self.station_node[k]..self.station_node[k + 1] {
+                row[j] += sum;
+                row[j + 1] += sum;
+                weight[j] = -b;
+            }
+        }
+        // Removing a fixed node turns its edges into grounding of the neighbours.
+        let mut r: Vec<Complex64> = Vec::with_capacity(self.free.len());
+        let mut wt: Vec<Complex64> = Vec::with_capacity(self.free.len());
+        for (idx, &i) in self.free.iter().enumerate() {
+            let mut nu = row[i];
+            if i > 0 && self.dof[i - 1].is_none() {
+                nu += weight[i - 1];
+            }
+            if i + 1 < n && self.dof[i + 1].is_none() {
+                nu += weight[i];
+            }
+            if idx > 0 {
+                let prev = self.free[idx - 1];
+                wt.push(if prev + 1 == i {
+                    weight[prev]
+                } else {
+                    Complex64::default()
+                });
+            }
+            r.push(nu);
+        }
+        (wt, r)
+    }
+
+    /// Row sum `a + b` of one piece's dynamic stiffness of link `k`: `-z tan(kappa l / 2)`
+    /// with `z = G* J_E kappa` for a shaft (series near 0), 0 for a coupling.
+    fn piece_row_sum(&self, k: usize, omega_rad_s: f64, damped: bool) -> Complex64 {
+        match self.model.links[k].element {
+            ElementId::Shaft(i) => {
+                let s = &self.model.shafts[i];
+                let l = self.piece_length_m(k);
+                let tau = if damped { s.retardation_time_s } else { 0.0 };
+                let g_star = Complex64::new(1.0, omega_rad_s * tau) * s.torsional_rigidity_nm2();
+                let x = s.wavenumber(omega_rad_s, damped) * l;
+                // x tan(x / 2) = x^2 / 2 + x^4 / 24 + x^6 / 240 + ...
+                let x_tan = if x.norm() < 1e-3 {
+                    let x2 = x * x;
+                    x2 * 0.5 * (1.0 + x2 / 12.0 + x2 * x2 / 120.0)
+                } else {
+                    x * (x * 0.5).tan()
+                };
+                -g_star / l * x_tan
+            }
+            ElementId::Coupling(_) => Complex64::default(),
+        }
+    }
 
     /// Real undamped `D(omega)` over the free nodes.
     pub fn real_dynamic_stiffness(&self, omega_rad_s: f64) -> SymTridiagonal {
@@ -215,7 +295,9 @@ impl<'m> HybridModel<'m> {
     /// Wittrick-Williams count `J(omega) = J0(omega) + s{D(omega)}`: the number of natural
     /// frequencies of the continuous model strictly below `omega_rad_s` (physics-notes §1).
     pub fn natural_frequencies_below(&self, omega_rad_s: f64) -> usize {
-        let d = self.real_dynamic_stiffness(omega_rad_s);
-        self.clamped_count(omega_rad_s) + negative_pivots(d.len(), |i| d.diag[i], |i| d.off[i])
+        // Element form: a near-rigid coupling does not bury the inertia terms in rounding.
+        let (w, nu) = self.series_dynamic_stiffness(omega_rad_s, false, &[]);
+        self.clamped_count(omega_rad_s)
+            + series_negative_pivots(nu.len(), |i| w[i].re, |i| nu[i].re).unwrap_or(usize::MAX / 2)
     }
 }

@@ -30,19 +30,32 @@ pub struct RootLocus {
 }
 
 /// Eigenvalues with positive imaginary part (oscillatory roots), sorted by |lambda|.
+///
+/// Rigid-body modes and damper rings have no stiffness (their rows of the diagonal `K_0` are
+/// zero); their angles never enter the equations, only their speeds. Their angles are left
+/// out of the state, `[q_elastic, v]` with `q_elastic' = v_elastic`, which removes exactly
+/// the zero roots of free rotation. Kept in, a rigid mode's double zero root splits under
+/// rounding into a spurious oscillatory pair (~1e-5 Hz with negative damping on a free
+/// three-disk model) that took the place of the first elastic mode.
 pub fn oscillatory_roots(m: &ModalMatrices) -> Vec<num_complex::Complex64> {
     let n = m.mass.len();
+    let elastic: Vec<usize> = (0..n)
+        .filter(|&i| m.stiffness[i].iter().any(|&k| k != 0.0))
+        .collect();
+    let ne = elastic.len();
     let mass = Mat::<f64>::from_fn(n, n, |i, j| m.mass[i][j]);
     let minv = mass.partial_piv_lu().inverse();
-    let k = Mat::<f64>::from_fn(n, n, |i, j| m.stiffness[i][j]);
+    // M^-1 K restricted to the elastic columns, M^-1 D in full.
+    let k = Mat::<f64>::from_fn(n, ne, |i, j| m.stiffness[i][elastic[j]]);
     let d = Mat::<f64>::from_fn(n, n, |i, j| m.damping[i][j]);
     let mk = &minv * &k;
     let md = &minv * &d;
-    let a = Mat::<f64>::from_fn(2 * n, 2 * n, |i, j| match (i < n, j < n) {
+    let size = ne + n;
+    let a = Mat::<f64>::from_fn(size, size, |i, j| match (i < ne, j < ne) {
         (true, true) => 0.0,
-        (true, false) => f64::from(i + n == j),
-        (false, true) => -mk[(i - n, j)],
-        (false, false) => -md[(i - n, j - n)],
+        (true, false) => f64::from(elastic[i] + ne == j),
+        (false, true) => -mk[(i - ne, j)],
+        (false, false) => -md[(i - ne, j - ne)],
     });
     let mut roots: Vec<num_complex::Complex64> = a
         .eigenvalues()

@@ -5,8 +5,8 @@
 
 use num_complex::Complex64;
 
-use super::{ring_impedance, FrfError, Response};
-use crate::assembly::chain::solve_tridiagonal;
+use super::{accept, ring_impedance, FrfError, Response, FRF_RESIDUAL_BOUND};
+use crate::assembly::series::{solve_series, SeriesWork};
 use crate::assembly::{HybridModel, RingState};
 use crate::model::{ElementId, Model, SensorKind, StationId};
 
@@ -44,13 +44,31 @@ impl Response for ExactResponse<'_> {
         for (damper, &d) in model.dampers.iter().zip(damper_d) {
             extra[damper.station] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
         }
-        let (diag, off) = h.dynamic_stiffness(w, true, &extra);
-        let mut rhs = vec![Complex64::default(); h.len()];
-        rhs[input_dof] = Complex64::new(1.0, 0.0);
+        let (weight, row_sum) = h.series_dynamic_stiffness(w, true, &extra);
         let frequency_hz = crate::units::rad_s_to_hz(w);
-        let x = solve_tridiagonal(&off, &diag, &off, &rhs)
-            .ok_or(FrfError::Singular { frequency_hz })?;
+        let mut work = SeriesWork::default();
+        let check = solve_series(
+            row_sum.len(),
+            |i| weight[i],
+            |i| row_sum[i],
+            |i| {
+                if i == input_dof {
+                    Complex64::new(1.0, 0.0)
+                } else {
+                    Complex64::default()
+                }
+            },
+            FRF_RESIDUAL_BOUND,
+            &mut work,
+        );
+        accept(check, frequency_hz)?;
+        let x = &work.x;
         let node = |i: usize| h.dof[i].map_or(Complex64::default(), |k| x[k]);
+        // Twist from node i to i + 1 from the solve where both are free and adjacent.
+        let twist = |i: usize| match (h.dof[i], h.dof[i + 1]) {
+            (Some(a), Some(b)) if b == a + 1 => work.twist[a],
+            _ => node(i + 1) - node(i),
+        };
         Ok(match *sensor {
             SensorKind::Torque {
                 element,
@@ -63,7 +81,7 @@ impl Response for ExactResponse<'_> {
                     ElementId::Coupling(i) => {
                         let c = &model.couplings[i];
                         let z = Complex64::new(c.stiffness_nm_per_rad, w * c.damping_nms_per_rad);
-                        z * (node(h.station_node[k + 1]) - node(h.station_node[k])) * sign
+                        z * twist(h.station_node[k]) * sign
                     }
                     ElementId::Shaft(i) => {
                         // T = G* J_E V'(x) with V = Theta_0 cos(kappa x) + C sin(kappa x) fixed
@@ -77,10 +95,13 @@ impl Response for ExactResponse<'_> {
                         let hl = h.piece_length_m(k);
                         let piece = ((x_chain / hl).floor() as usize).min(h.pieces[k] - 1);
                         let n0 = h.station_node[k] + piece;
-                        let (a, b) = (node(n0), node(n0 + 1));
+                        let (a, dv) = (node(n0), twist(n0));
                         let kappa = s.wavenumber(w, true);
                         let kh = kappa * hl;
-                        let c = (b - a * kh.cos()) / kh.sin();
+                        // (b - a cos kh) / sin kh with b = a + dv: a (1 - cos kh) does not
+                        // cancel against b when the piece twists little.
+                        let half = (kh * 0.5).sin();
+                        let c = (a * half * half * 2.0 + dv) / kh.sin();
                         let xi = kappa * (x_chain - piece as f64 * hl);
                         let slope = kappa * (c * xi.cos() - a * xi.sin());
                         let g_star = Complex64::new(1.0, w * s.retardation_time_s)
