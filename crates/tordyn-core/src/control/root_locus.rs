@@ -22,7 +22,7 @@ pub struct Branch {
 }
 
 /// Root locus over `d_nms_per_rad` (common to all dampers) for the `modes` lowest oscillatory
-/// roots.
+/// roots (fewer branches when the train has fewer oscillatory modes).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RootLocus {
     pub d_nms_per_rad: Vec<f64>,
@@ -83,6 +83,8 @@ pub fn root_locus(modal: &ModalModel, d_nms_per_rad: &[f64], modes: usize) -> Ro
     for &d in d_nms_per_rad {
         let roots = oscillatory_roots(&modal.matrices(&vec![d; dampers]));
         let chosen: Vec<num_complex::Complex64> = if previous.is_empty() {
+            // A train with fewer oscillatory modes than asked gets fewer branches.
+            branches.truncate(roots.len().min(modes));
             roots.iter().take(modes).copied().collect()
         } else {
             let mut used = vec![false; roots.len()];
