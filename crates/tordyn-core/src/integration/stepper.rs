@@ -556,10 +556,13 @@ pub fn simulate(
     e.relative_residual = e.residual_j.abs() / scale;
     // The trapezoidal rule's energy identity is exact, so the balance closes to rounding: a
     // run that misses it (a start at an undamped resonance, a diverging run whose energies
-    // are rounding noise) is an error, not a result.
-    if !(e.relative_residual <= ENERGY_RESIDUAL_BOUND) {
+    // are rounding noise) is an error, not a result. Measured against the stored energies
+    // too: a train turning steadily at its operating point stores 1e2 J and exchanges ~0, so
+    // the rounding of the stored energy alone is no failure. NaN fails too.
+    let against_stored = e.residual_j.abs() / scale.max(e0.abs()).max(e1.abs());
+    if against_stored.is_nan() || against_stored > ENERGY_RESIDUAL_BOUND {
         return Err(SimError::EnergyBalance {
-            relative_residual: e.relative_residual,
+            relative_residual: against_stored,
             bound: ENERGY_RESIDUAL_BOUND,
         });
     }

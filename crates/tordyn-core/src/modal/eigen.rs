@@ -208,23 +208,22 @@ pub fn lowest_eigenpairs_chain(
         let piece = &pieces[p];
         let mut v = vec![0.0; n];
         v[piece.start..piece.start + piece.len()].copy_from_slice(&local);
-        for j in 0..idx {
-            let close = out.values[j] >= 0.0
-                && (out.values[j] - lambda).abs() <= 1e-9 * lambda.abs()
-                && vectors[j][piece.start..piece.start + piece.len()]
+        for (earlier, value) in vectors.iter().zip(&out.values).take(idx) {
+            let close = (value - lambda).abs() <= 1e-9 * lambda.abs()
+                && earlier[piece.start..piece.start + piece.len()]
                     .iter()
                     .any(|&x| x != 0.0);
             if close {
-                let mv = m.mul_vec(&vectors[j]);
+                let mv = m.mul_vec(earlier);
                 let p: f64 = mv.iter().zip(&v).map(|(a, b)| a * b).sum();
-                v.iter_mut().zip(&vectors[j]).for_each(|(x, d)| *x -= p * d);
+                v.iter_mut().zip(earlier).for_each(|(x, d)| *x -= p * d);
                 let norm = m.quadratic_form(&v).sqrt();
                 v.iter_mut().for_each(|x| *x /= norm);
             }
         }
         let (residual, floor) = pair_residual(k, m, lambda, &v);
         let bound = EIGEN_RESIDUAL_BOUND.max(64.0 * floor);
-        if !(residual <= bound) {
+        if residual.is_nan() || residual > bound {
             return Err(EigenError::Residual {
                 frequency_hz: crate::units::rad_s_to_hz(lambda.max(0.0).sqrt()),
                 residual,
@@ -341,19 +340,24 @@ fn twisted_vector(p: &Piece, lambda: f64) -> Option<Vec<f64>> {
             d
         }
     };
-    // From the left: ratio s_i / d_i and the left part of gamma, w_{i-1} s_{i-1} / d_{i-1}.
+    // From the left: ratios s_i / d_i and w_i / d_i, and the left part of gamma,
+    // w_{i-1} s_{i-1} / d_{i-1}.
     let mut ratio_left = vec![0.0; n];
+    let mut carry_left = vec![0.0; n];
     let mut from_left = vec![0.0; n];
     let mut s = p.nu(lambda, 0);
     for i in 0..n - 1 {
         let w = p.w(lambda, i);
-        let r = s / guard(w + s, w);
+        let d = guard(w + s, w);
+        let r = s / d;
         ratio_left[i] = r;
+        carry_left[i] = w / d;
         from_left[i + 1] = if w == 0.0 { 0.0 } else { w * r };
         s = p.nu(lambda, i + 1) + from_left[i + 1];
     }
     // From the right, with gamma_i = nu_i + from_left_i + from_right_i.
     let mut ratio_right = vec![0.0; n];
+    let mut carry_right = vec![0.0; n];
     let mut s = p.nu(lambda, n - 1);
     let mut from_right = 0.0;
     let mut best = (f64::INFINITY, n - 1);
@@ -364,8 +368,10 @@ fn twisted_vector(p: &Piece, lambda: f64) -> Option<Vec<f64>> {
         }
         if i > 0 {
             let w = p.w(lambda, i - 1);
-            let r = s / guard(w + s, w);
+            let d = guard(w + s, w);
+            let r = s / d;
             ratio_right[i] = r;
+            carry_right[i] = w / d;
             from_right = if w == 0.0 { 0.0 } else { w * r };
             s = p.nu(lambda, i - 1) + from_right;
         }
@@ -376,14 +382,24 @@ fn twisted_vector(p: &Piece, lambda: f64) -> Option<Vec<f64>> {
     let rescale = |z: &mut [f64]| {
         z.iter_mut().for_each(|v| *v *= 1e-100);
     };
+    // z_i = (w / d) z_next: as the increment z_next - (s / d) z_next where w / d is near 1
+    // (the angle changes little over a stiff element), as the product where it is not (near a
+    // node of the mode, where 1 - s / d would cancel).
+    let step = |next: f64, ratio: f64, carry: f64| {
+        if ratio.abs() < 0.5 {
+            next - ratio * next
+        } else {
+            carry * next
+        }
+    };
     for i in (0..r).rev() {
-        z[i] = z[i + 1] - ratio_left[i] * z[i + 1];
+        z[i] = step(z[i + 1], ratio_left[i], carry_left[i]);
         if z[i].abs() > 1e100 {
             rescale(&mut z);
         }
     }
     for i in r + 1..n {
-        z[i] = z[i - 1] - ratio_right[i] * z[i - 1];
+        z[i] = step(z[i - 1], ratio_right[i], carry_right[i]);
         if z[i].abs() > 1e100 {
             rescale(&mut z);
         }
