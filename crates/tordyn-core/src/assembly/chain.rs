@@ -185,6 +185,7 @@ pub trait Field:
     + std::ops::Div<Output = Self>
 {
     fn zero() -> Self;
+    fn one() -> Self;
     fn magnitude(self) -> f64;
     fn is_finite(self) -> bool;
 }
@@ -192,6 +193,9 @@ pub trait Field:
 impl Field for f64 {
     fn zero() -> Self {
         0.0
+    }
+    fn one() -> Self {
+        1.0
     }
     fn magnitude(self) -> f64 {
         self.abs()
@@ -204,6 +208,9 @@ impl Field for f64 {
 impl Field for Complex64 {
     fn zero() -> Self {
         Complex64::new(0.0, 0.0)
+    }
+    fn one() -> Self {
+        Complex64::new(1.0, 0.0)
     }
     fn magnitude(self) -> f64 {
         self.norm()

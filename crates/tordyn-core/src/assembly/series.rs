@@ -355,6 +355,7 @@ pub fn solve_series<T: Field + From<f64>>(
 }
 
 /// The series-form elimination; false when a pivot vanished or a value is not finite.
+/// Leaves `1 / d_i` in `work.d`.
 fn series_solve<T: Field>(
     n: usize,
     w: &impl Fn(usize) -> T,
@@ -365,7 +366,8 @@ fn series_solve<T: Field>(
     if n == 0 {
         return true;
     }
-    // Forward: pivots d_i = w_i + s_i and L y = b, with y kept in x.
+    let one = T::one();
+    // Forward: pivots d_i = w_i + s_i and L y = b, with y kept in x; 1 / d_i kept.
     let mut s = row_sum(0);
     let mut y = b(0);
     for i in 0..n {
@@ -374,11 +376,12 @@ fn series_solve<T: Field>(
         if d.magnitude() == 0.0 || !d.is_finite() {
             return false;
         }
+        let inv = one / d;
         work.s[i] = s;
-        work.d[i] = d;
+        work.d[i] = inv;
         work.x[i] = y;
         if i + 1 < n {
-            let r = s / d;
+            let r = s * inv;
             // w / d = 1 - s / d: y_{i+1} = b_{i+1} + y_i - (s / d) y_i.
             y = b(i + 1) + y - r * y;
             s = if wi.magnitude() == 0.0 {
@@ -389,9 +392,9 @@ fn series_solve<T: Field>(
         }
     }
     // Back: d_i (x_i - x_{i+1}) = y_i - s_i x_{i+1}, the twist directly.
-    work.x[n - 1] = work.x[n - 1] / work.d[n - 1];
+    work.x[n - 1] = work.x[n - 1] * work.d[n - 1];
     for i in (0..n - 1).rev() {
-        let twist = (work.s[i] * work.x[i + 1] - work.x[i]) / work.d[i];
+        let twist = (work.s[i] * work.x[i + 1] - work.x[i]) * work.d[i];
         work.twist[i] = twist;
         work.x[i] = work.x[i + 1] - twist;
     }
@@ -407,13 +410,10 @@ fn solve_check<T: Field>(
     work: &SeriesWork<T>,
 ) -> SolveCheck {
     let (mut r2, mut terms2, mut scale2, mut b2) = (0.0, 0.0, 0.0, 0.0);
+    // Edge torque w_{i-1} (x_i - x_{i-1}) carried from the previous row: one product per edge.
+    let mut left = T::zero();
     for i in 0..n {
         let nu_x = row_sum(i) * work.x[i];
-        let left = if i > 0 {
-            w(i - 1) * work.twist[i - 1]
-        } else {
-            T::zero()
-        };
         let right = if i + 1 < n {
             w(i) * work.twist[i]
         } else {
@@ -427,6 +427,7 @@ fn solve_check<T: Field>(
         terms2 += terms * terms;
         scale2 += (terms + bi.magnitude()).powi(2);
         b2 += bi.magnitude().powi(2);
+        left = right;
     }
     let residual = if scale2 > 0.0 {
         (r2 / scale2).sqrt()
