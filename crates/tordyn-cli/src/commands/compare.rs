@@ -34,7 +34,8 @@ pub struct CompareArgs {
 /// One mode compared.
 #[derive(Serialize)]
 pub struct ModeComparison {
-    pub index: usize,
+    /// The mode's name, as in every command: its elastic number, or `rigid-N`.
+    pub mode: String,
     pub rigid: bool,
     pub hybrid_hz: f64,
     pub fem_hz: f64,
@@ -89,7 +90,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         .iter()
         .zip(&fem.modes)
         .map(|(h, f)| ModeComparison {
-            index: h.index,
+            mode: h.label(),
             rigid: h.rigid,
             hybrid_hz: h.frequency_hz,
             fem_hz: f.frequency_hz,
@@ -170,7 +171,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         result.model, result.fem_nodes, result.rings
     );
     println!(
-        "{:>4}  {:>12}  {:>12}  {:>12}",
+        "{:>7}  {:>12}  {:>12}  {:>12}",
         "mode", "hybrid [Hz]", "FEM [Hz]", "rel. diff"
     );
     for m in &result.modes {
@@ -178,8 +179,8 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             .relative_difference
             .map_or("-".to_string(), |d| format!("{d:.3e}"));
         println!(
-            "{:>4}  {:>12.4}  {:>12.4}  {:>12}",
-            m.index, m.hybrid_hz, m.fem_hz, diff
+            "{:>7}  {:>12.4}  {:>12.4}  {:>12}",
+            m.mode, m.hybrid_hz, m.fem_hz, diff
         );
     }
     let orders: Vec<String> = result
@@ -203,7 +204,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
 fn compare_csv(c: &Comparison) -> anyhow::Result<String> {
     output::csv_string(|w| {
         w.write_record([
-            "index",
+            "mode",
             "rigid",
             "hybrid_hz",
             "fem_hz",
@@ -211,7 +212,7 @@ fn compare_csv(c: &Comparison) -> anyhow::Result<String> {
         ])?;
         for m in &c.modes {
             w.write_record([
-                m.index.to_string(),
+                m.mode.clone(),
                 m.rigid.to_string(),
                 format!("{:.12e}", m.hybrid_hz),
                 format!("{:.12e}", m.fem_hz),

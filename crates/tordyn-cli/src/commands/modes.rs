@@ -110,7 +110,7 @@ fn check_finite(modal: &ModalAnalysis) -> anyhow::Result<()> {
         if !ok {
             anyhow::bail!(
                 "mode {} is not finite: numerical failure, nothing written",
-                m.index
+                m.label()
             );
         }
     }
@@ -124,7 +124,7 @@ fn print_table(model: &Model, modal: &ModalAnalysis) {
     };
     println!("{} - {structure}, damper rings {}", model.name, modal.rings);
     println!(
-        "{:>4}  {:>10}  {:>5}  {:>9}  {:>12}  largest strain energy",
+        "{:>7}  {:>10}  {:>5}  {:>9}  {:>12}  largest strain energy",
         "mode", "f [Hz]", "rigid", "zeta [-]", "J_mod [kgm2]"
     );
     for m in &modal.modes {
@@ -139,8 +139,8 @@ fn print_table(model: &Model, modal: &ModalAnalysis) {
                 format!("{} ({:.0} %)", s.name, 100.0 * s.fraction)
             });
         println!(
-            "{:>4}  {:>10.3}  {:>5}  {:>9}  {:>12.5e}  {strain}",
-            m.index,
+            "{:>7}  {:>10.3}  {:>5}  {:>9}  {:>12.5e}  {strain}",
+            m.label(),
             m.frequency_hz,
             if m.rigid { "yes" } else { "no" },
             zeta,

@@ -163,7 +163,7 @@ fn opt(v: Option<f64>) -> String {
 pub fn modes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
     csv_string(|w| {
         w.write_record([
-            "index",
+            "mode",
             "frequency_hz",
             "rigid",
             "damping_ratio",
@@ -172,7 +172,7 @@ pub fn modes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
         ])?;
         for m in &modal.modes {
             w.write_record([
-                m.index.to_string(),
+                m.label(),
                 format!("{:.9e}", m.frequency_hz),
                 m.rigid.to_string(),
                 opt(m.damping_ratio),
@@ -188,7 +188,12 @@ pub fn modes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
 pub fn mode_shapes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
     csv_string(|w| {
         let mut header = vec!["x_m".to_string(), "station".to_string()];
-        header.extend(modal.modes.iter().map(|m| format!("mode_{}_rad", m.index)));
+        header.extend(
+            modal
+                .modes
+                .iter()
+                .map(|m| format!("mode_{}_rad", m.label())),
+        );
         w.write_record(&header)?;
         for (i, x) in modal.node_positions_m.iter().enumerate() {
             let station = modal.node_station[i].clone().unwrap_or_default();
@@ -212,7 +217,7 @@ pub fn energies_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
             for (kind, shares) in sets {
                 for s in shares {
                     w.write_record([
-                        m.index.to_string(),
+                        m.label(),
                         format!("{:.9e}", m.frequency_hz),
                         kind.to_string(),
                         s.name.clone(),

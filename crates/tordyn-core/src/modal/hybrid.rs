@@ -59,6 +59,9 @@ pub fn hybrid_analysis(
             let omega = m.omega_rad_s;
             let zeta =
                 (damped && !m.rigid).then(|| forms.damping / (2.0 * m.modal_inertia_kg_m2 * omega));
+            // One rule with the FEM's complex modes: a ratio only for an oscillatory elastic
+            // mode (zeta < 1), null for rigid-body and overdamped modes.
+            let zeta = zeta.filter(|z| *z < 1.0);
             Mode {
                 index: j + 1,
                 frequency_hz: rad_s_to_hz(omega),

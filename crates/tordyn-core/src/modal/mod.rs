@@ -98,7 +98,9 @@ pub struct Mode {
     pub elastic_index: Option<usize>,
     /// Modal inertia `phi^T M phi` with the shape normalized to max |phi| = 1, kg m^2.
     pub modal_inertia_kg_m2: f64,
-    /// Damping ratio of the damped complex mode; None when not computed or not oscillatory.
+    /// Damping ratio of the damped mode; None (JSON null) by one rule in both structural
+    /// models: for a rigid-body mode, for an elastic mode that is not oscillatory (overdamped,
+    /// zeta >= 1), and when damping was not computed.
     pub damping_ratio: Option<f64>,
     /// Damped natural frequency `|Im lambda| / 2 pi`, Hz; None when not computed.
     pub damped_frequency_hz: Option<f64>,
@@ -110,6 +112,18 @@ pub struct Mode {
     pub kinetic_energy: Vec<EnergyShare>,
     /// Sensor readings in this mode shape.
     pub sensors: Vec<SensorValue>,
+}
+
+impl Mode {
+    /// The mode's name for a user, the same in every command and file: its elastic number
+    /// (`1` is the lowest elastic mode, the paper's first mode) or `rigid-N` for the N-th
+    /// rigid-body mode.
+    pub fn label(&self) -> String {
+        match self.elastic_index {
+            Some(k) => k.to_string(),
+            None => format!("rigid-{}", self.index),
+        }
+    }
 }
 
 /// Result of a modal analysis.

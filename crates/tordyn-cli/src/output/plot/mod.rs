@@ -118,7 +118,7 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
             chart
                 .draw_series(LineSeries::new(points, color.stroke_width(2)))
                 .map_err(plot_err)?
-                .label(format!("mode {}: {:.2} Hz", m.index, m.frequency_hz))
+                .label(format!("mode {}: {:.2} Hz", m.label(), m.frequency_hz))
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
