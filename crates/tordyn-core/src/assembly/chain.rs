@@ -187,6 +187,9 @@ pub trait Field:
     fn zero() -> Self;
     fn one() -> Self;
     fn magnitude(self) -> f64;
+    /// `|re| + |im|`: within a factor sqrt(2) of [`Field::magnitude`], without its square
+    /// root, for residual checks.
+    fn size(self) -> f64;
     fn is_finite(self) -> bool;
 }
 
@@ -198,6 +201,9 @@ impl Field for f64 {
         1.0
     }
     fn magnitude(self) -> f64 {
+        self.abs()
+    }
+    fn size(self) -> f64 {
         self.abs()
     }
     fn is_finite(self) -> bool {
@@ -214,6 +220,9 @@ impl Field for Complex64 {
     }
     fn magnitude(self) -> f64 {
         self.norm()
+    }
+    fn size(self) -> f64 {
+        self.l1_norm()
     }
     fn is_finite(self) -> bool {
         self.re.is_finite() && self.im.is_finite()

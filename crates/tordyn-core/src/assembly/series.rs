@@ -294,7 +294,8 @@ pub struct SeriesWork<T> {
 /// The check a solved system carries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveCheck {
-    /// `||b - A x|| / || |A| |x| + |b| ||` in element form (see [`Laplacian::mul_abs`]):
+    /// `||b - A x|| / || |A| |x| + |b| ||` in element form (see [`Laplacian::mul_abs`]; complex
+    /// magnitudes as `|re| + |im|`):
     /// the solution is exact for element weights and row sums perturbed by about this much.
     pub residual: f64,
     /// `|| |A| |x| || / ||b||`: how much the element torques exceed the applied ones; a lower
@@ -422,11 +423,12 @@ fn solve_check<T: Field>(
         let bi = b(i);
         // (A x)_i = nu_i x_i + w_{i-1} (x_i - x_{i-1}) - w_i (x_{i+1} - x_i).
         let r = bi - (nu_x + left - right);
-        let terms = nu_x.magnitude() + left.magnitude() + right.magnitude();
-        r2 += r.magnitude().powi(2);
+        // |re| + |im| sizes: the check's bounds need magnitudes only to a factor sqrt(2).
+        let terms = nu_x.size() + left.size() + right.size();
+        r2 += r.size().powi(2);
         terms2 += terms * terms;
-        scale2 += (terms + bi.magnitude()).powi(2);
-        b2 += bi.magnitude().powi(2);
+        scale2 += (terms + bi.size()).powi(2);
+        b2 += bi.size().powi(2);
         left = right;
     }
     let residual = if scale2 > 0.0 {
