@@ -33,6 +33,48 @@ impl BoucWen {
             + self.a * slip_rad_s
     }
 
+    /// Partial derivatives `(d z'/dz, d z'/d slip)` of [`Self::z_rate`] (the sign of a zero
+    /// slip taken as 0: the rate's kink there has both one-sided slopes bounded).
+    pub fn z_rate_partials(&self, z: f64, slip_rad_s: f64) -> (f64, f64) {
+        let az = z.abs();
+        let pow = az.powf(self.n - 1.0);
+        let dz =
+            -self.n * pow * (self.gamma * slip_rad_s.abs() + self.beta * slip_rad_s * z.signum());
+        let ds = -self.gamma * sign(slip_rad_s) * z * pow - self.beta * az.powf(self.n) + self.a;
+        (dz, ds)
+    }
+
+    /// One trapezoidal step of z over `h_s`: `z1 = z0 + h/2 (z'(z0, slip0) + z'(z1, slip1))`
+    /// (second order, the integrator's rule), solved by Newton's method; returns z1 and
+    /// `dz1/dslip1`, or None if the iteration does not converge (a step far too long).
+    pub fn trapezoid_step(
+        &self,
+        z0: f64,
+        slip0_rad_s: f64,
+        slip1_rad_s: f64,
+        h_s: f64,
+    ) -> Option<(f64, f64)> {
+        let known = z0 + 0.5 * h_s * self.z_rate(z0, slip0_rad_s);
+        let tol = 1e-15 * self.z_max().max(z0.abs());
+        let mut z = known + 0.5 * h_s * self.z_rate(z0, slip1_rad_s);
+        for _ in 0..60 {
+            let (dz, _) = self.z_rate_partials(z, slip1_rad_s);
+            let g = z - known - 0.5 * h_s * self.z_rate(z, slip1_rad_s);
+            let slope = 1.0 - 0.5 * h_s * dz;
+            let next = z - g / slope;
+            if !next.is_finite() {
+                return None;
+            }
+            let done = (next - z).abs() <= tol;
+            z = next;
+            if done {
+                let (dz, ds1) = self.z_rate_partials(z, slip1_rad_s);
+                return Some((z, 0.5 * h_s * ds1 / (1.0 - 0.5 * h_s * dz)));
+            }
+        }
+        None
+    }
+
     /// Damper torque on the shaft, N m, for friction level `friction_torque_nm` (M_F(i)),
     /// viscous `d`, slip speed and hysteretic state z.
     pub fn torque_nm(
@@ -84,6 +126,24 @@ impl TorqueLaw {
             TorqueLaw::BoucWen(bw) => {
                 bw.torque_nm(friction_torque_nm, d_nms_per_rad, slip_rad_s, z)
             }
+        }
+    }
+}
+
+impl TorqueLaw {
+    /// Whether the law is smooth in the slip (no stick phase: the ring equation is an ODE).
+    pub fn is_smooth(&self) -> bool {
+        !matches!(self, TorqueLaw::Bingham)
+    }
+
+    /// Slip speed scale of the law's steepest part, rad/s: over it the torque changes by about
+    /// M_F (tanh: eps; the exact and the hysteretic laws: none).
+    pub fn regularization_speed_rad_s(&self) -> Option<f64> {
+        match *self {
+            TorqueLaw::Tanh {
+                regularization_speed_rad_s,
+            } => Some(regularization_speed_rad_s),
+            _ => None,
         }
     }
 }

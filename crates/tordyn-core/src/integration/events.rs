@@ -1,8 +1,83 @@
 //! Event location inside a step (stick and break-away of the rings) and the periodicity test
 //! of steady-state runs.
 
-use super::stepper::{Problem, Ring, State};
-use super::types::TimeHistory;
+use super::stepper::{Problem, Ring, State, Step};
+use super::types::{Event, EventKind, SimError, TimeHistory};
+
+/// Advance `x` to `t_end` by steps of `h_nominal`, splitting a step at the first stick or
+/// break-away of a Bingham ring inside it (smooth-law rings have no events); `done` takes
+/// every (sub-)step taken, for the energy accounts.
+pub(super) fn advance(
+    p: &Problem,
+    x: &mut State,
+    t_end: f64,
+    h_nominal: f64,
+    events: &mut Vec<Event>,
+    done: &mut dyn FnMut(&Step),
+) -> Result<(), SimError> {
+    let nd = x.rings.len();
+    let mut guard = 0;
+    while x.t < t_end - 1e-12 * h_nominal {
+        // A whole step is exactly the nominal one (t_end - t rounds differently far from
+        // t = 0, and would defeat the cached factors); after an event, the remainder.
+        let h = if guard == 0 { h_nominal } else { t_end - x.t };
+        let trial = p.step(x, h).ok_or(SimError::NonFinite { t_s: x.t })?;
+        let hold_end = if trial.next.rings.contains(&Ring::Stuck) {
+            p.holding_torques(&trial.next)
+        } else {
+            None
+        };
+        // Earliest ring whose event function changes sign in this step.
+        let mut earliest: Option<(usize, f64)> = None;
+        for k in 0..nd {
+            let frictionless = p.mf_d(&x.i, k).0 <= 0.0 && p.mf_d(&trial.next.i, k).0 <= 0.0;
+            match x.rings[k] {
+                Ring::Smooth => continue,
+                Ring::Slipping(_) if frictionless => continue, // a viscous ring never sticks
+                _ => {}
+            }
+            if p.event_value(&trial.next, k, &hold_end) < 0.0 {
+                let theta = locate(p, x, h, k).ok_or(SimError::NonFinite { t_s: x.t })?;
+                if earliest.is_none_or(|(_, t)| theta < t) {
+                    earliest = Some((k, theta));
+                }
+            }
+        }
+        guard += 1;
+        match earliest {
+            Some((k, theta)) if guard < 64 => {
+                let sub = p
+                    .step(x, theta * h)
+                    .ok_or(SimError::NonFinite { t_s: x.t })?;
+                done(&sub);
+                *x = sub.next;
+                let kind = match x.rings[k] {
+                    Ring::Slipping(_) => p.settle(x, k).ok_or(SimError::Singular { t_s: x.t })?,
+                    Ring::Stuck => {
+                        let hold = p
+                            .holding_torques(x)
+                            .ok_or(SimError::Singular { t_s: x.t })?[k];
+                        x.rings[k] = Ring::Slipping(-hold.signum());
+                        Some(EventKind::BreakAway)
+                    }
+                    Ring::Smooth => None,
+                };
+                if let Some(kind) = kind {
+                    events.push(Event {
+                        time_s: x.t,
+                        damper: k,
+                        kind,
+                    });
+                }
+            }
+            _ => {
+                done(&trial);
+                *x = trial.next;
+            }
+        }
+    }
+    Ok(())
+}
 
 /// Whether the last `period` samples of every watched sensor repeat the `period` before them.
 pub(super) fn periodic(

@@ -20,6 +20,7 @@
 mod coupling;
 mod events;
 pub mod fem;
+mod laws;
 pub mod modal;
 mod start;
 pub mod steady;
@@ -28,9 +29,9 @@ pub mod structure;
 mod types;
 
 pub use crate::motor::Drive;
-pub use stepper::simulate;
+pub use stepper::{simulate, simulate_with_coils};
 pub use structure::LinearStructure;
 pub use types::{
-    Coupling, DriveHistory, EnergyBalance, Event, EventKind, Excitation, SimError, SimOptions,
-    Start, SteadyOutcome, SteadyState, TimeHistory,
+    CoilCurrents, Coupling, DriveHistory, EnergyBalance, Event, EventKind, Excitation, SimError,
+    SimOptions, Start, SteadyOutcome, SteadyState, TimeHistory,
 };

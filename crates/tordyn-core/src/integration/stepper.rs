@@ -1,10 +1,13 @@
-//! The trapezoidal stepper with exact Bingham stick-slip events and energy accounting.
+//! The trapezoidal stepper with exact Bingham stick-slip events and energy accounting; the
+//! smooth laws (tanh, Bouc-Wen) and the coil lag: [`super::laws`].
 
 use std::sync::{Arc, Mutex};
 
-use super::events::{locate, periodic};
+use super::events::{advance, periodic};
+use super::laws::Coils;
 use super::structure::{Factored, LinearStructure};
 use super::types::*;
+use crate::damper::TorqueLaw;
 use crate::model::{Model, SensorKind};
 use crate::motor::Drive;
 
@@ -12,6 +15,8 @@ use crate::motor::Drive;
 pub(super) enum Ring {
     Stuck,
     Slipping(f64),
+    /// Under a smooth law (tanh, Bouc-Wen): no stick phase, the ring equation is an ODE.
+    Smooth,
 }
 
 #[derive(Clone, Debug)]
@@ -26,15 +31,21 @@ pub(super) struct State {
     pub(super) e: Vec<Vec<f64>>,
     /// Per drive: station acceleration over the last step, rad/s^2 (for extrapolation).
     pub(super) trend: Vec<f64>,
+    /// Bouc-Wen hysteretic state z per damper, rad (0 under the other laws).
+    pub(super) z: Vec<f64>,
+    /// Actual coil current per damper, A (empty without a coil program).
+    pub(super) i: Vec<f64>,
 }
 
-/// Step matrices are reused while the step length and the ring modes repeat.
-type FactorKey = (u64, u64, Vec<bool>);
+/// Step matrices are reused while the step length and the ring terms (alpha bits) repeat.
+type FactorKey = (u64, u64, Vec<u64>);
 
-/// A factored step matrix and its responses to a unit torque at each drive's station.
+/// A factored step matrix and its responses to a unit torque at each drive's station and at
+/// each smooth-law damper's station.
 pub(super) struct StepFactor<'a> {
     factor: Box<dyn Factored + 'a>,
     pub(super) unit_responses: Vec<Vec<f64>>,
+    pub(super) damper_responses: Vec<Vec<f64>>,
 }
 
 pub(super) struct Problem<'a> {
@@ -46,8 +57,14 @@ pub(super) struct Problem<'a> {
     pub(super) drives: &'a [Drive],
     pub(super) coupling: Coupling,
     pub(super) j: Vec<f64>,
+    /// M_F and d per damper: held, or at t = 0 under a coil program (see [`Self::mf_d`]).
     pub(super) mf: Vec<f64>,
     pub(super) d: Vec<f64>,
+    pub(super) law: Vec<TorqueLaw>,
+    /// Indices of the dampers under a smooth law.
+    pub(super) smooth: Vec<usize>,
+    /// The coil program while any current is still changing (None: M_F and d held).
+    pub(super) coil: Option<Coils<'a>>,
 }
 
 /// Result of one trapezoidal (sub-)step.
@@ -67,10 +84,13 @@ impl<'a> Problem<'a> {
         a: f64,
         b: f64,
         alphas: &[f64],
-        stuck: Vec<bool>,
         cache: bool,
     ) -> Option<Arc<StepFactor<'a>>> {
-        let key: FactorKey = (a.to_bits(), b.to_bits(), stuck);
+        let key: FactorKey = (
+            a.to_bits(),
+            b.to_bits(),
+            alphas.iter().map(|al| al.to_bits()).collect(),
+        );
         if cache {
             let found = self
                 .cache
@@ -93,9 +113,19 @@ impl<'a> Problem<'a> {
                 factor.solve(&e)
             })
             .collect::<Option<Vec<_>>>()?;
+        let damper_responses = self
+            .smooth
+            .iter()
+            .map(|&k| {
+                let mut e = vec![0.0; self.s.dofs()];
+                self.s.add_at_damper(k, 1.0, &mut e);
+                factor.solve(&e)
+            })
+            .collect::<Option<Vec<_>>>()?;
         let f = Arc::new(StepFactor {
             factor,
             unit_responses,
+            damper_responses,
         });
         if cache {
             let mut c = self.cache.lock().ok()?;
@@ -146,6 +176,13 @@ impl<'a> Problem<'a> {
                     + 0.5 * h * (f0[i] + f1[i])
             })
             .collect();
+        let i1 = self.coil_step(x, h);
+        // Smooth-law torques at the start; their end torques are solved with the drives'.
+        let m0: Vec<f64> = self
+            .smooth
+            .iter()
+            .map(|&k| self.smooth_torque(x, k))
+            .collect();
         let mut alphas = vec![0.0; self.j.len()];
         for (k, ring) in x.rings.iter().enumerate() {
             let (jr, d) = (self.j[k], self.d[k]);
@@ -155,7 +192,7 @@ impl<'a> Problem<'a> {
                     alphas[k] = jr;
                     s.add_at_damper(k, jr * bv0, &mut rhs);
                 }
-                Ring::Slipping(sign) => {
+                Ring::Slipping(sign) if self.coil.is_none() => {
                     let g = jr + 0.5 * h * d;
                     alphas[k] = jr * 0.5 * h * d / g;
                     s.add_at_damper(
@@ -164,19 +201,42 @@ impl<'a> Problem<'a> {
                         &mut rhs,
                     );
                 }
+                Ring::Slipping(sign) => {
+                    // Trapezoidal ring equation with M_F and d at both ends of the step.
+                    let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(&i1, k));
+                    let g = jr + 0.5 * h * d1;
+                    alphas[k] = jr * 0.5 * h * d1 / g;
+                    let known = -0.5 * h * (d0 + d1) * x.w[k]
+                        + 0.5 * h * (mf0 + mf1) * sign
+                        + 0.5 * h * d0 * bv0;
+                    s.add_at_damper(k, -jr * known / g, &mut rhs);
+                }
+                Ring::Smooth => {}
             }
         }
-        let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
+        for (&k, m) in self.smooth.iter().zip(&m0) {
+            s.add_at_damper(k, 0.5 * h * m, &mut rhs);
+        }
         // Sub-steps that locate events have one-off lengths: factor those without caching.
         let cache = h.to_bits() == self.nominal_h.to_bits();
-        let factor = self.step_factor(0.5 * h, 0.25 * h * h, &alphas, stuck, cache)?;
+        let factor = self.step_factor(0.5 * h, 0.25 * h * h, &alphas, cache)?;
         let mut v1 = factor.factor.solve(&rhs)?;
-        let (torques, e1) = self.couple(x, h, &v1, &factor.unit_responses)?;
+        let coupled = self.couple(x, h, &v1, &factor, &m0, &i1)?;
+        let (torques, e1) = (coupled.drive_torques, coupled.drive_states);
         for (j, (d, torque)) in self.drives.iter().zip(&torques).enumerate() {
             for (v, g) in v1.iter_mut().zip(&factor.unit_responses[j]) {
                 *v += 0.5 * h * torque * g;
             }
             s.add_torque(d.station, *torque, &mut f1);
+        }
+        for (m, g) in coupled.damper_torques.iter().zip(&factor.damper_responses) {
+            for (v, g) in v1.iter_mut().zip(g) {
+                *v += 0.5 * h * m * g;
+            }
+        }
+        let mut z1 = x.z.clone();
+        for (idx, &k) in self.smooth.iter().enumerate() {
+            z1[k] = coupled.z[idx];
         }
         let trend: Vec<f64> = (0..self.drives.len())
             .map(|j| (self.drive_speed(j, &v1) - self.drive_speed(j, &x.v)) / h)
@@ -192,11 +252,23 @@ impl<'a> Problem<'a> {
             let bv1 = s.at_damper(k, &v1);
             w1[k] = match *ring {
                 Ring::Stuck => bv1,
-                Ring::Slipping(sign) => {
+                Ring::Slipping(sign) if self.coil.is_none() => {
                     ((jr - 0.5 * h * d) * x.w[k]
                         + h * self.mf[k] * sign
                         + 0.5 * h * d * (bv0 + bv1))
                         / (jr + 0.5 * h * d)
+                }
+                Ring::Slipping(sign) => {
+                    let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(&i1, k));
+                    ((jr - 0.5 * h * d0) * x.w[k]
+                        + 0.5 * h * (mf0 + mf1) * sign
+                        + 0.5 * h * (d0 * bv0 + d1 * bv1))
+                        / (jr + 0.5 * h * d1)
+                }
+                Ring::Smooth => {
+                    // J (w1 - w0) = -h/2 (M_D0 + M_D1): the trapezoidal ring equation.
+                    let idx = self.smooth.iter().position(|&s| s == k)?;
+                    x.w[k] - 0.5 * h / jr * (m0[idx] + coupled.damper_torques[idx])
                 }
             };
             // Mean damper torque on the shaft and the energy it took out.
@@ -218,6 +290,8 @@ impl<'a> Problem<'a> {
                 rings: x.rings.clone(),
                 e: e1,
                 trend,
+                z: z1,
+                i: i1,
             },
             work,
             vbar,
@@ -238,15 +312,13 @@ impl<'a> Problem<'a> {
         for (k, ring) in x.rings.iter().enumerate() {
             match *ring {
                 Ring::Stuck => alphas[k] = self.j[k],
-                Ring::Slipping(sign) => {
-                    let slip = s.at_damper(k, &x.v) - x.w[k];
-                    s.add_at_damper(k, -self.mf[k] * sign - self.d[k] * slip, &mut rhs);
+                Ring::Slipping(_) | Ring::Smooth => {
+                    s.add_at_damper(k, self.damper_torque(x, k, 0.0), &mut rhs);
                 }
             }
         }
-        let stuck: Vec<bool> = x.rings.iter().map(|r| *r == Ring::Stuck).collect();
         let a = self
-            .step_factor(0.0, 0.0, &alphas, stuck, true)?
+            .step_factor(0.0, 0.0, &alphas, true)?
             .factor
             .solve(&rhs)?;
         Some(
@@ -268,7 +340,8 @@ impl<'a> Problem<'a> {
     pub(super) fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
         match x.rings[k] {
             Ring::Slipping(sign) => sign * (self.s.at_damper(k, &x.v) - x.w[k]),
-            Ring::Stuck => self.mf[k] - hold.as_ref().map_or(0.0, |h| h[k].abs()),
+            Ring::Stuck => self.mf_d(&x.i, k).0 - hold.as_ref().map_or(0.0, |h| h[k].abs()),
+            Ring::Smooth => 1.0,
         }
     }
 
@@ -284,11 +357,11 @@ impl<'a> Problem<'a> {
     /// Mode of a ring whose slip has just reached zero, or which starts from rest relative to
     /// its station: stuck if the holding torque stays within M_F, else slipping the way the
     /// holding torque pushes.
-    fn settle(&self, x: &mut State, k: usize) -> Option<Option<EventKind>> {
+    pub(super) fn settle(&self, x: &mut State, k: usize) -> Option<Option<EventKind>> {
         x.w[k] = self.s.at_damper(k, &x.v);
         x.rings[k] = Ring::Stuck;
         let hold = self.holding_torques(x)?[k];
-        if hold.abs() <= self.mf[k] {
+        if hold.abs() <= self.mf_d(&x.i, k).0 {
             Some(Some(EventKind::Stick))
         } else {
             x.rings[k] = Ring::Slipping(-hold.signum());
@@ -297,8 +370,8 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Simulate `structure` under `excitations` and `drives` (constant coil currents: M_F and d per
-/// damper in `options`).
+/// Simulate `structure` under `excitations` and `drives` with constant coil currents: M_F and d
+/// per damper in `options`, each damper under its model law (Bingham, tanh or Bouc-Wen).
 pub fn simulate(
     model: &Model,
     structure: &dyn LinearStructure,
@@ -306,27 +379,56 @@ pub fn simulate(
     drives: &[Drive],
     options: &SimOptions,
 ) -> Result<TimeHistory, SimError> {
+    run(model, structure, excitations, drives, options, None)
+}
+
+/// [`simulate`] with coil currents that follow a command through each damper's coil lag, M_F
+/// and d following the actual current through the characteristic; `options.friction_nm` and
+/// `options.viscous_nms_per_rad` must then be empty (they come from the current).
+pub fn simulate_with_coils(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    excitations: &[Excitation],
+    drives: &[Drive],
+    options: &SimOptions,
+    coils: &CoilCurrents,
+) -> Result<TimeHistory, SimError> {
+    run(model, structure, excitations, drives, options, Some(coils))
+}
+
+fn run(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    excitations: &[Excitation],
+    drives: &[Drive],
+    options: &SimOptions,
+    coils: Option<&CoilCurrents>,
+) -> Result<TimeHistory, SimError> {
     let nd = model.dampers.len();
-    if options.friction_nm.len() != nd || options.viscous_nms_per_rad.len() != nd {
-        return Err(SimError::Settings(format!(
-            "{nd} dampers need {nd} friction and viscous values"
-        )));
-    }
     if !(options.dt_s > 0.0 && options.duration_s > 0.0 && options.record_every > 0) {
         return Err(SimError::Settings(
             "dt, duration and record interval must be positive".into(),
         ));
     }
+    let setup = super::laws::damper_setup(model, options, coils)?;
+    let law: Vec<TorqueLaw> = model.dampers.iter().map(|d| d.law).collect();
+    let j: Vec<f64> = model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect();
+    // Substeps per step that keep a regularized law's stick band resolved (1 otherwise).
+    let sub = super::laws::substeps(&law, &j, &setup, options.dt_s);
+    let h_nominal = options.dt_s / sub as f64;
     let p = Problem {
         s: structure,
         cache: Mutex::new(Vec::new()),
-        nominal_h: options.dt_s,
+        nominal_h: h_nominal,
         excitations,
         drives,
         coupling: options.coupling,
-        j: model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect(),
-        mf: options.friction_nm.clone(),
-        d: options.viscous_nms_per_rad.clone(),
+        j,
+        mf: setup.mf,
+        d: setup.d,
+        smooth: (0..nd).filter(|&k| law[k].is_smooth()).collect(),
+        law,
+        coil: setup.coils,
     };
     let n = structure.dofs();
     let mut x = State {
@@ -340,13 +442,17 @@ pub fn simulate(
             .map(|d| vec![0.0; d.source.state_len()])
             .collect(),
         trend: vec![0.0; drives.len()],
+        z: vec![0.0; nd],
+        i: setup.initial_a,
     };
     super::start::initial_state(&p, &mut x, options.start)?;
     for k in 0..nd {
         let slip = structure.at_damper(k, &x.v) - x.w[k];
-        if slip != 0.0 {
+        if p.law[k].is_smooth() {
+            x.rings[k] = Ring::Smooth;
+        } else if slip != 0.0 {
             x.rings[k] = Ring::Slipping(slip.signum());
-        } else if p.mf[k] > 0.0 {
+        } else if p.mf_d(&x.i, k).0 > 0.0 {
             p.settle(&mut x, k).ok_or(SimError::Singular { t_s: 0.0 })?;
         }
     }
@@ -361,6 +467,7 @@ pub fn simulate(
             .collect(),
         slip_rad_s: vec![Vec::new(); nd],
         damper_torque_nm: vec![Vec::new(); nd],
+        coil_current_a: vec![Vec::new(); if p.coil.is_some() { nd } else { 0 }],
         events: Vec::new(),
         drives: drives
             .iter()
@@ -399,10 +506,10 @@ pub fn simulate(
         for (k, &held) in hold.iter().enumerate() {
             let slip = structure.at_damper(k, &x.v) - x.w[k];
             history.slip_rad_s[k].push(slip);
-            history.damper_torque_nm[k].push(match x.rings[k] {
-                Ring::Stuck => held,
-                Ring::Slipping(sign) => -p.mf[k] * sign - p.d[k] * slip,
-            });
+            history.damper_torque_nm[k].push(p.damper_torque(x, k, held));
+        }
+        for (rec, i) in history.coil_current_a.iter_mut().zip(&x.i) {
+            rec.push(*i);
         }
         for (j, (d, h)) in drives.iter().zip(&mut history.drives).enumerate() {
             let speed = p.drive_speed(j, &x.v);
@@ -413,15 +520,10 @@ pub fn simulate(
         Ok(())
     };
     record(&x, &mut history)?;
-    let mut accumulate = |st: &Step, history: &mut TimeHistory| {
-        history.energy.work_in_j += st.work;
+    let mut accumulate = |st: &Step, energy: &mut EnergyBalance| {
+        energy.work_in_j += st.work;
         structure.accumulate_dissipation(&mut dissipation_state, &st.vbar, st.h);
-        for (acc, e) in history
-            .energy
-            .damper_dissipation_j
-            .iter_mut()
-            .zip(&st.damper)
-        {
+        for (acc, e) in energy.damper_dissipation_j.iter_mut().zip(&st.damper) {
             *acc += e;
         }
     };
@@ -444,70 +546,24 @@ pub fn simulate(
     }
     let mut calm = 0;
     for step_index in 1..=steps {
-        let t_end = step_index as f64 * options.dt_s;
-        let mut guard = 0;
-        while x.t < t_end - 1e-12 * options.dt_s {
-            // A whole step is exactly the nominal one (t_end - t rounds differently far from
-            // t = 0, and would defeat the cached factors); after an event, the remainder.
-            let h = if guard == 0 {
-                options.dt_s
+        for part in 1..=sub {
+            // The last part ends exactly where the whole step does (no drift of t).
+            let t_end = if part == sub {
+                step_index as f64 * options.dt_s
             } else {
-                t_end - x.t
+                ((step_index - 1) as f64 + part as f64 / sub as f64) * options.dt_s
             };
-            let trial = p.step(&x, h).ok_or(SimError::NonFinite { t_s: x.t })?;
-            let hold_end = if trial.next.rings.contains(&Ring::Stuck) {
-                p.holding_torques(&trial.next)
-            } else {
-                None
-            };
-            // Earliest ring whose event function changes sign in this step.
-            let mut earliest: Option<(usize, f64)> = None;
-            for k in 0..nd {
-                if p.mf[k] <= 0.0 && matches!(x.rings[k], Ring::Slipping(_)) {
-                    continue; // no friction: a viscous ring never sticks
-                }
-                if p.event_value(&trial.next, k, &hold_end) < 0.0 {
-                    let theta = locate(&p, &x, h, k).ok_or(SimError::NonFinite { t_s: x.t })?;
-                    if earliest.is_none_or(|(_, t)| theta < t) {
-                        earliest = Some((k, theta));
-                    }
-                }
-            }
-            guard += 1;
-            match earliest {
-                Some((k, theta)) if guard < 64 => {
-                    let sub = p
-                        .step(&x, theta * h)
-                        .ok_or(SimError::NonFinite { t_s: x.t })?;
-                    accumulate(&sub, &mut history);
-                    x = sub.next;
-                    let kind = match x.rings[k] {
-                        Ring::Slipping(_) => {
-                            p.settle(&mut x, k).ok_or(SimError::Singular { t_s: x.t })?
-                        }
-                        Ring::Stuck => {
-                            let hold = p
-                                .holding_torques(&x)
-                                .ok_or(SimError::Singular { t_s: x.t })?[k];
-                            x.rings[k] = Ring::Slipping(-hold.signum());
-                            Some(EventKind::BreakAway)
-                        }
-                    };
-                    if let Some(kind) = kind {
-                        history.events.push(Event {
-                            time_s: x.t,
-                            damper: k,
-                            kind,
-                        });
-                    }
-                }
-                _ => {
-                    accumulate(&trial, &mut history);
-                    x = trial.next;
-                }
-            }
+            advance(
+                &p,
+                &mut x,
+                t_end,
+                h_nominal,
+                &mut history.events,
+                &mut |st| accumulate(st, &mut history.energy),
+            )?;
+            x.t = t_end;
         }
-        x.t = t_end;
+        x.t = step_index as f64 * options.dt_s;
         if step_index % options.record_every == 0 {
             record(&x, &mut history)?;
         }

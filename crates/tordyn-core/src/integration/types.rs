@@ -83,6 +83,19 @@ pub struct SimOptions {
     pub coupling: Coupling,
 }
 
+/// A coil-current program for [`super::simulate_with_coils`]: each damper's current follows its
+/// command through the coil's first-order lag (`coil_time_constant_s`, [`crate::damper::CoilLag`]),
+/// and M_F, d follow the actual current through the damper's characteristic at every step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoilCurrents {
+    /// Actual coil current per damper at t = 0, A.
+    pub initial_a: Vec<f64>,
+    /// Commanded current per damper from t = 0 on, A (a step when it differs from the initial).
+    pub command_a: Vec<f64>,
+    /// Whether the friction torque M_F(i) acts (false: the viscous part d(i) only).
+    pub friction: bool,
+}
+
 /// Stick-slip transitions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -107,7 +120,10 @@ pub struct EnergyBalance {
     pub work_in_j: f64,
     /// Structural dissipation by element (Voigt, couplings, external).
     pub structural_dissipation_j: Vec<(String, f64)>,
-    /// Dissipation in each damper (friction and viscous).
+    /// Work each damper takes out of the shaft and its ring, `integral of -M_D dOmega dt`
+    /// (friction and viscous; with Bouc-Wen also the hysteretic part, which over a closed loop
+    /// is the loop area and within a loop may return some of it: tordyn counts no energy as
+    /// stored in z, so this is the work done, exactly what the energy balance needs).
     pub damper_dissipation_j: Vec<f64>,
     pub stored_change_j: f64,
     pub residual_j: f64,
@@ -125,6 +141,8 @@ pub struct TimeHistory {
     pub slip_rad_s: Vec<Vec<f64>>,
     /// Per damper: torque on the shaft, N m.
     pub damper_torque_nm: Vec<Vec<f64>>,
+    /// Per damper: actual coil current, A (empty without a coil program: currents held).
+    pub coil_current_a: Vec<Vec<f64>>,
     pub events: Vec<Event>,
     /// Per drive: torque, station speed and stator current.
     pub drives: Vec<DriveHistory>,
