@@ -440,11 +440,25 @@ fn a_coil_that_never_changes_is_the_constant_current_run_bit_for_bit() {
 
 #[test]
 fn the_recorded_damper_torque_drives_the_ring_by_its_own_equation_of_motion() {
-    // Stick-slip at 0.6 A (four events per period in the steady state).
+    // Stick-slip at 0.6 A (four events per period in the steady state), and through a coil
+    // step from 0.2 to 1 A (M_F and d changing within the slipping steps).
     let (per, periods) = (400, 12);
     let m = chain("", 0.0);
-    let h = run(&m, per, periods, 0.6);
-    let dt = 1.0 / (LOAD.1 * per as f64);
+    let lagged = chain("", 0.02);
+    let coils = CoilCurrents {
+        initial_a: vec![0.2],
+        command_a: vec![1.0],
+        friction: true,
+    };
+    for (name, h) in [
+        ("held 0.6 A", run(&m, per, periods, 0.6)),
+        ("coil step", run_coils(&lagged, per, periods, &coils)),
+    ] {
+        check_ring_equation(name, &h, 1.0 / (LOAD.1 * per as f64));
+    }
+}
+
+fn check_ring_equation(name: &str, h: &TimeHistory, dt: f64) {
     let station = &h.sensors[0].1;
     let ring: Vec<f64> = station
         .iter()
@@ -468,7 +482,7 @@ fn the_recorded_damper_torque_drives_the_ring_by_its_own_equation_of_motion() {
         // ~1e-14 of the peak torque (4.4e-14 observed; the flipped viscous sign gives 1e-4).
         assert!(
             residual.abs() < 4e-12 * scale,
-            "t = {t0}: residual {residual} N m of {scale}"
+            "{name}, t = {t0}: residual {residual} N m of {scale}"
         );
         worst = worst.max(residual.abs() / scale);
         if h.slip_rad_s[0][n] == 0.0 && h.slip_rad_s[0][n + 1] == 0.0 {
@@ -478,10 +492,10 @@ fn the_recorded_damper_torque_drives_the_ring_by_its_own_equation_of_motion() {
         }
     }
     eprintln!(
-        "{slipping} slipping and {stuck} stuck steps checked, {} events, largest residual {worst:.2e} of the peak torque",
+        "{name}: {slipping} slipping and {stuck} stuck steps checked, {} events, largest residual {worst:.2e} of the peak torque",
         h.events.len()
     );
-    assert!(slipping > 100 && stuck > 100, "{slipping} {stuck}");
+    assert!(slipping > 100 && stuck > 100, "{name}: {slipping} {stuck}");
 }
 
 /// The lab rig with every damper under `law` (TOML lines after `characteristic = ..`).

@@ -230,6 +230,40 @@ mod tests {
     }
 
     #[test]
+    fn bouc_wen_trapezoid_step_solves_its_equation_and_its_slope_is_the_difference_quotient() {
+        for (n, beta, gamma) in [
+            (2.0, 300.0, 300.0),
+            (1.0, 50.0, 150.0),
+            (3.0, 500.0, -100.0),
+        ] {
+            let bw = BoucWen {
+                a: 1.0,
+                beta,
+                gamma,
+                n,
+            };
+            for (z0, s0, s1) in [(0.0, 0.5, 0.8), (0.03, 1.0, -0.4), (-0.02, -0.3, -1.2)] {
+                let h = 2e-4;
+                let (z1, slope) = bw.trapezoid_step(z0, s0, s1, h).unwrap();
+                let g = z1 - z0 - 0.5 * h * (bw.z_rate(z0, s0) + bw.z_rate(z1, s1));
+                // Newton to 1e-15 of z_max: the equation holds to the rounding of z ~ 0.04 rad
+                // (2.5e-18 observed).
+                assert!(g.abs() < 2e-16, "{g}");
+                // Central difference: truncation O(ds^2) and rounding 1e-16 z / ds ~ 1e-11 of z;
+                // observed up to 8.5e-9 of the slope.
+                let ds = 1e-6;
+                let up = bw.trapezoid_step(z0, s0, s1 + ds, h).unwrap().0;
+                let down = bw.trapezoid_step(z0, s0, s1 - ds, h).unwrap().0;
+                let fd = (up - down) / (2.0 * ds);
+                assert!(
+                    (slope - fd).abs() < 1e-7 * slope.abs().max(h),
+                    "{slope} vs {fd}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn coil_lag_reaches_63_percent_after_one_time_constant() {
         let lag = CoilLag {
             time_constant_s: 0.02,

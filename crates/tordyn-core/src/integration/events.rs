@@ -4,6 +4,32 @@
 use super::stepper::{Problem, Ring, State, Step};
 use super::types::{Event, EventKind, SimError, TimeHistory};
 
+impl Problem<'_> {
+    /// Event function of ring k at a state: crosses zero where the ring changes mode.
+    pub(super) fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
+        match x.rings[k] {
+            Ring::Slipping(sign) => sign * (self.s.at_damper(k, &x.v) - x.w[k]),
+            Ring::Stuck => self.mf_d(&x.i, k).0 - hold.as_ref().map_or(0.0, |h| h[k].abs()),
+            Ring::Smooth => 1.0,
+        }
+    }
+
+    /// Mode of a ring whose slip has just reached zero, or which starts from rest relative to
+    /// its station: stuck if the holding torque stays within M_F, else slipping the way the
+    /// holding torque pushes.
+    pub(super) fn settle(&self, x: &mut State, k: usize) -> Option<Option<EventKind>> {
+        x.w[k] = self.s.at_damper(k, &x.v);
+        x.rings[k] = Ring::Stuck;
+        let hold = self.holding_torques(x)?[k];
+        if hold.abs() <= self.mf_d(&x.i, k).0 {
+            Some(Some(EventKind::Stick))
+        } else {
+            x.rings[k] = Ring::Slipping(-hold.signum());
+            Some(None)
+        }
+    }
+}
+
 /// Advance `x` to `t_end` by steps of `h_nominal`, splitting a step at the first stick or
 /// break-away of a Bingham ring inside it (smooth-law rings have no events); `done` takes
 /// every (sub-)step taken, for the energy accounts.

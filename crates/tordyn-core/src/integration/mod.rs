@@ -1,5 +1,7 @@
-//! Time integration of the train with MR dampers under the exact Bingham law (paper eqs. 2.1,
-//! 3.2, with 3.4 or 3.5).
+//! Time integration of the train with MR dampers (paper eqs. 2.1, 3.2, with 3.4 or 3.5) under
+//! each damper's torque law: exact Bingham stick-slip, its tanh regularization or Bouc-Wen
+//! hysteresis ([`crate::damper::TorqueLaw`]), with the coil current held or following its
+//! command through the coil lag ([`simulate_with_coils`]).
 //!
 //! **Integrator.** The trapezoidal rule (Newmark's average acceleration) with a fixed step:
 //! unconditionally stable (the FEM model's high element modes cannot blow up), second order,
@@ -12,6 +14,10 @@
 //! added inertia). Re-sticking (slip crosses zero) and break-away (the torque needed to hold the
 //! ring exceeds M_F) are located inside the step by regula falsi on the sub-step length, the
 //! step is split there and the mode switched: no creep, no chatter.
+//!
+//! **Smooth laws and the coil lag.** A ring under tanh or Bouc-Wen has no stick phase; its
+//! trapezoidal ring equation is solved with the drives' end torques by Newton's method, z by the
+//! trapezoidal rule, the coil current exactly: second order throughout (module `laws`).
 //!
 //! **Motors.** Drives ([`crate::motor`]) carry electrical states integrated by the same
 //! trapezoidal rule; by default their end-of-step torques are solved together with the train

@@ -336,15 +336,6 @@ impl<'a> Problem<'a> {
         )
     }
 
-    /// Event function of ring k at a state: crosses zero where the ring changes mode.
-    pub(super) fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
-        match x.rings[k] {
-            Ring::Slipping(sign) => sign * (self.s.at_damper(k, &x.v) - x.w[k]),
-            Ring::Stuck => self.mf_d(&x.i, k).0 - hold.as_ref().map_or(0.0, |h| h[k].abs()),
-            Ring::Smooth => 1.0,
-        }
-    }
-
     fn energy(&self, x: &State) -> f64 {
         let s = self.s;
         let mv = s.mul_mass(&x.v);
@@ -352,21 +343,6 @@ impl<'a> Problem<'a> {
         0.5 * mv.iter().zip(&x.v).map(|(a, b)| a * b).sum::<f64>()
             + 0.5 * kq.iter().zip(&x.q).map(|(a, b)| a * b).sum::<f64>()
             + 0.5 * self.j.iter().zip(&x.w).map(|(j, w)| j * w * w).sum::<f64>()
-    }
-
-    /// Mode of a ring whose slip has just reached zero, or which starts from rest relative to
-    /// its station: stuck if the holding torque stays within M_F, else slipping the way the
-    /// holding torque pushes.
-    pub(super) fn settle(&self, x: &mut State, k: usize) -> Option<Option<EventKind>> {
-        x.w[k] = self.s.at_damper(k, &x.v);
-        x.rings[k] = Ring::Stuck;
-        let hold = self.holding_torques(x)?[k];
-        if hold.abs() <= self.mf_d(&x.i, k).0 {
-            Some(Some(EventKind::Stick))
-        } else {
-            x.rings[k] = Ring::Slipping(-hold.signum());
-            Some(None)
-        }
     }
 }
 
