@@ -596,3 +596,17 @@ fn smooth_laws_run_with_the_machines_in_the_loop() {
         assert!(errors[2] < 5e-4, "{errors:?}");
     }
 }
+
+#[test]
+fn a_tanh_band_too_narrow_to_resolve_is_refused_before_any_step() {
+    // eps = 1e-9 rad/s needs ~2.6e5 substeps per step of 1/(40 * 200) s: 1.6e9 in 0.2 s.
+    let m = chain(&tanh_law(1e-9), 0.0);
+    let s = FemStructure::new(&m, &m.mesh);
+    let (mf, d) = at_current(0.6);
+    let err = simulate(&m, &s, &load(&m), &[], &options(200, 8, vec![mf], vec![d])).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("substeps") && text.contains("regularization_speed_rad_s"),
+        "{text}"
+    );
+}

@@ -152,7 +152,7 @@ pub(super) fn substeps(law: &[TorqueLaw], j: &[f64], setup: &DamperSetup, dt_s: 
         .zip(&setup.peak)
         .filter_map(|((l, jr), (mf, d))| l.regularization_speed_rad_s().map(|e| (mf / e + d) / jr))
         .fold(0.0f64, f64::max);
-    (dt_s * rate).ceil().clamp(1.0, 1e6) as usize
+    (dt_s * rate).ceil().clamp(1.0, 1e12) as usize
 }
 
 impl Problem<'_> {

@@ -31,7 +31,8 @@ pub(super) struct State {
     pub(super) e: Vec<Vec<f64>>,
     /// Per drive: station acceleration over the last step, rad/s^2 (for extrapolation).
     pub(super) trend: Vec<f64>,
-    /// Bouc-Wen hysteretic state z per damper, rad (0 under the other laws).
+    /// Bouc-Wen hysteretic state z per damper, rad (0 under the other laws; empty when no
+    /// damper has a smooth law).
     pub(super) z: Vec<f64>,
     /// Actual coil current per damper, A (empty without a coil program).
     pub(super) i: Vec<f64>,
@@ -391,6 +392,16 @@ fn run(
     let j: Vec<f64> = model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect();
     // Substeps per step that keep a regularized law's stick band resolved (1 otherwise).
     let sub = super::laws::substeps(&law, &j, &setup, options.dt_s);
+    let total = (options.duration_s / options.dt_s).round() * sub as f64;
+    if sub > 1 && total > crate::limits::MAX_TIME_STEPS as f64 {
+        return Err(SimError::Settings(format!(
+            "the tanh law's regularization_speed_rad_s needs {sub} substeps per step to resolve \
+             its stick band ({} steps in all, more than the {} allowed): raise \
+             regularization_speed_rad_s or use law = \"bingham\" (its exact limit)",
+            crate::limits::readable(total),
+            crate::limits::MAX_TIME_STEPS
+        )));
+    }
     let h_nominal = options.dt_s / sub as f64;
     let p = Problem {
         s: structure,
@@ -418,7 +429,12 @@ fn run(
             .map(|d| vec![0.0; d.source.state_len()])
             .collect(),
         trend: vec![0.0; drives.len()],
-        z: vec![0.0; nd],
+        // Only smooth-law rings read z: without them it stays empty (no copy per step).
+        z: if p.smooth.is_empty() {
+            Vec::new()
+        } else {
+            vec![0.0; nd]
+        },
         i: setup.initial_a,
     };
     super::start::initial_state(&p, &mut x, options.start)?;
