@@ -155,6 +155,21 @@ pub(super) fn substeps(law: &[TorqueLaw], j: &[f64], setup: &DamperSetup, dt_s: 
     (dt_s * rate).ceil().clamp(1.0, 1e12) as usize
 }
 
+/// Refuse a run whose substeps would exceed [`crate::limits::MAX_TIME_STEPS`] before any step.
+pub(super) fn check_substeps(sub: usize, options: &SimOptions) -> Result<(), SimError> {
+    let total = (options.duration_s / options.dt_s).round() * sub as f64;
+    if sub > 1 && total > crate::limits::MAX_TIME_STEPS as f64 {
+        return Err(SimError::Settings(format!(
+            "the tanh law's regularization_speed_rad_s needs {sub} substeps per step to resolve \
+             its stick band ({} steps in all, more than the {} allowed): raise \
+             regularization_speed_rad_s or use law = \"bingham\" (its exact limit)",
+            crate::limits::readable(total),
+            crate::limits::MAX_TIME_STEPS
+        )));
+    }
+    Ok(())
+}
+
 impl Problem<'_> {
     /// (M_F, d) of damper k at the coil currents `i` of a state (held values without a coil
     /// program).

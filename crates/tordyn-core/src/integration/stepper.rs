@@ -392,16 +392,7 @@ fn run(
     let j: Vec<f64> = model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect();
     // Substeps per step that keep a regularized law's stick band resolved (1 otherwise).
     let sub = super::laws::substeps(&law, &j, &setup, options.dt_s);
-    let total = (options.duration_s / options.dt_s).round() * sub as f64;
-    if sub > 1 && total > crate::limits::MAX_TIME_STEPS as f64 {
-        return Err(SimError::Settings(format!(
-            "the tanh law's regularization_speed_rad_s needs {sub} substeps per step to resolve \
-             its stick band ({} steps in all, more than the {} allowed): raise \
-             regularization_speed_rad_s or use law = \"bingham\" (its exact limit)",
-            crate::limits::readable(total),
-            crate::limits::MAX_TIME_STEPS
-        )));
-    }
+    super::laws::check_substeps(sub, options)?;
     let h_nominal = options.dt_s / sub as f64;
     let p = Problem {
         s: structure,
