@@ -139,7 +139,10 @@ fn bad_model_exits_2_with_location_and_writes_nothing() {
         )),
         "{err}"
     );
-    assert!(err.contains("allowed: a finite number > 0"), "{err}");
+    assert!(
+        err.contains("allowed: 1e-6 <= length_m <= 10000 m"),
+        "{err}"
+    );
     assert!(!out_dir.exists(), "output directory must not be created");
     assert!(out.stdout.is_empty());
 }

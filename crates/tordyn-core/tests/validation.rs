@@ -219,7 +219,7 @@ fn non_positive_length_is_rejected() {
         e.message.contains("length_m must be positive, found -0.5"),
         "{e}"
     );
-    assert_eq!(e.allowed.as_deref(), Some("a finite number > 0"));
+    assert_eq!(e.allowed.as_deref(), Some("1e-6 <= length_m <= 10000 m"));
 }
 
 #[test]

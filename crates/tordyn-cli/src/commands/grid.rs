@@ -63,7 +63,8 @@ impl FromStr for Range {
             return Err(bad());
         }
         let points = (r.end - r.start) / r.step + 1.0;
-        if !(points <= MAX_AXIS_POINTS) {
+        // Written so that a NaN count (impossible after the checks above) would also refuse.
+        if points.is_nan() || points > MAX_AXIS_POINTS {
             return Err(format!(
                 "`{s}` has {} points, more than the {} one axis admits: choose a larger STEP",
                 points.floor() as u64,

@@ -123,26 +123,33 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             (excitation, drives, start)
         }
     };
-    let runs: Vec<(f64, TimeHistory, bool)> = args
-        .current
-        .par_iter()
-        .map(|&i| {
-            let (mf, d, extrapolated) = damper_parameters(&model, i)?;
-            let options = SimOptions {
-                steady: None,
-                dt_s: 1.0 / (f * per as f64),
-                duration_s: duration,
-                record_every: 1,
-                start,
-                friction_nm: mf,
-                viscous_nms_per_rad: d,
-                coupling: args.drive.coupling(),
-            };
-            let h = simulate(&model, structure.as_ref(), &excitation, &drives, &options)
-                .with_context(|| format!("simulation at {i} A failed"))?;
-            Ok((i, h, extrapolated))
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let runs: Vec<(f64, TimeHistory, bool)> =
+        args.current
+            .par_iter()
+            .map(|&i| {
+                let (mf, d, extrapolated) = damper_parameters(&model, i)?;
+                let options = SimOptions {
+                    steady: None,
+                    dt_s: 1.0 / (f * per as f64),
+                    duration_s: duration,
+                    record_every: 1,
+                    start,
+                    friction_nm: mf,
+                    viscous_nms_per_rad: d,
+                    coupling: args.drive.coupling(),
+                };
+                // Settings the run cannot honour (a tanh band too narrow for the step limit) are the
+                // model's or the command line's fault: exit 2.
+                let h = simulate(&model, structure.as_ref(), &excitation, &drives, &options)
+                    .map_err(|e| match e {
+                        tordyn_core::integration::SimError::Settings(m) => {
+                            anyhow::Error::new(InputError(format!("simulation at {i} A: {m}")))
+                        }
+                        e => anyhow::Error::new(e).context(format!("simulation at {i} A failed")),
+                    })?;
+                Ok((i, h, extrapolated))
+            })
+            .collect::<anyhow::Result<_>>()?;
     let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
     let dampers: Vec<String> = model.dampers.iter().map(|d| d.name.clone()).collect();
     let csv = output::csv_string(|w| {
