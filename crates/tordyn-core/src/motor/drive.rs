@@ -357,8 +357,12 @@ mod tests {
 
     #[test]
     fn field_oriented_torque_follows_the_reference_through_the_current_loop() {
+        use num_complex::Complex64;
         let machine = lab_machine();
         let fc = 1000.0;
+        // i_q* per N m of reference (the controller's inverse torque law).
+        let iq_per_nm = 2.0 * machine.rotor_inductance_h()
+            / (3.0 * f64::from(machine.pole_pairs) * machine.magnetizing_h * 0.9);
         for f in [5.0, 54.4, 150.0] {
             let source = TorqueSource::FieldOriented {
                 machine,
@@ -373,28 +377,41 @@ mod tests {
                     current_bandwidth_hz: fc,
                 },
             };
-            // Starts from the steady states, so the flux transient is absent.
-            let h = 1e-5;
-            let periods = (1.0 * f).ceil();
+            // A step dividing the period (~1e-5 s), 1 s: the flux transient of the current
+            // lag (time constant L_r / R_r = 72 ms) dies to e^-14; analyse the last period.
+            let per = (1.0 / (f * 1e-5)).round() as usize;
+            let h = 1.0 / (f * per as f64);
+            let n = (1.0 * f).ceil() as usize * per;
             let mut x = source.steady_states(0.0, 0.0);
-            let n = (periods / f / h).round() as usize;
-            let (mut s, mut c) = (0.0, 0.0);
-            let tail = (2.0 / f / h).round() as usize; // last two periods
+            let (mut torque, mut current) = (Complex64::default(), Complex64::default());
             for k in 0..n {
                 let t = k as f64 * h;
                 x = source.step(t, &x, 100.0, t + h, 100.0).unwrap();
-                if k + tail >= n {
-                    let w = 2.0 * std::f64::consts::PI * f * (t + h);
-                    let dt = source.torque_nm(&x, 0.0) + 10.0;
-                    s += dt * w.sin();
-                    c += dt * w.cos();
+                if k + per >= n {
+                    // Complex amplitude c of Re(c e^{i w t}): (2 / N) sum v e^{-i w t}.
+                    let w = 2.0 * std::f64::consts::PI * f;
+                    let e = Complex64::from_polar(2.0 / per as f64, -w * (t + h));
+                    torque += e * (source.torque_nm(&x, 0.0) + 10.0);
+                    current += e * (x[3] + 10.0 * iq_per_nm);
                 }
             }
-            let amplitude = 2.0 * s.hypot(c) / tail as f64;
-            let expected = 0.5 / (1.0 + (f / fc).powi(2)).sqrt();
+            // Reference 0.5 sin(w t) = Re(-0.5 i e^{i w t}) through 1 / (1 + i f / fc).
+            let expected = Complex64::new(0.0, -0.5) / Complex64::new(1.0, f / fc);
+            let expected_current = expected * iq_per_nm;
+            let (et, ei) = (
+                (torque - expected).norm() / expected.norm(),
+                (current - expected_current).norm() / expected_current.norm(),
+            );
+            eprintln!("{f} Hz: torque {torque:.6} vs {expected:.6} ({et:.2e}), i_q {current:.6} vs {expected_current:.6} ({ei:.2e})");
+            // Reason: i_q obeys the first-order lag exactly; the trapezoidal rule's error on it
+            // is O((w h)^2) (observed <= 1.1e-6 at 150 Hz), so 1e-5.
+            assert!(ei < 1e-5, "{f} Hz: i_q off the first-order lag by {ei:e}");
+            // Reason: the torque also sees the rotor flux q-axis the current error drives,
+            // relative (R_r / L_r) / omega_c = 2.2e-3 at every f (observed 2.1-2.2e-3), so
+            // 5e-3; a doubled bandwidth moves the 150 Hz value by 7 %.
             assert!(
-                (amplitude - expected).abs() < 0.01 * expected,
-                "{f} Hz: {amplitude} vs {expected}"
+                et < 5e-3,
+                "{f} Hz: torque off the first-order lag by {et:e}"
             );
         }
     }

@@ -46,4 +46,23 @@ mod tests {
         assert!((amplitude_at(&s, 4) - 2.5).abs() < 1e-12);
         assert!((amplitude_at(&s, 12) - 0.7).abs() < 1e-12);
     }
+
+    #[test]
+    fn half_peak_to_peak_of_a_sine_with_offset_is_its_amplitude() {
+        let (offset, a, n) = (3.0, 2.5, 400);
+        let sine = |phase: f64| -> Vec<f64> {
+            (0..n)
+                .map(|k| {
+                    offset + a * (2.0 * std::f64::consts::PI * k as f64 / n as f64 + phase).sin()
+                })
+                .collect()
+        };
+        // Peaks on samples (n divisible by 4, phase 0): exact up to rounding of the sine.
+        assert!((half_peak_to_peak(&sine(0.0)) - a).abs() < 1e-14);
+        // Peaks between samples: the sampled extremes fall short by at most
+        // a (1 - cos(pi / n)) each (the nearest sample is within half a step).
+        let short = a * (1.0 - (std::f64::consts::PI / n as f64).cos());
+        let h = half_peak_to_peak(&sine(0.3 * std::f64::consts::PI / n as f64 * 2.0));
+        assert!(h <= a && a - h <= short, "{h} vs {a}, bound {short:e}");
+    }
 }
