@@ -158,3 +158,71 @@ fn lumped_mass_converges_at_second_order_from_below() {
         );
     }
 }
+
+/// `pi (d_o^4 - d_i^4) / 32` by hand: solid 20 mm, pi 1.6e-7 / 32 = 1.570796e-8 m^4; tube
+/// 40/20 mm, pi 2.4e-6 / 32 = 2.356194e-7 m^4.
+const J_SOLID_20MM_M4: f64 = 1.570_796_326_794_896_6e-8;
+const J_TUBE_40_20MM_M4: f64 = 2.356_194_490_192_344_8e-7;
+
+#[test]
+fn polar_moment_of_solid_and_hollow_sections_matches_hand_values() {
+    use tordyn_core::element::tube_polar_moment_m4;
+    for (d_o, d_i, hand) in [
+        (0.02, 0.0, J_SOLID_20MM_M4),
+        (0.04, 0.02, J_TUBE_40_20MM_M4),
+    ] {
+        let j = tube_polar_moment_m4(d_o, d_i);
+        // Reason: one expression in f64, rounding only (observed <= 2e-16).
+        assert!(
+            ((j - hand) / hand).abs() < 1e-14,
+            "{d_o}/{d_i}: {j:e} vs {hand:e}"
+        );
+    }
+}
+
+/// A hollow shaft between two disks, given by its diameters: the frequencies of the
+/// transcendental equation (physics-notes §1) with `J_s = rho J_E L` from the hand value of J_E,
+/// and the same train given by `polar_moment_m4` directly. The bare-shaft frequencies depend on
+/// G / rho only; here J_E sets the shaft's stiffness against the disks.
+#[test]
+fn hollow_shaft_between_disks_matches_the_closed_form_with_the_hand_polar_moment() {
+    let (l, n_el): (f64, usize) = (0.5, 400);
+    let js = RHO_KG_M3 * J_TUBE_40_20MM_M4 * l;
+    let (j1, j2) = (3.0 * js, 1.5 * js);
+    let (mu1, mu2) = (j1 / js, j2 / js);
+    let eq = |lam: f64| (mu1 * mu2 * lam * lam - 1.0) * lam.sin() - (mu1 + mu2) * lam * lam.cos();
+    let lambdas = roots(eq, 1e-6, 3.0 * PI, 30000);
+    let section = |by_diameter: bool| {
+        if by_diameter {
+            "outer_diameter_m = 0.04\ninner_diameter_m = 0.02\n".to_string()
+        } else {
+            format!("polar_moment_m4 = {J_TUBE_40_20MM_M4:e}\n")
+        }
+    };
+    let c = steel_wave_speed();
+    for by_diameter in [true, false] {
+        let text = format!(
+            "[[material]]\nname = \"steel\"\nshear_modulus_pa = {G_PA:e}\ndensity_kg_m3 = {RHO_KG_M3}\n\
+             [[station]]\nname = \"a\"\n[[station]]\nname = \"b\"\n\
+             [[shaft]]\nname = \"s\"\nfrom = \"a\"\nto = \"b\"\nlength_m = {l}\n{}material = \"steel\"\n\
+             [[rigid_body]]\nname = \"disk-a\"\nstation = \"a\"\ninertia_kg_m2 = {j1:e}\n\
+             [[rigid_body]]\nname = \"disk-b\"\nstation = \"b\"\ninertia_kg_m2 = {j2:e}\n",
+            section(by_diameter)
+        );
+        let f = frequencies_hz(&model(&text), n_el, MassFormulation::Consistent, 4);
+        for (i, lam) in lambdas.iter().take(3).enumerate() {
+            let exact = lam * c / (2.0 * PI * l);
+            let rel = ((f[i + 1] - exact) / exact).abs();
+            // Reason: as the other shaft tests, the linear element's (k h)^2 / 24 with 1.2 for
+            // the next term.
+            let bound = 1.2 * fem_error_bound(exact, c, l / n_el as f64);
+            eprintln!("by diameter {by_diameter}, mode {}: {} vs {exact} Hz, rel {rel:.2e} (bound {bound:.2e})", i + 1, f[i + 1]);
+            assert!(
+                rel < bound,
+                "mode {}: {} vs {exact} Hz, rel {rel:e}",
+                i + 1,
+                f[i + 1]
+            );
+        }
+    }
+}
