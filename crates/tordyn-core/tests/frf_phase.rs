@@ -114,14 +114,22 @@ fn run(d: f64, f_hz: f64, phase_rad: f64, start: Start, periods: usize, per: usi
         .clone()
 }
 
+/// The trapezoidal rule's steady state under `e^{i w t}` sampled at steps h is exactly the
+/// continuous one at the warped frequency `(2 / h) tan(w h / 2)` (insert `x_n = X e^{i w t_n}`
+/// into `(x_{n+1} - x_n) / h = A (x_{n+1} + x_n) / 2 + ...`).
+fn warp(w: f64, f: f64, per: usize) -> f64 {
+    let h = 1.0 / (f * per as f64);
+    2.0 / h * (w * h / 2.0).tan()
+}
+
 /// `sin(w t + phi) = Re(-i e^{i phi} e^{i w t})`: the steady angle `Re(H (-i e^{i phi}) e^{i w t})`.
 fn steady_angle(h: Complex64, phase_rad: f64, w: f64, t: f64) -> f64 {
     (h * Complex64::new(0.0, -1.0) * Complex64::from_polar(1.0, phase_rad + w * t)).re
 }
 
-/// The trapezoidal rule's phase error per step, `(w h)^2 / 12` (physics of the stepper), with
-/// 800 steps per period: 5e-6 relative; the response's sensitivity to frequency near the
-/// resonances amplifies it by at most ~Q = 1 / (2 zeta) ~ 10.
+/// The harmonic start is the continuous steady state; the stepper's periodic solution is the
+/// warped one, `(w h)^2 / 12` = 5e-6 away in frequency at 800 steps per period, amplified near
+/// the resonances by up to Q = 1 / (2 zeta) ~ 10: observed 1.7-3.2e-5 of |H|, so 5e-4.
 const STEADY_TOLERANCE: f64 = 5e-4;
 
 #[test]
@@ -158,7 +166,7 @@ fn steady_state_from_rest_has_the_closed_form_phase_by_fft() {
     for ratio in [0.8, 1.0, 1.25] {
         let f = ratio * wn / (2.0 * PI);
         let w = 2.0 * PI * f;
-        // zeta ~ 0.1 at the optimum: 120 periods shed the transient to e^{-2 pi 0.1 100} ~ 1e-27.
+        // zeta >= 0.1 at the optimum: 120 periods shed the transient to e^{-2 pi 0.1 110} ~ 1e-30.
         let (periods, tail) = (120, 10);
         let x = run(d, f, 0.0, Start::Rest, periods, per);
         let mut last = x[x.len() - 1 - tail * per..x.len() - 1].to_vec();
@@ -168,14 +176,15 @@ fn steady_state_from_rest_has_the_closed_form_phase_by_fft() {
         // The tail starts at an integer period (t = 110 T): bin `tail` is (2 / n) sum x e^{-i w t},
         // (n / 2) c for x = Re(c e^{i w t}); the closed form's c is H (-i).
         let c = spectrum[tail] * 2.0 / (tail * per) as f64;
-        let exact = closed_form(w, d) * Complex64::new(0.0, -1.0);
+        let exact = closed_form(warp(w, f, per), d) * Complex64::new(0.0, -1.0);
         let err = (c - exact).norm() / exact.norm();
         eprintln!(
             "f/fn {ratio}: FFT {c:.6e} vs closed form {exact:.6e}: {err:.2e} (phase {:.4} vs {:.4} rad)",
             c.arg(),
             exact.arg()
         );
-        // Reason: as STEADY_TOLERANCE (trapezoidal phase error, resonance-amplified).
-        assert!(err < STEADY_TOLERANCE, "f/fn {ratio}: {err:e}");
+        // Reason: against the warped frequency the trapezoidal steady state is exact up to
+        // rounding (the transient left is e^-69) (observed <= 9e-14), so 1e-12.
+        assert!(err < 1e-12, "f/fn {ratio}: {err:e}");
     }
 }
