@@ -54,23 +54,27 @@ fn detuned_rig_is_tuned_back_to_54_4_and_112_7_hz() {
         "the detuning must matter"
     );
     for (a, want) in t.after_hz.iter().zip(&targets) {
-        assert!(((a - want) / want).abs() < 1e-4, "{a} vs {want}");
+        eprintln!("tuned {a} Hz vs {want}: {:.2e}", (a - want) / want);
+        // Reason: the tuner stops when every target is met to its tolerance, 1e-7 relative.
+        assert!(((a - want) / want).abs() <= 1e-7, "{a} vs {want}");
     }
     // The parameters are those with the largest strain energy in each target mode.
     let names: Vec<&str> = t.changes.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(names.len(), 2);
-    // Recomputing the tuned model independently (FEM) gives the targets too.
+    // Recomputing the tuned model independently (FEM, consistent mass, 32 elements per
+    // segment) gives the tuner's frequencies.
     let fem = frequencies_hz(
         &t.model,
-        8,
+        32,
         tordyn_core::model::MassFormulation::Consistent,
         3,
     );
-    for (f, want) in fem[1..].iter().zip(&targets) {
-        assert!(
-            ((f - want) / want).abs() < 1e-4,
-            "FEM of the tuned model: {f} vs {want}"
-        );
+    for (f, tuned) in fem[1..].iter().zip(&t.after_hz) {
+        let rel = (f - tuned) / tuned;
+        eprintln!("FEM of the tuned model: {f} vs {tuned} Hz: {rel:.2e}");
+        // Reason: linear elements err by (k h)^2 / 24 <= 5e-7 in a shaft at 113 Hz and h =
+        // 16 mm, weighted by the shafts' small share of strain energy: observed <= 3.2e-9.
+        assert!(rel.abs() < 3e-8, "FEM of the tuned model: {f} vs {tuned}");
     }
 }
 
