@@ -97,11 +97,49 @@ fn open_loop_optimum_lies_at_1_0_to_1_5_nms_per_rad() {
     let d0 = log_d0.exp();
     let passive = worst_case_response(&frf, &model, 0.2); // i = 0 A: d = 0.2 N m s/rad
     eprintln!("lab rig: d0 = {d0:.4} N m s/rad per damper, min max FRF = {min_max:.4}, passive (0 A) = {passive:.4}, reduction {:.2}", passive / min_max);
+    // The paper's claims (sec. 5): d0 in 1.0-1.5 N m s/rad, a large cut of the worst case.
     assert!((1.0..=1.5).contains(&d0), "d0 = {d0}");
     assert!(
         passive / min_max > 2.0,
         "the optimum must cut the worst-case response more than 2x"
     );
+    // The library's optimizer (its own frequency scan and search) on the same FRF and band
+    // against this test's independent scan and golden sections.
+    use tordyn_core::control::open_loop::{optimize, worst_case, OptimumProblem};
+    let problem = OptimumProblem {
+        input: model.station("brake").unwrap(),
+        sensors: vec![(
+            "torque-meter-I".into(),
+            model.sensor("torque-meter-I").unwrap().kind,
+        )],
+        band_hz: (20.0, 150.0),
+        scan_step_hz: 0.05,
+        dampers: 2,
+        per_damper: false,
+        d_range: (0.2, 10.0),
+    };
+    let opt = optimize(&frf, &problem).unwrap();
+    let lib_passive = worst_case(&frf, &problem, &[0.2, 0.2]).unwrap().max_frf;
+    let lib_d0 = opt.optimal_damping_nms_per_rad[0];
+    let (ed, em, ep) = (
+        (lib_d0 - d0) / d0,
+        (opt.worst_case.max_frf - min_max) / min_max,
+        (lib_passive - passive) / passive,
+    );
+    eprintln!("optimizer: d0 = {lib_d0:.6} ({ed:.2e}), min max FRF {:.6} ({em:.2e}), passive {lib_passive:.6} ({ep:.2e})", opt.worst_case.max_frf);
+    // Reason: the test's golden section on ln d stops at 1e-4 (so d0 to ~1e-4); observed
+    // 1.5e-5, so 2e-4.
+    assert!(ed.abs() < 2e-4, "optimizer d0 {lib_d0} vs {d0}");
+    // Reason: both refine the peak in frequency (golden sections to 1e-6 Hz) and the minimum
+    // over d is flat to first order where the two peaks meet: observed 1.0e-10, so 1e-9.
+    assert!(
+        em.abs() < 1e-9,
+        "optimizer min max {} vs {min_max}",
+        opt.worst_case.max_frf
+    );
+    // Reason: peak refinement to 1e-6 Hz on a smooth peak is second order: observed 6.3e-13,
+    // so 1e-11.
+    assert!(ep.abs() < 1e-11, "passive {lib_passive} vs {passive}");
     // d0 through the RD-2087-01 table (linear between 0.5 A: 0.25 and 1 A: 1.3 N m s/rad).
     let current = 0.5 + 0.5 * (d0 - 0.25) / (1.3 - 0.25);
     assert!((0.85..=1.1).contains(&current), "i0 = {current} A");
