@@ -49,7 +49,8 @@ fn fem_frf_converges_to_the_exact_frf_at_second_order() {
         })
         .collect();
     eprintln!("FEM FRF errors for 1, 2, 4 elements per segment: {errors:?}");
-    assert!(errors[2] < 1e-4, "{errors:?}");
+    // Reason: O(h^2) discretization of the shafts, observed 9.1e-8 at 4 elements, so 1e-6.
+    assert!(errors[2] < 1e-6, "{errors:?}");
     let order = (errors[1] / errors[2]).log2();
     assert!((1.8..=2.2).contains(&order), "order {order}");
 }
@@ -76,9 +77,19 @@ fn modal_frf_converges_to_the_exact_frf_as_modes_are_added() {
         eprintln!(
             "d = {d}: N = {n1} modes (rigid mode included) give 1 % at torque-meter I up to 150 Hz"
         );
-        assert!(n1 <= 12, "needed {n1} modes");
+        // Reason: with the static correction the modes above the band respond quasi-statically,
+        // so the in-band modes (counted independently, below 1.5 x 150 Hz) suffice for 1 %.
+        let in_band = tordyn_core::modal::analyze_modes(&rig, &Default::default())
+            .unwrap()
+            .modes
+            .iter()
+            .filter(|m| m.frequency_hz < 225.0)
+            .count();
+        assert!(n1 <= in_band, "needed {n1} modes, {in_band} in the band");
+        // Reason: what the correction leaves is the truncated modes' dynamic part, ~ (f /
+        // f_17)^2 of their static share: observed 3.8e-8 (d = 0.2), 1.2e-7 (d = 1.3), so 1e-6.
         assert!(
-            last < 1e-4,
+            last < 1e-6,
             "16 modes must reproduce the exact FRF, error {last}"
         );
     }
