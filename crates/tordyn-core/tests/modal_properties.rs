@@ -33,8 +33,32 @@ fn energy_fractions_sum_to_one() {
                 ),
                 None => assert!(m.rigid),
             }
-            // Rayleigh: omega^2 = 2 E_strain / (2 E_kin / omega^2) = phi^T K phi / phi^T M phi
-            // is checked indirectly by the closed-form tests; here every share is in [0, 1].
+            // Independent of the normalization: a rigid body's share is J phi(node)^2 over the
+            // modal inertia phi^T M phi, from the shape and the model's inertias.
+            let rig = lab_rig();
+            for body in &rig.rigid_bodies {
+                let station = &rig.stations[body.station].name;
+                let node = modal
+                    .node_station
+                    .iter()
+                    .position(|s| s.as_deref() == Some(station.as_str()))
+                    .unwrap();
+                let expected = body.inertia_kg_m2 * m.shape[node].powi(2) / m.modal_inertia_kg_m2;
+                let share: f64 = m
+                    .kinetic_energy
+                    .iter()
+                    .filter(|s| s.name == body.name)
+                    .map(|s| s.fraction)
+                    .sum();
+                // Reason: both are a product and a quotient of the same stored numbers:
+                // rounding only (1e-12 of the mode's total kinetic energy).
+                assert!(
+                    (share - expected).abs() < 1e-12,
+                    "mode {} {}: share {share} vs J phi^2 / (phi^T M phi) = {expected}",
+                    m.index,
+                    body.name
+                );
+            }
             assert!(m
                 .kinetic_energy
                 .iter()
