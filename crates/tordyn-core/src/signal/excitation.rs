@@ -224,19 +224,46 @@ mod tests {
 
     #[test]
     fn chirp_instantaneous_frequency_sweeps_linearly() {
+        let (f0, f1, duration) = (10.0, 30.0, 2.0);
         let c = TimeFunction::Chirp {
             mean_nm: 0.0,
             amplitude_nm: 1.0,
-            f0_hz: 10.0,
-            f1_hz: 30.0,
-            duration_s: 2.0,
+            f0_hz: f0,
+            f1_hz: f1,
+            duration_s: duration,
         };
-        // Phase derivative at t = 1 s is 2 pi * 20 Hz: zero crossings 25 ms apart there.
-        let phase = |t: f64| 2.0 * std::f64::consts::PI * (10.0 * t + 20.0 * t * t / 4.0);
-        let h = 1e-6;
-        let f_inst = (phase(1.0 + h) - phase(1.0 - h)) / (2.0 * h) / (2.0 * std::f64::consts::PI);
-        assert!((f_inst - 20.0).abs() < 1e-6);
-        assert!((c.at(1.0) - phase(1.0).sin()).abs() < 1e-12);
+        // The k-th zero crossing of the chirp's own values (bisection between samples)...
+        let step = 1e-4;
+        let mut crossings = Vec::new();
+        let mut t = step;
+        while t < duration {
+            let (a, b) = (c.at(t), c.at(t + step));
+            if a * b < 0.0 {
+                let (mut lo, mut hi) = (t, t + step);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if c.at(lo) * c.at(mid) <= 0.0 {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                crossings.push(0.5 * (lo + hi));
+            }
+            t += step;
+        }
+        // ...is where the analytic phase 2 pi (f0 t + (f1 - f0) t^2 / (2 T)) reaches k pi, the
+        // phase whose derivative is the linear sweep f0 + (f1 - f0) t / T: the positive root of
+        // (f1 - f0) / (2 T) t^2 + f0 t - k / 2 = 0. Over 2 s the phase passes 80 pi.
+        let a = (f1 - f0) / (2.0 * duration);
+        assert_eq!(crossings.len(), 80, "{crossings:?}");
+        for (i, tc) in crossings.iter().enumerate() {
+            let k = (i + 1) as f64;
+            let exact = (-f0 + (f0 * f0 + 2.0 * a * k).sqrt()) / (2.0 * a);
+            // Reason: bisection to 1e-4 / 2^60 s, the sine's rounding near a zero crossing
+            // (1e-16 / (2 pi f) s): 1e-12 s.
+            assert!((tc - exact).abs() < 1e-12, "crossing {k}: {tc} vs {exact}");
+        }
     }
 
     #[test]
