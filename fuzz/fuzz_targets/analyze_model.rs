@@ -1,12 +1,12 @@
-//! libFuzzer target: bytes accepted as a model go through the cheap analyses (four modes, the
-//! FEM, exact and modal FRF at a few frequencies); every number must be finite or the
-//! analysis must return an error. Models whose FEM mesh exceeds 5000 elements are skipped:
+//! libFuzzer target: bytes accepted as a model go through the cheap analyses (four FEM and four
+//! hybrid modes, the FEM, exact and modal FRF at a few frequencies); every number must be
+//! finite or the analysis must return an error. Models whose FEM mesh exceeds 5000 elements are skipped:
 //! legitimate but slow, and libFuzzer would report them as timeouts.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use tordyn_core::frequency_response::{evaluator, Path};
-use tordyn_core::modal::{analyze_modes, ModeOptions};
+use tordyn_core::modal::{analyze_modes, ModeOptions, StructuralModel};
 use tordyn_core::model::{parse_model_bytes, ElementId};
 use tordyn_core::units::hz_to_rad_s;
 
@@ -23,11 +23,15 @@ fuzz_target!(|data: &[u8]| {
     if elements > 5_000 {
         return;
     }
-    let opts = ModeOptions {
-        count: 4,
-        ..ModeOptions::default()
-    };
-    if let Ok(a) = analyze_modes(&model, &opts) {
+    for structure in [StructuralModel::Fem, StructuralModel::Hybrid] {
+        let opts = ModeOptions {
+            structure,
+            count: 4,
+            ..ModeOptions::default()
+        };
+        let Ok(a) = analyze_modes(&model, &opts) else {
+            continue;
+        };
         for m in &a.modes {
             let numbers = [m.frequency_hz, m.modal_inertia_kg_m2]
                 .into_iter()

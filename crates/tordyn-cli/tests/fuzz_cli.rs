@@ -255,3 +255,24 @@ fn mutants_through_check_modes_and_frf() {
     );
     assert!(analyzed >= 10, "only {analyzed} mutants analyzed");
 }
+
+/// Guards the scanners: a NaN, an infinity or a null in the wrong place must be seen, a place
+/// must be recognized, and ordinary words and legitimate nulls must pass.
+#[test]
+fn the_scanners_see_non_finite_values_and_places() {
+    assert_eq!(
+        non_finite_words("x,NaN,1e0\ninf,-Infinity"),
+        ["NaN", "inf", "Infinity"]
+    );
+    assert!(non_finite_words("index,frequency_hz,info,inflow,nano\n1,2.0e0").is_empty());
+    let v: serde_json::Value = serde_json::from_str(
+        r#"{"modes": [{"damping_ratio": null, "frequency_hz": null, "shape": [1.0, null]}]}"#,
+    )
+    .unwrap();
+    let mut nulls = Vec::new();
+    json_nulls(&v, "", &mut nulls);
+    assert_eq!(nulls, ["frequency_hz", "shape"]);
+    assert!(has_place("error: /tmp/x/mutant.toml:12:5: bad"));
+    assert!(!has_place("error: /tmp/x/mutant.toml: not found"));
+    assert!(!has_place("error: mutant.toml:12: bad"));
+}

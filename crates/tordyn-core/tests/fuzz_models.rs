@@ -1,7 +1,7 @@
 //! Mutation fuzzing of the model parser and the cheap analyses (issue 11): seeded mutants of
 //! the example models (extreme numbers, deleted or swapped lines, swapped names, renamed keys
 //! and tables, truncation, invalid UTF-8) must never panic; a refusal must say where; an
-//! accepted model's modes and frequency response must be finite numbers or an error.
+//! accepted model's modes (FEM and hybrid) and frequency response must be finite numbers or an error.
 //!
 //! Bounded: a fixed number of mutants from fixed seeds, a few seconds in the test profile. A
 //! failure prints the seed and the mutant; `mutate::mutant(base, seed)` rebuilds it.
@@ -13,7 +13,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use mutate::{mutant, value_mutant, Mutant};
 use tordyn_core::frequency_response::{evaluator, Path};
-use tordyn_core::modal::{analyze_modes, ModalAnalysis, ModeOptions};
+use tordyn_core::modal::{analyze_modes, ModalAnalysis, ModeOptions, StructuralModel};
 use tordyn_core::model::{parse_model_bytes, ElementId};
 use tordyn_core::units::hz_to_rad_s;
 use tordyn_core::Model;
@@ -26,6 +26,9 @@ const SEED: u64 = 0x7012_0011_f022_0001;
 const PARSE_MUTANTS: u64 = 2000;
 /// Accepted mutants of each base model for the analysis test.
 const ANALYZED_MUTANTS: usize = 100;
+/// Longest analysis of one mutant, s: the slowest at the default scale takes under 0.5 s in the
+/// test profile, so 20 s is a hang (unbounded work), not a slow machine.
+const MAX_ANALYSIS_S: f64 = 20.0;
 /// Largest FEM mesh analyzed, elements: mutants that refine the mesh within the limits are
 /// legitimate but slow, and the mesh's own bound is tested elsewhere (F02).
 const MAX_ANALYZED_ELEMENTS: usize = 5_000;
@@ -151,14 +154,17 @@ fn mesh_elements(model: &Model) -> usize {
 /// Modes and FRF of an accepted model: every number finite, or an error; never a panic.
 fn analyze(model: &Model) -> Vec<String> {
     let mut bad = Vec::new();
-    let opts = ModeOptions {
-        count: 4,
-        ..ModeOptions::default()
-    };
-    if let Ok(a) = analyze_modes(model, &opts) {
-        for (what, v) in modal_numbers(&a) {
-            if !v.is_finite() {
-                bad.push(format!("modes: {what} = {v}"));
+    for structure in [StructuralModel::Fem, StructuralModel::Hybrid] {
+        let opts = ModeOptions {
+            structure,
+            count: 4,
+            ..ModeOptions::default()
+        };
+        if let Ok(a) = analyze_modes(model, &opts) {
+            for (what, v) in modal_numbers(&a) {
+                if !v.is_finite() {
+                    bad.push(format!("{} modes: {what} = {v}", structure.as_str()));
+                }
             }
         }
     }
@@ -227,6 +233,10 @@ fn accepted_mutants_give_finite_modes_and_responses_or_errors() {
                     "{name}: non-finite results {bad:?} for {}",
                     m.describe()
                 )),
+                Ok(_) if took > MAX_ANALYSIS_S => failures.push(format!(
+                    "{name}: the analyses took {took:.1} s (> {MAX_ANALYSIS_S} s) on {}",
+                    m.describe()
+                )),
                 Ok(_) => {}
             }
         }
@@ -246,4 +256,25 @@ fn accepted_mutants_give_finite_modes_and_responses_or_errors() {
         2 * ANALYZED_MUTANTS * scale() as usize,
         "too few accepted mutants"
     );
+}
+
+/// Guards the mutator: number mutations must hit every number of the file, and only numbers
+/// (not the digits of names, keys or comments), or whole kinds of values would go untested.
+#[test]
+fn the_mutator_finds_the_numbers_and_strings() {
+    let text = "# rig 2 of 3\n[[shaft]]\nname = \"shaft-1\"\nlength_m = 0.06\n\
+                k = -1.5e-3\nc = [0.0, 0.5,1.0]\nn = 4 # four\nG = 80.0e9\n";
+    let found: Vec<&str> = mutate::numbers(text)
+        .into_iter()
+        .map(|r| &text[r])
+        .collect();
+    assert_eq!(
+        found,
+        ["0.06", "-1.5e-3", "0.0", "0.5", "1.0", "4", "80.0e9"]
+    );
+    let names: Vec<&str> = mutate::strings(text)
+        .into_iter()
+        .map(|r| &text[r])
+        .collect();
+    assert_eq!(names, ["shaft-1"]);
 }
