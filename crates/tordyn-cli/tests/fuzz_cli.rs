@@ -98,9 +98,14 @@ fn non_finite_words(text: &str) -> Vec<String> {
 }
 
 /// JSON nulls where a number belongs: serde_json writes a NaN as `null`. Allowed only where
-/// the value is undefined by the physics (a rigid mode has no damping ratio or strain energy).
+/// the value is undefined (a rigid mode has no damping ratio, strain energy or elastic index).
 fn json_nulls(v: &serde_json::Value, key: &str, out: &mut Vec<String>) {
-    const MAY_BE_NULL: &[&str] = &["damping_ratio", "damped_frequency_hz", "strain_energy"];
+    const MAY_BE_NULL: &[&str] = &[
+        "damping_ratio",
+        "damped_frequency_hz",
+        "strain_energy",
+        "elastic_index",
+    ];
     match v {
         serde_json::Value::Null if !MAY_BE_NULL.contains(&key) => out.push(key.to_string()),
         serde_json::Value::Array(a) => a.iter().for_each(|x| json_nulls(x, key, out)),

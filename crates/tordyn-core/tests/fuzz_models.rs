@@ -151,8 +151,14 @@ fn mesh_elements(model: &Model) -> usize {
         .sum()
 }
 
-/// Modes and FRF of an accepted model: every number finite, or an error; never a panic.
-fn analyze(model: &Model) -> Vec<String> {
+/// The modal FRF path on every this many analyzed mutants only: building it checks its
+/// truncation against the exact path on a 401 x 13 (f, d) grid, ~0.3 s a model in the test
+/// profile, the rest of the analyses ~5 ms.
+const MODAL_EVERY: usize = 8;
+
+/// Modes and FRF of an accepted model (the modal FRF path if `modal`): every number finite, or
+/// an error; never a panic.
+fn analyze(model: &Model, modal: bool) -> Vec<String> {
     let mut bad = Vec::new();
     for structure in [StructuralModel::Fem, StructuralModel::Hybrid] {
         let opts = ModeOptions {
@@ -173,7 +179,8 @@ fn analyze(model: &Model) -> Vec<String> {
         .first()
         .map_or(model.stations.len() - 1, |l| l.station);
     let d = vec![0.5; model.dampers.len()];
-    for path in [Path::Fem, Path::Exact, Path::Modal] {
+    let paths = [Path::Fem, Path::Exact, Path::Modal];
+    for &path in &paths[..if modal { 3 } else { 2 }] {
         let Ok(response) = evaluator(model, path, 150.0) else {
             continue;
         };
@@ -220,7 +227,8 @@ fn accepted_mutants_give_finite_modes_and_responses_or_errors() {
             }
             done += 1;
             let started = std::time::Instant::now();
-            let result = catch_unwind(AssertUnwindSafe(|| analyze(&model)));
+            let modal = done % MODAL_EVERY == 1;
+            let result = catch_unwind(AssertUnwindSafe(|| analyze(&model, modal)));
             let took = started.elapsed().as_secs_f64();
             if took > slowest.0 {
                 slowest = (took, m.seed);
