@@ -7,7 +7,7 @@ use std::ops::Range;
 use super::error::{ModelError, ModelErrorKind as Kind};
 use super::schema::*;
 use super::*;
-use crate::element::{Coupling, ShaftSegment};
+use crate::element::Coupling;
 
 mod items;
 mod machines;
@@ -176,44 +176,6 @@ impl Validator<'_> {
             }
             None => fallback.to_string(),
         }
-    }
-
-    /// The FEM mesh within [`crate::limits::MAX_MESH_ELEMENTS`], counted in floating point so
-    /// that a 1e12 m shaft or a 1e-300 m element length cannot overflow the count.
-    fn mesh_size(&self, mesh: &MeshSettings, shafts: &[ShaftSegment], raw: &RawModel) -> Res<()> {
-        let per_shaft = |s: &ShaftSegment| {
-            (s.length_m / mesh.max_element_length_m)
-                .ceil()
-                .max(mesh.elements_per_segment as f64)
-        };
-        let total: f64 = shafts.iter().map(per_shaft).sum();
-        let limit = crate::limits::MAX_MESH_ELEMENTS as f64;
-        if total <= limit {
-            return Ok(());
-        }
-        let span = raw.mesh.as_ref().map_or_else(
-            || {
-                let worst = (0..shafts.len())
-                    .max_by(|&a, &b| per_shaft(&shafts[a]).total_cmp(&per_shaft(&shafts[b])))
-                    .unwrap_or(0);
-                raw.shaft[worst].get_ref().length_m.span()
-            },
-            |m| m.span(),
-        );
-        Err(self.err(
-            Kind::OutOfRange,
-            span,
-            format!(
-                "the finite-element mesh would have {} elements ({} shaft segments, \
-                 max_element_length_m = {} m, elements_per_segment = {}), above the limit of {}",
-                readable(total),
-                shafts.len(),
-                readable(mesh.max_element_length_m),
-                mesh.elements_per_segment,
-                readable(limit)
-            ),
-            "[mesh] settings giving at most 2e6 elements in all (the lab rig needs ~60)",
-        ))
     }
 
     /// Index names of one kind, rejecting duplicates and empty names.

@@ -6,6 +6,12 @@
 //! They are refused where they enter, with the range, which is generous for any machine drive
 //! train (from watch movements to ship shafting). The key's unit suffix names the unit.
 
+use super::{Kind, Res, Validator};
+use crate::element::ShaftSegment;
+use crate::limits::readable;
+use crate::model::schema::RawModel;
+use crate::model::MeshSettings;
+
 /// Accepted interval `lo <= x <= hi` of a key, in the key's unit. A key that may be zero (an
 /// optional damping, a coupling's drawing length, a solid shaft's inner diameter) also accepts
 /// exactly 0 below `lo`.
@@ -62,6 +68,51 @@ pub(super) fn bounds_for(what: &str) -> Option<Bounds> {
 /// The key alone, for the "allowed" part of a message.
 pub(super) fn key_of(what: &str) -> &str {
     what.rsplit([' ', ':']).next().unwrap_or(what)
+}
+
+impl Validator<'_> {
+    /// The FEM mesh within [`crate::limits::MAX_MESH_ELEMENTS`], counted in floating point so
+    /// that a 1e12 m shaft or a 1e-300 m element length cannot overflow the count.
+    pub(super) fn mesh_size(
+        &self,
+        mesh: &MeshSettings,
+        shafts: &[ShaftSegment],
+        raw: &RawModel,
+    ) -> Res<()> {
+        let per_shaft = |s: &ShaftSegment| {
+            (s.length_m / mesh.max_element_length_m)
+                .ceil()
+                .max(mesh.elements_per_segment as f64)
+        };
+        let total: f64 = shafts.iter().map(per_shaft).sum();
+        let limit = crate::limits::MAX_MESH_ELEMENTS as f64;
+        if total <= limit {
+            return Ok(());
+        }
+        let span = raw.mesh.as_ref().map_or_else(
+            || {
+                let worst = (0..shafts.len())
+                    .max_by(|&a, &b| per_shaft(&shafts[a]).total_cmp(&per_shaft(&shafts[b])))
+                    .unwrap_or(0);
+                raw.shaft[worst].get_ref().length_m.span()
+            },
+            |m| m.span(),
+        );
+        Err(self.err(
+            Kind::OutOfRange,
+            span,
+            format!(
+                "the finite-element mesh would have {} elements ({} shaft segments, \
+                 max_element_length_m = {} m, elements_per_segment = {}), above the limit of {}",
+                readable(total),
+                shafts.len(),
+                readable(mesh.max_element_length_m),
+                mesh.elements_per_segment,
+                readable(limit)
+            ),
+            "[mesh] settings giving at most 2e6 elements in all (the lab rig needs ~60)",
+        ))
+    }
 }
 
 #[cfg(test)]
