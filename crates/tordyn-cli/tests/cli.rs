@@ -92,7 +92,7 @@ fn modes_out_writes_csv_json_and_svg() {
     }
     let csv = std::fs::read_to_string(dir.join("modes.csv")).unwrap();
     assert!(
-        csv.starts_with("index,frequency_hz,rigid,damping_ratio"),
+        csv.starts_with("mode,frequency_hz,rigid,damping_ratio"),
         "{csv}"
     );
     assert_eq!(csv.lines().count(), 11);
@@ -638,10 +638,10 @@ fn study_writes_a_self_contained_report_with_every_figure() {
         bad.to_str().unwrap(),
     ]);
     assert_eq!(run.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&run.stderr);
     assert!(
-        String::from_utf8_lossy(&run.stderr).contains("line 1"),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+        err.contains("study.toml:1:1: unknown field `band`") && err.contains("`band_hz`"),
+        "{err}"
     );
     // A study that fails in a later step (no dampers to optimize) leaves nothing behind.
     let rig = std::fs::read_to_string(lab_rig()).unwrap();

@@ -41,13 +41,8 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
         let (line, column) = line_column(text, span.start);
         InputError(format!("{file}:{line}:{column}: {message}")).into()
     };
-    let raw: RawStudy = toml::from_str(text).map_err(|e| {
-        at(
-            e.span().unwrap_or(0..0),
-            e.message().trim().to_string()
-                + " (keys: band_hz, frequency_step_hz, currents_a, sensors, load_amplitude_nm)",
-        )
-    })?;
+    let raw: RawStudy = toml::from_str(text)
+        .map_err(|e| at(e.span().unwrap_or(0..0), e.message().trim().to_string()))?;
     let mut s = StudySettings::default();
     if let Some(b) = raw.band_hz {
         let [f0, f1] = *b.get_ref();
