@@ -481,3 +481,53 @@ fn relative_amplitude_needs_a_nominal_torque_and_excludes_an_absolute_one() {
         "2.5\namplitude_of",
     );
 }
+
+#[test]
+fn conflicting_keys_name_both_and_point_at_the_second() {
+    // Diameter and polar moment together: which one is meant is ambiguous.
+    let e = expect(
+        "inner_diameter_m = 0.01\n",
+        "polar_moment_m4 = 7.9e-8\n",
+        Kind::Conflict,
+        "7.9e-8",
+    );
+    assert!(
+        e.message.contains("outer_diameter_m") && e.message.contains("polar_moment_m4"),
+        "{e}"
+    );
+    // The inertia layer given both ways.
+    let e = expect(
+        "inner_diameter_m = 0.01\n",
+        "inner_diameter_m = 0.01\ninertia_layer_m4 = 2.5e-8\ninertia_layer_kg_m2_per_m = 1e-4\n",
+        Kind::Conflict,
+        "2.5e-8",
+    );
+    assert!(e.message.contains("inertia_layer_kg_m2_per_m"), "{e}");
+    assert!(
+        e.allowed
+            .as_deref()
+            .unwrap_or("")
+            .contains("one of the two"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_branched_train_names_the_station_and_points_at_the_third_element() {
+    // A second coupling from b to a new station d: b joins s1, k1 and k2.
+    let e = expect(
+        "[[rigid_body]]\n",
+        "[[station]]\nname = \"d\"\n[[coupling]]\nname = \"k2\"\nfrom = \"b\"\nto = \"d\"\nstiffness_nm_per_rad = 1.0e4\n[[rigid_body]]\n",
+        Kind::Topology,
+        "\"k2\"",
+    );
+    assert!(
+        e.message
+            .contains("station `b` joins more than two elements"),
+        "{e}"
+    );
+    assert!(
+        e.allowed.as_deref().unwrap_or("").contains("serial chain"),
+        "{e}"
+    );
+}
