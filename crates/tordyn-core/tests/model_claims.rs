@@ -119,3 +119,62 @@ fn inertia_layers_lower_the_free_free_frequencies_by_the_closed_form() {
         }
     }
 }
+
+/// Fixed-free uniform shaft (fixed at `a`, x = 0), torque T at the free end `b` (x = L):
+/// theta(x) = A sin(k x), so the transmitted torque at x is T cos(k x) / cos(k L). A torque
+/// sensor's `position_m` must pick that x; the exact (hybrid) path has no discretization error.
+#[test]
+fn torque_sensor_position_follows_the_eigenfunction_derivative() {
+    use tordyn_core::frequency_response::{evaluator, Path};
+    let (l, d): (f64, f64) = (1.0, 0.03);
+    let k_l = 1.2; // k L: below the first resonance (pi / 2), cos(k x) varies by 2.8x on the shaft
+    let w = k_l / l * steel_wave_speed();
+    for x in [0.0, 0.3, 0.75, 1.0] {
+        let text = common::uniform_shaft(l, d, 0.0, 0.0, true)
+            + &format!(
+                "[[sensor]]\nname = \"t\"\nkind = \"torque\"\nelement = \"s\"\nposition_m = {x}\n"
+            );
+        let m = model(&text);
+        let kind = &m.sensor("t").unwrap().kind;
+        let h = evaluator(&m, Path::Exact, 2000.0)
+            .unwrap()
+            .response(m.station("b").unwrap(), kind, &[], w)
+            .unwrap();
+        let want = (k_l * x / l).cos() / k_l.cos();
+        eprintln!("x = {x} m: H = {h:.12} vs cos(kx)/cos(kL) = {want:.12}");
+        // Reason: exact dynamic stiffness, undamped: rounding only (the phase must be 0).
+        assert!(
+            (h.re - want).abs() < 1e-9 * want && h.im.abs() < 1e-9,
+            "{h} vs {want}"
+        );
+    }
+}
+
+/// The speed FRF is i w times the angle FRF at the same station (an exact identity), at and
+/// away from a resonance, on every path.
+#[test]
+fn speed_frf_is_i_omega_times_the_angle_frf() {
+    use num_complex::Complex64;
+    use tordyn_core::frequency_response::{evaluator, Path};
+    use tordyn_core::model::SensorKind;
+    let m = common::lab_rig();
+    let brake = m.station("brake").unwrap();
+    for path in [Path::Fem, Path::Exact, Path::Modal] {
+        let e = evaluator(&m, path, 150.0).unwrap();
+        for station in [m.station("disk-1").unwrap(), brake] {
+            for f in [20.0, 54.4, 112.7] {
+                let w = 2.0 * PI * f;
+                let r = |kind: SensorKind| e.response(brake, &kind, &[1.3, 1.3], w).unwrap();
+                let angle = r(SensorKind::Angle { station });
+                let speed = r(SensorKind::Speed { station });
+                let err = (speed - Complex64::new(0.0, w) * angle).norm() / speed.norm();
+                eprintln!("{path:?} station {station:?} {f} Hz: relative {err:.2e}");
+                // Reason: one response multiplied by i w: rounding only (observed <= 8.5e-15), so 1e-13.
+                assert!(
+                    err < 1e-12,
+                    "{path:?} {f} Hz: {speed} vs i w {angle} ({err:e})"
+                );
+            }
+        }
+    }
+}
