@@ -1,0 +1,113 @@
+//! The CLI's options change what is computed the way they say: each `optimize` variant
+//! (`--per-damper`, `--input`, `--sensor`) equals the library's optimizer on the same problem,
+//! and the reported worst cases and reduction are the library's worst case at the reported d.
+
+use std::process::Command;
+use tordyn_core::control::open_loop::{optimize, worst_case, OptimumProblem};
+use tordyn_core::frequency_response::{evaluator, Path};
+use tordyn_core::Model;
+
+fn lab_rig_path() -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml").to_string()
+}
+
+fn lab_rig() -> Model {
+    let text = std::fs::read_to_string(lab_rig_path()).unwrap();
+    tordyn_core::parse_model(&text, "lab-rig.toml").unwrap()
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    match v.as_array() {
+        Some(a) => a.iter().map(|x| x.as_f64().unwrap()).collect(),
+        None => vec![v.as_f64().unwrap()],
+    }
+}
+
+#[test]
+fn optimize_variants_equal_the_library_optimizer_and_its_worst_case() {
+    let rig = lab_rig();
+    let frf = evaluator(&rig, Path::Exact, 150.0).unwrap();
+    // 0 A of the RD-2087-01 characteristic: d = 0.2 N m s/rad per damper (the passive setting).
+    let passive_d = [0.2, 0.2];
+    let mut common_worst = None;
+    for (extra, input, sensor, per_damper) in [
+        (vec![], "brake", "torque-meter-I", false),
+        (vec!["--per-damper"], "brake", "torque-meter-I", true),
+        (
+            vec!["--input", "motor", "--sensor", "torque-meter-II"],
+            "motor",
+            "torque-meter-II",
+            false,
+        ),
+    ] {
+        let model = lab_rig_path();
+        let mut args = vec!["optimize", model.as_str(), "--json"];
+        args.extend_from_slice(&extra);
+        let v = json(&args);
+        assert_eq!(v["input"], input);
+        // The CLI's problem (commands/optimize.rs): band 0:150 Hz, scan step band / 1500.
+        let problem = OptimumProblem {
+            input: rig.station(input).unwrap(),
+            sensors: vec![(sensor.into(), rig.sensor(sensor).unwrap().kind)],
+            band_hz: (1e-3, 150.0),
+            scan_step_hz: (150.0 - 0.0) / 1500.0,
+            dampers: 2,
+            per_damper,
+            d_range: (1e-3, 1e3),
+        };
+        let lib = optimize(frf.as_ref(), &problem).unwrap();
+        let d = numbers(&v["optimal_damping_nms_per_rad"]);
+        let d_full: Vec<f64> = if d.len() == 1 {
+            vec![d[0]; 2]
+        } else {
+            d.clone()
+        };
+        let at_d = worst_case(frf.as_ref(), &problem, &d_full).unwrap().max_frf;
+        let passive = worst_case(frf.as_ref(), &problem, &passive_d)
+            .unwrap()
+            .max_frf;
+        let min_max = v["min_max_frf"].as_f64().unwrap();
+        let reduction = v["reduction"].as_f64().unwrap();
+        eprintln!(
+            "{extra:?}: CLI d {d:?}, library {:?}; min max {min_max} vs worst case at d {at_d}; reduction {reduction} vs {}",
+            lib.optimal_damping_nms_per_rad,
+            passive / at_d
+        );
+        // Reason: the CLI runs the same deterministic library call (JSON float_roundtrip keeps
+        // every bit): agreement to rounding, so 1e-12.
+        for (a, b) in d_full.iter().zip(&lib.optimal_damping_nms_per_rad) {
+            assert!((a - b).abs() <= 1e-12 * b, "{a} vs {b}");
+        }
+        assert!(
+            (min_max - at_d).abs() <= 1e-12 * at_d,
+            "{min_max} vs {at_d}"
+        );
+        assert!(
+            (v["passive_max_frf"].as_f64().unwrap() - passive).abs() <= 1e-12 * passive,
+            "passive"
+        );
+        assert!((reduction - passive / at_d).abs() <= 1e-12 * reduction);
+        if per_damper {
+            // Two free coefficients contain the common one: the optimum can only be lower
+            // (up to the optimizer's relative tolerance).
+            let common: f64 = common_worst.unwrap();
+            assert!(min_max <= common * (1.0 + 1e-6), "{min_max} vs {common}");
+            assert_eq!(d.len(), 2);
+        } else if input == "brake" {
+            common_worst = Some(min_max);
+        }
+    }
+}
