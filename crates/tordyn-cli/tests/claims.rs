@@ -111,3 +111,58 @@ fn optimize_variants_equal_the_library_optimizer_and_its_worst_case() {
         }
     }
 }
+
+/// `check`'s total inertia against the rigid-body mode of the assembled mass matrix: the mode
+/// of all-ones shape has modal inertia `1^T M 1`, the train's inertia (rings locked: with them).
+#[test]
+fn check_prints_the_inertia_of_the_rigid_body_mode() {
+    use tordyn_core::assembly::RingState;
+    use tordyn_core::modal::{analyze_modes, ModeOptions};
+    let out = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(["check", &lab_rig_path()])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("total inertia: "))
+        .unwrap_or_else(|| panic!("{text}"));
+    let printed: Vec<f64> = line
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(printed.len(), 2, "{line}");
+    let rig = lab_rig();
+    let rigid_inertia = |rings| {
+        let opts = ModeOptions {
+            count: 3,
+            rings,
+            damped: false,
+            ..ModeOptions::default()
+        };
+        analyze_modes(&rig, &opts)
+            .unwrap()
+            .modes
+            .iter()
+            .filter(|m| m.rigid)
+            .map(|m| m.modal_inertia_kg_m2)
+            .fold(0.0, f64::max)
+    };
+    let (free, locked) = (
+        rigid_inertia(RingState::Free),
+        rigid_inertia(RingState::Locked),
+    );
+    eprintln!("{line}; rigid modes: {free:.7} (rings free), {locked:.7} (locked)");
+    // Reason: printed with 5 decimals, so within 5e-6 kg m^2 of the exact sums.
+    assert!(
+        (printed[0] - free).abs() <= 5e-6,
+        "{} vs {free}",
+        printed[0]
+    );
+    assert!(
+        (printed[1] - locked).abs() <= 5e-6,
+        "{} vs {locked}",
+        printed[1]
+    );
+}
