@@ -337,6 +337,8 @@ fn optimize_json_has_the_contract_keys_and_the_paper_range() {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     let d0 = v["optimal_damping_nms_per_rad"].as_f64().unwrap();
+    // The paper's ranges (sec. 5), which the rig was built to meet; the values themselves are
+    // checked against the library optimizer and worst case in tests/claims.rs.
     assert!((1.0..=1.5).contains(&d0), "{d0}");
     let i0 = v["current_a"].as_f64().unwrap();
     assert!((0.85..=1.1).contains(&i0), "{i0}");
@@ -382,7 +384,10 @@ fn simulate_writes_histories_for_several_currents() {
     let runs = v["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     for r in runs {
-        assert!(r["energy"]["relative_residual"].as_f64().unwrap() < 1e-4);
+        // Reason: the trapezoidal rule closes the discrete energy balance up to rounding and
+        // the motor's extrapolated coupling: observed 1.0e-11 and 5.8e-11, so 1e-9.
+        let residual = r["energy"]["relative_residual"].as_f64().unwrap();
+        assert!(residual < 1e-9, "{residual}");
     }
     let csv = std::fs::read_to_string(dir.join("simulate.csv")).unwrap();
     assert!(csv.starts_with("current_a,time_s,torque-meter-I,torque-meter-II,mid-train,motor-speed,slip_MR-damper-1_rad_s"));
@@ -701,5 +706,7 @@ fn optimize_with_the_motor_in_the_loop() {
         ideal["optimal_damping_nms_per_rad"].as_f64().unwrap(),
         motors["optimal_damping_nms_per_rad"].as_f64().unwrap(),
     );
-    assert!((d1 - d0).abs() < 0.1 * d0, "{d1} vs {d0}");
+    // Reason: observed 0.7 % (1.404 vs 1.394 N m s/rad); 2 % keeps "moves little" a claim
+    // that fails if the motor's impedance entered the optimum wrongly.
+    assert!((d1 - d0).abs() < 0.02 * d0, "{d1} vs {d0}");
 }
