@@ -166,3 +166,62 @@ fn check_prints_the_inertia_of_the_rigid_body_mode() {
         printed[1]
     );
 }
+
+/// `sweep --no-friction --drive ideal`: every steady-state point equals the library FRF (the
+/// FEM path, the integrator's structure) at that current's viscous coefficient, for a torque
+/// and a speed sensor. The lab rig's load has a mean torque; the ideal drive removes it, else
+/// the free train would run away and no point would be periodic.
+#[test]
+fn no_friction_sweep_points_equal_the_frf() {
+    use tordyn_core::integration::steady::damper_parameters;
+    use tordyn_core::units::hz_to_rad_s;
+    let model = lab_rig_path();
+    let amplitude = 2.5;
+    let v = json(&[
+        "sweep",
+        &model,
+        "--currents",
+        "0,1",
+        "--f",
+        "30:90:30",
+        "--no-friction",
+        "--model",
+        "fem",
+        "--drive",
+        "ideal",
+        "--amplitude",
+        "2.5",
+        "--json",
+    ]);
+    let rig = lab_rig();
+    let input = rig.station(v["load_station"].as_str().unwrap()).unwrap();
+    let frf = evaluator(&rig, Path::Fem, 150.0).unwrap();
+    let mut worst = 0.0f64;
+    for c in v["curves"].as_array().unwrap() {
+        let sensor = c["sensor"].as_str().unwrap();
+        let unit = if sensor == "motor-speed" {
+            "rad_s"
+        } else {
+            "nm"
+        };
+        let i = c["current_a"].as_f64().unwrap();
+        let d = damper_parameters(&rig, i).unwrap().1;
+        let kind = rig.sensor(sensor).unwrap().kind;
+        for (k, f) in numbers(&c["frequency_hz"]).into_iter().enumerate() {
+            assert_eq!(c["periodic"][k], true, "{sensor} {i} A {f} Hz");
+            let sim = c[format!("amplitude_{unit}")][k].as_f64().unwrap();
+            let want = frf
+                .response(input, &kind, &d, hz_to_rad_s(f))
+                .unwrap()
+                .norm()
+                * amplitude;
+            let rel = (sim - want) / want;
+            eprintln!("{sensor} {i} A {f} Hz: sweep {sim:.6} vs FRF {want:.6} ({rel:.2e})");
+            worst = worst.max(rel.abs());
+        }
+    }
+    eprintln!("worst relative difference {worst:.2e}");
+    // Reason: steady_point stops at a 2e-3 period-to-period change and the trapezoidal rule
+    // errs by (w h)^2 / 12, resonance-amplified: observed 3.1e-3 (0 A, 60 Hz), so 5e-3.
+    assert!(worst < 5e-3, "{worst:e}");
+}
