@@ -225,3 +225,100 @@ fn no_friction_sweep_points_equal_the_frf() {
     // errs by (w h)^2 / 12, resonance-amplified: observed 3.1e-3 (0 A, 60 Hz), so 5e-3.
     assert!(worst < 5e-3, "{worst:e}");
 }
+
+/// The `frf` surface rows (d, f, |H|) of a run with `extra` options.
+fn frf_surface(name: &str, extra: &[&str]) -> Vec<(f64, f64, f64)> {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    let model = lab_rig_path();
+    let mut args = vec![
+        "frf",
+        model.as_str(),
+        "--model",
+        "fem",
+        "--f",
+        "40:60:5",
+        "--d",
+        "0.5:1.5:0.5",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let out = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::read_to_string(dir.join("frf_surface.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[0], v[1], v[2])
+        })
+        .collect()
+}
+
+/// `frf --vary`, `--others`, `--input` and `--sensor`: each surface point equals the library
+/// FRF with the varied damper at the grid value and the other at `--others`, for the given
+/// input and sensor; at the grid value equal to `--others` it is the all-equal surface.
+#[test]
+fn frf_vary_others_input_and_sensor_equal_the_library_frf() {
+    use tordyn_core::units::hz_to_rad_s;
+    let rig = lab_rig();
+    let frf = evaluator(&rig, Path::Fem, 150.0).unwrap();
+    let all = frf_surface("claims_frf_all", &[]);
+    let varied = frf_surface(
+        "claims_frf_vary",
+        &["--vary", "MR-damper-2", "--others", "1.0"],
+    );
+    let moved = frf_surface(
+        "claims_frf_input",
+        &[
+            "--input",
+            "motor",
+            "--sensor",
+            "mid-train",
+            "--vary",
+            "MR-damper-1",
+            "--others",
+            "0.7",
+        ],
+    );
+    assert_eq!(all.len(), 3 * 5);
+    let mut worst = 0.0f64;
+    for (rows, input, sensor, d_of) in [
+        (
+            &all,
+            "brake",
+            "torque-meter-I",
+            (|d: f64| [d, d]) as fn(f64) -> [f64; 2],
+        ),
+        (&varied, "brake", "torque-meter-I", |d| [1.0, d]),
+        (&moved, "motor", "mid-train", |d| [d, 0.7]),
+    ] {
+        let kind = rig.sensor(sensor).unwrap().kind;
+        for &(d, f, h) in rows.iter() {
+            let want = frf
+                .response(rig.station(input).unwrap(), &kind, &d_of(d), hz_to_rad_s(f))
+                .unwrap()
+                .norm();
+            worst = worst.max(((h - want) / want).abs());
+        }
+    }
+    eprintln!("worst relative difference from the library FRF {worst:.2e}");
+    // Reason: the CSV keeps 10 significant digits (5e-10 relative rounding), so 1e-9.
+    assert!(worst < 1e-9, "{worst:e}");
+    // The varied run at d = --others is the all-equal run (same points, same digits).
+    let at = |rows: &[(f64, f64, f64)]| -> Vec<f64> {
+        rows.iter().filter(|r| r.0 == 1.0).map(|r| r.2).collect()
+    };
+    assert_eq!(at(&varied), at(&all));
+    // and differs elsewhere (the option has an effect).
+    assert_ne!(varied[0].2, all[0].2);
+}
