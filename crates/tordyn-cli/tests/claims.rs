@@ -322,3 +322,73 @@ fn frf_vary_others_input_and_sensor_equal_the_library_frf() {
     // and differs elsewhere (the option has an effect).
     assert_ne!(varied[0].2, all[0].2);
 }
+
+/// `simulate --from-rest` and the default harmonic start reach the same periodic state: the
+/// late-period amplitudes approach each other as the run gets longer (the start only changes
+/// the transient), and they differ early on (the option has an effect).
+#[test]
+fn from_rest_late_periods_approach_the_harmonic_start() {
+    let run = |duration: &str, from_rest: bool| -> Vec<f64> {
+        let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("claims_rest_{duration}_{from_rest}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        let model = lab_rig_path();
+        let mut args = vec![
+            "simulate",
+            model.as_str(),
+            "--current",
+            "1",
+            "--duration",
+            duration,
+            "--drive",
+            "ideal",
+            "--model",
+            "fem",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        if from_rest {
+            args.push("--from-rest");
+        }
+        let out = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("simulate.json")).unwrap())
+                .unwrap();
+        v["runs"][0]["amplitudes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| {
+                a["amplitude_nm"]
+                    .as_f64()
+                    .or(a["amplitude_rad_s"].as_f64())
+                    .unwrap()
+            })
+            .collect()
+    };
+    let gap = |duration: &str| {
+        let (a, b) = (run(duration, false), run(duration, true));
+        a.iter()
+            .zip(&b)
+            .map(|(x, y)| ((x - y) / x).abs())
+            .fold(0.0, f64::max)
+    };
+    let (early, late) = (gap("0.15"), gap("0.6"));
+    eprintln!(
+        "relative gap of the last periods' amplitudes: {early:.2e} at 0.15 s, {late:.2e} at 0.6 s"
+    );
+    assert!(early > 1e-3, "the start must matter early: {early:e}");
+    // Reason: only the transient differs and it decays (observed 1.1e-1 -> 2.4e-5 over
+    // 0.45 s): 10x the observed late gap, which still fails if --from-rest changed the
+    // periodic state itself.
+    assert!(late < 2.5e-4, "{late:e}");
+    assert!(late < early / 100.0, "{late:e} vs {early:e}");
+}
