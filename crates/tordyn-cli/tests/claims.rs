@@ -392,3 +392,66 @@ fn from_rest_late_periods_approach_the_harmonic_start() {
     assert!(late < 2.5e-4, "{late:e}");
     assert!(late < early / 100.0, "{late:e} vs {early:e}");
 }
+
+/// `tune --inertia`: the tuner may change rigid-body inertias (without the flag it may not),
+/// the written model has exactly the reported values, and its hybrid modes (the tuner's
+/// default model, rings free) meet the targets.
+#[test]
+fn tune_inertia_changes_rigid_bodies_and_the_written_model_meets_the_targets() {
+    use tordyn_core::modal::{analyze_modes, ModeOptions, StructuralModel};
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("claims_tune");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let targets = [52.0, 108.0];
+    for inertia in [true, false] {
+        let out_path = dir.join(format!("tuned-{inertia}.toml"));
+        let model = lab_rig_path();
+        let mut args = vec![
+            "tune",
+            model.as_str(),
+            "--target",
+            "52,108",
+            "--json",
+            "--write",
+            out_path.to_str().unwrap(),
+        ];
+        if inertia {
+            args.push("--inertia");
+        }
+        let v = json(&args);
+        let changes = v["changes"].as_array().unwrap();
+        let rigid: Vec<_> = changes
+            .iter()
+            .filter(|c| c["parameter"]["kind"] == "rigid-body-inertia")
+            .collect();
+        assert_eq!(!rigid.is_empty(), inertia, "{changes:?}");
+        let tuned =
+            tordyn_core::parse_model(&std::fs::read_to_string(&out_path).unwrap(), "tuned.toml")
+                .unwrap();
+        for c in &rigid {
+            let body = tuned
+                .rigid_bodies
+                .iter()
+                .find(|b| b.name == c["name"].as_str().unwrap())
+                .unwrap();
+            assert_eq!(body.inertia_kg_m2, c["after"].as_f64().unwrap());
+        }
+        let opts = ModeOptions {
+            structure: StructuralModel::Hybrid,
+            count: 3,
+            damped: false,
+            ..ModeOptions::default()
+        };
+        let modes = analyze_modes(&tuned, &opts).unwrap().modes;
+        for (k, want) in targets.iter().enumerate() {
+            let f = modes[k + 1].frequency_hz;
+            eprintln!(
+                "--inertia {inertia}: mode {} {f:.9} Hz vs target {want}",
+                k + 1
+            );
+            // Reason: the tuner stops at 1e-7 relative (tests/tuning.rs); observed <= 2.4e-8
+            // after writing and re-reading, so 1e-6.
+            assert!(((f - want) / want).abs() < 1e-6, "{f} vs {want}");
+        }
+    }
+}
