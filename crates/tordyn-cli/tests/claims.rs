@@ -455,3 +455,66 @@ fn tune_inertia_changes_rigid_bodies_and_the_written_model_meets_the_targets() {
         }
     }
 }
+
+/// `damper`'s tables against the closed forms: the characteristic is the piecewise-linear
+/// interpolation of the file's table (extrapolated from the last segment beyond 1 A), and the
+/// torque curve is Bingham's M_F(i) sign(w) + d(i) w at every point.
+#[test]
+fn damper_tables_follow_the_interpolated_characteristic_and_bingham() {
+    // The lab rig's RD-2087-01 table (examples/lab-rig.toml).
+    let (ci, mf, dv) = ([0.0, 0.5, 1.0], [0.02, 0.23, 0.40], [0.20, 0.25, 1.30]);
+    let lerp = |y: [f64; 3], i: f64| {
+        let k = if i <= 0.5 { 0 } else { 1 };
+        y[k] + (y[k + 1] - y[k]) * (i - ci[k]) / (ci[k + 1] - ci[k])
+    };
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("claims_damper");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(["damper", &lab_rig_path(), "--out", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = |file: &str| -> Vec<Vec<String>> {
+        std::fs::read_to_string(dir.join(file))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect()
+    };
+    let num = |s: &String| s.parse::<f64>().unwrap();
+    // Reason: the CSV keeps 7 significant digits: 1e-6 relative covers its rounding.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1e-2);
+    let mut worst = 0.0f64;
+    let characteristic = rows("damper_characteristic.csv");
+    assert!(characteristic.len() > 10);
+    for r in &characteristic {
+        let i = num(&r[1]);
+        let (m, d) = (lerp(mf, i), lerp(dv, i));
+        worst = worst.max(
+            ((num(&r[2]) - m) / m)
+                .abs()
+                .max(((num(&r[3]) - d) / d).abs()),
+        );
+        assert!(
+            close(num(&r[2]), m) && close(num(&r[3]), d),
+            "{r:?} vs ({m}, {d})"
+        );
+        assert_eq!(r[4] == "true", i > 1.0, "{r:?}");
+    }
+    let torque = rows("damper_torque.csv");
+    assert!(torque.len() > 10);
+    for r in &torque {
+        let (i, w, t) = (num(&r[1]), num(&r[2]), num(&r[3]));
+        let want = lerp(mf, i) * w.signum() * (w != 0.0) as u8 as f64 + lerp(dv, i) * w;
+        assert!(close(t, want), "{r:?} vs {want}");
+    }
+    eprintln!(
+        "characteristic: worst relative {worst:.2e}; {} torque points",
+        torque.len()
+    );
+}
