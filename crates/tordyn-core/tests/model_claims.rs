@@ -76,6 +76,7 @@ fn shaft_external_damping_is_mass_proportional_with_zeta_alpha_over_two_omega() 
             assert!((z - zeta).abs() < 1e-8 * zeta, "{z} vs {zeta}");
         }
         // The fixed-free shaft's undamped frequencies stay (2n - 1) c / (4 L).
+        // Reason: hybrid exact; FEM's (k h)^2 / 24 on the default mesh (observed 2.6e-4), so 1e-3.
         let f1 = steel_wave_speed() / (4.0 * l);
         assert!((ms[0].frequency_hz - f1).abs() < 1e-3 * f1);
     }

@@ -483,7 +483,7 @@ fn relative_amplitude_needs_a_nominal_torque_and_excludes_an_absolute_one() {
 }
 
 #[test]
-fn conflicting_keys_name_both_and_point_at_the_second() {
+fn conflicting_keys_are_a_conflict_error_at_the_offending_value() {
     // Diameter and polar moment together: which one is meant is ambiguous.
     let e = expect(
         "inner_diameter_m = 0.01\n",
