@@ -518,3 +518,51 @@ fn damper_tables_follow_the_interpolated_characteristic_and_bingham() {
         torque.len()
     );
 }
+
+/// `check --json`'s machine figures against independent relations of the T-circuit: the
+/// synchronous speed is 60 f / p; at the nominal point the input power is the stator copper
+/// loss plus the air-gap power T w_sync (no iron losses in the model); the breakdown torque is
+/// the maximum of the library's torque-slip curve found by a fine scan.
+#[test]
+fn check_machine_figures_obey_the_power_balance_and_the_torque_curve_maximum() {
+    use tordyn_core::model::MotorKind;
+    let v = json(&["check", &lab_rig_path(), "--json"]);
+    let fig = &v["motors"][0]["machine"];
+    let g = |k: &str| fig[k].as_f64().unwrap_or_else(|| panic!("{k}: {fig}"));
+    let rig = lab_rig();
+    let MotorKind::Asynchronous { machine, supply } = &rig.motors[0].kind else {
+        panic!("the lab rig's drive is asynchronous")
+    };
+    let (u, f) = supply.steady();
+    let p = machine.pole_pairs as f64;
+    assert!((g("synchronous_speed_rpm") - 60.0 * f / p).abs() < 1e-9);
+    let nominal = &fig["nominal"];
+    let n = |k: &str| nominal[k].as_f64().unwrap();
+    let w_sync = 2.0 * std::f64::consts::PI * f / p;
+    let balance = 3.0 * n("stator_current_rms_a").powi(2) * machine.stator_resistance_ohm
+        + n("torque_nm") * w_sync;
+    let rel = (balance - n("input_power_w")) / n("input_power_w");
+    // Scan the slip in (0, 1] finely, then refine around the best point.
+    let torque = |s: f64| machine.circuit(s, u, f).torque_nm;
+    let (mut best_s, mut best) = (0.0, f64::MIN);
+    for k in 1..=100_000 {
+        let s = k as f64 * 1e-5;
+        if torque(s) > best {
+            (best_s, best) = (s, torque(s));
+        }
+    }
+    let (tb, sb) = (g("breakdown_torque_nm"), g("breakdown_slip"));
+    eprintln!(
+        "power balance off by {rel:.2e}; breakdown {tb} N m at {sb} vs scan {best} N m at {best_s}"
+    );
+    // Reason: an identity of the circuit, rounding only.
+    assert!(rel.abs() < 1e-12, "{balance} vs {}", n("input_power_w"));
+    // Reason: the curve is flat at its maximum, so a 1e-5 slip grid misses it by
+    // O((1e-5 / s_b)^2) ~ 1e-9 relative; the breakdown can never lie below the scan.
+    assert!(
+        tb >= best * (1.0 - 1e-12) && tb - best < 1e-8 * tb,
+        "{tb} vs {best}"
+    );
+    assert!((sb - best_s).abs() <= 2e-5, "{sb} vs {best_s}");
+    assert!((g("starting_torque_nm") - torque(1.0)).abs() < 1e-12 * torque(1.0));
+}
