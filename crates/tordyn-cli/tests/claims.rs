@@ -558,9 +558,10 @@ fn check_machine_figures_obey_the_power_balance_and_the_torque_curve_maximum() {
     // Reason: an identity of the circuit, rounding only.
     assert!(rel.abs() < 1e-12, "{balance} vs {}", n("input_power_w"));
     // Reason: the curve is flat at its maximum, so a 1e-5 slip grid misses it by
-    // O((1e-5 / s_b)^2) ~ 1e-9 relative; the breakdown can never lie below the scan.
+    // O((1e-5 / s_b)^2) ~ 1e-9 relative (observed 1.7e-11); the breakdown can never lie
+    // below the scan.
     assert!(
-        tb >= best * (1.0 - 1e-12) && tb - best < 1e-8 * tb,
+        tb >= best * (1.0 - 1e-12) && tb - best < 1e-9 * tb,
         "{tb} vs {best}"
     );
     assert!((sb - best_s).abs() <= 2e-5, "{sb} vs {best_s}");
