@@ -100,7 +100,7 @@ fn modes_out_writes_csv_json_and_svg() {
     for label in [
         "Axial position along the train [m]",
         "Normalized twist angle",
-        "mode 2: 54.4",
+        "mode 1: 54.4",
         "damper-1",
     ] {
         assert!(svg.contains(label), "SVG lacks `{label}`");
