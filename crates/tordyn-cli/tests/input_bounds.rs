@@ -174,7 +174,7 @@ fn f08_hangs_and_unbounded_work_are_refused_before_work() {
     let o = out.to_str().unwrap();
     refused(
         &["modes", &defect("F08", "k-1e308.toml")],
-        &["k-1e308.toml:50:24", "stiffness_nm_per_rad = 1e308", "1e13"],
+        &["k-1e308.toml:50:24", "stiffness_nm_per_rad = 1e308", "1e16"],
         None,
     );
     refused(

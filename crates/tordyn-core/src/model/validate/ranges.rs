@@ -40,7 +40,7 @@ pub(super) fn bounds_for(what: &str) -> Option<Bounds> {
         "inertia_kg_m2" | "ring_inertia_kg_m2" => b(1e-12, 1e8, "kg m^2"),
         "external_damping_nms_per_rad" | "damping_nms_per_rad" => b(0.0, 1e9, "N m s/rad"),
         "external_damping_nms_per_rad_m" => b(0.0, 1e9, "N m s/rad per m"),
-        "stiffness_nm_per_rad" => b(1e-3, 1e13, "N m/rad"),
+        "stiffness_nm_per_rad" => b(1e-3, 1e16, "N m/rad"),
         "retardation_time_s" | "coil_time_constant_s" => b(0.0, 10.0, "s"),
         "torque_nm" | "after_nm" | "amplitude_nm" | "nominal_torque_nm" => b(-1e9, 1e9, "N m"),
         "nominal_speed_rpm" => b(0.0, 1e6, "rpm"),
