@@ -382,10 +382,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
 /// Refuse, before any run, a sweep whose lowest frequency or total work exceeds the limits.
 pub fn check_work(freqs: &[f64], currents: usize, settings: &SteadySettings) -> anyhow::Result<()> {
     check_lowest_frequency(freqs[0], settings)?;
-    let per_point = freqs
+    let steps: Vec<f64> = freqs
         .iter()
         .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, settings))
-        .fold(0.0, f64::max);
+        .collect();
+    let per_point = steps.iter().copied().fold(0.0, f64::max);
     tordyn_core::limits::check(
         "the time steps of one steady-state point",
         per_point,
@@ -393,11 +394,7 @@ pub fn check_work(freqs: &[f64], currents: usize, settings: &SteadySettings) -> 
         "raise the lowest frequency of --f (below ~0.1 Hz a period takes millions of steps)",
     )
     .map_err(|e| InputError(e.to_string()))?;
-    let total: f64 = freqs
-        .iter()
-        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, settings))
-        .sum::<f64>()
-        * currents as f64;
+    let total = steps.iter().sum::<f64>() * currents as f64;
     tordyn_core::limits::check(
         "the time steps of the whole sweep (at most)",
         total,

@@ -186,6 +186,23 @@ impl<'m> HybridModel<'m> {
         }
     }
 
+    /// Per node, the station terms of `D(omega)`: `-omega^2 J + i omega c` of the rigid bodies
+    /// (and locked rings) plus `extra[s]` at station `s`; zero at interior piece nodes.
+    fn station_terms(&self, w: f64, damped: bool, extra: &[Complex64]) -> Vec<Complex64> {
+        let mut terms = vec![Complex64::default(); self.nodes()];
+        for s in 0..self.model.stations.len() {
+            let c = if damped {
+                self.station_damping_nms_per_rad[s]
+            } else {
+                0.0
+            };
+            terms[self.station_node[s]] =
+                Complex64::new(-w * w * self.station_inertia_kg_m2[s], w * c)
+                    + extra.get(s).copied().unwrap_or_default();
+        }
+        terms
+    }
+
     /// Complex `D(omega)` over the free nodes as (diagonal, off-diagonal); `extra[s]` is added
     /// to station s's diagonal (damper-ring impedances).
     pub fn dynamic_stiffness(
@@ -196,18 +213,8 @@ impl<'m> HybridModel<'m> {
     ) -> (Vec<Complex64>, Vec<Complex64>) {
         let n = self.nodes();
         let w = omega_rad_s;
-        let mut diag = vec![Complex64::default(); n];
+        let mut diag = self.station_terms(w, damped, extra);
         let mut off = vec![Complex64::default(); n.saturating_sub(1)];
-        for s in 0..self.model.stations.len() {
-            let c = if damped {
-                self.station_damping_nms_per_rad[s]
-            } else {
-                0.0
-            };
-            diag[self.station_node[s]] =
-                Complex64::new(-w * w * self.station_inertia_kg_m2[s], w * c)
-                    + extra.get(s).copied().unwrap_or_default();
-        }
         for k in 0..self.model.links.len() {
             let (a, b) = self.piece_stiffness(k, w, damped);
             for j in self.station_node[k]..self.station_node[k + 1] {
@@ -242,18 +249,8 @@ impl<'m> HybridModel<'m> {
     ) -> (Vec<Complex64>, Vec<Complex64>) {
         let n = self.nodes();
         let w = omega_rad_s;
-        let mut row = vec![Complex64::default(); n];
+        let mut row = self.station_terms(w, damped, extra);
         let mut weight = vec![Complex64::default(); n.saturating_sub(1)];
-        for s in 0..self.model.stations.len() {
-            let c = if damped {
-                self.station_damping_nms_per_rad[s]
-            } else {
-                0.0
-            };
-            row[self.station_node[s]] =
-                Complex64::new(-w * w * self.station_inertia_kg_m2[s], w * c)
-                    + extra.get(s).copied().unwrap_or_default();
-        }
         for k in 0..self.model.links.len() {
             let (_, b) = self.piece_stiffness(k, w, damped);
             let sum = self.piece_row_sum(k, w, damped);
