@@ -76,7 +76,7 @@ impl Response for ExactResponse<'_> {
             } => {
                 let link = model.link_of(element);
                 let k = link.left;
-                let sign = if link.reversed { -1.0 } else { 1.0 };
+                let sign = link.sign();
                 match element {
                     ElementId::Coupling(i) => {
                         let c = &model.couplings[i];
@@ -87,11 +87,7 @@ impl Response for ExactResponse<'_> {
                         // T = G* J_E V'(x) with V = Theta_0 cos(kappa x) + C sin(kappa x) fixed
                         // by the piece that holds x.
                         let s = &model.shafts[i];
-                        let x_chain = if link.reversed {
-                            s.length_m - position_m
-                        } else {
-                            position_m
-                        };
+                        let x_chain = link.from_left_m(s.length_m, position_m);
                         let hl = h.piece_length_m(k);
                         let piece = ((x_chain / hl).floor() as usize).min(h.pieces[k] - 1);
                         let n0 = h.station_node[k] + piece;

@@ -203,15 +203,11 @@ pub fn modal_torque(
     let model = hybrid.model;
     let link = model.link_of(element);
     let k = link.left;
-    let sign = if link.reversed { -1.0 } else { 1.0 };
+    let sign = link.sign();
     sign * match element {
         ElementId::Shaft(i) => {
             let s = &model.shafts[i];
-            let x = if link.reversed {
-                s.length_m - position_m
-            } else {
-                position_m
-            };
+            let x = link.from_left_m(s.length_m, position_m);
             s.torsional_rigidity_nm2() * m.slope(k, x)
         }
         ElementId::Coupling(i) => {

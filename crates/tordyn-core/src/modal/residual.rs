@@ -88,16 +88,12 @@ impl StaticFlexibility {
     ) -> f64 {
         let link = model.link_of(element);
         let k = link.left;
-        let sign = if link.reversed { -1.0 } else { 1.0 };
+        let sign = link.sign();
         let left = self.fields[load].torque_left[k];
         sign * match element {
             ElementId::Shaft(i) => {
                 let s = &model.shafts[i];
-                let x = if link.reversed {
-                    s.length_m - position_m
-                } else {
-                    position_m
-                };
+                let x = link.from_left_m(s.length_m, position_m);
                 // The d'Alembert load -alpha rho J per unit length adds alpha rho J x.
                 left + self.alpha * s.inertia_per_length_kg_m() * x
             }

@@ -49,6 +49,28 @@ pub struct Link {
     pub reversed: bool,
 }
 
+impl Link {
+    /// +1 when the element's axis runs with the chain, -1 when it is reversed: the factor that
+    /// turns a chain-direction torque into the file's `from -> to` sign.
+    pub fn sign(&self) -> f64 {
+        if self.reversed {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+
+    /// Distance from the link's left station, m, of the point `position_m` from the element's
+    /// `from` end (an element of `length_m`).
+    pub fn from_left_m(&self, length_m: f64, position_m: f64) -> f64 {
+        if self.reversed {
+            length_m - position_m
+        } else {
+            position_m
+        }
+    }
+}
+
 /// A rigid body (motor rotor, disk, coupling half) at a station.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigidBody {
