@@ -7,32 +7,95 @@
 //! Newton's method; the extrapolated (staggered) scheme takes the end speed from the last
 //! step's acceleration instead and does not iterate.
 
+use super::dense::solve_in_place;
 use super::stepper::{Problem, State, StepFactor};
 use super::types::Coupling;
-use crate::numeric::solve_dense;
+use crate::motor::drive::States;
 
-/// End-of-step torques solved with the structural step.
-pub(super) struct Coupled {
+/// Port values at one set of trial torques: residuals `u - F(w)`, slopes `F'(w)`, the drives'
+/// end states and the smooth dampers' end z.
+#[derive(Clone)]
+struct Evaluated {
+    residual: Vec<f64>,
+    slope: Vec<f64>,
+    states: Vec<States>,
+    z: Vec<f64>,
+}
+
+impl Evaluated {
+    fn new(nd: usize, ns: usize) -> Self {
+        Evaluated {
+            residual: vec![0.0; nd + ns],
+            slope: vec![0.0; nd + ns],
+            states: vec![[0.0; 4]; nd],
+            z: vec![0.0; ns],
+        }
+    }
+}
+
+/// End-of-step torques solved with the structural step, and the Newton iteration's storage
+/// (allocated once per run).
+pub(super) struct CoupleWork {
     /// Per drive: end torque, N m, and electrical states.
     pub(super) drive_torques: Vec<f64>,
-    pub(super) drive_states: Vec<Vec<f64>>,
+    pub(super) drive_states: Vec<States>,
     /// Per smooth-law damper (in [`Problem::smooth`] order): end torque on the shaft, N m, and
     /// end Bouc-Wen state z, rad.
     pub(super) damper_torques: Vec<f64>,
     pub(super) z: Vec<f64>,
+    omega0: Vec<f64>,
+    /// Per drive whose torque does not depend on the end speed (or is extrapolated): its end
+    /// states and torque, computed once per step.
+    fixed: Vec<Option<(States, f64)>>,
+    base: Vec<f64>,
+    compliance: Vec<f64>,
+    torques: Vec<f64>,
+    trial: Vec<f64>,
+    speeds: Vec<f64>,
+    current: Evaluated,
+    next: Evaluated,
+    jacobian: Vec<f64>,
+    delta: Vec<f64>,
+    pivots: Vec<usize>,
+}
+
+impl CoupleWork {
+    pub(super) fn new(nd: usize, ns: usize) -> Self {
+        let np = nd + ns;
+        CoupleWork {
+            drive_torques: vec![0.0; nd],
+            drive_states: vec![[0.0; 4]; nd],
+            damper_torques: vec![0.0; ns],
+            z: vec![0.0; ns],
+            omega0: vec![0.0; nd],
+            fixed: vec![None; nd],
+            base: vec![0.0; np],
+            compliance: vec![0.0; np * np],
+            torques: vec![0.0; np],
+            trial: vec![0.0; np],
+            speeds: vec![0.0; np],
+            current: Evaluated::new(nd, ns),
+            next: Evaluated::new(nd, ns),
+            jacobian: vec![0.0; np * np],
+            delta: vec![0.0; np],
+            pivots: vec![0; np],
+        }
+    }
 }
 
 impl Problem<'_> {
     /// End-of-step drive and smooth-damper torques given the structural solution `v_base`
     /// without them, the step factor's unit responses, the smooth dampers' start torques `m0`
-    /// and the end coil currents `i1`.
+    /// and the end coil currents `i1`, into `cw`'s outputs.
     ///
     /// Every unknown u_p is a torque at a "port" whose end speed is linear in all of them,
     /// `w = base + C u`: a drive's station speed, or a smooth damper's end slip (its own ring
     /// adds `h / (2 J)` per N m to C's diagonal). Each port's torque is a function of its
     /// speed, `u_p = F_p(w_p)` (electrical step, or damper law); Newton's method solves the
-    /// system with `J = I - diag(F') C`, with backtracking when a damper law takes part (tanh
-    /// saturates: a full Newton step can overshoot).
+    /// system with `J = I - diag(F') C` (F' of a machine exact, from the derivative of its
+    /// electrical step), with backtracking when a damper law takes part (tanh saturates: a
+    /// full Newton step can overshoot).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn couple(
         &self,
         x: &State,
@@ -41,45 +104,42 @@ impl Problem<'_> {
         factor: &StepFactor,
         m0: &[f64],
         i1: &[f64],
-    ) -> Option<Coupled> {
+        cw: &mut CoupleWork,
+    ) -> Option<()> {
         let nd = self.drives.len();
         let ns = self.smooth.len();
         if nd == 0 && ns == 0 {
-            return Some(Coupled {
-                drive_torques: Vec::new(),
-                drive_states: Vec::new(),
-                damper_torques: Vec::new(),
-                z: Vec::new(),
-            });
+            return Some(());
         }
         let (t0, t1) = (x.t, x.t + h);
-        let omega0: Vec<f64> = (0..nd).map(|j| self.drive_speed(j, &x.v)).collect();
-        // Electrical step of drive j to end speed w: (states, torque).
-        let electrical = |j: usize, w: f64| -> Option<(Vec<f64>, f64)> {
+        for j in 0..nd {
+            cw.omega0[j] = self.drive_speed(j, &x.v);
+        }
+        let extrapolated = self.coupling == Coupling::Extrapolated;
+        // Drives whose end torque does not depend on the end speed (the field-oriented brake,
+        // constant sources) or is extrapolated (the staggered scheme): one electrical step.
+        for j in 0..nd {
             let source = &self.drives[j].source;
-            let e1 = source.step(t0, &x.e[j], omega0[j], t1, w)?;
-            let torque = source.torque_nm(&e1, w);
-            torque.is_finite().then_some((e1, torque))
-        };
-        // The staggered scheme fixes the drive torques from the extrapolated speed.
-        let fixed: Option<(Vec<Vec<f64>>, Vec<f64>)> = if self.coupling == Coupling::Extrapolated {
-            let (states, torques): (Vec<Vec<f64>>, Vec<f64>) = (0..nd)
-                .map(|j| electrical(j, omega0[j] + h * x.trend[j]))
-                .collect::<Option<Vec<_>>>()?
-                .into_iter()
-                .unzip();
-            if ns == 0 {
-                return Some(Coupled {
-                    drive_torques: torques,
-                    drive_states: states,
-                    damper_torques: Vec::new(),
-                    z: Vec::new(),
-                });
+            cw.fixed[j] = if extrapolated || !source.speed_dependent() {
+                let w = cw.omega0[j] + if extrapolated { h * x.trend[j] } else { 0.0 };
+                let (e1, _) = source.step_states(t0, &x.e[j], cw.omega0[j], t1, w, false)?;
+                let torque = source.torque_nm(&e1, w);
+                if !torque.is_finite() {
+                    return None;
+                }
+                Some((e1, torque))
+            } else {
+                None
+            };
+        }
+        if cw.fixed.iter().all(Option::is_some) && ns == 0 {
+            for (j, f) in cw.fixed.iter().enumerate() {
+                let (e1, torque) = f.as_ref()?;
+                cw.drive_states[j] = *e1;
+                cw.drive_torques[j] = *torque;
             }
-            Some((states, torques))
-        } else {
-            None
-        };
+            return Some(());
+        }
         let np = nd + ns;
         let unit = |p: usize| {
             if p < nd {
@@ -103,126 +163,122 @@ impl Problem<'_> {
                 0.5 * h / self.j[self.smooth[p - nd]]
             }
         };
-        let base: Vec<f64> = (0..np)
-            .map(|p| {
-                if p < nd {
-                    port_speed(p, v_base)
-                } else {
-                    let k = self.smooth[p - nd];
-                    port_speed(p, v_base) - x.w[k] + own(p) * m0[p - nd]
-                }
-            })
-            .collect();
+        for p in 0..np {
+            cw.base[p] = if p < nd {
+                port_speed(p, v_base)
+            } else {
+                let k = self.smooth[p - nd];
+                port_speed(p, v_base) - x.w[k] + own(p) * m0[p - nd]
+            };
+        }
         // compliance[i][k]: end speed of port i per N m of end torque at port k.
-        let compliance: Vec<Vec<f64>> = (0..np)
-            .map(|i| {
-                (0..np)
-                    .map(|k| {
-                        let c = 0.5 * h * port_speed(i, unit(k));
-                        if i == k && i >= nd {
-                            c + own(i)
-                        } else {
-                            c
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        let speeds = |torques: &[f64]| -> Vec<f64> {
-            (0..np)
-                .map(|i| base[i] + (0..np).map(|k| compliance[i][k] * torques[k]).sum::<f64>())
-                .collect()
-        };
-        // Residuals u - F(w), slopes F'(w), drive states and z at torques u.
-        type Evaluated = (Vec<f64>, Vec<f64>, Vec<Vec<f64>>, Vec<f64>);
-        let evaluate = |torques: &[f64]| -> Option<Evaluated> {
-            let w = speeds(torques);
-            let mut states = Vec::with_capacity(nd);
-            let mut residual = Vec::with_capacity(np);
-            let mut slope = vec![0.0; np];
-            let mut z = Vec::with_capacity(ns);
+        for i in 0..np {
+            for k in 0..np {
+                let c = 0.5 * h * port_speed(i, unit(k));
+                cw.compliance[i * np + k] = if i == k && i >= nd { c + own(i) } else { c };
+            }
+        }
+        let CoupleWork {
+            drive_torques,
+            drive_states,
+            damper_torques,
+            z,
+            omega0,
+            fixed,
+            base,
+            compliance,
+            torques,
+            trial,
+            speeds,
+            current,
+            next,
+            jacobian,
+            delta,
+            pivots,
+        } = cw;
+        let (omega0, fixed, base, compliance) = (&*omega0, &*fixed, &*base, &*compliance);
+        // Residuals u - F(w), slopes F'(w), drive states and z at torques u, into `out`.
+        let evaluate = |torques: &[f64], speeds: &mut [f64], out: &mut Evaluated| -> Option<()> {
+            for i in 0..np {
+                speeds[i] = base[i]
+                    + (0..np)
+                        .map(|k| compliance[i * np + k] * torques[k])
+                        .sum::<f64>();
+            }
             for j in 0..nd {
-                if let Some((st, tq)) = &fixed {
-                    residual.push(torques[j] - tq[j]);
-                    states.push(st[j].clone());
+                if let Some((e1, torque)) = &fixed[j] {
+                    out.residual[j] = torques[j] - torque;
+                    out.slope[j] = 0.0;
+                    out.states[j] = *e1;
                     continue;
                 }
-                let (e1, torque) = electrical(j, w[j])?;
-                residual.push(torques[j] - torque);
-                if self.drives[j].source.speed_dependent() {
-                    let dw = 1e-6 * (1.0 + w[j].abs());
-                    slope[j] = (electrical(j, w[j] + dw)?.1 - torque) / dw;
+                let source = &self.drives[j].source;
+                let w = speeds[j];
+                let (e1, de) = source.step_states(t0, &x.e[j], omega0[j], t1, w, true)?;
+                let torque = source.torque_nm(&e1, w);
+                if !torque.is_finite() {
+                    return None;
                 }
-                states.push(e1);
+                out.residual[j] = torques[j] - torque;
+                out.slope[j] = source.torque_slope(&e1, &de);
+                out.states[j] = e1;
             }
             for (idx, &k) in self.smooth.iter().enumerate() {
-                let (torque, dm, z1) = self.smooth_end(x, k, h, w[nd + idx], i1)?;
-                residual.push(torques[nd + idx] - torque);
-                slope[nd + idx] = dm;
-                z.push(z1);
+                let (torque, dm, z1) = self.smooth_end(x, k, h, speeds[nd + idx], i1)?;
+                out.residual[nd + idx] = torques[nd + idx] - torque;
+                out.slope[nd + idx] = dm;
+                out.z[idx] = z1;
             }
-            Some((residual, slope, states, z))
+            Some(())
         };
         let norm = |r: &[f64]| r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut torques: Vec<f64> = (0..nd)
-            .map(|j| match &fixed {
-                Some((_, tq)) => tq[j],
+        for j in 0..nd {
+            torques[j] = match &fixed[j] {
+                Some((_, tq)) => *tq,
                 None => self.drives[j].source.torque_nm(&x.e[j], omega0[j]),
-            })
-            .chain(m0.iter().copied())
-            .collect();
-        let speed_dependent = self.drives.iter().any(|d| d.source.speed_dependent());
-        let mut current = evaluate(&torques)?;
+            };
+        }
+        torques[nd..].copy_from_slice(m0);
+        evaluate(torques, speeds, current)?;
         for _ in 0..if ns == 0 { 30 } else { 100 } {
-            let (residual, slope, states, z) = current;
             let scale = 1.0 + torques.iter().fold(0.0f64, |m, t| m.max(t.abs()));
-            let converged = residual.iter().all(|r| r.abs() <= 1e-11 * scale);
+            let converged = current.residual.iter().all(|r| r.abs() <= 1e-11 * scale);
             if converged {
-                return Some(Coupled {
-                    drive_torques: torques[..nd].to_vec(),
-                    drive_states: states,
-                    damper_torques: torques[nd..].to_vec(),
-                    z,
-                });
-            }
-            if !speed_dependent && ns == 0 {
-                let torques = (0..nd).map(|j| torques[j] - residual[j]).collect();
-                return Some(Coupled {
-                    drive_torques: torques,
-                    drive_states: states,
-                    damper_torques: Vec::new(),
-                    z: Vec::new(),
-                });
+                drive_torques.copy_from_slice(&torques[..nd]);
+                drive_states.copy_from_slice(&current.states);
+                damper_torques.copy_from_slice(&torques[nd..]);
+                z.copy_from_slice(&current.z);
+                return Some(());
             }
             // J = I - diag(dF/dw) compliance; J delta = -residual.
-            let jacobian: Vec<Vec<f64>> = (0..np)
-                .map(|i| {
-                    (0..np)
-                        .map(|k| f64::from(u8::from(i == k)) - slope[i] * compliance[i][k])
-                        .collect()
-                })
-                .collect();
-            let delta = solve_dense(jacobian, residual.iter().map(|r| -r).collect(), 0.0)?;
+            for i in 0..np {
+                for k in 0..np {
+                    jacobian[i * np + k] =
+                        f64::from(u8::from(i == k)) - current.slope[i] * compliance[i * np + k];
+                }
+                delta[i] = -current.residual[i];
+            }
+            if !solve_in_place(jacobian, delta, pivots) {
+                return None;
+            }
             if ns == 0 {
-                for (t, d) in torques.iter_mut().zip(delta) {
+                for (t, d) in torques.iter_mut().zip(delta.iter()) {
                     *t += d;
                 }
-                current = evaluate(&torques)?;
+                evaluate(torques, speeds, current)?;
                 continue;
             }
             // Backtracking: halve the step until the largest residual decreases.
-            let before = norm(&residual);
+            let before = norm(&current.residual);
             let mut lambda = 1.0;
             loop {
-                let trial: Vec<f64> = torques
-                    .iter()
-                    .zip(&delta)
-                    .map(|(t, d)| t + lambda * d)
-                    .collect();
-                let next = evaluate(&trial)?;
-                if norm(&next.0) < before || lambda < 1e-6 {
-                    torques = trial;
-                    current = next;
+                for i in 0..np {
+                    trial[i] = torques[i] + lambda * delta[i];
+                }
+                evaluate(trial, speeds, next)?;
+                if norm(&next.residual) < before || lambda < 1e-6 {
+                    std::mem::swap(torques, trial);
+                    std::mem::swap(current, next);
                     break;
                 }
                 lambda *= 0.5;

@@ -1,15 +1,17 @@
 //! Event location inside a step (stick and break-away of the rings) and the periodicity test
 //! of steady-state runs.
 
-use super::stepper::{Problem, Ring, State, Step};
+use super::stepper::{Problem, Ring, State};
+use super::trapezoid::{Step, Work};
 use super::types::{Event, EventKind, SimError, TimeHistory};
 
-impl Problem<'_> {
-    /// Event function of ring k at a state: crosses zero where the ring changes mode.
-    pub(super) fn event_value(&self, x: &State, k: usize, hold: &Option<Vec<f64>>) -> f64 {
+impl<'a> Problem<'a> {
+    /// Event function of ring k at a state: crosses zero where the ring changes mode; `hold`
+    /// the holding torques at the state (when the ring is stuck).
+    pub(super) fn event_value(&self, x: &State, k: usize, hold: &[f64]) -> f64 {
         match x.rings[k] {
             Ring::Slipping(sign) => sign * (self.s.at_damper(k, &x.v) - x.w[k]),
-            Ring::Stuck => self.mf_d(&x.i, k).0 - hold.as_ref().map_or(0.0, |h| h[k].abs()),
+            Ring::Stuck => self.mf_d(&x.i, k).0 - hold[k].abs(),
             Ring::Smooth => 1.0,
         }
     }
@@ -17,10 +19,16 @@ impl Problem<'_> {
     /// Mode of a ring whose slip has just reached zero, or which starts from rest relative to
     /// its station: stuck if the holding torque stays within M_F, else slipping the way the
     /// holding torque pushes.
-    pub(super) fn settle(&self, x: &mut State, k: usize) -> Option<Option<EventKind>> {
+    pub(super) fn settle(
+        &self,
+        x: &mut State,
+        k: usize,
+        ws: &mut Work<'a>,
+    ) -> Option<Option<EventKind>> {
         x.w[k] = self.s.at_damper(k, &x.v);
         x.rings[k] = Ring::Stuck;
-        let hold = self.holding_torques(x)?[k];
+        self.holding_torques(x, ws)?;
+        let hold = ws.hold[k];
         if hold.abs() <= self.mf_d(&x.i, k).0 {
             Some(Some(EventKind::Stick))
         } else {
@@ -28,31 +36,43 @@ impl Problem<'_> {
             Some(None)
         }
     }
+
+    /// The holding torques at `x` into `ws.hold` when a ring is stuck there (else zeros).
+    pub(super) fn holds_at(&self, x: &State, ws: &mut Work<'a>) -> Option<()> {
+        if x.rings.contains(&Ring::Stuck) {
+            self.holding_torques(x, ws)
+        } else {
+            ws.hold.fill(0.0);
+            Some(())
+        }
+    }
 }
 
 /// Advance `x` to `t_end` by steps of `h_nominal`, splitting a step at the first stick or
 /// break-away of a Bingham ring inside it (smooth-law rings have no events); `done` takes
-/// every (sub-)step taken, for the energy accounts.
-pub(super) fn advance(
-    p: &Problem,
+/// every (sub-)step taken, for the energy accounts. `bufs`: the work and two step buffers.
+pub(super) fn advance<'a>(
+    p: &Problem<'a>,
     x: &mut State,
     t_end: f64,
     h_nominal: f64,
+    bufs: (&mut Work<'a>, &mut Step, &mut Step),
     events: &mut Vec<Event>,
     done: &mut dyn FnMut(&Step),
 ) -> Result<(), SimError> {
+    let (ws, trial, sub) = bufs;
     let nd = x.rings.len();
     let mut guard = 0;
     while x.t < t_end - 1e-12 * h_nominal {
         // A whole step is exactly the nominal one (t_end - t rounds differently far from
         // t = 0, and would defeat the cached factors); after an event, the remainder.
         let h = if guard == 0 { h_nominal } else { t_end - x.t };
-        let trial = p.step(x, h).ok_or(SimError::NonFinite { t_s: x.t })?;
-        let hold_end = if trial.next.rings.contains(&Ring::Stuck) {
-            p.holding_torques(&trial.next)
-        } else {
-            None
-        };
+        p.step(x, h, ws, trial)
+            .ok_or(SimError::NonFinite { t_s: x.t })?;
+        p.holds_at(&trial.next, ws)
+            .ok_or(SimError::Singular { t_s: x.t })?;
+        // (Kept apart: locating an event computes holding torques at other states.)
+        ws.hold_end.copy_from_slice(&ws.hold);
         // Earliest ring whose event function changes sign in this step.
         let mut earliest: Option<(usize, f64)> = None;
         for k in 0..nd {
@@ -62,8 +82,8 @@ pub(super) fn advance(
                 Ring::Slipping(_) if frictionless => continue, // a viscous ring never sticks
                 _ => {}
             }
-            if p.event_value(&trial.next, k, &hold_end) < 0.0 {
-                let theta = locate(p, x, h, k).ok_or(SimError::NonFinite { t_s: x.t })?;
+            if p.event_value(&trial.next, k, &ws.hold_end) < 0.0 {
+                let theta = locate(p, x, h, k, ws, sub).ok_or(SimError::NonFinite { t_s: x.t })?;
                 if earliest.is_none_or(|(_, t)| theta < t) {
                     earliest = Some((k, theta));
                 }
@@ -72,18 +92,18 @@ pub(super) fn advance(
         guard += 1;
         match earliest {
             Some((k, theta)) if guard < 64 => {
-                let sub = p
-                    .step(x, theta * h)
+                p.step(x, theta * h, ws, sub)
                     .ok_or(SimError::NonFinite { t_s: x.t })?;
-                done(&sub);
-                *x = sub.next;
+                done(sub);
+                std::mem::swap(x, &mut sub.next);
                 let kind = match x.rings[k] {
-                    Ring::Slipping(_) => p.settle(x, k).ok_or(SimError::Singular { t_s: x.t })?,
+                    Ring::Slipping(_) => {
+                        p.settle(x, k, ws).ok_or(SimError::Singular { t_s: x.t })?
+                    }
                     Ring::Stuck => {
-                        let hold = p
-                            .holding_torques(x)
-                            .ok_or(SimError::Singular { t_s: x.t })?[k];
-                        x.rings[k] = Ring::Slipping(-hold.signum());
+                        p.holding_torques(x, ws)
+                            .ok_or(SimError::Singular { t_s: x.t })?;
+                        x.rings[k] = Ring::Slipping(-ws.hold[k].signum());
                         Some(EventKind::BreakAway)
                     }
                     Ring::Smooth => None,
@@ -97,8 +117,8 @@ pub(super) fn advance(
                 }
             }
             _ => {
-                done(&trial);
-                *x = trial.next;
+                done(trial);
+                std::mem::swap(x, &mut trial.next);
             }
         }
     }
@@ -135,25 +155,28 @@ pub(super) fn periodic(
 }
 
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero
-/// (Illinois regula falsi on the sub-step length).
-pub(super) fn locate(p: &Problem, x: &State, h: f64, k: usize) -> Option<f64> {
-    let g = |theta: f64| -> Option<f64> {
-        let st = p.step(x, theta * h)?;
-        let hold = if st.next.rings[k] == Ring::Stuck {
-            p.holding_torques(&st.next)
-        } else {
-            None
-        };
-        Some(p.event_value(&st.next, k, &hold))
+/// (Illinois regula falsi on the sub-step length; the trial sub-steps go to `scratch`).
+pub(super) fn locate<'a>(
+    p: &Problem<'a>,
+    x: &State,
+    h: f64,
+    k: usize,
+    ws: &mut Work<'a>,
+    scratch: &mut Step,
+) -> Option<f64> {
+    let mut g = |theta: f64, ws: &mut Work<'a>| -> Option<f64> {
+        p.step(x, theta * h, ws, scratch)?;
+        if scratch.next.rings[k] == Ring::Stuck {
+            p.holding_torques(&scratch.next, ws)?;
+        }
+        Some(p.event_value(&scratch.next, k, &ws.hold))
     };
     let (mut a, mut b) = (0.0, 1.0);
-    let hold0 = if x.rings[k] == Ring::Stuck {
-        p.holding_torques(x)
-    } else {
-        None
-    };
-    let mut ga = p.event_value(x, k, &hold0);
-    let mut gb = g(1.0)?;
+    if x.rings[k] == Ring::Stuck {
+        p.holding_torques(x, ws)?;
+    }
+    let mut ga = p.event_value(x, k, &ws.hold);
+    let mut gb = g(1.0, ws)?;
     if ga <= 0.0 {
         return Some(1e-9);
     }
@@ -165,7 +188,7 @@ pub(super) fn locate(p: &Problem, x: &State, h: f64, k: usize) -> Option<f64> {
         } else {
             0.5 * (a + b)
         };
-        let gc = g(c)?;
+        let gc = g(c, ws)?;
         if gc > 0.0 {
             a = c;
             ga = gc;

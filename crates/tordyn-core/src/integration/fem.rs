@@ -4,18 +4,60 @@ use num_complex::Complex64;
 
 use super::structure::{Factored, LinearStructure};
 
-/// An assembled symmetric tridiagonal step matrix (its pivoted solve is O(n) anyway).
-struct Tridiagonal {
-    diag: Vec<f64>,
-    off: Vec<f64>,
+/// The LDL^T factors of a symmetric tridiagonal step matrix: `M + a C + b K + alphas` is
+/// symmetric positive definite (M positive definite, C and K semi-definite, a, b, alpha >= 0),
+/// so the factorization without pivoting is stable; O(n), refilled in place.
+struct Tridiagonal<'s> {
+    s: &'s FemStructure<'s>,
+    /// Pivots d_i of D.
+    d: Vec<f64>,
+    /// Subdiagonal l_i of the unit lower bidiagonal L.
+    l: Vec<f64>,
 }
 
-impl Factored for Tridiagonal {
-    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
-        solve_tridiagonal(&self.off, &self.diag, &self.off, rhs)
+impl Factored for Tridiagonal<'_> {
+    fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool {
+        let n = self.d.len();
+        if n == 0 {
+            return true;
+        }
+        out[0] = rhs[0];
+        for i in 1..n {
+            out[i] = rhs[i] - self.l[i - 1] * out[i - 1];
+        }
+        out[n - 1] /= self.d[n - 1];
+        for i in (0..n - 1).rev() {
+            out[i] = out[i] / self.d[i] - self.l[i] * out[i + 1];
+        }
+        out.iter().all(|v| v.is_finite())
+    }
+    fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool {
+        let (s, n) = (self.s, self.d.len());
+        for i in 0..n {
+            self.d[i] = s.m.diag[i] + a * s.c.diag[i] + b * s.k.diag[i];
+        }
+        for (j, &alpha) in alphas.iter().enumerate() {
+            if let Some(k) = s.damper_dof[j] {
+                self.d[k] += alpha;
+            }
+        }
+        let scale = self.d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..n {
+            if i > 0 {
+                let off = s.m.off[i - 1] + a * s.c.off[i - 1] + b * s.k.off[i - 1];
+                let l = off / self.d[i - 1];
+                self.l[i - 1] = l;
+                self.d[i] -= l * off;
+            }
+            // A pivot not clearly positive: singular (or not definite) to working precision.
+            if !(self.d[i] > 1e-300 * scale) || !self.d[i].is_finite() {
+                return false;
+            }
+        }
+        true
     }
 }
-use crate::assembly::chain::{solve_tridiagonal, SymTridiagonal};
+use crate::assembly::chain::SymTridiagonal;
 use crate::assembly::series::{ChainMatrices, SeriesWork};
 use crate::assembly::{FemModel, RingState};
 use crate::frequency_response::{accept, ring_angle, ring_impedance, FRF_RESIDUAL_BOUND};
@@ -71,28 +113,24 @@ impl LinearStructure for FemStructure<'_> {
     fn dofs(&self) -> usize {
         self.free.len()
     }
-    fn mul_mass(&self, v: &[f64]) -> Vec<f64> {
-        self.m.mul_vec(v)
+    fn mul_mass_into(&self, v: &[f64], out: &mut [f64]) {
+        tridiagonal_mul(&self.m, v, out);
     }
-    fn mul_damping(&self, v: &[f64]) -> Vec<f64> {
-        self.c.mul_vec(v)
+    fn mul_damping_into(&self, v: &[f64], out: &mut [f64]) {
+        tridiagonal_mul(&self.c, v, out);
     }
-    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64> {
-        self.k.mul_vec(q)
+    fn mul_stiffness_into(&self, q: &[f64], out: &mut [f64]) {
+        tridiagonal_mul(&self.k, q, out);
     }
     fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
-        let mut diag: Vec<f64> = (0..self.k.len())
-            .map(|i| self.m.diag[i] + a * self.c.diag[i] + b * self.k.diag[i])
-            .collect();
-        let off: Vec<f64> = (0..self.k.off.len())
-            .map(|i| self.m.off[i] + a * self.c.off[i] + b * self.k.off[i])
-            .collect();
-        for (j, &alpha) in alphas.iter().enumerate() {
-            if let Some(k) = self.damper_dof[j] {
-                diag[k] += alpha;
-            }
-        }
-        Some(Box::new(Tridiagonal { diag, off }))
+        let n = self.k.len();
+        let mut f = Tridiagonal {
+            s: self,
+            d: vec![0.0; n],
+            l: vec![0.0; n.saturating_sub(1)],
+        };
+        f.refactor(a, b, alphas)
+            .then(|| Box::new(f) as Box<dyn Factored>)
     }
     fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
         self.damper_dof[j].map_or(0.0, |k| v[k])
@@ -148,9 +186,7 @@ impl LinearStructure for FemStructure<'_> {
         self.dissipation_names().len()
     }
     fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64) {
-        for (acc, p) in state.iter_mut().zip(self.dissipation(v)) {
-            *acc += weight * p;
-        }
+        self.for_each_dissipation(v, |i, p| state[i] += weight * p);
     }
     fn dissipation_of(&self, state: &[f64]) -> Vec<f64> {
         state.to_vec()
@@ -205,32 +241,43 @@ impl LinearStructure for FemStructure<'_> {
 }
 
 impl FemStructure<'_> {
-    /// `v^T C_e v` per dissipation term, W.
-    fn dissipation(&self, v: &[f64]) -> Vec<f64> {
+    /// `v^T C_e v` of every dissipation term, W, handed to `add(term, value)` in the order of
+    /// [`LinearStructure::dissipation_names`] (no allocation: called every step).
+    fn for_each_dissipation(&self, v: &[f64], mut add: impl FnMut(usize, f64)) {
         let at = |node: usize| self.node_value(node, v);
-        let mut out: Vec<f64> = self
-            .fem
-            .links
-            .iter()
-            .map(|l| {
-                let (a, b) = l.matrices.damping;
-                (0..l.elements)
-                    .map(|j| {
-                        let (x, y) = (at(l.first_node + j), at(l.first_node + j + 1));
-                        a * (x * x + y * y) + 2.0 * b * x * y
-                    })
-                    .sum()
-            })
-            .collect();
-        for body in self
+        for (i, l) in self.fem.links.iter().enumerate() {
+            let (a, b) = l.matrices.damping;
+            let p = (0..l.elements)
+                .map(|j| {
+                    let (x, y) = (at(l.first_node + j), at(l.first_node + j + 1));
+                    a * (x * x + y * y) + 2.0 * b * x * y
+                })
+                .sum();
+            add(i, p);
+        }
+        let damped = self
             .model
             .rigid_bodies
             .iter()
-            .filter(|b| b.external_damping_nms_per_rad > 0.0)
-        {
+            .filter(|b| b.external_damping_nms_per_rad > 0.0);
+        for (i, body) in damped.enumerate() {
             let w = at(self.fem.station_node[body.station]);
-            out.push(body.external_damping_nms_per_rad * w * w);
+            add(
+                self.fem.links.len() + i,
+                body.external_damping_nms_per_rad * w * w,
+            );
         }
-        out
+    }
+}
+
+/// `out = A x` for a symmetric tridiagonal A.
+fn tridiagonal_mul(a: &SymTridiagonal, x: &[f64], out: &mut [f64]) {
+    let n = a.len();
+    for i in 0..n {
+        out[i] = a.diag[i] * x[i];
+    }
+    for i in 0..n.saturating_sub(1) {
+        out[i] += a.off[i] * x[i + 1];
+        out[i + 1] += a.off[i] * x[i];
     }
 }

@@ -180,13 +180,12 @@ impl Problem<'_> {
         }
     }
 
-    /// Coil currents after `h` from the state's (empty without a coil program).
-    pub(super) fn coil_step(&self, x: &State, h: f64) -> Vec<f64> {
-        match &self.coil {
-            None => Vec::new(),
-            Some(c) => (0..x.i.len())
-                .map(|k| c.lag[k].step(x.i[k], c.command_a[k], h))
-                .collect(),
+    /// Coil currents after `h` from the state's into `out` (empty without a coil program).
+    pub(super) fn coil_step_into(&self, x: &State, h: f64, out: &mut [f64]) {
+        if let Some(c) = &self.coil {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = c.lag[k].step(x.i[k], c.command_a[k], h);
+            }
         }
     }
 

@@ -24,6 +24,7 @@
 //! (monolithic), optionally by the paper's step-by-step extrapolation ([`Coupling`]).
 
 mod coupling;
+pub(crate) mod dense;
 mod events;
 pub mod fem;
 mod laws;
@@ -32,6 +33,7 @@ mod start;
 pub mod steady;
 mod stepper;
 pub mod structure;
+mod trapezoid;
 mod types;
 
 pub use crate::motor::Drive;

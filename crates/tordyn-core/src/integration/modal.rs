@@ -1,27 +1,27 @@
 //! The hybrid modal model (eq. 3.4, without the ring coordinates, which the integrator owns)
 //! as a [`LinearStructure`].
 
-use faer::linalg::solvers::{DenseSolveCore, Solve};
+use faer::linalg::solvers::Solve;
 use faer::Mat;
 use num_complex::Complex64;
 
+use super::dense::Lu;
 use super::structure::{Factored, LinearStructure};
 
-/// Inverse of a small dense step matrix (N <= a few dozen): each step is then one N x N
-/// product instead of two triangular solves with their dispatch overhead.
-struct Dense {
-    n: usize,
-    inverse: Vec<f64>,
+/// LU factors of the small dense step matrix (N ~ a dozen modes), by the integrator's own
+/// sequential kernel: refilled in place for every event sub-step, no allocation, no threads.
+struct Dense<'s> {
+    s: &'s ModalStructure<'s>,
+    lu: Lu,
 }
 
-impl Factored for Dense {
-    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
-        let out: Vec<f64> = self
-            .inverse
-            .chunks_exact(self.n)
-            .map(|row| row.iter().zip(rhs).map(|(a, b)| a * b).sum())
-            .collect();
-        out.iter().all(|v| v.is_finite()).then_some(out)
+impl Factored for Dense<'_> {
+    fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool {
+        self.lu.solve_into(rhs, out)
+    }
+    fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool {
+        let s = self.s;
+        self.lu.factor(|i, j| s.step_entry(a, b, alphas, i, j))
     }
 }
 use crate::assembly::{HybridModel, RingState};
@@ -30,7 +30,6 @@ use crate::modal::exact::damping_by_element;
 use crate::modal::hybrid::modal_torque;
 use crate::modal::reduced::ModalModel;
 use crate::model::{ElementId, Model, SensorKind, StationId};
-use crate::numeric::solve_dense;
 
 /// Modal structure: coordinates are the modal amplitudes xi_m.
 pub struct ModalStructure<'m> {
@@ -41,6 +40,13 @@ pub struct ModalStructure<'m> {
     damping_parts: Vec<(String, Vec<Vec<f64>>)>,
     /// Torque of each mode per sensor: (elastic, rate) coefficients.
     sensor_rows: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Per station: the modes' angles there, `V_m(x_s)` (contiguous for the per-step products).
+    columns: Vec<Vec<f64>>,
+    /// Per damper: its station.
+    damper_station: Vec<StationId>,
+    /// Modal inertias gamma_m^2 and stiffnesses gamma_m^2 omega_m^2.
+    inertia: Vec<f64>,
+    stiffness: Vec<f64>,
 }
 
 impl<'m> ModalStructure<'m> {
@@ -88,21 +94,30 @@ impl<'m> ModalStructure<'m> {
                 _ => (Vec::new(), Vec::new()),
             })
             .collect();
+        let columns = (0..model.stations.len())
+            .map(|s| modal.modes.iter().map(|m| m.station_angle[s]).collect())
+            .collect();
+        let inertia = modal.modes.iter().map(|m| m.modal_inertia_kg_m2).collect();
+        let stiffness = modal
+            .modes
+            .iter()
+            .map(|m| m.modal_inertia_kg_m2 * m.omega_rad_s * m.omega_rad_s)
+            .collect();
         ModalStructure {
             model,
             hybrid,
-            modal,
             damping_parts,
             sensor_rows,
+            columns,
+            damper_station: model.dampers.iter().map(|d| d.station).collect(),
+            inertia,
+            stiffness,
+            modal,
         }
     }
 
     fn column(&self, station: StationId) -> Vec<f64> {
-        self.modal
-            .modes
-            .iter()
-            .map(|m| m.station_angle[station])
-            .collect()
+        self.columns[station].clone()
     }
 }
 
@@ -110,57 +125,38 @@ impl LinearStructure for ModalStructure<'_> {
     fn dofs(&self) -> usize {
         self.modal.modes.len()
     }
-    fn mul_mass(&self, v: &[f64]) -> Vec<f64> {
-        self.modal
-            .modes
-            .iter()
-            .zip(v)
-            .map(|(m, x)| m.modal_inertia_kg_m2 * x)
-            .collect()
+    fn mul_mass_into(&self, v: &[f64], out: &mut [f64]) {
+        for ((o, m), x) in out.iter_mut().zip(&self.inertia).zip(v) {
+            *o = m * x;
+        }
     }
-    fn mul_damping(&self, v: &[f64]) -> Vec<f64> {
-        self.modal
-            .structural_damping
-            .iter()
-            .map(|row| row.iter().zip(v).map(|(a, b)| a * b).sum())
-            .collect()
+    fn mul_damping_into(&self, v: &[f64], out: &mut [f64]) {
+        for (o, row) in out.iter_mut().zip(&self.modal.structural_damping) {
+            *o = row.iter().zip(v).map(|(a, b)| a * b).sum();
+        }
     }
-    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64> {
-        self.modal
-            .modes
-            .iter()
-            .zip(q)
-            .map(|(m, x)| m.modal_inertia_kg_m2 * m.omega_rad_s * m.omega_rad_s * x)
-            .collect()
+    fn mul_stiffness_into(&self, q: &[f64], out: &mut [f64]) {
+        for ((o, k), x) in out.iter_mut().zip(&self.stiffness).zip(q) {
+            *o = k * x;
+        }
     }
     fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
-        let n = self.dofs();
-        let mat = self.step_matrix(a, b, alphas);
-        let inv = mat.partial_piv_lu().inverse();
-        let inverse: Vec<f64> = (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .map(|(i, j)| inv[(i, j)])
-            .collect();
-        inverse
-            .iter()
-            .all(|v| v.is_finite())
-            .then(|| Box::new(Dense { n, inverse }) as Box<dyn Factored>)
+        let mut f = Dense {
+            s: self,
+            lu: Lu::new(self.dofs()),
+        };
+        f.refactor(a, b, alphas)
+            .then(|| Box::new(f) as Box<dyn Factored>)
     }
     fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
-        let s = self.model.dampers[j].station;
-        self.modal
-            .modes
-            .iter()
-            .zip(v)
-            .map(|(m, x)| m.station_angle[s] * x)
-            .sum()
+        self.at_station(self.damper_station[j], v)
     }
     fn add_at_damper(&self, j: usize, scale: f64, rhs: &mut [f64]) {
-        self.add_torque(self.model.dampers[j].station, scale, rhs);
+        self.add_torque(self.damper_station[j], scale, rhs);
     }
     fn add_torque(&self, station: StationId, torque_nm: f64, rhs: &mut [f64]) {
-        for (r, m) in rhs.iter_mut().zip(&self.modal.modes) {
-            *r += m.station_angle[station] * torque_nm;
+        for (r, c) in rhs.iter_mut().zip(&self.columns[station]) {
+            *r += c * torque_nm;
         }
     }
     fn uniform_rotation(&self) -> Option<Vec<f64>> {
@@ -170,11 +166,10 @@ impl LinearStructure for ModalStructure<'_> {
         Some(u)
     }
     fn at_station(&self, station: StationId, x: &[f64]) -> f64 {
-        self.modal
-            .modes
+        self.columns[station]
             .iter()
             .zip(x)
-            .map(|(m, v)| m.station_angle[station] * v)
+            .map(|(c, v)| c * v)
             .sum()
     }
     fn sensor(&self, sensor: &SensorKind, q: &[f64], v: &[f64]) -> f64 {
@@ -225,18 +220,6 @@ impl LinearStructure for ModalStructure<'_> {
                     .sum()
             })
             .collect()
-    }
-    fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
-        // One-off solves (event sub-steps) of an N ~ 12 system: direct elimination, no factor.
-        let n = self.dofs();
-        let mat = self.step_matrix(a, b, alphas);
-        solve_dense(
-            (0..n)
-                .map(|i| (0..n).map(|j| mat[(i, j)]).collect())
-                .collect(),
-            rhs.to_vec(),
-            0.0,
-        )
     }
     fn harmonic(
         &self,
@@ -297,29 +280,19 @@ impl LinearStructure for ModalStructure<'_> {
 }
 
 impl ModalStructure<'_> {
-    /// `M + a C + b K + sum_j alpha_j u_j u_j^T`.
-    fn step_matrix(&self, a: f64, b: f64, alphas: &[f64]) -> Mat<f64> {
-        let n = self.dofs();
-        let u: Vec<Vec<f64>> = self
-            .model
-            .dampers
-            .iter()
-            .map(|d| self.column(d.station))
-            .collect();
-        Mat::<f64>::from_fn(n, n, |i, j| {
-            let mode = &self.modal.modes[i];
-            let diag = if i == j {
-                mode.modal_inertia_kg_m2 * (1.0 + b * mode.omega_rad_s * mode.omega_rad_s)
-            } else {
-                0.0
-            };
-            diag + a * self.modal.structural_damping[i][j]
-                + alphas
-                    .iter()
-                    .zip(&u)
-                    .map(|(al, uj)| al * uj[i] * uj[j])
-                    .sum::<f64>()
-        })
+    /// Entry (i, j) of the step matrix `M + a C + b K + sum_j alpha_j u_j u_j^T`.
+    fn step_entry(&self, a: f64, b: f64, alphas: &[f64], i: usize, j: usize) -> f64 {
+        let diag = if i == j {
+            self.inertia[i] + b * self.stiffness[i]
+        } else {
+            0.0
+        };
+        diag + a * self.modal.structural_damping[i][j]
+            + alphas
+                .iter()
+                .zip(&self.damper_station)
+                .map(|(al, &s)| al * self.columns[s][i] * self.columns[s][j])
+                .sum::<f64>()
     }
 
     /// The hybrid model behind the modes.

@@ -35,7 +35,7 @@ fn operating_state(p: &Problem, x: &mut State, speed: f64) -> Result<(), SimErro
     let u = s.uniform_rotation().ok_or(SimError::Grounded)?;
     let n = s.dofs();
     for (j, d) in p.drives.iter().enumerate() {
-        x.e[j] = d.source.steady_states(speed, 0.0);
+        x.e[j] = crate::motor::drive::states(&d.source.steady_states(speed, 0.0));
     }
     // Mean torques: drives at their steady torque, excitations at their means, minus the
     // external damping of the rotation. K q = f has a solution when they balance (the

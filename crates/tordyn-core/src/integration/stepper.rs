@@ -6,9 +6,11 @@ use std::sync::{Arc, Mutex};
 use super::events::{advance, periodic};
 use super::laws::Coils;
 use super::structure::{Factored, LinearStructure};
+use super::trapezoid::{Step, Work};
 use super::types::*;
 use crate::damper::TorqueLaw;
 use crate::model::{Model, SensorKind};
+use crate::motor::drive::States;
 use crate::motor::Drive;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,8 +29,8 @@ pub(super) struct State {
     /// Ring speeds, rad/s.
     pub(super) w: Vec<f64>,
     pub(super) rings: Vec<Ring>,
-    /// Electrical states per drive.
-    pub(super) e: Vec<Vec<f64>>,
+    /// Electrical states per drive (fixed size, unused entries 0).
+    pub(super) e: Vec<States>,
     /// Per drive: station acceleration over the last step, rad/s^2 (for extrapolation).
     pub(super) trend: Vec<f64>,
     /// Bouc-Wen hysteretic state z per damper, rad (0 under the other laws; empty when no
@@ -39,20 +41,39 @@ pub(super) struct State {
 }
 
 /// Step matrices are reused while the step length and the ring terms (alpha bits) repeat.
-type FactorKey = (u64, u64, Vec<u64>);
+struct FactorKey {
+    a: u64,
+    b: u64,
+    alphas: Vec<u64>,
+}
+
+impl FactorKey {
+    /// Whether this is the key of (a, b, alphas): compared bit for bit, without allocating.
+    fn is(&self, a: f64, b: f64, alphas: &[f64]) -> bool {
+        self.a == a.to_bits()
+            && self.b == b.to_bits()
+            && self.alphas.len() == alphas.len()
+            && self
+                .alphas
+                .iter()
+                .zip(alphas)
+                .all(|(k, al)| *k == al.to_bits())
+    }
+}
 
 /// A factored step matrix and its responses to a unit torque at each drive's station and at
 /// each smooth-law damper's station.
 pub(super) struct StepFactor<'a> {
-    factor: Box<dyn Factored + 'a>,
+    pub(super) factor: Box<dyn Factored + 'a>,
     pub(super) unit_responses: Vec<Vec<f64>>,
     pub(super) damper_responses: Vec<Vec<f64>>,
 }
 
 pub(super) struct Problem<'a> {
     /// The fixed step whose factors are cached, s.
-    nominal_h: f64,
+    pub(super) nominal_h: f64,
     pub(super) s: &'a dyn LinearStructure,
+    /// One factor per ring pattern met (stuck/slipping sets are few); the last used first.
     cache: Mutex<Vec<(FactorKey, Arc<StepFactor<'a>>)>>,
     pub(super) excitations: &'a [Excitation],
     pub(super) drives: &'a [Drive],
@@ -68,74 +89,53 @@ pub(super) struct Problem<'a> {
     pub(super) coil: Option<Coils<'a>>,
 }
 
-/// Result of one trapezoidal (sub-)step.
-pub(super) struct Step {
-    pub(super) next: State,
-    work: f64,
-    vbar: Vec<f64>,
-    h: f64,
-    damper: Vec<f64>,
-}
+/// Most step factors kept (ring patterns and the holding-torque matrices of a run).
+const CACHED_FACTORS: usize = 16;
 
 impl<'a> Problem<'a> {
-    /// Factor `M + a C + b K + sum alpha b b^T` with the drives' unit responses; cached by key
-    /// when `cache` is set (the nominal step and the holding-torque matrix repeat).
-    fn step_factor(
+    /// The cached factor of `M + a C + b K + sum alpha b b^T` with the drives' unit responses
+    /// (the nominal step and the holding-torque matrix repeat): found without allocating,
+    /// factored on a miss.
+    pub(super) fn step_factor(
         &self,
         a: f64,
         b: f64,
         alphas: &[f64],
-        cache: bool,
     ) -> Option<Arc<StepFactor<'a>>> {
-        let key: FactorKey = (
-            a.to_bits(),
-            b.to_bits(),
-            alphas.iter().map(|al| al.to_bits()).collect(),
-        );
-        if cache {
-            let found = self
-                .cache
-                .lock()
-                .ok()?
-                .iter()
-                .find(|(k, _)| *k == key)
-                .map(|(_, f)| f.clone());
-            if found.is_some() {
-                return found;
-            }
-        }
-        let factor = self.s.factor(a, b, alphas)?;
-        let unit_responses = self
-            .drives
-            .iter()
-            .map(|d| {
-                let mut e = vec![0.0; self.s.dofs()];
-                self.s.add_torque(d.station, 1.0, &mut e);
-                factor.solve(&e)
-            })
-            .collect::<Option<Vec<_>>>()?;
-        let damper_responses = self
-            .smooth
-            .iter()
-            .map(|&k| {
-                let mut e = vec![0.0; self.s.dofs()];
-                self.s.add_at_damper(k, 1.0, &mut e);
-                factor.solve(&e)
-            })
-            .collect::<Option<Vec<_>>>()?;
-        let f = Arc::new(StepFactor {
-            factor,
-            unit_responses,
-            damper_responses,
-        });
-        if cache {
+        {
             let mut c = self.cache.lock().ok()?;
-            if c.len() >= 16 {
-                c.remove(0);
+            if let Some(i) = c.iter().position(|(k, _)| k.is(a, b, alphas)) {
+                // Keep the most recent first: the next lookup usually hits at once.
+                if i > 0 {
+                    c.swap(0, i);
+                }
+                return Some(c[0].1.clone());
             }
-            c.push((key, f.clone()));
         }
+        let f = Arc::new(self.new_step_factor(a, b, alphas)?);
+        let mut c = self.cache.lock().ok()?;
+        if c.len() >= CACHED_FACTORS {
+            c.pop();
+        }
+        let key = FactorKey {
+            a: a.to_bits(),
+            b: b.to_bits(),
+            alphas: alphas.iter().map(|al| al.to_bits()).collect(),
+        };
+        c.insert(0, (key, f.clone()));
         Some(f)
+    }
+
+    /// A new factor with its unit responses (allocates: cache misses and the first event).
+    pub(super) fn new_step_factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<StepFactor<'a>> {
+        let n = self.s.dofs();
+        let mut f = StepFactor {
+            factor: self.s.factor(a, b, alphas)?,
+            unit_responses: vec![vec![0.0; n]; self.drives.len()],
+            damper_responses: vec![vec![0.0; n]; self.smooth.len()],
+        };
+        let mut unit = vec![0.0; n];
+        self.unit_responses(&mut f, &mut unit).then_some(f)
     }
 
     /// Station speed of drive j, rad/s.
@@ -143,198 +143,21 @@ impl<'a> Problem<'a> {
         self.s.at_station(self.drives[j].station, v)
     }
 
-    /// External torques at `t`.
-    fn excitation_forces(&self, t: f64) -> Vec<f64> {
-        let mut f = vec![0.0; self.s.dofs()];
+    /// External torques at `t` into `f`.
+    pub(super) fn excitation_forces_into(&self, t: f64, f: &mut [f64]) {
+        f.fill(0.0);
         for e in self.excitations {
-            self.s.add_torque(e.station, e.torque.at(t), &mut f);
+            self.s.add_torque(e.station, e.torque.at(t), f);
         }
-        f
     }
 
-    /// External and drive torques at a state.
-    fn forces(&self, t: f64, v: &[f64], e: &[Vec<f64>]) -> Vec<f64> {
-        let mut f = self.excitation_forces(t);
+    /// External and drive torques at a state into `f`.
+    pub(super) fn forces_into(&self, t: f64, v: &[f64], e: &[States], f: &mut [f64]) {
+        self.excitation_forces_into(t, f);
         for (j, d) in self.drives.iter().enumerate() {
             let torque = d.source.torque_nm(&e[j], self.drive_speed(j, v));
-            self.s.add_torque(d.station, torque, &mut f);
+            self.s.add_torque(d.station, torque, f);
         }
-        f
-    }
-
-    pub(super) fn step(&self, x: &State, h: f64) -> Option<Step> {
-        let s = self.s;
-        let n = s.dofs();
-        let f0 = self.forces(x.t, &x.v, &x.e);
-        let mut f1 = self.excitation_forces(x.t + h);
-        let mv = s.mul_mass(&x.v);
-        let cv = s.mul_damping(&x.v);
-        let kv = s.mul_stiffness(&x.v);
-        let kq = s.mul_stiffness(&x.q);
-        let mut rhs: Vec<f64> = (0..n)
-            .map(|i| {
-                mv[i] - 0.5 * h * cv[i] - h * kq[i] - 0.25 * h * h * kv[i]
-                    + 0.5 * h * (f0[i] + f1[i])
-            })
-            .collect();
-        let i1 = self.coil_step(x, h);
-        // Smooth-law torques at the start; their end torques are solved with the drives'.
-        let m0: Vec<f64> = self
-            .smooth
-            .iter()
-            .map(|&k| self.smooth_torque(x, k))
-            .collect();
-        let mut alphas = vec![0.0; self.j.len()];
-        for (k, ring) in x.rings.iter().enumerate() {
-            let (jr, d) = (self.j[k], self.d[k]);
-            let bv0 = s.at_damper(k, &x.v);
-            match *ring {
-                Ring::Stuck => {
-                    alphas[k] = jr;
-                    s.add_at_damper(k, jr * bv0, &mut rhs);
-                }
-                Ring::Slipping(sign) if self.coil.is_none() => {
-                    let g = jr + 0.5 * h * d;
-                    alphas[k] = jr * 0.5 * h * d / g;
-                    s.add_at_damper(
-                        k,
-                        -jr * (-h * d * x.w[k] + h * self.mf[k] * sign + 0.5 * h * d * bv0) / g,
-                        &mut rhs,
-                    );
-                }
-                Ring::Slipping(sign) => {
-                    // Trapezoidal ring equation with M_F and d at both ends of the step.
-                    let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(&i1, k));
-                    let g = jr + 0.5 * h * d1;
-                    alphas[k] = jr * 0.5 * h * d1 / g;
-                    let known = -0.5 * h * (d0 + d1) * x.w[k]
-                        + 0.5 * h * (mf0 + mf1) * sign
-                        + 0.5 * h * d0 * bv0;
-                    s.add_at_damper(k, -jr * known / g, &mut rhs);
-                }
-                Ring::Smooth => {}
-            }
-        }
-        for (&k, m) in self.smooth.iter().zip(&m0) {
-            s.add_at_damper(k, 0.5 * h * m, &mut rhs);
-        }
-        // Sub-steps that locate events have one-off lengths: factor those without caching.
-        let cache = h.to_bits() == self.nominal_h.to_bits();
-        let factor = self.step_factor(0.5 * h, 0.25 * h * h, &alphas, cache)?;
-        let mut v1 = factor.factor.solve(&rhs)?;
-        let coupled = self.couple(x, h, &v1, &factor, &m0, &i1)?;
-        let (torques, e1) = (coupled.drive_torques, coupled.drive_states);
-        for (j, (d, torque)) in self.drives.iter().zip(&torques).enumerate() {
-            for (v, g) in v1.iter_mut().zip(&factor.unit_responses[j]) {
-                *v += 0.5 * h * torque * g;
-            }
-            s.add_torque(d.station, *torque, &mut f1);
-        }
-        for (m, g) in coupled.damper_torques.iter().zip(&factor.damper_responses) {
-            for (v, g) in v1.iter_mut().zip(g) {
-                *v += 0.5 * h * m * g;
-            }
-        }
-        let mut z1 = x.z.clone();
-        for (idx, &k) in self.smooth.iter().enumerate() {
-            z1[k] = coupled.z[idx];
-        }
-        let trend: Vec<f64> = (0..self.drives.len())
-            .map(|j| (self.drive_speed(j, &v1) - self.drive_speed(j, &x.v)) / h)
-            .collect();
-        let q1: Vec<f64> = (0..n)
-            .map(|i| x.q[i] + 0.5 * h * (x.v[i] + v1[i]))
-            .collect();
-        let mut w1 = x.w.clone();
-        let mut damper = vec![0.0; self.j.len()];
-        for (k, ring) in x.rings.iter().enumerate() {
-            let (jr, d) = (self.j[k], self.d[k]);
-            let bv0 = s.at_damper(k, &x.v);
-            let bv1 = s.at_damper(k, &v1);
-            w1[k] = match *ring {
-                Ring::Stuck => bv1,
-                Ring::Slipping(sign) if self.coil.is_none() => {
-                    ((jr - 0.5 * h * d) * x.w[k]
-                        + h * self.mf[k] * sign
-                        + 0.5 * h * d * (bv0 + bv1))
-                        / (jr + 0.5 * h * d)
-                }
-                Ring::Slipping(sign) => {
-                    let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(&i1, k));
-                    ((jr - 0.5 * h * d0) * x.w[k]
-                        + 0.5 * h * (mf0 + mf1) * sign
-                        + 0.5 * h * (d0 * bv0 + d1 * bv1))
-                        / (jr + 0.5 * h * d1)
-                }
-                Ring::Smooth => {
-                    // J (w1 - w0) = -h/2 (M_D0 + M_D1): the trapezoidal ring equation.
-                    let idx = self.smooth.iter().position(|&s| s == k)?;
-                    x.w[k] - 0.5 * h / jr * (m0[idx] + coupled.damper_torques[idx])
-                }
-            };
-            // Mean damper torque on the shaft and the energy it took out.
-            let t_mean = -jr * (w1[k] - x.w[k]) / h;
-            let slip_mean = 0.5 * (bv0 + bv1) - 0.5 * (x.w[k] + w1[k]);
-            damper[k] = -h * t_mean * slip_mean;
-        }
-        let vbar: Vec<f64> = (0..n).map(|i| 0.5 * (x.v[i] + v1[i])).collect();
-        let work = h * (0..n).map(|i| 0.5 * (f0[i] + f1[i]) * vbar[i]).sum::<f64>();
-        if !(v1.iter().chain(&q1).chain(&w1).all(|z| z.is_finite())) {
-            return None;
-        }
-        Some(Step {
-            next: State {
-                t: x.t + h,
-                q: q1,
-                v: v1,
-                w: w1,
-                rings: x.rings.clone(),
-                e: e1,
-                trend,
-                z: z1,
-                i: i1,
-            },
-            work,
-            vbar,
-            h,
-            damper,
-        })
-    }
-
-    /// Torque on the shaft needed to keep each stuck ring with its station, at the state.
-    pub(super) fn holding_torques(&self, x: &State) -> Option<Vec<f64>> {
-        let s = self.s;
-        let n = s.dofs();
-        let f = self.forces(x.t, &x.v, &x.e);
-        let cv = s.mul_damping(&x.v);
-        let kq = s.mul_stiffness(&x.q);
-        let mut rhs: Vec<f64> = (0..n).map(|i| f[i] - cv[i] - kq[i]).collect();
-        let mut alphas = vec![0.0; self.j.len()];
-        for (k, ring) in x.rings.iter().enumerate() {
-            match *ring {
-                Ring::Stuck => alphas[k] = self.j[k],
-                Ring::Slipping(_) | Ring::Smooth => {
-                    s.add_at_damper(k, self.damper_torque(x, k, 0.0), &mut rhs);
-                }
-            }
-        }
-        let a = self
-            .step_factor(0.0, 0.0, &alphas, true)?
-            .factor
-            .solve(&rhs)?;
-        Some(
-            x.rings
-                .iter()
-                .enumerate()
-                .map(|(k, r)| {
-                    if *r == Ring::Stuck {
-                        -self.j[k] * s.at_damper(k, &a)
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
-        )
     }
 
     fn energy(&self, x: &State) -> f64 {
@@ -415,10 +238,7 @@ fn run(
         v: vec![0.0; n],
         w: vec![0.0; nd],
         rings: vec![Ring::Slipping(1.0); nd],
-        e: drives
-            .iter()
-            .map(|d| vec![0.0; d.source.state_len()])
-            .collect(),
+        e: vec![[0.0; 4]; drives.len()],
         trend: vec![0.0; drives.len()],
         // Only smooth-law rings read z: without them it stays empty (no copy per step).
         z: if p.smooth.is_empty() {
@@ -429,6 +249,7 @@ fn run(
         i: setup.initial_a,
     };
     super::start::initial_state(&p, &mut x, options.start)?;
+    let mut ws = Work::new(&p);
     for k in 0..nd {
         let slip = structure.at_damper(k, &x.v) - x.w[k];
         if p.law[k].is_smooth() {
@@ -436,29 +257,36 @@ fn run(
         } else if slip != 0.0 {
             x.rings[k] = Ring::Slipping(slip.signum());
         } else if p.mf_d(&x.i, k).0 > 0.0 {
-            p.settle(&mut x, k).ok_or(SimError::Singular { t_s: 0.0 })?;
+            p.settle(&mut x, k, &mut ws)
+                .ok_or(SimError::Singular { t_s: 0.0 })?;
         }
     }
     let steps = (options.duration_s / options.dt_s).round() as usize;
     let e0 = p.energy(&x);
+    // Every recorded series is reserved whole: the stepping loop does not allocate.
+    let samples = steps / options.record_every + 1;
+    let series = || Vec::with_capacity(samples);
     let mut history = TimeHistory {
-        time_s: Vec::new(),
+        time_s: series(),
         sensors: model
             .sensors
             .iter()
-            .map(|s| (s.name.clone(), Vec::new()))
+            .map(|s| (s.name.clone(), series()))
             .collect(),
-        slip_rad_s: vec![Vec::new(); nd],
-        damper_torque_nm: vec![Vec::new(); nd],
-        coil_current_a: vec![Vec::new(); if p.coil.is_some() { nd } else { 0 }],
-        events: Vec::new(),
+        slip_rad_s: (0..nd).map(|_| series()).collect(),
+        damper_torque_nm: (0..nd).map(|_| series()).collect(),
+        coil_current_a: (0..if p.coil.is_some() { nd } else { 0 })
+            .map(|_| series())
+            .collect(),
+        // Room for an event per ring every 8 steps; more grow the list (amortized).
+        events: Vec::with_capacity(nd * steps / 8 + 16),
         drives: drives
             .iter()
             .map(|d| DriveHistory {
                 name: d.name.clone(),
-                torque_nm: Vec::new(),
-                speed_rad_s: Vec::new(),
-                stator_current_a: Vec::new(),
+                torque_nm: series(),
+                speed_rad_s: series(),
+                stator_current_a: series(),
             })
             .collect(),
         steady_state: None,
@@ -473,19 +301,14 @@ fn run(
         steps,
     };
     let mut dissipation_state = vec![0.0; structure.dissipation_state_len()];
-    let record = |x: &State, history: &mut TimeHistory| -> Result<(), SimError> {
+    // (The holding torques at x come in `hold`, from [`Problem::holds_at`].)
+    let record = |x: &State, history: &mut TimeHistory, hold: &[f64]| -> Result<(), SimError> {
         history.time_s.push(x.t);
         for (k, sensor) in model.sensors.iter().enumerate() {
             history.sensors[k]
                 .1
                 .push(structure.sensor(&sensor.kind, &x.q, &x.v));
         }
-        let hold = if x.rings.contains(&Ring::Stuck) {
-            p.holding_torques(x)
-                .ok_or(SimError::Singular { t_s: x.t })?
-        } else {
-            vec![0.0; nd]
-        };
         for (k, &held) in hold.iter().enumerate() {
             let slip = structure.at_damper(k, &x.v) - x.w[k];
             history.slip_rad_s[k].push(slip);
@@ -502,7 +325,10 @@ fn run(
         }
         Ok(())
     };
-    record(&x, &mut history)?;
+    p.holds_at(&x, &mut ws)
+        .ok_or(SimError::Singular { t_s: x.t })?;
+    record(&x, &mut history, &ws.hold)?;
+    let (mut trial, mut sub_step) = (Step::like(&x), Step::like(&x));
     let mut accumulate = |st: &Step, energy: &mut EnergyBalance| {
         energy.work_in_j += st.work;
         structure.accumulate_dissipation(&mut dissipation_state, &st.vbar, st.h);
@@ -541,6 +367,7 @@ fn run(
                 &mut x,
                 t_end,
                 h_nominal,
+                (&mut ws, &mut trial, &mut sub_step),
                 &mut history.events,
                 &mut |st| accumulate(st, &mut history.energy),
             )?;
@@ -548,7 +375,9 @@ fn run(
         }
         x.t = step_index as f64 * options.dt_s;
         if step_index % options.record_every == 0 {
-            record(&x, &mut history)?;
+            p.holds_at(&x, &mut ws)
+                .ok_or(SimError::Singular { t_s: x.t })?;
+            record(&x, &mut history, &ws.hold)?;
         }
         if let Some(st) = options.steady {
             if step_index % st.period_steps == 0 {

@@ -8,20 +8,48 @@ use crate::model::{SensorKind, StationId};
 
 /// A factored step matrix.
 pub trait Factored: Send + Sync {
+    /// `out` with `A out = rhs`; false if the result is not finite. Allocation-free: the
+    /// stepping loop calls it every step.
+    fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool;
     /// `x` with `A x = rhs`; None if the result is not finite.
-    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>>;
+    fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
+        let mut x = vec![0.0; rhs.len()];
+        self.solve_into(rhs, &mut x).then_some(x)
+    }
+    /// Factor `M + a C + b K + sum_j alpha_j b_j b_j^T` of the same structure in place of
+    /// this one (no allocation: event location factors a new sub-step length every trial);
+    /// false if singular.
+    fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool;
 }
 
 /// A linear structure in coordinates q (rad for FEM nodes, modal amplitudes for the modal model).
 pub trait LinearStructure: Send + Sync {
     /// Number of coordinates.
     fn dofs(&self) -> usize;
+    /// `out = M v` (allocation-free, as the other `_into` forms).
+    fn mul_mass_into(&self, v: &[f64], out: &mut [f64]);
+    /// `out = C v` (structural damping: Voigt, external, couplings, rigid bodies).
+    fn mul_damping_into(&self, v: &[f64], out: &mut [f64]);
+    /// `out = K q`.
+    fn mul_stiffness_into(&self, q: &[f64], out: &mut [f64]);
     /// `M v`.
-    fn mul_mass(&self, v: &[f64]) -> Vec<f64>;
-    /// `C v` (structural damping: Voigt, external, couplings, rigid bodies).
-    fn mul_damping(&self, v: &[f64]) -> Vec<f64>;
+    fn mul_mass(&self, v: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; v.len()];
+        self.mul_mass_into(v, &mut out);
+        out
+    }
+    /// `C v`.
+    fn mul_damping(&self, v: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; v.len()];
+        self.mul_damping_into(v, &mut out);
+        out
+    }
     /// `K q`.
-    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64>;
+    fn mul_stiffness(&self, q: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; q.len()];
+        self.mul_stiffness_into(q, &mut out);
+        out
+    }
     /// Solve `(M + a C + b K + sum_j alpha_j b_j b_j^T) x = rhs`; None if singular.
     fn solve(&self, a: f64, b: f64, alphas: &[f64], rhs: &[f64]) -> Option<Vec<f64>> {
         self.factor(a, b, alphas)?.solve(rhs)
@@ -47,6 +75,7 @@ pub trait LinearStructure: Send + Sync {
     fn dissipation_state_len(&self) -> usize;
     /// Add `weight * (v^T C_e v)` for every term to the running sum (or a sufficient statistic
     /// of it: the modal model sums the outer product `v v^T` and splits it at the end).
+    /// Allocation-free (called every step).
     fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64);
     /// Dissipated energy per term, J, from the running sum.
     fn dissipation_of(&self, state: &[f64]) -> Vec<f64>;

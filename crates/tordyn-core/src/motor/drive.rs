@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::induction::InductionMachine;
 use super::supply::Supply;
+use crate::integration::dense::Lu4;
 use crate::model::StationId;
 use crate::numeric::solve_dense;
 use crate::signal::excitation::TimeFunction;
@@ -65,6 +66,19 @@ pub struct Drive {
 }
 
 type Affine = ([[f64; 4]; 4], [f64; 4]);
+
+/// Electrical states of a drive in fixed-size storage (entries beyond
+/// [`TorqueSource::state_len`] are 0).
+pub type States = [f64; 4];
+
+/// The first (at most four) entries of `x` as [`States`].
+pub fn states(x: &[f64]) -> States {
+    let mut s = [0.0; 4];
+    for (a, b) in s.iter_mut().zip(x) {
+        *a = *b;
+    }
+    s
+}
 
 impl Drive {
     /// The drive in steady operation: a V/f ramp taken as finished (its final voltage and
@@ -188,23 +202,67 @@ impl TorqueSource {
         if self.state_len() == 0 {
             return Some(Vec::new());
         }
+        let (x1, _) = self.step_states(t0, &states(x0), omega0, t1, omega1, false)?;
+        Some(x1.to_vec())
+    }
+
+    /// [`Self::step`] on fixed-size states (unused entries 0), and with `slope` also
+    /// `dx1 / domega1`: A is affine in the speed, so differentiating the step equation gives
+    /// `(I - h/2 A1) dx1 = h/2 (dA/dOmega) x1` with the same factors (the time integrator's
+    /// Newton iteration on the drive torque; no allocation).
+    pub fn step_states(
+        &self,
+        t0: f64,
+        x0: &States,
+        omega0: f64,
+        t1: f64,
+        omega1: f64,
+        slope: bool,
+    ) -> Option<(States, States)> {
+        if self.state_len() == 0 {
+            return Some(([0.0; 4], [0.0; 4]));
+        }
         let h = t1 - t0;
         let (a0, b0) = self.affine(t0, omega0);
         let (a1, b1) = self.affine(t1, omega1);
-        let lhs: Vec<Vec<f64>> = (0..4)
-            .map(|r| {
-                (0..4)
-                    .map(|c| f64::from(u8::from(r == c)) - 0.5 * h * a1[r][c])
-                    .collect()
-            })
-            .collect();
-        let rhs: Vec<f64> = (0..4)
-            .map(|r| {
-                let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
-                x0[r] + 0.5 * h * (a0x + b0[r] + b1[r])
-            })
-            .collect();
-        solve_dense(lhs, rhs, 0.0)
+        let mut lhs = [[0.0; 4]; 4];
+        let mut rhs = [0.0; 4];
+        for r in 0..4 {
+            for c in 0..4 {
+                lhs[r][c] = f64::from(u8::from(r == c)) - 0.5 * h * a1[r][c];
+            }
+            let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
+            rhs[r] = x0[r] + 0.5 * h * (a0x + b0[r] + b1[r]);
+        }
+        let lu = Lu4::new(&lhs)?;
+        let x1 = lu.solve(rhs)?;
+        let dx = match self {
+            TorqueSource::Induction { machine, .. } if slope => {
+                // dA/dOmega: -p at (2, 3), +p at (3, 2) (the rotor's p Omega psi terms).
+                let p = 0.5 * h * f64::from(machine.pole_pairs);
+                lu.solve([0.0, 0.0, -p * x1[3], p * x1[2]])?
+            }
+            _ => [0.0; 4],
+        };
+        Some((x1, dx))
+    }
+
+    /// `dT/dOmega` along a step: the torque's change with the end speed through the end states
+    /// (`dx`, from [`Self::step_states`]) and directly (a speed-linear source).
+    pub fn torque_slope(&self, x: &States, dx: &States) -> f64 {
+        match self {
+            TorqueSource::Induction { machine, .. } => {
+                // T = 3/2 p M (i_bs i_dr - i_as i_qr), the currents linear in the fluxes.
+                let (i, di) = (machine.currents(x), machine.currents(dx));
+                1.5 * f64::from(machine.pole_pairs)
+                    * machine.magnetizing_h
+                    * (di[1] * i[2] + i[1] * di[2] - di[0] * i[3] - i[0] * di[3])
+            }
+            TorqueSource::LinearInSpeed {
+                slope_nms_per_rad, ..
+            } => -slope_nms_per_rad,
+            TorqueSource::Constant { .. } | TorqueSource::FieldOriented { .. } => 0.0,
+        }
     }
 
     /// Electrical states of the steady operation at constant speed `omega` at time `t_s`

@@ -1,0 +1,325 @@
+//! One trapezoidal (sub-)step of the train with its rings, drives and smooth-law dampers, and
+//! the holding torques of stuck rings. Every buffer a step needs lives in [`Work`] and the
+//! result in a preallocated [`Step`]: the steady stepping loop allocates nothing (issue 12;
+//! `tests/no_alloc_step.rs` proves it with a counting allocator).
+
+use std::sync::Arc;
+
+use super::coupling::CoupleWork;
+use super::stepper::{Problem, Ring, State, StepFactor};
+
+/// Result of one trapezoidal (sub-)step.
+pub(super) struct Step {
+    pub(super) next: State,
+    pub(super) work: f64,
+    pub(super) vbar: Vec<f64>,
+    pub(super) h: f64,
+    pub(super) damper: Vec<f64>,
+}
+
+impl Step {
+    /// Storage for the steps from states shaped like `x`.
+    pub(super) fn like(x: &State) -> Self {
+        Step {
+            next: x.clone(),
+            work: 0.0,
+            vbar: vec![0.0; x.v.len()],
+            h: 0.0,
+            damper: vec![0.0; x.w.len()],
+        }
+    }
+}
+
+/// Scratch storage of [`Problem::step`] and [`Problem::holding_torques`].
+pub(super) struct Work<'a> {
+    f0: Vec<f64>,
+    f1: Vec<f64>,
+    mv: Vec<f64>,
+    cv: Vec<f64>,
+    kv: Vec<f64>,
+    kq: Vec<f64>,
+    rhs: Vec<f64>,
+    unit: Vec<f64>,
+    m0: Vec<f64>,
+    alphas: Vec<f64>,
+    pub(super) couple: CoupleWork,
+    /// The factor of the one-off sub-step lengths of event location, refactored in place.
+    scratch: Option<StepFactor<'a>>,
+    /// Holding torques of the last [`Problem::holding_torques`], N m (0 for free rings).
+    pub(super) hold: Vec<f64>,
+    /// The holding torques at the end of a whole step while its events are located.
+    pub(super) hold_end: Vec<f64>,
+}
+
+impl<'a> Work<'a> {
+    pub(super) fn new(p: &Problem<'a>) -> Self {
+        let (n, nd) = (p.s.dofs(), p.j.len());
+        let z = || vec![0.0; n];
+        Work {
+            f0: z(),
+            f1: z(),
+            mv: z(),
+            cv: z(),
+            kv: z(),
+            kq: z(),
+            rhs: z(),
+            unit: z(),
+            m0: vec![0.0; p.smooth.len()],
+            alphas: vec![0.0; nd],
+            couple: CoupleWork::new(p.drives.len(), p.smooth.len()),
+            scratch: None,
+            hold: vec![0.0; nd],
+            hold_end: vec![0.0; nd],
+        }
+    }
+}
+
+/// The factor a step uses: shared from the cache, or the work's scratch factor.
+enum Using<'a> {
+    Cached(Arc<StepFactor<'a>>),
+    Scratch,
+}
+
+impl<'a> Problem<'a> {
+    /// The step matrix `M + a C + b K + sum alpha b b^T` with its unit responses: from the
+    /// cache for the nominal step (the key repeats), else refactored into the scratch factor.
+    fn factor_for(
+        &self,
+        a: f64,
+        b: f64,
+        alphas: &[f64],
+        cache: bool,
+        scratch: &mut Option<StepFactor<'a>>,
+        unit: &mut [f64],
+    ) -> Option<Using<'a>> {
+        if cache {
+            return self.step_factor(a, b, alphas).map(Using::Cached);
+        }
+        match scratch {
+            Some(f) => {
+                if !f.factor.refactor(a, b, alphas) {
+                    return None;
+                }
+                self.unit_responses(f, unit).then_some(Using::Scratch)
+            }
+            None => {
+                *scratch = Some(self.new_step_factor(a, b, alphas)?);
+                Some(Using::Scratch)
+            }
+        }
+    }
+
+    /// Recompute the responses to unit torques at the drives and smooth dampers of `f`.
+    pub(super) fn unit_responses(&self, f: &mut StepFactor, unit: &mut [f64]) -> bool {
+        let s = self.s;
+        let ports = self.drives.len() + self.smooth.len();
+        for p in 0..ports {
+            unit.fill(0.0);
+            let out = if p < self.drives.len() {
+                s.add_torque(self.drives[p].station, 1.0, unit);
+                &mut f.unit_responses[p]
+            } else {
+                s.add_at_damper(self.smooth[p - self.drives.len()], 1.0, unit);
+                &mut f.damper_responses[p - self.drives.len()]
+            };
+            if !f.factor.solve_into(unit, out) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Step `x` by `h` into `out`; None on a singular matrix or a non-finite result.
+    pub(super) fn step(&self, x: &State, h: f64, ws: &mut Work<'a>, out: &mut Step) -> Option<()> {
+        let s = self.s;
+        let n = s.dofs();
+        let Work {
+            f0,
+            f1,
+            mv,
+            cv,
+            kv,
+            kq,
+            rhs,
+            unit,
+            m0,
+            alphas,
+            couple,
+            scratch,
+            ..
+        } = ws;
+        let next = &mut out.next;
+        self.forces_into(x.t, &x.v, &x.e, f0);
+        self.excitation_forces_into(x.t + h, f1);
+        s.mul_mass_into(&x.v, mv);
+        s.mul_damping_into(&x.v, cv);
+        s.mul_stiffness_into(&x.v, kv);
+        s.mul_stiffness_into(&x.q, kq);
+        for i in 0..n {
+            rhs[i] = mv[i] - 0.5 * h * cv[i] - h * kq[i] - 0.25 * h * h * kv[i]
+                + 0.5 * h * (f0[i] + f1[i]);
+        }
+        self.coil_step_into(x, h, &mut next.i);
+        let i1 = &next.i;
+        // Smooth-law torques at the start; their end torques are solved with the drives'.
+        for (m, &k) in m0.iter_mut().zip(&self.smooth) {
+            *m = self.smooth_torque(x, k);
+        }
+        alphas.fill(0.0);
+        for (k, ring) in x.rings.iter().enumerate() {
+            let (jr, d) = (self.j[k], self.d[k]);
+            let bv0 = s.at_damper(k, &x.v);
+            match *ring {
+                Ring::Stuck => {
+                    alphas[k] = jr;
+                    s.add_at_damper(k, jr * bv0, rhs);
+                }
+                Ring::Slipping(sign) if self.coil.is_none() => {
+                    let g = jr + 0.5 * h * d;
+                    alphas[k] = jr * 0.5 * h * d / g;
+                    s.add_at_damper(
+                        k,
+                        -jr * (-h * d * x.w[k] + h * self.mf[k] * sign + 0.5 * h * d * bv0) / g,
+                        rhs,
+                    );
+                }
+                Ring::Slipping(sign) => {
+                    // Trapezoidal ring equation with M_F and d at both ends of the step.
+                    let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(i1, k));
+                    let g = jr + 0.5 * h * d1;
+                    alphas[k] = jr * 0.5 * h * d1 / g;
+                    let known = -0.5 * h * (d0 + d1) * x.w[k]
+                        + 0.5 * h * (mf0 + mf1) * sign
+                        + 0.5 * h * d0 * bv0;
+                    s.add_at_damper(k, -jr * known / g, rhs);
+                }
+                Ring::Smooth => {}
+            }
+        }
+        for (&k, m) in self.smooth.iter().zip(m0.iter()) {
+            s.add_at_damper(k, 0.5 * h * m, rhs);
+        }
+        // Sub-steps that locate events have one-off lengths: those use the scratch factor.
+        let cache = h.to_bits() == self.nominal_h.to_bits();
+        let using = self.factor_for(0.5 * h, 0.25 * h * h, alphas, cache, scratch, unit)?;
+        let factor: &StepFactor = match &using {
+            Using::Cached(f) => f,
+            Using::Scratch => scratch.as_ref()?,
+        };
+        let v1 = &mut next.v;
+        if !factor.factor.solve_into(rhs, v1) {
+            return None;
+        }
+        self.couple(x, h, v1, factor, m0, i1, couple)?;
+        for (j, d) in self.drives.iter().enumerate() {
+            let torque = couple.drive_torques[j];
+            for (v, g) in v1.iter_mut().zip(&factor.unit_responses[j]) {
+                *v += 0.5 * h * torque * g;
+            }
+            s.add_torque(d.station, torque, f1);
+        }
+        for (m, g) in couple.damper_torques.iter().zip(&factor.damper_responses) {
+            for (v, g) in v1.iter_mut().zip(g) {
+                *v += 0.5 * h * m * g;
+            }
+        }
+        next.e.copy_from_slice(&couple.drive_states);
+        next.z.copy_from_slice(&x.z);
+        for (idx, &k) in self.smooth.iter().enumerate() {
+            next.z[k] = couple.z[idx];
+        }
+        for j in 0..self.drives.len() {
+            next.trend[j] = (self.drive_speed(j, &next.v) - self.drive_speed(j, &x.v)) / h;
+        }
+        for i in 0..n {
+            next.q[i] = x.q[i] + 0.5 * h * (x.v[i] + next.v[i]);
+        }
+        for (k, ring) in x.rings.iter().enumerate() {
+            let (jr, d) = (self.j[k], self.d[k]);
+            let bv0 = s.at_damper(k, &x.v);
+            let bv1 = s.at_damper(k, &next.v);
+            next.w[k] = match *ring {
+                Ring::Stuck => bv1,
+                Ring::Slipping(sign) if self.coil.is_none() => {
+                    ((jr - 0.5 * h * d) * x.w[k]
+                        + h * self.mf[k] * sign
+                        + 0.5 * h * d * (bv0 + bv1))
+                        / (jr + 0.5 * h * d)
+                }
+                Ring::Slipping(sign) => {
+                    let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(&next.i, k));
+                    ((jr - 0.5 * h * d0) * x.w[k]
+                        + 0.5 * h * (mf0 + mf1) * sign
+                        + 0.5 * h * (d0 * bv0 + d1 * bv1))
+                        / (jr + 0.5 * h * d1)
+                }
+                Ring::Smooth => {
+                    // J (w1 - w0) = -h/2 (M_D0 + M_D1): the trapezoidal ring equation.
+                    let idx = self.smooth.iter().position(|&s| s == k)?;
+                    x.w[k] - 0.5 * h / jr * (m0[idx] + couple.damper_torques[idx])
+                }
+            };
+            // Mean damper torque on the shaft and the energy it took out.
+            let t_mean = -jr * (next.w[k] - x.w[k]) / h;
+            let slip_mean = 0.5 * (bv0 + bv1) - 0.5 * (x.w[k] + next.w[k]);
+            out.damper[k] = -h * t_mean * slip_mean;
+        }
+        let mut work = 0.0;
+        for i in 0..n {
+            out.vbar[i] = 0.5 * (x.v[i] + next.v[i]);
+            work += 0.5 * (f0[i] + f1[i]) * out.vbar[i];
+        }
+        out.work = h * work;
+        if !(next.v.iter().chain(&next.q).chain(&next.w)).all(|z| z.is_finite()) {
+            return None;
+        }
+        next.t = x.t + h;
+        next.rings.copy_from_slice(&x.rings);
+        out.h = h;
+        Some(())
+    }
+
+    /// Torque on the shaft needed to keep each stuck ring with its station, at the state, into
+    /// `ws.hold` (0 for the other rings).
+    pub(super) fn holding_torques(&self, x: &State, ws: &mut Work<'a>) -> Option<()> {
+        let s = self.s;
+        let n = s.dofs();
+        let Work {
+            f0: f,
+            cv,
+            kq,
+            rhs,
+            alphas,
+            hold,
+            mv: a,
+            ..
+        } = ws;
+        self.forces_into(x.t, &x.v, &x.e, f);
+        s.mul_damping_into(&x.v, cv);
+        s.mul_stiffness_into(&x.q, kq);
+        for i in 0..n {
+            rhs[i] = f[i] - cv[i] - kq[i];
+        }
+        alphas.fill(0.0);
+        for (k, ring) in x.rings.iter().enumerate() {
+            match *ring {
+                Ring::Stuck => alphas[k] = self.j[k],
+                Ring::Slipping(_) | Ring::Smooth => {
+                    s.add_at_damper(k, self.damper_torque(x, k, 0.0), rhs);
+                }
+            }
+        }
+        let factor = self.step_factor(0.0, 0.0, alphas)?;
+        if !factor.factor.solve_into(rhs, a) {
+            return None;
+        }
+        for (k, r) in x.rings.iter().enumerate() {
+            hold[k] = if *r == Ring::Stuck {
+                -self.j[k] * s.at_damper(k, a)
+            } else {
+                0.0
+            };
+        }
+        Some(())
+    }
+}
