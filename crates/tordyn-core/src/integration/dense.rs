@@ -45,11 +45,28 @@ impl Lu {
         lu_solve(&self.lu, &self.piv, self.n, out);
         out.iter().all(|v| v.is_finite())
     }
+
+    /// The inverse, row-major, into `inv` (n x n): for a matrix solved against many times, one
+    /// product per solve is cheaper than two dependent triangular sweeps.
+    pub(super) fn inverse_into(&self, inv: &mut [f64]) -> bool {
+        let n = self.n;
+        let mut col = vec![0.0; n];
+        for c in 0..n {
+            col.fill(0.0);
+            col[c] = 1.0;
+            lu_solve(&self.lu, &self.piv, n, &mut col);
+            for r in 0..n {
+                inv[r * n + c] = col[r];
+            }
+        }
+        inv.iter().all(|v| v.is_finite())
+    }
 }
 
 /// Gaussian elimination with partial pivoting of the row-major n x n `a` in place (L below the
 /// diagonal with unit diagonal, U on and above), row interchanges in `piv`; false if a pivot
 /// is at most `tiny` in magnitude.
+#[inline(always)]
 fn lu_in_place(a: &mut [f64], piv: &mut [usize], n: usize, tiny: f64) -> bool {
     for c in 0..n {
         let mut p = c;
@@ -82,6 +99,7 @@ fn lu_in_place(a: &mut [f64], piv: &mut [usize], n: usize, tiny: f64) -> bool {
 }
 
 /// Solve with the factors of [`lu_in_place`], `b` overwritten by the solution.
+#[inline(always)]
 fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &mut [f64]) {
     for c in 0..n {
         b.swap(c, piv[c]);

@@ -67,6 +67,7 @@ pub(super) fn advance<'a>(
         // A whole step is exactly the nominal one (t_end - t rounds differently far from
         // t = 0, and would defeat the cached factors); after an event, the remainder.
         let h = if guard == 0 { h_nominal } else { t_end - x.t };
+        ws.hold_valid = false;
         p.step(x, h, ws, trial)
             .ok_or(SimError::NonFinite { t_s: x.t })?;
         p.holds_at(&trial.next, ws)
@@ -119,6 +120,9 @@ pub(super) fn advance<'a>(
             _ => {
                 done(trial);
                 std::mem::swap(x, &mut trial.next);
+                // The holding torques at the new state are those found for the trial's end.
+                ws.hold.copy_from_slice(&ws.hold_end);
+                ws.hold_valid = true;
             }
         }
     }

@@ -10,17 +10,28 @@ use super::structure::{Factored, LinearStructure};
 
 /// LU factors of the small dense step matrix (N ~ a dozen modes), by the integrator's own
 /// sequential kernel: refilled in place for every event sub-step, no allocation, no threads.
+/// A factor made once (the cached nominal steps) also keeps its inverse: each solve is then
+/// one N x N product instead of two dependent triangular sweeps.
 struct Dense<'s> {
     s: &'s ModalStructure<'s>,
     lu: Lu,
+    /// Row-major inverse, empty when refactored in place.
+    inverse: Vec<f64>,
 }
 
 impl Factored for Dense<'_> {
     fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool {
-        self.lu.solve_into(rhs, out)
+        if self.inverse.is_empty() {
+            return self.lu.solve_into(rhs, out);
+        }
+        for (o, row) in out.iter_mut().zip(self.inverse.chunks_exact(rhs.len())) {
+            *o = row.iter().zip(rhs).map(|(a, b)| a * b).sum();
+        }
+        out.iter().all(|v| v.is_finite())
     }
     fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool {
         let s = self.s;
+        self.inverse.clear();
         self.lu.factor(|i, j| s.step_entry(a, b, alphas, i, j))
     }
 }
@@ -141,12 +152,20 @@ impl LinearStructure for ModalStructure<'_> {
         }
     }
     fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
+        let n = self.dofs();
         let mut f = Dense {
             s: self,
-            lu: Lu::new(self.dofs()),
+            lu: Lu::new(n),
+            inverse: Vec::new(),
         };
-        f.refactor(a, b, alphas)
-            .then(|| Box::new(f) as Box<dyn Factored>)
+        if !f.refactor(a, b, alphas) {
+            return None;
+        }
+        let mut inverse = vec![0.0; n * n];
+        f.lu.inverse_into(&mut inverse).then(|| {
+            f.inverse = inverse;
+            Box::new(f) as Box<dyn Factored>
+        })
     }
     fn at_damper(&self, j: usize, v: &[f64]) -> f64 {
         self.at_station(self.damper_station[j], v)

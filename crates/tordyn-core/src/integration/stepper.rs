@@ -375,8 +375,10 @@ fn run(
         }
         x.t = step_index as f64 * options.dt_s;
         if step_index % options.record_every == 0 {
-            p.holds_at(&x, &mut ws)
-                .ok_or(SimError::Singular { t_s: x.t })?;
+            if !(ws.hold_valid && sub == 1) {
+                p.holds_at(&x, &mut ws)
+                    .ok_or(SimError::Singular { t_s: x.t })?;
+            }
             record(&x, &mut history, &ws.hold)?;
         }
         if let Some(st) = options.steady {

@@ -49,6 +49,8 @@ pub(super) struct Work<'a> {
     pub(super) hold: Vec<f64>,
     /// The holding torques at the end of a whole step while its events are located.
     pub(super) hold_end: Vec<f64>,
+    /// Whether `hold` belongs to the state the last [`super::events::advance`] ended at.
+    pub(super) hold_valid: bool,
 }
 
 impl<'a> Work<'a> {
@@ -70,6 +72,7 @@ impl<'a> Work<'a> {
             scratch: None,
             hold: vec![0.0; nd],
             hold_end: vec![0.0; nd],
+            hold_valid: false,
         }
     }
 }
