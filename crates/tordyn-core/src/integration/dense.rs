@@ -101,8 +101,11 @@ fn lu_in_place(a: &mut [f64], piv: &mut [usize], n: usize, tiny: f64) -> bool {
 /// Solve with the factors of [`lu_in_place`], `b` overwritten by the solution.
 #[inline(always)]
 fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &mut [f64]) {
+    // The factorization swapped whole rows (L's multipliers too): P first, then L.
     for c in 0..n {
         b.swap(c, piv[c]);
+    }
+    for c in 0..n {
         let bc = b[c];
         for r in c + 1..n {
             b[r] -= a[r * n + c] * bc;
