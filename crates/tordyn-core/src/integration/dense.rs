@@ -102,8 +102,8 @@ fn lu_in_place(a: &mut [f64], piv: &mut [usize], n: usize, tiny: f64) -> bool {
 #[inline(always)]
 fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &mut [f64]) {
     // The factorization swapped whole rows (L's multipliers too): P first, then L.
-    for c in 0..n {
-        b.swap(c, piv[c]);
+    for (c, &p) in piv.iter().enumerate().take(n) {
+        b.swap(c, p);
     }
     for c in 0..n {
         let bc = b[c];

@@ -50,7 +50,8 @@ impl Factored for Tridiagonal<'_> {
                 self.d[i] -= l * off;
             }
             // A pivot not clearly positive: singular (or not definite) to working precision.
-            if !(self.d[i] > 1e-300 * scale) || !self.d[i].is_finite() {
+            let clear = self.d[i] > 1e-300 * scale && self.d[i].is_finite();
+            if !clear {
                 return false;
             }
         }
