@@ -208,6 +208,22 @@ mod tests {
     }
 
     #[test]
+    fn nan_negative_and_too_large_currents_are_refused_even_when_extrapolating() {
+        for extrapolate in [false, true] {
+            let t = rd_2087(extrapolate);
+            let c = Characteristic::new(&t);
+            for i in [f64::NAN, -0.1, -1e-300, 2.5, f64::INFINITY] {
+                for r in [c.friction_torque_nm(i), c.viscous_damping_nms_per_rad(i)] {
+                    assert!(
+                        matches!(r, Err(CharacteristicError::OutOfTable { .. })),
+                        "{i} A with extrapolate = {extrapolate} gave {r:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn current_for_damping_inverts_d_of_i() {
         let t = rd_2087(true);
         let c = Characteristic::new(&t);
