@@ -191,6 +191,10 @@ pub trait Field:
     /// root, for residual checks.
     fn size(self) -> f64;
     fn is_finite(self) -> bool;
+    /// `1 / self`, without overflow or underflow of intermediate squares.
+    fn recip(self) -> Self {
+        Self::one() / self
+    }
 }
 
 impl Field for f64 {
@@ -226,6 +230,48 @@ impl Field for Complex64 {
     }
     fn is_finite(self) -> bool {
         self.re.is_finite() && self.im.is_finite()
+    }
+    /// Plain `conj / |z|^2` where `|z|^2` neither overflows nor underflows (|re|, |im| within
+    /// 2^-500 .. 2^500), else scaled by a power of two first (exact): no libm call.
+    fn recip(self) -> Self {
+        complex_recip(self)
+    }
+}
+
+/// `1 / z`: the plain formula within a safe range, scaled by an exact power of two outside it
+/// (Smith-like safety without a division per component). Infinite or NaN for z = 0 or
+/// non-finite z, as the plain formula.
+#[inline]
+pub fn complex_recip(z: Complex64) -> Complex64 {
+    const LOW: f64 = 3.054936363499605e-151; // 2^-500
+    const HIGH: f64 = 3.273390607896142e150; // 2^500
+    let m = z.re.abs().max(z.im.abs());
+    if m > LOW && m < HIGH {
+        let q = 1.0 / (z.re * z.re + z.im * z.im);
+        return Complex64::new(z.re * q, -z.im * q);
+    }
+    if m == 0.0 || !m.is_finite() {
+        return Complex64::new(1.0, 0.0) / z;
+    }
+    // s = 2^-e brings the larger component near 1; 1/z = s / (s z).
+    let e = m.log2().round();
+    let s = (-e).exp2();
+    let (a, b) = (z.re * s, z.im * s);
+    let q = s / (a * a + b * b);
+    Complex64::new(a * q, -b * q)
+}
+
+/// `|z|`: `sqrt(re^2 + im^2)` where the squares neither overflow nor underflow, libm `hypot`
+/// only outside that range.
+#[inline]
+pub fn complex_abs(z: Complex64) -> f64 {
+    const LOW: f64 = 3.054936363499605e-151; // 2^-500
+    const HIGH: f64 = 3.273390607896142e150; // 2^500
+    let m = z.re.abs().max(z.im.abs());
+    if m > LOW && m < HIGH {
+        (z.re * z.re + z.im * z.im).sqrt()
+    } else {
+        z.norm()
     }
 }
 

@@ -367,17 +367,17 @@ fn series_solve<T: Field>(
     if n == 0 {
         return true;
     }
-    let one = T::one();
     // Forward: pivots d_i = w_i + s_i and L y = b, with y kept in x; 1 / d_i kept.
     let mut s = row_sum(0);
     let mut y = b(0);
     for i in 0..n {
         let wi = w(i);
         let d = wi + s;
-        if d.magnitude() == 0.0 || !d.is_finite() {
+        // `size` (|re| + |im|) is 0 exactly when d is: no square root (libm hypot) per row.
+        if d.size() == 0.0 || !d.is_finite() {
             return false;
         }
-        let inv = one / d;
+        let inv = d.recip();
         work.s[i] = s;
         work.d[i] = inv;
         work.x[i] = y;
@@ -385,7 +385,7 @@ fn series_solve<T: Field>(
             let r = s * inv;
             // w / d = 1 - s / d: y_{i+1} = b_{i+1} + y_i - (s / d) y_i.
             y = b(i + 1) + y - r * y;
-            s = if wi.magnitude() == 0.0 {
+            s = if wi.size() == 0.0 {
                 row_sum(i + 1)
             } else {
                 row_sum(i + 1) + wi * r

@@ -5,8 +5,9 @@
 
 use num_complex::Complex64;
 
+use super::block::{self, PortBlock};
 use super::{accept, ring_impedance, FrfError, Response, FRF_RESIDUAL_BOUND};
-use crate::assembly::series::{solve_series, SeriesWork};
+use crate::assembly::series::{solve_series, SeriesWork, SolveCheck};
 use crate::assembly::{HybridModel, RingState};
 use crate::model::{ElementId, Model, SensorKind, StationId};
 
@@ -25,43 +26,40 @@ impl<'m> ExactResponse<'m> {
     }
 }
 
-impl Response for ExactResponse<'_> {
-    fn response(
+impl ExactResponse<'_> {
+    /// Solve `D(omega) x = e_source` for `D` in element form (`weight`, `row_sum`), checked.
+    fn solve(
         &self,
-        input: StationId,
-        sensor: &SensorKind,
-        damper_d: &[f64],
-        omega_rad_s: f64,
-    ) -> Result<Complex64, FrfError> {
-        let h = &self.hybrid;
-        let model = h.model;
-        crate::frequency_response::check_damper_count(model, damper_d)?;
-        let Some(input_dof) = h.dof[h.station_node[input]] else {
-            return Err(FrfError::FixedInput(model.stations[input].name.clone()));
-        };
-        let w = omega_rad_s;
-        let mut extra = vec![Complex64::default(); model.stations.len()];
-        for (damper, &d) in model.dampers.iter().zip(damper_d) {
-            extra[damper.station] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
-        }
-        let (weight, row_sum) = h.series_dynamic_stiffness(w, true, &extra);
-        let frequency_hz = crate::units::rad_s_to_hz(w);
-        let mut work = SeriesWork::default();
-        let check = solve_series(
+        source_dof: usize,
+        weight: &[Complex64],
+        row_sum: &[Complex64],
+        work: &mut SeriesWork<Complex64>,
+    ) -> Option<SolveCheck> {
+        solve_series(
             row_sum.len(),
             |i| weight[i],
             |i| row_sum[i],
             |i| {
-                if i == input_dof {
+                if i == source_dof {
                     Complex64::new(1.0, 0.0)
                 } else {
                     Complex64::default()
                 }
             },
             FRF_RESIDUAL_BOUND,
-            &mut work,
-        );
-        accept(check, frequency_hz)?;
+            work,
+        )
+    }
+
+    /// Degree of freedom of a station, None when fixed.
+    fn station_dof(&self, station: StationId) -> Option<usize> {
+        self.hybrid.dof[self.hybrid.station_node[station]]
+    }
+
+    /// The reading of `sensor` from the solution in `work`.
+    fn read(&self, sensor: &SensorKind, w: f64, work: &SeriesWork<Complex64>) -> Complex64 {
+        let h = &self.hybrid;
+        let model = h.model;
         let x = &work.x;
         let node = |i: usize| h.dof[i].map_or(Complex64::default(), |k| x[k]);
         // Twist from node i to i + 1 from the solve where both are free and adjacent.
@@ -69,7 +67,7 @@ impl Response for ExactResponse<'_> {
             (Some(a), Some(b)) if b == a + 1 => work.twist[a],
             _ => node(i + 1) - node(i),
         };
-        Ok(match *sensor {
+        match *sensor {
             SensorKind::Torque {
                 element,
                 position_m,
@@ -108,6 +106,69 @@ impl Response for ExactResponse<'_> {
             }
             SensorKind::Angle { station } => node(h.station_node[station]),
             SensorKind::Speed { station } => node(h.station_node[station]) * Complex64::new(0.0, w),
-        })
+        }
+    }
+}
+
+impl Response for ExactResponse<'_> {
+    fn response(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        damper_d: &[f64],
+        omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError> {
+        let h = &self.hybrid;
+        let model = h.model;
+        crate::frequency_response::check_damper_count(model, damper_d)?;
+        let Some(input_dof) = self.station_dof(input) else {
+            return Err(FrfError::FixedInput(model.stations[input].name.clone()));
+        };
+        let w = omega_rad_s;
+        let mut extra = vec![Complex64::default(); model.stations.len()];
+        for (damper, &d) in model.dampers.iter().zip(damper_d) {
+            extra[damper.station] += ring_impedance(w, damper.ring_inertia_kg_m2, d);
+        }
+        let (weight, row_sum) = h.series_dynamic_stiffness(w, true, &extra);
+        let mut work = SeriesWork::default();
+        let check = self.solve(input_dof, &weight, &row_sum, &mut work);
+        accept(check, crate::units::rad_s_to_hz(w))?;
+        Ok(self.read(sensor, w, &work))
+    }
+
+    /// `1 + ports` series-form solves of the ring-free `D(omega)`, assembled once.
+    fn port_block(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        omega_rad_s: f64,
+    ) -> Option<Result<PortBlock, FrfError>> {
+        let model = self.hybrid.model;
+        let (stations, damper) = block::ports(model, |s| self.station_dof(s).is_some())?;
+        let w = omega_rad_s;
+        let frequency_hz = crate::units::rad_s_to_hz(w);
+        let (weight, row_sum) = self.hybrid.series_dynamic_stiffness(w, true, &[]);
+        let mut work = SeriesWork::default();
+        Some(block::build(
+            w,
+            input,
+            &stations,
+            damper,
+            |source, readings| {
+                let Some(dof) = self.station_dof(source) else {
+                    return Err(FrfError::FixedInput(model.stations[source].name.clone()));
+                };
+                let check = self
+                    .solve(dof, &weight, &row_sum, &mut work)
+                    .ok_or(FrfError::Singular { frequency_hz })?;
+                readings[0] = self.read(sensor, w, &work);
+                for (r, &s) in readings[1..].iter_mut().zip(&stations) {
+                    *r = self
+                        .station_dof(s)
+                        .map_or(Complex64::default(), |k| work.x[k]);
+                }
+                Ok(check)
+            },
+        ))
     }
 }

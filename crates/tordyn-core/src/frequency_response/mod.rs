@@ -88,16 +88,28 @@ pub fn ring_angle(
     iwd * station / (iwd - omega_rad_s * omega_rad_s * ring_inertia_kg_m2)
 }
 
-/// Ring impedance added to its station's dynamic stiffness, N m/rad.
+/// Ring impedance added to its station's dynamic stiffness, N m/rad:
+/// `z = i w d (-w^2 J_r) / (i w d - w^2 J_r)`. With `a = w d`, `c = w^2 J_r` that is
+/// `(-a^2 c + i a c^2) / (a^2 + c^2)`, evaluated through the ratio `t` of the smaller to the
+/// larger of `a`, `c` (Smith's form): two real divisions, no overflow of the squares.
 pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: f64) -> Complex64 {
-    let iwd = Complex64::new(0.0, omega_rad_s * d_nms_per_rad);
-    let inertial = Complex64::new(-omega_rad_s * omega_rad_s * ring_inertia_kg_m2, 0.0);
-    if d_nms_per_rad == 0.0 {
+    let a = omega_rad_s * d_nms_per_rad;
+    let c = omega_rad_s * omega_rad_s * ring_inertia_kg_m2;
+    if d_nms_per_rad == 0.0 || c == 0.0 {
         return Complex64::new(0.0, 0.0);
     }
-    iwd * inertial / (iwd + inertial)
+    if a.abs() >= c.abs() {
+        let t = c / a;
+        let q = c / (1.0 + t * t);
+        Complex64::new(-q, q * t)
+    } else {
+        let t = a / c;
+        let q = a / (1.0 + t * t);
+        Complex64::new(-q * t, q)
+    }
 }
 
+pub mod block;
 pub mod exact;
 pub mod motors;
 
@@ -115,6 +127,21 @@ pub trait Response: Send + Sync {
         damper_d: &[f64],
         omega_rad_s: f64,
     ) -> Result<Complex64, FrfError>;
+
+    /// The receptances at `omega_rad_s` with every ring uncoupled, from which
+    /// [`block::PortBlock::response`] makes the response at any damper coefficients: one set
+    /// of solves per frequency instead of one per (frequency, d) point. None for a path
+    /// without one (or with more than [`block::MAX_PORTS`] damper stations); an error where
+    /// the uncoupled system fails its own checks. Either way the caller then solves point by
+    /// point.
+    fn port_block(
+        &self,
+        _input: StationId,
+        _sensor: &SensorKind,
+        _omega_rad_s: f64,
+    ) -> Option<Result<block::PortBlock, FrfError>> {
+        None
+    }
 }
 
 /// Which computation of the frequency response.
@@ -218,10 +245,41 @@ impl<'m> FemResponse<'m> {
     }
 }
 
+impl FemResponse<'_> {
+    /// The reading of `sensor` from the solution in `work`; torques from the solve's twists,
+    /// so a near-rigid coupling's torque is not a difference of nearly equal angles.
+    fn read(&self, sensor: &SensorKind, w: f64, work: &SeriesWork<Complex64>) -> Complex64 {
+        let zero = Complex64::new(0.0, 0.0);
+        let theta = |node: usize| self.free_index[node].map_or(zero, |k| work.x[k]);
+        match *sensor {
+            SensorKind::Torque {
+                element,
+                position_m,
+            } => {
+                let g = self.fem.torque_gauge(element, position_m);
+                let z = Complex64::new(g.stiffness_nm_per_rad, w * g.damping_nms_per_rad);
+                let twist = match (self.free_index[g.node], self.free_index[g.node + 1]) {
+                    (Some(a), Some(b)) if b == a + 1 => work.twist[a],
+                    _ => theta(g.node + 1) - theta(g.node),
+                };
+                z * twist
+            }
+            SensorKind::Angle { station } => theta(self.fem.station_node[station]),
+            SensorKind::Speed { station } => {
+                theta(self.fem.station_node[station]) * Complex64::new(0.0, w)
+            }
+        }
+    }
+
+    /// Degree of freedom of a station, None when fixed.
+    fn station_dof(&self, station: StationId) -> Option<usize> {
+        self.free_index[self.fem.station_node[station]]
+    }
+}
+
 impl Response for FemResponse<'_> {
     /// One O(n) series-form solve of `D(omega) x = e_input` ([`ChainMatrices::solve`]),
-    /// checked by its residual and amplification ([`accept`]); torques from the solve's
-    /// twists, so a near-rigid coupling's torque is not a difference of nearly equal angles.
+    /// checked by its residual and amplification ([`accept`]).
     fn response(
         &self,
         input: StationId,
@@ -231,8 +289,7 @@ impl Response for FemResponse<'_> {
     ) -> Result<Complex64, FrfError> {
         let model = self.model;
         check_damper_count(model, damper_d)?;
-        let input_node = self.fem.station_node[input];
-        let Some(input_dof) = self.free_index[input_node] else {
+        let Some(input_dof) = self.station_dof(input) else {
             return Err(FrfError::FixedInput(model.stations[input].name.clone()));
         };
         let w = omega_rad_s;
@@ -241,7 +298,7 @@ impl Response for FemResponse<'_> {
             .iter()
             .zip(damper_d)
             .filter_map(|(damper, &d)| {
-                self.free_index[self.fem.station_node[damper.station]]
+                self.station_dof(damper.station)
                     .map(|dof| (dof, ring_impedance(w, damper.ring_inertia_kg_m2, d)))
             })
             .collect();
@@ -258,25 +315,44 @@ impl Response for FemResponse<'_> {
                 work,
             );
             accept(check, frequency_hz)?;
-            let theta = |node: usize| self.free_index[node].map_or(zero, |k| work.x[k]);
-            Ok(match *sensor {
-                SensorKind::Torque {
-                    element,
-                    position_m,
-                } => {
-                    let g = self.fem.torque_gauge(element, position_m);
-                    let z = Complex64::new(g.stiffness_nm_per_rad, w * g.damping_nms_per_rad);
-                    let twist = match (self.free_index[g.node], self.free_index[g.node + 1]) {
-                        (Some(a), Some(b)) if b == a + 1 => work.twist[a],
-                        _ => theta(g.node + 1) - theta(g.node),
-                    };
-                    z * twist
-                }
-                SensorKind::Angle { station } => theta(self.fem.station_node[station]),
-                SensorKind::Speed { station } => {
-                    theta(self.fem.station_node[station]) * Complex64::new(0.0, w)
-                }
-            })
+            Ok(self.read(sensor, w, work))
         })
+    }
+
+    /// `1 + ports` series-form solves of the ring-free `D(omega)`, each checked.
+    fn port_block(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        omega_rad_s: f64,
+    ) -> Option<Result<block::PortBlock, FrfError>> {
+        let (stations, damper) = block::ports(self.model, |s| self.station_dof(s).is_some())?;
+        let w = omega_rad_s;
+        let frequency_hz = crate::units::rad_s_to_hz(w);
+        let one = Complex64::new(1.0, 0.0);
+        let zero = Complex64::new(0.0, 0.0);
+        Some(FRF_WORK.with(|work| {
+            let work = &mut *work.borrow_mut();
+            block::build(w, input, &stations, damper, |source, readings| {
+                let Some(dof) = self.station_dof(source) else {
+                    return Err(FrfError::FixedInput(
+                        self.model.stations[source].name.clone(),
+                    ));
+                };
+                let check = self.chain.solve(
+                    Complex64::new(0.0, w),
+                    &[],
+                    |i| if i == dof { one } else { zero },
+                    FRF_RESIDUAL_BOUND,
+                    work,
+                );
+                let check = check.ok_or(FrfError::Singular { frequency_hz })?;
+                readings[0] = self.read(sensor, w, work);
+                for (r, &s) in readings[1..].iter_mut().zip(&stations) {
+                    *r = self.station_dof(s).map_or(zero, |k| work.x[k]);
+                }
+                Ok(check)
+            })
+        }))
     }
 }

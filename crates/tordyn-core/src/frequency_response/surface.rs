@@ -1,10 +1,11 @@
 //! FRF over a grid of frequencies and damper coefficients (the paper's Fig. 7 surface),
-//! parallel over the damping values.
+//! parallel over the frequencies.
 
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{FrfError, Response};
+use crate::assembly::chain::complex_abs;
 use crate::model::{SensorKind, StationId};
 use crate::units::hz_to_rad_s;
 
@@ -44,7 +45,11 @@ pub struct FrfSurface {
     pub amplitude: Vec<Vec<f64>>,
 }
 
-/// Evaluate the FRF amplitude of `sensor` for a unit torque at `input` on the grid.
+/// Evaluate the FRF amplitude of `sensor` for a unit torque at `input` on the grid, parallel
+/// over the frequencies. At each frequency the path's [`Response::port_block`] (one set of
+/// solves) gives every d its response through a small checked system; a point whose check
+/// does not pass, and every point of a path or frequency without a block, is solved on its
+/// own by [`Response::response`], whose verdict stands.
 pub fn frf_surface(
     response: &dyn Response,
     dampers: usize,
@@ -54,20 +59,34 @@ pub fn frf_surface(
     d_nms_per_rad: &[f64],
     setting: &DamperSetting,
 ) -> Result<FrfSurface, FrfError> {
-    let amplitude = d_nms_per_rad
+    let coefficients: Vec<Vec<f64>> = d_nms_per_rad
+        .iter()
+        .map(|&d| setting.coefficients(dampers, d))
+        .collect();
+    let columns = frequency_hz
         .par_iter()
-        .map(|&d| {
-            let coefficients = setting.coefficients(dampers, d);
-            frequency_hz
+        .with_min_len(4)
+        .map(|&f| {
+            let w = hz_to_rad_s(f);
+            let block = response
+                .port_block(input, sensor, w)
+                .and_then(Result::ok)
+                .filter(|_| coefficients.iter().all(|c| c.len() == dampers));
+            coefficients
                 .iter()
-                .map(|&f| {
-                    response
-                        .response(input, sensor, &coefficients, hz_to_rad_s(f))
-                        .map(|z| z.norm())
+                .map(|c| {
+                    match block.as_ref().and_then(|b| b.response(c)) {
+                        Some(z) => Ok(z),
+                        None => response.response(input, sensor, c, w),
+                    }
+                    .map(complex_abs)
                 })
                 .collect::<Result<Vec<f64>, FrfError>>()
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let amplitude = (0..d_nms_per_rad.len())
+        .map(|j| columns.iter().map(|c| c[j]).collect())
+        .collect();
     Ok(FrfSurface {
         frequency_hz: frequency_hz.to_vec(),
         d_nms_per_rad: d_nms_per_rad.to_vec(),
