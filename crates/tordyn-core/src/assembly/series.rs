@@ -280,6 +280,58 @@ pub fn series_negative_pivots(
     Some(count)
 }
 
+/// Shifts evaluated together by [`series_negative_pivots_lanes`].
+pub const LANES: usize = 8;
+
+/// [`series_negative_pivots`] of the pencil `(K, M)` in element form (slices `kw`, `kn` of K's
+/// edge weights and row sums, `mw`, `mn` of M's) at [`LANES`] shifts in one pass over the
+/// rows, with exactly the arithmetic of the one-shift count, so each lane's count is the
+/// same. Why: the one-shift recurrence waits on a division per row; independent shifts
+/// overlap their divisions (several eigenvalues bisected in lock step).
+pub fn series_negative_pivots_lanes<const L: usize>(
+    kw: &[f64],
+    kn: &[f64],
+    mw: &[f64],
+    mn: &[f64],
+    sigma: [f64; L],
+) -> [Option<usize>; L] {
+    let n = kn.len();
+    let mut count = [0usize; L];
+    let mut finite = [true; L];
+    if n == 0 {
+        return [Some(0); L];
+    }
+    let tiny = f64::MIN_POSITIVE.sqrt();
+    let mut s: [f64; L] = std::array::from_fn(|l| kn[0] - sigma[l] * mn[0]);
+    for i in 0..n - 1 {
+        let (kwi, mwi, kn1, mn1) = (kw[i], mw[i], kn[i + 1], mn[i + 1]);
+        for l in 0..L {
+            let wi = kwi - sigma[l] * mwi;
+            let mut d = wi + s[l];
+            finite[l] &= d.is_finite();
+            if d == 0.0 {
+                d = tiny * (1.0 + wi.abs());
+            }
+            count[l] += usize::from(d < 0.0);
+            let nu_next = kn1 - sigma[l] * mn1;
+            s[l] = if wi == 0.0 {
+                nu_next
+            } else {
+                nu_next + wi * (s[l] / d)
+            };
+        }
+    }
+    for l in 0..L {
+        let mut d = s[l];
+        finite[l] &= d.is_finite();
+        if d == 0.0 {
+            d = tiny;
+        }
+        count[l] += usize::from(d < 0.0);
+    }
+    std::array::from_fn(|l| finite[l].then_some(count[l]))
+}
+
 /// Reusable buffers of [`solve_series`] (the FRF calls it once per grid point).
 #[derive(Debug, Clone, Default)]
 pub struct SeriesWork<T> {

@@ -11,7 +11,9 @@
 use rayon::prelude::*;
 
 use crate::assembly::chain::SymTridiagonal;
-use crate::assembly::series::{series_negative_pivots, Laplacian};
+use crate::assembly::series::{
+    series_negative_pivots, series_negative_pivots_lanes, Laplacian, LANES,
+};
 
 /// Largest accepted relative residual of an eigenpair, `||K phi - lambda M phi|| /
 /// (|| |K| |phi| || + lambda || |M| |phi| ||)` in element form ([`Laplacian::mul_abs`]): the
@@ -177,6 +179,30 @@ pub fn lowest_eigenpairs_chain(
         .iter()
         .map(|p| upper_bound(p, count.min(p.len())))
         .collect::<Result<_, _>>()?;
+    // The bisections run up to LANES at a time per piece (one pass over the rows counts them
+    // all), in groups of even size, at least one per thread (a pass costs
+    // ~0.9 ms for 1 lane of 1e5 rows, ~1.1 ms for 4, ~1.3 ms for 8, ~3.3 ms for 16).
+    let threads = rayon::current_num_threads().max(1);
+    let groups: Vec<(usize, Vec<usize>)> = pieces
+        .iter()
+        .enumerate()
+        .flat_map(|(p, piece)| {
+            let first = usize::from(piece.rigid());
+            let js: Vec<usize> = (first..count.min(piece.len())).collect();
+            let g = js.len().div_ceil(LANES).max(threads.min(js.len())).max(1);
+            let size = js.len().div_ceil(g).max(1);
+            js.chunks(size).map(|c| (p, c.to_vec())).collect::<Vec<_>>()
+        })
+        .collect();
+    let lambdas: Vec<Vec<f64>> = groups
+        .par_iter()
+        .map(|(p, js)| bisect_group(&pieces[*p], js, bounds[*p]))
+        .collect::<Result<_, EigenError>>()?;
+    let lambda_of = |p: usize, j: usize| {
+        groups.iter().zip(&lambdas).find_map(|((q, js), ls)| {
+            (*q == p).then(|| js.iter().position(|&x| x == j).map(|i| ls[i]))?
+        })
+    };
     let mut found: Vec<(f64, bool, usize, Vec<f64>)> = jobs
         .par_iter()
         .map(|&(p, j)| {
@@ -185,7 +211,7 @@ pub fn lowest_eigenpairs_chain(
                 let total: f64 = piece.mn.iter().sum();
                 return Ok((0.0, true, p, vec![1.0 / total.sqrt(); piece.len()]));
             }
-            let lambda = bisect(piece, j, bounds[p])?;
+            let lambda = lambda_of(p, j).ok_or(EigenError::NoConvergence { index: j })?;
             let vector = twisted_vector(piece, lambda)
                 .filter(|v| v.iter().all(|x| x.is_finite()))
                 .ok_or(EigenError::InverseIteration { lambda })?;
@@ -297,33 +323,73 @@ fn upper_bound(p: &Piece, needed: usize) -> Result<f64, EigenError> {
     })
 }
 
-/// The eigenvalue with index `j` (0-based, rigid mode counted) of the piece by bisection on
-/// the Sturm count in `(0, hi)`, to relative precision 2 eps: geometric steps while the
-/// bracket spans orders of magnitude, then halving.
-fn bisect(p: &Piece, j: usize, hi: f64) -> Result<f64, EigenError> {
-    // Invariant: count(lo) <= j < count(hi); eigenvalues are >= 0 (K is semi-definite).
-    let (mut lo, mut hi) = (0.0f64, hi);
+/// [`bisect_lanes`] with the fewest lanes (a power of two up to [`LANES`]) that hold `js`:
+/// a pass costs little more for more lanes (the rows' divisions overlap), so the indices of
+/// a piece are bisected in as few groups as the threads allow.
+fn bisect_group(p: &Piece, js: &[usize], hi: f64) -> Result<Vec<f64>, EigenError> {
+    match js.len() {
+        0 => Ok(Vec::new()),
+        1 => bisect_lanes::<1>(p, js, hi),
+        2 => bisect_lanes::<2>(p, js, hi),
+        3..=4 => bisect_lanes::<4>(p, js, hi),
+        _ => bisect_lanes::<LANES>(p, js, hi),
+    }
+}
+
+/// The eigenvalues with indices `js` (0-based, rigid mode counted; at most `L`) of the
+/// piece by bisection on the Sturm count in `(0, hi)`, to relative precision 2 eps: geometric
+/// steps while the bracket spans orders of magnitude, then halving. The indices are bisected
+/// in lock step, each through exactly the steps it would take alone, their counts in one pass
+/// ([`series_negative_pivots_lanes`]).
+fn bisect_lanes<const L: usize>(p: &Piece, js: &[usize], hi: f64) -> Result<Vec<f64>, EigenError> {
+    let k = js.len();
+    debug_assert!(k <= L);
+    // Invariant per lane: count(lo) <= j < count(hi); eigenvalues are >= 0 (K semi-definite).
+    let mut lo = [0.0f64; L];
+    let mut hi = [hi; L];
+    let mut result: [Option<f64>; L] = [None; L];
     for _ in 0..MAX_BISECTION_STEPS {
-        if lo > 0.0 && hi - lo <= 2.0 * f64::EPSILON * hi {
-            return Ok(0.5 * (lo + hi));
+        // Lanes without a shift this pass (finished or unused) count at 0, ignored.
+        let mut sigma = [0.0; L];
+        let mut pending = [false; L];
+        for l in 0..k {
+            if result[l].is_some() {
+                continue;
+            }
+            let (a, b) = (lo[l], hi[l]);
+            if a > 0.0 && b - a <= 2.0 * f64::EPSILON * b {
+                result[l] = Some(0.5 * (a + b));
+                continue;
+            }
+            let mid = if a == 0.0 {
+                b * 1e-3
+            } else if b > 4.0 * a {
+                (a * b).sqrt()
+            } else {
+                0.5 * (a + b)
+            };
+            if mid <= a || mid >= b {
+                result[l] = Some(0.5 * (a + b));
+                continue;
+            }
+            sigma[l] = mid;
+            pending[l] = true;
         }
-        let mid = if lo == 0.0 {
-            hi * 1e-3
-        } else if hi > 4.0 * lo {
-            (lo * hi).sqrt()
-        } else {
-            0.5 * (lo + hi)
-        };
-        if mid <= lo || mid >= hi {
-            return Ok(0.5 * (lo + hi));
+        if !pending.contains(&true) {
+            return Ok(result[..k].iter().map(|r| r.unwrap_or(f64::NAN)).collect());
         }
-        if p.count(mid)? > j {
-            hi = mid;
-        } else {
-            lo = mid;
+        let counts = series_negative_pivots_lanes(p.kw, p.kn, p.mw, p.mn, sigma);
+        for l in (0..k).filter(|&l| pending[l]) {
+            let c = counts[l].ok_or(EigenError::NotFinite { sigma: sigma[l] })?;
+            if c > js[l] {
+                hi[l] = sigma[l];
+            } else {
+                lo[l] = sigma[l];
+            }
         }
     }
-    Err(EigenError::NoConvergence { index: j })
+    let index = (0..k).find(|&l| result[l].is_none()).map_or(0, |l| js[l]);
+    Err(EigenError::NoConvergence { index })
 }
 
 /// Eigenvector of an accurately known eigenvalue by a twisted factorization of `K - lambda M`
@@ -447,6 +513,41 @@ mod tests {
                 .map(|(a, b)| (a - l * b).powi(2))
                 .sum();
             assert!(r.sqrt() < 1e-10, "residual {r}");
+        }
+    }
+
+    /// The lock-step counts are the one-shift counts, lane by lane, including an exact zero
+    /// pivot (sigma at an eigenvalue of the leading 1x1 block) and a non-finite shift.
+    #[test]
+    fn lane_counts_equal_one_shift_counts() {
+        let n = 40;
+        let kw: Vec<f64> = (0..n - 1)
+            .map(|i| 1.0 + (i as f64 * 0.3).sin().abs())
+            .collect();
+        let mut kn = vec![0.0; n];
+        kn[0] = 0.5;
+        let mw: Vec<f64> = kw.iter().map(|k| k / 6.0).collect();
+        let mn: Vec<f64> = (0..n).map(|i| 0.2 + 0.01 * i as f64).collect();
+        let (k, m) = (
+            Laplacian {
+                weight: kw.clone(),
+                row_sum: kn.clone(),
+            },
+            Laplacian {
+                weight: mw.clone(),
+                row_sum: mn.clone(),
+            },
+        );
+        // d_0 = w_0 + nu_0 - sigma (m_w0 + m_n0) vanishes at this sigma.
+        let zero_pivot = (kw[0] + kn[0]) / (mw[0] + mn[0]);
+        let sigma = [0.0, 0.3, zero_pivot, 2.0, 7.5, 40.0, f64::INFINITY, 1e3];
+        let lanes = series_negative_pivots_lanes(&kw, &kn, &mw, &mn, sigma);
+        for (l, &s) in sigma.iter().enumerate() {
+            assert_eq!(
+                lanes[l],
+                crate::assembly::series::series_sturm_count(&k, &m, s),
+                "sigma {s}"
+            );
         }
     }
 
