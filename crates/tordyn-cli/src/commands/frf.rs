@@ -287,10 +287,13 @@ fn curves_csv(freqs: &[f64], c: &FrfSurface) -> anyhow::Result<String> {
                 .map(|d| format!("amplitude_at_d_{d}")),
         );
         w.write_record(&header)?;
-        for (i, f) in freqs.iter().enumerate() {
-            let mut row = vec![format!("{f}")];
-            row.extend(c.amplitude.iter().map(|a| format!("{:.9e}", a[i])));
-            w.write_record(&row)?;
+        let mut fields = output::Fields::default();
+        for (i, &f) in freqs.iter().enumerate() {
+            fields.plain(w, f)?;
+            for a in &c.amplitude {
+                fields.number(w, a[i])?;
+            }
+            fields.end(w)?;
         }
         Ok(())
     })
@@ -299,9 +302,16 @@ fn curves_csv(freqs: &[f64], c: &FrfSurface) -> anyhow::Result<String> {
 fn surface_csv(freqs: &[f64], s: &FrfSurface) -> anyhow::Result<String> {
     output::csv_string(|w| {
         w.write_record(["d_nms_per_rad", "frequency_hz", "amplitude"])?;
-        for (d, row) in s.d_nms_per_rad.iter().zip(&s.amplitude) {
-            for (f, a) in freqs.iter().zip(row) {
-                w.write_record([format!("{d}"), format!("{f}"), format!("{a:.9e}")])?;
+        // The grid columns as `{x}`, each value formatted once.
+        let plain = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>();
+        let (ds, fs) = (plain(&s.d_nms_per_rad), plain(freqs));
+        let mut fields = output::Fields::default();
+        for (d, row) in ds.iter().zip(&s.amplitude) {
+            for (f, &a) in fs.iter().zip(row) {
+                w.write_field(d)?;
+                w.write_field(f)?;
+                fields.number(w, a)?;
+                fields.end(w)?;
             }
         }
         Ok(())

@@ -159,14 +159,22 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         header.extend(dampers.iter().map(|d| format!("torque_{d}_nm")));
         header.extend(drives.iter().map(|d| format!("drive_torque_{}_nm", d.name)));
         w.write_record(&header)?;
+        let mut f = output::Fields::default();
         for (i, h, _) in &runs {
+            let current = format!("{i}");
             for k in 0..h.time_s.len() {
-                let mut row = vec![format!("{i}"), format!("{:.9e}", h.time_s[k])];
-                row.extend(h.sensors.iter().map(|(_, y)| format!("{:.9e}", y[k])));
-                row.extend(h.slip_rad_s.iter().map(|y| format!("{:.9e}", y[k])));
-                row.extend(h.damper_torque_nm.iter().map(|y| format!("{:.9e}", y[k])));
-                row.extend(h.drives.iter().map(|d| format!("{:.9e}", d.torque_nm[k])));
-                w.write_record(&row)?;
+                w.write_field(&current)?;
+                f.number(w, h.time_s[k])?;
+                for (_, y) in &h.sensors {
+                    f.number(w, y[k])?;
+                }
+                for y in h.slip_rad_s.iter().chain(&h.damper_torque_nm) {
+                    f.number(w, y[k])?;
+                }
+                for d in &h.drives {
+                    f.number(w, d.torque_nm[k])?;
+                }
+                f.end(w)?;
             }
         }
         Ok(())

@@ -147,6 +147,7 @@ pub fn write_all_to(path: &Path, contents: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A CSV file rendered in memory (the files reach disk all together, see [`write_all`]).
 pub fn csv_string(
     write: impl FnOnce(&mut csv::Writer<Vec<u8>>) -> csv::Result<()>,
 ) -> anyhow::Result<String> {
@@ -155,8 +156,46 @@ pub fn csv_string(
     Ok(String::from_utf8(w.into_inner().context("csv buffer")?)?)
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map_or(String::new(), |x| format!("{x:.9e}"))
+/// Numbers written straight into CSV fields, without a `String` per field: [`Fields::number`]
+/// as the shortest decimal that reads back as the same f64 (ryu; `NaN`, `inf`, `-inf` as
+/// Rust prints them), [`Fields::plain`] as Rust's `{x}` (the same value, never an exponent:
+/// for grid columns such as frequencies, whose plain form the files have always had).
+#[derive(Default)]
+pub struct Fields {
+    ryu: ryu::Buffer,
+    text: String,
+}
+
+impl Fields {
+    /// A number field.
+    pub fn number<W: Write>(&mut self, w: &mut csv::Writer<W>, x: f64) -> csv::Result<()> {
+        w.write_field(self.ryu.format(x))
+    }
+
+    /// An optional number field (empty for None).
+    pub fn optional<W: Write>(
+        &mut self,
+        w: &mut csv::Writer<W>,
+        x: Option<f64>,
+    ) -> csv::Result<()> {
+        match x {
+            Some(x) => self.number(w, x),
+            None => w.write_field(""),
+        }
+    }
+
+    /// A number field as `{x}`.
+    pub fn plain<W: Write>(&mut self, w: &mut csv::Writer<W>, x: f64) -> csv::Result<()> {
+        use std::fmt::Write as _;
+        self.text.clear();
+        write!(self.text, "{x}").expect("writing to a String");
+        w.write_field(&self.text)
+    }
+
+    /// End the row.
+    pub fn end<W: Write>(&mut self, w: &mut csv::Writer<W>) -> csv::Result<()> {
+        w.write_record(None::<&[u8]>)
+    }
 }
 
 /// One row per mode.
@@ -170,15 +209,15 @@ pub fn modes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
             "damped_frequency_hz",
             "modal_inertia_kg_m2",
         ])?;
+        let mut f = Fields::default();
         for m in &modal.modes {
-            w.write_record([
-                m.label(),
-                format!("{:.9e}", m.frequency_hz),
-                m.rigid.to_string(),
-                opt(m.damping_ratio),
-                opt(m.damped_frequency_hz),
-                format!("{:.9e}", m.modal_inertia_kg_m2),
-            ])?;
+            w.write_field(m.label())?;
+            f.number(w, m.frequency_hz)?;
+            w.write_field(m.rigid.to_string())?;
+            f.optional(w, m.damping_ratio)?;
+            f.optional(w, m.damped_frequency_hz)?;
+            f.number(w, m.modal_inertia_kg_m2)?;
+            f.end(w)?;
         }
         Ok(())
     })
@@ -195,11 +234,14 @@ pub fn mode_shapes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
                 .map(|m| format!("mode_{}_rad", m.label())),
         );
         w.write_record(&header)?;
-        for (i, x) in modal.node_positions_m.iter().enumerate() {
-            let station = modal.node_station[i].clone().unwrap_or_default();
-            let mut row = vec![format!("{x:.9e}"), station];
-            row.extend(modal.modes.iter().map(|m| format!("{:.9e}", m.shape[i])));
-            w.write_record(&row)?;
+        let mut f = Fields::default();
+        for (i, &x) in modal.node_positions_m.iter().enumerate() {
+            f.number(w, x)?;
+            w.write_field(modal.node_station[i].as_deref().unwrap_or_default())?;
+            for m in &modal.modes {
+                f.number(w, m.shape[i])?;
+            }
+            f.end(w)?;
         }
         Ok(())
     })
@@ -209,6 +251,7 @@ pub fn mode_shapes_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
 pub fn energies_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
     csv_string(|w| {
         w.write_record(["mode", "frequency_hz", "energy", "element", "fraction"])?;
+        let mut f = Fields::default();
         for m in &modal.modes {
             let sets = [
                 ("strain", m.strain_energy.as_deref().unwrap_or(&[])),
@@ -216,13 +259,12 @@ pub fn energies_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
             ];
             for (kind, shares) in sets {
                 for s in shares {
-                    w.write_record([
-                        m.label(),
-                        format!("{:.9e}", m.frequency_hz),
-                        kind.to_string(),
-                        s.name.clone(),
-                        format!("{:.9e}", s.fraction),
-                    ])?;
+                    w.write_field(m.label())?;
+                    f.number(w, m.frequency_hz)?;
+                    w.write_field(kind)?;
+                    w.write_field(&s.name)?;
+                    f.number(w, s.fraction)?;
+                    f.end(w)?;
                 }
             }
         }

@@ -26,6 +26,9 @@ use crate::model::{Model, StationId};
 /// Ports at most for the block form (more dampers: point by point).
 pub const MAX_PORTS: usize = 4;
 
+/// Per damper: its port (None at a fixed station) and its ring inertia, kg m^2.
+pub type DamperPorts = Vec<(Option<usize>, f64)>;
+
 /// Receptances at one frequency of the train with every ring uncoupled (`d = 0`), between the
 /// excitation, the damper stations and the sensor, with the sizes of their solves' residuals.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,7 +37,7 @@ pub struct PortBlock {
     pub omega_rad_s: f64,
     /// Per damper: its port (None when its station is fixed: the ring moves nothing) and its
     /// ring inertia, kg m^2.
-    pub damper: Vec<(Option<usize>, f64)>,
+    pub damper: DamperPorts,
     /// Number of ports.
     pub ports: usize,
     /// Sensor reading of solve `j`: `j = 0` a unit torque at the input, `j = 1 + p` at port p.
@@ -52,7 +55,7 @@ pub struct PortBlock {
 pub(crate) fn ports(
     model: &Model,
     is_free: impl Fn(StationId) -> bool,
-) -> Option<(Vec<StationId>, Vec<(Option<usize>, f64)>)> {
+) -> Option<(Vec<StationId>, DamperPorts)> {
     let mut stations: Vec<StationId> = Vec::new();
     let mut damper = Vec::with_capacity(model.dampers.len());
     for dm in &model.dampers {
@@ -77,7 +80,7 @@ pub(crate) fn build(
     omega_rad_s: f64,
     input: StationId,
     stations: &[StationId],
-    damper: Vec<(Option<usize>, f64)>,
+    damper: DamperPorts,
     mut solve: impl FnMut(StationId, &mut [Complex64]) -> Result<SolveCheck, FrfError>,
 ) -> Result<PortBlock, FrfError> {
     let k = stations.len();
@@ -136,7 +139,7 @@ impl PortBlock {
             // rho = H_S,in - (I + H_SS Z) Theta, the small system's own residual.
             let mut rho = rhs[p];
             for q in 0..k {
-                rho = rho - m[p][q] * theta[q];
+                rho -= m[p][q] * theta[q];
             }
             let u = z[p] * theta[p];
             out -= self.sensor[1 + p] * u;
@@ -168,19 +171,20 @@ fn solve_small(
         a.swap(c, p);
         b.swap(c, p);
         let inv = a[c][c].recip();
+        let pivot_row = a[c];
         for r in c + 1..k {
             let f = a[r][c] * inv;
-            for j in c + 1..k {
-                a[r][j] = a[r][j] - f * a[c][j];
+            for (x, &y) in a[r][c + 1..k].iter_mut().zip(&pivot_row[c + 1..k]) {
+                *x -= f * y;
             }
-            b[r] = b[r] - f * b[c];
+            b[r] -= f * b[c];
         }
     }
     let mut x = [Complex64::default(); MAX_PORTS];
     for c in (0..k).rev() {
         let mut s = b[c];
-        for j in c + 1..k {
-            s = s - a[c][j] * x[j];
+        for (&y, &xj) in a[c][c + 1..k].iter().zip(&x[c + 1..k]) {
+            s -= y * xj;
         }
         x[c] = s * a[c][c].recip();
     }
