@@ -76,6 +76,7 @@ pub(super) fn advance<'a>(
         ws.hold_end.copy_from_slice(&ws.hold);
         // Earliest ring whose event function changes sign in this step.
         let mut earliest: Option<(usize, f64)> = None;
+        let mut in_sub: Option<usize> = None;
         for k in 0..nd {
             let frictionless = p.mf_d(&x.i, k).0 <= 0.0 && p.mf_d(&trial.next.i, k).0 <= 0.0;
             match x.rings[k] {
@@ -83,8 +84,12 @@ pub(super) fn advance<'a>(
                 Ring::Slipping(_) if frictionless => continue, // a viscous ring never sticks
                 _ => {}
             }
-            if p.event_value(&trial.next, k, &ws.hold_end) < 0.0 {
-                let theta = locate(p, x, h, k, ws, sub).ok_or(SimError::NonFinite { t_s: x.t })?;
+            let g_end = p.event_value(&trial.next, k, &ws.hold_end);
+            if g_end < 0.0 {
+                let (theta, held) =
+                    locate(p, x, h, k, g_end, ws, sub).ok_or(SimError::NonFinite { t_s: x.t })?;
+                // `sub` holds the sub-step to theta only if this ring's search ended there.
+                in_sub = held.then_some(k);
                 if earliest.is_none_or(|(_, t)| theta < t) {
                     earliest = Some((k, theta));
                 }
@@ -93,8 +98,10 @@ pub(super) fn advance<'a>(
         guard += 1;
         match earliest {
             Some((k, theta)) if guard < 64 => {
-                p.step(x, theta * h, ws, sub)
-                    .ok_or(SimError::NonFinite { t_s: x.t })?;
+                if in_sub != Some(k) {
+                    p.step(x, theta * h, ws, sub)
+                        .ok_or(SimError::NonFinite { t_s: x.t })?;
+                }
                 done(sub);
                 std::mem::swap(x, &mut sub.next);
                 let kind = match x.rings[k] {
@@ -158,16 +165,25 @@ pub(super) fn periodic(
         })
 }
 
-/// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero
-/// (Illinois regula falsi on the sub-step length; the trial sub-steps go to `scratch`).
+/// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero, and
+/// whether `scratch` holds the sub-step to exactly that theta (the caller then need not repeat
+/// it). `g_end` is the event function at the end of the whole step (already known: negative).
+///
+/// Safeguarded inverse quadratic interpolation (Brent's idea) on the sub-step length, regula
+/// falsi when the parabola leaves the bracket, bisection after a trial that did not halve the
+/// event function (so the bracket always shrinks): the event function is
+/// smooth in theta, so three or four trial sub-steps usually find the root to 1e-11 of the
+/// step where plain Illinois needed eight to ten. Stops when the bracket is below 1e-12 or the
+/// event function below 1e-11 of its change over the step (theta then known to ~1e-11).
 pub(super) fn locate<'a>(
     p: &Problem<'a>,
     x: &State,
     h: f64,
     k: usize,
+    g_end: f64,
     ws: &mut Work<'a>,
     scratch: &mut Step,
-) -> Option<f64> {
+) -> Option<(f64, bool)> {
     let mut g = |theta: f64, ws: &mut Work<'a>| -> Option<f64> {
         p.step(x, theta * h, ws, scratch)?;
         if scratch.next.rings[k] == Ring::Stuck {
@@ -180,37 +196,49 @@ pub(super) fn locate<'a>(
         p.holding_torques(x, ws)?;
     }
     let mut ga = p.event_value(x, k, &ws.hold);
-    let mut gb = g(1.0, ws)?;
+    let mut gb = g_end;
     if ga <= 0.0 {
-        return Some(1e-9);
+        return Some((1e-9, false));
     }
-    let mut side = 0;
+    let tolerance = 1e-11 * (ga - gb);
+    // The latest point not kept as an end of the bracket (for the parabola).
+    let mut older: Option<(f64, f64)> = None;
+    let mut last = f64::NAN;
+    let (mut stalled, mut previous) = (false, ga.max(-gb));
     for _ in 0..60 {
-        let c = (a * gb - b * ga) / (gb - ga);
-        let c = if c.is_finite() && c > a && c < b {
-            c
-        } else {
-            0.5 * (a + b)
+        let falsi = (a * gb - b * ga) / (gb - ga);
+        let parabola = older.and_then(|(d, gd)| {
+            // Inverse quadratic through (a, ga), (b, gb), (d, gd): theta as a function of g at 0.
+            let (ab, ad, bd) = (ga - gb, ga - gd, gb - gd);
+            let c = a * gb * gd / (ab * ad) - b * ga * gd / (ab * bd) + d * ga * gb / (ad * bd);
+            (c.is_finite() && c > a && c < b).then_some(c)
+        });
+        let c = match parabola {
+            _ if stalled => 0.5 * (a + b),
+            Some(c) => c,
+            None if falsi.is_finite() && falsi > a && falsi < b => falsi,
+            None => 0.5 * (a + b),
         };
         let gc = g(c, ws)?;
+        last = c;
+        if gc.abs() <= tolerance {
+            return Some((c.max(1e-9), c >= 1e-9));
+        }
+        // A trial that did not halve the event function (rounding noise near the root, a
+        // kink) is followed by a bisection: the bracket keeps shrinking.
+        stalled = gc.abs() > 0.5 * previous;
+        previous = gc.abs();
         if gc > 0.0 {
-            a = c;
-            ga = gc;
-            if side == -1 {
-                gb *= 0.5;
-            }
-            side = -1;
+            older = Some((a, ga));
+            (a, ga) = (c, gc);
         } else {
-            b = c;
-            gb = gc;
-            if side == 1 {
-                ga *= 0.5;
-            }
-            side = 1;
+            older = Some((b, gb));
+            (b, gb) = (c, gc);
         }
         if b - a < 1e-12 {
             break;
         }
     }
-    Some(b.max(1e-9))
+    let theta = b.max(1e-9);
+    Some((theta, theta == last))
 }
