@@ -10,7 +10,7 @@
 use super::dense::solve_in_place;
 use super::stepper::{Problem, State, StepFactor};
 use super::types::Coupling;
-use crate::motor::drive::States;
+use crate::motor::drive::{PreparedStep, StepCache, States};
 
 /// Port values at one set of trial torques: residuals `u - F(w)`, slopes `F'(w)`, the drives'
 /// end states and the smooth dampers' end z.
@@ -47,6 +47,11 @@ pub(super) struct CoupleWork {
     /// Per drive whose torque does not depend on the end speed (or is extrapolated): its end
     /// states and torque, computed once per step.
     fixed: Vec<Option<(States, f64)>>,
+    /// Per speed-dependent drive: its electrical step with the end-speed-independent part
+    /// solved once per step (each Newton iteration then costs O(1) per drive).
+    prepared: Vec<PreparedStep>,
+    /// Per drive: the step factors of a time-invariant source, for the last step length.
+    step_caches: Vec<Option<StepCache>>,
     base: Vec<f64>,
     compliance: Vec<f64>,
     torques: Vec<f64>,
@@ -69,6 +74,8 @@ impl CoupleWork {
             z: vec![0.0; ns],
             omega0: vec![0.0; nd],
             fixed: vec![None; nd],
+            prepared: vec![PreparedStep::default(); nd],
+            step_caches: vec![None; nd],
             base: vec![0.0; np],
             compliance: vec![0.0; np * np],
             torques: vec![0.0; np],
@@ -84,6 +91,25 @@ impl CoupleWork {
 }
 
 impl Problem<'_> {
+    /// Drive j's electrical step of length h from `x`, its end-speed-independent part solved:
+    /// the nominal step through the drive's cache (its factors repeat), one-off sub-step
+    /// lengths of event location directly (they would only evict it).
+    fn prepare_drive_step(
+        &self,
+        j: usize,
+        x: &State,
+        omega0: f64,
+        h: f64,
+        cache: &mut Option<StepCache>,
+    ) -> Option<PreparedStep> {
+        let source = &self.drives[j].source;
+        if h.to_bits() == self.nominal_h.to_bits() {
+            source.prepare_step_cached(x.t, &x.e[j], omega0, h, cache)
+        } else {
+            source.prepare_step(x.t, &x.e[j], omega0, x.t + h)
+        }
+    }
+
     /// End-of-step drive and smooth-damper torques given the structural solution `v_base`
     /// without them, the step factor's unit responses, the smooth dampers' start torques `m0`
     /// and the end coil currents `i1`, into `cw`'s outputs.
@@ -111,7 +137,6 @@ impl Problem<'_> {
         if nd == 0 && ns == 0 {
             return Some(());
         }
-        let (t0, t1) = (x.t, x.t + h);
         for j in 0..nd {
             cw.omega0[j] = self.drive_speed(j, &x.v);
         }
@@ -122,13 +147,17 @@ impl Problem<'_> {
             let source = &self.drives[j].source;
             cw.fixed[j] = if extrapolated || !source.speed_dependent() {
                 let w = cw.omega0[j] + if extrapolated { h * x.trend[j] } else { 0.0 };
-                let (e1, _) = source.step_states(t0, &x.e[j], cw.omega0[j], t1, w, false)?;
+                let (e1, _) = self
+                    .prepare_drive_step(j, x, cw.omega0[j], h, &mut cw.step_caches[j])?
+                    .solve(w, false)?;
                 let torque = source.torque_nm(&e1, w);
                 if !torque.is_finite() {
                     return None;
                 }
                 Some((e1, torque))
             } else {
+                cw.prepared[j] =
+                    self.prepare_drive_step(j, x, cw.omega0[j], h, &mut cw.step_caches[j])?;
                 None
             };
         }
@@ -185,6 +214,8 @@ impl Problem<'_> {
             z,
             omega0,
             fixed,
+            prepared,
+            step_caches: _,
             base,
             compliance,
             torques,
@@ -196,7 +227,7 @@ impl Problem<'_> {
             delta,
             pivots,
         } = cw;
-        let (omega0, fixed, base, compliance) = (&*omega0, &*fixed, &*base, &*compliance);
+        let (fixed, prepared, base, compliance) = (&*fixed, &*prepared, &*base, &*compliance);
         // Residuals u - F(w), slopes F'(w), drive states and z at torques u, into `out`.
         let evaluate = |torques: &[f64], speeds: &mut [f64], out: &mut Evaluated| -> Option<()> {
             for i in 0..np {
@@ -214,7 +245,7 @@ impl Problem<'_> {
                 }
                 let source = &self.drives[j].source;
                 let w = speeds[j];
-                let (e1, de) = source.step_states(t0, &x.e[j], omega0[j], t1, w, true)?;
+                let (e1, de) = prepared[j].solve(w, true)?;
                 let torque = source.torque_nm(&e1, w);
                 if !torque.is_finite() {
                     return None;
@@ -235,7 +266,10 @@ impl Problem<'_> {
         for j in 0..nd {
             torques[j] = match &fixed[j] {
                 Some((_, tq)) => *tq,
-                None => self.drives[j].source.torque_nm(&x.e[j], omega0[j]),
+                // Extrapolated along the last step's torque rate: Newton starts O(h^2) off.
+                None => {
+                    self.drives[j].source.torque_nm(&x.e[j], omega0[j]) + h * x.torque_trend[j]
+                }
             };
         }
         torques[nd..].copy_from_slice(m0);

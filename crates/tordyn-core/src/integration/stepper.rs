@@ -33,6 +33,9 @@ pub(super) struct State {
     pub(super) e: Vec<States>,
     /// Per drive: station acceleration over the last step, rad/s^2 (for extrapolation).
     pub(super) trend: Vec<f64>,
+    /// Per drive: rate of its torque over the last step, N m/s (the Newton iteration's first
+    /// guess of the next end torque).
+    pub(super) torque_trend: Vec<f64>,
     /// Bouc-Wen hysteretic state z per damper, rad (0 under the other laws; empty when no
     /// damper has a smooth law).
     pub(super) z: Vec<f64>,
@@ -240,6 +243,7 @@ fn run(
         rings: vec![Ring::Slipping(1.0); nd],
         e: vec![[0.0; 4]; drives.len()],
         trend: vec![0.0; drives.len()],
+        torque_trend: vec![0.0; drives.len()],
         // Only smooth-law rings read z: without them it stays empty (no copy per step).
         z: if p.smooth.is_empty() {
             Vec::new()

@@ -233,6 +233,10 @@ impl<'a> Problem<'a> {
         }
         for j in 0..self.drives.len() {
             next.trend[j] = (self.drive_speed(j, &next.v) - self.drive_speed(j, &x.v)) / h;
+            let t0 = self.drives[j]
+                .source
+                .torque_nm(&x.e[j], self.drive_speed(j, &x.v));
+            next.torque_trend[j] = (couple.drive_torques[j] - t0) / h;
         }
         for i in 0..n {
             next.q[i] = x.q[i] + 0.5 * h * (x.v[i] + next.v[i]);

@@ -71,6 +71,70 @@ type Affine = ([[f64; 4]; 4], [f64; 4]);
 /// [`TorqueSource::state_len`] are 0).
 pub type States = [f64; 4];
 
+/// An electrical step with its end-speed-independent part solved ([`TorqueSource::prepare_step`]).
+///
+/// The step matrix at end speed Omega is `L + s (e2 e3^T - e3 e2^T)`, `L = I - h/2 A1(0)`,
+/// `s = c Omega`, `c = h/2 p`: a rank-2 change of L. With `z = L^-1 rhs` and `g_k = L^-1 e_k`
+/// the end states are `x1 = z - s (g2 x1[3] - g3 x1[2])`, whose rotor components solve a 2 x 2
+/// system (Sherman-Morrison-Woodbury). L's eigenvalues are `1 - h/2 lambda(A1(0))` with the
+/// standstill dynamics stable, so L is never near singular.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PreparedStep {
+    z: States,
+    g2: States,
+    g3: States,
+    /// `h/2 p`, 0 for a source whose dynamics do not depend on the speed.
+    c: f64,
+}
+
+/// The step factors of a time-invariant source for one step length
+/// ([`TorqueSource::prepare_step_cached`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepCache {
+    /// Step length, s.
+    h: f64,
+    /// A(Omega = 0) and b, constant in time.
+    a: [[f64; 4]; 4],
+    b: States,
+    /// `(I - h/2 A(0))^-1`.
+    inverse: [[f64; 4]; 4],
+    pole_pairs: f64,
+}
+
+impl PreparedStep {
+    /// End states at end speed `omega1` and, with `slope`, `dx1 / domega1` (zeros without).
+    pub fn solve(&self, omega1: f64, slope: bool) -> Option<(States, States)> {
+        if self.c == 0.0 {
+            return Some((self.z, [0.0; 4]));
+        }
+        let s = self.c * omega1;
+        let (g2, g3) = (&self.g2, &self.g3);
+        // (1 - s g3[2]) y2 + s g2[2] y3 = w2, -s g3[3] y2 + (1 + s g2[3]) y3 = w3.
+        let (m00, m01, m10, m11) = (1.0 - s * g3[2], s * g2[2], -s * g3[3], 1.0 + s * g2[3]);
+        let det = m00 * m11 - m01 * m10;
+        // x = w - s (g2 y3 - g3 y2) where (y2, y3) are x's rotor components.
+        let apply = |w: &States| -> States {
+            let y2 = (m11 * w[2] - m01 * w[3]) / det;
+            let y3 = (m00 * w[3] - m10 * w[2]) / det;
+            let mut x = [0.0; 4];
+            for r in 0..4 {
+                x[r] = w[r] - s * (g2[r] * y3 - g3[r] * y2);
+            }
+            x
+        };
+        let x1 = apply(&self.z);
+        let dx = if slope {
+            // (L + s U) dx = -c (e2 x1[3] - e3 x1[2]): the same system, rhs through L^-1.
+            let w: States =
+                std::array::from_fn(|r| self.c * (x1[2] * g3[r] - x1[3] * g2[r]));
+            apply(&w)
+        } else {
+            [0.0; 4]
+        };
+        (x1.iter().chain(&dx).all(|v| v.is_finite())).then_some((x1, dx))
+    }
+}
+
 /// The first (at most four) entries of `x` as [`States`].
 pub fn states(x: &[f64]) -> States {
     let mut s = [0.0; 4];
@@ -219,12 +283,23 @@ impl TorqueSource {
         omega1: f64,
         slope: bool,
     ) -> Option<(States, States)> {
+        self.prepare_step(t0, x0, omega0, t1)?
+            .solve(omega1, slope)
+    }
+
+    /// The part of the electrical step from `(t0, x0, omega0)` to `t1` that does not depend on
+    /// the end speed, factored once: the integrator's Newton iteration on the drive torque then
+    /// solves each trial end speed in O(1) ([`PreparedStep::solve`]). None if singular.
+    pub fn prepare_step(&self, t0: f64, x0: &States, omega0: f64, t1: f64) -> Option<PreparedStep> {
+        let mut p = PreparedStep::default();
         if self.state_len() == 0 {
-            return Some(([0.0; 4], [0.0; 4]));
+            return Some(p);
         }
         let h = t1 - t0;
         let (a0, b0) = self.affine(t0, omega0);
-        let (a1, b1) = self.affine(t1, omega1);
+        // A(Omega) = A(0) + Omega dA/dOmega, dA/dOmega nonzero only at the rotor's (2, 3) and
+        // (3, 2) (the p Omega psi terms of a supplied machine).
+        let (a1, b1) = self.affine(t1, 0.0);
         let mut lhs = [[0.0; 4]; 4];
         let mut rhs = [0.0; 4];
         for r in 0..4 {
@@ -235,16 +310,92 @@ impl TorqueSource {
             rhs[r] = x0[r] + 0.5 * h * (a0x + b0[r] + b1[r]);
         }
         let lu = Lu4::new(&lhs)?;
-        let x1 = lu.solve(rhs)?;
-        let dx = match self {
-            TorqueSource::Induction { machine, .. } if slope => {
-                // dA/dOmega: -p at (2, 3), +p at (3, 2) (the rotor's p Omega psi terms).
-                let p = 0.5 * h * f64::from(machine.pole_pairs);
-                lu.solve([0.0, 0.0, -p * x1[3], p * x1[2]])?
+        p.z = lu.solve(rhs)?;
+        if let TorqueSource::Induction { machine, .. } = self {
+            p.c = 0.5 * h * f64::from(machine.pole_pairs);
+            p.g2 = lu.solve([0.0, 0.0, 1.0, 0.0])?;
+            p.g3 = lu.solve([0.0, 0.0, 0.0, 1.0])?;
+        }
+        Some(p)
+    }
+
+    /// Whether the electrical dynamics do not depend on time (a supplied machine on a grid):
+    /// then its step factors depend on the step length only ([`Self::prepare_step_cached`]).
+    fn time_invariant(&self) -> bool {
+        matches!(
+            self,
+            TorqueSource::Induction {
+                supply: Supply::Grid { .. },
+                ..
             }
-            _ => [0.0; 4],
+        )
+    }
+
+    /// [`Self::prepare_step`] for a step of length `h` from `t0`, reusing `cache` for a
+    /// time-invariant source (the factors and `L^-1` of its step of length h: a nominal step
+    /// then costs a 4 x 4 product instead of a factorization and three solves). The cache is
+    /// refilled when h changes; other sources ignore it.
+    pub fn prepare_step_cached(
+        &self,
+        t0: f64,
+        x0: &States,
+        omega0: f64,
+        h: f64,
+        cache: &mut Option<StepCache>,
+    ) -> Option<PreparedStep> {
+        let TorqueSource::Induction { machine, .. } = self else {
+            return self.prepare_step(t0, x0, omega0, t0 + h);
         };
-        Some((x1, dx))
+        if !self.time_invariant() {
+            return self.prepare_step(t0, x0, omega0, t0 + h);
+        }
+        if cache.as_ref().is_none_or(|c| c.h.to_bits() != h.to_bits()) {
+            let (a, b) = self.affine(t0, 0.0);
+            let mut lhs = [[0.0; 4]; 4];
+            for r in 0..4 {
+                for c in 0..4 {
+                    lhs[r][c] = f64::from(u8::from(r == c)) - 0.5 * h * a[r][c];
+                }
+            }
+            let lu = Lu4::new(&lhs)?;
+            let mut inverse = [[0.0; 4]; 4];
+            for c in 0..4 {
+                let col = lu.solve(unit_vector(c))?;
+                for r in 0..4 {
+                    inverse[r][c] = col[r];
+                }
+            }
+            *cache = Some(StepCache {
+                h,
+                a,
+                b,
+                inverse,
+                pole_pairs: f64::from(machine.pole_pairs),
+            });
+        }
+        let k = cache.as_ref()?;
+        // A(Omega0) x0 = A(0) x0 + Omega0 (dA/dOmega) x0, dA/dOmega = p (e3 e2^T - e2 e3^T).
+        let pw = k.pole_pairs * omega0;
+        let mut rhs = [0.0; 4];
+        for r in 0..4 {
+            let mut a0x: f64 = (0..4).map(|c| k.a[r][c] * x0[c]).sum();
+            a0x += match r {
+                2 => -pw * x0[3],
+                3 => pw * x0[2],
+                _ => 0.0,
+            };
+            rhs[r] = x0[r] + 0.5 * h * (a0x + 2.0 * k.b[r]);
+        }
+        let product = |v: &States| -> States {
+            std::array::from_fn(|r| (0..4).map(|c| k.inverse[r][c] * v[c]).sum())
+        };
+        let p = PreparedStep {
+            z: product(&rhs),
+            g2: std::array::from_fn(|r| k.inverse[r][2]),
+            g3: std::array::from_fn(|r| k.inverse[r][3]),
+            c: 0.5 * h * k.pole_pairs,
+        };
+        p.z.iter().all(|v| v.is_finite()).then_some(p)
     }
 
     /// `dT/dOmega` along a step: the torque's change with the end speed through the end states
@@ -471,6 +622,64 @@ mod tests {
                 et < 5e-3,
                 "{f} Hz: torque off the first-order lag by {et:e}"
             );
+        }
+    }
+
+    /// The full trapezoidal step of the states, factored at the end speed (the reference for
+    /// the rank-2 update of [`PreparedStep`]).
+    fn direct_step(source: &TorqueSource, t0: f64, x0: &States, w0: f64, h: f64, w1: f64) -> States {
+        let (a0, b0) = source.affine(t0, w0);
+        let (a1, b1) = source.affine(t0 + h, w1);
+        let mut lhs = [[0.0; 4]; 4];
+        let mut rhs = [0.0; 4];
+        for r in 0..4 {
+            for c in 0..4 {
+                lhs[r][c] = f64::from(u8::from(r == c)) - 0.5 * h * a1[r][c];
+            }
+            let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
+            rhs[r] = x0[r] + 0.5 * h * (a0x + b0[r] + b1[r]);
+        }
+        Lu4::new(&lhs).unwrap().solve(rhs).unwrap()
+    }
+
+    #[test]
+    fn prepared_step_matches_the_directly_factored_step_and_its_slope() {
+        let machine = lab_machine();
+        let source = TorqueSource::Induction {
+            machine,
+            supply: Supply::Grid {
+                phase_voltage_v: 220.0,
+                frequency_hz: 50.0,
+            },
+        };
+        let x0 = source.steady_states(150.0, 0.0);
+        let x0 = states(&x0);
+        let mut cache = None;
+        for (h, w1) in [(1.5e-4, 148.0), (1.5e-4, 152.0), (3e-3, 0.0), (3e-3, 400.0)] {
+            let direct = direct_step(&source, 0.2, &x0, 150.0, h, w1);
+            let prepared = source.prepare_step(0.2, &x0, 150.0, 0.2 + h).unwrap();
+            let cached = source
+                .prepare_step_cached(0.2, &x0, 150.0, h, &mut cache)
+                .unwrap();
+            let (x1, dx) = prepared.solve(w1, true).unwrap();
+            let (c1, cdx) = cached.solve(w1, true).unwrap();
+            // The slope by a central difference of the direct step (exact for the rational
+            // x1(w1) up to O(e^2) ~ 1e-12 relative and the differences' rounding).
+            let e = 1e-3;
+            let (up, down) = (
+                direct_step(&source, 0.2, &x0, 150.0, h, w1 + e),
+                direct_step(&source, 0.2, &x0, 150.0, h, w1 - e),
+            );
+            let scale = x0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for r in 0..4 {
+                // Reason: the same equations solved two ways, rounding only (~1e-15 relative).
+                assert!((x1[r] - direct[r]).abs() < 1e-12 * scale, "{h} {w1} {r}");
+                assert!((c1[r] - direct[r]).abs() < 1e-12 * scale, "{h} {w1} {r}");
+                let fd = (up[r] - down[r]) / (2.0 * e);
+                // Reason: central-difference truncation and cancellation, ~1e-9 of the scale.
+                assert!((dx[r] - fd).abs() < 1e-8 * scale, "{h} {w1} {r}: {} {fd}", dx[r]);
+                assert!((cdx[r] - dx[r]).abs() < 1e-12 * scale, "{h} {w1} {r}");
+            }
         }
     }
 
