@@ -10,7 +10,7 @@
 use super::dense::solve_in_place;
 use super::stepper::{Problem, State, StepFactor};
 use super::types::Coupling;
-use crate::motor::drive::{PreparedStep, StepCache, States};
+use crate::motor::drive::{PreparedStep, States, StepCache};
 
 /// Port values at one set of trial torques: residuals `u - F(w)`, slopes `F'(w)`, the drives'
 /// end states and the smooth dampers' end z.
@@ -267,9 +267,7 @@ impl Problem<'_> {
             torques[j] = match &fixed[j] {
                 Some((_, tq)) => *tq,
                 // Extrapolated along the last step's torque rate: Newton starts O(h^2) off.
-                None => {
-                    self.drives[j].source.torque_nm(&x.e[j], omega0[j]) + h * x.torque_trend[j]
-                }
+                None => self.drives[j].source.torque_nm(&x.e[j], omega0[j]) + h * x.torque_trend[j],
             };
         }
         torques[nd..].copy_from_slice(m0);

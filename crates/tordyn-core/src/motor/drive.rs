@@ -125,8 +125,7 @@ impl PreparedStep {
         let x1 = apply(&self.z);
         let dx = if slope {
             // (L + s U) dx = -c (e2 x1[3] - e3 x1[2]): the same system, rhs through L^-1.
-            let w: States =
-                std::array::from_fn(|r| self.c * (x1[2] * g3[r] - x1[3] * g2[r]));
+            let w: States = std::array::from_fn(|r| self.c * (x1[2] * g3[r] - x1[3] * g2[r]));
             apply(&w)
         } else {
             [0.0; 4]
@@ -283,8 +282,7 @@ impl TorqueSource {
         omega1: f64,
         slope: bool,
     ) -> Option<(States, States)> {
-        self.prepare_step(t0, x0, omega0, t1)?
-            .solve(omega1, slope)
+        self.prepare_step(t0, x0, omega0, t1)?.solve(omega1, slope)
     }
 
     /// The part of the electrical step from `(t0, x0, omega0)` to `t1` that does not depend on
@@ -627,7 +625,14 @@ mod tests {
 
     /// The full trapezoidal step of the states, factored at the end speed (the reference for
     /// the rank-2 update of [`PreparedStep`]).
-    fn direct_step(source: &TorqueSource, t0: f64, x0: &States, w0: f64, h: f64, w1: f64) -> States {
+    fn direct_step(
+        source: &TorqueSource,
+        t0: f64,
+        x0: &States,
+        w0: f64,
+        h: f64,
+        w1: f64,
+    ) -> States {
         let (a0, b0) = source.affine(t0, w0);
         let (a1, b1) = source.affine(t0 + h, w1);
         let mut lhs = [[0.0; 4]; 4];
@@ -677,7 +682,11 @@ mod tests {
                 assert!((c1[r] - direct[r]).abs() < 1e-12 * scale, "{h} {w1} {r}");
                 let fd = (up[r] - down[r]) / (2.0 * e);
                 // Reason: central-difference truncation and cancellation, ~1e-9 of the scale.
-                assert!((dx[r] - fd).abs() < 1e-8 * scale, "{h} {w1} {r}: {} {fd}", dx[r]);
+                assert!(
+                    (dx[r] - fd).abs() < 1e-8 * scale,
+                    "{h} {w1} {r}: {} {fd}",
+                    dx[r]
+                );
                 assert!((cdx[r] - dx[r]).abs() < 1e-12 * scale, "{h} {w1} {r}");
             }
         }
