@@ -359,8 +359,8 @@ impl TorqueSource {
             let mut inverse = [[0.0; 4]; 4];
             for c in 0..4 {
                 let col = lu.solve(unit_vector(c))?;
-                for r in 0..4 {
-                    inverse[r][c] = col[r];
+                for (row, v) in inverse.iter_mut().zip(col) {
+                    row[c] = v;
                 }
             }
             *cache = Some(StepCache {
