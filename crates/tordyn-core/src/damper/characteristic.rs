@@ -224,6 +224,41 @@ mod tests {
     }
 
     #[test]
+    fn the_refusal_says_whether_the_file_can_widen_the_range() {
+        for extrapolate in [false, true] {
+            let t = rd_2087(extrapolate);
+            match Characteristic::new(&t).friction_torque_nm(2.5) {
+                Err(CharacteristicError::OutOfTable { can_widen, .. }) => {
+                    assert_eq!(can_widen, !extrapolate, "extrapolate = {extrapolate}")
+                }
+                other => panic!("2.5 A accepted: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn beyond_the_table_the_last_segment_continues_and_below_it_the_first_point_holds() {
+        // Four points, so the last segment (1 -> 2 A) is not the middle one.
+        let t = CurrentCharacteristic {
+            name: "four".into(),
+            current_a: vec![0.2, 0.5, 1.0, 2.0],
+            friction_torque_nm: vec![0.05, 0.2, 0.4, 0.9],
+            viscous_damping_nms_per_rad: vec![0.3, 0.4, 0.6, 1.6],
+            extrapolate: true,
+            max_current_a: 3.0,
+        };
+        let c = Characteristic::new(&t);
+        let above = c.viscous_damping_nms_per_rad(2.5).unwrap();
+        assert!(above.extrapolated);
+        assert!((above.value - (1.6 + 0.5 * (1.6 - 0.6) / 1.0)).abs() < 1e-12);
+        // A library-built table may start above 0 A: below it the first value holds rather
+        // than a line running towards negative damping.
+        let below = c.viscous_damping_nms_per_rad(0.1).unwrap();
+        assert!(below.extrapolated);
+        assert_eq!(below.value, 0.3);
+    }
+
+    #[test]
     fn current_for_damping_inverts_d_of_i() {
         let t = rd_2087(true);
         let c = Characteristic::new(&t);
