@@ -47,6 +47,9 @@ enum Command {
     Tune(commands::tune::TuneArgs),
     /// The paper's whole semi-active design study with an HTML report (index.html).
     Study(commands::study::StudyArgs),
+    /// Time one library computation in process (median of N runs) and print JSON with the
+    /// results, for comparisons with other programs (docs/benchmarks.md).
+    Bench(commands::bench::BenchArgs),
 }
 
 /// Damper-ring state for the undamped problem.
@@ -123,6 +126,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Sweep(args) => commands::sweep::run(&args),
         Command::Study(args) => commands::study::run(&args),
+        Command::Bench(args) => commands::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,198 @@
+//! `tordyn bench WORKLOAD MODEL`: time one library computation in process, N times, and print
+//! JSON with the median time and the results, for comparisons with other programs
+//! (bench/peer/run.sh compares with openTorsion and scipy; docs/benchmarks.md).
+//!
+//! Only the computation is timed: reading the model, process start and printing are not. The
+//! results come from the last run, so a caller can check that the timed work was right.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use serde_json::json;
+use tordyn_core::frequency_response::{evaluator, Path};
+use tordyn_core::integration::fem::FemStructure;
+use tordyn_core::integration::{simulate, Excitation, SimOptions, Start};
+use tordyn_core::modal::{analyze_modes, ModeOptions};
+
+use super::grid::{evaluable_hz, input_station, sensor_names, Range};
+use super::load_model;
+use crate::InputError;
+
+/// The computation to time.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Workload {
+    /// Lowest `--count` undamped FEM modes (model file's mesh): frequencies, Hz.
+    Modes,
+    /// FEM frequency response of `--sensor` to a unit torque at `--input` on the `--f` grid, one
+    /// frequency after the other on one thread (every damper at d = 0): |H| and phase.
+    Frf,
+    /// FEM time integration from rest under the model's loads (with their means), ideal drive,
+    /// dampers without friction at d = 0: every sensor's history.
+    Transient,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// What to time.
+    #[arg(value_enum)]
+    pub workload: Workload,
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Timed repetitions (the median is reported).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub repeat: u32,
+    /// modes: number of modes, rigid-body modes included.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub count: u32,
+    /// frf: frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz).
+    #[arg(long = "f", default_value = "1:200:1")]
+    pub f: Range,
+    /// frf: excitation station (default: the station of the first load, else the last).
+    #[arg(long)]
+    pub input: Option<String>,
+    /// frf: response sensor (default: torque-meter-I, else the first sensor).
+    #[arg(long)]
+    pub sensor: Option<String>,
+    /// transient: fixed time step, s.
+    #[arg(long, default_value_t = 1e-5)]
+    pub dt: f64,
+    /// transient: duration, s.
+    #[arg(long, default_value_t = 0.1)]
+    pub duration: f64,
+    /// transient: record every n-th step.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub record_every: u32,
+}
+
+/// Median of `times` (sorted in place), s.
+fn median(times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let n = times.len();
+    if n % 2 == 1 {
+        times[n / 2]
+    } else {
+        0.5 * (times[n / 2 - 1] + times[n / 2])
+    }
+}
+
+/// Run `work` `repeat` times; the times, s, and the last result.
+fn timed<T>(
+    repeat: u32,
+    mut work: impl FnMut() -> anyhow::Result<T>,
+) -> anyhow::Result<(Vec<f64>, T)> {
+    let mut times = Vec::with_capacity(repeat as usize);
+    let mut last = None;
+    for _ in 0..repeat {
+        let start = Instant::now();
+        let r = work()?;
+        times.push(start.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    Ok((times, last.expect("repeat >= 1")))
+}
+
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    let model = load_model(&args.model)?;
+    let (mut times, result) = match args.workload {
+        Workload::Modes => {
+            let options = ModeOptions {
+                count: args.count as usize,
+                damped: false,
+                ..ModeOptions::default()
+            };
+            let (times, modal) = timed(args.repeat, || {
+                analyze_modes(&model, &options).map_err(super::modal_error)
+            })?;
+            let f: Vec<f64> = modal.modes.iter().map(|m| m.frequency_hz).collect();
+            let rigid: Vec<bool> = modal.modes.iter().map(|m| m.rigid).collect();
+            (
+                times,
+                json!({ "nodes": modal.nodes, "frequency_hz": f, "rigid": rigid }),
+            )
+        }
+        Workload::Frf => {
+            args.f.check_frequency("--f")?;
+            let input = input_station(&model, args.input.as_deref())?;
+            let name = &sensor_names(&model, args.sensor.as_slice())?[0];
+            let sensor = model.sensor(name).expect("checked by sensor_names").kind;
+            let freqs: Vec<f64> = args.f.values().into_iter().map(evaluable_hz).collect();
+            let f_max = freqs.iter().copied().fold(1.0, f64::max);
+            let d = vec![0.0; model.dampers.len()];
+            let (times, h) = timed(args.repeat, || {
+                // Assembly included: the peer assembles its matrices too.
+                let r = evaluator(&model, Path::Fem, f_max)?;
+                freqs
+                    .iter()
+                    .map(|&f| {
+                        r.response(input, &sensor, &d, tordyn_core::units::hz_to_rad_s(f))
+                            .map_err(|e| anyhow::Error::new(e).context("frequency response"))
+                    })
+                    .collect::<anyhow::Result<Vec<_>>>()
+            })?;
+            let magnitude: Vec<f64> = h.iter().map(|z| z.norm()).collect();
+            let phase: Vec<f64> = h.iter().map(|z| z.arg()).collect();
+            (
+                times,
+                json!({ "sensor": name, "frequency_hz": freqs, "magnitude": magnitude, "phase_rad": phase }),
+            )
+        }
+        Workload::Transient => {
+            if !(args.dt > 0.0 && args.duration > 0.0 && args.duration / args.dt <= 1e8) {
+                return Err(InputError(format!(
+                    "--dt and --duration must be > 0 with at most 1e8 steps, found {} s and {} s",
+                    args.dt, args.duration
+                ))
+                .into());
+            }
+            let excitations: Vec<Excitation> = model
+                .loads
+                .iter()
+                .filter_map(|l| {
+                    Some(Excitation {
+                        station: l.station,
+                        torque: l.kind.time_function()?,
+                    })
+                })
+                .collect();
+            let n = model.dampers.len();
+            let options = SimOptions {
+                steady: None,
+                dt_s: args.dt,
+                duration_s: args.duration,
+                record_every: args.record_every as usize,
+                start: Start::Rest,
+                friction_nm: vec![0.0; n],
+                viscous_nms_per_rad: vec![0.0; n],
+                coupling: Default::default(),
+            };
+            let (times, h) = timed(args.repeat, || {
+                let structure = FemStructure::new(&model, &model.mesh);
+                Ok(simulate(&model, &structure, &excitations, &[], &options)?)
+            })?;
+            let sensors: serde_json::Map<String, serde_json::Value> = h
+                .sensors
+                .iter()
+                .map(|(name, v)| (name.clone(), json!(v)))
+                .collect();
+            (
+                times,
+                json!({ "steps": h.steps, "time_s": h.time_s, "sensors": sensors,
+                        "energy_relative_residual": h.energy.relative_residual }),
+            )
+        }
+    };
+    let all = times.clone();
+    let median_s = median(&mut times);
+    let out = json!({
+        "workload": format!("{:?}", args.workload).to_lowercase(),
+        "model": args.model.display().to_string(),
+        "repeat": args.repeat,
+        "median_s": median_s,
+        "min_s": times[0],
+        "times_s": all,
+        "result": result,
+    });
+    println!("{}", serde_json::to_string(&out)?);
+    Ok(())
+}
