@@ -1,5 +1,5 @@
 //! `tordyn bench WORKLOAD MODEL`: time one library computation in process, N times, and print
-//! JSON with the median time and the results, for comparisons with other programs
+//! JSON with the median wall and CPU times and the results, for comparisons with other programs
 //! (bench/peer/run.sh compares with openTorsion and scipy; docs/benchmarks.md).
 //!
 //! Only the computation is timed: reading the model, process start and printing are not. The
@@ -76,17 +76,45 @@ fn median(times: &mut [f64]) -> f64 {
     }
 }
 
-/// Run `work` `repeat` times; the times, s, and the last result.
+/// CPU time of the whole process (all threads, idle-spinning workers included), s.
+fn process_cpu_s() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime only writes into the timespec owned here.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+        (rc == 0).then(|| ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64)
+    }
+    #[cfg(not(unix))]
+    None
+}
+
+/// Wall and CPU times, s, of each run.
+struct Times {
+    wall: Vec<f64>,
+    cpu: Vec<f64>,
+}
+
+/// Run `work` `repeat` times; the times and the last result.
 fn timed<T>(
     repeat: u32,
     mut work: impl FnMut() -> anyhow::Result<T>,
-) -> anyhow::Result<(Vec<f64>, T)> {
-    let mut times = Vec::with_capacity(repeat as usize);
+) -> anyhow::Result<(Times, T)> {
+    let mut times = Times {
+        wall: Vec::with_capacity(repeat as usize),
+        cpu: Vec::with_capacity(repeat as usize),
+    };
     let mut last = None;
     for _ in 0..repeat {
-        let start = Instant::now();
+        let (start, cpu) = (Instant::now(), process_cpu_s());
         let r = work()?;
-        times.push(start.elapsed().as_secs_f64());
+        times.wall.push(start.elapsed().as_secs_f64());
+        if let (Some(a), Some(b)) = (cpu, process_cpu_s()) {
+            times.cpu.push(b - a);
+        }
         last = Some(r);
     }
     Ok((times, last.expect("repeat >= 1")))
@@ -182,15 +210,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             )
         }
     };
-    let all = times.clone();
-    let median_s = median(&mut times);
+    let wall = times.wall.clone();
+    let median_s = median(&mut times.wall);
+    let cpu_median_s = (!times.cpu.is_empty()).then(|| median(&mut times.cpu));
     let out = json!({
         "workload": format!("{:?}", args.workload).to_lowercase(),
         "model": args.model.display().to_string(),
         "repeat": args.repeat,
         "median_s": median_s,
-        "min_s": times[0],
-        "times_s": all,
+        "min_s": times.wall[0],
+        "cpu_median_s": cpu_median_s,
+        "times_s": wall,
         "result": result,
     });
     println!("{}", serde_json::to_string(&out)?);
