@@ -277,4 +277,25 @@ mod tests {
             Err(CharacteristicError::Unrealizable { .. })
         ));
     }
+
+    #[test]
+    fn current_for_damping_reaches_both_ends_of_the_range_exactly() {
+        for extrapolate in [false, true] {
+            let t = rd_2087(extrapolate);
+            let c = Characteristic::new(&t);
+            let top = t.max_current_a;
+            let d_top = c.viscous_damping_nms_per_rad(top).unwrap().value;
+            // d(0) is realized by 0 A and the largest d by the largest admissible current.
+            assert_eq!(c.current_for_damping(0.2).unwrap().value, 0.0);
+            let at_top = c.current_for_damping(d_top).unwrap();
+            assert!((at_top.value - top).abs() < 1e-12, "{at_top:?}");
+            assert_eq!(at_top.extrapolated, extrapolate);
+            for beyond in [d_top * (1.0 + 1e-9), 0.2 * (1.0 - 1e-9)] {
+                assert!(matches!(
+                    c.current_for_damping(beyond),
+                    Err(CharacteristicError::Unrealizable { .. })
+                ));
+            }
+        }
+    }
 }
