@@ -7,7 +7,7 @@ mod common;
 use common::{lab_rig, model};
 use tordyn_core::frequency_response::exact::ExactResponse;
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting};
-use tordyn_core::frequency_response::{FemResponse, FrfError, Response};
+use tordyn_core::frequency_response::{evaluator, FemResponse, FrfError, Path, Response};
 use tordyn_core::model::{ElementId, Model, SensorKind};
 use tordyn_core::units::hz_to_rad_s;
 
@@ -53,6 +53,7 @@ fn lab_rig_surface_matches_direct_solves_on_every_path_and_setting() {
             "exact",
             Box::new(ExactResponse::new(&rig, hz_to_rad_s(150.0))),
         ),
+        ("modal", evaluator(&rig, Path::Modal, 150.0).unwrap()),
     ];
     let settings = [
         DamperSetting::AllEqual,

@@ -20,7 +20,9 @@ use faer::linalg::solvers::Solve;
 use faer::Mat;
 use num_complex::Complex64;
 
+use crate::assembly::series::SolveCheck;
 use crate::assembly::{HybridModel, RingState};
+use crate::frequency_response::block::{self, PortBlock};
 use crate::frequency_response::{ring_impedance, FrfError, Response};
 use crate::model::{ElementId, Model, SensorKind, StationId};
 use crate::numeric::solve_dense;
@@ -277,6 +279,20 @@ impl ModalModel<'_> {
     }
 }
 
+impl ModalModel<'_> {
+    /// Entry `(i, j)` of the ring-free modal dynamic stiffness
+    /// `K_0 - omega^2 M_0 + i omega D_0` at `omega_rad_s`, N m/rad.
+    fn dynamic_stiffness(&self, omega_rad_s: f64, i: usize, j: usize) -> Complex64 {
+        let w = omega_rad_s;
+        let mut z = Complex64::new(0.0, w * self.structural_damping[i][j]);
+        if i == j {
+            let m = &self.modes[i];
+            z += m.modal_inertia_kg_m2 * (m.omega_rad_s * m.omega_rad_s - w * w);
+        }
+        z
+    }
+}
+
 impl Response for ModalModel<'_> {
     /// Receptances of the modal structure (with the residual correction) between the input,
     /// the damper stations and the sensor; the rings enter as their impedances `z_j` at their
@@ -295,14 +311,7 @@ impl Response for ModalModel<'_> {
             frequency_hz: crate::units::rad_s_to_hz(w),
         };
         let n = self.modes.len();
-        let a = Mat::<Complex64>::from_fn(n, n, |i, j| {
-            let mut z = Complex64::new(0.0, w * self.structural_damping[i][j]);
-            if i == j {
-                let m = &self.modes[i];
-                z += m.modal_inertia_kg_m2 * (m.omega_rad_s * m.omega_rad_s - w * w);
-            }
-            z
-        });
+        let a = Mat::<Complex64>::from_fn(n, n, |i, j| self.dynamic_stiffness(w, i, j));
         let points: Vec<StationId> = std::iter::once(input)
             .chain(model.dampers.iter().map(|d| d.station))
             .collect();
@@ -352,4 +361,84 @@ impl Response for ModalModel<'_> {
             Err(singular)
         }
     }
+
+    /// One LU factorization of the ring-free modal system per frequency and `1 + ports`
+    /// solves with it, each checked by its modal residual and amplification (the same
+    /// measures as [`crate::assembly::series::SolveCheck`], in modal coordinates); the
+    /// readings are those of [`Response::response`], static correction included.
+    fn port_block(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        omega_rad_s: f64,
+    ) -> Option<Result<PortBlock, FrfError>> {
+        // Every damper station is a port (a fixed one has zero receptances), as in `response`.
+        let (stations, damper) = block::ports(self.model, |_| true)?;
+        let w = omega_rad_s;
+        let frequency_hz = crate::units::rad_s_to_hz(w);
+        let n = self.modes.len();
+        let a = Mat::<Complex64>::from_fn(n, n, |i, j| self.dynamic_stiffness(w, i, j));
+        let lu = a.partial_piv_lu();
+        let out_row = self.sensor_row(sensor, w);
+        Some(block::build(
+            w,
+            input,
+            &stations,
+            damper,
+            |source, readings| {
+                let b = Mat::<Complex64>::from_fn(n, 1, |i, _| {
+                    Complex64::new(self.modes[i].station_angle[source], 0.0)
+                });
+                let y = lu.solve(&b);
+                let check = modal_check(&a, &b, &y).ok_or(FrfError::Singular { frequency_hz })?;
+                let dot = |row: &mut dyn FnMut(usize) -> Complex64| {
+                    (0..n).map(|i| row(i) * y[(i, 0)]).sum::<Complex64>()
+                };
+                readings[0] = dot(&mut |i| out_row[i]) + self.residual_reading(sensor, source, w);
+                for (r, &s) in readings[1..].iter_mut().zip(&stations) {
+                    let angle = SensorKind::Angle { station: s };
+                    *r = dot(&mut |i| Complex64::new(self.modes[i].station_angle[s], 0.0))
+                        + self.residual_reading(&angle, source, w);
+                }
+                Ok(check)
+            },
+        ))
+    }
+}
+
+/// Residual `||b - A y|| / || |A| |y| + |b| ||` and amplification `|| |A| |y| || / ||b||` of
+/// the solve `A y = b` (one column; `|re| + |im|` sizes, as the series solve's check); None
+/// when `y` is not finite (a singular modal system).
+fn modal_check(a: &Mat<Complex64>, b: &Mat<Complex64>, y: &Mat<Complex64>) -> Option<SolveCheck> {
+    let n = a.nrows();
+    if (0..n).any(|i| !y[(i, 0)].is_finite()) {
+        return None;
+    }
+    let (mut r2, mut terms2, mut scale2, mut b2) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (mut ay, mut terms) = (Complex64::default(), 0.0);
+        for j in 0..n {
+            let t = a[(i, j)] * y[(j, 0)];
+            ay += t;
+            terms += t.l1_norm();
+        }
+        let bi = b[(i, 0)];
+        r2 += (bi - ay).l1_norm().powi(2);
+        terms2 += terms * terms;
+        scale2 += (terms + bi.l1_norm()).powi(2);
+        b2 += bi.l1_norm().powi(2);
+    }
+    let finite_or_inf = |v: f64| if v.is_finite() { v } else { f64::INFINITY };
+    Some(SolveCheck {
+        residual: finite_or_inf(if scale2 > 0.0 {
+            (r2 / scale2).sqrt()
+        } else {
+            0.0
+        }),
+        amplification: finite_or_inf(if b2 > 0.0 {
+            (terms2 / b2).sqrt()
+        } else {
+            f64::INFINITY
+        }),
+    })
 }
