@@ -114,6 +114,7 @@ fn main() -> ExitCode {
     }
     // Before any other thread: Ctrl-C removes this run's temporaries instead of leaving them.
     output::temporary::install_interrupt_cleanup();
+    tordyn_core::numeric::use_sequential_dense_kernels();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Check { model, json } => commands::check::run(&model, json),

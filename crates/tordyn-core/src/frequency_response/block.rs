@@ -14,7 +14,11 @@
 //! `rho` that of the small system), bounded from the solves' own checks; its element torques
 //! are bounded the same way. A point is accepted only when these bounds pass the per-point
 //! limits (relative to `||b|| = 1`, a lower bound of the check's scale, so the test is
-//! stricter); otherwise the caller solves the point directly, and its verdict stands.
+//! stricter); otherwise the caller solves the point directly, and its verdict stands. This
+//! holds for the element-form (FEM, exact) solves, whose right-hand side is a unit torque. The
+//! modal path's right-hand sides are mode-shape columns and its static correction lies outside
+//! the solve, so there the block is a speed path only: its points are finite-checked, as the
+//! modal per-point solve is, and equal that solve to rounding (tests/frf_surface.rs).
 
 use num_complex::Complex64;
 
@@ -114,6 +118,10 @@ impl PortBlock {
     /// The response at the damper coefficients `damper_d` (N m s/rad, one per damper), or None
     /// when its check does not prove the per-point limits (the caller then solves the point).
     pub fn response(&self, damper_d: &[f64]) -> Option<Complex64> {
+        // One coefficient per damper, as the per-point solve demands (it reports the mismatch).
+        if damper_d.len() != self.damper.len() {
+            return None;
+        }
         let k = self.ports;
         let w = self.omega_rad_s;
         let zero = Complex64::default();

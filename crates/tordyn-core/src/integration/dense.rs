@@ -26,14 +26,17 @@ impl Lu {
     pub(super) fn factor(&mut self, entry: impl Fn(usize, usize) -> f64) -> bool {
         let n = self.n;
         let mut scale = 0.0f64;
+        let mut finite = true;
         for i in 0..n {
             for j in 0..n {
                 let v = entry(i, j);
                 self.lu[i * n + j] = v;
+                // f64::max drops NaN, so finiteness is checked entry by entry.
+                finite &= v.is_finite();
                 scale = scale.max(v.abs());
             }
         }
-        if !scale.is_finite() {
+        if !finite {
             return false;
         }
         lu_in_place(&mut self.lu, &mut self.piv, n, scale * 1e-300)

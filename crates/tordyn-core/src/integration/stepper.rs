@@ -267,8 +267,10 @@ fn run(
     }
     let steps = (options.duration_s / options.dt_s).round() as usize;
     let e0 = p.energy(&x);
-    // Every recorded series is reserved whole: the stepping loop does not allocate.
-    let samples = steps / options.record_every + 1;
+    // Every recorded series is reserved whole, so the stepping loop does not allocate, up to
+    // 2^20 samples: a steady-state run usually stops long before its longest duration, and a
+    // longer record grows amortized instead of claiming its whole memory up front.
+    let samples = (steps / options.record_every + 1).min(1 << 20);
     let series = || Vec::with_capacity(samples);
     let mut history = TimeHistory {
         time_s: series(),
@@ -283,7 +285,7 @@ fn run(
             .map(|_| series())
             .collect(),
         // Room for an event per ring every 8 steps; more grow the list (amortized).
-        events: Vec::with_capacity(nd * steps / 8 + 16),
+        events: Vec::with_capacity((nd * steps / 8).min(1 << 16) + 16),
         drives: drives
             .iter()
             .map(|d| DriveHistory {
