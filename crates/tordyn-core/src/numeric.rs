@@ -206,6 +206,16 @@ pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
     rule
 }
 
+/// Makes faer's dense kernels run on the calling thread, once at program start.
+///
+/// tordyn's dense systems are small (the modal model's ~6-20 modes, a drive's 4 x 4): faer's
+/// default rayon dispatch costs more than their arithmetic, and the parallel work of a
+/// command (frequencies, currents, runs) already occupies every core through rayon, so
+/// nesting another level only adds context switches.
+pub fn use_sequential_dense_kernels() {
+    faer::set_global_parallelism(faer::Par::Seq);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -258,14 +268,4 @@ mod tests {
         // A minimum is resolved only to ~sqrt(eps) ~ 1.5e-8: below that f is flat in floats.
         assert!((x - 0.3).abs() < 3e-8 && (v - 1.0).abs() < 1e-15, "{x}");
     }
-}
-
-/// Makes faer's dense kernels run on the calling thread, once at program start.
-///
-/// tordyn's dense systems are small (the modal model's ~6-20 modes, a drive's 4 x 4): faer's
-/// default rayon dispatch costs more than their arithmetic, and the parallel work of a
-/// command (frequencies, currents, runs) already occupies every core through rayon, so
-/// nesting another level only adds context switches.
-pub fn use_sequential_dense_kernels() {
-    faer::set_global_parallelism(faer::Par::Seq);
 }

@@ -279,6 +279,24 @@ mod tests {
     }
 
     #[test]
+    fn on_a_flat_part_the_lowest_current_realizes_d() {
+        // d stays at 0.2 up to 0.5 A (the fluid's viscosity before the field takes hold).
+        let t = CurrentCharacteristic {
+            name: "flat".into(),
+            current_a: vec![0.0, 0.5, 1.0],
+            friction_torque_nm: vec![0.0, 0.1, 0.4],
+            viscous_damping_nms_per_rad: vec![0.2, 0.2, 1.0],
+            extrapolate: false,
+            max_current_a: 1.0,
+        };
+        let c = Characteristic::new(&t);
+        let i = c.current_for_damping(0.2).unwrap();
+        assert_eq!(i.value, 0.0, "{i:?}");
+        let i = c.current_for_damping(0.6).unwrap();
+        assert!((i.value - 0.75).abs() < 1e-12, "{i:?}");
+    }
+
+    #[test]
     fn current_for_damping_reaches_both_ends_of_the_range_exactly() {
         for extrapolate in [false, true] {
             let t = rd_2087(extrapolate);
