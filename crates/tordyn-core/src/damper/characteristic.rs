@@ -238,12 +238,13 @@ mod tests {
 
     #[test]
     fn beyond_the_table_the_last_segment_continues_and_below_it_the_first_point_holds() {
-        // Four points, so the last segment (1 -> 2 A) is not the middle one.
+        // Five points, so the last segment (1 -> 2 A, index len - 2 = 3) is not the one at
+        // len / 2 = 2, as it is for three or four points.
         let t = CurrentCharacteristic {
-            name: "four".into(),
-            current_a: vec![0.2, 0.5, 1.0, 2.0],
-            friction_torque_nm: vec![0.05, 0.2, 0.4, 0.9],
-            viscous_damping_nms_per_rad: vec![0.3, 0.4, 0.6, 1.6],
+            name: "five".into(),
+            current_a: vec![0.2, 0.5, 0.8, 1.0, 2.0],
+            friction_torque_nm: vec![0.05, 0.2, 0.3, 0.4, 0.9],
+            viscous_damping_nms_per_rad: vec![0.3, 0.4, 0.5, 0.6, 1.6],
             extrapolate: true,
             max_current_a: 3.0,
         };
