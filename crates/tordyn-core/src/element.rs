@@ -130,11 +130,12 @@ impl ShaftSegment {
         let kappa = self.wavenumber(omega_rad_s, damped);
         let kl = kappa * length_m;
         if kl.norm() < 1e-4 {
-            // Series of kl cot(kl) and kl / sin(kl) avoid 0/0 near omega = 0.
+            // Series of kl cot(kl) and kl / sin(kl) avoid 0/0 near omega = 0. Their next terms,
+            // k2^2 / 45 and 7 k2^2 / 360, are below 2.2e-18 for |kl| < 1e-4: under rounding.
             let k2 = kl * kl;
             let static_k = g_star / length_m;
-            let a = static_k * (1.0 - k2 / 3.0 - k2 * k2 / 45.0);
-            let b = -static_k * (1.0 + k2 / 6.0 + 7.0 * k2 * k2 / 360.0);
+            let a = static_k * (1.0 - k2 / 3.0);
+            let b = -static_k * (1.0 + k2 / 6.0);
             return (a, b);
         }
         let z = g_star * kappa;
@@ -270,14 +271,30 @@ mod tests {
 
     #[test]
     fn series_branch_joins_the_closed_form_smoothly() {
-        let s = steel_bar();
-        let w = 0.99e-4 * s.wave_speed_m_s() / s.length_m; // just inside the series branch
-        let (a, b) = s.dynamic_stiffness(w, true);
-        let kl = s.wavenumber(w, true) * s.length_m;
-        let (g, _) = s.complex_rigidity(w, true);
-        let z = g * kl / s.length_m;
-        assert!((a - z * kl.cos() / kl.sin()).norm() < 1e-9 * a.norm());
-        assert!((b + z / kl.sin()).norm() < 1e-9 * b.norm());
+        // External damping would put |kl| far above the threshold at these frequencies, so it
+        // is left out: undamped and with Voigt damping, points inside the series branch, from
+        // kl = 1e-6 to just below 1e-4, against cot and csc evaluated directly (accurate to a
+        // few ulps there: a and b separately suffer no cancellation).
+        let mut s = steel_bar();
+        s.external_damping_nms_per_rad_m = 0.0;
+        for damped in [false, true] {
+            for fraction in [0.01, 0.1, 0.5, 0.99] {
+                let w = fraction * 1e-4 * s.wave_speed_m_s() / s.length_m;
+                let kl = s.wavenumber(w, damped) * s.length_m;
+                assert!(kl.norm() < 1e-4, "not the series branch: kl = {kl}");
+                let (a, b) = s.dynamic_stiffness(w, damped);
+                let (g, _) = s.complex_rigidity(w, damped);
+                let z = g * kl / s.length_m;
+                // Reason: the series' first omitted term is below 2.2e-18 of a and b.
+                let close = |x: Complex64, y: Complex64| (x - y).norm() < 1e-14 * y.norm();
+                assert!(close(a, z * kl.cos() / kl.sin()), "a at kl = {kl}");
+                assert!(close(b, -z / kl.sin()), "b at kl = {kl}");
+            }
+        }
+        // At rest the closed form is 0/0; the series gives the static stiffness G J / l.
+        let (a, b) = s.dynamic_stiffness(0.0, true);
+        let k = s.stiffness_nm_per_rad();
+        assert_eq!((a, b), (Complex64::new(k, 0.0), Complex64::new(-k, 0.0)));
     }
 
     #[test]
