@@ -142,13 +142,6 @@ impl ShaftSegment {
         let s = kl.sin();
         (z * kl.cos() / s, -z / s)
     }
-
-    /// Number of clamped-clamped natural frequencies of this segment below `omega_rad_s`:
-    /// `floor(omega l / (pi c_e))`, the element term J0 of the Wittrick-Williams count.
-    pub fn clamped_mode_count(&self, omega_rad_s: f64) -> usize {
-        (omega_rad_s * self.length_m / (std::f64::consts::PI * self.wave_speed_m_s())).floor()
-            as usize
-    }
 }
 
 /// Local matrices of a two-node element, each symmetric `[[a, b], [b, a]]` stored as `(a, b)`.
@@ -277,6 +270,7 @@ mod tests {
         // few ulps there: a and b separately suffer no cancellation).
         let mut s = steel_bar();
         s.external_damping_nms_per_rad_m = 0.0;
+        s.length_m = 0.7; // not 1 m, where G J / l and G J l coincide
         for damped in [false, true] {
             for fraction in [0.01, 0.1, 0.5, 0.99] {
                 let w = fraction * 1e-4 * s.wave_speed_m_s() / s.length_m;
