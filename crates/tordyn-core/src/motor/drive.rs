@@ -298,16 +298,12 @@ impl TorqueSource {
         // A(Omega) = A(0) + Omega dA/dOmega, dA/dOmega nonzero only at the rotor's (2, 3) and
         // (3, 2) (the p Omega psi terms of a supplied machine).
         let (a1, b1) = self.affine(t1, 0.0);
-        let mut lhs = [[0.0; 4]; 4];
         let mut rhs = [0.0; 4];
         for r in 0..4 {
-            for c in 0..4 {
-                lhs[r][c] = f64::from(u8::from(r == c)) - 0.5 * h * a1[r][c];
-            }
             let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
             rhs[r] = x0[r] + 0.5 * h * (a0x + b0[r] + b1[r]);
         }
-        let lu = Lu4::new(&lhs)?;
+        let lu = Lu4::new(&trapezoid_lhs(h, &a1))?;
         p.z = lu.solve(rhs)?;
         if let TorqueSource::Induction { machine, .. } = self {
             p.c = 0.5 * h * f64::from(machine.pole_pairs);
@@ -349,13 +345,7 @@ impl TorqueSource {
         }
         if cache.as_ref().is_none_or(|c| c.h.to_bits() != h.to_bits()) {
             let (a, b) = self.affine(t0, 0.0);
-            let mut lhs = [[0.0; 4]; 4];
-            for r in 0..4 {
-                for c in 0..4 {
-                    lhs[r][c] = f64::from(u8::from(r == c)) - 0.5 * h * a[r][c];
-                }
-            }
-            let lu = Lu4::new(&lhs)?;
+            let lu = Lu4::new(&trapezoid_lhs(h, &a))?;
             let mut inverse = [[0.0; 4]; 4];
             for c in 0..4 {
                 let col = lu.solve(unit_vector(c))?;
@@ -530,6 +520,17 @@ fn unit_vector(k: usize) -> [f64; 4] {
     e
 }
 
+/// The trapezoidal step matrix `I - h/2 A` of the electrical states (4 x 4).
+fn trapezoid_lhs(h: f64, a: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
+    let mut lhs = [[0.0; 4]; 4];
+    for (r, row) in lhs.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = f64::from(u8::from(r == c)) - 0.5 * h * a[r][c];
+        }
+    }
+    lhs
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -635,16 +636,15 @@ mod tests {
     ) -> States {
         let (a0, b0) = source.affine(t0, w0);
         let (a1, b1) = source.affine(t0 + h, w1);
-        let mut lhs = [[0.0; 4]; 4];
         let mut rhs = [0.0; 4];
         for r in 0..4 {
-            for c in 0..4 {
-                lhs[r][c] = f64::from(u8::from(r == c)) - 0.5 * h * a1[r][c];
-            }
             let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
             rhs[r] = x0[r] + 0.5 * h * (a0x + b0[r] + b1[r]);
         }
-        Lu4::new(&lhs).unwrap().solve(rhs).unwrap()
+        Lu4::new(&trapezoid_lhs(h, &a1))
+            .unwrap()
+            .solve(rhs)
+            .unwrap()
     }
 
     #[test]
