@@ -127,10 +127,11 @@ fn steady_angle(h: Complex64, phase_rad: f64, w: f64, t: f64) -> f64 {
     (h * Complex64::new(0.0, -1.0) * Complex64::from_polar(1.0, phase_rad + w * t)).re
 }
 
-/// The harmonic start is the continuous steady state; the stepper's periodic solution is the
-/// warped one, `(w h)^2 / 12` = 5e-6 away in frequency at 800 steps per period, amplified near
-/// the resonances by up to Q = 1 / (2 zeta) ~ 10: observed 1.7-3.2e-5 of |H|, so 5e-4.
-const STEADY_TOLERANCE: f64 = 5e-4;
+/// The harmonic start is the stepper's own periodic solution, the closed form at the warped
+/// frequency (`integration::start`): exact up to the rounding of the 2 x 2 solve and of 800
+/// steps (observed <= 3e-14 of |H|), so 1e-12. (The continuous steady state is `(w h)^2 / 12`
+/// = 5e-6 away in frequency, 1.7-3.2e-5 of |H| near the resonance: a start there fails this.)
+const STEADY_TOLERANCE: f64 = 1e-12;
 
 #[test]
 fn harmonic_start_is_the_periodic_solution_of_the_closed_form() {
@@ -140,7 +141,7 @@ fn harmonic_start_is_the_periodic_solution_of_the_closed_form() {
         for (ratio, phase) in [(0.7, 0.0), (0.9, 1.1), (1.3, -2.0)] {
             let f = ratio * wn / (2.0 * PI);
             let w = 2.0 * PI * f;
-            let h = closed_form(w, d);
+            let h = closed_form(warp(w, f, per), d);
             let x = run(d, f, phase, Start::Harmonic { frequency_hz: f }, 1, per);
             let scale = h.norm();
             let err = x
@@ -149,7 +150,7 @@ fn harmonic_start_is_the_periodic_solution_of_the_closed_form() {
                 .map(|(k, &v)| (v - steady_angle(h, phase, w, k as f64 / (f * per as f64))).abs())
                 .fold(0.0, f64::max)
                 / scale;
-            eprintln!("d {d:.3}, f/fn {ratio}, phase {phase}: first period off the closed form by {err:.2e} of |H|");
+            eprintln!("d {d:.3}, f/fn {ratio}, phase {phase}: first period off the warped closed form by {err:.2e} of |H|");
             // Reason: see STEADY_TOLERANCE; a start off the steady state leaves a transient of
             // the order of the error, decaying with zeta <= 0.3 over the first period: O(1).
             assert!(err < STEADY_TOLERANCE, "d {d}, f/fn {ratio}: {err:e}");

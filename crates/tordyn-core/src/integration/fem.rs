@@ -195,14 +195,15 @@ impl LinearStructure for FemStructure<'_> {
     /// The linear harmonic state by the series-form solve, refused (None) when its check
     /// fails: at an undamped resonance the system is singular and a "solution" would be
     /// rounding noise of 1e14 N m.
-    fn harmonic(
+    fn harmonic_with_stations(
         &self,
         omega: f64,
         loads: &[(StationId, Complex64)],
         d: &[f64],
+        stations: &[(StationId, Complex64)],
     ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
         let w = omega;
-        let extra: Vec<(usize, Complex64)> = self
+        let mut extra: Vec<(usize, Complex64)> = self
             .model
             .dampers
             .iter()
@@ -211,6 +212,11 @@ impl LinearStructure for FemStructure<'_> {
                 self.damper_dof[j].map(|k| (k, ring_impedance(w, damper.ring_inertia_kg_m2, d[j])))
             })
             .collect();
+        extra.extend(
+            stations
+                .iter()
+                .filter_map(|&(s, z)| self.dof[self.fem.station_node[s]].map(|k| (k, z))),
+        );
         let mut rhs = vec![Complex64::default(); self.k.len()];
         for &(s, t) in loads {
             if let Some(k) = self.dof[self.fem.station_node[s]] {

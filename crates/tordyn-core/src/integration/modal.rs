@@ -240,11 +240,12 @@ impl LinearStructure for ModalStructure<'_> {
             })
             .collect()
     }
-    fn harmonic(
+    fn harmonic_with_stations(
         &self,
         omega: f64,
         loads: &[(StationId, Complex64)],
         d: &[f64],
+        stations: &[(StationId, Complex64)],
     ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
         let n = self.dofs();
         let w = omega;
@@ -272,6 +273,13 @@ impl LinearStructure for ModalStructure<'_> {
                 + z.iter()
                     .zip(&u)
                     .map(|(zj, uj)| zj * (uj[i] * uj[j]))
+                    .sum::<Complex64>()
+                + stations
+                    .iter()
+                    .map(|&(s, zs)| {
+                        let c = &self.columns[s];
+                        zs * (c[i] * c[j])
+                    })
                     .sum::<Complex64>()
         });
         let mut f = vec![Complex64::default(); n];

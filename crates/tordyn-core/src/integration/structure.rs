@@ -87,5 +87,17 @@ pub trait LinearStructure: Send + Sync {
         omega_rad_s: f64,
         loads: &[(StationId, Complex64)],
         d: &[f64],
+    ) -> Option<(Vec<Complex64>, Vec<Complex64>)> {
+        self.harmonic_with_stations(omega_rad_s, loads, d, &[])
+    }
+    /// [`Self::harmonic`] with dynamic stiffnesses `stations` (N m/rad, complex) added at
+    /// stations: a machine answering a speed oscillation with `dT = Z dOmega` adds `-j w Z`
+    /// ([`crate::motor::small_signal`]).
+    fn harmonic_with_stations(
+        &self,
+        omega_rad_s: f64,
+        loads: &[(StationId, Complex64)],
+        d: &[f64],
+        stations: &[(StationId, Complex64)],
     ) -> Option<(Vec<Complex64>, Vec<Complex64>)>;
 }

@@ -178,6 +178,14 @@ pub enum SimError {
     /// The run's energy balance does not close: its histories are not a solution.
     #[error("the energy balance of the run does not close (relative residual {relative_residual:.1e} > {bound:.0e}): the result is not trustworthy (an undamped resonance?)")]
     EnergyBalance { relative_residual: f64, bound: f64 },
+    /// The step's frequency warping moves the linear steady state at the load frequency by more
+    /// than `bound`: the periodic solution would be the step's artefact, not the train's.
+    #[error("at {frequency_hz} Hz the time step moves the linear steady state by {shift:.1e} (more than {bound}): the resonance there is too sharp for this step (an undamped resonance at the load frequency?); refine the step")]
+    StepTooCoarse {
+        frequency_hz: f64,
+        shift: f64,
+        bound: f64,
+    },
     #[error("the operating-point start needs a train free to rotate (no grounded station)")]
     Grounded,
 }

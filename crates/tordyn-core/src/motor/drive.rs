@@ -8,7 +8,6 @@ use super::induction::InductionMachine;
 use super::supply::Supply;
 use crate::integration::dense::Lu4;
 use crate::model::StationId;
-use crate::numeric::solve_dense;
 use crate::signal::excitation::TimeFunction;
 
 /// Field-oriented torque control around an induction machine (the programmable brake): a
@@ -65,7 +64,7 @@ pub struct Drive {
     pub source: TorqueSource,
 }
 
-type Affine = ([[f64; 4]; 4], [f64; 4]);
+pub(super) type Affine = ([[f64; 4]; 4], [f64; 4]);
 
 /// Electrical states of a drive in fixed-size storage (entries beyond
 /// [`TorqueSource::state_len`] are 0).
@@ -219,7 +218,7 @@ impl TorqueSource {
     }
 
     /// `A` and `b` of the electrical dynamics at `t`, speed `omega`.
-    fn affine(&self, t_s: f64, omega_rad_s: f64) -> Affine {
+    pub(super) fn affine(&self, t_s: f64, omega_rad_s: f64) -> Affine {
         let mut a = [[0.0; 4]; 4];
         let mut b = [0.0; 4];
         match self {
@@ -438,68 +437,6 @@ impl TorqueSource {
             TorqueSource::FieldOriented { control, .. } => control.reference.mean_nm(),
             other => other.torque_nm(&[], omega_rad_s),
         }
-    }
-}
-
-impl TorqueSource {
-    /// Small-signal torque response to a speed oscillation `dOmega e^{j w t}` about steady
-    /// operation at `omega0`: `dT / dOmega`, N m s/rad, complex, at `frequency_hz`. Its real
-    /// part is minus the electro-magnetic damping the machine adds at its station, its imaginary
-    /// part over `w` minus an electro-magnetic stiffness. From Park's equations linearized about
-    /// their steady state: `(j w - A0) dx = (dA/dOmega) x0 dOmega`, `dT = grad T(x0) . dx`.
-    pub fn speed_response(&self, omega0: f64, frequency_hz: f64) -> Option<num_complex::Complex64> {
-        use num_complex::Complex64;
-        match self {
-            TorqueSource::Constant { .. } | TorqueSource::FieldOriented { .. } => {
-                return Some(Complex64::new(0.0, 0.0))
-            }
-            TorqueSource::LinearInSpeed {
-                slope_nms_per_rad, ..
-            } => return Some(Complex64::new(-slope_nms_per_rad, 0.0)),
-            TorqueSource::Induction { .. } => {}
-        }
-        // Steady operation: after any ramp, where the supply frame sees constant states.
-        let t = match self {
-            TorqueSource::Induction {
-                supply: Supply::VfRamp { ramp_s, .. },
-                ..
-            } => 2.0 * ramp_s,
-            _ => 0.0,
-        };
-        let x0 = self.steady_states(omega0, t);
-        let (a0, _) = self.affine(t, omega0);
-        // A is affine in Omega: a unit difference gives dA/dOmega exactly.
-        let (a1, _) = self.affine(t, omega0 + 1.0);
-        let g: Vec<f64> = (0..4)
-            .map(|r| (0..4).map(|c| (a1[r][c] - a0[r][c]) * x0[c]).sum())
-            .collect();
-        // (j w - A0)(xr + j xi) = g as a real 8 x 8 system.
-        let w = 2.0 * std::f64::consts::PI * frequency_hz;
-        let mut m = vec![vec![0.0; 8]; 8];
-        for r in 0..4 {
-            for c in 0..4 {
-                m[r][c] = -a0[r][c];
-                m[r + 4][c + 4] = -a0[r][c];
-            }
-            m[r][r + 4] = -w;
-            m[r + 4][r] = w;
-        }
-        let mut rhs = g.clone();
-        rhs.extend([0.0; 4]);
-        let dx = solve_dense(m, rhs, 0.0)?;
-        // The torque is quadratic in the states: central differences give its gradient exactly.
-        let grad: Vec<f64> = (0..4)
-            .map(|k| {
-                let (mut up, mut down) = (x0.clone(), x0.clone());
-                let e = 1e-3 * (1.0 + x0[k].abs());
-                up[k] += e;
-                down[k] -= e;
-                (self.torque_nm(&up, omega0) - self.torque_nm(&down, omega0)) / (2.0 * e)
-            })
-            .collect();
-        let re: f64 = (0..4).map(|k| grad[k] * dx[k]).sum();
-        let im: f64 = (0..4).map(|k| grad[k] * dx[k + 4]).sum();
-        Some(Complex64::new(re, im))
     }
 }
 

@@ -11,6 +11,7 @@
 
 pub mod drive;
 pub mod induction;
+pub mod small_signal;
 pub mod supply;
 
 pub use drive::{Drive, TorqueControl, TorqueSource};
