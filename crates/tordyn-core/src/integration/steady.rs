@@ -32,7 +32,7 @@ pub struct SteadySettings {
     pub load: (StationId, f64),
     /// Highest structural frequency the step must resolve, Hz (at least 20 steps per its period).
     pub resolve_hz: f64,
-    /// Minimum steps per load period (a power of two keeps the FFT fast).
+    /// Minimum steps per load period.
     pub min_steps_per_period: usize,
     /// Relative period-to-period change accepted as periodic.
     pub tolerance: f64,
@@ -118,11 +118,12 @@ pub fn damper_parameters(
     Ok((mf, d, extrapolated))
 }
 
-/// Steps per load period: at least `min`, and 20 per period of `resolve_hz`, rounded up to a
-/// power of two.
+/// Steps per load period: at least `min`, and 20 per period of `resolve_hz`. (Not rounded to a
+/// power of two: the amplitudes are single-bin DFTs over whole periods, exact for any count;
+/// rounding up cost up to 2x the steps below `resolve_hz / 6.4`.)
 pub fn steps_per_period(frequency_hz: f64, s: &SteadySettings) -> usize {
     let need = (20.0 * s.resolve_hz / frequency_hz).ceil() as usize;
-    need.max(s.min_steps_per_period).next_power_of_two()
+    need.max(s.min_steps_per_period)
 }
 
 /// Most time steps [`steady_point`] can take at `frequency_hz` (it stops earlier once the
@@ -131,10 +132,7 @@ pub fn steps_per_period(frequency_hz: f64, s: &SteadySettings) -> usize {
 pub fn worst_case_steps(frequency_hz: f64, s: &SteadySettings) -> f64 {
     let per = (20.0 * s.resolve_hz / frequency_hz)
         .ceil()
-        .max(s.min_steps_per_period as f64)
-        .log2()
-        .ceil()
-        .exp2();
+        .max(s.min_steps_per_period as f64);
     let periods = (s.max_duration_s * frequency_hz)
         .ceil()
         .max((s.analysis_periods + 3) as f64);

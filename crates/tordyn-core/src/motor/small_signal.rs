@@ -120,7 +120,7 @@ impl TorqueSource {
             let mut c = control.clone();
             c.reference = crate::signal::excitation::TimeFunction::Constant { torque_nm };
             TorqueSource::FieldOriented {
-                machine: machine.clone(),
+                machine: *machine,
                 control: c,
             }
         };

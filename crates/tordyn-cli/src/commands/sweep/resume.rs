@@ -21,8 +21,10 @@ use crate::InputError;
 /// Name of the resume file inside the sweep's output directory.
 pub const FILE: &str = "sweep.partial.jsonl";
 
-/// Format tag of the header line (bumped when the format changes).
-const FORMAT: u64 = 2;
+/// Format tag of the header line, bumped when the format or the points' computation changes (3:
+/// the harmonic start in the steps' own periodic solution and steps per period no longer a power
+/// of two; a file of format 2 would mix two computations in one sweep).
+const FORMAT: u64 = 3;
 
 /// 64-bit FNV-1a of `bytes`. Hand-written because the value is stored in a file and compared
 /// by later runs, possibly of another build: std's `DefaultHasher` is explicitly not stable
