@@ -16,7 +16,6 @@ use tordyn_core::modal::reduced::{ModalMatrices, ModalModel};
 const MODES: usize = 6;
 const D: f64 = 1.2;
 
-
 /// Newton's method on the quadratic eigenproblem `(l^2 M + l C + K) x = 0` from `l0` (Ruhe
 /// 1973, the method of modal/damped.rs, here on the dense modal matrices): independent of
 /// the first-order form and of faer's eigensolver.
@@ -64,13 +63,26 @@ fn frequency_response_equals_the_modal_frf_at_both_resonances() {
     let w1 = roots[0].im;
     let w2 = roots[1].im;
     let mut worst = (0.0f64, 0.0f64);
-    for sensor in ["torque-meter-I", "torque-meter-II", "mid-train", "motor-speed"] {
+    for sensor in [
+        "torque-meter-I",
+        "torque-meter-II",
+        "mid-train",
+        "motor-speed",
+    ] {
         let kind = rig.sensor(sensor).unwrap().kind;
         let out = ss.output(sensor).unwrap();
         for input in ["brake", "motor"] {
             let station = rig.station(input).unwrap();
             let col = ss.input(&format!("torque:{input}")).unwrap();
-            for w in [0.3 * w1, w1, 0.999 * w1, 0.5 * (w1 + w2), w2, 1.001 * w2, 5.0 * w2] {
+            for w in [
+                0.3 * w1,
+                w1,
+                0.999 * w1,
+                0.5 * (w1 + w2),
+                w2,
+                1.001 * w2,
+                5.0 * w2,
+            ] {
                 let g = ss.frequency_response(w).unwrap()[(out, col)];
                 let reference = modal.response(station, &kind, &d, w).unwrap();
                 let ratio = g / reference;
@@ -162,13 +174,21 @@ fn vibratory_part_removes_exactly_the_rigid_motion() {
     }
     // Torques and slips see no rigid motion; a speed sensor reads the vibratory speed, the
     // mean speed T / (j omega J_total) being the rest.
-    let j_total: f64 = rig.rigid_bodies.iter().map(|b| b.inertia_kg_m2).sum::<f64>()
+    let j_total: f64 = rig
+        .rigid_bodies
+        .iter()
+        .map(|b| b.inertia_kg_m2)
+        .sum::<f64>()
         + rig
             .shafts
             .iter()
             .map(|s| s.inertia_per_length_kg_m() * s.length_m)
             .sum::<f64>()
-        + rig.dampers.iter().map(|d| d.ring_inertia_kg_m2).sum::<f64>();
+        + rig
+            .dampers
+            .iter()
+            .map(|d| d.ring_inertia_kg_m2)
+            .sum::<f64>();
     let col = ss.input("torque:brake").unwrap();
     for w in [100.0, 342.0, 700.0, 2000.0] {
         let g_full = ss.frequency_response(w).unwrap();
@@ -182,7 +202,11 @@ fn vibratory_part_removes_exactly_the_rigid_motion() {
             let (a, b) = (g_vib[(o, col)] + mean, g_full[(o, col)]);
             // j_total sums the file's inertias: the modal inertia of the rigid mode agrees
             // with it to the hybrid model's quadrature (~1e-12).
-            assert!((a - b).norm() < 1e-9 * b.norm(), "{} at {w}: {a} vs {b}", out.name);
+            assert!(
+                (a - b).norm() < 1e-9 * b.norm(),
+                "{} at {w}: {a} vs {b}",
+                out.name
+            );
         }
     }
 }

@@ -7,19 +7,16 @@ use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
 use num_complex::Complex64;
 
-/// Eigenvalues of `a` after a diagonal balancing (Parlett and Reinsch 1969, as LAPACK's
-/// gebal without permutations): `D^-1 A D` with D a power of two per state, chosen so that
-/// each state's row and column have comparable size. A modal state space mixes rows of size
-/// 1 (`xi' = v`) with rows of size omega^2 (~1e7 on the lab rig); unbalanced, the QR
-/// eigenvalues carry errors of eps |A| (~1e-10 relative on its lowest root), balanced
-/// eps |lambda|. Powers of two make the similarity exact in floating point. None when the
-/// solver fails or the matrix is not finite.
-pub fn balanced_eigenvalues(a: &Mat<f64>) -> Option<Vec<Complex64>> {
+/// Diagonal balancing (Parlett and Reinsch 1969, as LAPACK's gebal without permutations):
+/// the powers of two `t_i` for which `T^-1 A T` (T = diag(t)) has each state's row and
+/// column of comparable size. A modal state space mixes rows of size 1 (`xi' = v`) with rows
+/// of size omega^2 (~1e7 on the lab rig); unbalanced, eigenvalues and Riccati solutions carry
+/// errors of eps |A| (~1e-10 relative on its lowest root), balanced eps |lambda|. Powers of
+/// two make the similarity exact in floating point. Returns the balanced matrix and t.
+pub fn balance(a: &Mat<f64>) -> (Mat<f64>, Vec<f64>) {
     let n = a.nrows();
     let mut b = a.clone();
-    if (0..n).any(|i| (0..n).any(|j| !b[(i, j)].is_finite())) {
-        return None;
-    }
+    let mut t = vec![1.0; n];
     let mut converged = false;
     let mut sweeps = 0;
     while !converged && sweeps < 100 {
@@ -31,22 +28,23 @@ pub fn balanced_eigenvalues(a: &Mat<f64>) -> Option<Vec<Complex64>> {
                 c += b[(k, i)].abs();
                 r += b[(i, k)].abs();
             }
-            if c == 0.0 || r == 0.0 {
+            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
                 continue;
             }
             let mut f = 1.0;
-            let (mut cs, rs) = (c, r);
-            while cs < rs / 2.0 {
+            let mut cs = c;
+            while cs < r / 2.0 {
                 cs *= 4.0;
                 f *= 2.0;
             }
-            while cs >= rs * 2.0 {
+            while cs >= r * 2.0 {
                 cs /= 4.0;
                 f /= 2.0;
             }
             // Accept only a scaling that reduces the row plus column norm noticeably.
             if (c * f + r / f) < 0.95 * (c + r) {
                 converged = false;
+                t[i] *= f;
                 for k in 0..n {
                     b[(k, i)] *= f;
                     b[(i, k)] /= f;
@@ -54,7 +52,16 @@ pub fn balanced_eigenvalues(a: &Mat<f64>) -> Option<Vec<Complex64>> {
             }
         }
     }
-    let values = b.eigenvalues().ok()?;
+    (b, t)
+}
+
+/// Eigenvalues of `a` after [`balance`]; None when the solver fails or the matrix is not
+/// finite.
+pub fn balanced_eigenvalues(a: &Mat<f64>) -> Option<Vec<Complex64>> {
+    if !all_finite(a) {
+        return None;
+    }
+    let values = balance(a).0.eigenvalues().ok()?;
     Some(
         values
             .into_iter()
@@ -185,7 +192,8 @@ pub fn lyapunov(f: &Mat<f64>, w: &Mat<f64>) -> Option<Mat<f64>> {
         let (inv, log_det) = inverse_and_log_det(&fk)?;
         let c = if scaling { (-log_det / nf).exp() } else { 1.0 };
         let next = (&fk * faer::Scale(0.5 * c)) + (&inv * faer::Scale(0.5 / c));
-        let w_next = (&wk * faer::Scale(0.5 * c)) + (inv.transpose() * &wk * &inv) * faer::Scale(0.5 / c);
+        let w_next =
+            (&wk * faer::Scale(0.5 * c)) + (inv.transpose() * &wk * &inv) * faer::Scale(0.5 / c);
         let change = frobenius(&(&next - &fk)) / frobenius(&next);
         fk = next;
         wk = symmetrized(&w_next);
@@ -252,14 +260,20 @@ mod tests {
     #[test]
     fn lyapunov_of_a_scalar_and_residual_of_a_damped_oscillator() {
         // 2 f x + w = 0: x = -w / (2 f).
-        let x = lyapunov(&Mat::from_fn(1, 1, |_, _| -3.0), &Mat::from_fn(1, 1, |_, _| 2.0));
+        let x = lyapunov(
+            &Mat::from_fn(1, 1, |_, _| -3.0),
+            &Mat::from_fn(1, 1, |_, _| 2.0),
+        );
         assert!((x.unwrap()[(0, 0)] - 1.0 / 3.0).abs() < 1e-15);
         let f = Mat::<f64>::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1e4, -3.0]][i][j]);
         let w = Mat::<f64>::from_fn(2, 2, |i, j| [[1e4, 0.0], [0.0, 1.0]][i][j]);
         let x = lyapunov(&f, &w).unwrap();
         let r = f.transpose() * &x + &x * &f + &w;
         // Backward-stable steps: residual ~ eps times the size of the terms (|F| |X|).
-        assert!(frobenius(&r) < 1e-12 * frobenius(&f) * frobenius(&x), "{r:?}");
+        assert!(
+            frobenius(&r) < 1e-12 * frobenius(&f) * frobenius(&x),
+            "{r:?}"
+        );
         // An unstable F has no such solution by this route.
         let unstable = Mat::<f64>::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1e4, 3.0]][i][j]);
         assert!(lyapunov(&unstable, &w).is_none());
@@ -269,9 +283,7 @@ mod tests {
     fn balancing_keeps_the_spectrum_of_a_badly_scaled_oscillator() {
         // x'' + 2 zeta w x' + w^2 x = 0 at w = 3e3: lambda = w (-zeta +- i sqrt(1 - zeta^2)).
         let (w, zeta) = (3e3, 0.01);
-        let a = Mat::<f64>::from_fn(2, 2, |i, j| {
-            [[0.0, 1.0], [-w * w, -2.0 * zeta * w]][i][j]
-        });
+        let a = Mat::<f64>::from_fn(2, 2, |i, j| [[0.0, 1.0], [-w * w, -2.0 * zeta * w]][i][j]);
         let l = balanced_eigenvalues(&a).unwrap();
         let exact = Complex64::new(-zeta * w, w * (1.0 - zeta * zeta).sqrt());
         let err = l

@@ -2,6 +2,7 @@
 //! viscous coefficient minimizes the worst-case frequency response, eq. (5.1).
 
 pub mod linalg;
+pub mod lqr;
 pub mod open_loop;
 pub mod root_locus;
 pub mod state_space;

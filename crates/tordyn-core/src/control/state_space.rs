@@ -79,7 +79,9 @@ pub enum StateSpaceError {
     BadInertia { index: usize, value: f64 },
     #[error("the train has {count} rigid-body modes (pieces that nothing connects); the vibratory reduction handles one connected train")]
     SeveralRigidModes { count: usize },
-    #[error("(j omega I - A) is singular at {frequency_hz} Hz (an undamped pole at that frequency)")]
+    #[error(
+        "(j omega I - A) is singular at {frequency_hz} Hz (an undamped pole at that frequency)"
+    )]
     Singular { frequency_hz: f64 },
 }
 
@@ -275,7 +277,9 @@ impl StateSpace {
             }
         });
         let rigid: Vec<usize> = (0..n_modes).filter(|&m| modal.modes[m].rigid).collect();
-        let rigid_angle = rigid.first().map_or(1.0, |&m| modal.modes[m].station_angle[0]);
+        let rigid_angle = rigid
+            .first()
+            .map_or(1.0, |&m| modal.modes[m].station_angle[0]);
         Ok(StateSpace {
             d: Mat::zeros(outputs.len(), inputs.len()),
             a,
@@ -342,7 +346,10 @@ impl StateSpace {
             frequency_hz: crate::units::rad_s_to_hz(omega_rad_s),
         };
         let g = Mat::<Complex64>::from_fn(self.c.nrows(), self.b.ncols(), |i, j| {
-            (0..n).map(|k| x[(k, j)] * self.c[(i, k)]).sum::<Complex64>() + self.d[(i, j)]
+            (0..n)
+                .map(|k| x[(k, j)] * self.c[(i, k)])
+                .sum::<Complex64>()
+                + self.d[(i, j)]
         });
         let finite = (0..g.nrows()).all(|i| (0..g.ncols()).all(|j| g[(i, j)].is_finite()));
         finite.then_some(g).ok_or(singular)
