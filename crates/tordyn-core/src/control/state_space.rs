@@ -39,6 +39,8 @@ pub enum InputKind {
     StationTorque(StationId),
     /// Damper `j`'s torque, N m: `+M` on the shaft at its station, `-M` on its ring.
     DamperTorque(usize),
+    /// Input `k` of a system given by its matrices ([`StateSpace::from_matrices`]).
+    External(usize),
 }
 
 /// What an output of the state space is.
@@ -48,6 +50,8 @@ pub enum OutputKind {
     Sensor(usize),
     /// Slip `Omega_shaft - Omega_ring` of damper `j`, rad/s.
     Slip(usize),
+    /// Output `k` of a system given by its matrices ([`StateSpace::from_matrices`]).
+    External(usize),
 }
 
 /// A named input (`torque:<station>` or `damper:<damper>`), N m.
@@ -69,6 +73,8 @@ pub struct Output {
 /// Why a state space could not be built or evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StateSpaceError {
+    #[error("matrix sizes do not agree: {0}")]
+    Dimensions(String),
     #[error("one damping value per damper is needed: {expected} dampers, {found} values")]
     DamperCount { expected: usize, found: usize },
     #[error("the viscous coefficient of damper `{damper}` is {value} N m s/rad; it must be finite and >= 0")]
@@ -201,20 +207,20 @@ impl StateSpace {
             name: format!("damper:{}", dm.name),
             kind: InputKind::DamperTorque(j),
         }));
-        // Generalized force of each input on the N + R coordinates.
-        let force = |kind: InputKind| -> Vec<f64> {
-            match kind {
-                InputKind::StationTorque(s) => modal.excitation(s),
-                InputKind::DamperTorque(j) => {
-                    let mut f = modal.excitation(model.dampers[j].station);
-                    f[n_modes + j] = -1.0;
-                    f
-                }
-            }
-        };
+        // Generalized force of each input on the N + R coordinates: a station torque
+        // `Q_m = V_m(x_s)`, a damper torque also `-1` on its ring.
+        let forces: Vec<Vec<f64>> = stations
+            .iter()
+            .map(|&s| modal.excitation(s))
+            .chain(model.dampers.iter().enumerate().map(|(j, dm)| {
+                let mut f = modal.excitation(dm.station);
+                f[n_modes + j] = -1.0;
+                f
+            }))
+            .collect();
         let mut b = Mat::<f64>::zeros(n, inputs.len());
-        for (col, input) in inputs.iter().enumerate() {
-            for (i, fi) in force(input.kind).iter().enumerate() {
+        for (col, force) in forces.iter().enumerate() {
+            for (i, fi) in force.iter().enumerate() {
                 b[(n_modes + i, col)] = fi / inertia[i];
             }
         }
@@ -238,27 +244,22 @@ impl StateSpace {
             kind: OutputKind::Slip(j),
         }));
         let mut c = Mat::<f64>::zeros(outputs.len(), n);
-        for (row, out) in outputs.iter().enumerate() {
-            match out.kind {
-                OutputKind::Sensor(i) => {
-                    // The modal row at omega is `p + i omega r` (p on the amplitudes, r on
-                    // the velocities): omega = 0 gives p, the imaginary part at 1 rad/s r.
-                    let kind = &model.sensors[i].kind;
-                    let p = modal.sensor_row(kind, 0.0);
-                    let rate = modal.sensor_row(kind, 1.0);
-                    for m in 0..n_modes {
-                        c[(row, m)] = p[m].re;
-                        c[(row, n_modes + m)] = rate[m].im;
-                    }
-                }
-                OutputKind::Slip(j) => {
-                    let s = model.dampers[j].station;
-                    for (m, mode) in modal.modes.iter().enumerate() {
-                        c[(row, n_modes + m)] = mode.station_angle[s];
-                    }
-                    c[(row, 2 * n_modes + j)] = -1.0;
-                }
+        for (row, sensor) in model.sensors.iter().enumerate() {
+            // The modal row at omega is `p + i omega r` (p on the amplitudes, r on the
+            // velocities): omega = 0 gives p, the imaginary part at 1 rad/s gives r.
+            let p = modal.sensor_row(&sensor.kind, 0.0);
+            let rate = modal.sensor_row(&sensor.kind, 1.0);
+            for m in 0..n_modes {
+                c[(row, m)] = p[m].re;
+                c[(row, n_modes + m)] = rate[m].im;
             }
+        }
+        for (j, dm) in model.dampers.iter().enumerate() {
+            let row = model.sensors.len() + j;
+            for (m, mode) in modal.modes.iter().enumerate() {
+                c[(row, n_modes + m)] = mode.station_angle[dm.station];
+            }
+            c[(row, 2 * n_modes + j)] = -1.0;
         }
         let labels = mode_labels(modal);
         let mut states: Vec<String> = labels.iter().map(|l| format!("xi:{l}")).collect();
@@ -297,6 +298,65 @@ impl StateSpace {
                 inertia,
                 damping: mats.damping,
             },
+        })
+    }
+
+    /// A system from its matrices, states `x1..`, inputs `u1..` (N m), outputs `y1..`
+    /// (unit unknown: empty), no energy weights and no rigid-body structure (its
+    /// [`StateSpace::vibratory`] is itself).
+    pub fn from_matrices(
+        a: Mat<f64>,
+        b: Mat<f64>,
+        c: Mat<f64>,
+        d: Mat<f64>,
+    ) -> Result<StateSpace, StateSpaceError> {
+        let n = a.nrows();
+        let consistent = a.ncols() == n
+            && b.nrows() == n
+            && c.ncols() == n
+            && d.nrows() == c.nrows()
+            && d.ncols() == b.ncols();
+        if !consistent {
+            return Err(StateSpaceError::Dimensions(format!(
+                "A {}x{}, B {}x{}, C {}x{}, D {}x{}",
+                a.nrows(),
+                a.ncols(),
+                b.nrows(),
+                b.ncols(),
+                c.nrows(),
+                c.ncols(),
+                d.nrows(),
+                d.ncols()
+            )));
+        }
+        Ok(StateSpace {
+            states: (1..=n).map(|i| format!("x{i}")).collect(),
+            inputs: (1..=b.ncols())
+                .map(|i| Input {
+                    name: format!("u{i}"),
+                    kind: InputKind::External(i - 1),
+                })
+                .collect(),
+            outputs: (1..=c.nrows())
+                .map(|i| Output {
+                    name: format!("y{i}"),
+                    unit: "",
+                    kind: OutputKind::External(i - 1),
+                })
+                .collect(),
+            energy: Mat::zeros(n, n),
+            ring_energy: Mat::zeros(n, n),
+            structure: Structure {
+                modes: 0,
+                rigid: Vec::new(),
+                rigid_angle: 1.0,
+                inertia: Vec::new(),
+                damping: Vec::new(),
+            },
+            a,
+            b,
+            c,
+            d,
         })
     }
 
