@@ -238,7 +238,7 @@ pub fn solve_filter_dare(
     }
     let p = Mat::<f64>::from_fn(n, n, |i, j| h[(i, j)] * t[i] * t[j]);
     let residual = dare_residual(phi, c, q, r, &p)?;
-    if !(residual <= DARE_RESIDUAL_BOUND) {
+    if residual.is_nan() || residual > DARE_RESIDUAL_BOUND {
         return Err(KalmanError::Residual {
             residual,
             bound: DARE_RESIDUAL_BOUND,
@@ -342,7 +342,7 @@ pub fn design(
         .iter()
         .map(|z| z.norm())
         .fold(0.0, f64::max);
-    if !(radius < 1.0) {
+    if radius.is_nan() || radius >= 1.0 {
         return Err(KalmanError::Unstable(radius));
     }
     Ok(KalmanDesign {
@@ -435,7 +435,7 @@ impl KalmanFilter {
             self.predicted[i] = v;
         }
         let mut finite = true;
-        for k in 0..p {
+        for (k, (inn, y)) in self.innovation.iter_mut().zip(measurement).enumerate() {
             let c = &self.c[k * n..(k + 1) * n];
             let d = &self.d[k * m..(k + 1) * m];
             let y_hat: f64 = c
@@ -444,8 +444,8 @@ impl KalmanFilter {
                 .map(|(a, b)| a * b)
                 .sum::<f64>()
                 + d.iter().zip(input).map(|(a, b)| a * b).sum::<f64>();
-            self.innovation[k] = measurement[k] - y_hat;
-            finite &= self.innovation[k].is_finite();
+            *inn = y - y_hat;
+            finite &= inn.is_finite();
         }
         if !finite {
             self.estimate.copy_from_slice(&self.predicted);

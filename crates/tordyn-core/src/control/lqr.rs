@@ -80,7 +80,8 @@ impl LqrWeights {
         ring_weight: f64,
     ) -> Result<LqrWeights, LqrError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !positive(energy_scale_j) || !positive(torque_scale_nm) || !(ring_weight >= 0.0) {
+        let nonnegative = |v: f64| v.is_finite() && v >= 0.0;
+        if !positive(energy_scale_j) || !positive(torque_scale_nm) || !nonnegative(ring_weight) {
             return Err(LqrError::Scale {
                 energy_j: energy_scale_j,
                 torque_nm: torque_scale_nm,
@@ -257,7 +258,7 @@ pub fn solve_care(
         };
         let next = symmetrized(&next);
         let next_res = frobenius(&residual_matrix(&ab, &g, &qb, &next)) / q_norm;
-        if !(next_res < res) {
+        if next_res.is_nan() || next_res >= res {
             break;
         }
         newton_steps += 1;
@@ -273,7 +274,7 @@ pub fn solve_care(
     let g_orig = symmetrized(&(b * &r_inv * b.transpose()));
     let residual =
         frobenius(&residual_matrix(a, &g_orig, q, &p)) / frobenius(q).max(f64::MIN_POSITIVE);
-    if !(residual <= CARE_RESIDUAL_BOUND) {
+    if residual.is_nan() || residual > CARE_RESIDUAL_BOUND {
         return Err(LqrError::Residual {
             residual,
             bound: CARE_RESIDUAL_BOUND,

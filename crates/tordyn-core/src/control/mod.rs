@@ -1,6 +1,7 @@
 //! Semi-active control of the MR dampers. Open loop (paper sec. 5): the constant current whose
 //! viscous coefficient minimizes the worst-case frequency response, eq. (5.1).
 
+pub mod clipped;
 pub mod kalman;
 pub mod linalg;
 pub mod lqr;
