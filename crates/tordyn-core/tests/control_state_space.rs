@@ -210,3 +210,28 @@ fn vibratory_part_removes_exactly_the_rigid_motion() {
         }
     }
 }
+
+#[test]
+fn damper_torque_fed_back_on_its_slip_is_more_viscous_damping() {
+    // The damper input acts +M on the shaft and -M on the ring and the slip output reads
+    // shaft minus ring speed: closing M = -dd * slip through them must give exactly the
+    // system with d + dd in that damper (eq. 3.4's D_C = d u u').
+    let rig = lab_rig();
+    let modal = ModalModel::with_modes(&rig, MODES).unwrap();
+    let (d, dd) = ([0.2, 0.7], [0.9, 0.35]);
+    let base = StateSpace::from_modal(&modal, &d, &[]).unwrap();
+    let more = StateSpace::from_modal(&modal, &[d[0] + dd[0], d[1] + dd[1]], &[]).unwrap();
+    let mut closed = base.a.clone();
+    for (j, damper) in rig.dampers.iter().enumerate() {
+        let col = base.input(&format!("damper:{}", damper.name)).unwrap();
+        let row = base.output(&format!("slip:{}", damper.name)).unwrap();
+        for i in 0..base.order() {
+            for k in 0..base.order() {
+                closed[(i, k)] -= dd[j] * base.b[(i, col)] * base.c[(row, k)];
+            }
+        }
+    }
+    let err = (&closed - &more.a).norm_max() / more.a.norm_max();
+    // Entries d u_a u_b / J summed in a different order: rounding only.
+    assert!(err < 1e-14, "{err:.1e}");
+}

@@ -116,13 +116,14 @@ pub struct StateSpace {
     structure: Structure,
 }
 
-/// Where the modal coordinates sit among the states (what the vibratory reduction needs).
+/// Where the modal coordinates sit among the states (what the vibratory reduction needs;
+/// a vibratory system keeps its parent's values with no rigid mode, so it reduces to itself).
 #[derive(Debug, Clone)]
 struct Structure {
     modes: usize,
     /// Indices of the rigid-body modes among the modes.
     rigid: Vec<usize>,
-    /// Per mode, its value at every station (rigid: a constant).
+    /// The rigid mode's (uniform) angle at every station, rad per unit amplitude.
     rigid_angle: f64,
     /// Coordinate inertias `M_0` (modes then rings), kg m^2.
     inertia: Vec<f64>,
