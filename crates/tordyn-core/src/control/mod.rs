@@ -1,5 +1,14 @@
 //! Semi-active control of the MR dampers. Open loop (paper sec. 5): the constant current whose
-//! viscous coefficient minimizes the worst-case frequency response, eq. (5.1).
+//! viscous coefficient minimizes the worst-case frequency response, eq. (5.1). Closed loop
+//! (physics-notes §6, docs/closed-loop.md): the sampled-data loop's settings and measurement
+//! model ([`sampled`]), the strategy interface ([`strategy`]) and the strategies.
 
+pub mod on_off;
 pub mod open_loop;
 pub mod root_locus;
+pub mod sampled;
+pub mod strategy;
+
+pub use on_off::{OnOff, OnOffSettings};
+pub use sampled::{Fault, FaultKind, LoopSettings, Measurement};
+pub use strategy::{Constant, Sample, Strategy, StrategyError};

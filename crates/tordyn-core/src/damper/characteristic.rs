@@ -52,15 +52,23 @@ impl<'a> Characteristic<'a> {
         Characteristic { table }
     }
 
+    /// The largest current the characteristic admits, A: `max_current_a` when extrapolating,
+    /// else the table's last current (or `max_current_a` if lower).
+    pub fn max_admissible_current_a(&self) -> f64 {
+        let xs = &self.table.current_a;
+        let hi = xs[xs.len() - 1];
+        if self.table.extrapolate {
+            self.table.max_current_a
+        } else {
+            hi.min(self.table.max_current_a)
+        }
+    }
+
     fn eval(&self, ys: &[f64], current_a: f64) -> Result<Interpolated, CharacteristicError> {
         let xs = &self.table.current_a;
         let (lo, hi) = (xs[0], xs[xs.len() - 1]);
         let outside = current_a < lo || current_a > hi;
-        let max_a = if self.table.extrapolate {
-            self.table.max_current_a
-        } else {
-            hi.min(self.table.max_current_a)
-        };
+        let max_a = self.max_admissible_current_a();
         // A NaN or negative current is never admissible: a coil current is a magnitude and the
         // characteristic is defined from 0 A up.
         if !(current_a >= 0.0 && current_a <= max_a) || (outside && !self.table.extrapolate) {

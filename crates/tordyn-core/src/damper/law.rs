@@ -174,6 +174,29 @@ impl CoilLag {
         }
         command_a + (current_a - command_a) * (-dt_s / self.time_constant_s).exp()
     }
+
+    /// Current after `dt_s` from `current_a` toward a held `command_a` when the amplifier also
+    /// limits the rate of change to `slew_a_per_s` (A/s; infinite: [`Self::step`], bit for
+    /// bit): `di/dt = clamp((i_cmd - i) / T, -S, S)`, solved exactly. While the lag would ask
+    /// for more than S (`|i_cmd - i| > S T`) the current ramps at S; from `|i_cmd - i| = S T`
+    /// on it is the exponential of the lag. With T = 0 it ramps at S up to the command.
+    pub fn step_limited(&self, current_a: f64, command_a: f64, slew_a_per_s: f64, dt_s: f64) -> f64 {
+        if slew_a_per_s == f64::INFINITY {
+            return self.step(current_a, command_a, dt_s);
+        }
+        let gap = command_a - current_a;
+        let band = slew_a_per_s * self.time_constant_s;
+        if gap.abs() <= band {
+            return self.step(current_a, command_a, dt_s);
+        }
+        // Ramp until the gap has shrunk to S T (the whole gap when T = 0).
+        let ramp_s = (gap.abs() - band) / slew_a_per_s;
+        if dt_s <= ramp_s {
+            return current_a + gap.signum() * slew_a_per_s * dt_s;
+        }
+        let joined = command_a - gap.signum() * band;
+        self.step(joined, command_a, dt_s - ramp_s)
+    }
 }
 
 #[cfg(test)]

@@ -15,9 +15,13 @@
 //! stuck phase chatters. Each step is therefore split into equal substeps with
 //! `h_sub lambda <= 1` ([`substeps`]); a smaller eps costs proportionally more steps.
 //!
-//! **Coil lag.** `T di/dt = i_cmd - i` is advanced exactly for the held command
-//! ([`crate::damper::CoilLag::step`]); M_F and d follow the actual current through the
-//! characteristic at both ends of every step (trapezoidal in M_F, implicit in d).
+//! **Coil lag.** `T di/dt = i_cmd - i` (with the amplifier's slew limit, if any) is advanced
+//! exactly for the command held over the step ([`crate::damper::CoilLag::step_limited`]); the
+//! command lives in the state, so a sampled-data loop can change it between steps. M_F and d
+//! follow the actual current through the characteristic at both ends of every step
+//! (trapezoidal in M_F, implicit in d); over a step in which a current does not change, the
+//! held-current formulas are used, so a coil program that holds its current is the
+//! constant-current run bit for bit.
 
 use super::stepper::{Problem, Ring, State};
 use super::types::{CoilCurrents, SimError, SimOptions};
@@ -26,7 +30,6 @@ use crate::model::Model;
 
 /// The coil program of a run while a current is still changing.
 pub(super) struct Coils<'a> {
-    command_a: Vec<f64>,
     lag: Vec<CoilLag>,
     tables: Vec<Characteristic<'a>>,
     friction: bool,
@@ -56,6 +59,9 @@ pub(super) struct DamperSetup<'a> {
     pub(super) d: Vec<f64>,
     pub(super) coils: Option<Coils<'a>>,
     pub(super) initial_a: Vec<f64>,
+    /// The amplifier commands at t = 0, A, and their slew limits, A/s (empty without coils).
+    pub(super) command_a: Vec<f64>,
+    pub(super) slew_a_per_s: Vec<f64>,
     /// Largest M_F and d per damper over the run (for [`substeps`]).
     peak: Vec<(f64, f64)>,
 }
@@ -83,6 +89,8 @@ pub(super) fn damper_setup<'m>(
             d: options.viscous_nms_per_rad.clone(),
             coils: None,
             initial_a: Vec::new(),
+            command_a: Vec::new(),
+            slew_a_per_s: Vec::new(),
         });
     };
     if !options.friction_nm.is_empty() || !options.viscous_nms_per_rad.is_empty() {
@@ -97,16 +105,7 @@ pub(super) fn damper_setup<'m>(
             "{nd} dampers need {nd} initial and commanded coil currents"
         )));
     }
-    let program = Coils {
-        command_a: c.command_a.clone(),
-        lag: model.dampers.iter().map(|d| d.coil).collect(),
-        tables: model
-            .dampers
-            .iter()
-            .map(|d| Characteristic::new(&model.characteristics[d.characteristic]))
-            .collect(),
-        friction: c.friction,
-    };
+    let program = Coils::of(model, c.friction);
     for (k, damper) in model.dampers.iter().enumerate() {
         for i in [c.initial_a[k], c.command_a[k]] {
             let table = &program.tables[k];
@@ -139,6 +138,63 @@ pub(super) fn damper_setup<'m>(
         d,
         coils: any_moving.then_some(program),
         initial_a: if any_moving { start } else { Vec::new() },
+        command_a: if any_moving {
+            c.command_a.clone()
+        } else {
+            Vec::new()
+        },
+        slew_a_per_s: vec![f64::INFINITY; if any_moving { nd } else { 0 }],
+        peak,
+    })
+}
+
+impl<'m> Coils<'m> {
+    /// The coil program of every damper of `model` (commands in the state).
+    fn of(model: &'m Model, friction: bool) -> Self {
+        Coils {
+            lag: model.dampers.iter().map(|d| d.coil).collect(),
+            tables: model
+                .dampers
+                .iter()
+                .map(|d| Characteristic::new(&model.characteristics[d.characteristic]))
+                .collect(),
+            friction,
+        }
+    }
+}
+
+/// The damper setup of a sampled-data loop: a coil program always (the commands change at
+/// sample instants), the coils at `initial_a` and commanded to it at t = 0 with slew limit
+/// `slew_a_per_s`; every current the loop can reach lies in `[0, max_a[k]]` (for
+/// [`substeps`]). The currents must be admissible (the caller checked them).
+pub(super) fn controlled_setup<'m>(
+    model: &'m Model,
+    friction: bool,
+    initial_a: &[f64],
+    max_a: &[f64],
+    slew_a_per_s: f64,
+) -> Result<DamperSetup<'m>, SimError> {
+    let nd = model.dampers.len();
+    if initial_a.len() != nd || max_a.len() != nd {
+        return Err(SimError::Settings(format!(
+            "{nd} dampers need {nd} initial and largest coil currents"
+        )));
+    }
+    let program = Coils::of(model, friction);
+    let (mf, d): (Vec<f64>, Vec<f64>) = (0..nd).map(|k| program.at(k, initial_a[k])).unzip();
+    let peak = (0..nd).map(|k| program.at(k, max_a[k])).collect();
+    if mf.iter().chain(&d).any(|v| v.is_nan()) {
+        return Err(SimError::Settings(
+            "an initial coil current lies outside its damper's characteristic".into(),
+        ));
+    }
+    Ok(DamperSetup {
+        mf,
+        d,
+        coils: Some(program),
+        initial_a: initial_a.to_vec(),
+        command_a: initial_a.to_vec(),
+        slew_a_per_s: vec![slew_a_per_s; nd],
         peak,
     })
 }
@@ -180,14 +236,25 @@ impl Problem<'_> {
         }
     }
 
-    /// Coil currents after `h` from the state's into `out` (empty without a coil program).
-    pub(super) fn coil_step_into(&self, x: &State, h: f64, out: &mut [f64]) {
+    /// Coil currents after `h` from the state's into `next`, its commands and slew limits
+    /// carried over (nothing without a coil program).
+    pub(super) fn coil_step_into(&self, x: &State, h: f64, next: &mut State) {
         if let Some(c) = &self.coil {
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = c.lag[k].step(x.i[k], c.command_a[k], h);
+            for (k, o) in next.i.iter_mut().enumerate() {
+                *o = c.lag[k].step_limited(x.i[k], x.command_a[k], x.slew_a_per_s[k], h);
             }
+            next.command_a.copy_from_slice(&x.command_a);
+            next.slew_a_per_s.copy_from_slice(&x.slew_a_per_s);
         }
     }
+
+    /// Whether damper k's coil current is the same at both ends of a step (always without a
+    /// coil program): the step then uses the held-current formulas, bit for bit those of a
+    /// constant-current run.
+    pub(super) fn current_held(&self, x: &State, i1: &[f64], k: usize) -> bool {
+        self.coil.is_none() || x.i[k].to_bits() == i1[k].to_bits()
+    }
+
 
     /// Torque of smooth-law damper k on the shaft at a state, N m.
     pub(super) fn smooth_torque(&self, x: &State, k: usize) -> f64 {

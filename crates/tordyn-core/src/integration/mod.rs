@@ -1,7 +1,8 @@
 //! Time integration of the train with MR dampers (paper eqs. 2.1, 3.2, with 3.4 or 3.5) under
 //! each damper's torque law: exact Bingham stick-slip, its tanh regularization or Bouc-Wen
 //! hysteresis ([`crate::damper::TorqueLaw`]), with the coil current held or following its
-//! command through the coil lag ([`simulate_with_coils`]).
+//! command through the coil lag ([`simulate_with_coils`]), or set by a sampled-data controller
+//! ([`simulate_controlled`], docs/closed-loop.md).
 //!
 //! **Integrator.** The trapezoidal rule (Newmark's average acceleration) with a fixed step:
 //! unconditionally stable (the FEM model's high element modes cannot blow up), second order,
@@ -23,6 +24,7 @@
 //! trapezoidal rule; by default their end-of-step torques are solved together with the train
 //! (monolithic), optionally by the paper's step-by-step extrapolation ([`Coupling`]).
 
+pub mod controlled;
 mod coupling;
 pub(crate) mod dense;
 mod events;
@@ -37,6 +39,7 @@ mod trapezoid;
 mod types;
 
 pub use crate::motor::Drive;
+pub use controlled::{simulate_controlled, ControlledHistory, FaultRecord};
 pub use stepper::{simulate, simulate_with_coils};
 pub use structure::LinearStructure;
 pub use types::{

@@ -41,6 +41,27 @@ pub(super) struct State {
     pub(super) z: Vec<f64>,
     /// Actual coil current per damper, A (empty without a coil program).
     pub(super) i: Vec<f64>,
+    /// Per damper: the amplifier's command, held over a step, A (empty without a coil
+    /// program; a sampled-data loop changes it between steps).
+    pub(super) command_a: Vec<f64>,
+    /// Per damper: the amplifier's slew limit, A/s (infinite: none; empty without a coil
+    /// program).
+    pub(super) slew_a_per_s: Vec<f64>,
+}
+
+/// A sampled-data loop's access to a run ([`super::controlled`]).
+pub(super) trait LoopHook {
+    /// Called at t = 0 (`step_index` 0, after the initial state) and after every whole step,
+    /// before the state is recorded: may change the amplifier commands and slew limits of `x`
+    /// for the steps that follow (nothing else). `dissipated_j`: the energy each damper took
+    /// out of the shaft and its ring over the step just ended, J (0 at t = 0).
+    fn after_step(
+        &mut self,
+        p: &Problem,
+        x: &mut State,
+        step_index: usize,
+        dissipated_j: &[f64],
+    ) -> Result<(), SimError>;
 }
 
 /// Step matrices are reused while the step length and the ring terms (alpha bits) repeat.
@@ -182,7 +203,8 @@ pub fn simulate(
     drives: &[Drive],
     options: &SimOptions,
 ) -> Result<TimeHistory, SimError> {
-    run(model, structure, excitations, drives, options, None)
+    let setup = super::laws::damper_setup(model, options, None)?;
+    run(model, structure, excitations, drives, options, setup, None)
 }
 
 /// [`simulate`] with coil currents that follow a command through each damper's coil lag, M_F
@@ -196,16 +218,19 @@ pub fn simulate_with_coils(
     options: &SimOptions,
     coils: &CoilCurrents,
 ) -> Result<TimeHistory, SimError> {
-    run(model, structure, excitations, drives, options, Some(coils))
+    let setup = super::laws::damper_setup(model, options, Some(coils))?;
+    run(model, structure, excitations, drives, options, setup, None)
 }
 
-fn run(
-    model: &Model,
+/// The run of [`simulate`], [`simulate_with_coils`] and the sampled-data loop (`hook`).
+pub(super) fn run<'m>(
+    model: &'m Model,
     structure: &dyn LinearStructure,
     excitations: &[Excitation],
     drives: &[Drive],
     options: &SimOptions,
-    coils: Option<&CoilCurrents>,
+    setup: super::laws::DamperSetup<'m>,
+    mut hook: Option<&mut dyn LoopHook>,
 ) -> Result<TimeHistory, SimError> {
     let nd = model.dampers.len();
     if !(options.dt_s > 0.0 && options.duration_s > 0.0 && options.record_every > 0) {
@@ -213,7 +238,6 @@ fn run(
             "dt, duration and record interval must be positive".into(),
         ));
     }
-    let setup = super::laws::damper_setup(model, options, coils)?;
     let law: Vec<TorqueLaw> = model.dampers.iter().map(|d| d.law).collect();
     let j: Vec<f64> = model.dampers.iter().map(|d| d.ring_inertia_kg_m2).collect();
     // Substeps per step that keep a regularized law's stick band resolved (1 otherwise).
@@ -251,6 +275,8 @@ fn run(
             vec![0.0; nd]
         },
         i: setup.initial_a,
+        command_a: setup.command_a,
+        slew_a_per_s: setup.slew_a_per_s,
     };
     super::start::initial_state(&p, &mut x, options.start)?;
     let mut ws = Work::new(&p);
@@ -333,13 +359,24 @@ fn run(
     };
     p.holds_at(&x, &mut ws)
         .ok_or(SimError::Singular { t_s: x.t })?;
+    // The energy each damper took out over the current whole step (for the loop hook).
+    let mut step_dissipation_j = vec![0.0; nd];
+    if let Some(h) = hook.as_deref_mut() {
+        h.after_step(&p, &mut x, 0, &step_dissipation_j)?;
+    }
     record(&x, &mut history, &ws.hold)?;
     let (mut trial, mut sub_step) = (Step::like(&x), Step::like(&x));
-    let mut accumulate = |st: &Step, energy: &mut EnergyBalance| {
+    let mut accumulate = |st: &Step, energy: &mut EnergyBalance, step_j: &mut [f64]| {
         energy.work_in_j += st.work;
         structure.accumulate_dissipation(&mut dissipation_state, &st.vbar, st.h);
-        for (acc, e) in energy.damper_dissipation_j.iter_mut().zip(&st.damper) {
+        for ((acc, e), s) in energy
+            .damper_dissipation_j
+            .iter_mut()
+            .zip(&st.damper)
+            .zip(step_j.iter_mut())
+        {
             *acc += e;
+            *s += e;
         }
     };
     if let Some(st) = options.steady {
@@ -361,6 +398,7 @@ fn run(
     }
     let mut calm = 0;
     for step_index in 1..=steps {
+        step_dissipation_j.fill(0.0);
         for part in 1..=sub {
             // The last part ends exactly where the whole step does (no drift of t).
             let t_end = if part == sub {
@@ -375,11 +413,14 @@ fn run(
                 h_nominal,
                 (&mut ws, &mut trial, &mut sub_step),
                 &mut history.events,
-                &mut |st| accumulate(st, &mut history.energy),
+                &mut |st| accumulate(st, &mut history.energy, &mut step_dissipation_j),
             )?;
             x.t = t_end;
         }
         x.t = step_index as f64 * options.dt_s;
+        if let Some(h) = hook.as_deref_mut() {
+            h.after_step(&p, &mut x, step_index, &step_dissipation_j)?;
+        }
         if step_index % options.record_every == 0 {
             if !(ws.hold_valid && sub == 1) {
                 p.holds_at(&x, &mut ws)

@@ -162,7 +162,7 @@ impl<'a> Problem<'a> {
             rhs[i] = mv[i] - 0.5 * h * cv[i] - h * kq[i] - 0.25 * h * h * kv[i]
                 + 0.5 * h * (f0[i] + f1[i]);
         }
-        self.coil_step_into(x, h, &mut next.i);
+        self.coil_step_into(x, h, next);
         let i1 = &next.i;
         // Smooth-law torques at the start; their end torques are solved with the drives'.
         for (m, &k) in m0.iter_mut().zip(&self.smooth) {
@@ -170,19 +170,20 @@ impl<'a> Problem<'a> {
         }
         alphas.fill(0.0);
         for (k, ring) in x.rings.iter().enumerate() {
-            let (jr, d) = (self.j[k], self.d[k]);
+            let jr = self.j[k];
             let bv0 = s.at_damper(k, &x.v);
             match *ring {
                 Ring::Stuck => {
                     alphas[k] = jr;
                     s.add_at_damper(k, jr * bv0, rhs);
                 }
-                Ring::Slipping(sign) if self.coil.is_none() => {
+                Ring::Slipping(sign) if self.current_held(x, i1, k) => {
+                    let (mf, d) = self.mf_d(&x.i, k);
                     let g = jr + 0.5 * h * d;
                     alphas[k] = jr * 0.5 * h * d / g;
                     s.add_at_damper(
                         k,
-                        -jr * (-h * d * x.w[k] + h * self.mf[k] * sign + 0.5 * h * d * bv0) / g,
+                        -jr * (-h * d * x.w[k] + h * mf * sign + 0.5 * h * d * bv0) / g,
                         rhs,
                     );
                 }
@@ -242,15 +243,14 @@ impl<'a> Problem<'a> {
             next.q[i] = x.q[i] + 0.5 * h * (x.v[i] + next.v[i]);
         }
         for (k, ring) in x.rings.iter().enumerate() {
-            let (jr, d) = (self.j[k], self.d[k]);
+            let jr = self.j[k];
             let bv0 = s.at_damper(k, &x.v);
             let bv1 = s.at_damper(k, &next.v);
             next.w[k] = match *ring {
                 Ring::Stuck => bv1,
-                Ring::Slipping(sign) if self.coil.is_none() => {
-                    ((jr - 0.5 * h * d) * x.w[k]
-                        + h * self.mf[k] * sign
-                        + 0.5 * h * d * (bv0 + bv1))
+                Ring::Slipping(sign) if self.current_held(x, &next.i, k) => {
+                    let (mf, d) = self.mf_d(&x.i, k);
+                    ((jr - 0.5 * h * d) * x.w[k] + h * mf * sign + 0.5 * h * d * (bv0 + bv1))
                         / (jr + 0.5 * h * d)
                 }
                 Ring::Slipping(sign) => {

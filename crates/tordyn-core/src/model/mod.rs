@@ -114,6 +114,9 @@ pub struct Damper {
     pub law: crate::damper::TorqueLaw,
     /// Coil current lag (time-domain work).
     pub coil: crate::damper::CoilLag,
+    /// Coil resistance R, Ohm, for the coil energy `integral of R i^2 dt` of closed-loop runs
+    /// (None: not given, the energy is then reported as unavailable).
+    pub coil_resistance_ohm: Option<f64>,
 }
 
 /// What drives a motor station.

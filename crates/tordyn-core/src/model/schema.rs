@@ -142,6 +142,7 @@ pub struct RawDamper {
     pub regularization_speed_rad_s: Option<S<f64>>,
     pub bouc_wen: Option<S<RawBoucWen>>,
     pub coil_time_constant_s: Option<S<f64>>,
+    pub coil_resistance_ohm: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

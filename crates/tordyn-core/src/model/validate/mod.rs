@@ -381,6 +381,16 @@ impl Validator<'_> {
                     time_constant_s: self
                         .non_negative("coil_time_constant_s", r.coil_time_constant_s.as_ref())?,
                 },
+                coil_resistance_ohm: r
+                    .coil_resistance_ohm
+                    .as_ref()
+                    .map(|v| {
+                        self.positive(
+                            &format!("damper `{}`: coil_resistance_ohm", r.name.get_ref()),
+                            v,
+                        )
+                    })
+                    .transpose()?,
             });
         }
         let mut motors = Vec::new();
