@@ -230,8 +230,20 @@ impl<'s> Loop<'s> {
         }
     }
 
-    /// Apply the faults that act from `step`.
-    fn apply_faults(&mut self, x: &mut State, step: usize, t_s: f64) {
+    /// Set damper k's amplifier command; a coil without lag (and without slew limit) follows
+    /// at once. Returns whether the current changed.
+    fn command(p: &Problem, x: &mut State, k: usize, command_a: f64) -> bool {
+        x.command_a[k] = command_a;
+        let jumps = p.coil_jumps(k) && x.slew_a_per_s[k] == f64::INFINITY && x.i[k] != command_a;
+        if jumps {
+            x.i[k] = command_a;
+        }
+        jumps
+    }
+
+    /// Apply the faults that act from `step`; whether a current changed.
+    fn apply_faults(&mut self, p: &Problem, x: &mut State, step: usize, t_s: f64) -> bool {
+        let mut jumped = false;
         while let Some((at, fault, original)) = self.r.faults.get(self.next_fault) {
             if *at > step {
                 break;
@@ -244,8 +256,8 @@ impl<'s> Loop<'s> {
                     for k in 0..self.powered.len() {
                         if which.is_none_or(|w| w == k) {
                             self.powered[k] = false;
-                            x.command_a[k] = 0.0;
                             x.slew_a_per_s[k] = f64::INFINITY;
+                            jumped |= Self::command(p, x, k, 0.0);
                         }
                     }
                 }
@@ -257,6 +269,7 @@ impl<'s> Loop<'s> {
             });
             self.next_fault += 1;
         }
+        jumped
     }
 
     /// Sample, run the strategy (or note its silence) and send the answer.
@@ -303,8 +316,10 @@ impl<'s> Loop<'s> {
         Ok(())
     }
 
-    /// Give the amplifier what arrives at `step`: an answer, or 0 A from the watchdog.
-    fn deliver(&mut self, x: &mut State, step: usize) {
+    /// Give the amplifier what arrives at `step`: an answer, or 0 A from the watchdog; whether
+    /// a current changed.
+    fn deliver(&mut self, p: &Problem, x: &mut State, step: usize) -> bool {
+        let mut jumped = false;
         while let Some((answered, values)) = self.queue.pop_arriving(step) {
             for k in 0..self.powered.len() {
                 if !self.powered[k] {
@@ -314,9 +329,10 @@ impl<'s> Loop<'s> {
                 if (command - x.command_a[k]).abs() > self.threshold_a {
                     self.switches[k] += 1;
                 }
-                x.command_a[k] = command;
+                jumped |= Self::command(p, x, k, command);
             }
         }
+        jumped
     }
 
     fn finish(self, model: &Model, settings: &LoopSettings, history: TimeHistory) -> ControlledHistory {
@@ -347,7 +363,7 @@ impl LoopHook for Loop<'_> {
         x: &mut State,
         step: usize,
         dissipated_j: &[f64],
-    ) -> Result<(), SimError> {
+    ) -> Result<bool, SimError> {
         for (v, kind) in self.true_values.iter_mut().zip(&self.r.sensors) {
             *v = p.s.sensor(kind, &x.q, &x.v);
         }
@@ -363,17 +379,18 @@ impl LoopHook for Loop<'_> {
                 self.damper_power_w[k].push(-dissipated_j[k] / self.dt_s);
             }
         }
-        self.previous_i.copy_from_slice(&x.i);
-        self.apply_faults(x, step, x.t);
+        let mut jumped = self.apply_faults(p, x, step, x.t);
         if step % self.r.steps_per_sample == 0 {
             self.sample(x, step)?;
         }
-        self.deliver(x, step);
+        jumped |= self.deliver(p, x, step);
         if step % self.record_every == 0 {
             for (rec, c) in self.setpoint_a.iter_mut().zip(&x.command_a) {
                 rec.push(*c);
             }
         }
-        Ok(())
+        // After a jump: the current over the next step is the new one.
+        self.previous_i.copy_from_slice(&x.i);
+        Ok(jumped)
     }
 }

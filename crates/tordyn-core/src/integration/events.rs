@@ -124,7 +124,21 @@ pub(super) fn advance<'a>(
                     });
                 }
             }
-            _ => {
+            Some((k, _)) => {
+                // A ring grazing its break-away (the holding torque touching M_F at its
+                // extremum) alternates between breaking away and a slip that reverses at
+                // once. After 64 events in one step it is held stuck for the rest of the step
+                // (its holding torque then exceeds M_F by the grazing amount only) instead of
+                // accepting a slip against its friction's sign, which would put energy into
+                // the train (found by the closed-loop injection test).
+                x.w[k] = p.s.at_damper(k, &x.v);
+                x.rings[k] = Ring::Stuck;
+                p.step(x, h, ws, trial)
+                    .ok_or(SimError::NonFinite { t_s: x.t })?;
+                done(trial);
+                std::mem::swap(x, &mut trial.next);
+            }
+            None => {
                 done(trial);
                 std::mem::swap(x, &mut trial.next);
                 // The holding torques at the new state are those found for the trial's end.

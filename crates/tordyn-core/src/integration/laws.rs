@@ -248,6 +248,13 @@ impl Problem<'_> {
         }
     }
 
+    /// Whether damper k's coil follows its command at once (a coil program without lag).
+    pub(super) fn coil_jumps(&self, k: usize) -> bool {
+        self.coil
+            .as_ref()
+            .is_some_and(|c| c.lag[k].time_constant_s <= 0.0)
+    }
+
     /// Whether damper k's coil current is the same at both ends of a step (always without a
     /// coil program): the step then uses the held-current formulas, bit for bit those of a
     /// constant-current run.

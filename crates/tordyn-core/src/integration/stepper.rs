@@ -53,15 +53,16 @@ pub(super) struct State {
 pub(super) trait LoopHook {
     /// Called at t = 0 (`step_index` 0, after the initial state) and after every whole step,
     /// before the state is recorded: may change the amplifier commands and slew limits of `x`
-    /// for the steps that follow (nothing else). `dissipated_j`: the energy each damper took
-    /// out of the shaft and its ring over the step just ended, J (0 at t = 0).
+    /// for the steps that follow, and the coil currents of coils without lag (nothing else);
+    /// returns whether it changed a current. `dissipated_j`: the energy each damper took out
+    /// of the shaft and its ring over the step just ended, J (0 at t = 0).
     fn after_step(
         &mut self,
         p: &Problem,
         x: &mut State,
         step_index: usize,
         dissipated_j: &[f64],
-    ) -> Result<(), SimError>;
+    ) -> Result<bool, SimError>;
 }
 
 /// Step matrices are reused while the step length and the ring terms (alpha bits) repeat.
@@ -362,7 +363,11 @@ pub(super) fn run<'m>(
     // The energy each damper took out over the current whole step (for the loop hook).
     let mut step_dissipation_j = vec![0.0; nd];
     if let Some(h) = hook.as_deref_mut() {
-        h.after_step(&p, &mut x, 0, &step_dissipation_j)?;
+        // A current that jumped changes the slipping rings' torques, so the holding torques.
+        if h.after_step(&p, &mut x, 0, &step_dissipation_j)? {
+            p.holds_at(&x, &mut ws)
+                .ok_or(SimError::Singular { t_s: x.t })?;
+        }
     }
     record(&x, &mut history, &ws.hold)?;
     let (mut trial, mut sub_step) = (Step::like(&x), Step::like(&x));
@@ -419,7 +424,9 @@ pub(super) fn run<'m>(
         }
         x.t = step_index as f64 * options.dt_s;
         if let Some(h) = hook.as_deref_mut() {
-            h.after_step(&p, &mut x, step_index, &step_dissipation_j)?;
+            if h.after_step(&p, &mut x, step_index, &step_dissipation_j)? {
+                ws.hold_valid = false;
+            }
         }
         if step_index % options.record_every == 0 {
             if !(ws.hold_valid && sub == 1) {
