@@ -132,7 +132,14 @@ pub(super) fn advance<'a>(
                 // accepting a slip against its friction's sign, which would put energy into
                 // the train (found by the closed-loop injection test).
                 x.w[k] = p.s.at_damper(k, &x.v);
-                x.rings[k] = Ring::Stuck;
+                if x.rings[k] != Ring::Stuck {
+                    x.rings[k] = Ring::Stuck;
+                    events.push(Event {
+                        time_s: x.t,
+                        damper: k,
+                        kind: EventKind::Stick,
+                    });
+                }
                 p.step(x, h, ws, trial)
                     .ok_or(SimError::NonFinite { t_s: x.t })?;
                 done(trial);
