@@ -4,13 +4,15 @@
 //! machines in the loop. Setup, warm-up (the first factor of each ring pattern, the event
 //! scratch factor) and the result are the same in both runs, so the difference is what N more
 //! steady periods of stepping, event location and recording allocate: it must be zero.
+//! The same for a closed-loop run (the sampled-data loop with the on-off strategy, its ring
+//! observer, noise, anti-alias filters and a delay).
 //! (Its own test binary: the global allocator would count every other test's work too.)
 
 mod common;
+mod loop_rig;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::lab_rig;
 use tordyn_core::integration::fem::FemStructure;
@@ -25,27 +27,29 @@ use tordyn_core::Model;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
-    /// Count only this thread's allocations while set (the harness has threads of its own).
+    /// Count only this thread's allocations while set (the harness has threads of its own,
+    /// and runs the tests of this binary in parallel: each counts its own).
     static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+    }
 }
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
+        count_one();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
+        count_one();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -97,11 +101,11 @@ fn allocations(
         viscous_nms_per_rad: d,
         coupling: Coupling::Monolithic,
     };
-    ALLOCATIONS.store(0, Ordering::Relaxed);
+    ALLOCATIONS.with(|a| a.set(0));
     COUNTING.with(|c| c.set(true));
     let history = simulate(model, s, &excitations, &drives, &options);
     COUNTING.with(|c| c.set(false));
-    let count = ALLOCATIONS.load(Ordering::Relaxed);
+    let count = ALLOCATIONS.with(Cell::get);
     let history = history.unwrap();
     (count, history.events.len())
 }
@@ -130,6 +134,60 @@ fn steady_steps_allocate_nothing() {
                 long, short,
                 "{name}, machines {machines}: the 8 extra steady periods allocated"
             );
+        }
+    }
+}
+
+/// Heap allocations of a controlled on-off run of `periods` load periods at 54.4 Hz.
+fn controlled_allocations(model: &Model, s: &dyn LinearStructure, machines: bool, periods: usize) -> (usize, usize) {
+    use tordyn_core::control::{LoopSettings, Measurement, OnOff, OnOffSettings};
+    let sensors = ["torque-meter-II", "speed-damper-1", "speed-damper-2"];
+    let settings = LoopSettings {
+        sensors: sensors.iter().map(|s| s.to_string()).collect(),
+        measurement: vec![
+            Measurement { noise_std: 0.01, quantization_step: 0.001, anti_alias_time_constant_s: 2e-4 };
+            3
+        ],
+        delay_s: 2e-3,
+        ..LoopSettings::default()
+    };
+    let mut strategy = OnOff::new(
+        model,
+        &settings,
+        OnOffSettings {
+            speed_sensors: vec!["speed-damper-1".into(), "speed-damper-2".into()],
+            ..OnOffSettings::default()
+        },
+    )
+    .unwrap();
+    let (e, drives, start) = loop_rig::case(model, s, machines, 2.5, loop_rig::F1_HZ);
+    let options = loop_rig::options(1e-4, periods as f64 / loop_rig::F1_HZ, start);
+    ALLOCATIONS.with(|a| a.set(0));
+    COUNTING.with(|c| c.set(true));
+    let run = tordyn_core::integration::simulate_controlled(model, s, &e, &drives, &options, &settings, &mut strategy);
+    COUNTING.with(|c| c.set(false));
+    let count = ALLOCATIONS.with(Cell::get);
+    let run = run.unwrap();
+    (count, run.switches.iter().sum())
+}
+
+#[test]
+fn controlled_steps_allocate_nothing() {
+    let rig = loop_rig::rig_with_speeds();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let modal = ModalStructure::new(ModalModel::for_band(&rig, 150.0, 1.5, 12).unwrap());
+    let structures: [(&str, &dyn LinearStructure); 2] = [("fem", &fem), ("modal", &modal)];
+    for (name, s) in structures {
+        for machines in [false, true] {
+            controlled_allocations(&rig, s, machines, 2);
+            // (Whole runs of 8 and 16 periods: 10 ms of steps per sample period.)
+            let (short, switches_short) = controlled_allocations(&rig, s, machines, 8);
+            let (long, switches_long) = controlled_allocations(&rig, s, machines, 16);
+            eprintln!(
+                "controlled {name}, machines {machines}: {short} allocations in 8 periods ({switches_short} switchings), {long} in 16 ({switches_long})"
+            );
+            assert!(switches_long > switches_short, "{name}: the strategy did not switch");
+            assert_eq!(long, short, "{name}, machines {machines}: the 8 extra controlled periods allocated");
         }
     }
 }

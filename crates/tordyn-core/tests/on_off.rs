@@ -92,6 +92,7 @@ fn on_off_never_makes_a_damper_inject_energy() {
 fn ring_observer_tracks_the_true_slip() {
     let rig = rig_with_speeds();
     let fem = FemStructure::new(&rig, &rig.mesh);
+    let mut errors = Vec::new();
     for sampling_hz in [1000.0, 5000.0] {
         let settings = loop_at(sampling_hz);
         let mut strategy = on_off(&rig, &settings);
@@ -107,9 +108,18 @@ fn ring_observer_tracks_the_true_slip() {
                 err = err.max((o - truth[j * per]).abs());
                 amp = amp.max(truth[j * per].abs());
             }
-            eprintln!("{sampling_hz} Hz, damper {k}: observer error {err:.3e} rad/s of slip amplitude {amp:.3}");
+            // One period's friction speed change h M_F(1.5 A) / J (a stick or a slip reversal
+            // is found only on the sample grid) plus 2 % of the slip amplitude (the shaft
+            // speed linear between samples, the trapezoidal viscous part).
+            let mf_max = 0.57;
+            let bound = mf_max / (sampling_hz * rig.dampers[k].ring_inertia_kg_m2) + 0.02 * amp;
+            eprintln!("{sampling_hz} Hz, damper {k}: observer error {err:.3e} rad/s of slip amplitude {amp:.3} (bound {bound:.3e})");
+            assert!(err < bound, "{sampling_hz} Hz damper {k}: {err}");
+            errors.push(err);
         }
     }
+    // Faster sampling tracks better: at least halved from 1 to 5 kHz.
+    assert!(errors[2] < 0.5 * errors[0] && errors[3] < 0.5 * errors[1], "{errors:?}");
 }
 
 /// A strategy whose output is continuous in time: the current follows the measured torque,
@@ -146,4 +156,10 @@ fn sampling_at_20_and_40_khz_agree() {
     };
     let (d10, d20) = (diff(&runs[0], &runs[1]), diff(&runs[1], &runs[2]));
     eprintln!("torque-meter-II, largest difference / peak: 10-20 kHz {d10:.3e}, 20-40 kHz {d20:.3e}, ratio {:.2}", d10 / d20);
+    // The zero-order hold delays the set-point by T_s / 2 on average: the loop's error is first
+    // order in the sampling period, so halving it halves the difference (ratio 2), and the
+    // 20-40 kHz difference estimates the 40 kHz run's own error. The integration step is the
+    // same in all three runs, so this is the sampling's error alone.
+    assert!((1.8..2.2).contains(&(d10 / d20)), "not first order: {}", d10 / d20);
+    assert!(d20 < 2e-3, "20 and 40 kHz differ by {d20:e} of the peak");
 }

@@ -19,7 +19,10 @@
 //! the amplifier reports. Per sampling period h it is advanced by a Moreau-type step: friction
 //! implicit and set-valued (stick exactly when the torque that keeps the ring with the shaft is
 //! within M_F, so the estimate does not chatter at zero slip), viscous part trapezoidal, the
-//! shaft speed taken linear between samples. The estimate's error decays at least at the
+//! shaft speed taken linear between samples, M_F and d at the current reported at the end of
+//! the period: the current that acted over it when the coil has no lag (the current then
+//! jumps at the samples; the mean of both ends would be off by half of every switch), the
+//! period's end value under a lag. The estimate's error decays at least at the
 //! viscous rate `d(i) / J` (the friction term is monotone in the ring speed, so it can only
 //! speed the decay): from a wrong start (the ring assumed with the shaft) within
 //! `J / d(0)` = 20 ms on the lab rig.
@@ -62,9 +65,6 @@ struct DamperState {
     ring_rad_s: f64,
     /// Measured shaft speed at the last sample, rad/s.
     shaft_rad_s: f64,
-    /// M_F and d at the last sample's reported current.
-    mf_nm: f64,
-    d_nms_per_rad: f64,
     mean: FirstOrderLag,
     vibratory_rad_s: f64,
     slip_rad_s: f64,
@@ -163,8 +163,6 @@ impl OnOff {
         DamperState {
             ring_rad_s: 0.0,
             shaft_rad_s: 0.0,
-            mf_nm: 0.0,
-            d_nms_per_rad: 0.0,
             mean: FirstOrderLag::settled(t, 0.0),
             vibratory_rad_s: 0.0,
             slip_rad_s: 0.0,
@@ -237,8 +235,8 @@ impl Strategy for OnOff {
                     h,
                     st.ring_rad_s,
                     (st.shaft_rad_s, s1),
-                    0.5 * (st.mf_nm + mf1),
-                    (st.d_nms_per_rad, d1),
+                    mf1,
+                    (d1, d1),
                 );
                 st.ring_rad_s = s1 - r1;
                 st.slip_rad_s = r1;
@@ -252,8 +250,6 @@ impl Strategy for OnOff {
                 st.started = true;
             }
             st.shaft_rad_s = s1;
-            st.mf_nm = mf1;
-            st.d_nms_per_rad = d1;
             setpoints_a[k] = if st.vibratory_rad_s * st.slip_rad_s > 0.0 {
                 self.high_a[k]
             } else {
