@@ -15,7 +15,7 @@ use tordyn_core::integration::{simulate, simulate_controlled, LinearStructure};
 use tordyn_core::modal::reduced::ModalModel;
 use tordyn_core::Model;
 
-fn structures(model: &Model) -> (FemStructure, ModalStructure) {
+fn structures(model: &Model) -> (FemStructure<'_>, ModalStructure<'_>) {
     let fem = FemStructure::new(model, &model.mesh);
     let modal = ModalStructure::new(ModalModel::for_band(model, 150.0, 1.5, 12).unwrap());
     (fem, modal)
@@ -37,8 +37,14 @@ fn constant_strategy_is_the_open_loop_run_bit_for_bit() {
         for machines in [false, true] {
             for current in [0.0, 0.5, 1.0] {
                 let (e, drives, start) = case(&rig, s, machines, 2.5, F1_HZ);
-                let open = simulate(&rig, s, &e, &drives, &held_options(&rig, 1e-4, 0.3, start, current))
-                    .unwrap();
+                let open = simulate(
+                    &rig,
+                    s,
+                    &e,
+                    &drives,
+                    &held_options(&rig, 1e-4, 0.3, start, current),
+                )
+                .unwrap();
                 let settings = LoopSettings {
                     initial_current_a: vec![current; 2],
                     ..loop_on(&["torque-meter-II", "speed-damper-1"])
@@ -55,7 +61,12 @@ fn constant_strategy_is_the_open_loop_run_bit_for_bit() {
                 )
                 .unwrap();
                 assert!(
-                    closed.history.coil_current_a.iter().flatten().all(|&i| i == current),
+                    closed
+                        .history
+                        .coil_current_a
+                        .iter()
+                        .flatten()
+                        .all(|&i| i == current),
                     "{name}: the coil current moved"
                 );
                 assert!(closed.setpoint_a.iter().flatten().all(|&i| i == current));
@@ -71,7 +82,10 @@ fn constant_strategy_is_the_open_loop_run_bit_for_bit() {
                     open.steps,
                     open.events.len()
                 );
-                assert_eq!(closed.history, open, "{name}, machines {machines}, {current} A");
+                assert_eq!(
+                    closed.history, open,
+                    "{name}, machines {machines}, {current} A"
+                );
             }
         }
     }
@@ -103,8 +117,16 @@ fn slew_limited_coil_lag_follows_its_closed_form() {
             ..loop_on(&["torque-meter-II"])
         };
         let mut high = Constant::uniform(&rig, 1.5).unwrap();
-        let run = simulate_controlled(&rig, &fem, &e, &drives, &options(1e-4, 0.1, start), &settings, &mut high)
-            .unwrap();
+        let run = simulate_controlled(
+            &rig,
+            &fem,
+            &e,
+            &drives,
+            &options(1e-4, 0.1, start),
+            &settings,
+            &mut high,
+        )
+        .unwrap();
         let mut worst = 0.0f64;
         for (k, &t) in run.history.time_s.iter().enumerate() {
             let exact = if tc > 0.0 {
@@ -185,9 +207,23 @@ fn loop_filter_runs_at_every_integration_step() {
         }],
         ..loop_on(&["torque-meter-II"])
     };
-    let run = simulate_controlled(&rig, &fem, &e, &drives, &options(1e-4, 0.1, start), &settings, &mut Probe)
-        .unwrap();
-    let truth = &run.history.sensors.iter().find(|s| s.0 == "torque-meter-II").unwrap().1;
+    let run = simulate_controlled(
+        &rig,
+        &fem,
+        &e,
+        &drives,
+        &options(1e-4, 0.1, start),
+        &settings,
+        &mut Probe,
+    )
+    .unwrap();
+    let truth = &run
+        .history
+        .sensors
+        .iter()
+        .find(|s| s.0 == "torque-meter-II")
+        .unwrap()
+        .1;
     let mut lag = FirstOrderLag::settled(tc, truth[0]);
     let measured = &run.measured[0].1;
     for (k, y) in truth.iter().enumerate() {

@@ -6,9 +6,7 @@
 mod loop_rig;
 
 use loop_rig::{case, held_options, options, rig_with_speeds, F1_HZ};
-use tordyn_core::control::{
-    Constant, Fault, FaultKind, LoopSettings, Measurement, OnOff, OnOffSettings,
-};
+use tordyn_core::control::{Fault, FaultKind, LoopSettings, Measurement, OnOff, OnOffSettings};
 use tordyn_core::integration::fem::FemStructure;
 use tordyn_core::integration::{simulate, simulate_controlled, ControlledHistory, Start};
 use tordyn_core::Model;
@@ -38,8 +36,16 @@ fn run_on_off(model: &Model, settings: &LoopSettings, duration_s: f64) -> Contro
     let fem = FemStructure::new(model, &model.mesh);
     let (e, drives, start) = case(model, &fem, false, 2.5, F1_HZ);
     let mut strategy = on_off(model, settings);
-    simulate_controlled(model, &fem, &e, &drives, &options(1e-4, duration_s, start), settings, &mut strategy)
-        .unwrap()
+    simulate_controlled(
+        model,
+        &fem,
+        &e,
+        &drives,
+        &options(1e-4, duration_s, start),
+        settings,
+        &mut strategy,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -53,7 +59,14 @@ fn dead_controller_leaves_exactly_the_passive_train() {
     for (initial, start) in [(0.0, None), (1.5, Some(Start::Rest))] {
         let (e, drives, harmonic) = case(&rig, &fem, false, 2.5, F1_HZ);
         let start = start.unwrap_or(harmonic);
-        let passive = simulate(&rig, &fem, &e, &drives, &held_options(&rig, 1e-4, 0.3, start, 0.0)).unwrap();
+        let passive = simulate(
+            &rig,
+            &fem,
+            &e,
+            &drives,
+            &held_options(&rig, 1e-4, 0.3, start, 0.0),
+        )
+        .unwrap();
         let settings = LoopSettings {
             initial_current_a: vec![initial; 2],
             faults: vec![Fault {
@@ -63,14 +76,30 @@ fn dead_controller_leaves_exactly_the_passive_train() {
             ..loop_settings()
         };
         let mut strategy = on_off(&rig, &settings);
-        let mut dead = simulate_controlled(&rig, &fem, &e, &drives, &options(1e-4, 0.3, start), &settings, &mut strategy)
-            .unwrap();
-        assert!(dead.history.coil_current_a.iter().flatten().all(|&i| i == 0.0));
+        let mut dead = simulate_controlled(
+            &rig,
+            &fem,
+            &e,
+            &drives,
+            &options(1e-4, 0.3, start),
+            &settings,
+            &mut strategy,
+        )
+        .unwrap();
+        assert!(dead
+            .history
+            .coil_current_a
+            .iter()
+            .flatten()
+            .all(|&i| i == 0.0));
         assert_eq!(dead.faults.len(), 1);
         assert_eq!(dead.faults[0].time_s, 0.0);
         dead.history.coil_current_a.clear();
         assert_eq!(dead.history, passive, "coils from {initial} A");
-        eprintln!("dead controller, coils from {initial} A: {} steps identical to 0 A", passive.steps);
+        eprintln!(
+            "dead controller, coils from {initial} A: {} steps identical to 0 A",
+            passive.steps
+        );
     }
 }
 
@@ -99,14 +128,20 @@ fn amplifier_power_loss_lets_the_current_decay_through_the_coil_lag() {
     let mut worst = 0.0f64;
     for i in &h.coil_current_a {
         let i0 = i[k0];
-        assert!(i0 > 0.1, "the strategy had current on at the fault ({i0} A)");
-        for k in k0..h.time_s.len() {
-            let exact = i0 * (-(h.time_s[k] - t_fault) / tc).exp();
-            worst = worst.max((i[k] - exact).abs() / i0);
+        assert!(
+            i0 > 0.1,
+            "the strategy had current on at the fault ({i0} A)"
+        );
+        for (t, ik) in h.time_s[k0..].iter().zip(&i[k0..]) {
+            let exact = i0 * (-(t - t_fault) / tc).exp();
+            worst = worst.max((ik - exact).abs() / i0);
         }
     }
     for s in &run.setpoint_a {
-        assert!(s[k0..].iter().all(|&c| c == 0.0), "the command stays 0 after the loss");
+        assert!(
+            s[k0..].iter().all(|&c| c == 0.0),
+            "the command stays 0 after the loss"
+        );
     }
     eprintln!("power loss: coil current against i0 exp(-t/T), largest relative error {worst:.2e}");
     // Exact per step (no slew after the loss); the product of 500 step factors
@@ -141,17 +176,33 @@ fn sensor_faults_read_what_they_state() {
     // The first sample at or after the fault (1 kHz: 0.051 s) holds the one before (0.050 s).
     let kf = t.iter().position(|&x| x >= t_freeze).unwrap();
     assert!(frozen[kf..].iter().all(|&v| v == frozen[kf - 1]));
-    assert_ne!(frozen[kf - 1], frozen[kf - 2], "the signal moved before the freeze");
+    assert_ne!(
+        frozen[kf - 1],
+        frozen[kf - 2],
+        "the signal moved before the freeze"
+    );
     let kd = t.iter().position(|&x| x >= t_drop).unwrap();
     assert!(run.measured[1].1[kd..].iter().all(|&v| v == 0.0));
     assert!(run.measured[1].1[kd - 1] != 0.0);
     // The dropped-out damper falls back to its low current (0 A), the other keeps switching.
-    let step_of = |ts: f64| run.history.time_s.iter().position(|&x| x >= ts - 1e-12).unwrap();
+    let step_of = |ts: f64| {
+        run.history
+            .time_s
+            .iter()
+            .position(|&x| x >= ts - 1e-12)
+            .unwrap()
+    };
     let kd_step = step_of(t[kd]);
     assert!(run.setpoint_a[0][kd_step..].iter().all(|&c| c == 0.0));
     assert!(run.setpoint_a[1][kd_step..].iter().any(|&c| c > 0.0));
     let kinds: Vec<&FaultKind> = run.faults.iter().map(|f| &f.kind).collect();
-    assert!(matches!(kinds[..], [FaultKind::SensorFreeze { .. }, FaultKind::SensorDropout { .. }]));
+    assert!(matches!(
+        kinds[..],
+        [
+            FaultKind::SensorFreeze { .. },
+            FaultKind::SensorDropout { .. }
+        ]
+    ));
     eprintln!("faults reported: {:?}", run.faults);
 }
 
@@ -175,10 +226,16 @@ fn controller_stop_drops_the_command_after_the_delay() {
     for s in &run.setpoint_a {
         assert!(s[k..].iter().all(|&c| c == 0.0));
     }
-    assert!(run.setpoint_a.iter().any(|s| s[k - 30..k].iter().any(|&c| c > 0.0)));
+    assert!(run
+        .setpoint_a
+        .iter()
+        .any(|s| s[k - 30..k].iter().any(|&c| c > 0.0)));
     // Nothing reaches the amplifier before the first answer's delay: the initial 0 A.
     let first = t.iter().position(|&x| x >= delay - 1e-12).unwrap();
-    assert!(run.setpoint_a.iter().all(|s| s[..first].iter().all(|&c| c == 0.0)));
+    assert!(run
+        .setpoint_a
+        .iter()
+        .all(|s| s[..first].iter().all(|&c| c == 0.0)));
 }
 
 #[test]
@@ -202,34 +259,68 @@ fn no_fault_makes_the_train_unstable() {
     let peak = |h: &tordyn_core::integration::TimeHistory, from: usize| -> Vec<f64> {
         torques
             .iter()
-            .map(|&k| h.sensors[k].1[from..].iter().fold(0.0f64, |a, v| a.max(v.abs())))
+            .map(|&k| {
+                h.sensors[k].1[from..]
+                    .iter()
+                    .fold(0.0f64, |a, v| a.max(v.abs()))
+            })
             .collect()
     };
     let passive = peak(
-        &simulate(&rig, &fem, &e, &drives, &held_options(&rig, 1e-4, 0.4, start, 0.0)).unwrap(),
+        &simulate(
+            &rig,
+            &fem,
+            &e,
+            &drives,
+            &held_options(&rig, 1e-4, 0.4, start, 0.0),
+        )
+        .unwrap(),
         0,
     );
     let kinds = [
-        FaultKind::SensorFreeze { sensor: "speed-damper-1".into() },
-        FaultKind::SensorDropout { sensor: "speed-damper-2".into() },
-        FaultKind::AmplifierPowerLoss { damper: Some("MR-damper-1".into()) },
+        FaultKind::SensorFreeze {
+            sensor: "speed-damper-1".into(),
+        },
+        FaultKind::SensorDropout {
+            sensor: "speed-damper-2".into(),
+        },
+        FaultKind::AmplifierPowerLoss {
+            damper: Some("MR-damper-1".into()),
+        },
         FaultKind::ControllerStops,
     ];
     for kind in kinds {
         let settings = LoopSettings {
-            faults: vec![Fault { time_s: 0.1, kind: kind.clone() }],
+            faults: vec![Fault {
+                time_s: 0.1,
+                kind: kind.clone(),
+            }],
             ..loop_settings()
         };
         let run = run_on_off(&rig, &settings, 0.4);
         let h = &run.history;
         assert!(h.sensors.iter().all(|s| s.1.iter().all(|v| v.is_finite())));
-        assert!(h.coil_current_a.iter().flatten().all(|&i| (0.0..=1.5).contains(&i)));
-        let worst_power = run.damper_power_w.iter().flatten().fold(f64::MIN, |a, &p| a.max(p));
+        assert!(h
+            .coil_current_a
+            .iter()
+            .flatten()
+            .all(|&i| (0.0..=1.5).contains(&i)));
+        let worst_power = run
+            .damper_power_w
+            .iter()
+            .flatten()
+            .fold(f64::MIN, |a, &p| a.max(p));
         let last = h.time_s.len() - 1000;
-        let ratio = peak(h, last).iter().zip(&passive).fold(0.0f64, |a, (f, p)| a.max(f / p));
+        let ratio = peak(h, last)
+            .iter()
+            .zip(&passive)
+            .fold(0.0f64, |a, (f, p)| a.max(f / p));
         eprintln!("{kind:?}: last 0.1 s peak / passive peak {ratio:.3}, largest damper power {worst_power:.1e} W");
         // Rounding of a step's power (values ~1 W): far below 1e-9 W.
-        assert!(worst_power <= 1e-9, "{kind:?}: a damper injected {worst_power} W");
+        assert!(
+            worst_power <= 1e-9,
+            "{kind:?}: a damper injected {worst_power} W"
+        );
         assert!(ratio < 1.05, "{kind:?}: {ratio}");
     }
 }
@@ -241,8 +332,14 @@ fn seeded_noise_repeats_and_has_its_spread_and_the_quantizer_its_step() {
     let noisy = |seed: u64| LoopSettings {
         seed,
         measurement: vec![
-            Measurement { noise_std: sigma, ..Measurement::default() },
-            Measurement { quantization_step: q, ..Measurement::default() },
+            Measurement {
+                noise_std: sigma,
+                ..Measurement::default()
+            },
+            Measurement {
+                quantization_step: q,
+                ..Measurement::default()
+            },
             Measurement::default(),
         ],
         ..loop_settings()
@@ -266,7 +363,10 @@ fn seeded_noise_repeats_and_has_its_spread_and_the_quantizer_its_step() {
     eprintln!("noise: {n} samples, mean {mean:.2e}, std {std:.5} (sigma {sigma})");
     // 5 standard errors: sigma / sqrt(N) for the mean, sigma / sqrt(2 N) for the std.
     assert!(mean.abs() < 5.0 * sigma / n.sqrt(), "{mean}");
-    assert!((std - sigma).abs() < 5.0 * sigma / (2.0 * n).sqrt(), "{std}");
+    assert!(
+        (std - sigma).abs() < 5.0 * sigma / (2.0 * n).sqrt(),
+        "{std}"
+    );
     // Quantizer: multiples of q, within q / 2 of the truth.
     for (k, m) in a.measured[1].1.iter().enumerate() {
         assert!((m / q - (m / q).round()).abs() < 1e-9, "{m}");

@@ -139,13 +139,22 @@ fn steady_steps_allocate_nothing() {
 }
 
 /// Heap allocations of a controlled on-off run of `periods` load periods at 54.4 Hz.
-fn controlled_allocations(model: &Model, s: &dyn LinearStructure, machines: bool, periods: usize) -> (usize, usize) {
+fn controlled_allocations(
+    model: &Model,
+    s: &dyn LinearStructure,
+    machines: bool,
+    periods: usize,
+) -> (usize, usize) {
     use tordyn_core::control::{LoopSettings, Measurement, OnOff, OnOffSettings};
     let sensors = ["torque-meter-II", "speed-damper-1", "speed-damper-2"];
     let settings = LoopSettings {
         sensors: sensors.iter().map(|s| s.to_string()).collect(),
         measurement: vec![
-            Measurement { noise_std: 0.01, quantization_step: 0.001, anti_alias_time_constant_s: 2e-4 };
+            Measurement {
+                noise_std: 0.01,
+                quantization_step: 0.001,
+                anti_alias_time_constant_s: 2e-4
+            };
             3
         ],
         delay_s: 2e-3,
@@ -164,7 +173,15 @@ fn controlled_allocations(model: &Model, s: &dyn LinearStructure, machines: bool
     let options = loop_rig::options(1e-4, periods as f64 / loop_rig::F1_HZ, start);
     ALLOCATIONS.with(|a| a.set(0));
     COUNTING.with(|c| c.set(true));
-    let run = tordyn_core::integration::simulate_controlled(model, s, &e, &drives, &options, &settings, &mut strategy);
+    let run = tordyn_core::integration::simulate_controlled(
+        model,
+        s,
+        &e,
+        &drives,
+        &options,
+        &settings,
+        &mut strategy,
+    );
     COUNTING.with(|c| c.set(false));
     let count = ALLOCATIONS.with(Cell::get);
     let run = run.unwrap();
@@ -186,8 +203,14 @@ fn controlled_steps_allocate_nothing() {
             eprintln!(
                 "controlled {name}, machines {machines}: {short} allocations in 8 periods ({switches_short} switchings), {long} in 16 ({switches_long})"
             );
-            assert!(switches_long > switches_short, "{name}: the strategy did not switch");
-            assert_eq!(long, short, "{name}, machines {machines}: the 8 extra controlled periods allocated");
+            assert!(
+                switches_long > switches_short,
+                "{name}: the strategy did not switch"
+            );
+            assert_eq!(
+                long, short,
+                "{name}, machines {machines}: the 8 extra controlled periods allocated"
+            );
         }
     }
 }

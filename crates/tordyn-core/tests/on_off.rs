@@ -24,8 +24,15 @@ fn loop_at(sampling_hz: f64) -> LoopSettings {
 
 fn on_off(model: &Model, settings: &LoopSettings) -> OnOff {
     let speeds = vec!["speed-damper-1".into(), "speed-damper-2".into()];
-    OnOff::new(model, settings, OnOffSettings { speed_sensors: speeds, ..OnOffSettings::default() })
-        .unwrap()
+    OnOff::new(
+        model,
+        settings,
+        OnOffSettings {
+            speed_sensors: speeds,
+            ..OnOffSettings::default()
+        },
+    )
+    .unwrap()
 }
 
 fn run(
@@ -38,8 +45,16 @@ fn run(
     strategy: &mut dyn Strategy,
 ) -> ControlledHistory {
     let (e, drives, start) = case(model, s, machines, 2.5, F1_HZ);
-    simulate_controlled(model, s, &e, &drives, &options(dt_s, duration_s, start), settings, strategy)
-        .unwrap()
+    simulate_controlled(
+        model,
+        s,
+        &e,
+        &drives,
+        &options(dt_s, duration_s, start),
+        settings,
+        strategy,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -57,13 +72,20 @@ fn on_off_never_makes_a_damper_inject_energy() {
         let structures: [(&str, &dyn LinearStructure); 2] = [("fem", &fem), ("modal", &modal)];
         for (name, s) in structures {
             for machines in [false, true] {
-                let settings = LoopSettings { slew_rate_a_per_s: slew, ..loop_at(1000.0) };
+                let settings = LoopSettings {
+                    slew_rate_a_per_s: slew,
+                    ..loop_at(1000.0)
+                };
                 let mut strategy = on_off(&rig, &settings);
                 let r = run(&rig, s, machines, 1e-4, 0.5, &settings, &mut strategy);
                 let h = &r.history;
                 // The step's mean power (the energy balance's term) and the instantaneous
                 // M_D dOmega at every step end.
-                let mean = r.damper_power_w.iter().flatten().fold(f64::MIN, |a, &p| a.max(p));
+                let mean = r
+                    .damper_power_w
+                    .iter()
+                    .flatten()
+                    .fold(f64::MIN, |a, &p| a.max(p));
                 let mut instant = f64::MIN;
                 let mut scale = 0.0f64;
                 for (t, w) in h.damper_torque_nm.iter().zip(&h.slip_rad_s) {
@@ -81,8 +103,14 @@ fn on_off_never_makes_a_damper_inject_energy() {
                 assert!(!h.events.is_empty(), "stick-slip occurred");
                 // Rounding: powers ~1 W, so 1e-12 W is 1e4 ulps; the instantaneous value at an
                 // event's end carries the located slip's residual (1e-11 of its change).
-                assert!(mean <= 1e-12 * scale.max(1.0), "{name}: step power {mean} W");
-                assert!(instant <= 1e-9 * scale.max(1.0), "{name}: instantaneous {instant} W");
+                assert!(
+                    mean <= 1e-12 * scale.max(1.0),
+                    "{name}: step power {mean} W"
+                );
+                assert!(
+                    instant <= 1e-9 * scale.max(1.0),
+                    "{name}: instantaneous {instant} W"
+                );
             }
         }
     }
@@ -119,7 +147,10 @@ fn ring_observer_tracks_the_true_slip() {
         }
     }
     // Faster sampling tracks better: at least halved from 1 to 5 kHz.
-    assert!(errors[2] < 0.5 * errors[0] && errors[3] < 0.5 * errors[1], "{errors:?}");
+    assert!(
+        errors[2] < 0.5 * errors[0] && errors[3] < 0.5 * errors[1],
+        "{errors:?}"
+    );
 }
 
 /// A strategy whose output is continuous in time: the current follows the measured torque,
@@ -152,7 +183,10 @@ fn sampling_at_20_and_40_khz_agree() {
         .collect();
     let diff = |a: &[f64], b: &[f64]| {
         let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+            / scale
     };
     let (d10, d20) = (diff(&runs[0], &runs[1]), diff(&runs[1], &runs[2]));
     eprintln!("torque-meter-II, largest difference / peak: 10-20 kHz {d10:.3e}, 20-40 kHz {d20:.3e}, ratio {:.2}", d10 / d20);
@@ -160,6 +194,10 @@ fn sampling_at_20_and_40_khz_agree() {
     // order in the sampling period, so halving it halves the difference (ratio 2), and the
     // 20-40 kHz difference estimates the 40 kHz run's own error. The integration step is the
     // same in all three runs, so this is the sampling's error alone.
-    assert!((1.8..2.2).contains(&(d10 / d20)), "not first order: {}", d10 / d20);
+    assert!(
+        (1.8..2.2).contains(&(d10 / d20)),
+        "not first order: {}",
+        d10 / d20
+    );
     assert!(d20 < 2e-3, "20 and 40 kHz differ by {d20:e} of the peak");
 }

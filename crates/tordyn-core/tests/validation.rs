@@ -531,3 +531,29 @@ fn a_branched_train_names_the_station_and_points_at_the_third_element() {
         "{e}"
     );
 }
+
+#[test]
+fn coil_resistance_is_optional_positive_and_bounded() {
+    for bad in ["-2.0", "0.0", "1e9"] {
+        let e = expect(
+            "characteristic = \"mr\"\n\n[[sensor]]",
+            &format!("characteristic = \"mr\"\ncoil_resistance_ohm = {bad}\n\n[[sensor]]"),
+            Kind::OutOfRange,
+            &format!("{bad}\n\n[[sensor]]"),
+        );
+        assert!(e.message.contains("coil_resistance_ohm"), "{e}");
+    }
+    let ok = VALID.replacen(
+        "characteristic = \"mr\"",
+        "characteristic = \"mr\"\ncoil_resistance_ohm = 5.0",
+        1,
+    );
+    assert_eq!(
+        parse_model(&ok, "rig.toml").unwrap().dampers[0].coil_resistance_ohm,
+        Some(5.0)
+    );
+    assert_eq!(
+        parse_model(VALID, "rig.toml").unwrap().dampers[0].coil_resistance_ohm,
+        None
+    );
+}

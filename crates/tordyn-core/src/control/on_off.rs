@@ -104,8 +104,16 @@ impl OnOff {
         for (name, damper) in settings.speed_sensors.iter().zip(&model.dampers) {
             let idx = loop_sensor_index(loop_settings, name)
                 .map_err(|e| StrategyError(format!("on-off: {e}")))?;
-            let kind = model.sensors.iter().find(|s| &s.name == name).map(|s| s.kind);
-            if kind != Some(SensorKind::Speed { station: damper.station }) {
+            let kind = model
+                .sensors
+                .iter()
+                .find(|s| &s.name == name)
+                .map(|s| s.kind);
+            if kind
+                != Some(SensorKind::Speed {
+                    station: damper.station,
+                })
+            {
                 return Err(StrategyError(format!(
                     "on-off: sensor `{name}` must measure the speed at damper `{}`'s station `{}`",
                     damper.name, model.stations[damper.station].name
@@ -132,7 +140,8 @@ impl OnOff {
                 .collect(),
         };
         let low_a = vec![settings.low_current_a; nd];
-        check_currents(model, &low_a).map_err(|e| StrategyError(format!("on-off low current: {e}")))?;
+        check_currents(model, &low_a)
+            .map_err(|e| StrategyError(format!("on-off low current: {e}")))?;
         check_currents(model, &high_a)
             .map_err(|e| StrategyError(format!("on-off high current: {e}")))?;
         let names = model
@@ -216,6 +225,8 @@ impl Strategy for OnOff {
         self.state.iter_mut().for_each(|s| *s = Self::fresh(t));
     }
 
+    // (k indexes five per-damper arrays in step.)
+    #[allow(clippy::needless_range_loop)]
     fn update(&mut self, sample: &Sample<'_>, setpoints_a: &mut [f64]) {
         let h = sample.period_s;
         for k in 0..self.state.len() {

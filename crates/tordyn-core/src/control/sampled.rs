@@ -108,12 +108,16 @@ impl Default for LoopSettings {
 
 /// Index of a loop sensor by name, or a clear error.
 pub(crate) fn loop_sensor_index(settings: &LoopSettings, name: &str) -> Result<usize, String> {
-    settings.sensors.iter().position(|s| s == name).ok_or_else(|| {
-        format!(
-            "`{name}` is not one of the loop's sensors ({})",
-            settings.sensors.join(", ")
-        )
-    })
+    settings
+        .sensors
+        .iter()
+        .position(|s| s == name)
+        .ok_or_else(|| {
+            format!(
+                "`{name}` is not one of the loop's sensors ({})",
+                settings.sensors.join(", ")
+            )
+        })
 }
 
 /// The number of integration steps `dt_s` in `span_s`, if `span_s` is one (to 1e-9 of a step).
@@ -222,7 +226,11 @@ impl LoopSettings {
                 "{nd} dampers need {nd} initial coil currents (or none)"
             ));
         };
-        for ((i, max), d) in initial_current_a.iter().zip(&max_current_a).zip(&model.dampers) {
+        for ((i, max), d) in initial_current_a
+            .iter()
+            .zip(&max_current_a)
+            .zip(&model.dampers)
+        {
             if !(*i >= 0.0 && i <= max) {
                 return bad(format!(
                     "damper `{}`: initial coil current {i} A outside [0, {max}] A",
@@ -230,7 +238,7 @@ impl LoopSettings {
                 ));
             }
         }
-        if !(self.slew_rate_a_per_s > 0.0) {
+        if self.slew_rate_a_per_s.is_nan() || self.slew_rate_a_per_s <= 0.0 {
             return bad(format!(
                 "the slew rate must be > 0 A/s (infinite: none), found {}",
                 self.slew_rate_a_per_s
@@ -249,9 +257,9 @@ impl LoopSettings {
             }
             let step = (f.time_s / dt_s - 1e-9).ceil().max(0.0) as usize;
             let resolved = match &f.kind {
-                FaultKind::SensorFreeze { sensor } => {
-                    ResolvedFault::Freeze(loop_sensor_index(self, sensor).map_err(SimError::Settings)?)
-                }
+                FaultKind::SensorFreeze { sensor } => ResolvedFault::Freeze(
+                    loop_sensor_index(self, sensor).map_err(SimError::Settings)?,
+                ),
                 FaultKind::SensorDropout { sensor } => ResolvedFault::Dropout(
                     loop_sensor_index(self, sensor).map_err(SimError::Settings)?,
                 ),

@@ -180,7 +180,13 @@ impl CoilLag {
     /// bit): `di/dt = clamp((i_cmd - i) / T, -S, S)`, solved exactly. While the lag would ask
     /// for more than S (`|i_cmd - i| > S T`) the current ramps at S; from `|i_cmd - i| = S T`
     /// on it is the exponential of the lag. With T = 0 it ramps at S up to the command.
-    pub fn step_limited(&self, current_a: f64, command_a: f64, slew_a_per_s: f64, dt_s: f64) -> f64 {
+    pub fn step_limited(
+        &self,
+        current_a: f64,
+        command_a: f64,
+        slew_a_per_s: f64,
+        dt_s: f64,
+    ) -> f64 {
         if slew_a_per_s == f64::INFINITY {
             return self.step(current_a, command_a, dt_s);
         }

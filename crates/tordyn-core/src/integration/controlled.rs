@@ -82,7 +82,7 @@ pub fn simulate_controlled(
                 .into(),
         ));
     }
-    if !(options.dt_s > 0.0) {
+    if options.dt_s.is_nan() || options.dt_s <= 0.0 {
         return Err(SimError::Settings("dt must be positive".into()));
     }
     let resolved = settings.resolve(model, options.dt_s)?;
@@ -224,7 +224,9 @@ impl<'s> Loop<'s> {
             measured: (0..ns).map(|_| Vec::with_capacity(samples)).collect(),
             switches: vec![0; nd],
             i2_dt: vec![0.0; nd],
-            damper_power_w: (0..nd).map(|_| Vec::with_capacity(steps.min(1 << 22))).collect(),
+            damper_power_w: (0..nd)
+                .map(|_| Vec::with_capacity(steps.min(1 << 22)))
+                .collect(),
             faults: Vec::with_capacity(settings.faults.len()),
             r,
         }
@@ -318,6 +320,8 @@ impl<'s> Loop<'s> {
 
     /// Give the amplifier what arrives at `step`: an answer, or 0 A from the watchdog; whether
     /// a current changed.
+    // (k indexes the per-damper arrays of the loop and the state in step.)
+    #[allow(clippy::needless_range_loop)]
     fn deliver(&mut self, p: &Problem, x: &mut State, step: usize) -> bool {
         let mut jumped = false;
         while let Some((answered, values)) = self.queue.pop_arriving(step) {
@@ -335,14 +339,28 @@ impl<'s> Loop<'s> {
         jumped
     }
 
-    fn finish(self, model: &Model, settings: &LoopSettings, history: TimeHistory) -> ControlledHistory {
+    fn finish(
+        self,
+        model: &Model,
+        settings: &LoopSettings,
+        history: TimeHistory,
+    ) -> ControlledHistory {
         ControlledHistory {
             history,
             strategy: self.strategy.name().to_string(),
             setpoint_a: self.setpoint_a,
             sample_time_s: self.sample_time_s,
-            measured: settings.sensors.iter().cloned().zip(self.measured).collect(),
-            diagnostics: self.diagnostic_names.into_iter().zip(self.diagnostics).collect(),
+            measured: settings
+                .sensors
+                .iter()
+                .cloned()
+                .zip(self.measured)
+                .collect(),
+            diagnostics: self
+                .diagnostic_names
+                .into_iter()
+                .zip(self.diagnostics)
+                .collect(),
             switches: self.switches,
             coil_energy_j: model
                 .dampers
@@ -357,6 +375,7 @@ impl<'s> Loop<'s> {
 }
 
 impl LoopHook for Loop<'_> {
+    #[allow(clippy::needless_range_loop)]
     fn after_step(
         &mut self,
         p: &Problem,
@@ -368,7 +387,10 @@ impl LoopHook for Loop<'_> {
             *v = p.s.sensor(kind, &x.q, &x.v);
         }
         if step == 0 {
-            self.chain = Some(MeasurementChain::new(&self.settings_for_chain, &self.true_values)?);
+            self.chain = Some(MeasurementChain::new(
+                &self.settings_for_chain,
+                &self.true_values,
+            )?);
         } else {
             if let Some(c) = self.chain.as_mut() {
                 c.advance(&self.true_values, self.dt_s);

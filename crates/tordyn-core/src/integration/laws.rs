@@ -262,7 +262,6 @@ impl Problem<'_> {
         self.coil.is_none() || x.i[k].to_bits() == i1[k].to_bits()
     }
 
-
     /// Torque of smooth-law damper k on the shaft at a state, N m.
     pub(super) fn smooth_torque(&self, x: &State, k: usize) -> f64 {
         let (mf, d) = self.mf_d(&x.i, k);

@@ -69,7 +69,13 @@ pub fn options(dt_s: f64, duration_s: f64, start: Start) -> SimOptions {
 }
 
 /// The same with M_F and d held at the values of `current_a` (a plain `simulate` run).
-pub fn held_options(model: &Model, dt_s: f64, duration_s: f64, start: Start, current_a: f64) -> SimOptions {
+pub fn held_options(
+    model: &Model,
+    dt_s: f64,
+    duration_s: f64,
+    start: Start,
+    current_a: f64,
+) -> SimOptions {
     let (mf, d, _) = tordyn_core::integration::steady::damper_parameters(model, current_a).unwrap();
     SimOptions {
         friction_nm: mf,

@@ -51,7 +51,9 @@ pub(super) fn bounds_for(what: &str) -> Option<Bounds> {
         "temperature_c" => b(-273.15, 3000.0, "deg C"),
         "stiffness_factor" => b(1e-6, 1e6, ""),
         "amplitude_of_nominal" => b(0.0, 100.0, "x nominal torque"),
-        "stator_resistance_ohm" | "rotor_resistance_ohm" | "coil_resistance_ohm" => b(1e-6, 1e4, "Ohm"),
+        "stator_resistance_ohm" | "rotor_resistance_ohm" | "coil_resistance_ohm" => {
+            b(1e-6, 1e4, "Ohm")
+        }
         "stator_leakage_inductance_h"
         | "rotor_leakage_inductance_h"
         | "magnetizing_inductance_h" => b(1e-9, 1e3, "H"),
