@@ -75,34 +75,38 @@ fn torque_magnitude(
 }
 
 /// The current in `[0, i_max]` with `g(i) = target` (the lowest on a flat part), `target`
-/// between `g(0)` and `g(i_max)`. `slip_abs = 0` inverts M_F alone.
+/// between `g(0)` and `g(i_max)`. `slip_abs = 0` inverts M_F alone. Walks the grid
+/// `0, table currents below i_max, i_max` without collecting it: no allocation (the
+/// strategies call it at every sample).
 fn invert(characteristic: &Characteristic, target: f64, slip_abs: f64) -> Result<f64, ClipError> {
     let t = characteristic.table;
     let top = max_current_a(characteristic);
-    let mut grid: Vec<f64> = t.current_a.iter().copied().filter(|&i| i < top).collect();
-    grid.push(top);
-    if grid[0] > 0.0 {
-        // Below the table the characteristic holds its first point: flat from 0 A.
-        grid.insert(0, 0.0);
-    }
-    let values = grid
-        .iter()
-        .map(|&i| torque_magnitude(characteristic, i, slip_abs))
-        .collect::<Result<Vec<f64>, _>>()?;
-    if values.windows(2).any(|w| w[1] < w[0]) {
-        return Err(ClipError::NotMonotone(t.name.clone()));
-    }
-    for (w, g) in grid.windows(2).zip(values.windows(2)) {
-        if target <= g[1] {
-            let frac = if g[1] > g[0] {
-                ((target - g[0]) / (g[1] - g[0])).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            return Ok(w[0] + frac * (w[1] - w[0]));
+    // Below the table the characteristic holds its first point: flat from 0 A.
+    let start = (t.current_a[0] > 0.0).then_some(0.0);
+    let grid = start
+        .into_iter()
+        .chain(t.current_a.iter().copied().filter(|&i| i < top))
+        .chain(std::iter::once(top));
+    let mut previous: Option<(f64, f64)> = None;
+    let mut found: Option<f64> = None;
+    for i in grid {
+        let g = torque_magnitude(characteristic, i, slip_abs)?;
+        if let Some((i0, g0)) = previous {
+            if g < g0 {
+                return Err(ClipError::NotMonotone(t.name.clone()));
+            }
+            if found.is_none() && target <= g {
+                let frac = if g > g0 {
+                    ((target - g0) / (g - g0)).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                found = Some(i0 + frac * (i - i0));
+            }
         }
+        previous = Some((i, g));
     }
-    Ok(top)
+    Ok(found.unwrap_or(top))
 }
 
 /// The realizable torque nearest to `desired_torque_nm` (on the shaft) at the slip

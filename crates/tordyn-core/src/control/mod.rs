@@ -4,9 +4,12 @@
 //! model ([`sampled`]), the strategy interface ([`strategy`]) and the strategies.
 
 pub mod clipped;
+pub mod clipped_optimal;
+pub mod estimator;
 pub mod kalman;
 pub mod linalg;
 pub mod lqr;
+pub mod lyapunov;
 pub mod on_off;
 pub mod open_loop;
 pub mod root_locus;
@@ -14,6 +17,9 @@ pub mod sampled;
 pub mod state_space;
 pub mod strategy;
 
+pub use clipped_optimal::{ClippedOptimal, ClippedOptimalSettings, ClippedVariant};
+pub use estimator::{EstimatorSettings, MeanRemoval, ModalEstimator};
+pub use lyapunov::{Lyapunov, LyapunovSettings};
 pub use on_off::{OnOff, OnOffSettings};
 pub use sampled::{Fault, FaultKind, LoopSettings, Measurement};
 pub use strategy::{Constant, Sample, Strategy, StrategyError};
