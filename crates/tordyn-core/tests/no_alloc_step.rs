@@ -214,3 +214,122 @@ fn controlled_steps_allocate_nothing() {
         }
     }
 }
+
+/// Heap allocations of a controlled run of `periods` load periods with `strategy` (built
+/// outside the count: its design allocates, its updates must not).
+fn strategy_allocations(
+    model: &Model,
+    s: &dyn LinearStructure,
+    machines: bool,
+    periods: usize,
+    settings: &tordyn_core::control::LoopSettings,
+    strategy: &mut dyn tordyn_core::control::Strategy,
+) -> (usize, usize) {
+    let (e, drives, start) = loop_rig::case(model, s, machines, 2.5, loop_rig::F1_HZ);
+    let options = loop_rig::options(1e-4, periods as f64 / loop_rig::F1_HZ, start);
+    ALLOCATIONS.with(|a| a.set(0));
+    COUNTING.with(|c| c.set(true));
+    let run = tordyn_core::integration::simulate_controlled(
+        model, s, &e, &drives, &options, settings, strategy,
+    );
+    COUNTING.with(|c| c.set(false));
+    let count = ALLOCATIONS.with(Cell::get);
+    (count, run.unwrap().switches.iter().sum())
+}
+
+#[test]
+fn model_based_strategies_allocate_nothing_per_sample() {
+    use tordyn_core::control::{
+        ClippedOptimal, ClippedOptimalSettings, ClippedVariant, LoopSettings, Lyapunov,
+        LyapunovSettings, Measurement, Strategy,
+    };
+    let rig = loop_rig::rig_with_speeds();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let settings = LoopSettings {
+        sensors: vec!["torque-meter-I".into(), "torque-meter-II".into()],
+        measurement: vec![
+            Measurement {
+                noise_std: 0.02,
+                ..Measurement::default()
+            };
+            2
+        ],
+        delay_s: 2e-3,
+        ..LoopSettings::default()
+    };
+    for machines in [false, true] {
+        let on_off = ClippedOptimalSettings {
+            variant: ClippedVariant::OnOff,
+            ..ClippedOptimalSettings::default()
+        };
+        // (Whether the strategy's current is continuous, the strategy.)
+        let mut strategies: Vec<(bool, Box<dyn Strategy>)> = vec![
+            (
+                true,
+                Box::new(
+                    ClippedOptimal::new(&rig, &settings, ClippedOptimalSettings::default())
+                        .unwrap(),
+                ),
+            ),
+            (
+                false,
+                Box::new(ClippedOptimal::new(&rig, &settings, on_off).unwrap()),
+            ),
+            (
+                false,
+                Box::new(Lyapunov::new(&rig, &settings, LyapunovSettings::default()).unwrap()),
+            ),
+        ];
+        for (continuous, strategy) in strategies.iter_mut() {
+            // The strategy alone: updates on samples of a resonant-looking signal.
+            let (measured, valid) = (vec![0.0; 2], vec![true; 2]);
+            let mut measured = measured;
+            let (mut current, last) = (vec![0.0; 2], vec![0.0; 2]);
+            let mut out = vec![0.0; 2];
+            let mut diagnostics = vec![0.0; strategy.diagnostic_names().len()];
+            strategy.reset();
+            ALLOCATIONS.with(|a| a.set(0));
+            COUNTING.with(|c| c.set(true));
+            for k in 0..2000 {
+                let t = k as f64 * 1e-3;
+                measured[0] = 10.0 + 15.0 * (2.0 * std::f64::consts::PI * 54.4 * t).sin();
+                measured[1] = 10.0 + 30.0 * (2.0 * std::f64::consts::PI * 54.4 * t + 0.4).sin();
+                let sample = tordyn_core::control::Sample {
+                    time_s: t,
+                    period_s: 1e-3,
+                    measured: &measured,
+                    valid: &valid,
+                    coil_current_a: &current,
+                    last_setpoint_a: &last,
+                };
+                strategy.update(&sample, &mut out);
+                strategy.diagnostics(&mut diagnostics);
+                current.copy_from_slice(&out);
+            }
+            COUNTING.with(|c| c.set(false));
+            let updates = ALLOCATIONS.with(Cell::get);
+            eprintln!("{}: {updates} allocations in 2000 updates", strategy.name());
+            assert_eq!(updates, 0, "{}: update allocated", strategy.name());
+            if *continuous {
+                // A continuous current changes the dampers' d at every sample: the
+                // integrator then factors a new step matrix (its cache misses allocate),
+                // which is the integrator's, not the strategy's; the whole-run check is for
+                // the switching strategies, whose two currents are cached after warm-up.
+                continue;
+            }
+            // Warm-up of 32 periods: the estimated slips meet every stick/slip pattern of the two
+            // rings at both currents (2 periods did not), each a step factor of its own.
+            strategy_allocations(&rig, &fem, machines, 32, &settings, strategy.as_mut());
+            let (short, sw_short) =
+                strategy_allocations(&rig, &fem, machines, 16, &settings, strategy.as_mut());
+            let (long, sw_long) =
+                strategy_allocations(&rig, &fem, machines, 32, &settings, strategy.as_mut());
+            eprintln!(
+                "{}, machines {machines}: {short} allocations in 16 periods ({sw_short} switchings), {long} in 32 ({sw_long})",
+                strategy.name()
+            );
+            assert!(sw_long > sw_short, "the strategy did not switch");
+            assert_eq!(long, short, "the 16 extra periods allocated");
+        }
+    }
+}
