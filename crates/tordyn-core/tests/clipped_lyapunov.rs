@@ -111,8 +111,14 @@ fn no_strategy_makes_a_damper_inject_energy() {
                 assert!(!h.events.is_empty(), "stick-slip occurred");
                 // Rounding, as for on-off (tests/on_off.rs): powers ~1 W, 1e-12 W is 1e4
                 // ulps; an event's end carries the located slip's residual.
-                assert!(mean <= 1e-12 * scale.max(1.0), "{name}: step power {mean} W");
-                assert!(instant <= 1e-9 * scale.max(1.0), "{name}: instantaneous {instant} W");
+                assert!(
+                    mean <= 1e-12 * scale.max(1.0),
+                    "{name}: step power {mean} W"
+                );
+                assert!(
+                    instant <= 1e-9 * scale.max(1.0),
+                    "{name}: instantaneous {instant} W"
+                );
             }
         }
     }
@@ -162,7 +168,11 @@ fn each_strategy_reduces_the_resonant_response_against_0_a() {
             rms / passive.1,
             r.switches
         );
-        assert!(peak < 0.5 * passive.0, "{label}: peak {peak} vs {}", passive.0);
+        assert!(
+            peak < 0.5 * passive.0,
+            "{label}: peak {peak} vs {}",
+            passive.0
+        );
         assert!(rms < 0.5 * passive.1, "{label}: rms {rms} vs {}", passive.1);
     }
 }
@@ -187,9 +197,62 @@ fn a_growing_delay_never_improves_clipped_optimal() {
         eprintln!("delay {delay_ms} ms: peak {peak:.3} N m, rms {rms:.3} N m");
         let base = *first.get_or_insert((peak, rms));
         if let Some((p0, r0)) = last {
-            assert!(peak >= p0 - 0.02 * base.0, "{delay_ms} ms: peak {peak} < {p0}");
+            assert!(
+                peak >= p0 - 0.02 * base.0,
+                "{delay_ms} ms: peak {peak} < {p0}"
+            );
             assert!(rms >= r0 - 0.02 * base.1, "{delay_ms} ms: rms {rms} < {r0}");
         }
         last = Some((peak, rms));
     }
+}
+
+#[test]
+fn bad_settings_are_clear_errors() {
+    use tordyn_core::control::{EstimatorSettings, MeanRemoval};
+    let rig = rig_with_speeds();
+    let only_speed = LoopSettings {
+        sensors: vec!["speed-damper-1".into()],
+        ..LoopSettings::default()
+    };
+    let e = Lyapunov::new(&rig, &only_speed, LyapunovSettings::default()).unwrap_err();
+    assert!(e.0.contains("no torque sensor"), "{e}");
+    let settings = loop_settings(0.0);
+    let with = |estimator: EstimatorSettings| {
+        ClippedOptimal::new(
+            &rig,
+            &settings,
+            ClippedOptimalSettings {
+                estimator,
+                ..ClippedOptimalSettings::default()
+            },
+        )
+        .unwrap_err()
+        .0
+    };
+    let e = with(EstimatorSettings {
+        sensors: vec!["mid-train".into()],
+        ..EstimatorSettings::default()
+    });
+    assert!(e.contains("not one of the loop's sensors"), "{e}");
+    let e = with(EstimatorSettings {
+        mean: MeanRemoval::Known { values: vec![0.0] },
+        ..EstimatorSettings::default()
+    });
+    assert!(e.contains("known mean values"), "{e}");
+    let e = with(EstimatorSettings {
+        design_current_a: 3.0,
+        ..EstimatorSettings::default()
+    });
+    assert!(e.contains("design current"), "{e}");
+    let e = ClippedOptimal::new(
+        &rig,
+        &settings,
+        ClippedOptimalSettings {
+            energy_scale_j: -1.0,
+            ..ClippedOptimalSettings::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.0.contains("LQR"), "{e}");
 }

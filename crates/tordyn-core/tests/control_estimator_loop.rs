@@ -197,7 +197,11 @@ fn run(noise_std: f64) -> Outcome {
         .solve(Mat::<Complex64>::from_fn(n, 1, |i, _| drive[i]));
     // Noise part: Sigma = F Sigma F' + L R L', by its series.
     let l = &design.gain;
-    let r_cov = Mat::<f64>::from_fn(2, 2, |i, j| if i == j { noise_std * noise_std } else { 0.0 });
+    let r_cov = Mat::<f64>::from_fn(
+        2,
+        2,
+        |i, j| if i == j { noise_std * noise_std } else { 0.0 },
+    );
     let mut term = l * &r_cov * l.transpose();
     let mut sigma = term.clone();
     for _ in 0..5000 {
@@ -209,9 +213,7 @@ fn run(noise_std: f64) -> Outcome {
         let truth = truth_of(name);
         let est = &r.diagnostics[k].1;
         let times: Vec<f64> = r.sample_time_s[skip..].to_vec();
-        let err: Vec<f64> = (skip..est.len())
-            .map(|j| truth[10 * j] - est[j])
-            .collect();
+        let err: Vec<f64> = (skip..est.len()).map(|j| truth[10 * j] - est[j]).collect();
         let (phasor, residual) = fit(&times, &err, w);
         let row = &probe.rows[k];
         let predicted: Complex64 = (0..n).map(|i| e_hat[(i, 0)] * row[i]).sum();
@@ -221,9 +223,17 @@ fn run(noise_std: f64) -> Outcome {
             .sum::<f64>()
             .max(0.0)
             .sqrt();
-        let signal = fit(&times, &truth[10 * skip..].iter().step_by(10).copied().collect::<Vec<_>>(), w)
-            .0
-            .norm();
+        let signal = fit(
+            &times,
+            &truth[10 * skip..]
+                .iter()
+                .step_by(10)
+                .copied()
+                .collect::<Vec<_>>(),
+            w,
+        )
+        .0
+        .norm();
         // Monte Carlo spread of the residual's rms: var(mean e^2) = (2 / N) sum_tau
         // gamma(tau)^2 for a Gaussian stationary error of autocovariance c F^|tau| Sigma c'.
         let gamma = |m: &Mat<f64>| -> f64 {
@@ -246,7 +256,15 @@ fn run(noise_std: f64) -> Outcome {
         let rms_sigma = 0.5 * (2.0 * sum_rho2 / count).sqrt();
         // Each component of a fitted phasor of N samples has variance 2 S(w) / N.
         let phasor_sigma = (2.0 * density.max(0.0) / count).sqrt() * std::f64::consts::SQRT_2;
-        rows.push((phasor, predicted, rms, predicted_rms, signal, rms_sigma, phasor_sigma));
+        rows.push((
+            phasor,
+            predicted,
+            rms,
+            predicted_rms,
+            signal,
+            rms_sigma,
+            phasor_sigma,
+        ));
     }
     Outcome { rows }
 }
@@ -255,7 +273,8 @@ fn run(noise_std: f64) -> Outcome {
 fn estimator_in_the_loop_matches_its_linear_error_prediction() {
     for noise_std in [0.0, 0.05] {
         let out = run(noise_std);
-        for (name, (got, want, rms, want_rms, signal, rms_sigma, phasor_sigma)) in OUTPUTS.iter().zip(&out.rows)
+        for (name, (got, want, rms, want_rms, signal, rms_sigma, phasor_sigma)) in
+            OUTPUTS.iter().zip(&out.rows)
         {
             let mismatch = (got - want).norm() / signal;
             eprintln!(
@@ -266,7 +285,10 @@ fn estimator_in_the_loop_matches_its_linear_error_prediction() {
             );
             // Converged: the error left is the filter's response to the torque it does not
             // know, a small fraction of the signal (the design's property; measured <= 1.3 %).
-            assert!(want.norm() < 0.02 * signal, "{name}: predicted error {want}");
+            assert!(
+                want.norm() < 0.02 * signal,
+                "{name}: predicted error {want}"
+            );
             if noise_std == 0.0 {
                 // The plant is integrated by the trapezoidal rule at 1e-4 s, the prediction is
                 // exact: the step's frequency warping (w h)^2 / 12 = 1e-4 at 54.4 Hz moves
@@ -278,7 +300,10 @@ fn estimator_in_the_loop_matches_its_linear_error_prediction() {
                 // The random part is the noise driven through L and F: its rms within 5
                 // Monte Carlo standard deviations of the prediction.
                 let dev = (rms / want_rms - 1.0).abs();
-                assert!(dev < 5.0 * rms_sigma, "{name}: rms {rms} vs {want_rms} ({dev:.3})");
+                assert!(
+                    dev < 5.0 * rms_sigma,
+                    "{name}: rms {rms} vs {want_rms} ({dev:.3})"
+                );
                 assert!(5.0 * rms_sigma < 0.25, "{name}: too few samples");
                 // The harmonic part is the noise-free one (the gain differs with R) plus the
                 // fit's share of the noise: 5 of its standard deviations (of |z|, both parts).

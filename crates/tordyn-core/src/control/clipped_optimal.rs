@@ -171,9 +171,7 @@ impl Strategy for ClippedOptimal {
                     clipped_command(&c, want, self.slip[j]).map_or(0.0, |r| r.current_a)
                 }
                 ClippedVariant::OnOff => {
-                    let m = self
-                        .estimator
-                        .damper_torque_nm(j, sample.coil_current_a[j]);
+                    let m = self.estimator.damper_torque_nm(j, sample.coil_current_a[j]);
                     if want * m > 0.0 && want.abs() > m.abs() {
                         self.max_current_a[j]
                     } else {

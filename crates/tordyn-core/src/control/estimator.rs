@@ -164,12 +164,12 @@ impl ModalEstimator {
         for (t, d) in tables.iter().zip(&model.dampers) {
             let c = Characteristic::new(t);
             let at = |i: f64| -> Result<(f64, f64), StrategyError> {
-                let mf = c.friction_torque_nm(i).map_err(|e| {
-                    err(format!("damper `{}`: design current: {e}", d.name))
-                })?;
-                let dv = c.viscous_damping_nms_per_rad(i).map_err(|e| {
-                    err(format!("damper `{}`: design current: {e}", d.name))
-                })?;
+                let mf = c
+                    .friction_torque_nm(i)
+                    .map_err(|e| err(format!("damper `{}`: design current: {e}", d.name)))?;
+                let dv = c
+                    .viscous_damping_nms_per_rad(i)
+                    .map_err(|e| err(format!("damper `{}`: design current: {e}", d.name)))?;
                 Ok((mf.value, dv.value))
             };
             design_d.push(at(settings.design_current_a)?.1);
@@ -181,9 +181,10 @@ impl ModalEstimator {
                 .sensors
                 .iter()
                 .filter(|n| {
-                    model.sensors.iter().any(|s| {
-                        &s.name == *n && matches!(s.kind, SensorKind::Torque { .. })
-                    })
+                    model
+                        .sensors
+                        .iter()
+                        .any(|s| &s.name == *n && matches!(s.kind, SensorKind::Torque { .. }))
                 })
                 .cloned()
                 .collect()
@@ -192,15 +193,18 @@ impl ModalEstimator {
         };
         if names.is_empty() {
             return Err(err(
-                "the loop reads no torque sensor for the state estimator (name its sensors)"
-                    .into(),
+                "the loop reads no torque sensor for the state estimator (name its sensors)".into(),
             ));
         }
         let mut sensor_index = Vec::with_capacity(names.len());
         let mut noise_std = Vec::with_capacity(names.len());
         for name in &names {
             let idx = loop_sensor_index(loop_settings, name).map_err(err)?;
-            let kind = model.sensors.iter().find(|s| &s.name == name).map(|s| s.kind);
+            let kind = model
+                .sensors
+                .iter()
+                .find(|s| &s.name == name)
+                .map(|s| s.kind);
             let floor = match kind {
                 Some(SensorKind::Torque { .. }) => settings.torque_noise_floor_nm,
                 Some(SensorKind::Speed { .. }) => settings.speed_noise_floor_rad_s,
@@ -260,7 +264,11 @@ impl ModalEstimator {
             s.dedup();
             s
         } else {
-            settings.disturbance_stations.iter().map(|s| s.as_str()).collect()
+            settings
+                .disturbance_stations
+                .iter()
+                .map(|s| s.as_str())
+                .collect()
         };
         if settings.modes < 2 {
             return Err(err(format!(
@@ -398,7 +406,10 @@ impl ModalEstimator {
     /// Estimated vibratory shaft speed at damper `j` (relative to the train's mean speed),
     /// rad/s: the rate of the vibration energy per unit torque of that damper.
     pub fn shaft_speed_rad_s(&self, j: usize) -> f64 {
-        dot(&self.shaft_speed_rows[j * self.n..(j + 1) * self.n], &self.x)
+        dot(
+            &self.shaft_speed_rows[j * self.n..(j + 1) * self.n],
+            &self.x,
+        )
     }
 
     /// The expected sign of the friction at the estimated slip `s` of damper `j` (module doc).
@@ -415,7 +426,10 @@ impl ModalEstimator {
         } else {
             0.0
         };
-        (mf, c.viscous_damping_nms_per_rad(i).map_or(0.0, |v| v.value))
+        (
+            mf,
+            c.viscous_damping_nms_per_rad(i).map_or(0.0, |v| v.value),
+        )
     }
 
     /// Estimated torque of damper `j` on the shaft at `current_a` and the estimated slip, N m.

@@ -55,8 +55,7 @@ impl Lyapunov {
         loop_settings: &LoopSettings,
         settings: LyapunovSettings,
     ) -> Result<Self, StrategyError> {
-        let estimator =
-            ModalEstimator::new(model, loop_settings, &settings.estimator, "lyapunov")?;
+        let estimator = ModalEstimator::new(model, loop_settings, &settings.estimator, "lyapunov")?;
         let nd = model.dampers.len();
         let high_a: Vec<f64> = match settings.high_current_a {
             Some(i) => vec![i; nd],
