@@ -8,6 +8,7 @@ pub mod frf;
 pub mod grid;
 pub mod modes;
 pub mod optimize;
+pub mod per_frequency;
 pub mod report;
 pub mod simulate;
 pub mod startup;

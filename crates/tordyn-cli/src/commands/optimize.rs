@@ -1,5 +1,6 @@
 //! `tordyn optimize MODEL`: the open-loop optimum of eq. (5.1), the current that realizes it,
-//! and the root locus from free to locked rings.
+//! and the root locus from free to locked rings; with `--per-frequency` the map i0(f) of the
+//! scheduled strategy instead ([`super::per_frequency`]).
 
 use std::path::PathBuf;
 
@@ -17,7 +18,7 @@ use tordyn_core::modal::reduced::ModalModel;
 use tordyn_core::modal::truncation::TruncationCheck;
 
 use super::frf::{damping_at, FrfModel};
-use super::grid::{input_station, parse_band, sensor_names};
+use super::grid::{input_station, parse_band, sensor_names, Range};
 use super::load_model;
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};
@@ -31,8 +32,16 @@ pub struct OptimizeArgs {
     #[arg(long = "model", value_enum, default_value_t = FrfModel::Hybrid)]
     pub structure: FrfModel,
     /// Frequency band A:B of the worst case, Hz.
-    #[arg(long, default_value = "0:150", value_parser = parse_band)]
+    #[arg(long, default_value = "0:150", value_parser = parse_band, conflicts_with = "per_frequency")]
     pub band: (f64, f64),
+    /// Instead of eq. (5.1): at each frequency of --f, the current minimizing the response of
+    /// one sensor there (the scheduled strategy's map i0(f)); --out writes
+    /// optimize_per_frequency.{csv,json,svg}.
+    #[arg(long)]
+    pub per_frequency: bool,
+    /// Frequency grid A:B:STEP of --per-frequency, Hz (0 Hz is evaluated at 1 mHz).
+    #[arg(long = "f", default_value = "0:150:0.5", requires = "per_frequency")]
+    pub f: Range,
     /// Sensors whose worst case is minimized together (default: torque-meter-I).
     #[arg(long, value_delimiter = ',')]
     pub sensor: Vec<String>,
@@ -49,7 +58,8 @@ pub struct OptimizeArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Write optimum.json and root_locus.{csv,svg} into DIR.
+    /// Write optimum.json and root_locus.{csv,svg} into DIR (with --per-frequency:
+    /// optimize_per_frequency.{csv,json,svg}).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -62,6 +72,9 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
             args.model.display()
         ))
         .into());
+    }
+    if args.per_frequency {
+        return super::per_frequency::run(args, &model);
     }
     let sensors = sensor_names(&model, &args.sensor)?;
     let problem = OptimumProblem {

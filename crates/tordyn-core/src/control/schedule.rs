@@ -136,6 +136,19 @@ const BEYOND: f64 = 1e-4;
 /// is free to ~1e-12 at any frequency where a nonzero d matters.
 const FLOOR_RELATIVE: f64 = 1e-6;
 
+/// An upper bound of the FRF evaluations [`optimum_map`] makes per frequency (for a caller's
+/// work limit): one bracketed search is the scan, at most ~50 golden-section steps, the
+/// candidates and the bound check; the per-damper descent repeats it per damper and sweep.
+pub fn evaluations_per_frequency(dampers: usize, per_damper: bool) -> usize {
+    let search = SCAN_POINTS + 1 + 60 + 2;
+    let descent = if per_damper && dampers > 1 {
+        DESCENT_SWEEPS * dampers * search + 2 * dampers * dampers
+    } else {
+        0
+    };
+    search + 3 + descent
+}
+
 /// The realizable range of each damper of `model`.
 pub fn damper_ranges(model: &Model) -> Result<Vec<DamperRange>, CharacteristicError> {
     model
