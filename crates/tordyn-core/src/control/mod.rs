@@ -1,5 +1,6 @@
 //! Semi-active control of the MR dampers. Open loop (paper sec. 5): the constant current whose
-//! viscous coefficient minimizes the worst-case frequency response, eq. (5.1). Closed loop
+//! viscous coefficient minimizes the worst-case frequency response, eq. (5.1), and its
+//! per-frequency counterpart i0(f) for the scheduled strategy ([`schedule`]). Closed loop
 //! (physics-notes §6, docs/closed-loop.md): the sampled-data loop's settings and measurement
 //! model ([`sampled`]), the strategy interface ([`strategy`]) and the strategies.
 
@@ -14,6 +15,7 @@ pub mod on_off;
 pub mod open_loop;
 pub mod root_locus;
 pub mod sampled;
+pub mod schedule;
 pub mod state_space;
 pub mod strategy;
 
