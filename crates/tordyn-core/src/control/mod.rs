@@ -16,6 +16,7 @@ pub mod open_loop;
 pub mod root_locus;
 pub mod sampled;
 pub mod schedule;
+pub mod scheduled;
 pub mod state_space;
 pub mod strategy;
 
@@ -24,4 +25,5 @@ pub use estimator::{EstimatorSettings, MeanRemoval, ModalEstimator};
 pub use lyapunov::{Lyapunov, LyapunovSettings};
 pub use on_off::{OnOff, OnOffSettings};
 pub use sampled::{Fault, FaultKind, LoopSettings, Measurement};
+pub use scheduled::{Scheduled, ScheduledSettings};
 pub use strategy::{Constant, Sample, Strategy, StrategyError};
