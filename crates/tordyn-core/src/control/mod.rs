@@ -4,16 +4,20 @@
 //! model ([`sampled`]), the strategy interface ([`strategy`]) and the strategies.
 
 pub mod clipped;
+pub mod file;
 pub mod kalman;
 pub mod linalg;
 pub mod lqr;
 pub mod on_off;
 pub mod open_loop;
+pub mod registry;
 pub mod root_locus;
 pub mod sampled;
+pub mod scenario;
 pub mod state_space;
 pub mod strategy;
 
+pub use file::{parse_control, ControlFile};
 pub use on_off::{OnOff, OnOffSettings};
 pub use sampled::{Fault, FaultKind, LoopSettings, Measurement};
 pub use strategy::{Constant, Sample, Strategy, StrategyError};

@@ -11,6 +11,7 @@ mod validate;
 
 pub use error::{ModelError, ModelErrorKind};
 pub use validate::{parse_model, parse_model_bytes};
+pub(crate) use validate::toml_error;
 
 use crate::element::{Coupling, ShaftSegment};
 

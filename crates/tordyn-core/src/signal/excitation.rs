@@ -32,6 +32,17 @@ pub enum TimeFunction {
     },
     /// Piecewise-linear table (time s, torque N m), held constant outside.
     Table { points: Vec<(f64, f64)> },
+    /// A rectangular pulse: `base_nm`, plus `amplitude_nm` for `time_s <= t < time_s +
+    /// width_s` (an impulse of `amplitude_nm width_s` N m s when the width is short against the
+    /// train's periods).
+    Pulse {
+        base_nm: f64,
+        amplitude_nm: f64,
+        time_s: f64,
+        width_s: f64,
+    },
+    /// The sum of several functions (two tones, a harmonic on a step).
+    Sum { parts: Vec<TimeFunction> },
 }
 
 impl TimeFunction {
@@ -88,6 +99,19 @@ impl TimeFunction {
                 }
                 points[points.len() - 1].1
             }
+            TimeFunction::Pulse {
+                base_nm,
+                amplitude_nm,
+                time_s,
+                width_s,
+            } => {
+                if t_s >= *time_s && t_s < time_s + width_s {
+                    base_nm + amplitude_nm
+                } else {
+                    *base_nm
+                }
+            }
+            TimeFunction::Sum { parts } => parts.iter().map(|p| p.at(t_s)).sum(),
         }
     }
 
@@ -101,6 +125,8 @@ impl TimeFunction {
             }
             TimeFunction::Step { before_nm, .. } => *before_nm,
             TimeFunction::Table { points } => points.first().map_or(0.0, |p| p.1),
+            TimeFunction::Pulse { base_nm, .. } => *base_nm,
+            TimeFunction::Sum { parts } => parts.iter().map(TimeFunction::mean_nm).sum(),
         }
     }
 
@@ -143,6 +169,25 @@ impl TimeFunction {
                 duration_s,
             },
             table @ TimeFunction::Table { .. } => table,
+            TimeFunction::Pulse {
+                amplitude_nm,
+                time_s,
+                width_s,
+                ..
+            } => TimeFunction::Pulse {
+                base_nm: 0.0,
+                amplitude_nm,
+                time_s,
+                width_s,
+            },
+            TimeFunction::Sum { parts } => {
+                let parts: Vec<TimeFunction> =
+                    parts.iter().filter_map(TimeFunction::dynamic_part).collect();
+                if parts.is_empty() {
+                    return None;
+                }
+                TimeFunction::Sum { parts }
+            }
         })
     }
 
@@ -220,6 +265,51 @@ mod tests {
             points: vec![(0.0, 1.0), (1.0, 2.0)],
         };
         assert_eq!(table.dynamic_part(), Some(table));
+    }
+
+    #[test]
+    fn pulse_and_sum_evaluate_and_split_into_mean_and_dynamic_part() {
+        let pulse = TimeFunction::Pulse {
+            base_nm: -10.0,
+            amplitude_nm: 4.0,
+            time_s: 0.1,
+            width_s: 0.002,
+        };
+        assert_eq!(pulse.at(0.0999), -10.0);
+        assert_eq!(pulse.at(0.1), -6.0);
+        assert_eq!(pulse.at(0.1019), -6.0);
+        assert_eq!(pulse.at(0.1021), -10.0);
+        let tones = TimeFunction::Sum {
+            parts: vec![
+                TimeFunction::Harmonic {
+                    mean_nm: -10.0,
+                    amplitude_nm: 1.0,
+                    frequency_hz: 52.0,
+                    phase_rad: 0.0,
+                },
+                TimeFunction::Harmonic {
+                    mean_nm: 0.0,
+                    amplitude_nm: 1.0,
+                    frequency_hz: 56.0,
+                    phase_rad: 0.0,
+                },
+                TimeFunction::Constant { torque_nm: 2.0 },
+            ],
+        };
+        assert_eq!(tones.mean_nm(), -8.0);
+        // sin a + sin b = 2 sin((a + b) / 2) cos((a - b) / 2): the beating at |52 - 56| / 2 Hz.
+        for t in [0.0, 0.01, 0.0625, 0.1, 0.3] {
+            let w = 2.0 * std::f64::consts::PI;
+            let beat = 2.0 * (w * 54.0 * t).sin() * (w * 2.0 * t).cos();
+            // Reason: the two forms differ by rounding of sines of arguments up to ~100 rad.
+            assert!((tones.at(t) - (-8.0 + beat)).abs() < 1e-12, "t = {t}");
+        }
+        for f in [&pulse, &tones] {
+            let d = f.dynamic_part().unwrap();
+            for t in [0.0, 0.05, 0.1, 0.101, 0.2] {
+                assert!((d.at(t) - (f.at(t) - f.mean_nm())).abs() < 1e-12, "{f:?} at {t}");
+            }
+        }
     }
 
     #[test]

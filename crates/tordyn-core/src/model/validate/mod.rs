@@ -44,7 +44,7 @@ pub fn parse_model_bytes(bytes: &[u8], file: &str) -> Result<Model, ModelError> 
     parse_model(source, file)
 }
 
-fn toml_error(e: &toml::de::Error, file: &str, source: &str) -> ModelError {
+pub(crate) fn toml_error(e: &toml::de::Error, file: &str, source: &str) -> ModelError {
     let message = e.message().trim().to_string();
     let kind = if message.starts_with("unknown field") {
         Kind::UnknownKey

@@ -1,0 +1,670 @@
+//! The control file (issue 13 items 2-5; docs/control-file.md): the sampled loop, the
+//! strategies, the scenarios, the faults and the metrics of a closed-loop comparison, in TOML.
+//! Every error carries file, line and column, what was found and what is allowed, as the model
+//! file's do ([`ModelError`]); unknown keys are refused with the allowed ones listed.
+//!
+//! What needs the model (sensor, damper and station names, admissible currents) is checked
+//! when the runs are built; each entry keeps its line and column for those messages.
+
+pub mod schema;
+
+use std::collections::HashSet;
+use std::ops::Range;
+
+use serde::Serialize;
+
+use super::registry::KINDS;
+use super::sampled::{Fault, FaultKind, LoopSettings, Measurement};
+use super::scenario::{
+    DriveChoice, Scenario, ScenarioKind, StructuralChoice, SCENARIO_KINDS,
+};
+use crate::model::schema::S;
+use crate::model::{Model, ModelError, ModelErrorKind as Kind, Sensor, SensorKind};
+use schema::*;
+
+/// Place of an entry in the control file, 1-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Place {
+    pub line: usize,
+    pub column: usize,
+}
+
+/// Parameters of a strategy entry as written (which apply to which kind:
+/// [`super::registry::KINDS`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct StrategyParams {
+    /// constant: the current of every damper, A (default 0).
+    pub current_a: Option<f64>,
+    /// on-off: per damper, the loop sensor of the shaft speed at its station.
+    pub speed_sensors: Option<Vec<String>>,
+    /// on-off: corner of the high-pass of the vibratory speed, Hz.
+    pub high_pass_corner_hz: Option<f64>,
+    /// on-off: the low and high currents, A.
+    pub low_current_a: Option<f64>,
+    pub high_current_a: Option<f64>,
+}
+
+/// A `[[strategy]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StrategyEntry {
+    pub name: String,
+    pub kind: String,
+    pub params: StrategyParams,
+    pub place: Place,
+}
+
+/// A `[[scenario]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioEntry {
+    pub scenario: Scenario,
+    pub place: Place,
+}
+
+/// A `[[sensor]]` the control file adds to the model's (the rig's extra measurement points).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExtraSensor {
+    pub name: String,
+    /// `speed` or `angle`.
+    pub kind: String,
+    pub station: String,
+    pub place: Place,
+}
+
+/// The `[metrics]` table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Sensors the metrics are reported at (None: every torque sensor of the model).
+    pub sensors: Option<Vec<String>>,
+    /// Threshold of the time above threshold, N m (None: not reported).
+    pub threshold_nm: Option<f64>,
+    /// Sensor of the comparison figure and the ring-inertia study (None: the first metrics
+    /// sensor).
+    pub reference_sensor: Option<String>,
+    /// Rate at which histories are recorded and the metrics taken, Hz (default 10 kHz; at
+    /// most one sample per integration step).
+    pub record_hz: f64,
+}
+
+/// A checked control file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlFile {
+    /// The file name as given (for messages).
+    pub file: String,
+    /// The loop's settings with the faults (initial currents: see
+    /// [`ControlFile::loop_for`]).
+    pub loop_settings: LoopSettings,
+    /// Coil current of every damper at t = 0, A (None: 0 A).
+    pub initial_current_a: Option<f64>,
+    pub sensors: Vec<ExtraSensor>,
+    pub strategies: Vec<StrategyEntry>,
+    pub scenarios: Vec<ScenarioEntry>,
+    pub metrics: Metrics,
+}
+
+impl ControlFile {
+    /// The loop settings for `model`: [`Self::loop_settings`] with the initial current given to
+    /// each of the model's dampers.
+    pub fn loop_for(&self, model: &Model) -> LoopSettings {
+        let mut s = self.loop_settings.clone();
+        if let Some(i) = self.initial_current_a {
+            s.initial_current_a = vec![i; model.dampers.len()];
+        }
+        s
+    }
+
+    /// `file:line:column` of an entry.
+    pub fn at(&self, place: Place) -> String {
+        format!("{}:{}:{}", self.file, place.line, place.column)
+    }
+
+    /// `model` with the control file's extra sensors added (an error names the entry's place
+    /// and the model's stations or sensors).
+    pub fn model_with_sensors(&self, model: &Model) -> Result<Model, String> {
+        let mut m = model.clone();
+        for s in &self.sensors {
+            if m.sensors.iter().any(|x| x.name == s.name) {
+                return Err(format!(
+                    "{}: sensor `{}` is already a sensor of the model",
+                    self.at(s.place),
+                    s.name
+                ));
+            }
+            let Some(station) = m.station(&s.station) else {
+                let known: Vec<&str> = m.stations.iter().map(|x| x.name.as_str()).collect();
+                return Err(format!(
+                    "{}: sensor `{}`: the model has no station `{}` (it has: {})",
+                    self.at(s.place),
+                    s.name,
+                    s.station,
+                    known.join(", ")
+                ));
+            };
+            let kind = match s.kind.as_str() {
+                "speed" => SensorKind::Speed { station },
+                _ => SensorKind::Angle { station },
+            };
+            m.sensors.push(Sensor {
+                name: s.name.clone(),
+                kind,
+            });
+        }
+        Ok(m)
+    }
+}
+
+/// Parse and check a control file. `file` names the source in messages only.
+pub fn parse_control(source: &str, file: &str) -> Result<ControlFile, ModelError> {
+    let p = Parser { file, source };
+    // First the kinds, so that an entry of an unimplemented kind is refused as such and not
+    // for keys the union does not know yet.
+    let heads: RawHeads =
+        toml::from_str(source).map_err(|e| crate::model::toml_error(&e, file, source))?;
+    for h in &heads.strategy {
+        if let Some(kind) = &h.get_ref().kind {
+            p.strategy_kind(kind)?;
+        }
+    }
+    for h in &heads.scenario {
+        if let Some(kind) = &h.get_ref().kind {
+            p.scenario_kind(kind)?;
+        }
+    }
+    let raw: RawControl =
+        toml::from_str(source).map_err(|e| crate::model::toml_error(&e, file, source))?;
+    p.control(raw)
+}
+
+struct Parser<'a> {
+    file: &'a str,
+    source: &'a str,
+}
+
+type Res<T> = Result<T, ModelError>;
+
+impl Parser<'_> {
+    fn err(&self, kind: Kind, span: Range<usize>, msg: impl Into<String>, allowed: &str) -> ModelError {
+        let allowed = (!allowed.is_empty()).then(|| allowed.to_string());
+        ModelError::at(kind, self.file, self.source, span, msg, allowed)
+    }
+
+    fn place(&self, span: Range<usize>) -> Place {
+        let (line, column) = crate::model::error::line_column(self.source, span.start);
+        Place { line, column }
+    }
+
+    fn strategy_kind(&self, kind: &S<String>) -> Res<()> {
+        let k = kind.get_ref().as_str();
+        match KINDS.iter().find(|x| x.0 == k) {
+            Some((_, _, true)) => Ok(()),
+            Some((_, _, false)) => Err(self.err(
+                Kind::OutOfRange,
+                kind.span(),
+                format!("strategy kind `{k}` is not implemented in this build"),
+                &format!("the implemented kinds {}", super::registry::implemented()),
+            )),
+            None => Err(self.err(
+                Kind::OutOfRange,
+                kind.span(),
+                format!("unknown strategy kind `{k}`"),
+                &format!(
+                    "{} (implemented: {})",
+                    quoted(KINDS.iter().map(|x| x.0)),
+                    super::registry::implemented()
+                ),
+            )),
+        }
+    }
+
+    fn scenario_kind(&self, kind: &S<String>) -> Res<()> {
+        let k = kind.get_ref().as_str();
+        if SCENARIO_KINDS.iter().any(|x| x.0 == k) {
+            return Ok(());
+        }
+        Err(self.err(
+            Kind::OutOfRange,
+            kind.span(),
+            format!("unknown scenario kind `{k}`"),
+            &quoted(SCENARIO_KINDS.iter().map(|x| x.0)),
+        ))
+    }
+
+    /// A number that must be finite and `> 0` (or `>= 0` with `zero_ok`).
+    fn number(&self, key: &str, v: &S<f64>, zero_ok: bool) -> Res<f64> {
+        let x = *v.get_ref();
+        let ok = x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
+        if ok {
+            return Ok(x);
+        }
+        Err(self.err(
+            Kind::OutOfRange,
+            v.span(),
+            format!("{key} = {x} is out of range"),
+            if zero_ok { "a finite number >= 0" } else { "a finite number > 0" },
+        ))
+    }
+
+    fn opt(&self, key: &str, v: &Option<S<f64>>, zero_ok: bool) -> Res<Option<f64>> {
+        v.as_ref().map(|v| self.number(key, v, zero_ok)).transpose()
+    }
+
+    fn finite(&self, key: &str, v: &Option<S<f64>>) -> Res<Option<f64>> {
+        let Some(v) = v else { return Ok(None) };
+        if v.get_ref().is_finite() {
+            return Ok(Some(*v.get_ref()));
+        }
+        Err(self.err(
+            Kind::OutOfRange,
+            v.span(),
+            format!("{key} must be finite, found {}", v.get_ref()),
+            "a finite number",
+        ))
+    }
+
+    /// An entry name: non-empty, unique among its kind, and usable in a file name.
+    fn name(&self, what: &str, name: &S<String>, seen: &mut HashSet<String>) -> Res<String> {
+        let n = name.get_ref();
+        let allowed = "a unique name of letters, digits, `.`, `_` and `-`";
+        if n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
+            return Err(self.err(
+                Kind::OutOfRange,
+                name.span(),
+                format!("{what} name `{n}` is empty or has characters a file name cannot"),
+                allowed,
+            ));
+        }
+        if !seen.insert(n.clone()) {
+            return Err(self.err(
+                Kind::Duplicate,
+                name.span(),
+                format!("duplicate {what} name `{n}`"),
+                allowed,
+            ));
+        }
+        Ok(n.clone())
+    }
+
+    /// Refuse the kind-specific keys that do not belong to `kind`.
+    fn own_keys(
+        &self,
+        what: &str,
+        kind: &str,
+        allowed: &[&str],
+        present: Vec<(&'static str, Range<usize>)>,
+    ) -> Res<()> {
+        for (key, span) in present {
+            if !allowed.contains(&key) {
+                return Err(self.err(
+                    Kind::UnknownKey,
+                    span,
+                    format!("`{key}` is not a key of {what} kind `{kind}`"),
+                    &if allowed.is_empty() {
+                        format!("no kind-specific keys for `{kind}`")
+                    } else {
+                        quoted(allowed.iter().copied())
+                    },
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn control(&self, raw: RawControl) -> Res<ControlFile> {
+        let loop_settings = self.sampled_loop(raw.sampled_loop.as_ref())?;
+        let mut sensors = Vec::new();
+        let mut seen = HashSet::new();
+        for s in &raw.sensor {
+            let r = s.get_ref();
+            let kind = r.kind.get_ref();
+            if kind != "speed" && kind != "angle" {
+                return Err(self.err(
+                    Kind::OutOfRange,
+                    r.kind.span(),
+                    format!("sensor kind `{kind}` cannot be added by a control file"),
+                    "`speed`, `angle` (torque sensors belong in the model file)",
+                ));
+            }
+            sensors.push(ExtraSensor {
+                name: self.name("sensor", &r.name, &mut seen)?,
+                kind: kind.clone(),
+                station: r.station.get_ref().clone(),
+                place: self.place(s.span()),
+            });
+        }
+        let mut strategies = Vec::new();
+        let mut seen = HashSet::new();
+        for s in &raw.strategy {
+            strategies.push(self.strategy(s, &mut seen)?);
+        }
+        if strategies.is_empty() {
+            return Err(self.err(
+                Kind::Missing,
+                0..0,
+                "the control file has no [[strategy]]",
+                "at least one [[strategy]] with name and kind",
+            ));
+        }
+        let mut scenarios = Vec::new();
+        let mut seen = HashSet::new();
+        for s in &raw.scenario {
+            scenarios.push(self.scenario(s, &mut seen)?);
+        }
+        if scenarios.is_empty() {
+            return Err(self.err(
+                Kind::Missing,
+                0..0,
+                "the control file has no [[scenario]]",
+                "at least one [[scenario]] with name and kind",
+            ));
+        }
+        let mut loop_settings = loop_settings;
+        for f in &raw.fault {
+            loop_settings.faults.push(self.fault(f, &loop_settings.sensors)?);
+        }
+        let metrics = self.metrics(raw.metrics.as_ref())?;
+        let initial_current_a = match &raw.sampled_loop {
+            Some(l) => self.opt("initial_current_a", &l.get_ref().initial_current_a, true)?,
+            None => None,
+        };
+        Ok(ControlFile {
+            file: self.file.to_string(),
+            loop_settings,
+            initial_current_a,
+            sensors,
+            strategies,
+            scenarios,
+            metrics,
+        })
+    }
+
+    fn sampled_loop(&self, raw: Option<&S<RawLoop>>) -> Res<LoopSettings> {
+        let mut s = LoopSettings::default();
+        let Some(raw) = raw else { return Ok(s) };
+        let r = raw.get_ref();
+        if let Some(v) = &r.sampling_hz {
+            let f = self.number("sampling_hz", v, false)?;
+            if f > super::sampled::MAX_SAMPLING_HZ {
+                return Err(self.err(
+                    Kind::OutOfRange,
+                    v.span(),
+                    format!("sampling_hz = {f} is above the loop's limit"),
+                    &format!("0 < sampling_hz <= {}", super::sampled::MAX_SAMPLING_HZ),
+                ));
+            }
+            s.sampling_hz = f;
+        }
+        if let Some(v) = &r.sensors {
+            s.sensors = v.get_ref().clone();
+            let mut seen = HashSet::new();
+            if let Some(d) = s.sensors.iter().find(|n| !seen.insert(n.as_str())) {
+                return Err(self.err(
+                    Kind::Duplicate,
+                    v.span(),
+                    format!("sensor `{d}` is listed twice"),
+                    "each sensor once",
+                ));
+            }
+        }
+        s.delay_s = self.opt("delay_s", &r.delay_s, true)?.unwrap_or(0.0);
+        if let Some(v) = &r.slew_rate_a_per_s {
+            s.slew_rate_a_per_s = self.number("slew_rate_a_per_s", v, false)?;
+        }
+        if let Some(v) = &r.seed {
+            s.seed = u64::try_from(*v.get_ref()).map_err(|_| {
+                self.err(
+                    Kind::OutOfRange,
+                    v.span(),
+                    format!("seed = {} is negative", v.get_ref()),
+                    "an integer >= 0",
+                )
+            })?;
+        }
+        if let Some(v) = &r.friction {
+            s.friction = *v.get_ref();
+        }
+        if let Some(v) = self.opt("switch_threshold_a", &r.switch_threshold_a, true)? {
+            s.switch_threshold_a = v;
+        }
+        if !r.measurement.is_empty() {
+            s.measurement = vec![Measurement::default(); s.sensors.len()];
+            let mut seen = HashSet::new();
+            for m in &r.measurement {
+                let m = m.get_ref();
+                let name = m.sensor.get_ref();
+                let Some(k) = s.sensors.iter().position(|x| x == name) else {
+                    return Err(self.err(
+                        Kind::UnknownReference,
+                        m.sensor.span(),
+                        format!("measurement of `{name}`, which is not one of [loop] sensors"),
+                        &quoted(s.sensors.iter().map(String::as_str)),
+                    ));
+                };
+                if !seen.insert(k) {
+                    return Err(self.err(
+                        Kind::Duplicate,
+                        m.sensor.span(),
+                        format!("a second measurement of `{name}`"),
+                        "one [[loop.measurement]] per sensor",
+                    ));
+                }
+                let corner = self.opt("anti_alias_corner_hz", &m.anti_alias_corner_hz, false)?;
+                s.measurement[k] = Measurement {
+                    noise_std: self.opt("noise_std", &m.noise_std, true)?.unwrap_or(0.0),
+                    quantization_step: self
+                        .opt("quantization_step", &m.quantization_step, true)?
+                        .unwrap_or(0.0),
+                    anti_alias_time_constant_s: corner
+                        .map_or(0.0, |f| 1.0 / (2.0 * std::f64::consts::PI * f)),
+                };
+            }
+        }
+        Ok(s)
+    }
+
+    fn strategy(&self, s: &S<RawStrategy>, seen: &mut HashSet<String>) -> Res<StrategyEntry> {
+        let r = s.get_ref();
+        let name = self.name("strategy", &r.name, seen)?;
+        let kind = r.kind.get_ref().clone();
+        let keys = KINDS.iter().find(|k| k.0 == kind).map_or(&[][..], |k| k.1);
+        self.own_keys("strategy", &kind, keys, r.present())?;
+        let params = StrategyParams {
+            current_a: self.opt("current_a", &r.current_a, true)?,
+            speed_sensors: r.speed_sensors.as_ref().map(|v| v.get_ref().clone()),
+            high_pass_corner_hz: self.opt("high_pass_corner_hz", &r.high_pass_corner_hz, false)?,
+            low_current_a: self.opt("low_current_a", &r.low_current_a, true)?,
+            high_current_a: self.opt("high_current_a", &r.high_current_a, true)?,
+        };
+        Ok(StrategyEntry {
+            name,
+            kind,
+            params,
+            place: self.place(r.name.span()),
+        })
+    }
+
+    fn scenario(&self, s: &S<RawScenario>, seen: &mut HashSet<String>) -> Res<ScenarioEntry> {
+        let r = s.get_ref();
+        let name = self.name("scenario", &r.name, seen)?;
+        let kind_name = r.kind.get_ref().clone();
+        let keys = SCENARIO_KINDS
+            .iter()
+            .find(|k| k.0 == kind_name)
+            .map_or(&[][..], |k| k.1);
+        self.own_keys("scenario", &kind_name, keys, r.present())?;
+        let duration_s = self.opt("duration_s", &r.duration_s, false)?.unwrap_or(2.0);
+        let pos = |key: &str, v: &Option<S<f64>>, default: f64| -> Res<f64> {
+            Ok(self.opt(key, v, false)?.unwrap_or(default))
+        };
+        // A time inside the run.
+        let inside = |key: &str, v: &Option<S<f64>>, default: f64| -> Res<f64> {
+            let t = self.opt(key, v, true)?.unwrap_or(default);
+            if t < duration_s {
+                return Ok(t);
+            }
+            Err(self.err(
+                Kind::OutOfRange,
+                v.as_ref().map_or(r.kind.span(), |v| v.span()),
+                format!("{key} = {t} s is not inside the run of {duration_s} s"),
+                &format!("0 <= {key} < duration_s"),
+            ))
+        };
+        let kind = match kind_name.as_str() {
+            "start-up" => ScenarioKind::StartUp,
+            "run-up" => ScenarioKind::RunUp {
+                ramp_s: pos("ramp_s", &r.ramp_s, 1.5)?,
+                boost_v: self.opt("boost_v", &r.boost_v, true)?,
+                order: pos("order", &r.order, 3.0)?,
+                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
+            },
+            "coast-down" => ScenarioKind::CoastDown {
+                off_s: inside("off_s", &r.off_s, 0.1)?,
+                load_after_nm: self.finite("load_after_nm", &r.load_after_nm)?,
+            },
+            "load-step" => ScenarioKind::LoadStep {
+                time_s: inside("time_s", &r.time_s, 0.1)?,
+                step_nm: self.finite("step_nm", &r.step_nm)?,
+            },
+            "load-impulse" => ScenarioKind::LoadImpulse {
+                time_s: inside("time_s", &r.time_s, 0.1)?,
+                amplitude_nm: self.finite("amplitude_nm", &r.amplitude_nm)?,
+                width_s: pos("width_s", &r.width_s, 0.002)?,
+            },
+            "chirp" => ScenarioKind::Chirp {
+                f0_hz: pos("f0_hz", &r.f0_hz, 40.0)?,
+                f1_hz: pos("f1_hz", &r.f1_hz, 70.0)?,
+                rate_hz_per_s: pos("rate_hz_per_s", &r.rate_hz_per_s, 15.0)?,
+                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
+            },
+            "two-tone" => ScenarioKind::TwoTone {
+                f1_hz: self.opt("f1_hz", &r.f1_hz, false)?,
+                f2_hz: self.opt("f2_hz", &r.f2_hz, false)?,
+                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
+            },
+            _ => ScenarioKind::Resonant {
+                frequency_hz: self.opt("frequency_hz", &r.frequency_hz, false)?,
+                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
+            },
+        };
+        let choice = |key: &str, v: &Option<S<String>>, values: &[&str]| -> Res<Option<usize>> {
+            let Some(v) = v else { return Ok(None) };
+            match values.iter().position(|x| x == v.get_ref()) {
+                Some(k) => Ok(Some(k)),
+                None => Err(self.err(
+                    Kind::OutOfRange,
+                    v.span(),
+                    format!("{key} = `{}` is not one of the choices", v.get_ref()),
+                    &quoted(values.iter().copied()),
+                )),
+            }
+        };
+        let structure = choice("model", &r.model, &["modal", "fem"])?.map(|k| {
+            [StructuralChoice::Modal, StructuralChoice::Fem][k]
+        });
+        let drive = choice("drive", &r.drive, &["machines", "ideal"])?
+            .map(|k| [DriveChoice::Machines, DriveChoice::Ideal][k]);
+        Ok(ScenarioEntry {
+            scenario: Scenario {
+                name,
+                kind,
+                duration_s,
+                dt_s: self.opt("dt_s", &r.dt_s, false)?,
+                structure,
+                drive,
+            },
+            place: self.place(r.name.span()),
+        })
+    }
+
+    fn fault(&self, f: &S<RawFault>, loop_sensors: &[String]) -> Res<Fault> {
+        let r = f.get_ref();
+        let time_s = self.number("time_s", &r.time_s, true)?;
+        let kinds = [
+            "sensor-freeze",
+            "sensor-dropout",
+            "amplifier-power-loss",
+            "controller-stops",
+        ];
+        let kind = r.kind.get_ref().as_str();
+        let sensor = || -> Res<String> {
+            let Some(t) = &r.target else {
+                return Err(self.err(
+                    Kind::Missing,
+                    r.kind.span(),
+                    format!("a `{kind}` fault needs target = \"<loop sensor>\""),
+                    &quoted(loop_sensors.iter().map(String::as_str)),
+                ));
+            };
+            if !loop_sensors.contains(t.get_ref()) {
+                return Err(self.err(
+                    Kind::UnknownReference,
+                    t.span(),
+                    format!("`{}` is not one of [loop] sensors", t.get_ref()),
+                    &quoted(loop_sensors.iter().map(String::as_str)),
+                ));
+            }
+            Ok(t.get_ref().clone())
+        };
+        let kind = match kind {
+            "sensor-freeze" => FaultKind::SensorFreeze { sensor: sensor()? },
+            "sensor-dropout" => FaultKind::SensorDropout { sensor: sensor()? },
+            "amplifier-power-loss" => FaultKind::AmplifierPowerLoss {
+                damper: r.target.as_ref().map(|t| t.get_ref().clone()),
+            },
+            "controller-stops" => {
+                if let Some(t) = &r.target {
+                    return Err(self.err(
+                        Kind::Conflict,
+                        t.span(),
+                        "a `controller-stops` fault has no target",
+                        "no `target` key",
+                    ));
+                }
+                FaultKind::ControllerStops
+            }
+            other => {
+                return Err(self.err(
+                    Kind::OutOfRange,
+                    r.kind.span(),
+                    format!("unknown fault kind `{other}`"),
+                    &quoted(kinds.into_iter()),
+                ))
+            }
+        };
+        Ok(Fault { time_s, kind })
+    }
+
+    fn metrics(&self, raw: Option<&S<RawMetrics>>) -> Res<Metrics> {
+        let mut m = Metrics {
+            sensors: None,
+            threshold_nm: None,
+            reference_sensor: None,
+            record_hz: 10_000.0,
+        };
+        let Some(raw) = raw else { return Ok(m) };
+        let r = raw.get_ref();
+        m.sensors = r.sensors.as_ref().map(|v| v.get_ref().clone());
+        m.threshold_nm = self.opt("threshold_nm", &r.threshold_nm, true)?;
+        m.reference_sensor = r.reference_sensor.as_ref().map(|v| v.get_ref().clone());
+        if let (Some(list), Some(reference)) = (&m.sensors, &r.reference_sensor) {
+            if !list.contains(reference.get_ref()) {
+                return Err(self.err(
+                    Kind::UnknownReference,
+                    reference.span(),
+                    format!("reference_sensor `{}` is not one of the metrics sensors", reference.get_ref()),
+                    &quoted(list.iter().map(String::as_str)),
+                ));
+            }
+        }
+        if let Some(v) = self.opt("record_hz", &r.record_hz, false)? {
+            m.record_hz = v;
+        }
+        Ok(m)
+    }
+}
+
+/// "`a`, `b`, `c`".
+fn quoted<'a>(items: impl Iterator<Item = &'a str>) -> String {
+    items.map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+}
+
+#[cfg(test)]
+mod tests;

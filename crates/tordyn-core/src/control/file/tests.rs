@@ -1,0 +1,145 @@
+use super::*;
+
+const MINIMAL: &str = r#"[loop]
+sampling_hz = 2000.0
+sensors = ["torque-meter-II", "speed-1"]
+
+[[sensor]]
+name = "speed-1"
+kind = "speed"
+station = "damper-1"
+
+[[strategy]]
+name = "passive"
+kind = "constant"
+current_a = 0.0
+
+[[strategy]]
+name = "skyhook"
+kind = "on-off"
+speed_sensors = ["speed-1"]
+
+[[scenario]]
+name = "res"
+kind = "resonant"
+duration_s = 0.3
+
+[[fault]]
+time_s = 0.1
+kind = "sensor-dropout"
+target = "speed-1"
+
+[metrics]
+threshold_nm = 2.0
+"#;
+
+fn error(source: &str) -> ModelError {
+    parse_control(source, "c.toml").expect_err("must be refused")
+}
+
+/// The 1-based line and column of the first occurrence of `needle` in `source`.
+fn place_of(source: &str, needle: &str) -> (usize, usize) {
+    let offset = source.find(needle).expect("needle in source");
+    crate::model::error::line_column(source, offset)
+}
+
+#[test]
+fn a_complete_file_parses_with_its_defaults() {
+    let c = parse_control(MINIMAL, "c.toml").unwrap();
+    assert_eq!(c.loop_settings.sampling_hz, 2000.0);
+    assert_eq!(c.loop_settings.delay_s, 0.0);
+    assert_eq!(c.strategies.len(), 2);
+    let (line, column) = place_of(MINIMAL, "\"skyhook\"");
+    assert_eq!(c.strategies[1].place, Place { line, column });
+    assert_eq!(c.scenarios[0].scenario.duration_s, 0.3);
+    assert_eq!(
+        c.scenarios[0].scenario.kind,
+        ScenarioKind::Resonant {
+            frequency_hz: None,
+            amplitude_nm: None
+        }
+    );
+    assert_eq!(c.loop_settings.faults.len(), 1);
+    assert_eq!(c.metrics.threshold_nm, Some(2.0));
+    assert_eq!(c.metrics.record_hz, 10_000.0);
+}
+
+#[test]
+fn a_wrong_key_names_its_line_column_and_the_allowed_keys() {
+    let source = MINIMAL.replace("duration_s = 0.3", "duraton_s = 0.3");
+    let e = error(&source);
+    assert_eq!(e.kind, Kind::UnknownKey);
+    assert_eq!((e.line, e.column), place_of(&source, "duraton_s"));
+    assert!(e.allowed.as_deref().unwrap_or("").contains("duration_s"), "{e}");
+}
+
+#[test]
+fn a_wrong_type_names_its_line_and_column() {
+    let source = MINIMAL.replace("sampling_hz = 2000.0", "sampling_hz = \"fast\"");
+    let e = error(&source);
+    assert_eq!(e.kind, Kind::WrongType);
+    assert_eq!((e.line, e.column), place_of(&source, "\"fast\""));
+}
+
+#[test]
+fn an_unknown_strategy_kind_lists_the_kinds() {
+    let source = MINIMAL.replace("kind = \"on-off\"", "kind = \"sky-hook\"");
+    let e = error(&source);
+    assert_eq!((e.line, e.column), place_of(&source, "\"sky-hook\""));
+    let allowed = e.allowed.clone().unwrap_or_default();
+    for k in ["constant", "on-off", "scheduled", "clipped-optimal", "lyapunov"] {
+        assert!(allowed.contains(k), "{e}");
+    }
+}
+
+#[test]
+fn an_unimplemented_kind_is_refused_before_its_keys_are_judged() {
+    let source = MINIMAL.replace(
+        "kind = \"on-off\"\nspeed_sensors = [\"speed-1\"]",
+        "kind = \"lyapunov\"\nenergy_weight = 3.0",
+    );
+    let e = error(&source);
+    assert!(e.message.contains("not implemented"), "{e}");
+    assert_eq!((e.line, e.column), place_of(&source, "\"lyapunov\""));
+    assert!(e.allowed.as_deref().unwrap_or("").contains("`on-off`"), "{e}");
+}
+
+#[test]
+fn a_key_of_another_kind_is_refused_by_name() {
+    let source = MINIMAL.replace("current_a = 0.0", "high_pass_corner_hz = 3.0");
+    let e = error(&source);
+    assert_eq!(e.kind, Kind::UnknownKey);
+    assert!(e.message.contains("`high_pass_corner_hz`"), "{e}");
+    assert_eq!(e.allowed.as_deref(), Some("`current_a`"));
+    assert_eq!((e.line, e.column), place_of(&source, "3.0"));
+}
+
+#[test]
+fn a_fault_on_a_sensor_outside_the_loop_is_refused() {
+    let source = MINIMAL.replace("target = \"speed-1\"", "target = \"mid-train\"");
+    let e = error(&source);
+    assert_eq!(e.kind, Kind::UnknownReference);
+    assert_eq!((e.line, e.column), place_of(&source, "\"mid-train\""));
+}
+
+#[test]
+fn a_scenario_time_outside_the_run_is_refused() {
+    let source = MINIMAL.replace(
+        "kind = \"resonant\"\nduration_s = 0.3",
+        "kind = \"load-step\"\nduration_s = 0.3\ntime_s = 0.5",
+    );
+    let e = error(&source);
+    assert_eq!(e.kind, Kind::OutOfRange);
+    assert_eq!((e.line, e.column), place_of(&source, "0.5"));
+}
+
+#[test]
+fn the_default_step_divides_the_sampling_period() {
+    for f in [1000.0, 2000.0, 5000.0, 13_926.4, 20_000.0, 40_000.0, 333.0] {
+        let dt = crate::control::scenario::default_dt_s(f);
+        let n = 1.0 / (f * dt);
+        // Reason: n is a whole number computed in floating point, to a few ulps.
+        assert!((n - n.round()).abs() < 1e-9, "{f} Hz: {n}");
+        assert!(dt <= crate::control::scenario::DEFAULT_MAX_DT_S * (1.0 + 1e-12));
+    }
+}
