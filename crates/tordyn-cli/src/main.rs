@@ -41,6 +41,9 @@ enum Command {
     Optimize(commands::optimize::OptimizeArgs),
     /// Time histories of the nonlinear train with stick-slip MR dampers (paper Figs. 8-9).
     Simulate(commands::simulate::SimulateArgs),
+    /// Closed-loop semi-active control: every strategy of a control file in every scenario
+    /// (docs/control-file.md).
+    Control(commands::control::ControlArgs),
     /// Amplitude characteristics over load frequency for several currents (paper Figs. 10-11).
     Sweep(commands::sweep::SweepArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
@@ -126,6 +129,7 @@ fn main() -> ExitCode {
         Command::Optimize(args) => commands::optimize::run(&args),
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Sweep(args) => commands::sweep::run(&args),
+        Command::Control(args) => commands::control::run(&args),
         Command::Study(args) => commands::study::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod check;
 pub mod compare;
+pub mod control;
 pub mod damper;
 pub mod frf;
 pub mod grid;

@@ -28,6 +28,18 @@ pub fn current_a(s: &str) -> Result<f64, String> {
     Ok(x)
 }
 
+/// A ring-inertia factor: finite, in (0, 1000].
+pub fn inertia_factor(s: &str) -> Result<f64, String> {
+    let x = number(s)?;
+    if !(x > 0.0 && x <= 1e3) {
+        return Err(format!(
+            "a ring-inertia factor must lie in (0, 1000], found {}",
+            readable(x)
+        ));
+    }
+    Ok(x)
+}
+
 /// A damper coefficient, N m s/rad: finite, 0 to 1e9.
 pub fn damping_nms_per_rad(s: &str) -> Result<f64, String> {
     let x = number(s)?;

@@ -22,13 +22,16 @@ use temporary::Kind;
 
 /// A rendered output file, not yet on disk.
 pub struct OutputFile {
-    pub name: &'static str,
+    pub name: String,
     pub contents: String,
 }
 
 impl OutputFile {
-    pub fn new(name: &'static str, contents: String) -> Self {
-        OutputFile { name, contents }
+    pub fn new(name: impl Into<String>, contents: String) -> Self {
+        OutputFile {
+            name: name.into(),
+            contents,
+        }
     }
 }
 
@@ -113,12 +116,12 @@ fn refuse_directory(target: &Path) -> anyhow::Result<()> {
 pub fn write_all(dir: &Path, files: &[OutputFile]) -> anyhow::Result<()> {
     let dir = staged(dir);
     for f in files {
-        refuse_directory(&dir.join(f.name))?;
+        refuse_directory(&dir.join(&f.name))?;
     }
     let created = create_output_dir(&dir)?;
     let mut written = Vec::new();
     for f in files {
-        let target = dir.join(f.name);
+        let target = dir.join(&f.name);
         written.push((write_temporary(&target, &f.contents)?, target));
     }
     for (tmp, target) in written {

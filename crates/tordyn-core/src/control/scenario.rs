@@ -123,6 +123,8 @@ pub struct Scenario {
     pub structure: Option<StructuralChoice>,
     /// None: machines when the model has an asynchronous motor, else ideal.
     pub drive: Option<DriveChoice>,
+    /// The metrics are taken from this time on, s (default 0: the whole run).
+    pub metrics_from_s: f64,
 }
 
 /// The integration step of a scenario without `dt_s`: the sampling period divided into the
@@ -140,7 +142,9 @@ pub struct RunSetup {
     pub drives: Vec<Drive>,
     pub start: Start,
     pub drive: DriveChoice,
-    /// Per model sensor: its value at the operating point under the mean loads.
+    /// Per model sensor: its value at the operating point under the mean loads, for a run that
+    /// starts there (0 for a run from rest, which no operating point precedes, and with the
+    /// ideal drive).
     pub operating_value: Vec<f64>,
     /// The harmonic or tone frequencies used, Hz (defaults resolved).
     pub frequencies_hz: Vec<f64>,
@@ -459,14 +463,18 @@ pub fn setup(
             let mean_drives: Vec<Drive> = mean_drives.into_iter().map(Drive::settled).collect();
             let op = operating_point_on(structure, &mean_drives, &mean_excitations)
                 .map_err(|e| err(format!("operating point: {e}")))?;
-            let operating_value = operating_values(
-                model,
-                structure,
-                &mean_drives,
-                &mean_excitations,
-                op.speed_rad_s,
-            )
-            .map_err(|e| err(format!("the operating point's sensor values: {e}")))?;
+            let operating_value = if from_rest {
+                vec![0.0; nm]
+            } else {
+                operating_values(
+                    model,
+                    structure,
+                    &mean_drives,
+                    &mean_excitations,
+                    op.speed_rad_s,
+                )
+                .map_err(|e| err(format!("the operating point's sensor values: {e}")))?
+            };
             let (mut drives, mut excitations) = model_drives(model, &loads);
             if !from_rest {
                 drives = drives.into_iter().map(Drive::settled).collect();

@@ -569,6 +569,7 @@ impl Parser<'_> {
                 dt_s: self.opt("dt_s", &r.dt_s, false)?,
                 structure,
                 drive,
+                metrics_from_s: inside("metrics_from_s", &r.metrics_from_s, 0.0)?,
             },
             place: self.place(r.name.span()),
         })

@@ -124,6 +124,7 @@ pub struct RawScenario {
     pub dt_s: Option<S<f64>>,
     pub model: Option<S<String>>,
     pub drive: Option<S<String>>,
+    pub metrics_from_s: Option<S<f64>>,
     // kind-specific
     pub frequency_hz: Option<S<f64>>,
     pub amplitude_nm: Option<S<f64>>,

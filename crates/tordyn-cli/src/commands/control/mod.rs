@@ -1,0 +1,279 @@
+//! `tordyn control MODEL --control FILE --out DIR`: every strategy of the control file in
+//! every scenario through the sampled-data loop (issue 13 item 4; docs/control-file.md), in
+//! parallel over the runs; metrics per run and sensor, time histories, the comparison, and
+//! with `--ring-inertia` the same comparison for scaled ring inertias.
+
+mod files;
+mod figures;
+mod runs;
+
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use tordyn_core::control::file::ControlFile;
+use tordyn_core::control::scenario::{self, StructuralChoice};
+use tordyn_core::limits::{self, readable};
+use tordyn_core::model::SensorKind;
+use tordyn_core::Model;
+
+use super::load_model;
+use super::structure::{build, TimeModel};
+use crate::InputError;
+use runs::{Case, Done, Failure, Row};
+
+#[derive(Args)]
+pub struct ControlArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Control file (TOML, docs/control-file.md): loop, strategies, scenarios, faults, metrics.
+    #[arg(long, value_name = "FILE")]
+    pub control: PathBuf,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Print the metrics as JSON to stdout (an object with a `runs` array).
+    #[arg(long)]
+    pub json: bool,
+    /// Repeat the comparison with every ring inertia scaled by each factor (e.g. 0.5,1,2,4).
+    #[arg(long, value_delimiter = ',', value_parser = super::values::inertia_factor)]
+    pub ring_inertia: Vec<f64>,
+    /// Structural model of every scenario (default: each scenario's `model`, else modal).
+    #[arg(long = "model", value_enum)]
+    pub structure: Option<TimeModel>,
+}
+
+/// Read and check the control file (errors with file, line and column: exit 2).
+fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| InputError(format!("cannot read control file {}: {e}", path.display())))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        InputError(format!(
+            "control file {} is not UTF-8 text: {e}",
+            path.display()
+        ))
+    })?;
+    Ok(tordyn_core::control::parse_control(
+        &text,
+        &path.display().to_string(),
+    )?)
+}
+
+/// The metrics sensors (model indices) and the reference sensor's index among them.
+fn metric_sensors(model: &Model, control: &ControlFile) -> anyhow::Result<(Vec<usize>, usize)> {
+    let names: Vec<String> = match &control.metrics.sensors {
+        Some(list) => list.clone(),
+        None => model
+            .sensors
+            .iter()
+            .filter(|s| matches!(s.kind, SensorKind::Torque { .. }))
+            .map(|s| s.name.clone())
+            .collect(),
+    };
+    let mut idx = Vec::new();
+    for n in &names {
+        let Some(k) = model.sensors.iter().position(|s| &s.name == n) else {
+            let known: Vec<&str> = model.sensors.iter().map(|s| s.name.as_str()).collect();
+            return Err(InputError(format!(
+                "{}: [metrics] names sensor `{n}`, which the model does not have (it has: {})",
+                control.file,
+                known.join(", ")
+            ))
+            .into());
+        };
+        idx.push(k);
+    }
+    if idx.is_empty() {
+        return Err(InputError(format!(
+            "{}: no metrics sensors: the model has no torque sensor; list [metrics] sensors",
+            control.file
+        ))
+        .into());
+    }
+    let reference = match &control.metrics.reference_sensor {
+        Some(r) => names.iter().position(|n| n == r).unwrap_or(0),
+        None => 0,
+    };
+    Ok((idx, reference))
+}
+
+pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
+    let base = load_model(&args.model)?;
+    let control = load_control(&args.control)?;
+    let base = control
+        .model_with_sensors(&base)
+        .map_err(InputError)?;
+    let (sensors, reference) = metric_sensors(&base, &control)?;
+    let study = !args.ring_inertia.is_empty();
+    let factors = if study {
+        args.ring_inertia.clone()
+    } else {
+        vec![1.0]
+    };
+    let models: Vec<Model> = factors
+        .iter()
+        .map(|&f| {
+            let mut m = base.clone();
+            m.dampers
+                .iter_mut()
+                .for_each(|d| d.ring_inertia_kg_m2 *= f);
+            m
+        })
+        .collect();
+    let strategies = runs::strategies_with_passive(&control);
+    // The cases, checked before anything runs.
+    let mut cases: Vec<Case> = Vec::new();
+    let mut total_steps = 0.0;
+    for (model, &factor) in models.iter().zip(&factors) {
+        let loop_settings = control.loop_for(model);
+        for entry in &control.scenarios {
+            let sc = &entry.scenario;
+            let at = control.at(entry.place);
+            let kind = args.structure.unwrap_or(match sc.structure {
+                Some(StructuralChoice::Fem) => TimeModel::Fem,
+                _ => TimeModel::Modal,
+            });
+            let structure = build(model, kind, 150.0, 12)?;
+            let drive = scenario::resolve_drive(model, sc)
+                .map_err(|e| InputError(format!("{at}: {e}")))?;
+            let setup = scenario::setup(
+                model,
+                structure.as_ref(),
+                sc,
+                drive,
+                &model.sensors[sensors[reference]].kind,
+            )
+            .map_err(|e| InputError(format!("{at}: {e}")))?;
+            let (dt_s, record_every) = runs::steps(sc, &loop_settings, control.metrics.record_hz);
+            let steps = sc.duration_s / dt_s;
+            limits::check(
+                &format!("the time steps of scenario `{}`", sc.name),
+                steps,
+                limits::MAX_TIME_STEPS as f64,
+                "shorten its duration_s or lengthen its dt_s",
+            )
+            .map_err(|e| InputError(format!("{at}: {e}")))?;
+            limits::check(
+                &format!("the recorded samples of a run of scenario `{}`", sc.name),
+                steps / record_every as f64,
+                limits::MAX_OUTPUT_SAMPLES as f64,
+                "lower [metrics] record_hz or shorten duration_s",
+            )
+            .map_err(|e| InputError(format!("{at}: {e}")))?;
+            total_steps += steps * strategies.len() as f64;
+            cases.push(Case {
+                factor,
+                model,
+                structure,
+                scenario: sc,
+                setup,
+                loop_settings: loop_settings.clone(),
+                dt_s,
+                record_every,
+            });
+        }
+    }
+    let plan: Vec<(usize, usize)> = (0..cases.len())
+        .flat_map(|c| (0..strategies.len()).map(move |s| (c, s)))
+        .collect();
+    limits::check(
+        &format!(
+            "the time steps of all {} runs ({} strategies x {} scenarios x {} ring inertias)",
+            plan.len(),
+            strategies.len(),
+            control.scenarios.len(),
+            factors.len()
+        ),
+        total_steps,
+        limits::MAX_TIME_STEPS as f64,
+        "run fewer strategies, scenarios or ring-inertia factors, or shorten the scenarios",
+    )
+    .map_err(|e| InputError(e.to_string()))?;
+    let bar = ProgressBar::new(plan.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("control ({} steps)", readable(total_steps)));
+    let outcomes: Vec<Result<Done, Failure>> = plan
+        .par_iter()
+        .map(|&(c, s)| {
+            let r = runs::run(c, &cases[c], &strategies[s], &control);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut done = Vec::new();
+    let mut input = Vec::new();
+    let mut failed = Vec::new();
+    for o in outcomes {
+        match o {
+            Ok(d) => done.push(d),
+            Err(Failure::Input(m)) => input.push(m),
+            Err(Failure::Numerical(m)) => failed.push(m),
+        }
+    }
+    if !input.is_empty() {
+        return Err(InputError(input.join("\n")).into());
+    }
+    let mut rows: Vec<Row> = done
+        .iter()
+        .flat_map(|d| runs::rows(&cases[d.case], d, &sensors, control.metrics.threshold_nm))
+        .collect();
+    files::relate_to_passive(&mut rows, &strategies);
+    let reference_name = base.sensors[sensors[reference]].name.clone();
+    let written = files::write(
+        args,
+        &base,
+        &control,
+        &cases,
+        &done,
+        &rows,
+        &failed,
+        &reference_name,
+        study,
+    )?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&files::summary(&base, &control, &rows, &failed))?
+        );
+    } else {
+        print_table(&rows, &reference_name);
+        println!("wrote {} to {}", written.join(", "), args.out.display());
+    }
+    if !failed.is_empty() {
+        for f in &failed {
+            eprintln!("failed: {f}");
+        }
+        anyhow::bail!(
+            "{} of {} runs failed numerically (reported in control_runs.json, left out of the results)",
+            failed.len(),
+            plan.len()
+        );
+    }
+    Ok(())
+}
+
+/// The reference sensor's rows as a short table.
+fn print_table(rows: &[Row], reference: &str) {
+    println!(
+        "{:<10} {:<18} {:<18} {:>10} {:>10} {:>10} {:>9}",
+        "inertia x", "scenario", "strategy", "peak N m", "rms N m", "vs 0 A", "switches"
+    );
+    for r in rows.iter().filter(|r| r.sensor == reference) {
+        println!(
+            "{:<10} {:<18} {:<18} {:>10.4} {:>10.4} {:>10} {:>9}",
+            r.ring_inertia_factor,
+            r.scenario,
+            r.strategy,
+            r.peak_nm,
+            r.rms_nm,
+            r.peak_vs_passive.map_or("-".into(), |v| format!("{v:.3}")),
+            r.switches
+        );
+    }
+}
