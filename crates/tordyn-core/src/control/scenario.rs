@@ -94,6 +94,22 @@ pub enum ScenarioKind {
     },
 }
 
+impl ScenarioKind {
+    /// The kind as the control file writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ScenarioKind::StartUp => "start-up",
+            ScenarioKind::RunUp { .. } => "run-up",
+            ScenarioKind::CoastDown { .. } => "coast-down",
+            ScenarioKind::LoadStep { .. } => "load-step",
+            ScenarioKind::LoadImpulse { .. } => "load-impulse",
+            ScenarioKind::Chirp { .. } => "chirp",
+            ScenarioKind::TwoTone { .. } => "two-tone",
+            ScenarioKind::Resonant { .. } => "resonant",
+        }
+    }
+}
+
 /// Structural model of a scenario's runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
