@@ -30,6 +30,9 @@ pub enum Workload {
     /// FEM time integration from rest under the model's loads (with their means), ideal drive,
     /// dampers without friction at d = 0: every sensor's history.
     Transient,
+    /// One closed-loop run of `tordyn control`: `--strategy` in `--scenario` of `--control`
+    /// at `--sampling-hz`; reports the wall time per simulated second.
+    Control,
 }
 
 #[derive(Args)]
@@ -63,6 +66,18 @@ pub struct BenchArgs {
     /// transient: record every n-th step.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub record_every: u32,
+    /// control: the control file.
+    #[arg(long, value_name = "FILE")]
+    pub control: Option<PathBuf>,
+    /// control: the scenario (default: the control file's first).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// control: the strategy (default: the control file's last).
+    #[arg(long)]
+    pub strategy: Option<String>,
+    /// control: the loop's sampling rate, Hz (replaces the file's).
+    #[arg(long, default_value_t = 5000.0)]
+    pub sampling_hz: f64,
 }
 
 /// Median of `times` (sorted in place), s.
@@ -209,6 +224,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                         "energy_relative_residual": h.energy.relative_residual }),
             )
         }
+        Workload::Control => control_workload(args, &model)?,
     };
     let wall = times.wall.clone();
     let median_s = median(&mut times.wall);
@@ -225,4 +241,77 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     });
     println!("{}", serde_json::to_string(&out)?);
     Ok(())
+}
+
+/// `bench control`: one run of `tordyn control` timed `--repeat` times (setup excluded: the
+/// structure, the scenario and the operating point are built once).
+fn control_workload(
+    args: &BenchArgs,
+    model: &tordyn_core::Model,
+) -> anyhow::Result<(Times, serde_json::Value)> {
+    use super::control::runs;
+    use tordyn_core::control::scenario;
+    let path = args
+        .control
+        .as_ref()
+        .ok_or_else(|| InputError("bench control needs --control FILE".into()))?;
+    let mut control = super::control::load_control(path)?;
+    if !(args.sampling_hz > 0.0 && args.sampling_hz <= tordyn_core::control::sampled::MAX_SAMPLING_HZ) {
+        return Err(InputError(format!("--sampling-hz {} is out of (0, 40000] Hz", args.sampling_hz)).into());
+    }
+    control.loop_settings.sampling_hz = args.sampling_hz;
+    let model = control.model_with_sensors(model).map_err(InputError)?;
+    let (sensors, reference) = super::control::metric_sensors(&model, &control)?;
+    let pick = |what: &str, names: Vec<&str>, want: &Option<String>, last: bool| {
+        let chosen = match want {
+            Some(w) => names.iter().position(|n| n == w),
+            None if last => names.len().checked_sub(1),
+            None => Some(0),
+        };
+        chosen.ok_or_else(|| {
+            InputError(format!("no {what} `{}` in the control file (it has: {})", want.clone().unwrap_or_default(), names.join(", ")))
+        })
+    };
+    let sc = pick("scenario", control.scenarios.iter().map(|s| s.scenario.name.as_str()).collect(), &args.scenario, false)?;
+    let st = pick("strategy", control.strategies.iter().map(|s| s.name.as_str()).collect(), &args.strategy, true)?;
+    let entry = &control.scenarios[sc];
+    let strategy = control.strategies[st].clone();
+    let loop_settings = control.loop_for(&model);
+    let structure = super::structure::build(&model, match entry.scenario.structure {
+        Some(scenario::StructuralChoice::Fem) => super::structure::TimeModel::Fem,
+        _ => super::structure::TimeModel::Modal,
+    }, 150.0, 12)?;
+    let at = control.at(entry.place);
+    let drive = scenario::resolve_drive(&model, &entry.scenario).map_err(|e| InputError(format!("{at}: {e}")))?;
+    let setup = scenario::setup(&model, structure.as_ref(), &entry.scenario, drive, &model.sensors[sensors[reference]].kind)
+        .map_err(|e| InputError(format!("{at}: {e}")))?;
+    let (dt_s, record_every) = runs::steps(&entry.scenario, &loop_settings, control.metrics.record_hz);
+    let case = runs::Case {
+        factor: 1.0,
+        model: &model,
+        structure,
+        scenario: &entry.scenario,
+        setup,
+        loop_settings,
+        dt_s,
+        record_every,
+    };
+    let (times, done) = timed(args.repeat, || match runs::run(0, &case, &strategy, &control) {
+        Ok(d) => Ok(d),
+        Err(runs::Failure::Input(m)) => Err(InputError(m).into()),
+        Err(runs::Failure::Numerical(m)) => Err(anyhow::anyhow!(m)),
+    })?;
+    let rows = runs::rows(&case, &done, &sensors, control.metrics.threshold_nm);
+    let mut wall = times.wall.clone();
+    let per_simulated_s = median(&mut wall) / entry.scenario.duration_s;
+    Ok((
+        times,
+        json!({
+            "scenario": entry.scenario.name, "strategy": strategy.name, "kind": strategy.kind,
+            "sampling_hz": args.sampling_hz, "dt_s": dt_s, "steps": done.history.history.steps,
+            "simulated_s": entry.scenario.duration_s,
+            "wall_per_simulated_s": per_simulated_s,
+            "metrics": rows,
+        }),
+    ))
 }

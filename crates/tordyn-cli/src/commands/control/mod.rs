@@ -5,7 +5,7 @@
 
 mod files;
 mod figures;
-mod runs;
+pub(crate) mod runs;
 
 use std::path::PathBuf;
 
@@ -45,7 +45,7 @@ pub struct ControlArgs {
 }
 
 /// Read and check the control file (errors with file, line and column: exit 2).
-fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile> {
+pub(crate) fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile> {
     let bytes = std::fs::read(path)
         .map_err(|e| InputError(format!("cannot read control file {}: {e}", path.display())))?;
     let text = String::from_utf8(bytes).map_err(|e| {
@@ -61,7 +61,7 @@ fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile> {
 }
 
 /// The metrics sensors (model indices) and the reference sensor's index among them.
-fn metric_sensors(model: &Model, control: &ControlFile) -> anyhow::Result<(Vec<usize>, usize)> {
+pub(crate) fn metric_sensors(model: &Model, control: &ControlFile) -> anyhow::Result<(Vec<usize>, usize)> {
     let names: Vec<String> = match &control.metrics.sensors {
         Some(list) => list.clone(),
         None => model
