@@ -94,16 +94,35 @@ fn control_file_errors_name_file_line_and_column() {
     let dir = scratch("control_errors");
     let file = dir.join("c.toml");
     let cases = [
-        (BASE.replace("duration_s = 0.2", "duraton_s = 0.2"), "duraton_s", "duration_s"),
-        (BASE.replace("sampling_hz = 1000.0", "sampling_hz = \"1k\""), "\"1k\"", "invalid type"),
-        (BASE.replace("kind = \"on-off\"", "kind = \"skyhook\""), "\"skyhook\"", "lyapunov"),
-        (BASE.replace("kind = \"on-off\"", "kind = \"lyapunov\""), "\"lyapunov\"", "not implemented"),
+        (
+            BASE.replace("duration_s = 0.2", "duraton_s = 0.2"),
+            "duraton_s",
+            "duration_s",
+        ),
+        (
+            BASE.replace("sampling_hz = 1000.0", "sampling_hz = \"1k\""),
+            "\"1k\"",
+            "invalid type",
+        ),
+        (
+            BASE.replace("kind = \"on-off\"", "kind = \"skyhook\""),
+            "\"skyhook\"",
+            "lyapunov",
+        ),
+        (
+            BASE.replace("kind = \"on-off\"", "kind = \"lyapunov\""),
+            "\"lyapunov\"",
+            "not implemented",
+        ),
     ];
     for (text, needle, says) in cases {
         let out = control(&dir, &text, &[]);
         assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
         let err = stderr(&out);
-        assert!(err.contains(&place(&file, &text, needle)), "{needle}: {err}");
+        assert!(
+            err.contains(&place(&file, &text, needle)),
+            "{needle}: {err}"
+        );
         assert!(err.contains(says), "{needle}: {err}");
     }
     assert!(!dir.join("out").exists(), "nothing written on bad input");
@@ -119,22 +138,44 @@ fn json_has_the_contract_keys_and_files_are_written() {
     // 2 strategies x 1 scenario x 2 metrics sensors.
     assert_eq!(runs.len(), 4);
     for r in runs {
-        for key in ["strategy", "scenario", "sensor", "peak_nm", "rms_nm", "coil_energy_j", "switches"] {
+        for key in [
+            "strategy",
+            "scenario",
+            "sensor",
+            "peak_nm",
+            "rms_nm",
+            "coil_energy_j",
+            "switches",
+        ] {
             assert!(r.get(key).is_some(), "missing {key}: {r}");
         }
         assert!(r["peak_nm"].as_f64().unwrap() > 0.0);
-        assert!(r["coil_energy_j"].as_f64().is_some(), "the lab rig gives R: {r}");
+        assert!(
+            r["coil_energy_j"].as_f64().is_some(),
+            "the lab rig gives R: {r}"
+        );
     }
     let on_off = runs.iter().find(|r| r["strategy"] == "on-off").unwrap();
     assert!(on_off["switches"].as_u64().unwrap() > 0);
     assert!(on_off["coil_energy_j"].as_f64().unwrap() > 0.0);
     let out_dir = dir.join("out");
-    for f in ["control_runs.csv", "control_runs.json", "comparison.svg", "run--res--on-off.csv", "run--res--on-off.json", "run--res--on-off.svg"] {
+    for f in [
+        "control_runs.csv",
+        "control_runs.json",
+        "comparison.svg",
+        "run--res--on-off.csv",
+        "run--res--on-off.json",
+        "run--res--on-off.svg",
+    ] {
         assert!(out_dir.join(f).is_file(), "{f}");
     }
     let csv = std::fs::read_to_string(out_dir.join("run--res--on-off.csv")).unwrap();
     let header = csv.lines().next().unwrap();
-    for col in ["setpoint_MR-damper-1_a", "current_MR-damper-1_a", "MR-damper-1: observed slip, rad/s"] {
+    for col in [
+        "setpoint_MR-damper-1_a",
+        "current_MR-damper-1_a",
+        "MR-damper-1: observed slip, rad/s",
+    ] {
         assert!(header.contains(col), "{header}");
     }
     let svg = std::fs::read_to_string(out_dir.join("comparison.svg")).unwrap();
@@ -148,9 +189,19 @@ fn json_has_the_contract_keys_and_files_are_written() {
 fn constant_zero_in_resonance_equals_simulate() {
     let dir = scratch("control_vs_simulate");
     let sim = dir.join("sim");
-    let out = tordyn(&["simulate", &lab_rig(), "--current", "0", "--duration", "0.2", "--out", sim.to_str().unwrap()]);
+    let out = tordyn(&[
+        "simulate",
+        &lab_rig(),
+        "--current",
+        "0",
+        "--duration",
+        "0.2",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(sim.join("simulate.json")).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("simulate.json")).unwrap()).unwrap();
     let dt = json["dt_s"].as_f64().unwrap();
     let f = json["load_frequency_hz"].as_f64().unwrap();
     let csv = std::fs::read_to_string(sim.join("simulate.csv")).unwrap();
@@ -186,9 +237,20 @@ fn a_dead_controller_gives_the_passive_metrics() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let runs = v["runs"].as_array().unwrap();
     for sensor in ["torque-meter-I", "torque-meter-II"] {
-        let of = |s: &str| runs.iter().find(|r| r["strategy"] == s && r["sensor"] == sensor).unwrap();
+        let of = |s: &str| {
+            runs.iter()
+                .find(|r| r["strategy"] == s && r["sensor"] == sensor)
+                .unwrap()
+        };
         let (dead, passive) = (of("on-off"), of("passive"));
-        for key in ["peak_nm", "rms_nm", "time_above_s", "max_slip_rad_s", "coil_energy_j", "switches"] {
+        for key in [
+            "peak_nm",
+            "rms_nm",
+            "time_above_s",
+            "max_slip_rad_s",
+            "coil_energy_j",
+            "switches",
+        ] {
             assert_eq!(dead[key], passive[key], "{sensor} {key}");
         }
         assert_eq!(dead["switches"], 0);
@@ -201,7 +263,8 @@ fn ring_inertia_study_has_one_row_per_factor_and_strategy() {
     let out = control(&dir, BASE, &["--ring-inertia", "0.5,1,2"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("out/ring_inertia.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/ring_inertia.json")).unwrap())
+            .unwrap();
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 3 * 2, "{rows:?}");
     for f in [0.5, 1.0, 2.0] {

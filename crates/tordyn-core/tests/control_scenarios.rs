@@ -58,8 +58,18 @@ fn coast_down_motor_is_the_machine_until_the_switch_off() {
     );
     let reference = &model.sensor("torque-meter-II").unwrap().kind;
     let setup = scenario::setup(&model, &fem, &sc, DriveChoice::Machines, reference).unwrap();
-    assert!(setup.drives.iter().all(|d| d.name != "drive"), "the motor became a torque step");
-    let coast = simulate(&model, &fem, &setup.excitations, &setup.drives, &options(&model, setup.start, 0.15)).unwrap();
+    assert!(
+        setup.drives.iter().all(|d| d.name != "drive"),
+        "the motor became a torque step"
+    );
+    let coast = simulate(
+        &model,
+        &fem,
+        &setup.excitations,
+        &setup.drives,
+        &options(&model, setup.start, 0.15),
+    )
+    .unwrap();
     // The machine itself, steady at its operating point, never switched off.
     let loads: Vec<TimeFunction> = vec![TimeFunction::Constant { torque_nm: -10.0 }];
     let (drives, excitations) = model_drives(&model, &loads);
@@ -69,8 +79,19 @@ fn coast_down_motor_is_the_machine_until_the_switch_off() {
         speed_rad_s: op.speed_rad_s,
         frequency_hz: None,
     };
-    let machine = simulate(&model, &fem, &excitations, &drives, &options(&model, start, 0.15)).unwrap();
-    let k_tm1 = model.sensors.iter().position(|s| s.name == "torque-meter-I").unwrap();
+    let machine = simulate(
+        &model,
+        &fem,
+        &excitations,
+        &drives,
+        &options(&model, start, 0.15),
+    )
+    .unwrap();
+    let k_tm1 = model
+        .sensors
+        .iter()
+        .position(|s| s.name == "torque-meter-I")
+        .unwrap();
     let (a, b) = (&coast.sensors[k_tm1].1, &machine.sensors[k_tm1].1);
     let off = (off_s / scenario::DEFAULT_MAX_DT_S).round() as usize;
     let before = (0..off).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max);
@@ -79,9 +100,16 @@ fn coast_down_motor_is_the_machine_until_the_switch_off() {
     // drift from their steady values by rounding and the step's error only (measured 5.7e-10
     // N m on 10 N m).
     assert!(before < 1e-6, "before the switch-off: {before:e} N m");
-    assert!((a[0] - setup.operating_value[k_tm1]).abs() < 1e-6, "{} vs {}", a[0], setup.operating_value[k_tm1]);
+    assert!(
+        (a[0] - setup.operating_value[k_tm1]).abs() < 1e-6,
+        "{} vs {}",
+        a[0],
+        setup.operating_value[k_tm1]
+    );
     // After it the released twist rings: the torque leaves the equilibrium by whole N m.
-    let after = (off..a.len()).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max);
+    let after = (off..a.len())
+        .map(|k| (a[k] - b[k]).abs())
+        .fold(0.0, f64::max);
     assert!(after > 1.0, "after the switch-off: {after} N m");
 }
 
@@ -90,7 +118,14 @@ fn coast_down_motor_is_the_machine_until_the_switch_off() {
 #[test]
 fn the_resonance_search_finds_the_free_ring_natural_frequency() {
     let model = lab_rig();
-    let modes = analyze_modes(&model, &ModeOptions { count: 3, ..ModeOptions::default() }).unwrap();
+    let modes = analyze_modes(
+        &model,
+        &ModeOptions {
+            count: 3,
+            ..ModeOptions::default()
+        },
+    )
+    .unwrap();
     let f1 = modes.modes.iter().find(|m| !m.rigid).unwrap().frequency_hz;
     let brake = model.loads[0].station;
     let reference = &model.sensor("torque-meter-II").unwrap().kind;
@@ -107,8 +142,12 @@ fn the_resonance_search_finds_the_free_ring_natural_frequency() {
 
 #[test]
 fn the_example_control_file_parses() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.control.toml");
-    let c = tordyn_core::control::parse_control(&std::fs::read_to_string(path).unwrap(), path).unwrap();
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/lab-rig.control.toml"
+    );
+    let c =
+        tordyn_core::control::parse_control(&std::fs::read_to_string(path).unwrap(), path).unwrap();
     let kinds: Vec<&str> = c.strategies.iter().map(|s| s.kind.as_str()).collect();
     assert_eq!(kinds, ["constant", "constant", "on-off"]);
     let scenarios: Vec<&str> = c.scenarios.iter().map(|s| s.scenario.kind.name()).collect();

@@ -256,8 +256,14 @@ fn control_workload(
         .as_ref()
         .ok_or_else(|| InputError("bench control needs --control FILE".into()))?;
     let mut control = super::control::load_control(path)?;
-    if !(args.sampling_hz > 0.0 && args.sampling_hz <= tordyn_core::control::sampled::MAX_SAMPLING_HZ) {
-        return Err(InputError(format!("--sampling-hz {} is out of (0, 40000] Hz", args.sampling_hz)).into());
+    if !(args.sampling_hz > 0.0
+        && args.sampling_hz <= tordyn_core::control::sampled::MAX_SAMPLING_HZ)
+    {
+        return Err(InputError(format!(
+            "--sampling-hz {} is out of (0, 40000] Hz",
+            args.sampling_hz
+        ))
+        .into());
     }
     control.loop_settings.sampling_hz = args.sampling_hz;
     let model = control.model_with_sensors(model).map_err(InputError)?;
@@ -269,23 +275,54 @@ fn control_workload(
             None => Some(0),
         };
         chosen.ok_or_else(|| {
-            InputError(format!("no {what} `{}` in the control file (it has: {})", want.clone().unwrap_or_default(), names.join(", ")))
+            InputError(format!(
+                "no {what} `{}` in the control file (it has: {})",
+                want.clone().unwrap_or_default(),
+                names.join(", ")
+            ))
         })
     };
-    let sc = pick("scenario", control.scenarios.iter().map(|s| s.scenario.name.as_str()).collect(), &args.scenario, false)?;
-    let st = pick("strategy", control.strategies.iter().map(|s| s.name.as_str()).collect(), &args.strategy, true)?;
+    let sc = pick(
+        "scenario",
+        control
+            .scenarios
+            .iter()
+            .map(|s| s.scenario.name.as_str())
+            .collect(),
+        &args.scenario,
+        false,
+    )?;
+    let st = pick(
+        "strategy",
+        control.strategies.iter().map(|s| s.name.as_str()).collect(),
+        &args.strategy,
+        true,
+    )?;
     let entry = &control.scenarios[sc];
     let strategy = control.strategies[st].clone();
     let loop_settings = control.loop_for(&model);
-    let structure = super::structure::build(&model, match entry.scenario.structure {
-        Some(scenario::StructuralChoice::Fem) => super::structure::TimeModel::Fem,
-        _ => super::structure::TimeModel::Modal,
-    }, 150.0, 12)?;
+    let structure = super::structure::build(
+        &model,
+        match entry.scenario.structure {
+            Some(scenario::StructuralChoice::Fem) => super::structure::TimeModel::Fem,
+            _ => super::structure::TimeModel::Modal,
+        },
+        150.0,
+        12,
+    )?;
     let at = control.at(entry.place);
-    let drive = scenario::resolve_drive(&model, &entry.scenario).map_err(|e| InputError(format!("{at}: {e}")))?;
-    let setup = scenario::setup(&model, structure.as_ref(), &entry.scenario, drive, &model.sensors[sensors[reference]].kind)
+    let drive = scenario::resolve_drive(&model, &entry.scenario)
         .map_err(|e| InputError(format!("{at}: {e}")))?;
-    let (dt_s, record_every) = runs::steps(&entry.scenario, &loop_settings, control.metrics.record_hz);
+    let setup = scenario::setup(
+        &model,
+        structure.as_ref(),
+        &entry.scenario,
+        drive,
+        &model.sensors[sensors[reference]].kind,
+    )
+    .map_err(|e| InputError(format!("{at}: {e}")))?;
+    let (dt_s, record_every) =
+        runs::steps(&entry.scenario, &loop_settings, control.metrics.record_hz);
     let case = runs::Case {
         factor: 1.0,
         model: &model,
@@ -296,10 +333,12 @@ fn control_workload(
         dt_s,
         record_every,
     };
-    let (times, done) = timed(args.repeat, || match runs::run(0, &case, &strategy, &control) {
-        Ok(d) => Ok(d),
-        Err(runs::Failure::Input(m)) => Err(InputError(m).into()),
-        Err(runs::Failure::Numerical(m)) => Err(anyhow::anyhow!(m)),
+    let (times, done) = timed(args.repeat, || {
+        match runs::run(0, &case, &strategy, &control) {
+            Ok(d) => Ok(d),
+            Err(runs::Failure::Input(m)) => Err(InputError(m).into()),
+            Err(runs::Failure::Numerical(m)) => Err(anyhow::anyhow!(m)),
+        }
     })?;
     let rows = runs::rows(&case, &done, &sensors, control.metrics.threshold_nm);
     let mut wall = times.wall.clone();

@@ -181,8 +181,10 @@ impl TimeFunction {
                 width_s,
             },
             TimeFunction::Sum { parts } => {
-                let parts: Vec<TimeFunction> =
-                    parts.iter().filter_map(TimeFunction::dynamic_part).collect();
+                let parts: Vec<TimeFunction> = parts
+                    .iter()
+                    .filter_map(TimeFunction::dynamic_part)
+                    .collect();
                 if parts.is_empty() {
                     return None;
                 }
@@ -307,7 +309,10 @@ mod tests {
         for f in [&pulse, &tones] {
             let d = f.dynamic_part().unwrap();
             for t in [0.0, 0.05, 0.1, 0.101, 0.2] {
-                assert!((d.at(t) - (f.at(t) - f.mean_nm())).abs() < 1e-12, "{f:?} at {t}");
+                assert!(
+                    (d.at(t) - (f.at(t) - f.mean_nm())).abs() < 1e-12,
+                    "{f:?} at {t}"
+                );
             }
         }
     }

@@ -14,7 +14,11 @@ const MAX_POINTS: usize = 4000;
 
 fn decimated(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
     let stride = (t.len() / MAX_POINTS).max(1);
-    t.iter().zip(y).step_by(stride).map(|(a, b)| (*a, *b)).collect()
+    t.iter()
+        .zip(y)
+        .step_by(stride)
+        .map(|(a, b)| (*a, *b))
+        .collect()
 }
 
 /// Torque sensors, the reference highlighted first; amplifier commands and coil currents;
@@ -42,7 +46,10 @@ pub fn history_svg(case: &Case<'_>, d: &Done, reference: &str) -> anyhow::Result
     }
     let mut currents = Vec::new();
     for (j, dm) in case.model.dampers.iter().enumerate() {
-        let mut cmd = Series::line(format!("{} command", dm.name), decimated(t, &h.setpoint_a[j]));
+        let mut cmd = Series::line(
+            format!("{} command", dm.name),
+            decimated(t, &h.setpoint_a[j]),
+        );
         cmd.dashed = true;
         cmd.color = Some(j);
         let mut actual = Series::line(
@@ -63,7 +70,11 @@ pub fn history_svg(case: &Case<'_>, d: &Done, reference: &str) -> anyhow::Result
             torques,
         ),
         (
-            Axes::new("Amplifier command and coil current", "Time [s]", "Current [A]"),
+            Axes::new(
+                "Amplifier command and coil current",
+                "Time [s]",
+                "Current [A]",
+            ),
             currents,
         ),
     ];
@@ -167,10 +178,15 @@ pub fn comparison_svg(model: &Model, rows: &[Row], reference: &str) -> anyhow::R
             c.draw_series(bars)
                 .map_err(plot_err)?
                 .label(name.to_string())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
         }
-        c.draw_series(LineSeries::new([(0.0, 1.0), (n as f64, 1.0)], BLACK.stroke_width(1)))
-            .map_err(plot_err)?;
+        c.draw_series(LineSeries::new(
+            [(0.0, 1.0), (n as f64, 1.0)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(plot_err)?;
         c.configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.85))

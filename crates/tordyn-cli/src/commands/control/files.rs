@@ -18,7 +18,14 @@ pub fn relate_to_passive(rows: &mut [Row], strategies: &[StrategyEntry]) {
     let reference: Vec<(f64, String, String, f64)> = rows
         .iter()
         .filter(|r| r.strategy == passive.name)
-        .map(|r| (r.ring_inertia_factor, r.scenario.clone(), r.sensor.clone(), r.peak_nm))
+        .map(|r| {
+            (
+                r.ring_inertia_factor,
+                r.scenario.clone(),
+                r.sensor.clone(),
+                r.peak_nm,
+            )
+        })
         .collect();
     for r in rows.iter_mut() {
         r.peak_vs_passive = reference
@@ -191,8 +198,14 @@ pub fn write(
                     && r.ring_inertia_factor == case.factor
             })
             .collect();
-        files.push(OutputFile::new(format!("{base}.csv"), history_csv(case.model, d)?));
-        files.push(OutputFile::new(format!("{base}.json"), history_json(case, d, &own)?));
+        files.push(OutputFile::new(
+            format!("{base}.csv"),
+            history_csv(case.model, d)?,
+        ));
+        files.push(OutputFile::new(
+            format!("{base}.json"),
+            history_json(case, d, &own)?,
+        ));
         files.push(OutputFile::new(
             format!("{base}.svg"),
             figures::history_svg(case, d, reference_name)?,
@@ -204,7 +217,12 @@ pub fn write(
     ));
     if study {
         let ring: Vec<&Row> = rows.iter().filter(|r| r.sensor == reference_name).collect();
-        let inertia = |f: f64| model.dampers.first().map_or(f64::NAN, |d| d.ring_inertia_kg_m2 * f);
+        let inertia = |f: f64| {
+            model
+                .dampers
+                .first()
+                .map_or(f64::NAN, |d| d.ring_inertia_kg_m2 * f)
+        };
         let csv = output::csv_string(|w| {
             w.write_record([
                 "ring_inertia_factor",
@@ -262,6 +280,9 @@ pub fn write(
         .map(|f| f.name.clone())
         .filter(|n| !n.starts_with("run--"))
         .collect();
-    names.push(format!("{} run histories (run--*.csv, .json, .svg)", done.len()));
+    names.push(format!(
+        "{} run histories (run--*.csv, .json, .svg)",
+        done.len()
+    ));
     Ok(names)
 }

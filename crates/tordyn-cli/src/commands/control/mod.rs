@@ -3,8 +3,8 @@
 //! parallel over the runs; metrics per run and sensor, time histories, the comparison, and
 //! with `--ring-inertia` the same comparison for scaled ring inertias.
 
-mod files;
 mod figures;
+mod files;
 pub(crate) mod runs;
 
 use std::path::PathBuf;
@@ -61,7 +61,10 @@ pub(crate) fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile
 }
 
 /// The metrics sensors (model indices) and the reference sensor's index among them.
-pub(crate) fn metric_sensors(model: &Model, control: &ControlFile) -> anyhow::Result<(Vec<usize>, usize)> {
+pub(crate) fn metric_sensors(
+    model: &Model,
+    control: &ControlFile,
+) -> anyhow::Result<(Vec<usize>, usize)> {
     let names: Vec<String> = match &control.metrics.sensors {
         Some(list) => list.clone(),
         None => model
@@ -101,9 +104,7 @@ pub(crate) fn metric_sensors(model: &Model, control: &ControlFile) -> anyhow::Re
 pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
     let base = load_model(&args.model)?;
     let control = load_control(&args.control)?;
-    let base = control
-        .model_with_sensors(&base)
-        .map_err(InputError)?;
+    let base = control.model_with_sensors(&base).map_err(InputError)?;
     let (sensors, reference) = metric_sensors(&base, &control)?;
     let study = !args.ring_inertia.is_empty();
     let factors = if study {
@@ -115,9 +116,7 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         .iter()
         .map(|&f| {
             let mut m = base.clone();
-            m.dampers
-                .iter_mut()
-                .for_each(|d| d.ring_inertia_kg_m2 *= f);
+            m.dampers.iter_mut().for_each(|d| d.ring_inertia_kg_m2 *= f);
             m
         })
         .collect();
@@ -135,8 +134,8 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
                 _ => TimeModel::Modal,
             });
             let structure = build(model, kind, 150.0, 12)?;
-            let drive = scenario::resolve_drive(model, sc)
-                .map_err(|e| InputError(format!("{at}: {e}")))?;
+            let drive =
+                scenario::resolve_drive(model, sc).map_err(|e| InputError(format!("{at}: {e}")))?;
             let setup = scenario::setup(
                 model,
                 structure.as_ref(),
@@ -192,9 +191,11 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
     .map_err(|e| InputError(e.to_string()))?;
     let bar = ProgressBar::new(plan.len() as u64);
     bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
-            .map_err(|e| anyhow::anyhow!("{e}"))?
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .progress_chars("=> "),
     );
     bar.set_message(format!("control ({} steps)", readable(total_steps)));
     let outcomes: Vec<Result<Done, Failure>> = plan

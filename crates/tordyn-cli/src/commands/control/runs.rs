@@ -114,9 +114,8 @@ pub fn run(
         loop_settings.initial_current_a =
             vec![strategy.params.current_a.unwrap_or(0.0); case.model.dampers.len()];
     }
-    let mut s = registry::build(strategy, case.model, &loop_settings).map_err(|e| {
-        Failure::Input(format!("{}: {label}: {e}", control.at(strategy.place)))
-    })?;
+    let mut s = registry::build(strategy, case.model, &loop_settings)
+        .map_err(|e| Failure::Input(format!("{}: {label}: {e}", control.at(strategy.place))))?;
     let options = SimOptions {
         steady: None,
         dt_s: case.dt_s,
@@ -202,9 +201,8 @@ pub fn rows(
                 rms_nm: rms,
                 peak_abs_nm: y.iter().fold(0.0f64, |m, v| m.max(v.abs())),
                 operating_nm: op,
-                time_above_s: threshold_nm.map(|t| {
-                    y.iter().filter(|v| (*v - op).abs() > t).count() as f64 * dt_record
-                }),
+                time_above_s: threshold_nm
+                    .map(|t| y.iter().filter(|v| (*v - op).abs() > t).count() as f64 * dt_record),
                 max_slip_rad_s: max_slip,
                 coil_energy_j: coil,
                 switches,

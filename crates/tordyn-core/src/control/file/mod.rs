@@ -6,6 +6,7 @@
 //! What needs the model (sensor, damper and station names, admissible currents) is checked
 //! when the runs are built; each entry keeps its line and column for those messages.
 
+mod entries;
 pub mod schema;
 
 use std::collections::HashSet;
@@ -14,10 +15,8 @@ use std::ops::Range;
 use serde::Serialize;
 
 use super::registry::KINDS;
-use super::sampled::{Fault, FaultKind, LoopSettings, Measurement};
-use super::scenario::{
-    DriveChoice, Scenario, ScenarioKind, StructuralChoice, SCENARIO_KINDS,
-};
+use super::sampled::{LoopSettings, Measurement};
+use super::scenario::{Scenario, SCENARIO_KINDS};
 use crate::model::schema::S;
 use crate::model::{Model, ModelError, ModelErrorKind as Kind, Sensor, SensorKind};
 use schema::*;
@@ -174,20 +173,26 @@ pub fn parse_control(source: &str, file: &str) -> Result<ControlFile, ModelError
     p.control(raw)
 }
 
-struct Parser<'a> {
+pub(super) struct Parser<'a> {
     file: &'a str,
     source: &'a str,
 }
 
-type Res<T> = Result<T, ModelError>;
+pub(super) type Res<T> = Result<T, ModelError>;
 
 impl Parser<'_> {
-    fn err(&self, kind: Kind, span: Range<usize>, msg: impl Into<String>, allowed: &str) -> ModelError {
+    pub(super) fn err(
+        &self,
+        kind: Kind,
+        span: Range<usize>,
+        msg: impl Into<String>,
+        allowed: &str,
+    ) -> ModelError {
         let allowed = (!allowed.is_empty()).then(|| allowed.to_string());
         ModelError::at(kind, self.file, self.source, span, msg, allowed)
     }
 
-    fn place(&self, span: Range<usize>) -> Place {
+    pub(super) fn place(&self, span: Range<usize>) -> Place {
         let (line, column) = crate::model::error::line_column(self.source, span.start);
         Place { line, column }
     }
@@ -229,7 +234,7 @@ impl Parser<'_> {
     }
 
     /// A number that must be finite and `> 0` (or `>= 0` with `zero_ok`).
-    fn number(&self, key: &str, v: &S<f64>, zero_ok: bool) -> Res<f64> {
+    pub(super) fn number(&self, key: &str, v: &S<f64>, zero_ok: bool) -> Res<f64> {
         let x = *v.get_ref();
         let ok = x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
         if ok {
@@ -239,15 +244,19 @@ impl Parser<'_> {
             Kind::OutOfRange,
             v.span(),
             format!("{key} = {x} is out of range"),
-            if zero_ok { "a finite number >= 0" } else { "a finite number > 0" },
+            if zero_ok {
+                "a finite number >= 0"
+            } else {
+                "a finite number > 0"
+            },
         ))
     }
 
-    fn opt(&self, key: &str, v: &Option<S<f64>>, zero_ok: bool) -> Res<Option<f64>> {
+    pub(super) fn opt(&self, key: &str, v: &Option<S<f64>>, zero_ok: bool) -> Res<Option<f64>> {
         v.as_ref().map(|v| self.number(key, v, zero_ok)).transpose()
     }
 
-    fn finite(&self, key: &str, v: &Option<S<f64>>) -> Res<Option<f64>> {
+    pub(super) fn finite(&self, key: &str, v: &Option<S<f64>>) -> Res<Option<f64>> {
         let Some(v) = v else { return Ok(None) };
         if v.get_ref().is_finite() {
             return Ok(Some(*v.get_ref()));
@@ -261,10 +270,19 @@ impl Parser<'_> {
     }
 
     /// An entry name: non-empty, unique among its kind, and usable in a file name.
-    fn name(&self, what: &str, name: &S<String>, seen: &mut HashSet<String>) -> Res<String> {
+    pub(super) fn name(
+        &self,
+        what: &str,
+        name: &S<String>,
+        seen: &mut HashSet<String>,
+    ) -> Res<String> {
         let n = name.get_ref();
         let allowed = "a unique name of letters, digits, `.`, `_` and `-`";
-        if n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
+        if n.is_empty()
+            || !n
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c))
+        {
             return Err(self.err(
                 Kind::OutOfRange,
                 name.span(),
@@ -284,7 +302,7 @@ impl Parser<'_> {
     }
 
     /// Refuse the kind-specific keys that do not belong to `kind`.
-    fn own_keys(
+    pub(super) fn own_keys(
         &self,
         what: &str,
         kind: &str,
@@ -358,7 +376,9 @@ impl Parser<'_> {
         }
         let mut loop_settings = loop_settings;
         for f in &raw.fault {
-            loop_settings.faults.push(self.fault(f, &loop_settings.sensors)?);
+            loop_settings
+                .faults
+                .push(self.fault(f, &loop_settings.sensors)?);
         }
         let metrics = self.metrics(raw.metrics.as_ref())?;
         let initial_current_a = match &raw.sampled_loop {
@@ -481,158 +501,6 @@ impl Parser<'_> {
         })
     }
 
-    fn scenario(&self, s: &S<RawScenario>, seen: &mut HashSet<String>) -> Res<ScenarioEntry> {
-        let r = s.get_ref();
-        let name = self.name("scenario", &r.name, seen)?;
-        let kind_name = r.kind.get_ref().clone();
-        let keys = SCENARIO_KINDS
-            .iter()
-            .find(|k| k.0 == kind_name)
-            .map_or(&[][..], |k| k.1);
-        self.own_keys("scenario", &kind_name, keys, r.present())?;
-        let duration_s = self.opt("duration_s", &r.duration_s, false)?.unwrap_or(2.0);
-        let pos = |key: &str, v: &Option<S<f64>>, default: f64| -> Res<f64> {
-            Ok(self.opt(key, v, false)?.unwrap_or(default))
-        };
-        // A time inside the run.
-        let inside = |key: &str, v: &Option<S<f64>>, default: f64| -> Res<f64> {
-            let t = self.opt(key, v, true)?.unwrap_or(default);
-            if t < duration_s {
-                return Ok(t);
-            }
-            Err(self.err(
-                Kind::OutOfRange,
-                v.as_ref().map_or(r.kind.span(), |v| v.span()),
-                format!("{key} = {t} s is not inside the run of {duration_s} s"),
-                &format!("0 <= {key} < duration_s"),
-            ))
-        };
-        let kind = match kind_name.as_str() {
-            "start-up" => ScenarioKind::StartUp,
-            "run-up" => ScenarioKind::RunUp {
-                ramp_s: pos("ramp_s", &r.ramp_s, 1.5)?,
-                boost_v: self.opt("boost_v", &r.boost_v, true)?,
-                order: pos("order", &r.order, 3.0)?,
-                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
-            },
-            "coast-down" => ScenarioKind::CoastDown {
-                off_s: inside("off_s", &r.off_s, 0.1)?,
-                load_after_nm: self.finite("load_after_nm", &r.load_after_nm)?,
-            },
-            "load-step" => ScenarioKind::LoadStep {
-                time_s: inside("time_s", &r.time_s, 0.1)?,
-                step_nm: self.finite("step_nm", &r.step_nm)?,
-            },
-            "load-impulse" => ScenarioKind::LoadImpulse {
-                time_s: inside("time_s", &r.time_s, 0.1)?,
-                amplitude_nm: self.finite("amplitude_nm", &r.amplitude_nm)?,
-                width_s: pos("width_s", &r.width_s, 0.002)?,
-            },
-            "chirp" => ScenarioKind::Chirp {
-                f0_hz: pos("f0_hz", &r.f0_hz, 40.0)?,
-                f1_hz: pos("f1_hz", &r.f1_hz, 70.0)?,
-                rate_hz_per_s: pos("rate_hz_per_s", &r.rate_hz_per_s, 15.0)?,
-                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
-            },
-            "two-tone" => ScenarioKind::TwoTone {
-                f1_hz: self.opt("f1_hz", &r.f1_hz, false)?,
-                f2_hz: self.opt("f2_hz", &r.f2_hz, false)?,
-                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
-            },
-            _ => ScenarioKind::Resonant {
-                frequency_hz: self.opt("frequency_hz", &r.frequency_hz, false)?,
-                amplitude_nm: self.opt("amplitude_nm", &r.amplitude_nm, true)?,
-            },
-        };
-        let choice = |key: &str, v: &Option<S<String>>, values: &[&str]| -> Res<Option<usize>> {
-            let Some(v) = v else { return Ok(None) };
-            match values.iter().position(|x| x == v.get_ref()) {
-                Some(k) => Ok(Some(k)),
-                None => Err(self.err(
-                    Kind::OutOfRange,
-                    v.span(),
-                    format!("{key} = `{}` is not one of the choices", v.get_ref()),
-                    &quoted(values.iter().copied()),
-                )),
-            }
-        };
-        let structure = choice("model", &r.model, &["modal", "fem"])?.map(|k| {
-            [StructuralChoice::Modal, StructuralChoice::Fem][k]
-        });
-        let drive = choice("drive", &r.drive, &["machines", "ideal"])?
-            .map(|k| [DriveChoice::Machines, DriveChoice::Ideal][k]);
-        Ok(ScenarioEntry {
-            scenario: Scenario {
-                name,
-                kind,
-                duration_s,
-                dt_s: self.opt("dt_s", &r.dt_s, false)?,
-                structure,
-                drive,
-                metrics_from_s: inside("metrics_from_s", &r.metrics_from_s, 0.0)?,
-            },
-            place: self.place(r.name.span()),
-        })
-    }
-
-    fn fault(&self, f: &S<RawFault>, loop_sensors: &[String]) -> Res<Fault> {
-        let r = f.get_ref();
-        let time_s = self.number("time_s", &r.time_s, true)?;
-        let kinds = [
-            "sensor-freeze",
-            "sensor-dropout",
-            "amplifier-power-loss",
-            "controller-stops",
-        ];
-        let kind = r.kind.get_ref().as_str();
-        let sensor = || -> Res<String> {
-            let Some(t) = &r.target else {
-                return Err(self.err(
-                    Kind::Missing,
-                    r.kind.span(),
-                    format!("a `{kind}` fault needs target = \"<loop sensor>\""),
-                    &quoted(loop_sensors.iter().map(String::as_str)),
-                ));
-            };
-            if !loop_sensors.contains(t.get_ref()) {
-                return Err(self.err(
-                    Kind::UnknownReference,
-                    t.span(),
-                    format!("`{}` is not one of [loop] sensors", t.get_ref()),
-                    &quoted(loop_sensors.iter().map(String::as_str)),
-                ));
-            }
-            Ok(t.get_ref().clone())
-        };
-        let kind = match kind {
-            "sensor-freeze" => FaultKind::SensorFreeze { sensor: sensor()? },
-            "sensor-dropout" => FaultKind::SensorDropout { sensor: sensor()? },
-            "amplifier-power-loss" => FaultKind::AmplifierPowerLoss {
-                damper: r.target.as_ref().map(|t| t.get_ref().clone()),
-            },
-            "controller-stops" => {
-                if let Some(t) = &r.target {
-                    return Err(self.err(
-                        Kind::Conflict,
-                        t.span(),
-                        "a `controller-stops` fault has no target",
-                        "no `target` key",
-                    ));
-                }
-                FaultKind::ControllerStops
-            }
-            other => {
-                return Err(self.err(
-                    Kind::OutOfRange,
-                    r.kind.span(),
-                    format!("unknown fault kind `{other}`"),
-                    &quoted(kinds.into_iter()),
-                ))
-            }
-        };
-        Ok(Fault { time_s, kind })
-    }
-
     fn metrics(&self, raw: Option<&S<RawMetrics>>) -> Res<Metrics> {
         let mut m = Metrics {
             sensors: None,
@@ -650,7 +518,10 @@ impl Parser<'_> {
                 return Err(self.err(
                     Kind::UnknownReference,
                     reference.span(),
-                    format!("reference_sensor `{}` is not one of the metrics sensors", reference.get_ref()),
+                    format!(
+                        "reference_sensor `{}` is not one of the metrics sensors",
+                        reference.get_ref()
+                    ),
                     &quoted(list.iter().map(String::as_str)),
                 ));
             }
@@ -663,8 +534,11 @@ impl Parser<'_> {
 }
 
 /// "`a`, `b`, `c`".
-fn quoted<'a>(items: impl Iterator<Item = &'a str>) -> String {
-    items.map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+pub(super) fn quoted<'a>(items: impl Iterator<Item = &'a str>) -> String {
+    items
+        .map(|s| format!("`{s}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[cfg(test)]

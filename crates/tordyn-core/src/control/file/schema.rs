@@ -102,13 +102,22 @@ impl RawStrategy {
             }
         };
         add("current_a", self.current_a.as_ref().map(|x| x.span()));
-        add("speed_sensors", self.speed_sensors.as_ref().map(|x| x.span()));
+        add(
+            "speed_sensors",
+            self.speed_sensors.as_ref().map(|x| x.span()),
+        );
         add(
             "high_pass_corner_hz",
             self.high_pass_corner_hz.as_ref().map(|x| x.span()),
         );
-        add("low_current_a", self.low_current_a.as_ref().map(|x| x.span()));
-        add("high_current_a", self.high_current_a.as_ref().map(|x| x.span()));
+        add(
+            "low_current_a",
+            self.low_current_a.as_ref().map(|x| x.span()),
+        );
+        add(
+            "high_current_a",
+            self.high_current_a.as_ref().map(|x| x.span()),
+        );
         v
     }
 }

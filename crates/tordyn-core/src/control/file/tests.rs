@@ -1,4 +1,5 @@
 use super::*;
+use crate::control::scenario::ScenarioKind;
 
 const MINIMAL: &str = r#"[loop]
 sampling_hz = 2000.0
@@ -70,7 +71,10 @@ fn a_wrong_key_names_its_line_column_and_the_allowed_keys() {
     let e = error(&source);
     assert_eq!(e.kind, Kind::UnknownKey);
     assert_eq!((e.line, e.column), place_of(&source, "duraton_s"));
-    assert!(e.allowed.as_deref().unwrap_or("").contains("duration_s"), "{e}");
+    assert!(
+        e.allowed.as_deref().unwrap_or("").contains("duration_s"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -87,7 +91,13 @@ fn an_unknown_strategy_kind_lists_the_kinds() {
     let e = error(&source);
     assert_eq!((e.line, e.column), place_of(&source, "\"sky-hook\""));
     let allowed = e.allowed.clone().unwrap_or_default();
-    for k in ["constant", "on-off", "scheduled", "clipped-optimal", "lyapunov"] {
+    for k in [
+        "constant",
+        "on-off",
+        "scheduled",
+        "clipped-optimal",
+        "lyapunov",
+    ] {
         assert!(allowed.contains(k), "{e}");
     }
 }
@@ -101,7 +111,10 @@ fn an_unimplemented_kind_is_refused_before_its_keys_are_judged() {
     let e = error(&source);
     assert!(e.message.contains("not implemented"), "{e}");
     assert_eq!((e.line, e.column), place_of(&source, "\"lyapunov\""));
-    assert!(e.allowed.as_deref().unwrap_or("").contains("`on-off`"), "{e}");
+    assert!(
+        e.allowed.as_deref().unwrap_or("").contains("`on-off`"),
+        "{e}"
+    );
 }
 
 #[test]

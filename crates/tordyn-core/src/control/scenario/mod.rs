@@ -10,10 +10,12 @@
 //! is superposed and does not change the vibration of the linear train, whose MR rings feel
 //! only their slip).
 
+mod operating;
+
 use serde::Serialize;
 
 use crate::frequency_response::{FemResponse, Response};
-use crate::integration::{simulate, Drive, Excitation, LinearStructure, SimOptions, Start};
+use crate::integration::{Drive, Excitation, LinearStructure, Start};
 use crate::model::{Model, MotorKind, SensorKind, StationId};
 use crate::motor::{model_drives, operating_point_on, Supply, TorqueSource};
 use crate::signal::excitation::TimeFunction;
@@ -26,7 +28,10 @@ pub const SCENARIO_KINDS: &[(&str, &[&str])] = &[
     ("coast-down", &["off_s", "load_after_nm"]),
     ("load-step", &["time_s", "step_nm"]),
     ("load-impulse", &["time_s", "amplitude_nm", "width_s"]),
-    ("chirp", &["f0_hz", "f1_hz", "rate_hz_per_s", "amplitude_nm"]),
+    (
+        "chirp",
+        &["f0_hz", "f1_hz", "rate_hz_per_s", "amplitude_nm"],
+    ),
     ("two-tone", &["f1_hz", "f2_hz", "amplitude_nm"]),
     ("resonant", &["frequency_hz", "amplitude_nm"]),
 ];
@@ -182,16 +187,15 @@ pub fn resolve_drive(model: &Model, scenario: &Scenario) -> Result<DriveChoice, 
         scenario: scenario.name.clone(),
         message: m.to_string(),
     };
-    let drive = match scenario.drive {
-        Some(DriveChoice::Machines) if !has => {
-            return Err(err(
+    let drive =
+        match scenario.drive {
+            Some(DriveChoice::Machines) if !has => return Err(err(
                 "drive = \"machines\" needs a [[motor]] with kind = \"asynchronous\" in the model",
-            ))
-        }
-        Some(d) => d,
-        None if has => DriveChoice::Machines,
-        None => DriveChoice::Ideal,
-    };
+            )),
+            Some(d) => d,
+            None if has => DriveChoice::Machines,
+            None => DriveChoice::Ideal,
+        };
     let needs_machines = matches!(
         scenario.kind,
         ScenarioKind::StartUp | ScenarioKind::RunUp { .. }
@@ -223,8 +227,8 @@ pub fn first_resonance_hz(
     let step = 0.25;
     let grid: Vec<f64> = (4..=1600).map(|k| k as f64 * step).collect();
     let values: Vec<f64> = grid.iter().map(|&f| mag(f)).collect();
-    let k = (1..values.len() - 1)
-        .find(|&k| values[k] > values[k - 1] && values[k] >= values[k + 1])?;
+    let k =
+        (1..values.len() - 1).find(|&k| values[k] > values[k - 1] && values[k] >= values[k + 1])?;
     let (mut a, mut b) = (grid[k - 1], grid[k + 1]);
     // Golden section: |H| is unimodal between the neighbours of a scan maximum.
     let g = 0.5 * (5f64.sqrt() - 1.0);
@@ -254,7 +258,9 @@ pub fn setup(
         message: m,
     };
     let Some(brake) = model.loads.first() else {
-        return Err(err("the model has no [[load]] (the brake the scenarios act at)".into()));
+        return Err(err(
+            "the model has no [[load]] (the brake the scenarios act at)".into(),
+        ));
     };
     let Some(load_mean) = brake.kind.time_function().map(|f| f.mean_nm()) else {
         return Err(err(format!(
@@ -272,14 +278,18 @@ pub fn setup(
             .or(file_amplitude)
             .or(nominal.map(|n| 0.25 * n))
             .ok_or_else(|| {
-                err("give amplitude_nm: the model has no harmonic load and no nominal torque".into())
+                err(
+                    "give amplitude_nm: the model has no harmonic load and no nominal torque"
+                        .into(),
+                )
             })
     };
     let resonance = || -> Result<f64, ScenarioError> {
         let (_, d, _) = crate::integration::steady::damper_parameters(model, 0.0)
             .map_err(|e| err(format!("the 0 A damper parameters: {e}")))?;
-        first_resonance_hz(model, brake.station, reference, &d)
-            .ok_or_else(|| err("no resonance found between 1 and 400 Hz: give the frequency".into()))
+        first_resonance_hz(model, brake.station, reference, &d).ok_or_else(|| {
+            err("no resonance found between 1 and 400 Hz: give the frequency".into())
+        })
     };
     let mut frequencies = Vec::new();
     // The brake torque (mean included), and the motor torque when the scenario sets it.
@@ -290,7 +300,9 @@ pub fn setup(
     let brake_torque = match &scenario.kind {
         ScenarioKind::StartUp => {
             from_rest = true;
-            TimeFunction::Constant { torque_nm: load_mean }
+            TimeFunction::Constant {
+                torque_nm: load_mean,
+            }
         }
         ScenarioKind::RunUp {
             ramp_s,
@@ -482,7 +494,7 @@ pub fn setup(
             let operating_value = if from_rest {
                 vec![0.0; nm]
             } else {
-                operating_values(
+                operating::operating_values(
                     model,
                     structure,
                     &mean_drives,
@@ -530,8 +542,15 @@ pub fn setup(
                         after_nm: 0.0,
                     },
                 });
-                check_standstill(model, scenario, &excitations, &drives, op.speed_rad_s, time_s)
-                    .map_err(err)?;
+                operating::check_standstill(
+                    model,
+                    scenario,
+                    &excitations,
+                    &drives,
+                    op.speed_rad_s,
+                    time_s,
+                )
+                .map_err(err)?;
             }
             let start = if from_rest {
                 Start::Rest
@@ -551,69 +570,4 @@ pub fn setup(
             })
         }
     }
-}
-
-/// A torque-controlled brake keeps its torque at standstill and would drive the train
-/// backwards: a coast-down run must end before the train stops. Time to stop from the
-/// angular momentum balance `J_total dOmega/dt = sum of the torques after off_s`.
-fn check_standstill(
-    model: &Model,
-    scenario: &Scenario,
-    excitations: &[Excitation],
-    drives: &[Drive],
-    speed_rad_s: f64,
-    off_s: f64,
-) -> Result<(), String> {
-    let after = off_s + 1.0;
-    let net: f64 = excitations.iter().map(|e| e.torque.at(after)).sum::<f64>()
-        + drives
-            .iter()
-            .map(|d| match &d.source {
-                TorqueSource::FieldOriented { control, .. } => control.reference.at(after),
-                _ => 0.0,
-            })
-            .sum::<f64>();
-    if net >= 0.0 {
-        return Ok(());
-    }
-    let stop_s = off_s + model.total_inertia_kg_m2(true) * speed_rad_s / -net;
-    if scenario.duration_s < stop_s {
-        return Ok(());
-    }
-    Err(format!(
-        "the train stops about {stop_s:.3} s into the run (net torque {net:.3} N m after the \
-         switch-off at {off_s} s), and the torque-controlled brake would then drive it \
-         backwards: set duration_s below {:.3} s, or load_after_nm = 0",
-        0.95 * stop_s
-    ))
-}
-
-/// Each model sensor's value in steady operation at `speed_rad_s` under the mean torques: the
-/// first recorded sample of a run started there (no dynamic excitation: the train is in its
-/// static equilibrium).
-fn operating_values(
-    model: &Model,
-    structure: &dyn LinearStructure,
-    drives: &[Drive],
-    excitations: &[Excitation],
-    speed_rad_s: f64,
-) -> Result<Vec<f64>, crate::integration::SimError> {
-    let (_, d, _) = crate::integration::steady::damper_parameters(model, 0.0)
-        .map_err(|e| crate::integration::SimError::Settings(e.to_string()))?;
-    let dt = DEFAULT_MAX_DT_S;
-    let options = SimOptions {
-        steady: None,
-        dt_s: dt,
-        duration_s: dt,
-        record_every: 1,
-        start: Start::Operating {
-            speed_rad_s,
-            frequency_hz: None,
-        },
-        friction_nm: vec![0.0; model.dampers.len()],
-        viscous_nms_per_rad: d,
-        coupling: Default::default(),
-    };
-    let h = simulate(model, structure, excitations, drives, &options)?;
-    Ok(h.sensors.iter().map(|(_, y)| y[0]).collect())
 }
