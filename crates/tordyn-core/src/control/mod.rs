@@ -7,14 +7,17 @@
 pub mod clipped;
 pub mod clipped_optimal;
 pub mod estimator;
+pub mod file;
 pub mod kalman;
 pub mod linalg;
 pub mod lqr;
 pub mod lyapunov;
 pub mod on_off;
 pub mod open_loop;
+pub mod registry;
 pub mod root_locus;
 pub mod sampled;
+pub mod scenario;
 pub mod schedule;
 pub mod scheduled;
 pub mod state_space;
@@ -22,6 +25,7 @@ pub mod strategy;
 
 pub use clipped_optimal::{ClippedOptimal, ClippedOptimalSettings, ClippedVariant};
 pub use estimator::{EstimatorSettings, MeanRemoval, ModalEstimator};
+pub use file::{parse_control, ControlFile};
 pub use lyapunov::{Lyapunov, LyapunovSettings};
 pub use on_off::{OnOff, OnOffSettings};
 pub use sampled::{Fault, FaultKind, LoopSettings, Measurement};
