@@ -5,7 +5,10 @@
 use super::file::{StrategyEntry, StrategyParams};
 use super::sampled::LoopSettings;
 use super::strategy::{Constant, Strategy, StrategyError};
-use super::{OnOff, OnOffSettings};
+use super::{
+    ClippedOptimal, ClippedOptimalSettings, ClippedVariant, EstimatorSettings, Lyapunov,
+    LyapunovSettings, OnOff, OnOffSettings, Scheduled, ScheduledSettings,
+};
 use crate::model::Model;
 
 /// Every strategy kind of issue 13 with its keys (besides `name` and `kind`) and whether this
@@ -22,9 +25,37 @@ pub const KINDS: &[(&str, &[&str], bool)] = &[
         ],
         true,
     ),
-    ("scheduled", &[], false),
-    ("clipped-optimal", &[], false),
-    ("lyapunov", &[], false),
+    (
+        "scheduled",
+        &[
+            "frequency_sensor",
+            "map_sensor",
+            "band_hz",
+            "fallback_current_a",
+        ],
+        true,
+    ),
+    (
+        "clipped-optimal",
+        &[
+            "modes",
+            "design_current_a",
+            "variant",
+            "energy_scale_j",
+            "torque_scale_nm",
+        ],
+        true,
+    ),
+    (
+        "lyapunov",
+        &[
+            "modes",
+            "design_current_a",
+            "low_current_a",
+            "high_current_a",
+        ],
+        true,
+    ),
 ];
 
 /// The implemented kinds, as a message lists them.
@@ -62,6 +93,49 @@ pub fn build(
                 },
             )?)
         }
+        "scheduled" => {
+            let defaults = ScheduledSettings::default();
+            Box::new(Scheduled::new(
+                model,
+                loop_settings,
+                ScheduledSettings {
+                    frequency_sensor: p.frequency_sensor.clone(),
+                    map_sensor: p.map_sensor.clone(),
+                    band_hz: p.band_hz.unwrap_or(defaults.band_hz),
+                    fallback_current_a: p.fallback_current_a.unwrap_or(0.0),
+                    ..defaults
+                },
+            )?)
+        }
+        "clipped-optimal" => {
+            let defaults = ClippedOptimalSettings::default();
+            Box::new(ClippedOptimal::new(
+                model,
+                loop_settings,
+                ClippedOptimalSettings {
+                    estimator: estimator_settings(p),
+                    energy_scale_j: p.energy_scale_j.unwrap_or(defaults.energy_scale_j),
+                    torque_scale_nm: p.torque_scale_nm.unwrap_or(defaults.torque_scale_nm),
+                    variant: match p.variant.as_deref() {
+                        Some("on-off") => ClippedVariant::OnOff,
+                        _ => ClippedVariant::Continuous,
+                    },
+                    ..defaults
+                },
+            )?)
+        }
+        "lyapunov" => {
+            let defaults = LyapunovSettings::default();
+            Box::new(Lyapunov::new(
+                model,
+                loop_settings,
+                LyapunovSettings {
+                    estimator: estimator_settings(p),
+                    low_current_a: p.low_current_a.unwrap_or(defaults.low_current_a),
+                    high_current_a: p.high_current_a,
+                },
+            )?)
+        }
         other => {
             return Err(StrategyError(format!(
                 "strategy kind `{other}` is not implemented in this build (implemented: {})",
@@ -69,4 +143,14 @@ pub fn build(
             )))
         }
     })
+}
+
+/// The shared Kalman estimator's settings of a model-based strategy entry (defaults otherwise).
+fn estimator_settings(p: &StrategyParams) -> EstimatorSettings {
+    let defaults = EstimatorSettings::default();
+    EstimatorSettings {
+        modes: p.modes.unwrap_or(defaults.modes),
+        design_current_a: p.design_current_a.unwrap_or(defaults.design_current_a),
+        ..defaults
+    }
 }

@@ -38,9 +38,26 @@ pub struct StrategyParams {
     pub speed_sensors: Option<Vec<String>>,
     /// on-off: corner of the high-pass of the vibratory speed, Hz.
     pub high_pass_corner_hz: Option<f64>,
-    /// on-off: the low and high currents, A.
+    /// on-off, lyapunov: the low and high currents, A.
     pub low_current_a: Option<f64>,
     pub high_current_a: Option<f64>,
+    /// scheduled: the loop's torque sensor the frequency is estimated from.
+    pub frequency_sensor: Option<String>,
+    /// scheduled: the model sensor whose response the map i0(f) minimizes.
+    pub map_sensor: Option<String>,
+    /// scheduled: the frequency estimator's band, Hz (low, high).
+    pub band_hz: Option<(f64, f64)>,
+    /// scheduled: the current while no frequency is locked, A.
+    pub fallback_current_a: Option<f64>,
+    /// clipped-optimal, lyapunov: modes of the estimator's model (rigid mode included).
+    pub modes: Option<usize>,
+    /// clipped-optimal, lyapunov: the current whose viscous d the linear model takes, A.
+    pub design_current_a: Option<f64>,
+    /// clipped-optimal: `continuous` (clip and invert) or `on-off` (i_max or 0).
+    pub variant: Option<String>,
+    /// clipped-optimal: the LQR's energy scale, J, and damper-torque scale, N m.
+    pub energy_scale_j: Option<f64>,
+    pub torque_scale_nm: Option<f64>,
 }
 
 /// A `[[strategy]]` entry.
@@ -492,6 +509,55 @@ impl Parser<'_> {
             high_pass_corner_hz: self.opt("high_pass_corner_hz", &r.high_pass_corner_hz, false)?,
             low_current_a: self.opt("low_current_a", &r.low_current_a, true)?,
             high_current_a: self.opt("high_current_a", &r.high_current_a, true)?,
+            frequency_sensor: r.frequency_sensor.as_ref().map(|v| v.get_ref().clone()),
+            map_sensor: r.map_sensor.as_ref().map(|v| v.get_ref().clone()),
+            band_hz: match &r.band_hz {
+                None => None,
+                Some(b) => match b.get_ref()[..] {
+                    [lo, hi] if lo > 0.0 && hi > lo && hi.is_finite() => Some((lo, hi)),
+                    _ => {
+                        return Err(self.err(
+                            Kind::OutOfRange,
+                            b.span(),
+                            format!(
+                                "band_hz must be [low, high] with 0 < low < high, found {:?}",
+                                b.get_ref()
+                            ),
+                            "two frequencies in Hz, e.g. [20.0, 150.0]",
+                        ))
+                    }
+                },
+            },
+            fallback_current_a: self.opt("fallback_current_a", &r.fallback_current_a, true)?,
+            modes: match &r.modes {
+                None => None,
+                Some(m) if (2..=64).contains(m.get_ref()) => Some(*m.get_ref() as usize),
+                Some(m) => {
+                    return Err(self.err(
+                        Kind::OutOfRange,
+                        m.span(),
+                        format!("modes must be 2 to 64, found {}", m.get_ref()),
+                        "an integer from 2 to 64 (the rigid mode counts)",
+                    ))
+                }
+            },
+            design_current_a: self.opt("design_current_a", &r.design_current_a, true)?,
+            variant: match &r.variant {
+                None => None,
+                Some(v) if ["continuous", "on-off"].contains(&v.get_ref().as_str()) => {
+                    Some(v.get_ref().clone())
+                }
+                Some(v) => {
+                    return Err(self.err(
+                        Kind::OutOfRange,
+                        v.span(),
+                        format!("unknown variant `{}`", v.get_ref()),
+                        "`continuous` or `on-off`",
+                    ))
+                }
+            },
+            energy_scale_j: self.opt("energy_scale_j", &r.energy_scale_j, false)?,
+            torque_scale_nm: self.opt("torque_scale_nm", &r.torque_scale_nm, false)?,
         };
         Ok(StrategyEntry {
             name,

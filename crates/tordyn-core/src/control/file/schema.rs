@@ -90,6 +90,17 @@ pub struct RawStrategy {
     pub high_pass_corner_hz: Option<S<f64>>,
     pub low_current_a: Option<S<f64>>,
     pub high_current_a: Option<S<f64>>,
+    // scheduled
+    pub frequency_sensor: Option<S<String>>,
+    pub map_sensor: Option<S<String>>,
+    pub band_hz: Option<S<Vec<f64>>>,
+    pub fallback_current_a: Option<S<f64>>,
+    // clipped-optimal, lyapunov
+    pub modes: Option<S<i64>>,
+    pub design_current_a: Option<S<f64>>,
+    pub variant: Option<S<String>>,
+    pub energy_scale_j: Option<S<f64>>,
+    pub torque_scale_nm: Option<S<f64>>,
 }
 
 impl RawStrategy {
@@ -117,6 +128,30 @@ impl RawStrategy {
         add(
             "high_current_a",
             self.high_current_a.as_ref().map(|x| x.span()),
+        );
+        add(
+            "frequency_sensor",
+            self.frequency_sensor.as_ref().map(|x| x.span()),
+        );
+        add("map_sensor", self.map_sensor.as_ref().map(|x| x.span()));
+        add("band_hz", self.band_hz.as_ref().map(|x| x.span()));
+        add(
+            "fallback_current_a",
+            self.fallback_current_a.as_ref().map(|x| x.span()),
+        );
+        add("modes", self.modes.as_ref().map(|x| x.span()));
+        add(
+            "design_current_a",
+            self.design_current_a.as_ref().map(|x| x.span()),
+        );
+        add("variant", self.variant.as_ref().map(|x| x.span()));
+        add(
+            "energy_scale_j",
+            self.energy_scale_j.as_ref().map(|x| x.span()),
+        );
+        add(
+            "torque_scale_nm",
+            self.torque_scale_nm.as_ref().map(|x| x.span()),
         );
         v
     }
