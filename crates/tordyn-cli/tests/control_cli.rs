@@ -109,10 +109,11 @@ fn control_file_errors_name_file_line_and_column() {
             "\"skyhook\"",
             "lyapunov",
         ),
+        // A key of another kind (on-off's speed sensors under lyapunov), at its value.
         (
             BASE.replace("kind = \"on-off\"", "kind = \"lyapunov\""),
-            "\"lyapunov\"",
-            "not implemented",
+            "[\"damper-1-speed\", \"damper-2-speed\"]",
+            "is not a key of strategy kind `lyapunov`",
         ),
     ];
     for (text, needle, says) in cases {
