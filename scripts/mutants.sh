@@ -7,8 +7,13 @@
 #   cargo install cargo-mutants --locked
 #   scripts/mutants.sh               # every kernel below
 #   scripts/mutants.sh element law   # some of them
+#   MUTANTS_ARGS="--re 'z_rate'" scripts/mutants.sh law   # extra cargo-mutants arguments
 #
-# Results: mutants.out/<kernel>/{caught,missed,timeout,unviable}.txt
+# Results: mutants.out/<kernel>/mutants.out/{caught,missed,timeout,unviable}.txt
+#
+# --in-place: cargo-mutants' copy of the tree does not keep file times, so cargo would rebuild
+# every dependency (faer: ~10 min on two cores) in each copy; in place, target/mutants stays
+# warm. Do not edit the tree while it runs (the mutated file is restored at the end).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,11 +26,16 @@ kernels=(
   "induction|crates/tordyn-core/src/motor/induction.rs|lib motors"
   "frequency_response|crates/tordyn-core/src/frequency_response/mod.rs|lib frf_paths frf_phase damper_optimum validation"
   "frequency_response_exact|crates/tordyn-core/src/frequency_response/exact.rs|lib frf_paths frf_phase hybrid_exact trust_numerics"
+  "frequency_response_block|crates/tordyn-core/src/frequency_response/block.rs|lib frf_paths frf_phase frf_surface hybrid_exact modal_truncation"
   "stepper|crates/tordyn-core/src/integration/stepper.rs|lib time_domain stick_slip_analytic damper_laws"
   "events|crates/tordyn-core/src/integration/events.rs|lib time_domain stick_slip_analytic damper_laws"
+  "trapezoid|crates/tordyn-core/src/integration/trapezoid.rs|lib time_domain stick_slip_analytic damper_laws no_alloc_step"
+  "dense|crates/tordyn-core/src/integration/dense.rs|lib time_domain modal_truncation motors damper_laws"
 )
 
 wanted=("$@")
+# MUTANTS_ARGS is split like a shell command line (quotes kept together).
+eval "extra=(${MUTANTS_ARGS:-})"
 for entry in "${kernels[@]}"; do
   IFS='|' read -r name file targets <<<"$entry"
   if [ ${#wanted[@]} -gt 0 ] && [[ ! " ${wanted[*]} " =~ " $name " ]]; then continue; fi
@@ -34,6 +44,7 @@ for entry in "${kernels[@]}"; do
     if [ "$t" = lib ]; then args+=(--cargo-arg=--lib); else args+=(--cargo-arg=--test="$t"); fi
   done
   echo "== $name ($file): tests $targets"
-  cargo mutants --profile mutants -f "$file" --timeout 120 --build-timeout 300 \
-    -o "mutants.out/$name" "${args[@]}" || true
+  mkdir -p mutants.out
+  cargo mutants --profile mutants --in-place -f "$file" --timeout 120 --build-timeout 300 \
+    -o "mutants.out/$name" "${args[@]}" "${extra[@]}" || true
 done

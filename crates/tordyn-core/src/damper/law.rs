@@ -264,6 +264,74 @@ mod tests {
     }
 
     #[test]
+    fn bouc_wen_slope_at_a_zero_end_slip_is_the_mean_of_the_one_sided_slopes() {
+        // At zero slip z' has a kink (the |slip| term): the step's slope there is the mean of
+        // the one-sided slopes, which a central difference of the step itself measures.
+        for (n, beta, gamma) in [(2.0, 300.0, 300.0), (1.0, 50.0, 150.0)] {
+            let bw = BoucWen {
+                a: 1.0,
+                beta,
+                gamma,
+                n,
+            };
+            for (z0, s0) in [(0.03, 0.7), (-0.02, -0.4), (0.0, 0.5)] {
+                let h = 2e-4;
+                let (_, slope) = bw.trapezoid_step(z0, s0, 0.0, h).unwrap();
+                let ds = 1e-6;
+                let up = bw.trapezoid_step(z0, s0, ds, h).unwrap().0;
+                let down = bw.trapezoid_step(z0, s0, -ds, h).unwrap().0;
+                let fd = (up - down) / (2.0 * ds);
+                eprintln!("n {n} z0 {z0}: slope {slope:e} vs {fd:e}");
+                assert!(
+                    slope.is_finite() && (slope - fd).abs() < 1e-7 * slope.abs().max(h),
+                    "{slope} vs {fd}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn bouc_wen_trapezoid_step_solves_its_equation_for_steps_far_longer_than_z_relaxes() {
+        // With gamma >= |beta| the rate falls with z (d z'/dz <= 0), so the trapezoidal equation
+        // g(z1) = z1 - z0 - h/2 (z'(z0) + z'(z1)) is strictly increasing in z1 and has exactly
+        // one root for every h: Newton must find it even where h |d z'/dz| >> 2 (a stiff z).
+        for (n, beta, gamma) in [(2.0, 300.0, 300.0), (1.0, -100.0, 150.0), (3.0, 200.0, 400.0)] {
+            let bw = BoucWen {
+                a: 1.0,
+                beta,
+                gamma,
+                n,
+            };
+            for h in [1e-3, 1e-2, 1e-1, 1.0] {
+                for (z0, s0, s1) in [(0.9, 1.0, 1.5), (-0.9, 0.4, -2.0), (0.0, 0.0, 3.0)] {
+                    let z0 = z0 * bw.z_max();
+                    let (z1, _) = bw
+                        .trapezoid_step(z0, s0, s1, h)
+                        .unwrap_or_else(|| panic!("n {n} h {h} z0 {z0}: no convergence"));
+                    let g = z1 - z0 - 0.5 * h * (bw.z_rate(z0, s0) + bw.z_rate(z1, s1));
+                    let scale = bw.z_max() + 0.5 * h * (bw.a * s0.abs().max(s1.abs()));
+                    eprintln!("n {n} h {h} z0 {z0:.3e}: z1 {z1:.6e}, residual {:.1e}", g / scale);
+                    // Rounding of terms up to `scale`: a few 1e-16 of it.
+                    assert!(g.abs() < 1e-14 * scale, "n {n} h {h}: {g}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bingham_torque_opposes_the_slip_and_leaves_zero_slip_to_the_stick_logic() {
+        // Paper eq. (2.1): M_D = -M_F sgn(dOmega) - d dOmega, with sgn(0) = 0: at zero slip the
+        // law itself transmits nothing (the integrator's stick logic decides the torque).
+        let (mf, d) = (0.4, 1.3);
+        for slip in [-2.0f64, -1e-300, 1e-300, 0.7] {
+            let expected = -mf * slip.signum() - d * slip;
+            assert_eq!(TorqueLaw::Bingham.torque_nm(mf, d, slip, 0.0), expected);
+        }
+        assert_eq!(TorqueLaw::Bingham.torque_nm(mf, d, 0.0, 0.0), 0.0);
+        assert_eq!(TorqueLaw::Bingham.torque_nm(mf, d, -0.0, 0.0), 0.0);
+    }
+
+    #[test]
     fn coil_lag_reaches_63_percent_after_one_time_constant() {
         let lag = CoilLag {
             time_constant_s: 0.02,
