@@ -151,3 +151,30 @@ fn lab_rig_optimum_is_1_0_to_1_5_nms_per_rad_at_about_1_a() {
     assert_eq!(i0.extrapolated, i0.value > 1.0);
     assert!(passive.max_frf / opt.worst_case.max_frf > 2.0);
 }
+
+#[test]
+fn den_hartog_optimum_at_the_top_of_the_search_range_is_found() {
+    // d0 in the top 1 % of the searched ln d (range d0 / 1000 .. 1.05 d0): the bracketing scan
+    // must reach the range's end for the golden section to bracket it.
+    let mu = 0.25;
+    let (m, j, k, jd) = den_hartog(mu);
+    let wn = (k / j).sqrt();
+    let fn_hz = wn / (2.0 * PI);
+    let zeta_opt = 1.0 / (2.0 * (1.0 + mu) * (2.0 + mu)).sqrt();
+    let d0 = 2.0 * zeta_opt * jd * wn;
+    let problem = OptimumProblem {
+        input: m.station("primary").unwrap(),
+        sensors: vec![("angle".into(), m.sensor("angle").unwrap().kind)],
+        band_hz: (0.2 * fn_hz, 2.0 * fn_hz),
+        scan_step_hz: fn_hz / 400.0,
+        dampers: 1,
+        per_damper: false,
+        d_range: (d0 / 1e3, 1.05 * d0),
+    };
+    let r = evaluator(&m, Path::Exact, 2.0 * fn_hz).unwrap();
+    let opt = optimize(r.as_ref(), &problem).unwrap();
+    let d = opt.optimal_damping_nms_per_rad[0];
+    eprintln!("d {d:.9} vs closed form {d0:.9}");
+    // As the full-range test: the min-max optimum to 1e-4 (V-shaped cost, 1e-7 in ln d).
+    assert!(((d - d0) / d0).abs() < 1e-4, "{d} vs {d0}");
+}

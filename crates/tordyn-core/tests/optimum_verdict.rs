@@ -146,4 +146,12 @@ fn verdict_thresholds_follow_the_tolerance() {
     assert!(matches!(judge(2048.0, 0.2), Improvement::Worse { .. }));
     // Passive outside the searched range: a worse optimum only says the range cannot help.
     assert_eq!(judge(2.0, 0.0), Improvement::NoImprovement);
+    // "By more than the tolerance": exactly at either threshold is no verdict.
+    assert_eq!(judge(1.0 - tol, 0.2), Improvement::NoImprovement);
+    assert_eq!(judge(1.0 + tol, 0.2), Improvement::NoImprovement);
+    // The ratios are optimum / passive at any scale of |H| (powers of two: exact).
+    let at =
+        |opt: f64, pas: f64| compare_with_passive(&case(opt), &case(pas), &[0.2], &problem, tol);
+    assert_eq!(at(0.75, 0.25), Improvement::Worse { ratio: 3.0 });
+    assert_eq!(at(0.25, 0.75), Improvement::Reduced { reduction: 3.0 });
 }

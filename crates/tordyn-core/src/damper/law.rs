@@ -282,6 +282,8 @@ mod tests {
                 let down = bw.trapezoid_step(z0, s0, -ds, h).unwrap().0;
                 let fd = (up - down) / (2.0 * ds);
                 eprintln!("n {n} z0 {z0}: slope {slope:e} vs {fd:e}");
+                // As for the smooth slopes, plus the O(ds) difference of the one-sided
+                // curvatures: within 1.3e-8 of max(|slope|, h) observed.
                 assert!(
                     slope.is_finite() && (slope - fd).abs() < 1e-7 * slope.abs().max(h),
                     "{slope} vs {fd}"
@@ -295,7 +297,11 @@ mod tests {
         // With gamma >= |beta| the rate falls with z (d z'/dz <= 0), so the trapezoidal equation
         // g(z1) = z1 - z0 - h/2 (z'(z0) + z'(z1)) is strictly increasing in z1 and has exactly
         // one root for every h: Newton must find it even where h |d z'/dz| >> 2 (a stiff z).
-        for (n, beta, gamma) in [(2.0, 300.0, 300.0), (1.0, -100.0, 150.0), (3.0, 200.0, 400.0)] {
+        for (n, beta, gamma) in [
+            (2.0, 300.0, 300.0),
+            (1.0, -100.0, 150.0),
+            (3.0, 200.0, 400.0),
+        ] {
             let bw = BoucWen {
                 a: 1.0,
                 beta,
@@ -310,8 +316,11 @@ mod tests {
                         .unwrap_or_else(|| panic!("n {n} h {h} z0 {z0}: no convergence"));
                     let g = z1 - z0 - 0.5 * h * (bw.z_rate(z0, s0) + bw.z_rate(z1, s1));
                     let scale = bw.z_max() + 0.5 * h * (bw.a * s0.abs().max(s1.abs()));
-                    eprintln!("n {n} h {h} z0 {z0:.3e}: z1 {z1:.6e}, residual {:.1e}", g / scale);
-                    // Rounding of terms up to `scale`: a few 1e-16 of it.
+                    eprintln!(
+                        "n {n} h {h} z0 {z0:.3e}: z1 {z1:.6e}, residual {:.1e}",
+                        g / scale
+                    );
+                    // Rounding of terms up to `scale`: 5.5e-16 of it at worst observed.
                     assert!(g.abs() < 1e-14 * scale, "n {n} h {h}: {g}");
                 }
             }
