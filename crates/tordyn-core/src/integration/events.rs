@@ -186,6 +186,11 @@ pub(super) fn periodic(
         })
 }
 
+/// Bracket on theta (fraction of the step) below which a trial that did not halve the event
+/// function ends the search of [`locate`]: 1e-9 of the step is far below the O(h^2) error of
+/// the located time (tests/stick_slip_analytic.rs: 19-45 h^2 / s).
+const NOISE_BRACKET: f64 = 1e-9;
+
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero, and
 /// whether `scratch` holds the sub-step to exactly that theta (the caller then need not repeat
 /// it). `g_end` is the event function at the end of the whole step (already known: negative).
@@ -195,7 +200,11 @@ pub(super) fn periodic(
 /// event function (so the bracket always shrinks): the event function is
 /// smooth in theta, so three or four trial sub-steps usually find the root to 1e-11 of the
 /// step where plain Illinois needed eight to ten. Stops when the bracket is below 1e-12 or the
-/// event function below 1e-11 of its change over the step (theta then known to ~1e-11).
+/// event function below 1e-11 of its change over the step (theta then known to ~1e-11), or
+/// when a trial inside a bracket below [`NOISE_BRACKET`] did not halve the event function: it
+/// is then at its rounding noise (a FEM train turning at speed stores angles of ~1e2 rad, so a
+/// stuck ring's holding torque carries ~1e-10 N m of noise from `K q`), the root is no better
+/// defined than the bracket already is, and further bisections were half the trials of a run.
 pub(super) fn locate<'a>(
     p: &Problem<'a>,
     x: &State,
@@ -256,7 +265,7 @@ pub(super) fn locate<'a>(
             older = Some((b, gb));
             (b, gb) = (c, gc);
         }
-        if b - a < 1e-12 {
+        if b - a < 1e-12 || (stalled && b - a < NOISE_BRACKET) {
             break;
         }
     }
