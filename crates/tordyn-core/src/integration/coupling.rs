@@ -43,7 +43,9 @@ pub(super) struct CoupleWork {
     /// end Bouc-Wen state z, rad.
     pub(super) damper_torques: Vec<f64>,
     pub(super) z: Vec<f64>,
-    omega0: Vec<f64>,
+    /// Per drive: its station speed and torque at the start of the step (set by the step).
+    pub(super) omega0: Vec<f64>,
+    pub(super) start_torques: Vec<f64>,
     /// Per drive whose torque does not depend on the end speed (or is extrapolated): its end
     /// states and torque, computed once per step.
     fixed: Vec<Option<(States, f64)>>,
@@ -73,6 +75,7 @@ impl CoupleWork {
             damper_torques: vec![0.0; ns],
             z: vec![0.0; ns],
             omega0: vec![0.0; nd],
+            start_torques: vec![0.0; nd],
             fixed: vec![None; nd],
             prepared: vec![PreparedStep::default(); nd],
             step_caches: vec![None; nd],
@@ -110,8 +113,9 @@ impl Problem<'_> {
         }
     }
 
-    /// End-of-step drive and smooth-damper torques given the structural solution `v_base`
-    /// without them, the step factor's unit responses, the smooth dampers' start torques `m0`
+    /// End-of-step drive and smooth-damper torques given the structural increment `dv_base`
+    /// without them (the end speeds without them are `x.v + dv_base`: its ports' speeds are
+    /// taken from both, linear, instead of forming the sum), the step factor's unit responses, the smooth dampers' start torques `m0`
     /// and the end coil currents `i1`, into `cw`'s outputs.
     ///
     /// Every unknown u_p is a torque at a "port" whose end speed is linear in all of them,
@@ -126,7 +130,7 @@ impl Problem<'_> {
         &self,
         x: &State,
         h: f64,
-        v_base: &[f64],
+        dv_base: &[f64],
         factor: &StepFactor,
         m0: &[f64],
         i1: &[f64],
@@ -136,9 +140,6 @@ impl Problem<'_> {
         let ns = self.smooth.len();
         if nd == 0 && ns == 0 {
             return Some(());
-        }
-        for j in 0..nd {
-            cw.omega0[j] = self.drive_speed(j, &x.v);
         }
         let extrapolated = self.coupling == Coupling::Extrapolated;
         // Drives whose end torque does not depend on the end speed (the field-oriented brake,
@@ -193,11 +194,12 @@ impl Problem<'_> {
             }
         };
         for p in 0..np {
+            let speed = port_speed(p, &x.v) + port_speed(p, dv_base);
             cw.base[p] = if p < nd {
-                port_speed(p, v_base)
+                speed
             } else {
                 let k = self.smooth[p - nd];
-                port_speed(p, v_base) - x.w[k] + own(p) * m0[p - nd]
+                speed - x.w[k] + own(p) * m0[p - nd]
             };
         }
         // compliance[i][k]: end speed of port i per N m of end torque at port k.
@@ -212,7 +214,8 @@ impl Problem<'_> {
             drive_states,
             damper_torques,
             z,
-            omega0,
+            omega0: _,
+            start_torques,
             fixed,
             prepared,
             step_caches: _,
@@ -267,7 +270,7 @@ impl Problem<'_> {
             torques[j] = match &fixed[j] {
                 Some((_, tq)) => *tq,
                 // Extrapolated along the last step's torque rate: Newton starts O(h^2) off.
-                None => self.drives[j].source.torque_nm(&x.e[j], omega0[j]) + h * x.torque_trend[j],
+                None => start_torques[j] + h * x.torque_trend[j],
             };
         }
         torques[nd..].copy_from_slice(m0);

@@ -6,54 +6,75 @@ use super::structure::{Factored, LinearStructure};
 
 /// The LDL^T factors of a symmetric tridiagonal step matrix: `M + a C + b K + alphas` is
 /// symmetric positive definite (M positive definite, C and K semi-definite, a, b, alpha >= 0),
-/// so the factorization without pivoting is stable; O(n), refilled in place.
+/// so the factorization without pivoting is stable; O(n), refilled in place. The pivots are
+/// kept as reciprocals: the back substitution multiplies instead of dividing (a division costs
+/// 4-5 multiplications' throughput, and the solve runs once or more per step).
 struct Tridiagonal<'s> {
     s: &'s FemStructure<'s>,
-    /// Pivots d_i of D.
-    d: Vec<f64>,
+    /// Reciprocal pivots 1 / d_i of D.
+    d_inv: Vec<f64>,
     /// Subdiagonal l_i of the unit lower bidiagonal L.
     l: Vec<f64>,
 }
 
 impl Factored for Tridiagonal<'_> {
     fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool {
-        let n = self.d.len();
+        let n = self.d_inv.len();
         if n == 0 {
             return true;
         }
-        out[0] = rhs[0];
-        for i in 1..n {
-            out[i] = rhs[i] - self.l[i - 1] * out[i - 1];
+        let (rhs, out) = (&rhs[..n], &mut out[..n]);
+        // L y = rhs, then L^T x = D^-1 y; `probe` is NaN iff an entry is not finite
+        // (x - x is 0 for finite x), which folds the finiteness check into the last sweep.
+        let mut y = rhs[0];
+        out[0] = y;
+        for ((o, r), l) in out[1..].iter_mut().zip(&rhs[1..]).zip(&self.l) {
+            y = r - l * y;
+            *o = y;
         }
-        out[n - 1] /= self.d[n - 1];
-        for i in (0..n - 1).rev() {
-            out[i] = out[i] / self.d[i] - self.l[i] * out[i + 1];
+        let mut x = out[n - 1] * self.d_inv[n - 1];
+        out[n - 1] = x;
+        let mut probe = x - x;
+        for ((o, d), l) in out[..n - 1]
+            .iter_mut()
+            .rev()
+            .zip(self.d_inv[..n - 1].iter().rev())
+            .zip(self.l.iter().rev())
+        {
+            x = *o * d - l * x;
+            *o = x;
+            probe += x - x;
         }
-        out.iter().all(|v| v.is_finite())
+        probe == 0.0
     }
     fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool {
-        let (s, n) = (self.s, self.d.len());
-        for i in 0..n {
-            self.d[i] = s.m.diag[i] + a * s.c.diag[i] + b * s.k.diag[i];
+        let (s, n) = (self.s, self.d_inv.len());
+        let (m, c, k) = (&s.m, &s.c, &s.k);
+        // The diagonal first (d_inv holds it until its pivot is found), for the scale.
+        for (((d, md), cd), kd) in self.d_inv.iter_mut().zip(&m.diag).zip(&c.diag).zip(&k.diag) {
+            *d = md + a * cd + b * kd;
         }
         for (j, &alpha) in alphas.iter().enumerate() {
             if let Some(k) = s.damper_dof[j] {
-                self.d[k] += alpha;
+                self.d_inv[k] += alpha;
             }
         }
-        let scale = self.d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = self.d_inv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut previous = 0.0;
         for i in 0..n {
+            let mut pivot = self.d_inv[i];
             if i > 0 {
-                let off = s.m.off[i - 1] + a * s.c.off[i - 1] + b * s.k.off[i - 1];
-                let l = off / self.d[i - 1];
+                let off = m.off[i - 1] + a * c.off[i - 1] + b * k.off[i - 1];
+                let l = off * previous;
                 self.l[i - 1] = l;
-                self.d[i] -= l * off;
+                pivot -= l * off;
             }
             // A pivot not clearly positive: singular (or not definite) to working precision.
-            let clear = self.d[i] > 1e-300 * scale && self.d[i].is_finite();
-            if !clear {
+            if !(pivot > 1e-300 * scale && pivot.is_finite()) {
                 return false;
             }
+            previous = 1.0 / pivot;
+            self.d_inv[i] = previous;
         }
         true
     }
@@ -123,11 +144,14 @@ impl LinearStructure for FemStructure<'_> {
     fn mul_stiffness_into(&self, q: &[f64], out: &mut [f64]) {
         tridiagonal_mul(&self.k, q, out);
     }
+    fn mul_restoring_into(&self, v: &[f64], q: &[f64], s: f64, out: &mut [f64], _: &mut [f64]) {
+        restoring_mul(&self.c, &self.k, v, q, s, out);
+    }
     fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
         let n = self.k.len();
         let mut f = Tridiagonal {
             s: self,
-            d: vec![0.0; n],
+            d_inv: vec![0.0; n],
             l: vec![0.0; n.saturating_sub(1)],
         };
         f.refactor(a, b, alphas)
@@ -184,13 +208,54 @@ impl LinearStructure for FemStructure<'_> {
         names
     }
     fn dissipation_state_len(&self) -> usize {
-        self.dissipation_names().len()
+        (2 * self.dofs()).saturating_sub(1)
     }
+    /// Sums `weight v_i^2` and `weight v_i v_(i+1)` (2n - 1 numbers, two vectorized passes): every
+    /// term's `v^T C_e v` is a combination of them, split at the end ([`Self::dissipation_of`]).
     fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64) {
-        self.for_each_dissipation(v, |i, p| state[i] += weight * p);
+        let n = v.len();
+        if n == 0 {
+            return;
+        }
+        let (squares, products) = state.split_at_mut(n);
+        for (s, x) in squares.iter_mut().zip(v) {
+            *s += weight * x * x;
+        }
+        for ((s, x), y) in products.iter_mut().zip(v).zip(&v[1..]) {
+            *s += weight * x * y;
+        }
     }
     fn dissipation_of(&self, state: &[f64]) -> Vec<f64> {
-        state.to_vec()
+        let n = self.dofs();
+        let (squares, products) = state.split_at(n.min(state.len()));
+        // Sum of weight v_x^2 at a node (0 at a fixed one), of weight v_x v_(x+1) on an element.
+        let square = |node: usize| self.dof[node].map_or(0.0, |k| squares[k]);
+        let product = |node: usize| match (self.dof[node], self.dof[node + 1]) {
+            (Some(k), Some(_)) => products[k],
+            _ => 0.0,
+        };
+        let mut out: Vec<f64> = self
+            .fem
+            .links
+            .iter()
+            .map(|l| {
+                let (a, b) = l.matrices.damping;
+                (0..l.elements)
+                    .map(|j| {
+                        let x = l.first_node + j;
+                        a * (square(x) + square(x + 1)) + 2.0 * b * product(x)
+                    })
+                    .sum()
+            })
+            .collect();
+        out.extend(
+            self.model
+                .rigid_bodies
+                .iter()
+                .filter(|b| b.external_damping_nms_per_rad > 0.0)
+                .map(|b| b.external_damping_nms_per_rad * square(self.fem.station_node[b.station])),
+        );
+        out
     }
     /// The linear harmonic state by the series-form solve, refused (None) when its check
     /// fails: at an undamped resonance the system is singular and a "solution" would be
@@ -247,44 +312,66 @@ impl LinearStructure for FemStructure<'_> {
     }
 }
 
-impl FemStructure<'_> {
-    /// `v^T C_e v` of every dissipation term, W, handed to `add(term, value)` in the order of
-    /// [`LinearStructure::dissipation_names`] (no allocation: called every step).
-    fn for_each_dissipation(&self, v: &[f64], mut add: impl FnMut(usize, f64)) {
-        let at = |node: usize| self.node_value(node, v);
-        for (i, l) in self.fem.links.iter().enumerate() {
-            let (a, b) = l.matrices.damping;
-            let p = (0..l.elements)
-                .map(|j| {
-                    let (x, y) = (at(l.first_node + j), at(l.first_node + j + 1));
-                    a * (x * x + y * y) + 2.0 * b * x * y
-                })
-                .sum();
-            add(i, p);
+/// `out = A x` for a symmetric tridiagonal A, one pass over the rows (no bounds checks inside:
+/// every slice of the interior rows has their length).
+fn tridiagonal_mul(a: &SymTridiagonal, x: &[f64], out: &mut [f64]) {
+    let n = a.len();
+    let (d, o) = (&a.diag, &a.off);
+    match n {
+        0 => return,
+        1 => {
+            out[0] = d[0] * x[0];
+            return;
         }
-        let damped = self
-            .model
-            .rigid_bodies
-            .iter()
-            .filter(|b| b.external_damping_nms_per_rad > 0.0);
-        for (i, body) in damped.enumerate() {
-            let w = at(self.fem.station_node[body.station]);
-            add(
-                self.fem.links.len() + i,
-                body.external_damping_nms_per_rad * w * w,
-            );
-        }
+        _ => {}
+    }
+    out[0] = d[0] * x[0] + o[0] * x[1];
+    out[n - 1] = d[n - 1] * x[n - 1] + o[n - 2] * x[n - 2];
+    let m = n - 2;
+    let (rows, dc) = (&mut out[1..n - 1], &d[1..n - 1]);
+    let (ol, or) = (&o[..m], &o[1..=m]);
+    let (xl, xc, xr) = (&x[..m], &x[1..=m], &x[2..m + 2]);
+    for i in 0..m {
+        rows[i] = dc[i] * xc[i] + ol[i] * xl[i] + or[i] * xr[i];
     }
 }
 
-/// `out = A x` for a symmetric tridiagonal A.
-fn tridiagonal_mul(a: &SymTridiagonal, x: &[f64], out: &mut [f64]) {
-    let n = a.len();
-    for i in 0..n {
-        out[i] = a.diag[i] * x[i];
+/// `out = C v + K (q + s v)` for symmetric tridiagonal C and K, fused into one pass over the
+/// rows ([`LinearStructure::mul_restoring_into`]: the step's and the holding torques' product).
+fn restoring_mul(
+    c: &SymTridiagonal,
+    k: &SymTridiagonal,
+    v: &[f64],
+    q: &[f64],
+    s: f64,
+    out: &mut [f64],
+) {
+    let n = c.len();
+    let u = |i: usize| q[i] + s * v[i];
+    match n {
+        0 => return,
+        1 => {
+            out[0] = c.diag[0] * v[0] + k.diag[0] * u(0);
+            return;
+        }
+        _ => {}
     }
-    for i in 0..n.saturating_sub(1) {
-        out[i] += a.off[i] * x[i + 1];
-        out[i + 1] += a.off[i] * x[i];
+    out[0] = c.diag[0] * v[0] + k.diag[0] * u(0) + c.off[0] * v[1] + k.off[0] * u(1);
+    out[n - 1] = c.diag[n - 1] * v[n - 1]
+        + k.diag[n - 1] * u(n - 1)
+        + c.off[n - 2] * v[n - 2]
+        + k.off[n - 2] * u(n - 2);
+    let m = n - 2;
+    let rows = &mut out[1..n - 1];
+    let (cd, kd) = (&c.diag[1..n - 1], &k.diag[1..n - 1]);
+    let (cl, cr, kl, kr) = (&c.off[..m], &c.off[1..=m], &k.off[..m], &k.off[1..=m]);
+    let (vl, vc, vr) = (&v[..m], &v[1..=m], &v[2..m + 2]);
+    let (ql, qc, qr) = (&q[..m], &q[1..=m], &q[2..m + 2]);
+    for i in 0..m {
+        // u = q + s v at the three nodes, recomputed per row: no scratch, and the loop has no
+        // carried dependence (it vectorizes).
+        let (ul, uc, ur) = (ql[i] + s * vl[i], qc[i] + s * vc[i], qr[i] + s * vr[i]);
+        rows[i] =
+            cd[i] * vc[i] + cl[i] * vl[i] + cr[i] * vr[i] + (kd[i] * uc + kl[i] * ul + kr[i] * ur);
     }
 }

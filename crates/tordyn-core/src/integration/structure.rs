@@ -32,6 +32,27 @@ pub trait LinearStructure: Send + Sync {
     fn mul_damping_into(&self, v: &[f64], out: &mut [f64]);
     /// `out = K q`.
     fn mul_stiffness_into(&self, q: &[f64], out: &mut [f64]);
+    /// `out = C v + K (q + s v)`, the restoring torques of the trapezoidal step (`s = h/2`:
+    /// its right-hand side in increments, [`super::trapezoid`]) and of the holding torques
+    /// (`s = 0`). `scratch` (length [`Self::dofs`]) is only needed by this default, which goes
+    /// through the single products; the structures fuse both products into one pass.
+    fn mul_restoring_into(
+        &self,
+        v: &[f64],
+        q: &[f64],
+        s: f64,
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        for ((u, qi), vi) in scratch.iter_mut().zip(q).zip(v) {
+            *u = qi + s * vi;
+        }
+        self.mul_stiffness_into(scratch, out);
+        self.mul_damping_into(v, scratch);
+        for (o, c) in out.iter_mut().zip(scratch.iter()) {
+            *o += c;
+        }
+    }
     /// `M v`.
     fn mul_mass(&self, v: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; v.len()];

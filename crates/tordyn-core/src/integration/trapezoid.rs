@@ -34,14 +34,14 @@ impl Step {
 pub(super) struct Work<'a> {
     f0: Vec<f64>,
     f1: Vec<f64>,
-    mv: Vec<f64>,
-    cv: Vec<f64>,
-    kv: Vec<f64>,
-    kq: Vec<f64>,
+    /// The holding torques' solution (station accelerations of the train with stuck rings).
+    accel: Vec<f64>,
     rhs: Vec<f64>,
     unit: Vec<f64>,
     m0: Vec<f64>,
     alphas: Vec<f64>,
+    /// Per ring: its station's speed at the start of the step, `b_k^T v0`.
+    bv0: Vec<f64>,
     pub(super) couple: CoupleWork,
     /// The factor of the one-off sub-step lengths of event location, refactored in place.
     scratch: Option<StepFactor<'a>>,
@@ -60,14 +60,12 @@ impl<'a> Work<'a> {
         Work {
             f0: z(),
             f1: z(),
-            mv: z(),
-            cv: z(),
-            kv: z(),
-            kq: z(),
+            accel: z(),
             rhs: z(),
             unit: z(),
             m0: vec![0.0; p.smooth.len()],
             alphas: vec![0.0; nd],
+            bv0: vec![0.0; nd],
             couple: CoupleWork::new(p.drives.len(), p.smooth.len()),
             scratch: None,
             hold: vec![0.0; nd],
@@ -133,34 +131,40 @@ impl<'a> Problem<'a> {
     }
 
     /// Step `x` by `h` into `out`; None on a singular matrix or a non-finite result.
+    ///
+    /// Solved in the increment `dv = v1 - v0`: with the step matrix `S = M + h/2 C + h^2/4 K`
+    /// (plus the rings' terms), `S dv = h (f_mean - C v0 - K (q0 + h/2 v0))`, which is the
+    /// trapezoidal rule's `S v1 = (M - h/2 C - h^2/4 K) v0 - h K q0 + h f_mean` minus `S v0`:
+    /// one fused product instead of four, and a train turning at speed gets its small
+    /// increment directly instead of as the difference of two large speeds.
     pub(super) fn step(&self, x: &State, h: f64, ws: &mut Work<'a>, out: &mut Step) -> Option<()> {
         let s = self.s;
-        let n = s.dofs();
         let Work {
             f0,
             f1,
-            mv,
-            cv,
-            kv,
-            kq,
             rhs,
             unit,
             m0,
             alphas,
+            bv0,
             couple,
             scratch,
             ..
         } = ws;
         let next = &mut out.next;
-        self.forces_into(x.t, &x.v, &x.e, f0);
+        for (j, d) in self.drives.iter().enumerate() {
+            let omega0 = self.drive_speed(j, &x.v);
+            couple.omega0[j] = omega0;
+            couple.start_torques[j] = d.source.torque_nm(&x.e[j], omega0);
+        }
+        self.excitation_forces_into(x.t, f0);
+        for (d, &torque) in self.drives.iter().zip(&couple.start_torques) {
+            s.add_torque(d.station, torque, f0);
+        }
         self.excitation_forces_into(x.t + h, f1);
-        s.mul_mass_into(&x.v, mv);
-        s.mul_damping_into(&x.v, cv);
-        s.mul_stiffness_into(&x.v, kv);
-        s.mul_stiffness_into(&x.q, kq);
-        for i in 0..n {
-            rhs[i] = mv[i] - 0.5 * h * cv[i] - h * kq[i] - 0.25 * h * h * kv[i]
-                + 0.5 * h * (f0[i] + f1[i]);
+        s.mul_restoring_into(&x.v, &x.q, 0.5 * h, rhs, unit);
+        for ((r, a), b) in rhs.iter_mut().zip(f0.iter()).zip(f1.iter()) {
+            *r = h * (0.5 * (a + b) - *r);
         }
         self.coil_step_into(x, h, next);
         let i1 = &next.i;
@@ -168,34 +172,29 @@ impl<'a> Problem<'a> {
         for (m, &k) in m0.iter_mut().zip(&self.smooth) {
             *m = self.smooth_torque(x, k);
         }
+        // A ring adds alpha_k b_k b_k^T to S; its right-hand side in increments is its part of
+        // the trapezoidal ring equation minus alpha_k b_k b_k^T v0 (nothing for a stuck ring).
         alphas.fill(0.0);
         for (k, ring) in x.rings.iter().enumerate() {
             let jr = self.j[k];
-            let bv0 = s.at_damper(k, &x.v);
+            let b0 = s.at_damper(k, &x.v);
+            bv0[k] = b0;
+            let slip0 = b0 - x.w[k];
             match *ring {
-                Ring::Stuck => {
-                    alphas[k] = jr;
-                    s.add_at_damper(k, jr * bv0, rhs);
-                }
+                Ring::Stuck => alphas[k] = jr,
                 Ring::Slipping(sign) if self.current_held(x, i1, k) => {
                     let (mf, d) = self.mf_d(&x.i, k);
                     let g = jr + 0.5 * h * d;
                     alphas[k] = jr * 0.5 * h * d / g;
-                    s.add_at_damper(
-                        k,
-                        -jr * (-h * d * x.w[k] + h * mf * sign + 0.5 * h * d * bv0) / g,
-                        rhs,
-                    );
+                    s.add_at_damper(k, -jr * h * (mf * sign + d * slip0) / g, rhs);
                 }
                 Ring::Slipping(sign) => {
                     // Trapezoidal ring equation with M_F and d at both ends of the step.
                     let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(i1, k));
                     let g = jr + 0.5 * h * d1;
                     alphas[k] = jr * 0.5 * h * d1 / g;
-                    let known = -0.5 * h * (d0 + d1) * x.w[k]
-                        + 0.5 * h * (mf0 + mf1) * sign
-                        + 0.5 * h * d0 * bv0;
-                    s.add_at_damper(k, -jr * known / g, rhs);
+                    let known = 0.5 * (mf0 + mf1) * sign + 0.5 * (d0 + d1) * slip0;
+                    s.add_at_damper(k, -jr * h * known / g, rhs);
                 }
                 Ring::Smooth => {}
             }
@@ -210,20 +209,21 @@ impl<'a> Problem<'a> {
             Using::Cached(f) => f,
             Using::Scratch => scratch.as_ref()?,
         };
-        let v1 = &mut next.v;
-        if !factor.factor.solve_into(rhs, v1) {
+        // next.v holds the increment dv until the last pass.
+        let dv = &mut next.v;
+        if !factor.factor.solve_into(rhs, dv) {
             return None;
         }
-        self.couple(x, h, v1, factor, m0, i1, couple)?;
+        self.couple(x, h, dv, factor, m0, i1, couple)?;
         for (j, d) in self.drives.iter().enumerate() {
             let torque = couple.drive_torques[j];
-            for (v, g) in v1.iter_mut().zip(&factor.unit_responses[j]) {
+            for (v, g) in dv.iter_mut().zip(&factor.unit_responses[j]) {
                 *v += 0.5 * h * torque * g;
             }
             s.add_torque(d.station, torque, f1);
         }
         for (m, g) in couple.damper_torques.iter().zip(&factor.damper_responses) {
-            for (v, g) in v1.iter_mut().zip(g) {
+            for (v, g) in dv.iter_mut().zip(g) {
                 *v += 0.5 * h * m * g;
             }
         }
@@ -233,31 +233,44 @@ impl<'a> Problem<'a> {
             next.z[k] = couple.z[idx];
         }
         for j in 0..self.drives.len() {
-            next.trend[j] = (self.drive_speed(j, &next.v) - self.drive_speed(j, &x.v)) / h;
-            let t0 = self.drives[j]
-                .source
-                .torque_nm(&x.e[j], self.drive_speed(j, &x.v));
-            next.torque_trend[j] = (couple.drive_torques[j] - t0) / h;
+            next.trend[j] = self.drive_speed(j, dv) / h;
+            next.torque_trend[j] = (couple.drive_torques[j] - couple.start_torques[j]) / h;
         }
-        for i in 0..n {
-            next.q[i] = x.q[i] + 0.5 * h * (x.v[i] + next.v[i]);
+        // One pass: end speeds, end angles, mean speeds, the work of the loads; `probe` is NaN
+        // iff a speed or angle is not finite (z - z is 0 for finite z).
+        let (mut work, mut probe) = (0.0, 0.0);
+        for (((((v1, q1), vbar), (v0, q0)), a), b) in next
+            .v
+            .iter_mut()
+            .zip(next.q.iter_mut())
+            .zip(out.vbar.iter_mut())
+            .zip(x.v.iter().zip(&x.q))
+            .zip(f0.iter())
+            .zip(f1.iter())
+        {
+            let v = v0 + *v1;
+            *v1 = v;
+            *vbar = 0.5 * (v0 + v);
+            *q1 = q0 + h * *vbar;
+            work += 0.5 * (a + b) * *vbar;
+            probe += (v - v) + (*q1 - *q1);
         }
+        out.work = h * work;
         for (k, ring) in x.rings.iter().enumerate() {
             let jr = self.j[k];
-            let bv0 = s.at_damper(k, &x.v);
-            let bv1 = s.at_damper(k, &next.v);
+            let (b0, b1) = (bv0[k], s.at_damper(k, &next.v));
             next.w[k] = match *ring {
-                Ring::Stuck => bv1,
+                Ring::Stuck => b1,
                 Ring::Slipping(sign) if self.current_held(x, &next.i, k) => {
                     let (mf, d) = self.mf_d(&x.i, k);
-                    ((jr - 0.5 * h * d) * x.w[k] + h * mf * sign + 0.5 * h * d * (bv0 + bv1))
+                    ((jr - 0.5 * h * d) * x.w[k] + h * mf * sign + 0.5 * h * d * (b0 + b1))
                         / (jr + 0.5 * h * d)
                 }
                 Ring::Slipping(sign) => {
                     let ((mf0, d0), (mf1, d1)) = (self.mf_d(&x.i, k), self.mf_d(&next.i, k));
                     ((jr - 0.5 * h * d0) * x.w[k]
                         + 0.5 * h * (mf0 + mf1) * sign
-                        + 0.5 * h * (d0 * bv0 + d1 * bv1))
+                        + 0.5 * h * (d0 * b0 + d1 * b1))
                         / (jr + 0.5 * h * d1)
                 }
                 Ring::Smooth => {
@@ -268,16 +281,11 @@ impl<'a> Problem<'a> {
             };
             // Mean damper torque on the shaft and the energy it took out.
             let t_mean = -jr * (next.w[k] - x.w[k]) / h;
-            let slip_mean = 0.5 * (bv0 + bv1) - 0.5 * (x.w[k] + next.w[k]);
+            let slip_mean = 0.5 * (b0 + b1) - 0.5 * (x.w[k] + next.w[k]);
             out.damper[k] = -h * t_mean * slip_mean;
+            probe += next.w[k] - next.w[k];
         }
-        let mut work = 0.0;
-        for i in 0..n {
-            out.vbar[i] = 0.5 * (x.v[i] + next.v[i]);
-            work += 0.5 * (f0[i] + f1[i]) * out.vbar[i];
-        }
-        out.work = h * work;
-        if !(next.v.iter().chain(&next.q).chain(&next.w)).all(|z| z.is_finite()) {
+        if probe != 0.0 {
             return None;
         }
         next.t = x.t + h;
@@ -290,22 +298,19 @@ impl<'a> Problem<'a> {
     /// `ws.hold` (0 for the other rings).
     pub(super) fn holding_torques(&self, x: &State, ws: &mut Work<'a>) -> Option<()> {
         let s = self.s;
-        let n = s.dofs();
         let Work {
             f0: f,
-            cv,
-            kq,
+            unit,
             rhs,
             alphas,
             hold,
-            mv: a,
+            accel: a,
             ..
         } = ws;
         self.forces_into(x.t, &x.v, &x.e, f);
-        s.mul_damping_into(&x.v, cv);
-        s.mul_stiffness_into(&x.q, kq);
-        for i in 0..n {
-            rhs[i] = f[i] - cv[i] - kq[i];
+        s.mul_restoring_into(&x.v, &x.q, 0.0, rhs, unit);
+        for (r, f) in rhs.iter_mut().zip(f.iter()) {
+            *r = f - *r;
         }
         alphas.fill(0.0);
         for (k, ring) in x.rings.iter().enumerate() {
