@@ -1,74 +1,124 @@
-//! Small dense kernels for the time integrator: an LU factorization with partial pivoting kept
-//! in preallocated storage (the modal step matrix, N ~ 12) and an in-place solve of the tiny
-//! systems of a step (the 4 x 4 electrical step, the Newton system of the drive torques).
-//! Sequential and allocation-free by design: a step is far too small for parallelism or for a
-//! general library's dispatch (issue 12: faer's LU of a 12 x 12 matrix went through rayon).
+//! Small dense kernels for the time integrator: an LDL^T factorization kept in preallocated
+//! storage (the modal step matrix, N ~ 12, symmetric positive definite) and an in-place LU
+//! solve of the tiny unsymmetric systems of a step (the 4 x 4 electrical step, the Newton
+//! system of the drive torques). Sequential and allocation-free by design: a step is far too
+//! small for parallelism or for a general library's dispatch (issue 12: faer's LU of a 12 x 12
+//! matrix went through rayon).
 
-/// LU factors `P A = L U` of an n x n matrix, row-major, refilled in place.
+/// LDL^T factors of a symmetric positive definite n x n matrix, refilled in place: L unit lower
+/// triangular (row-major, below the diagonal), D kept as reciprocals. Without pivoting, which is
+/// stable for a definite matrix (the modal step matrix `M + a C + b K + sum alpha u u^T` with M
+/// positive definite, C and K semi-definite, a, b, alpha >= 0), and half the work of a pivoted
+/// LU (event location refactors it for every trial sub-step).
 #[derive(Debug, Clone)]
-pub(super) struct Lu {
+pub(super) struct Ldlt {
     n: usize,
-    lu: Vec<f64>,
-    piv: Vec<usize>,
+    l: Vec<f64>,
+    d_inv: Vec<f64>,
+    /// Row j of L scaled by D, for the elimination.
+    w: Vec<f64>,
 }
 
-impl Lu {
+impl Ldlt {
     pub(super) fn new(n: usize) -> Self {
-        Lu {
+        Ldlt {
             n,
-            lu: vec![0.0; n * n],
-            piv: vec![0; n],
+            l: vec![0.0; n * n],
+            d_inv: vec![0.0; n],
+            w: vec![0.0; n],
         }
     }
 
-    /// Factor the matrix with entries `entry(i, j)`; false if it is singular (a zero pivot,
-    /// or one below 1e-300 of the largest entry) or not finite.
-    pub(super) fn factor(&mut self, entry: impl Fn(usize, usize) -> f64) -> bool {
+    /// Factor the symmetric matrix `fill` writes into the row-major n x n storage it is given
+    /// (only its lower triangle is read); false if an entry is not finite or a pivot is not
+    /// clearly positive (at most 1e-300 of the largest entry: singular or not definite to
+    /// working precision).
+    pub(super) fn factor_filled(&mut self, fill: impl FnOnce(&mut [f64])) -> bool {
         let n = self.n;
+        fill(&mut self.l);
         let mut scale = 0.0f64;
-        let mut finite = true;
-        for i in 0..n {
-            for j in 0..n {
-                let v = entry(i, j);
-                self.lu[i * n + j] = v;
-                // f64::max drops NaN, so finiteness is checked entry by entry.
-                finite &= v.is_finite();
-                scale = scale.max(v.abs());
-            }
+        // `probe` is NaN iff an entry is not finite (v - v is 0 for finite v): f64::max drops NaN.
+        let mut probe = 0.0;
+        for v in &self.l {
+            scale = scale.max(v.abs());
+            probe += v - v;
         }
-        if !finite {
+        if probe != 0.0 {
             return false;
         }
-        lu_in_place(&mut self.lu, &mut self.piv, n, scale * 1e-300)
+        let tiny = 1e-300 * scale;
+        for j in 0..n {
+            // d_j = a_jj - sum_k l_jk^2 d_k; w_k = l_jk d_k.
+            let rest = &mut self.l[j * n..];
+            let row_j = &rest[..n];
+            let mut d = row_j[j];
+            for ((w, l), di) in self.w[..j].iter_mut().zip(&row_j[..j]).zip(&self.d_inv) {
+                *w = l / di;
+                d -= *w * l;
+            }
+            if !(d > tiny && d.is_finite()) {
+                return false;
+            }
+            let d_inv = 1.0 / d;
+            self.d_inv[j] = d_inv;
+            // l_ij = (a_ij - sum_k l_ik w_k) / d_j for the rows below.
+            let w = &self.w[..j];
+            for row in rest[n..].chunks_exact_mut(n) {
+                let s: f64 = row[..j].iter().zip(w).map(|(l, w)| l * w).sum();
+                row[j] = (row[j] - s) * d_inv;
+            }
+        }
+        true
     }
 
     /// `out` with `A out = rhs`; false if the result is not finite.
     pub(super) fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool {
-        out.copy_from_slice(rhs);
-        lu_solve(&self.lu, &self.piv, self.n, out);
-        out.iter().all(|v| v.is_finite())
+        let n = self.n;
+        let out = &mut out[..n];
+        out.copy_from_slice(&rhs[..n]);
+        // L y = rhs by rows, then D, then L^T x = y by columns of L (the rows of L^T's
+        // transpose): each a contiguous axpy.
+        for (i, row) in self.l.chunks_exact(n).enumerate().skip(1) {
+            let s: f64 = row[..i].iter().zip(&out[..i]).map(|(l, x)| l * x).sum();
+            out[i] -= s;
+        }
+        for (x, d) in out.iter_mut().zip(&self.d_inv) {
+            *x *= d;
+        }
+        let mut probe = 0.0;
+        for (i, row) in self.l.chunks_exact(n).enumerate().rev() {
+            let xi = out[i];
+            probe += xi - xi;
+            for (x, l) in out[..i].iter_mut().zip(&row[..i]) {
+                *x -= l * xi;
+            }
+        }
+        probe == 0.0
     }
 
     /// The inverse, row-major, into `inv` (n x n): for a matrix solved against many times, one
     /// product per solve is cheaper than two dependent triangular sweeps.
     pub(super) fn inverse_into(&self, inv: &mut [f64]) -> bool {
         let n = self.n;
-        let mut col = vec![0.0; n];
+        let (mut unit, mut col) = (vec![0.0; n], vec![0.0; n]);
         for c in 0..n {
-            col.fill(0.0);
-            col[c] = 1.0;
-            lu_solve(&self.lu, &self.piv, n, &mut col);
+            unit.fill(0.0);
+            unit[c] = 1.0;
+            if !self.solve_into(&unit, &mut col) {
+                return false;
+            }
             for r in 0..n {
                 inv[r * n + c] = col[r];
             }
         }
-        inv.iter().all(|v| v.is_finite())
+        true
     }
 }
 
 /// Gaussian elimination with partial pivoting of the row-major n x n `a` in place (L below the
 /// diagonal with unit diagonal, U on and above), row interchanges in `piv`; false if a pivot
-/// is at most `tiny` in magnitude.
+/// is at most `tiny` in magnitude. The row updates run on row slices (no bounds checks, the
+/// inner loop vectorizes): event location refactors the modal step matrix every trial.
 #[inline(always)]
 fn lu_in_place(a: &mut [f64], piv: &mut [usize], n: usize, tiny: f64) -> bool {
     for c in 0..n {
@@ -84,16 +134,17 @@ fn lu_in_place(a: &mut [f64], piv: &mut [usize], n: usize, tiny: f64) -> bool {
             return false;
         }
         if p != c {
-            for j in 0..n {
-                a.swap(c * n + j, p * n + j);
-            }
+            let (top, bottom) = a.split_at_mut(p * n);
+            top[c * n..(c + 1) * n].swap_with_slice(&mut bottom[..n]);
         }
-        for r in c + 1..n {
-            let f = a[r * n + c] / pivot;
-            a[r * n + c] = f;
+        let (upper, lower) = a.split_at_mut((c + 1) * n);
+        let pivot_row = &upper[c * n + c + 1..(c + 1) * n];
+        for row in lower.chunks_exact_mut(n) {
+            let f = row[c] / pivot;
+            row[c] = f;
             if f != 0.0 {
-                for j in c + 1..n {
-                    a[r * n + j] -= f * a[c * n + j];
+                for (x, u) in row[c + 1..].iter_mut().zip(pivot_row) {
+                    *x -= f * u;
                 }
             }
         }
@@ -108,18 +159,18 @@ fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &mut [f64]) {
     for (c, &p) in piv.iter().enumerate().take(n) {
         b.swap(c, p);
     }
-    for c in 0..n {
-        let bc = b[c];
-        for r in c + 1..n {
-            b[r] -= a[r * n + c] * bc;
-        }
+    let b = &mut b[..n];
+    for (i, row) in a.chunks_exact(n).enumerate().skip(1) {
+        let s: f64 = row[..i].iter().zip(&b[..i]).map(|(l, x)| l * x).sum();
+        b[i] -= s;
     }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for j in i + 1..n {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s / a[i * n + i];
+    for (i, row) in a.chunks_exact(n).enumerate().rev() {
+        let s: f64 = row[i + 1..]
+            .iter()
+            .zip(&b[i + 1..])
+            .map(|(u, x)| u * x)
+            .sum();
+        b[i] = (b[i] - s) / row[i];
     }
 }
 
@@ -164,6 +215,36 @@ mod tests {
     use super::*;
 
     #[test]
+    fn ldlt_solves_a_definite_system_and_refuses_a_semidefinite_or_indefinite_one() {
+        // A = B B^T + I for B = [[1, 2, 0], [0, 1, 3], [2, 0, 1]]: definite; x = (1, -2, 3).
+        let a = [[6.0, 2.0, 2.0], [2.0, 11.0, 3.0], [2.0, 3.0, 6.0]];
+        let x = [1.0, -2.0, 3.0];
+        let b: Vec<f64> = a
+            .iter()
+            .map(|r| r.iter().zip(&x).map(|(a, b)| a * b).sum())
+            .collect();
+        let mut f = Ldlt::new(3);
+        assert!(f.factor_filled(|m| m.copy_from_slice(&a.concat())));
+        let mut out = [0.0; 3];
+        assert!(f.solve_into(&b, &mut out));
+        let mut inv = [0.0; 9];
+        assert!(f.inverse_into(&mut inv));
+        for i in 0..3 {
+            // Reason: a well-conditioned 3 x 3 system solves to rounding.
+            assert!((out[i] - x[i]).abs() < 1e-14, "{out:?}");
+            let via_inverse: f64 = (0..3).map(|j| inv[3 * i + j] * b[j]).sum();
+            assert!((via_inverse - x[i]).abs() < 1e-13, "{inv:?}");
+        }
+        // u u^T (rank one: the second pivot is 0) and an indefinite matrix are refused.
+        let semi = [1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 3.0, 6.0, 9.0];
+        assert!(!f.factor_filled(|m| m.copy_from_slice(&semi)));
+        let indefinite = [1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        assert!(!f.factor_filled(|m| m.copy_from_slice(&indefinite)));
+        let nan = [1.0, 0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 1.0];
+        assert!(!f.factor_filled(|m| m.copy_from_slice(&nan)));
+    }
+
+    #[test]
     fn lu_solves_a_system_that_needs_pivoting_and_refuses_a_singular_one() {
         // [[0, 2, 1], [1, 1, 0], [4, 0, 2]] x = b for x = (1, -2, 3).
         let m = [[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [4.0, 0.0, 2.0]];
@@ -172,15 +253,20 @@ mod tests {
             .iter()
             .map(|r| r.iter().zip(&x).map(|(a, b)| a * b).sum())
             .collect();
-        let mut lu = Lu::new(3);
-        assert!(lu.factor(|i, j| m[i][j]));
-        let mut out = [0.0; 3];
-        assert!(lu.solve_into(&b, &mut out));
+        let mut scratch = m.concat();
+        let mut out = b.clone();
+        let mut piv = [0usize; 3];
+        assert!(solve_in_place(&mut scratch, &mut out, &mut piv));
         for (o, e) in out.iter().zip(&x) {
             // Reason: a well-conditioned 3 x 3 system solves to rounding.
             assert!((o - e).abs() < 1e-14, "{out:?}");
         }
-        assert!(!lu.factor(|i, j| [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]][i][j]));
+        let mut singular = [1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0];
+        assert!(!solve_in_place(
+            &mut singular,
+            &mut [1.0, 2.0, 3.0],
+            &mut piv
+        ));
         let s = Lu4::new(&[
             [0.0, 1.0, 0.0, 0.0],
             [1.0, 0.0, 0.0, 0.0],

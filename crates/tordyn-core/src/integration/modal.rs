@@ -5,16 +5,16 @@ use faer::linalg::solvers::Solve;
 use faer::Mat;
 use num_complex::Complex64;
 
-use super::dense::Lu;
+use super::dense::Ldlt;
 use super::structure::{Factored, LinearStructure};
 
-/// LU factors of the small dense step matrix (N ~ a dozen modes), by the integrator's own
-/// sequential kernel: refilled in place for every event sub-step, no allocation, no threads.
+/// LDL^T factors of the small dense step matrix (N ~ a dozen modes, symmetric positive
+/// definite), by the integrator's own sequential kernel: refilled in place for every event sub-step, no allocation, no threads.
 /// A factor made once (the cached nominal steps) also keeps its inverse: each solve is then
 /// one N x N product instead of two dependent triangular sweeps.
 struct Dense<'s> {
     s: &'s ModalStructure<'s>,
-    lu: Lu,
+    ldlt: Ldlt,
     /// Row-major inverse, empty when refactored in place.
     inverse: Vec<f64>,
 }
@@ -22,7 +22,7 @@ struct Dense<'s> {
 impl Factored for Dense<'_> {
     fn solve_into(&self, rhs: &[f64], out: &mut [f64]) -> bool {
         if self.inverse.is_empty() {
-            return self.lu.solve_into(rhs, out);
+            return self.ldlt.solve_into(rhs, out);
         }
         for (o, row) in out.iter_mut().zip(self.inverse.chunks_exact(rhs.len())) {
             *o = row.iter().zip(rhs).map(|(a, b)| a * b).sum();
@@ -32,7 +32,8 @@ impl Factored for Dense<'_> {
     fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool {
         let s = self.s;
         self.inverse.clear();
-        self.lu.factor(|i, j| s.step_entry(a, b, alphas, i, j))
+        self.ldlt
+            .factor_filled(|m| s.fill_step_matrix(a, b, alphas, m))
     }
 }
 use crate::assembly::{HybridModel, RingState};
@@ -58,6 +59,9 @@ pub struct ModalStructure<'m> {
     /// Modal inertias gamma_m^2 and stiffnesses gamma_m^2 omega_m^2.
     inertia: Vec<f64>,
     stiffness: Vec<f64>,
+    /// The structural damping matrix, row-major N x N (contiguous for the per-step products
+    /// and the event sub-steps' refactorizations).
+    damping: Vec<f64>,
 }
 
 impl<'m> ModalStructure<'m> {
@@ -123,6 +127,7 @@ impl<'m> ModalStructure<'m> {
             damper_station: model.dampers.iter().map(|d| d.station).collect(),
             inertia,
             stiffness,
+            damping: modal.structural_damping.concat(),
             modal,
         }
     }
@@ -142,7 +147,7 @@ impl LinearStructure for ModalStructure<'_> {
         }
     }
     fn mul_damping_into(&self, v: &[f64], out: &mut [f64]) {
-        for (o, row) in out.iter_mut().zip(&self.modal.structural_damping) {
+        for (o, row) in out.iter_mut().zip(self.damping.chunks_exact(v.len())) {
             *o = row.iter().zip(v).map(|(a, b)| a * b).sum();
         }
     }
@@ -151,18 +156,26 @@ impl LinearStructure for ModalStructure<'_> {
             *o = k * x;
         }
     }
+    fn mul_restoring_into(&self, v: &[f64], q: &[f64], s: f64, out: &mut [f64], _: &mut [f64]) {
+        let rows = self.damping.chunks_exact(v.len());
+        for ((((o, row), k), qi), vi) in out.iter_mut().zip(rows).zip(&self.stiffness).zip(q).zip(v)
+        {
+            let damping: f64 = row.iter().zip(v).map(|(a, b)| a * b).sum();
+            *o = damping + k * (qi + s * vi);
+        }
+    }
     fn factor(&self, a: f64, b: f64, alphas: &[f64]) -> Option<Box<dyn Factored + '_>> {
         let n = self.dofs();
         let mut f = Dense {
             s: self,
-            lu: Lu::new(n),
+            ldlt: Ldlt::new(n),
             inverse: Vec::new(),
         };
         if !f.refactor(a, b, alphas) {
             return None;
         }
         let mut inverse = vec![0.0; n * n];
-        f.lu.inverse_into(&mut inverse).then(|| {
+        f.ldlt.inverse_into(&mut inverse).then(|| {
             f.inverse = inverse;
             Box::new(f) as Box<dyn Factored>
         })
@@ -215,26 +228,29 @@ impl LinearStructure for ModalStructure<'_> {
         n * n
     }
     fn accumulate_dissipation(&self, state: &mut [f64], v: &[f64], weight: f64) {
-        // Running sum of weight * v v^T; the per-element split is tr(D_e S) at the end.
+        // Running sum of weight * v v^T, its upper triangle (the sum is symmetric); the
+        // per-element split is tr(D_e S) at the end.
         let n = v.len();
         for i in 0..n {
             let wi = weight * v[i];
-            for (s, vj) in state[i * n..(i + 1) * n].iter_mut().zip(v) {
+            for (s, vj) in state[i * n + i..(i + 1) * n].iter_mut().zip(&v[i..]) {
                 *s += wi * vj;
             }
         }
     }
     fn dissipation_of(&self, state: &[f64]) -> Vec<f64> {
         let n = self.dofs();
+        // tr(D S) with S symmetric and only its upper triangle summed: each off-diagonal
+        // entry stands for S_ij and S_ji.
         self.damping_parts
             .iter()
             .map(|(_, d)| {
                 (0..n)
                     .map(|i| {
-                        d[i].iter()
-                            .zip(&state[i * n..(i + 1) * n])
-                            .map(|(a, b)| a * b)
-                            .sum::<f64>()
+                        d[i][i] * state[i * n + i]
+                            + (i + 1..n)
+                                .map(|j| (d[i][j] + d[j][i]) * state[i * n + j])
+                                .sum::<f64>()
                     })
                     .sum()
             })
@@ -307,19 +323,33 @@ impl LinearStructure for ModalStructure<'_> {
 }
 
 impl ModalStructure<'_> {
-    /// Entry (i, j) of the step matrix `M + a C + b K + sum_j alpha_j u_j u_j^T`.
-    fn step_entry(&self, a: f64, b: f64, alphas: &[f64], i: usize, j: usize) -> f64 {
-        let diag = if i == j {
-            self.inertia[i] + b * self.stiffness[i]
-        } else {
-            0.0
-        };
-        diag + a * self.modal.structural_damping[i][j]
-            + alphas
-                .iter()
-                .zip(&self.damper_station)
-                .map(|(al, &s)| al * self.columns[s][i] * self.columns[s][j])
-                .sum::<f64>()
+    /// The step matrix `M + a C + b K + sum_j alpha_j u_j u_j^T` into `m` (row-major N x N):
+    /// row by row from the contiguous damping matrix, then one rank-one update per ring with
+    /// a term (event location refactors it for every trial sub-step).
+    fn fill_step_matrix(&self, a: f64, b: f64, alphas: &[f64], m: &mut [f64]) {
+        let n = self.dofs();
+        for (i, (row, damping)) in m
+            .chunks_exact_mut(n)
+            .zip(self.damping.chunks_exact(n))
+            .enumerate()
+        {
+            for (e, c) in row.iter_mut().zip(damping) {
+                *e = a * c;
+            }
+            row[i] += self.inertia[i] + b * self.stiffness[i];
+        }
+        for (&alpha, &station) in alphas.iter().zip(&self.damper_station) {
+            if alpha == 0.0 {
+                continue;
+            }
+            let u = &self.columns[station];
+            for (row, ui) in m.chunks_exact_mut(n).zip(u) {
+                let scaled = alpha * ui;
+                for (e, uj) in row.iter_mut().zip(u) {
+                    *e += scaled * uj;
+                }
+            }
+        }
     }
 
     /// The hybrid model behind the modes.
