@@ -187,9 +187,12 @@ pub(super) fn periodic(
 }
 
 /// Bracket on theta (fraction of the step) below which a trial that did not halve the event
-/// function ends the search of [`locate`]: 1e-9 of the step is far below the O(h^2) error of
-/// the located time (tests/stick_slip_analytic.rs: 19-45 h^2 / s).
-const NOISE_BRACKET: f64 = 1e-9;
+/// function ends the search of [`locate`]: 1e-7 of the step is four orders below the O(h^2)
+/// error of the located time (tests/stick_slip_analytic.rs: 19-45 h^2 / s, 3e-3 of the step
+/// on the lab rig), and the ring's slip (or its holding torque's excess over M_F) left at the
+/// event is then at most 1e-7 of its change over the step. (1e-9 took 25 % more trials on
+/// the lab rig with the machines: a stuck ring's holding torque carries ~1e-9 N m of noise.)
+const NOISE_BRACKET: f64 = 1e-7;
 
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero, and
 /// whether `scratch` holds the sub-step to exactly that theta (the caller then need not repeat
