@@ -194,7 +194,13 @@ impl Problem<'_> {
             }
         };
         for p in 0..np {
-            let speed = port_speed(p, &x.v) + port_speed(p, dv_base);
+            // A drive's start speed is the step's (omega0), a smooth damper's its station's.
+            let start = if p < nd {
+                cw.omega0[p]
+            } else {
+                port_speed(p, &x.v)
+            };
+            let speed = start + port_speed(p, dv_base);
             cw.base[p] = if p < nd {
                 speed
             } else {

@@ -5,6 +5,8 @@
 //! small for parallelism or for a general library's dispatch (issue 12: faer's LU of a 12 x 12
 //! matrix went through rayon).
 
+use super::structure::nan_unless_finite;
+
 /// LDL^T factors of a symmetric positive definite n x n matrix, refilled in place: L unit lower
 /// triangular (row-major, below the diagonal), D kept as reciprocals. Without pivoting, which is
 /// stable for a definite matrix (the modal step matrix `M + a C + b K + sum alpha u u^T` with M
@@ -37,11 +39,11 @@ impl Ldlt {
         let n = self.n;
         fill(&mut self.l);
         let mut scale = 0.0f64;
-        // `probe` is NaN iff an entry is not finite (v - v is 0 for finite v): f64::max drops NaN.
+        // `probe` is NaN iff an entry is not finite: f64::max drops NaN.
         let mut probe = 0.0;
         for v in &self.l {
             scale = scale.max(v.abs());
-            probe += v - v;
+            probe += nan_unless_finite(*v);
         }
         if probe != 0.0 {
             return false;
@@ -88,7 +90,7 @@ impl Ldlt {
         let mut probe = 0.0;
         for (i, row) in self.l.chunks_exact(n).enumerate().rev() {
             let xi = out[i];
-            probe += xi - xi;
+            probe += nan_unless_finite(xi);
             for (x, l) in out[..i].iter_mut().zip(&row[..i]) {
                 *x -= l * xi;
             }

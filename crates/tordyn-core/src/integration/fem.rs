@@ -2,7 +2,7 @@
 
 use num_complex::Complex64;
 
-use super::structure::{Factored, LinearStructure};
+use super::structure::{nan_unless_finite, Factored, LinearStructure};
 
 /// The LDL^T factors of a symmetric tridiagonal step matrix: `M + a C + b K + alphas` is
 /// symmetric positive definite (M positive definite, C and K semi-definite, a, b, alpha >= 0),
@@ -25,7 +25,7 @@ impl Factored for Tridiagonal<'_> {
         }
         let (rhs, out) = (&rhs[..n], &mut out[..n]);
         // L y = rhs, then L^T x = D^-1 y; `probe` is NaN iff an entry is not finite
-        // (x - x is 0 for finite x), which folds the finiteness check into the last sweep.
+        // ([`nan_unless_finite`]), which folds the finiteness check into the last sweep.
         let mut y = rhs[0];
         out[0] = y;
         for ((o, r), l) in out[1..].iter_mut().zip(&rhs[1..]).zip(&self.l) {
@@ -34,7 +34,7 @@ impl Factored for Tridiagonal<'_> {
         }
         let mut x = out[n - 1] * self.d_inv[n - 1];
         out[n - 1] = x;
-        let mut probe = x - x;
+        let mut probe = nan_unless_finite(x);
         for ((o, d), l) in out[..n - 1]
             .iter_mut()
             .rev()
@@ -43,7 +43,7 @@ impl Factored for Tridiagonal<'_> {
         {
             x = *o * d - l * x;
             *o = x;
-            probe += x - x;
+            probe += nan_unless_finite(x);
         }
         probe == 0.0
     }

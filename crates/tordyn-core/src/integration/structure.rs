@@ -122,3 +122,12 @@ pub trait LinearStructure: Send + Sync {
         stations: &[(StationId, Complex64)],
     ) -> Option<(Vec<Complex64>, Vec<Complex64>)>;
 }
+
+/// 0 for a finite `x`, NaN for an infinite or NaN one (`x - x`): summed over a vector inside a
+/// pass the kernel makes anyway, it folds the finiteness check into that pass (a sum of these
+/// is 0 iff every entry is finite) instead of a separate short-circuiting one.
+#[allow(clippy::eq_op)]
+#[inline(always)]
+pub(super) fn nan_unless_finite(x: f64) -> f64 {
+    x - x
+}

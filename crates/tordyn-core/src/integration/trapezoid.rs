@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use super::coupling::CoupleWork;
 use super::stepper::{Problem, Ring, State, StepFactor};
+use super::structure::nan_unless_finite;
 
 /// Result of one trapezoidal (sub-)step.
 pub(super) struct Step {
@@ -236,25 +237,21 @@ impl<'a> Problem<'a> {
             next.trend[j] = self.drive_speed(j, dv) / h;
             next.torque_trend[j] = (couple.drive_torques[j] - couple.start_torques[j]) / h;
         }
-        // One pass: end speeds, end angles, mean speeds, the work of the loads; `probe` is NaN
-        // iff a speed or angle is not finite (z - z is 0 for finite z).
-        let (mut work, mut probe) = (0.0, 0.0);
-        for (((((v1, q1), vbar), (v0, q0)), a), b) in next
+        // End speeds, mean speeds and end angles (a pass without reductions: it vectorizes),
+        // then the loads' work with the finiteness check in four independent sums.
+        for (((v1, q1), vbar), (v0, q0)) in next
             .v
             .iter_mut()
             .zip(next.q.iter_mut())
             .zip(out.vbar.iter_mut())
             .zip(x.v.iter().zip(&x.q))
-            .zip(f0.iter())
-            .zip(f1.iter())
         {
             let v = v0 + *v1;
             *v1 = v;
             *vbar = 0.5 * (v0 + v);
             *q1 = q0 + h * *vbar;
-            work += 0.5 * (a + b) * *vbar;
-            probe += (v - v) + (*q1 - *q1);
         }
+        let (work, mut probe) = load_work(f0, f1, &out.vbar, &next.q);
         out.work = h * work;
         for (k, ring) in x.rings.iter().enumerate() {
             let jr = self.j[k];
@@ -283,7 +280,7 @@ impl<'a> Problem<'a> {
             let t_mean = -jr * (next.w[k] - x.w[k]) / h;
             let slip_mean = 0.5 * (b0 + b1) - 0.5 * (x.w[k] + next.w[k]);
             out.damper[k] = -h * t_mean * slip_mean;
-            probe += next.w[k] - next.w[k];
+            probe += nan_unless_finite(next.w[k]);
         }
         if probe != 0.0 {
             return None;
@@ -334,4 +331,34 @@ impl<'a> Problem<'a> {
         }
         Some(())
     }
+}
+
+/// `sum_i (f0_i + f1_i) / 2 vbar_i` and a probe that is NaN iff an entry of `vbar` or `q` is not
+/// finite ([`nan_unless_finite`]), summed in four lanes (independent
+/// chains the compiler can keep in vector registers; one running sum would be a serial chain
+/// of additions).
+fn load_work(f0: &[f64], f1: &[f64], vbar: &[f64], q: &[f64]) -> (f64, f64) {
+    let (mut work, mut probe) = ([0.0f64; 4], [0.0f64; 4]);
+    let n = vbar.len();
+    let split = n - n % 4;
+    let chunks = f0[..split]
+        .chunks_exact(4)
+        .zip(f1[..split].chunks_exact(4))
+        .zip(vbar[..split].chunks_exact(4))
+        .zip(q[..split].chunks_exact(4));
+    for (((a, b), v), q) in chunks {
+        for l in 0..4 {
+            work[l] += 0.5 * (a[l] + b[l]) * v[l];
+            probe[l] += nan_unless_finite(v[l]) + nan_unless_finite(q[l]);
+        }
+    }
+    let mut tail_work = 0.0;
+    for i in split..n {
+        tail_work += 0.5 * (f0[i] + f1[i]) * vbar[i];
+        probe[0] += nan_unless_finite(vbar[i]) + nan_unless_finite(q[i]);
+    }
+    (
+        (work[0] + work[1]) + (work[2] + work[3]) + tail_work,
+        (probe[0] + probe[1]) + (probe[2] + probe[3]),
+    )
 }
