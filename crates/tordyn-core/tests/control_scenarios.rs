@@ -149,7 +149,12 @@ fn the_example_control_file_parses() {
     let c =
         tordyn_core::control::parse_control(&std::fs::read_to_string(path).unwrap(), path).unwrap();
     let kinds: Vec<&str> = c.strategies.iter().map(|s| s.kind.as_str()).collect();
-    assert_eq!(kinds, ["constant", "constant", "on-off"]);
+    for (kind, _, _) in tordyn_core::control::registry::KINDS {
+        assert!(
+            kinds.contains(kind),
+            "the example has no `{kind}` strategy: {kinds:?}"
+        );
+    }
     let scenarios: Vec<&str> = c.scenarios.iter().map(|s| s.scenario.kind.name()).collect();
     let all: Vec<&str> = scenario::SCENARIO_KINDS.iter().map(|k| k.0).collect();
     assert_eq!(scenarios, all, "every scenario kind once");

@@ -103,16 +103,16 @@ fn an_unknown_strategy_kind_lists_the_kinds() {
 }
 
 #[test]
-fn an_unimplemented_kind_is_refused_before_its_keys_are_judged() {
+fn a_key_no_kind_has_is_refused_with_the_kinds_keys() {
     let source = MINIMAL.replace(
         "kind = \"on-off\"\nspeed_sensors = [\"speed-1\"]",
         "kind = \"lyapunov\"\nenergy_weight = 3.0",
     );
     let e = error(&source);
-    assert!(e.message.contains("not implemented"), "{e}");
-    assert_eq!((e.line, e.column), place_of(&source, "\"lyapunov\""));
+    assert_eq!((e.line, e.column), place_of(&source, "energy_weight"));
+    assert!(e.message.contains("`energy_weight`"), "{e}");
     assert!(
-        e.allowed.as_deref().unwrap_or("").contains("`on-off`"),
+        e.allowed.as_deref().unwrap_or("").contains("`modes`"),
         "{e}"
     );
 }
