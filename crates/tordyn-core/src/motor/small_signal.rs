@@ -60,36 +60,13 @@ impl TorqueSource {
         let g: Vec<f64> = (0..4)
             .map(|r| (0..4).map(|c| (a1[r][c] - a0[r][c]) * x0[c]).sum())
             .collect();
-        // (j w - A0)(xr + j xi) = g as a real 8 x 8 system; (j w - A0) is regular for a stable
-        // machine (A0's eigenvalues lie in the left half-plane).
-        let w = w_rad_s;
-        let mut m = vec![vec![0.0; 8]; 8];
-        for r in 0..4 {
-            for c in 0..4 {
-                m[r][c] = -a0[r][c];
-                m[r + 4][c + 4] = -a0[r][c];
-            }
-            m[r][r + 4] = -w;
-            m[r + 4][r] = w;
-        }
-        let mut rhs = g.clone();
-        rhs.extend([0.0; 4]);
-        let dx = solve_dense(m, rhs, 0.0)?;
-        // The torque is quadratic in the states: central differences give its gradient exactly.
-        let grad: Vec<f64> = (0..4)
-            .map(|k| {
-                let (mut up, mut down) = (x0.clone(), x0.clone());
-                let e = 1e-3 * (1.0 + x0[k].abs());
-                up[k] += e;
-                down[k] -= e;
-                (self.torque_nm(&up, omega0) - self.torque_nm(&down, omega0)) / (2.0 * e)
-            })
-            .collect();
-        let re: f64 = (0..4).map(|k| grad[k] * dx[k]).sum();
-        let im: f64 = (0..4).map(|k| grad[k] * dx[k + 4]).sum();
+        // (j w - A0) is regular for a stable machine (A0's eigenvalues lie in the left
+        // half-plane).
+        let (torque, states) =
+            linear_response(&a0, &g, w_rad_s, &x0, |x| self.torque_nm(x, omega0))?;
         Some(SpeedResponse {
-            torque_nms_per_rad: Complex64::new(re, im),
-            states: (0..4).map(|k| Complex64::new(dx[k], dx[k + 4])).collect(),
+            torque_nms_per_rad: torque,
+            states,
         })
     }
 }
@@ -132,35 +109,50 @@ impl TorqueSource {
         let g: Vec<f64> = (0..4)
             .map(|r| (0..4).map(|c| (a1[r][c] - a0[r][c]) * x0[c]).sum::<f64>() + b1[r] - b0[r])
             .collect();
-        let w = w_rad_s;
-        let mut m = vec![vec![0.0; 8]; 8];
-        for r in 0..4 {
-            for c in 0..4 {
-                m[r][c] = -a0[r][c];
-                m[r + 4][c + 4] = -a0[r][c];
-            }
-            m[r][r + 4] = -w;
-            m[r + 4][r] = w;
-        }
-        let mut rhs = g;
-        rhs.extend([0.0; 4]);
-        let dx = solve_dense(m, rhs, 0.0)?;
-        // The torque is bilinear in the states: central differences give its gradient exactly.
-        let grad: Vec<f64> = (0..4)
-            .map(|k| {
-                let (mut up, mut down) = (x0.clone(), x0.clone());
-                let e = 1e-3 * (1.0 + x0[k].abs());
-                up[k] += e;
-                down[k] -= e;
-                (s0.torque_nm(&up, 0.0) - s0.torque_nm(&down, 0.0)) / (2.0 * e)
-            })
-            .collect();
-        let re: f64 = (0..4).map(|k| grad[k] * dx[k]).sum();
-        let im: f64 = (0..4).map(|k| grad[k] * dx[k + 4]).sum();
+        let (torque, states) = linear_response(&a0, &g, w_rad_s, &x0, |x| s0.torque_nm(x, 0.0))?;
         Some(ReferenceResponse {
-            torque_per_reference: Complex64::new(re, im),
-            states: (0..4).map(|k| Complex64::new(dx[k], dx[k + 4])).collect(),
+            torque_per_reference: torque,
+            states,
             mean_states: x0,
         })
     }
+}
+
+/// The phasors `dx` of `(j w - A0) dx = g` (a unit input oscillation) and the torque's
+/// `grad T(x0) . dx`, with `torque` the machine's torque as a function of its states (at most
+/// quadratic in them, so central differences give its gradient exactly). None if singular.
+fn linear_response(
+    a0: &[[f64; 4]; 4],
+    g: &[f64],
+    w_rad_s: f64,
+    x0: &[f64],
+    torque: impl Fn(&[f64]) -> f64,
+) -> Option<(Complex64, Vec<Complex64>)> {
+    // (j w - A0)(xr + j xi) = g as a real 8 x 8 system.
+    let w = w_rad_s;
+    let mut m = vec![vec![0.0; 8]; 8];
+    for r in 0..4 {
+        for c in 0..4 {
+            m[r][c] = -a0[r][c];
+            m[r + 4][c + 4] = -a0[r][c];
+        }
+        m[r][r + 4] = -w;
+        m[r + 4][r] = w;
+    }
+    let mut rhs = g.to_vec();
+    rhs.extend([0.0; 4]);
+    let dx = solve_dense(m, rhs, 0.0)?;
+    let grad: Vec<f64> = (0..4)
+        .map(|k| {
+            let (mut up, mut down) = (x0.to_vec(), x0.to_vec());
+            let e = 1e-3 * (1.0 + x0[k].abs());
+            up[k] += e;
+            down[k] -= e;
+            (torque(&up) - torque(&down)) / (2.0 * e)
+        })
+        .collect();
+    let re: f64 = (0..4).map(|k| grad[k] * dx[k]).sum();
+    let im: f64 = (0..4).map(|k| grad[k] * dx[k + 4]).sum();
+    let states = (0..4).map(|k| Complex64::new(dx[k], dx[k + 4])).collect();
+    Some((Complex64::new(re, im), states))
 }
