@@ -5,6 +5,7 @@
 //! a self-contained `index.html` (see `report`). The output directory holds only files the
 //! study wrote and lists them in a manifest (see [`outdir`]).
 
+pub mod closed_loop;
 mod outdir;
 mod settings;
 
@@ -76,7 +77,15 @@ fn args(items: &[&str]) -> Vec<String> {
 }
 
 fn step(title: &str, n: usize) {
-    println!("\n== [{n}/10] {title}");
+    println!("\n== [{n}/11] {title}");
+}
+
+/// The control file a study runs the closed loop with: `<model stem>.control.toml` beside the
+/// model file (`examples/lab-rig.control.toml` for the lab rig), if there is one.
+pub fn control_file_of(model: &Path) -> Option<std::path::PathBuf> {
+    let stem = model.file_stem()?.to_str()?;
+    let path = model.with_file_name(format!("{stem}.control.toml"));
+    path.is_file().then_some(path)
 }
 
 pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
@@ -223,7 +232,20 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
             &out("startup"),
         ]))?)?;
     }
-    step("report", 10);
+    if let Some(control) = control_file_of(&a.model) {
+        step(
+            "closed loop: every strategy of the control file in every scenario (issue 13)",
+            10,
+        );
+        super::control::run(&parse(&args(&[
+            &m,
+            "--control",
+            &control.display().to_string(),
+            "--out",
+            &out("control"),
+        ]))?)?;
+    }
+    step("report", 11);
     let html = super::report::html(model, &crate::output::staged(dir), settings, machines)?;
     crate::output::write_all(dir, &[crate::output::OutputFile::new("index.html", html)])?;
     Ok(())

@@ -46,6 +46,8 @@ pub fn summary(
     json!({
         "model": model.name,
         "control": control.file,
+        // The sensor of the comparison figure (null: the first metrics sensor).
+        "reference_sensor": control.metrics.reference_sensor,
         "dynamic_torque": "T - T_op: T_op is the sensor's torque at the operating point under the mean loads (0 with the ideal drive)",
         "sampling_hz": control.loop_settings.sampling_hz,
         "delay_s": control.loop_settings.delay_s,
