@@ -72,9 +72,9 @@ pub fn section(
         .collect();
     let mut h = String::new();
     h += "<h2>Closed-loop semi-active control (the paper's next step)</h2>\n";
-    write!(
+    writeln!(
         h,
-        "<p>Every strategy of <code>{}</code> in every scenario, through the sampled-data loop (sensors sampled, set-points held, amplifier and coil lag; docs/closed-loop.md). The table gives the peak dynamic torque at <b>{}</b> relative to the passive 0 A train in the same scenario (lower is better; open-loop strategies marked *).</p>\n",
+        "<p>Every strategy of <code>{}</code> in every scenario, through the sampled-data loop (sensors sampled, set-points held, amplifier and coil lag; docs/closed-loop.md). The table gives the peak dynamic torque at <b>{}</b> relative to the passive 0 A train in the same scenario (lower is better; open-loop strategies marked *).</p>",
         escape(runs["control"].as_str().unwrap_or("the control file")),
         escape(&reference)
     )?;
@@ -104,9 +104,12 @@ pub fn section(
     Ok(Some(h))
 }
 
+/// A strategy's name and its peak relative to the passive run.
+type Named<'a> = Option<(&'a str, f64)>;
+
 /// The best (lowest) ratio of the open-loop and of the feedback strategies in a scenario, with
 /// their names; passive runs (ratio 1 by definition at 0 A) count as open loop.
-fn best(rows: &[(String, String, f64)]) -> (Option<(&str, f64)>, Option<(&str, f64)>) {
+fn best(rows: &[(String, String, f64)]) -> (Named<'_>, Named<'_>) {
     let pick = |open: bool| {
         rows.iter()
             .filter(|r| is_open_loop(&r.1) == open)
