@@ -5,7 +5,8 @@
 //! scratch factor) and the result are the same in both runs, so the difference is what N more
 //! steady periods of stepping, event location and recording allocate: it must be zero.
 //! The same for a closed-loop run (the sampled-data loop with the on-off strategy, its ring
-//! observer, noise, anti-alias filters and a delay).
+//! observer, noise, anti-alias filters and a delay), for the model-based strategies' updates,
+//! the Kalman filter's step and the scheduled strategy's estimator and map lookups.
 //! (Its own test binary: the global allocator would count every other test's work too.)
 
 mod common;
@@ -57,6 +58,15 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// `f()` and the heap allocations this thread made while it ran.
+fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCATIONS.with(|a| a.set(0));
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCATIONS.with(Cell::get))
+}
+
 const F_HZ: f64 = 50.0;
 const PER_PERIOD: usize = 128;
 
@@ -101,11 +111,7 @@ fn allocations(
         viscous_nms_per_rad: d,
         coupling: Coupling::Monolithic,
     };
-    ALLOCATIONS.with(|a| a.set(0));
-    COUNTING.with(|c| c.set(true));
-    let history = simulate(model, s, &excitations, &drives, &options);
-    COUNTING.with(|c| c.set(false));
-    let count = ALLOCATIONS.with(Cell::get);
+    let (history, count) = counted(|| simulate(model, s, &excitations, &drives, &options));
     let history = history.unwrap();
     (count, history.events.len())
 }
@@ -171,19 +177,17 @@ fn controlled_allocations(
     .unwrap();
     let (e, drives, start) = loop_rig::case(model, s, machines, 2.5, loop_rig::F1_HZ);
     let options = loop_rig::options(1e-4, periods as f64 / loop_rig::F1_HZ, start);
-    ALLOCATIONS.with(|a| a.set(0));
-    COUNTING.with(|c| c.set(true));
-    let run = tordyn_core::integration::simulate_controlled(
-        model,
-        s,
-        &e,
-        &drives,
-        &options,
-        &settings,
-        &mut strategy,
-    );
-    COUNTING.with(|c| c.set(false));
-    let count = ALLOCATIONS.with(Cell::get);
+    let (run, count) = counted(|| {
+        tordyn_core::integration::simulate_controlled(
+            model,
+            s,
+            &e,
+            &drives,
+            &options,
+            &settings,
+            &mut strategy,
+        )
+    });
     let run = run.unwrap();
     (count, run.switches.iter().sum())
 }
@@ -227,13 +231,11 @@ fn strategy_allocations(
 ) -> (usize, usize) {
     let (e, drives, start) = loop_rig::case(model, s, machines, 2.5, loop_rig::F1_HZ);
     let options = loop_rig::options(1e-4, periods as f64 / loop_rig::F1_HZ, start);
-    ALLOCATIONS.with(|a| a.set(0));
-    COUNTING.with(|c| c.set(true));
-    let run = tordyn_core::integration::simulate_controlled(
-        model, s, &e, &drives, &options, settings, strategy,
-    );
-    COUNTING.with(|c| c.set(false));
-    let count = ALLOCATIONS.with(Cell::get);
+    let (run, count) = counted(|| {
+        tordyn_core::integration::simulate_controlled(
+            model, s, &e, &drives, &options, settings, strategy,
+        )
+    });
     (count, run.unwrap().switches.iter().sum())
 }
 
@@ -288,26 +290,24 @@ fn model_based_strategies_allocate_nothing_per_sample() {
             let mut out = vec![0.0; 2];
             let mut diagnostics = vec![0.0; strategy.diagnostic_names().len()];
             strategy.reset();
-            ALLOCATIONS.with(|a| a.set(0));
-            COUNTING.with(|c| c.set(true));
-            for k in 0..2000 {
-                let t = k as f64 * 1e-3;
-                measured[0] = 10.0 + 15.0 * (2.0 * std::f64::consts::PI * 54.4 * t).sin();
-                measured[1] = 10.0 + 30.0 * (2.0 * std::f64::consts::PI * 54.4 * t + 0.4).sin();
-                let sample = tordyn_core::control::Sample {
-                    time_s: t,
-                    period_s: 1e-3,
-                    measured: &measured,
-                    valid: &valid,
-                    coil_current_a: &current,
-                    last_setpoint_a: &last,
-                };
-                strategy.update(&sample, &mut out);
-                strategy.diagnostics(&mut diagnostics);
-                current.copy_from_slice(&out);
-            }
-            COUNTING.with(|c| c.set(false));
-            let updates = ALLOCATIONS.with(Cell::get);
+            let ((), updates) = counted(|| {
+                for k in 0..2000 {
+                    let t = k as f64 * 1e-3;
+                    measured[0] = 10.0 + 15.0 * (2.0 * std::f64::consts::PI * 54.4 * t).sin();
+                    measured[1] = 10.0 + 30.0 * (2.0 * std::f64::consts::PI * 54.4 * t + 0.4).sin();
+                    let sample = tordyn_core::control::Sample {
+                        time_s: t,
+                        period_s: 1e-3,
+                        measured: &measured,
+                        valid: &valid,
+                        coil_current_a: &current,
+                        last_setpoint_a: &last,
+                    };
+                    strategy.update(&sample, &mut out);
+                    strategy.diagnostics(&mut diagnostics);
+                    current.copy_from_slice(&out);
+                }
+            });
             eprintln!("{}: {updates} allocations in 2000 updates", strategy.name());
             assert_eq!(updates, 0, "{}: update allocated", strategy.name());
             if *continuous {
@@ -332,4 +332,84 @@ fn model_based_strategies_allocate_nothing_per_sample() {
             assert_eq!(long, short, "the 16 extra periods allocated");
         }
     }
+}
+
+#[test]
+fn kalman_step_allocates_nothing() {
+    use tordyn_core::control::kalman::{design, friction_intensity, KalmanFilter, NoiseModel};
+    use tordyn_core::control::state_space::StateSpace;
+    // The loop calls the filter at up to 20 kHz: 10 000 steps of the lab-rig filter.
+    let rig = lab_rig();
+    let modal = ModalModel::with_modes(&rig, 6)
+        .unwrap()
+        .without_static_correction();
+    let full = StateSpace::from_modal(&modal, &[0.2, 0.2], &[]).unwrap();
+    let sys = full.vibratory().unwrap().system;
+    let inputs = sys.damper_inputs();
+    let outputs = vec![
+        sys.output("torque-meter-I").unwrap(),
+        sys.output("torque-meter-II").unwrap(),
+    ];
+    let period = 5e-5;
+    let noise = NoiseModel {
+        process: inputs
+            .iter()
+            .map(|&k| (k, friction_intensity(0.2, period)))
+            .collect(),
+        measurement_std: vec![0.05, 0.05],
+    };
+    let k = design(&sys, &inputs, &outputs, &noise, period).unwrap();
+    let mut filter = KalmanFilter::new(&k, &vec![0.0; sys.order()]).unwrap();
+    let mut y = [0.0; 2];
+    let mut u = [0.0; 2];
+    let (checksum, count) = counted(|| {
+        let mut checksum = 0.0;
+        for step in 0..10_000 {
+            let t = step as f64 * period;
+            y[0] = (340.0 * t).sin();
+            y[1] = 0.5 * (700.0 * t).cos();
+            u[0] = -0.1 * y[0];
+            u[1] = 0.1 * y[1];
+            checksum += filter.step(&y, &u).unwrap()[0];
+        }
+        checksum
+    });
+    assert!(checksum.is_finite());
+    assert_eq!(count, 0);
+}
+
+#[test]
+fn estimator_update_and_current_at_allocate_nothing() {
+    use tordyn_core::control::schedule::{optimum_map, MapProblem};
+    use tordyn_core::frequency_response::{evaluator, Path};
+    use tordyn_core::signal::frequency_estimator::{EstimatorSettings, FrequencyEstimator};
+    // The scheduled strategy's run-time calls, made at up to 20 kHz.
+    let rig = lab_rig();
+    let frf = evaluator(&rig, Path::Exact, 150.0).unwrap();
+    let problem = MapProblem {
+        input: rig.station("brake").unwrap(),
+        sensor: (
+            "torque-meter-I".into(),
+            rig.sensor("torque-meter-I").unwrap().kind,
+        ),
+        frequency_hz: (0..=60).map(|k| 40.0 + 0.5 * k as f64).collect(),
+        per_damper: false,
+    };
+    let map = optimum_map(&rig, frf.as_ref(), &problem).unwrap();
+    let mut e = FrequencyEstimator::new(EstimatorSettings::new(2e-4, (40.0, 70.0))).unwrap();
+    let mut currents = [0.0; 2];
+    let (used, count) = counted(|| {
+        let mut used = 0.0;
+        for k in 0..20_000 {
+            let t = k as f64 * 2e-4;
+            let f = e.update(10.0 + 2.5 * (std::f64::consts::TAU * (45.0 * t + 2.0 * t * t)).sin());
+            if e.locked() {
+                map.currents_at(f, &mut currents);
+                used += currents[0] + map.current_at(1, f);
+            }
+        }
+        used
+    });
+    assert!(used > 0.0, "the map was never read");
+    assert_eq!(count, 0);
 }
