@@ -8,6 +8,7 @@ mod common;
 use faer::Mat;
 
 use common::lab_rig;
+use common::normal::Normal;
 use tordyn_core::control::kalman::{
     design, friction_intensity, KalmanDesign, KalmanFilter, NoiseModel, DARE_RESIDUAL_BOUND,
 };
@@ -16,40 +17,6 @@ use tordyn_core::modal::reduced::ModalModel;
 
 const MODES: usize = 4;
 const PERIOD_S: f64 = 1e-3;
-
-/// SplitMix64 (Steele, Lea and Flood 2014) with Box-Muller normals: a seeded, portable
-/// generator for the test's noise (the library has no random-number dependency).
-struct Normal {
-    state: u64,
-    spare: Option<f64>,
-}
-
-impl Normal {
-    fn new(seed: u64) -> Self {
-        Normal {
-            state: seed,
-            spare: None,
-        }
-    }
-    fn uniform(&mut self) -> f64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn sample(&mut self) -> f64 {
-        if let Some(s) = self.spare.take() {
-            return s;
-        }
-        let (u, v) = (self.uniform(), self.uniform());
-        let r = (-2.0 * u.ln()).sqrt();
-        let t = std::f64::consts::TAU * v;
-        self.spare = Some(r * t.sin());
-        r * t.cos()
-    }
-}
 
 fn mul(a: &Mat<f64>, x: &[f64]) -> Vec<f64> {
     (0..a.nrows())

@@ -2,40 +2,11 @@
 //! with the rig's mean torque (10 N m) and seeded noise: a steady tone, a frequency step, chirps
 //! against the stated lag, and two tones (the beating case).
 
+mod common;
+
+use common::normal::Normal;
 use std::f64::consts::TAU;
 use tordyn_core::signal::frequency_estimator::{EstimatorSettings, FrequencyEstimator};
-
-/// SplitMix64 (Steele, Lea, Flood 2014), Box-Muller for normal deviates: seeded and portable.
-struct Noise {
-    state: u64,
-    spare: Option<f64>,
-}
-
-impl Noise {
-    fn new(seed: u64) -> Self {
-        Noise {
-            state: seed,
-            spare: None,
-        }
-    }
-    fn uniform(&mut self) -> f64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        if let Some(s) = self.spare.take() {
-            return s;
-        }
-        let (u, v) = (self.uniform(), self.uniform());
-        let r = (-2.0 * u.ln()).sqrt();
-        self.spare = Some(r * (TAU * v).sin());
-        r * (TAU * v).cos()
-    }
-}
 
 const MEAN_NM: f64 = 10.0;
 /// The rig's load amplitude: 25 % of the 10 N m nominal torque.
@@ -121,10 +92,10 @@ fn steady_tone_with_mean_and_noise_is_estimated_within_the_jitter_bound() {
     for rate in [1e3, 5e3, 2e4] {
         let mut e = estimator(rate);
         let settle = e.settling_time_s(f0);
-        let mut noise = Noise::new(0x5EED_0054 ^ rate as u64);
+        let mut noise = Normal::new(0x5EED_0054 ^ rate as u64);
         let phase = 0.3;
         let samples = run(&mut e, 4.0, |t| {
-            MEAN_NM + AMPLITUDE_NM * (TAU * f0 * t + phase).sin() + sigma * noise.normal()
+            MEAN_NM + AMPLITUDE_NM * (TAU * f0 * t + phase).sin() + sigma * noise.sample()
         });
         let n = e.settings().periods as f64;
         let sd = jitter_sd(&e, sigma, f0, AMPLITUDE_NM);
@@ -168,9 +139,9 @@ fn frequency_step_40_to_60_hz_settles_within_the_stated_time() {
     for (seed, sigma) in [(0, 0.0), (0x57E9, 0.25)] {
         let mut e = estimator(5e3);
         let bound = e.settling_time_s(f2);
-        let mut noise = Noise::new(seed);
+        let mut noise = Normal::new(seed);
         let samples = run(&mut e, 2.0, |t| {
-            MEAN_NM + AMPLITUDE_NM * phase(t).sin() + sigma * noise.normal()
+            MEAN_NM + AMPLITUDE_NM * phase(t).sin() + sigma * noise.sample()
         });
         // Tolerance: 0.05 Hz, what a 1 % filter transient can leave (a crossing shifts by
         // 0.01 / w, the estimate by ~2 x 0.01 / (w T_w) f = 0.03 Hz), plus 5 sd of the noise
@@ -233,11 +204,11 @@ fn two_tones_lock_to_the_stronger_within_the_phase_bound() {
     for (strong, weak, sigma) in [(fa, fb, 0.0), (fb, fa, 0.0), (fa, fb, 0.05), (fb, fa, 0.05)] {
         let mut e = estimator(5e3);
         let r = 0.4;
-        let mut noise = Noise::new(0xBEA7);
+        let mut noise = Normal::new(0xBEA7);
         let samples = run(&mut e, 6.0, |t| {
             MEAN_NM
                 + AMPLITUDE_NM * ((TAU * strong * t).sin() + r * (TAU * weak * t + 1.0).sin())
-                + sigma * noise.normal()
+                + sigma * noise.sample()
         });
         // The weak tone's ratio after the filter, and the bound: N periods of the phase
         // `w1 t + psi`, |psi| <= arcsin r', span T_w = (2 pi N - dpsi) / w1, so the estimate is

@@ -1,6 +1,8 @@
 //! Closed forms and model builders shared by the validation tests.
 #![allow(dead_code)]
 
+pub mod normal;
+
 use std::f64::consts::PI;
 
 use tordyn_core::modal::{analyze_modes, ModeOptions};
