@@ -46,7 +46,7 @@ fn number(v: &serde_json::Value, digits: usize) -> String {
         .map_or("-".to_string(), |x| format!("{x:.digits$}"))
 }
 
-fn escape(s: &str) -> String {
+pub(super) fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")

@@ -165,8 +165,8 @@ fn harmonic_state(
         }
     }
     for (j, states) in machines {
-        let speed =
-            Complex64::new(0.0, w) * at_station_complex(structure, p.drives[j].station, &qs);
+        let speed = Complex64::new(0.0, w)
+            * complex_of(&qs, |x| structure.at_station(p.drives[j].station, x));
         for (e, s) in electrical[j].iter_mut().zip(&states) {
             *e = (s * speed).re;
         }
@@ -255,7 +255,7 @@ fn linear_harmonic(
         .ok_or(SimError::Start)?;
     let holds = nd > 0
         && (0..nd).all(|k| {
-            let theta = at_damper_complex(structure, k, &locked.0);
+            let theta = complex_of(&locked.0, |x| structure.at_damper(k, x));
             p.mf[k] > 0.0 && p.j[k] * w * w * theta.norm() < p.mf[k]
         });
     let (qs, rings) = if holds {
@@ -292,7 +292,7 @@ fn equivalent_linear(
     for _ in 0..30 {
         let next: Vec<f64> = (0..d.len())
             .map(|k| {
-                let station = at_damper_complex(s, k, &state.0);
+                let station = complex_of(&state.0, |x| s.at_damper(k, x));
                 let relative = (station - state.1[k]).norm();
                 if relative > 0.0 {
                     d[k] + 4.0 * mf[k] / (std::f64::consts::PI * w * relative)
@@ -315,16 +315,10 @@ fn equivalent_linear(
     Some(state)
 }
 
-/// `b_k^T z` for complex coordinates.
-fn at_damper_complex(s: &dyn LinearStructure, k: usize, z: &[Complex64]) -> Complex64 {
+/// A real linear functional of the coordinates (`b_k^T`, a station's angle) applied to complex
+/// ones: to their real and imaginary parts.
+fn complex_of(z: &[Complex64], f: impl Fn(&[f64]) -> f64) -> Complex64 {
     let re: Vec<f64> = z.iter().map(|c| c.re).collect();
     let im: Vec<f64> = z.iter().map(|c| c.im).collect();
-    Complex64::new(s.at_damper(k, &re), s.at_damper(k, &im))
-}
-
-/// The angle of `station` for complex coordinates.
-fn at_station_complex(s: &dyn LinearStructure, station: StationId, z: &[Complex64]) -> Complex64 {
-    let re: Vec<f64> = z.iter().map(|c| c.re).collect();
-    let im: Vec<f64> = z.iter().map(|c| c.im).collect();
-    Complex64::new(s.at_station(station, &re), s.at_station(station, &im))
+    Complex64::new(f(&re), f(&im))
 }

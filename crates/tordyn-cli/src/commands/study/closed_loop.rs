@@ -7,6 +7,8 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::commands::report::escape;
+
 /// Relative difference under which open and closed loop count as "about as effective" on the
 /// steady resonant load: 10 % of the passive peak's reduction.
 const ABOUT_AS_EFFECTIVE: f64 = 0.10;
@@ -173,10 +175,4 @@ fn verdict(order: &[String], table: &BTreeMap<String, Vec<(String, String, f64)>
     }
     h += "</p>\n";
     h
-}
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }
