@@ -4,16 +4,22 @@ use num_complex::Complex64;
 
 use super::structure::{nan_unless_finite, Factored, LinearStructure};
 
-/// The LDL^T factors of a symmetric tridiagonal step matrix: `M + a C + b K + alphas` is
-/// symmetric positive definite (M positive definite, C and K semi-definite, a, b, alpha >= 0),
-/// so the factorization without pivoting is stable; O(n), refilled in place. The pivots are
-/// kept as reciprocals: the back substitution multiplies instead of dividing (a division costs
-/// 4-5 multiplications' throughput, and the solve runs once or more per step).
+/// The twisted factors of a symmetric tridiagonal step matrix `T = M + a C + b K + alphas`:
+/// LDL^T eliminated from the top down to the middle row `p = n / 2` and UDU^T from the bottom
+/// up to it, meeting at the twist (the "burn at both ends" factorization). T is symmetric
+/// positive definite (M positive definite, C and K semi-definite, a, b, alpha >= 0), so
+/// elimination without pivoting is stable from either end; O(n), refilled in place.
+///
+/// Why twisted: a tridiagonal solve is one chain of dependent multiply-adds (each unknown needs
+/// the previous one), and on the 80-DOF lab rig its latency, not its arithmetic, was a third
+/// of a step. Two chains of n/2, advanced in the same loop, run side by side in the core.
+/// The pivots are kept as reciprocals: the substitutions multiply instead of dividing.
 struct Tridiagonal<'s> {
     s: &'s FemStructure<'s>,
-    /// Reciprocal pivots 1 / d_i of D.
+    /// Reciprocal pivots: 1 / d_i above the twist, 1 / gamma at it, 1 / e_i below it.
     d_inv: Vec<f64>,
-    /// Subdiagonal l_i of the unit lower bidiagonal L.
+    /// Multipliers per off-diagonal i (between rows i and i + 1): `b_i / d_i` (row i
+    /// eliminated into row i + 1) for i < p, `b_i / e_(i+1)` (row i + 1 into row i) for i >= p.
     l: Vec<f64>,
 }
 
@@ -23,32 +29,66 @@ impl Factored for Tridiagonal<'_> {
         if n == 0 {
             return true;
         }
-        let (rhs, out) = (&rhs[..n], &mut out[..n]);
-        // L y = rhs, then L^T x = D^-1 y; `probe` is NaN iff an entry is not finite
-        // ([`nan_unless_finite`]), which folds the finiteness check into the last sweep.
-        let mut y = rhs[0];
-        out[0] = y;
-        for ((o, r), l) in out[1..].iter_mut().zip(&rhs[1..]).zip(&self.l) {
-            y = r - l * y;
-            *o = y;
+        let (rhs, out, l, d_inv) = (&rhs[..n], &mut out[..n], &self.l[..n - 1], &self.d_inv);
+        let p = n / 2;
+        // Eliminate towards the twist from both ends in one loop (out holds y above the twist,
+        // z below it): rows 1..p from the top, rows n-2 down to p+1 from the bottom.
+        out[0] = rhs[0];
+        out[n - 1] = rhs[n - 1];
+        let (top_rows, bottom_rows) = (p.saturating_sub(1), (n - 1).saturating_sub(p + 1));
+        let both = top_rows.min(bottom_rows);
+        for t in 0..both {
+            let (i, j) = (1 + t, n - 2 - t);
+            out[i] = rhs[i] - l[i - 1] * out[i - 1];
+            out[j] = rhs[j] - l[j] * out[j + 1];
         }
-        let mut x = out[n - 1] * self.d_inv[n - 1];
-        out[n - 1] = x;
+        for i in 1 + both..p {
+            out[i] = rhs[i] - l[i - 1] * out[i - 1];
+        }
+        for j in (p + 1..n - 1 - both).rev() {
+            out[j] = rhs[j] - l[j] * out[j + 1];
+        }
+        // The twist row, then back out to both ends; `probe` is NaN iff an entry is not finite
+        // ([`nan_unless_finite`]), which folds the finiteness check into the last sweep.
+        let mut middle = rhs[p];
+        if p > 0 {
+            middle -= l[p - 1] * out[p - 1];
+        }
+        if p + 1 < n {
+            middle -= l[p] * out[p + 1];
+        }
+        let x = middle * d_inv[p];
+        out[p] = x;
         let mut probe = nan_unless_finite(x);
-        for ((o, d), l) in out[..n - 1]
-            .iter_mut()
-            .rev()
-            .zip(self.d_inv[..n - 1].iter().rev())
-            .zip(self.l.iter().rev())
-        {
-            x = *o * d - l * x;
-            *o = x;
-            probe += nan_unless_finite(x);
+        let (up_rows, down_rows) = (p, n - 1 - p);
+        let both = up_rows.min(down_rows);
+        for t in 0..both {
+            let (i, j) = (p - 1 - t, p + 1 + t);
+            let (xi, xj) = (
+                out[i] * d_inv[i] - l[i] * out[i + 1],
+                out[j] * d_inv[j] - l[j - 1] * out[j - 1],
+            );
+            out[i] = xi;
+            out[j] = xj;
+            probe += nan_unless_finite(xi) + nan_unless_finite(xj);
+        }
+        for i in (0..up_rows - both).rev() {
+            let xi = out[i] * d_inv[i] - l[i] * out[i + 1];
+            out[i] = xi;
+            probe += nan_unless_finite(xi);
+        }
+        for j in p + 1 + both..n {
+            let xj = out[j] * d_inv[j] - l[j - 1] * out[j - 1];
+            out[j] = xj;
+            probe += nan_unless_finite(xj);
         }
         probe == 0.0
     }
     fn refactor(&mut self, a: f64, b: f64, alphas: &[f64]) -> bool {
         let (s, n) = (self.s, self.d_inv.len());
+        if n == 0 {
+            return true;
+        }
         let (m, c, k) = (&s.m, &s.c, &s.k);
         // The diagonal first (d_inv holds it until its pivot is found), for the scale.
         for (((d, md), cd), kd) in self.d_inv.iter_mut().zip(&m.diag).zip(&c.diag).zip(&k.diag) {
@@ -60,23 +100,62 @@ impl Factored for Tridiagonal<'_> {
             }
         }
         let scale = self.d_inv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut previous = 0.0;
-        for i in 0..n {
-            let mut pivot = self.d_inv[i];
+        // A pivot not clearly positive: singular (or not definite) to working precision.
+        let definite = |pivot: f64| pivot > 1e-300 * scale && pivot.is_finite();
+        let off = |i: usize| m.off[i] + a * c.off[i] + b * k.off[i];
+        let (d_inv, l) = (&mut self.d_inv, &mut self.l);
+        let p = n / 2;
+        let mut ok = true;
+        // Rows 0..p from the top and n-1 down to p+1 from the bottom, side by side.
+        let top = |i: usize, d_inv: &mut [f64], l: &mut [f64]| {
+            let mut pivot = d_inv[i];
             if i > 0 {
-                let off = m.off[i - 1] + a * c.off[i - 1] + b * k.off[i - 1];
-                let l = off * previous;
-                self.l[i - 1] = l;
-                pivot -= l * off;
+                let o = off(i - 1);
+                let li = o * d_inv[i - 1];
+                l[i - 1] = li;
+                pivot -= li * o;
             }
-            // A pivot not clearly positive: singular (or not definite) to working precision.
-            if !(pivot > 1e-300 * scale && pivot.is_finite()) {
-                return false;
+            d_inv[i] = 1.0 / pivot;
+            definite(pivot)
+        };
+        let bottom = |j: usize, d_inv: &mut [f64], l: &mut [f64]| {
+            let mut pivot = d_inv[j];
+            if j + 1 < n {
+                let o = off(j);
+                let uj = o * d_inv[j + 1];
+                l[j] = uj;
+                pivot -= uj * o;
             }
-            previous = 1.0 / pivot;
-            self.d_inv[i] = previous;
+            d_inv[j] = 1.0 / pivot;
+            definite(pivot)
+        };
+        let (top_rows, bottom_rows) = (p, n - 1 - p);
+        let both = top_rows.min(bottom_rows);
+        for t in 0..both {
+            ok &= top(t, d_inv, l) & bottom(n - 1 - t, d_inv, l);
         }
-        true
+        for i in both..top_rows {
+            ok &= top(i, d_inv, l);
+        }
+        for j in (p + 1..n - both).rev() {
+            ok &= bottom(j, d_inv, l);
+        }
+        // The twist: row p with both neighbours eliminated into it.
+        let mut gamma = d_inv[p];
+        if p > 0 {
+            let o = off(p - 1);
+            let lp = o * d_inv[p - 1];
+            l[p - 1] = lp;
+            gamma -= lp * o;
+        }
+        if p + 1 < n {
+            let o = off(p);
+            let up = o * d_inv[p + 1];
+            l[p] = up;
+            gamma -= up * o;
+        }
+        d_inv[p] = 1.0 / gamma;
+        ok && definite(gamma)
     }
 }
 use crate::assembly::chain::SymTridiagonal;
@@ -373,5 +452,92 @@ fn restoring_mul(
         let (ul, uc, ur) = (ql[i] + s * vl[i], qc[i] + s * vc[i], qr[i] + s * vr[i]);
         rows[i] =
             cd[i] * vc[i] + cl[i] * vl[i] + cr[i] * vr[i] + (kd[i] * uc + kl[i] * ul + kr[i] * ur);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::parse_model;
+
+    fn lab_rig() -> Model {
+        let text = include_str!("../../../../examples/lab-rig.toml");
+        parse_model(text, "lab-rig.toml").unwrap()
+    }
+
+    /// `T x` for the step matrix `M + a C + b K + alphas` by the structure's own products.
+    fn step_matrix_times(s: &FemStructure, a: f64, b: f64, alphas: &[f64], x: &[f64]) -> Vec<f64> {
+        let n = x.len();
+        let (mut mx, mut cx, mut kx) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        s.mul_mass_into(x, &mut mx);
+        s.mul_damping_into(x, &mut cx);
+        s.mul_stiffness_into(x, &mut kx);
+        let mut out: Vec<f64> = (0..n).map(|i| mx[i] + a * cx[i] + b * kx[i]).collect();
+        for (j, &alpha) in alphas.iter().enumerate() {
+            let xj = s.at_damper(j, x);
+            s.add_at_damper(j, alpha * xj, &mut out);
+        }
+        out
+    }
+
+    /// The rig's FEM structure cut to its first `n` DOFs (a chain of any length: the twist
+    /// and both ends change places with n and its parity).
+    fn truncated(model: &Model, n: usize) -> FemStructure<'_> {
+        let s = FemStructure::new(model, &model.mesh);
+        let keep: Vec<bool> = (0..s.dofs()).map(|i| i < n).collect();
+        FemStructure {
+            k: s.k.restrict(&keep),
+            m: s.m.restrict(&keep),
+            c: s.c.restrict(&keep),
+            damper_dof: s.damper_dof.iter().map(|d| d.filter(|&k| k < n)).collect(),
+            ..s
+        }
+    }
+
+    /// The twisted factorization solves the step matrix for every chain length, odd and even,
+    /// with a residual at rounding level (the matrix is well conditioned at a step length:
+    /// about 1 + h^2 w_max^2 / 4).
+    #[test]
+    fn twisted_factor_solves_every_chain_length_to_rounding() {
+        let model = lab_rig();
+        let full = FemStructure::new(&model, &model.mesh).dofs();
+        let mut worst = 0.0f64;
+        for n in 1..=full {
+            let s = truncated(&model, n);
+            let (h, alphas) = (1.0 / 6400.0, [1.5e-3, 0.0]);
+            let (a, b) = (0.5 * h, 0.25 * h * h);
+            let f = s.factor(a, b, &alphas).expect("positive definite");
+            // A smooth and a rough right-hand side: both end chains and the twist carry weight.
+            for rhs in [
+                (0..n)
+                    .map(|i| (0.3 * i as f64).sin() + 1.0)
+                    .collect::<Vec<_>>(),
+                (0..n)
+                    .map(|i| if i % 2 == 0 { 1.0 } else { -2.5 })
+                    .collect(),
+            ] {
+                let x = f.solve(&rhs).expect("finite");
+                let back = step_matrix_times(&s, a, b, &alphas, &x);
+                let scale = rhs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let residual = back
+                    .iter()
+                    .zip(&rhs)
+                    .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+                worst = worst.max(residual / scale);
+            }
+        }
+        // Rounding of O(n) operations on a matrix of condition ~1e2: observed 1.5e-14.
+        assert!(worst <= 1e-12, "worst relative residual {worst:e}");
+    }
+
+    /// A matrix that is not positive definite is refused, not factored into noise: at
+    /// a = b = 0 the step matrix is M alone (definite); `M - K` is indefinite for the rig's
+    /// shafts (their stiffness is 1e3-1e5 times their inertia per element).
+    #[test]
+    fn an_indefinite_step_matrix_is_refused() {
+        let model = lab_rig();
+        let s = FemStructure::new(&model, &model.mesh);
+        assert!(s.factor(0.0, 0.0, &[0.0, 0.0]).is_some());
+        assert!(s.factor(0.0, -1.0, &[0.0, 0.0]).is_none());
     }
 }
