@@ -100,63 +100,70 @@ impl Factored for Tridiagonal<'_> {
             }
         }
         let scale = self.d_inv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        // A pivot not clearly positive: singular (or not definite) to working precision.
-        let definite = |pivot: f64| pivot > 1e-300 * scale && pivot.is_finite();
         let off = |i: usize| m.off[i] + a * c.off[i] + b * k.off[i];
         let (d_inv, l) = (&mut self.d_inv, &mut self.l);
         let p = n / 2;
         let mut ok = true;
-        // Rows 0..p from the top and n-1 down to p+1 from the bottom, side by side.
-        let top = |i: usize, d_inv: &mut [f64], l: &mut [f64]| {
-            let mut pivot = d_inv[i];
-            if i > 0 {
-                let o = off(i - 1);
-                let li = o * d_inv[i - 1];
-                l[i - 1] = li;
-                pivot -= li * o;
-            }
-            d_inv[i] = 1.0 / pivot;
-            definite(pivot)
-        };
-        let bottom = |j: usize, d_inv: &mut [f64], l: &mut [f64]| {
-            let mut pivot = d_inv[j];
-            if j + 1 < n {
-                let o = off(j);
-                let uj = o * d_inv[j + 1];
-                l[j] = uj;
-                pivot -= uj * o;
-            }
-            d_inv[j] = 1.0 / pivot;
-            definite(pivot)
-        };
+        // Rows 0..p from the top and n-1 down to p+1 from the bottom, side by side (written
+        // out, not as closures: called out of line, the two chains no longer overlap).
         let (top_rows, bottom_rows) = (p, n - 1 - p);
         let both = top_rows.min(bottom_rows);
         for t in 0..both {
-            ok &= top(t, d_inv, l) & bottom(n - 1 - t, d_inv, l);
+            let j = n - 1 - t;
+            if t > 0 {
+                eliminate_into(d_inv, l, t, t - 1, t - 1, off(t - 1));
+            }
+            if j + 1 < n {
+                eliminate_into(d_inv, l, j, j + 1, j, off(j));
+            }
+            ok &= invert_pivot(&mut d_inv[t], scale) & invert_pivot(&mut d_inv[j], scale);
         }
         for i in both..top_rows {
-            ok &= top(i, d_inv, l);
+            if i > 0 {
+                eliminate_into(d_inv, l, i, i - 1, i - 1, off(i - 1));
+            }
+            ok &= invert_pivot(&mut d_inv[i], scale);
         }
         for j in (p + 1..n - both).rev() {
-            ok &= bottom(j, d_inv, l);
+            if j + 1 < n {
+                eliminate_into(d_inv, l, j, j + 1, j, off(j));
+            }
+            ok &= invert_pivot(&mut d_inv[j], scale);
         }
         // The twist: row p with both neighbours eliminated into it.
-        let mut gamma = d_inv[p];
         if p > 0 {
-            let o = off(p - 1);
-            let lp = o * d_inv[p - 1];
-            l[p - 1] = lp;
-            gamma -= lp * o;
+            eliminate_into(d_inv, l, p, p - 1, p - 1, off(p - 1));
         }
         if p + 1 < n {
-            let o = off(p);
-            let up = o * d_inv[p + 1];
-            l[p] = up;
-            gamma -= up * o;
+            eliminate_into(d_inv, l, p, p + 1, p, off(p));
         }
-        d_inv[p] = 1.0 / gamma;
-        ok && definite(gamma)
+        ok & invert_pivot(&mut d_inv[p], scale)
     }
+}
+
+/// Eliminate the factored row `from` into `row` across off-diagonal `edge` (value `off`):
+/// stores the multiplier `off / pivot(from)` and takes `multiplier * off` off `row`'s pivot.
+#[inline(always)]
+fn eliminate_into(
+    d_inv: &mut [f64],
+    l: &mut [f64],
+    row: usize,
+    from: usize,
+    edge: usize,
+    off: f64,
+) {
+    let multiplier = off * d_inv[from];
+    l[edge] = multiplier;
+    d_inv[row] -= multiplier * off;
+}
+
+/// Replace a finished pivot by its reciprocal; false if the pivot is not clearly positive
+/// (singular, or not definite, to working precision at the matrix's `scale`).
+#[inline(always)]
+fn invert_pivot(pivot: &mut f64, scale: f64) -> bool {
+    let value = *pivot;
+    *pivot = 1.0 / value;
+    value > 1e-300 * scale && value.is_finite()
 }
 use crate::assembly::chain::SymTridiagonal;
 use crate::assembly::series::{ChainMatrices, SeriesWork};
