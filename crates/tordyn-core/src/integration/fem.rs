@@ -33,20 +33,27 @@ impl Factored for Tridiagonal<'_> {
         let p = n / 2;
         // Eliminate towards the twist from both ends in one loop (out holds y above the twist,
         // z below it): rows 1..p from the top, rows n-2 down to p+1 from the bottom.
-        out[0] = rhs[0];
-        out[n - 1] = rhs[n - 1];
+        // The carried unknowns stay in registers (`above`, `below`): read back from `out`,
+        // each link of a chain would add a store-to-load forwarding to its latency.
+        let (mut above, mut below) = (rhs[0], rhs[n - 1]);
+        out[0] = above;
+        out[n - 1] = below;
         let (top_rows, bottom_rows) = (p.saturating_sub(1), (n - 1).saturating_sub(p + 1));
         let both = top_rows.min(bottom_rows);
         for t in 0..both {
             let (i, j) = (1 + t, n - 2 - t);
-            out[i] = rhs[i] - l[i - 1] * out[i - 1];
-            out[j] = rhs[j] - l[j] * out[j + 1];
+            above = rhs[i] - l[i - 1] * above;
+            below = rhs[j] - l[j] * below;
+            out[i] = above;
+            out[j] = below;
         }
         for i in 1 + both..p {
-            out[i] = rhs[i] - l[i - 1] * out[i - 1];
+            above = rhs[i] - l[i - 1] * above;
+            out[i] = above;
         }
         for j in (p + 1..n - 1 - both).rev() {
-            out[j] = rhs[j] - l[j] * out[j + 1];
+            below = rhs[j] - l[j] * below;
+            out[j] = below;
         }
         // The twist row, then back out to both ends; `probe` is NaN iff an entry is not finite
         // ([`nan_unless_finite`]), which folds the finiteness check into the last sweep.
@@ -60,27 +67,26 @@ impl Factored for Tridiagonal<'_> {
         let x = middle * d_inv[p];
         out[p] = x;
         let mut probe = nan_unless_finite(x);
+        let (mut up, mut down) = (x, x);
         let (up_rows, down_rows) = (p, n - 1 - p);
         let both = up_rows.min(down_rows);
         for t in 0..both {
             let (i, j) = (p - 1 - t, p + 1 + t);
-            let (xi, xj) = (
-                out[i] * d_inv[i] - l[i] * out[i + 1],
-                out[j] * d_inv[j] - l[j - 1] * out[j - 1],
-            );
-            out[i] = xi;
-            out[j] = xj;
-            probe += nan_unless_finite(xi) + nan_unless_finite(xj);
+            up = out[i] * d_inv[i] - l[i] * up;
+            down = out[j] * d_inv[j] - l[j - 1] * down;
+            out[i] = up;
+            out[j] = down;
+            probe += nan_unless_finite(up) + nan_unless_finite(down);
         }
         for i in (0..up_rows - both).rev() {
-            let xi = out[i] * d_inv[i] - l[i] * out[i + 1];
-            out[i] = xi;
-            probe += nan_unless_finite(xi);
+            up = out[i] * d_inv[i] - l[i] * up;
+            out[i] = up;
+            probe += nan_unless_finite(up);
         }
         for j in p + 1 + both..n {
-            let xj = out[j] * d_inv[j] - l[j - 1] * out[j - 1];
-            out[j] = xj;
-            probe += nan_unless_finite(xj);
+            down = out[j] * d_inv[j] - l[j - 1] * down;
+            out[j] = down;
+            probe += nan_unless_finite(down);
         }
         probe == 0.0
     }
@@ -104,66 +110,76 @@ impl Factored for Tridiagonal<'_> {
         let (d_inv, l) = (&mut self.d_inv, &mut self.l);
         let p = n / 2;
         let mut ok = true;
-        // Rows 0..p from the top and n-1 down to p+1 from the bottom, side by side (written
-        // out, not as closures: called out of line, the two chains no longer overlap).
+        // Rows 0..p from the top and n-1 down to p+1 from the bottom, side by side. The last
+        // reciprocal pivot of each chain is carried in a register (`above`, `below`): read
+        // back from `d_inv`, each link would add a store-to-load forwarding to the chain.
         let (top_rows, bottom_rows) = (p, n - 1 - p);
         let both = top_rows.min(bottom_rows);
+        let (mut above, mut below) = (0.0, 0.0);
         for t in 0..both {
             let j = n - 1 - t;
-            if t > 0 {
-                eliminate_into(d_inv, l, t, t - 1, t - 1, off(t - 1));
-            }
-            if j + 1 < n {
-                eliminate_into(d_inv, l, j, j + 1, j, off(j));
-            }
-            ok &= invert_pivot(&mut d_inv[t], scale) & invert_pivot(&mut d_inv[j], scale);
+            let top = if t > 0 {
+                eliminate(&mut l[t - 1], d_inv[t], off(t - 1), above)
+            } else {
+                d_inv[t]
+            };
+            let bottom = if j + 1 < n {
+                eliminate(&mut l[j], d_inv[j], off(j), below)
+            } else {
+                d_inv[j]
+            };
+            (above, below) = (1.0 / top, 1.0 / bottom);
+            (d_inv[t], d_inv[j]) = (above, below);
+            ok &= definite(top, scale) & definite(bottom, scale);
         }
         for i in both..top_rows {
-            if i > 0 {
-                eliminate_into(d_inv, l, i, i - 1, i - 1, off(i - 1));
-            }
-            ok &= invert_pivot(&mut d_inv[i], scale);
+            let top = if i > 0 {
+                eliminate(&mut l[i - 1], d_inv[i], off(i - 1), above)
+            } else {
+                d_inv[i]
+            };
+            above = 1.0 / top;
+            d_inv[i] = above;
+            ok &= definite(top, scale);
         }
         for j in (p + 1..n - both).rev() {
-            if j + 1 < n {
-                eliminate_into(d_inv, l, j, j + 1, j, off(j));
-            }
-            ok &= invert_pivot(&mut d_inv[j], scale);
+            let bottom = if j + 1 < n {
+                eliminate(&mut l[j], d_inv[j], off(j), below)
+            } else {
+                d_inv[j]
+            };
+            below = 1.0 / bottom;
+            d_inv[j] = below;
+            ok &= definite(bottom, scale);
         }
         // The twist: row p with both neighbours eliminated into it.
+        let mut gamma = d_inv[p];
         if p > 0 {
-            eliminate_into(d_inv, l, p, p - 1, p - 1, off(p - 1));
+            gamma = eliminate(&mut l[p - 1], gamma, off(p - 1), above);
         }
         if p + 1 < n {
-            eliminate_into(d_inv, l, p, p + 1, p, off(p));
+            gamma = eliminate(&mut l[p], gamma, off(p), below);
         }
-        ok & invert_pivot(&mut d_inv[p], scale)
+        d_inv[p] = 1.0 / gamma;
+        ok & definite(gamma, scale)
     }
 }
 
-/// Eliminate the factored row `from` into `row` across off-diagonal `edge` (value `off`):
-/// stores the multiplier `off / pivot(from)` and takes `multiplier * off` off `row`'s pivot.
+/// Eliminate a factored row (reciprocal pivot `inverse`) into a row whose pivot so far is
+/// `pivot`, across an off-diagonal entry `off`: stores the multiplier `off / pivot(row)` and
+/// returns the row's new pivot.
 #[inline(always)]
-fn eliminate_into(
-    d_inv: &mut [f64],
-    l: &mut [f64],
-    row: usize,
-    from: usize,
-    edge: usize,
-    off: f64,
-) {
-    let multiplier = off * d_inv[from];
-    l[edge] = multiplier;
-    d_inv[row] -= multiplier * off;
+fn eliminate(multiplier: &mut f64, pivot: f64, off: f64, inverse: f64) -> f64 {
+    let m = off * inverse;
+    *multiplier = m;
+    pivot - m * off
 }
 
-/// Replace a finished pivot by its reciprocal; false if the pivot is not clearly positive
-/// (singular, or not definite, to working precision at the matrix's `scale`).
+/// Whether a finished pivot is clearly positive: else the matrix is singular, or not
+/// definite, to working precision at its `scale`.
 #[inline(always)]
-fn invert_pivot(pivot: &mut f64, scale: f64) -> bool {
-    let value = *pivot;
-    *pivot = 1.0 / value;
-    value > 1e-300 * scale && value.is_finite()
+fn definite(pivot: f64, scale: f64) -> bool {
+    pivot > 1e-300 * scale && pivot.is_finite()
 }
 use crate::assembly::chain::SymTridiagonal;
 use crate::assembly::series::{ChainMatrices, SeriesWork};
