@@ -212,6 +212,36 @@ impl Lu4 {
     }
 }
 
+/// Solve `m x = b` for a 4 x 4 `m` whose lower-left 2 x 2 block is zero (block upper
+/// triangular: the last two unknowns do not depend on the first two), by two 2 x 2 solves;
+/// None if a diagonal block is singular or the result is not finite.
+///
+/// Why: the field-oriented brake's trapezoidal step matrix has this shape (its current loops
+/// drive the rotor flux, never the reverse) and is refactored at every step, because the
+/// slip frequency follows the commanded torque; a general LU with pivoting was a tenth of a
+/// FEM step with the machines.
+pub(crate) fn solve_block_upper_4(m: &[[f64; 4]; 4], b: [f64; 4]) -> Option<[f64; 4]> {
+    debug_assert!(m[2][..2].iter().chain(&m[3][..2]).all(|&v| v == 0.0));
+    let solve2 = |a: [f64; 4], r: [f64; 2]| -> Option<[f64; 2]> {
+        let det = a[0] * a[3] - a[1] * a[2];
+        let scale = a.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        // Singular to working precision: refuse rather than return 1e16-scaled noise.
+        if det.abs() <= 1e-14 * scale * scale || !det.is_finite() {
+            return None;
+        }
+        Some([
+            (a[3] * r[0] - a[1] * r[1]) / det,
+            (a[0] * r[1] - a[2] * r[0]) / det,
+        ])
+    };
+    let [x2, x3] = solve2([m[2][2], m[2][3], m[3][2], m[3][3]], [b[2], b[3]])?;
+    let r0 = b[0] - m[0][2] * x2 - m[0][3] * x3;
+    let r1 = b[1] - m[1][2] * x2 - m[1][3] * x3;
+    let [x0, x1] = solve2([m[0][0], m[0][1], m[1][0], m[1][1]], [r0, r1])?;
+    let x = [x0, x1, x2, x3];
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -279,5 +309,33 @@ mod tests {
         .solve([1.0, 2.0, 3.0, 4.0])
         .unwrap();
         assert_eq!(s, [2.0, 1.0, 1.5, 1.0]);
+    }
+
+    #[test]
+    fn block_upper_solve_equals_pivoted_lu_and_refuses_a_singular_block() {
+        // A field-oriented brake's step matrix shape with a coupling of every kind allowed.
+        let m = [
+            [1.3, -0.4, -0.2, 0.05],
+            [0.4, 1.3, 0.03, -0.2],
+            [0.0, 0.0, 2.5, 0.7],
+            [0.0, 0.0, -0.1, 2.5],
+        ];
+        for b in [
+            [1.0, -2.0, 3.0, 0.5],
+            [0.0, 0.0, 1.0, 0.0],
+            [1e3, 1e-3, -7.0, 2.0],
+        ] {
+            let block = solve_block_upper_4(&m, b).unwrap();
+            let lu = Lu4::new(&m).unwrap().solve(b).unwrap();
+            let scale = lu.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for (x, y) in block.iter().zip(&lu) {
+                // Reason: two well-conditioned solves of one system: rounding only.
+                assert!((x - y).abs() <= 1e-14 * scale, "{block:?} {lu:?}");
+            }
+        }
+        let mut singular = m;
+        singular[3] = [0.0, 0.0, 5.0, 1.4];
+        singular[2] = [0.0, 0.0, 2.5, 0.7];
+        assert!(solve_block_upper_4(&singular, [1.0; 4]).is_none());
     }
 }

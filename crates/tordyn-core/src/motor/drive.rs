@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::induction::InductionMachine;
 use super::supply::Supply;
-use crate::integration::dense::Lu4;
+use crate::integration::dense::{solve_block_upper_4, Lu4};
 use crate::model::StationId;
 use crate::signal::excitation::TimeFunction;
 
@@ -301,6 +301,11 @@ impl TorqueSource {
         for r in 0..4 {
             let a0x: f64 = (0..4).map(|c| a0[r][c] * x0[c]).sum();
             rhs[r] = x0[r] + 0.5 * h * (a0x + b0[r] + b1[r]);
+        }
+        if let TorqueSource::FieldOriented { .. } = self {
+            // The current loops drive the rotor flux, never the reverse: block triangular.
+            p.z = solve_block_upper_4(&trapezoid_lhs(h, &a1), rhs)?;
+            return Some(p);
         }
         let lu = Lu4::new(&trapezoid_lhs(h, &a1))?;
         p.z = lu.solve(rhs)?;
@@ -625,6 +630,37 @@ mod tests {
                     dx[r]
                 );
                 assert!((cdx[r] - dx[r]).abs() < 1e-12 * scale, "{h} {w1} {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn field_oriented_block_step_matches_the_pivoted_lu_step() {
+        let source = TorqueSource::FieldOriented {
+            machine: lab_machine(),
+            control: TorqueControl {
+                reference: TimeFunction::Harmonic {
+                    mean_nm: -10.0,
+                    amplitude_nm: 2.5,
+                    frequency_hz: 54.4,
+                    phase_rad: 0.3,
+                },
+                rotor_flux_wb: 0.9,
+                current_bandwidth_hz: 1000.0,
+            },
+        };
+        let x0 = states(&source.steady_states(150.0, 0.0));
+        for (t0, h) in [(0.0, 1.5e-4), (0.013, 1.5e-4), (0.2, 3e-3)] {
+            let direct = direct_step(&source, t0, &x0, 150.0, h, 150.0);
+            let (x1, _) = source
+                .prepare_step(t0, &x0, 150.0, t0 + h)
+                .unwrap()
+                .solve(150.0, false)
+                .unwrap();
+            let scale = x0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for r in 0..4 {
+                // Reason: the same equations solved two ways, rounding only (~1e-15 relative).
+                assert!((x1[r] - direct[r]).abs() < 1e-12 * scale, "{t0} {h} {r}");
             }
         }
     }
