@@ -1,6 +1,8 @@
-//! Small scalar numerics: Brent's root finder, golden-section minimization, Gauss-Legendre
-//! quadrature and small dense elimination. Hand-written because each is a few dozen lines and the crates that offer them
-//! (argmin, roots, gauss-quad) would bring a framework or a dependency tree for one function.
+//! Small numerics: Brent's root finder, golden-section minimization, a bounded Nelder-Mead
+//! simplex search, Gauss-Legendre quadrature and small dense elimination. Hand-written because
+//! each is a few dozen lines and the crates that offer them (argmin, roots, gauss-quad) would
+//! bring a framework or a dependency tree for one function (argmin's Nelder-Mead also has no
+//! bounds, which the damper search ranges need).
 
 /// Root of `f` in `[a, b]` where `f(a)` and `f(b)` have opposite signs, by Brent's method
 /// (Brent 1973, "Algorithms for minimization without derivatives", ch. 4), to absolute
@@ -96,6 +98,136 @@ pub fn golden_section_min(
     }
     let x = 0.5 * (a + b);
     (x, f(x))
+}
+
+/// Minimum of `f` over the box `lo <= x <= hi` (per coordinate) by the Nelder-Mead simplex
+/// method (Nelder & Mead 1965, with the coefficients 1, 2, 1/2, 1/2 of Lagarias et al. 1998,
+/// "Convergence properties of the Nelder-Mead simplex method in low dimensions"), restarted.
+///
+/// Trial points are projected onto the box. A run starts from the best point so far with a
+/// fresh simplex of edge `step` along the axes and stops when every vertex lies within `tol`
+/// (max-norm) of the best one. Nelder-Mead has no convergence guarantee, least of all on a
+/// nonsmooth function (it can collapse onto a kink that is not a minimum); a restart's fresh
+/// simplex, oriented the other way along every axis each time, moves the point on from such a
+/// collapse. Restarts end when one no longer lowers the minimum by more than 1e-12 relative,
+/// or after `max_evaluations` of `f` in all (then the best point so far is returned).
+/// NaN values count as +inf. Returns `(argmin, min)`.
+pub fn nelder_mead_min(
+    mut f: impl FnMut(&[f64]) -> f64,
+    start: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    step: f64,
+    tol: f64,
+    max_evaluations: usize,
+) -> (Vec<f64>, f64) {
+    let n = start.len();
+    if n == 0 {
+        return (Vec::new(), f(start));
+    }
+    let clamp = |x: &mut [f64]| {
+        for ((xi, &l), &h) in x.iter_mut().zip(lo).zip(hi) {
+            *xi = xi.clamp(l, h);
+        }
+    };
+    // A Cell: the count is read between calls while the closure is alive.
+    let evaluations = std::cell::Cell::new(0usize);
+    let mut eval = |x: &[f64]| {
+        evaluations.set(evaluations.get() + 1);
+        let v = f(x);
+        if v.is_nan() {
+            f64::INFINITY
+        } else {
+            v
+        }
+    };
+    let mut best = start.to_vec();
+    clamp(&mut best);
+    let mut best_value = eval(&best);
+    let mut sign = 1.0;
+    let mut simplex: Vec<(Vec<f64>, f64)> = Vec::with_capacity(n + 1);
+    let mut trial = vec![0.0; n];
+    loop {
+        let run_start = best_value;
+        simplex.clear();
+        simplex.push((best.clone(), best_value));
+        for i in 0..n {
+            let mut x = best.clone();
+            // Away from a bound the point sits on, so the simplex keeps its volume.
+            let s = if (best[i] + sign * step).clamp(lo[i], hi[i]) == best[i] {
+                -sign
+            } else {
+                sign
+            };
+            x[i] += s * step;
+            clamp(&mut x);
+            let v = eval(&x);
+            simplex.push((x, v));
+        }
+        while evaluations.get() < max_evaluations {
+            simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+            let spread = simplex[1..]
+                .iter()
+                .flat_map(|(x, _)| x.iter().zip(&simplex[0].0).map(|(a, b)| (a - b).abs()))
+                .fold(0.0, f64::max);
+            if spread <= tol {
+                break;
+            }
+            let centroid: Vec<f64> = (0..n)
+                .map(|i| simplex[..n].iter().map(|(x, _)| x[i]).sum::<f64>() / n as f64)
+                .collect();
+            // The point c + t (c - worst), projected onto the box.
+            let mut along = |t: f64, out: &mut [f64], worst: &[f64]| {
+                for i in 0..n {
+                    out[i] = centroid[i] + t * (centroid[i] - worst[i]);
+                }
+                clamp(out);
+                eval(out)
+            };
+            let (f_best, f_next, f_worst) = (simplex[0].1, simplex[n - 1].1, simplex[n].1);
+            let worst = simplex[n].0.clone();
+            let reflected = along(1.0, &mut trial, &worst);
+            let accepted = if reflected < f_best {
+                let mut expanded = vec![0.0; n];
+                let fe = along(2.0, &mut expanded, &worst);
+                if fe < reflected {
+                    Some((expanded, fe))
+                } else {
+                    Some((trial.clone(), reflected))
+                }
+            } else if reflected < f_next {
+                Some((trial.clone(), reflected))
+            } else if reflected < f_worst {
+                let fc = along(0.5, &mut trial, &worst);
+                (fc <= reflected).then(|| (trial.clone(), fc))
+            } else {
+                let fc = along(-0.5, &mut trial, &worst);
+                (fc < f_worst).then(|| (trial.clone(), fc))
+            };
+            match accepted {
+                Some(vertex) => simplex[n] = vertex,
+                None => {
+                    // Shrink towards the best vertex.
+                    let x0 = simplex[0].0.clone();
+                    for (x, v) in &mut simplex[1..] {
+                        for (xi, ai) in x.iter_mut().zip(&x0) {
+                            *xi = ai + 0.5 * (*xi - ai);
+                        }
+                        *v = eval(x);
+                    }
+                }
+            }
+        }
+        for (x, v) in &simplex {
+            if *v < best_value {
+                (best, best_value) = (x.clone(), *v);
+            }
+        }
+        sign = -sign;
+        if run_start - best_value <= 1e-12 * run_start.abs() || evaluations.get() >= max_evaluations {
+            return (best, best_value);
+        }
+    }
 }
 
 /// A real or complex entry of [`solve_dense`].
@@ -267,5 +399,32 @@ mod tests {
         let (x, v) = golden_section_min(|x| (x - 0.3).powi(2) + 1.0, -1.0, 2.0, 1e-9);
         // A minimum is resolved only to ~sqrt(eps) ~ 1.5e-8: below that f is flat in floats.
         assert!((x - 0.3).abs() < 3e-8 && (v - 1.0).abs() < 1e-15, "{x}");
+    }
+
+    #[test]
+    fn nelder_mead_leaves_a_kink_where_one_coordinate_alone_cannot_descend() {
+        // max(a(x), b(y)) from (0, 2), where a = b = 10: a move of x alone or of y alone lowers
+        // only one of the two and leaves the max at 10 (a coordinate search stalls there). The
+        // minimum is max(min a, min b) = 1 at (3, -1).
+        let f = |x: &[f64]| ((x[0] - 3.0).powi(2) + 1.0).max((x[1] + 1.0).powi(2) + 1.0);
+        let (x, v) = nelder_mead_min(f, &[0.0, 2.0], &[-10.0; 2], &[10.0; 2], 0.5, 1e-9, 4000);
+        eprintln!("kink: {x:?}, {v}");
+        // A smooth minimum in each coordinate: x to ~sqrt(eps) (f is flat below that; exact
+        // here, the simplex steps being binary fractions).
+        assert!((x[0] - 3.0).abs() < 1e-7 && (x[1] + 1.0).abs() < 1e-7, "{x:?}");
+        assert!((v - 1.0).abs() < 1e-14, "{v}");
+    }
+
+    #[test]
+    fn nelder_mead_finds_a_minimum_on_the_bound() {
+        // Rosenbrock's valley with the unconstrained minimum (1, 1) cut off by x <= 0.5: the
+        // bounded minimum is at x = 0.5, y = 0.25 (the valley floor y = x^2), value 0.25.
+        let f = |x: &[f64]| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2);
+        let (x, v) = nelder_mead_min(f, &[-1.2, 1.0], &[-2.0, -2.0], &[0.5, 2.0], 0.5, 1e-10, 4000);
+        eprintln!("bound: {x:?}, {v}");
+        // x on the bound exactly (projection); y only to where 100 dy^2 drops below the
+        // rounding of 0.25, sqrt(0.25 eps / 100) ~ 7e-10 (5e-10 observed).
+        assert!(x[0] == 0.5 && (x[1] - 0.25).abs() < 1e-8, "{x:?}");
+        assert!((v - 0.25).abs() < 1e-12, "{v}");
     }
 }

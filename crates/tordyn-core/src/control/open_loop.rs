@@ -3,13 +3,15 @@
 //!
 //! Inner maximum: a frequency scan, then golden-section refinement around every local maximum,
 //! so the peak is not limited by the grid. Outer minimum: a logarithmic bracketing scan over d,
-//! then golden section in ln d. Per damper: coordinate descent with the same 1-D search.
+//! then golden section in ln d. Per damper: from the common optimum, a restarted Nelder-Mead
+//! simplex search in ln d (a min-max is not smooth where its worst case switches peaks, and a
+//! search along one coefficient at a time stalls there).
 
 use serde::Serialize;
 
 use crate::frequency_response::{FrfError, Response};
 use crate::model::{SensorKind, StationId};
-use crate::numeric::golden_section_min;
+use crate::numeric::{golden_section_min, nelder_mead_min};
 use crate::units::hz_to_rad_s;
 
 /// What the optimum is taken over.
@@ -256,6 +258,15 @@ fn worst_case_on(
     Ok(best)
 }
 
+/// Edge of the per-damper search's starting simplex in ln d: a factor 1.65 in every
+/// coefficient, the scale on which the per-damper optimum leaves the common one.
+const PER_DAMPER_STEP: f64 = 0.5;
+
+/// The per-damper search's budget of worst-case evaluations per damper. Two dampers converge
+/// to 1e-7 in ln d in a few hundred (the restarts included); the budget only bounds a search
+/// that does not converge (the best point so far is the result).
+const PER_DAMPER_EVALUATIONS_PER_DAMPER: usize = 1000;
+
 /// Solve eq. (5.1).
 pub fn optimize(response: &dyn Response, problem: &OptimumProblem) -> Result<Optimum, FrfError> {
     let mut evaluations = 0;
@@ -287,31 +298,29 @@ pub fn optimize(response: &dyn Response, problem: &OptimumProblem) -> Result<Opt
     let (ld, _) = golden_section_min(|ld| cost(&vec![ld.exp(); problem.dampers]), a, b, 1e-7);
     let mut d = vec![ld.exp(); problem.dampers];
     if problem.per_damper && problem.dampers > 1 {
-        // Coordinate descent from the common optimum.
-        let mut current = cost(&d);
-        for _sweep in 0..20 {
-            let before = current;
-            for j in 0..problem.dampers {
-                let base = d.clone();
-                let (lj, vj) = golden_section_min(
-                    |l| {
-                        let mut t = base.clone();
-                        t[j] = l.exp();
-                        cost(&t)
-                    },
-                    (base[j] / 20.0).max(problem.d_range.0).ln(),
-                    (base[j] * 20.0).min(problem.d_range.1).ln(),
-                    1e-7,
-                );
-                if vj < current {
-                    d[j] = lj.exp();
-                    current = vj;
+        // Eq. (5.1) is a min-max: at the common optimum the worst case usually switches between
+        // peaks (sensors or modes) that different dampers control, and moving one coefficient
+        // alone lowers only one of the equal peaks, so a coordinate search stalls there
+        // (docs/mutation-testing.md, open-loop optimizer). The simplex moves all coefficients
+        // together and takes any move that lowers the max.
+        let n = problem.dampers;
+        let start: Vec<f64> = d.iter().map(|x| x.ln()).collect();
+        let mut coefficients = vec![0.0; n];
+        let (best, _) = nelder_mead_min(
+            |x| {
+                for (c, l) in coefficients.iter_mut().zip(x) {
+                    *c = l.exp();
                 }
-            }
-            if before - current <= 1e-10 * before {
-                break;
-            }
-        }
+                cost(&coefficients)
+            },
+            &start,
+            &vec![lo; n],
+            &vec![hi; n],
+            PER_DAMPER_STEP,
+            1e-7,
+            PER_DAMPER_EVALUATIONS_PER_DAMPER * n,
+        );
+        d = best.iter().map(|l| l.exp()).collect();
     }
     if let Some(e) = failure {
         return Err(e);
