@@ -205,3 +205,52 @@ fn per_damper_optimum_of_a_two_mass_chain_is_the_brute_force_minimum() {
     }
     assert!(common.worst_case.max_frf > 1.01 * v_ref, "{common:?}");
 }
+
+#[test]
+fn per_damper_with_one_damper_is_the_common_optimum() {
+    // One coefficient has no per-damper freedom: the search is the common one, with the same
+    // result and cost (no simplex search on top of the golden section).
+    let k1 = 0.05 * (2.0 * PI * 10.0f64).powi(2);
+    let r = TwoDenHartog {
+        systems: [(0.05, k1, 0.25), (0.05, k1, 0.25)],
+    };
+    let mut p = problem((4.0, 30.0), 0.02);
+    p.sensors.truncate(1);
+    p.dampers = 1;
+    let common = optimize(&r, &p).unwrap();
+    p.per_damper = true;
+    let per = optimize(&r, &p).unwrap();
+    assert_eq!(per, common);
+}
+
+/// A worst case that falls with every FRF call, whatever d: each new point beats every
+/// earlier one, so no search can converge on it (the simplex expands without end).
+struct FallingWithEveryCall(std::sync::atomic::AtomicUsize);
+
+impl Response for FallingWithEveryCall {
+    fn response(
+        &self,
+        _input: StationId,
+        _sensor: &SensorKind,
+        _damper_d: &[f64],
+        _omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError> {
+        let calls = self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        Ok(Complex64::from(1.0 / (1.0 + calls as f64)))
+    }
+}
+
+#[test]
+fn a_per_damper_search_that_cannot_converge_stops_at_its_budget() {
+    // The documented budget: 1000 worst-case evaluations per damper after the common optimum
+    // (the simplex search checks it before each step, so it overshoots by at most the three
+    // points of one step of two coefficients).
+    let mut p = problem((1.0, 2.0), 0.5);
+    p.sensors.truncate(1);
+    let common = optimize(&FallingWithEveryCall(Default::default()), &p).unwrap();
+    p.per_damper = true;
+    let per = optimize(&FallingWithEveryCall(Default::default()), &p).unwrap();
+    let extra = per.evaluations - common.evaluations;
+    eprintln!("{} common evaluations, {extra} more per damper", common.evaluations);
+    assert!((2000..=2000 + 3).contains(&extra), "{extra}");
+}
