@@ -1,6 +1,7 @@
 //! Modal analysis of the FEM model: undamped natural frequencies and mode shapes, modal
 //! inertias, per-element energy fractions, and damped complex modes.
 
+pub mod band;
 pub mod damped;
 pub mod eigen;
 pub mod exact;

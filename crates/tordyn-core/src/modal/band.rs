@@ -1,0 +1,244 @@
+//! The modes an MR damper can act on, and the frequency band that covers them: the default
+//! band of the FRF optimum (eq. 5.1) and of the amplitude characteristics for any model.
+//!
+//! A viscous ring (eq. 3.2) moves a mode from its free-ring frequency (d = 0) to its
+//! locked-ring frequency (d -> infinity); in between it damps it. The root locus of such a mode
+//! runs roughly along a half circle between the two poles on the imaginary axis, so the largest
+//! damping ratio any current can give it is about `(f_free - f_locked) / (f_free + f_locked)`:
+//! a mode that the rings hardly move is out of the damper's reach whatever the current. The
+//! modes of interest are those the rings move by at least [`MIN_DAMPER_SHIFT`]; the band runs
+//! from [`BAND_START_HZ`] to [`BAND_MARGIN`] times the highest of them (free rings, the higher
+//! frequency), on the [`BAND_STEP_HZ`] grid.
+
+use serde::Serialize;
+
+use super::{analyze_modes, ModalError, ModeOptions, StructuralModel};
+use crate::assembly::RingState;
+use crate::model::Model;
+
+/// Smallest relative free-to-locked frequency shift, `(f_free - f_locked) / f_free`, of a mode
+/// the damper acts on: 5 % (a damping ratio of at most about 2.6 % from any current).
+pub const MIN_DAMPER_SHIFT: f64 = 0.05;
+/// The band ends this factor above the highest mode of interest: one third, so that the
+/// resonance's upper flank is inside (a peak with 10 % damping is down to 1/3 of its height
+/// 1/3 above resonance).
+pub const BAND_MARGIN: f64 = 4.0 / 3.0;
+/// The band's lower end, Hz: above 0 (the steady state of a time-domain sweep needs a period).
+pub const BAND_START_HZ: f64 = 0.5;
+/// The grid of the band's upper end and of the default frequency step, Hz.
+pub const BAND_STEP_HZ: f64 = 0.5;
+
+/// One elastic mode with free and with locked rings.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModePair {
+    /// Elastic mode number (1 = lowest), as in every command.
+    pub mode: usize,
+    /// Natural frequency with the rings free, Hz.
+    pub free_hz: f64,
+    /// Natural frequency with the rings locked, Hz.
+    pub locked_hz: f64,
+    /// `(free_hz - locked_hz) / free_hz`.
+    pub shift: f64,
+    /// Whether the damper acts on it (`shift >= MIN_DAMPER_SHIFT`).
+    pub of_interest: bool,
+}
+
+/// The default band of a model and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BandOfInterest {
+    /// Every elastic mode analysed, lowest first.
+    pub modes: Vec<ModePair>,
+    /// The highest mode the band was built on (of interest, or the lowest elastic mode when
+    /// the damper acts on none), free rings, Hz.
+    pub top_mode_hz: f64,
+    /// Whether any mode is of interest (false: the band covers the lowest elastic mode only).
+    pub damper_acts: bool,
+    /// `[BAND_START_HZ, top]`, Hz, `top >= BAND_MARGIN * top_mode_hz` on the grid.
+    pub band_hz: [f64; 2],
+}
+
+/// Why no band could be chosen.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BandError {
+    #[error(transparent)]
+    Modal(#[from] ModalError),
+    #[error("the model has no elastic mode: nothing to build a frequency band on")]
+    NoElasticMode,
+}
+
+/// The band upper end on the grid: the smallest `BAND_START_HZ + k BAND_STEP_HZ` at or above
+/// `BAND_MARGIN * top_mode_hz`.
+pub fn band_top_hz(top_mode_hz: f64) -> f64 {
+    let k = ((BAND_MARGIN * top_mode_hz - BAND_START_HZ) / BAND_STEP_HZ - 1e-9).ceil();
+    BAND_START_HZ + BAND_STEP_HZ * k.max(1.0)
+}
+
+/// The damper's modes of interest and the band that covers them, from the exact (hybrid)
+/// modes with free and with locked rings. The discrete train has about one elastic mode per
+/// station; those above are modes of the shafts' own continuum, which no ring moves.
+pub fn band_of_interest(model: &Model) -> Result<BandOfInterest, BandError> {
+    let count = model.stations.len() + model.dampers.len() + 1;
+    let modes = |rings| {
+        analyze_modes(
+            model,
+            &ModeOptions {
+                structure: StructuralModel::Hybrid,
+                count,
+                rings,
+                mesh: None,
+                damped: false,
+            },
+        )
+        .map(|a| {
+            a.modes
+                .into_iter()
+                .filter(|m| !m.rigid)
+                .map(|m| m.frequency_hz)
+                .collect::<Vec<f64>>()
+        })
+    };
+    let (free, locked) = (modes(RingState::Free)?, modes(RingState::Locked)?);
+    let pairs: Vec<ModePair> = free
+        .iter()
+        .zip(&locked)
+        .enumerate()
+        .map(|(k, (&f, &l))| {
+            let shift = (f - l) / f;
+            ModePair {
+                mode: k + 1,
+                free_hz: f,
+                locked_hz: l,
+                shift,
+                of_interest: shift >= MIN_DAMPER_SHIFT,
+            }
+        })
+        .collect();
+    let lowest = pairs.first().ok_or(BandError::NoElasticMode)?.free_hz;
+    let top = pairs
+        .iter()
+        .filter(|p| p.of_interest)
+        .map(|p| p.free_hz)
+        .reduce(f64::max);
+    let top_mode_hz = top.unwrap_or(lowest);
+    Ok(BandOfInterest {
+        damper_acts: top.is_some(),
+        top_mode_hz,
+        band_hz: [BAND_START_HZ, band_top_hz(top_mode_hz)],
+        modes: pairs,
+    })
+}
+
+/// Default coil currents of a study: from 0 A to `max_a` (the largest current every damper
+/// admits) in steps of a round size (1, 2, 2.5 or 5 times a power of ten) giving 4 to 6
+/// currents; `max_a` itself is always the last.
+pub fn current_steps_a(max_a: f64) -> Vec<f64> {
+    if !(max_a.is_finite() && max_a > 0.0) {
+        return vec![0.0];
+    }
+    let raw = max_a / 4.0;
+    let decade = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * decade)
+        .find(|s| *s >= raw * (1.0 - 1e-9))
+        .unwrap_or(10.0 * decade);
+    let mut out: Vec<f64> = (0..)
+        .map(|k| k as f64 * step)
+        .take_while(|i| *i < max_a * (1.0 - 1e-9))
+        .collect();
+    out.push(max_a);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two disks on a massless spring, the ring at the second: free rings
+    /// `w^2 = k (1/J1 + 1/J2)`, locked `w^2 = k (1/J1 + 1/(J2 + Jr))`.
+    fn two_disk(ring_kg_m2: f64) -> Model {
+        let text = format!(
+            r#"
+[[station]]
+name = "a"
+[[station]]
+name = "b"
+[[rigid_body]]
+name = "A"
+station = "a"
+inertia_kg_m2 = 0.02
+[[rigid_body]]
+name = "B"
+station = "b"
+inertia_kg_m2 = 0.01
+[[coupling]]
+name = "k"
+from = "a"
+to = "b"
+stiffness_nm_per_rad = 2000.0
+[[characteristic]]
+name = "c"
+current_a = [0.0, 1.0]
+friction_torque_nm = [0.0, 1.0]
+viscous_damping_nms_per_rad = [0.1, 1.0]
+[[damper]]
+name = "d"
+station = "b"
+ring_inertia_kg_m2 = {ring_kg_m2}
+characteristic = "c"
+"#
+        );
+        crate::parse_model(&text, "two-disk.toml").expect("test model")
+    }
+
+    fn closed_form_hz(ring: f64) -> (f64, f64) {
+        let w = |j2: f64| (2000.0 * (1.0 / 0.02 + 1.0 / j2)).sqrt() / (2.0 * std::f64::consts::PI);
+        (w(0.01), w(0.01 + ring))
+    }
+
+    #[test]
+    fn the_band_covers_the_mode_the_ring_moves_with_the_stated_margin() {
+        let b = band_of_interest(&two_disk(0.005)).unwrap();
+        let (free, locked) = closed_form_hz(0.005);
+        let p = &b.modes[0];
+        // reason: the hybrid model's modes of a spring train are exact up to the root solver
+        // (observed ~1e-12 relative)
+        assert!(
+            (p.free_hz - free).abs() < 1e-8 * free,
+            "{} vs {free}",
+            p.free_hz
+        );
+        assert!((p.locked_hz - locked).abs() < 1e-8 * locked);
+        assert!(p.of_interest && b.damper_acts);
+        assert_eq!(b.top_mode_hz, p.free_hz);
+        let top = b.band_hz[1];
+        assert!(top >= BAND_MARGIN * free && top < BAND_MARGIN * free + BAND_STEP_HZ);
+        assert_eq!(b.band_hz[0], BAND_START_HZ);
+    }
+
+    #[test]
+    fn a_ring_too_light_to_move_any_mode_falls_back_to_the_lowest_mode() {
+        // ring 1e-5 of 0.01: shift ~ 1/3 x 1e-3, far below 5 %.
+        let b = band_of_interest(&two_disk(1e-5)).unwrap();
+        assert!(!b.damper_acts && !b.modes[0].of_interest);
+        assert_eq!(b.top_mode_hz, b.modes[0].free_hz);
+    }
+
+    #[test]
+    fn the_band_end_is_on_the_grid() {
+        // 112.67 x 4/3 = 150.23 -> 150.5; exact grid values stay.
+        assert_eq!(band_top_hz(112.67), 150.5);
+        assert_eq!(band_top_hz(28.125), 37.5);
+    }
+
+    #[test]
+    fn currents_span_the_range_in_round_steps() {
+        assert_eq!(current_steps_a(2.0), vec![0.0, 0.5, 1.0, 1.5, 2.0]);
+        assert_eq!(current_steps_a(1.5), vec![0.0, 0.5, 1.0, 1.5]);
+        assert_eq!(current_steps_a(1.0), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!(current_steps_a(3.0), vec![0.0, 1.0, 2.0, 3.0]);
+        let c = current_steps_a(0.7);
+        assert_eq!((c[1], *c.last().unwrap()), (0.2, 0.7));
+        assert!((4..=6).contains(&c.len()), "{c:?}");
+    }
+}
