@@ -21,7 +21,8 @@ pub struct DamperArgs {
     /// Largest slip speed of Fig. 5, rad/s.
     #[arg(long, default_value_t = 10.0, value_parser = super::values::slip_rad_s)]
     pub max_slip: f64,
-    /// Output directory for damper_characteristic.{csv,svg} and damper_torque.{csv,svg}.
+    /// Output directory for damper.json, damper_characteristic.{csv,svg} and
+    /// damper_torque.{csv,svg}.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }
@@ -58,8 +59,10 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
     ]];
     let mut panels = Vec::new();
     let mut torque_panels = Vec::new();
+    let mut json = Vec::new();
     for table in &model.characteristics {
         let c = Characteristic::new(table);
+        let mut at_currents = Vec::new();
         let i_last = table.current_a[table.current_a.len() - 1];
         let i_max = if table.extrapolate {
             args.currents.iter().copied().fold(i_last, f64::max)
@@ -158,6 +161,12 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 continue;
             };
             let extrapolated = f.extrapolated || v.extrapolated;
+            at_currents.push(serde_json::json!({
+                "current_a": i,
+                "friction_torque_nm": f.value,
+                "viscous_damping_nms_per_rad": v.value,
+                "extrapolated": extrapolated,
+            }));
             let pts: Vec<(f64, f64)> = (-200..=200)
                 .map(|k| {
                     let slip = args.max_slip * k as f64 / 200.0;
@@ -184,6 +193,24 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 color: None,
             });
         }
+        json.push(serde_json::json!({
+            "characteristic": table.name,
+            "dampers": model
+                .dampers
+                .iter()
+                .filter(|d| std::ptr::eq(&model.characteristics[d.characteristic], table))
+                .map(|d| d.name.as_str())
+                .collect::<Vec<_>>(),
+            "table": {
+                "current_a": table.current_a,
+                "friction_torque_nm": table.friction_torque_nm,
+                "viscous_damping_nms_per_rad": table.viscous_damping_nms_per_rad,
+            },
+            "extrapolate": table.extrapolate,
+            "max_admissible_current_a": c.max_admissible_current_a(),
+            "torque_law": "eq. (2.1): -M_D = M_F(i) sign(dOmega) + d(i) dOmega",
+            "at_currents": at_currents,
+        }));
         torque_panels.push((
             Axes::new(
                 format!("{}: damper torque, eq. (2.1) (paper Fig. 5)", table.name),
@@ -194,7 +221,13 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
             series,
         ));
     }
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "model": model.name,
+        "max_slip_rad_s": args.max_slip,
+        "characteristics": json,
+    }))?;
     let files = vec![
+        OutputFile::new("damper.json", format!("{json}\n")),
         OutputFile::new("damper_characteristic.csv", rows_csv(&char_rows)?),
         OutputFile::new(
             "damper_characteristic.svg",
@@ -212,7 +245,7 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
     ];
     output::write_all(&args.out, &files)?;
     println!(
-        "wrote damper_characteristic.csv/.svg and damper_torque.csv/.svg to {}",
+        "wrote damper.json, damper_characteristic.csv/.svg and damper_torque.csv/.svg to {}",
         args.out.display()
     );
     Ok(())

@@ -71,7 +71,7 @@ pub struct FrfArgs {
     /// d values of the FRF curves, N m s/rad (default: d at 0, 0.5 and 1 A, and the grid end).
     #[arg(long, value_delimiter = ',', value_parser = super::values::damping_nms_per_rad)]
     pub curves: Vec<f64>,
-    /// Output directory for frf_curves.{csv,svg} and frf_surface.{csv,svg}.
+    /// Output directory for frf.json, frf_curves.{csv,svg} and frf_surface.{csv,svg}.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }
@@ -214,7 +214,40 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         .collect();
     let mut axes = Axes::new(title.clone(), "Excitation frequency [Hz]", what.clone());
     axes.y_log = true;
+    let peak = |a: &[f64]| {
+        a.iter()
+            .enumerate()
+            .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+    };
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "model": model.name,
+        "structural_model": args.structure.path().as_str(),
+        "sensor": sensor_name,
+        "input_station": model.stations[input].name,
+        "unit": unit,
+        "motors": args.motors,
+        "frequency_hz": freqs,
+        "curves": curves.d_nms_per_rad.iter().zip(&curves.amplitude).map(|(d, a)| {
+            let (k, p) = peak(a);
+            serde_json::json!({
+                "d_nms_per_rad": d,
+                "amplitude": a,
+                "peak": p,
+                "peak_frequency_hz": freqs[k],
+            })
+        }).collect::<Vec<_>>(),
+        // The whole surface is in frf_surface.csv; here each d's peak.
+        "surface_peaks": surface.d_nms_per_rad.iter().zip(&surface.amplitude).map(|(d, a)| {
+            let (k, p) = peak(a);
+            serde_json::json!({ "d_nms_per_rad": d, "peak": p, "peak_frequency_hz": freqs[k] })
+        }).collect::<Vec<_>>(),
+        "truncation": truncation.as_ref().map(|t| serde_json::json!({
+            "modes": t.modes,
+            "estimated_error": t.estimated_error,
+        })),
+    }))?;
     let files = vec![
+        OutputFile::new("frf.json", format!("{json}\n")),
         OutputFile::new("frf_curves.csv", curves_csv(&freqs, &curves)?),
         OutputFile::new(
             "frf_curves.svg",
@@ -257,7 +290,7 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         println!("{}", truncation_line(t));
     }
     println!(
-        "wrote frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
+        "wrote frf.json, frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
         args.out.display()
     );
     Ok(())

@@ -1,21 +1,29 @@
 //! `tordyn study MODEL --out DIR`: the paper's whole method in one command. check -> modes
 //! (free and locked rings, hybrid and FEM) -> hybrid/FEM comparison -> damper characteristics
-//! -> FRF surface -> optimum current (eq. 5.1) -> time histories at resonance for 0 A, 0.5 A and
-//! the optimum -> amplitude characteristics with the motors -> a direct-on-line start-up ->
-//! a self-contained `index.html` (see `report`). The output directory holds only files the
+//! -> FRF surface -> optimum current (eq. 5.1) -> time histories at resonance -> amplitude
+//! characteristics -> (with an asynchronous motor) a direct-on-line start-up -> (with a control
+//! file) the closed loop -> `study.json` and a self-contained `index.html` (see `report`).
+//! Settings left out of the study file follow the model (`StudySettings::for_model`). The output directory holds only files the
 //! study wrote and lists them in a manifest (see [`outdir`]).
 
 pub mod closed_loop;
 mod outdir;
+pub mod provenance;
 mod settings;
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Args, Parser};
-use serde::Deserialize;
+use serde::Serialize;
 
 use super::load_model;
+use super::values::MAX_FREQUENCY_HZ;
+use crate::InputError;
+use tordyn_core::damper::Characteristic;
+use tordyn_core::modal::band::{
+    band_of_interest, current_steps_a, BandError, BandOfInterest, BAND_STEP_HZ,
+};
 use tordyn_core::Model;
 
 #[derive(Args)]
@@ -23,17 +31,17 @@ pub struct StudyArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Study settings (TOML: band_hz, frequency_step_hz, currents_a, sensors,
-    /// load_amplitude_nm); the defaults reproduce the paper.
+    /// load_amplitude_nm); every key optional. Left out, each follows the model: the band
+    /// from its modes, the currents from its dampers' range, the first torque sensor.
     #[arg(long, value_name = "FILE")]
     pub study: Option<PathBuf>,
-    /// Output directory: one subdirectory per step and index.html.
+    /// Output directory: one subdirectory per step, study.json and index.html.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }
 
-/// The study's settings; every key optional.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// The study's settings: each from the study file or, left out there, from the model.
+#[derive(Debug, Clone, Serialize)]
 pub struct StudySettings {
     /// Frequency band of the FRF optimum and the amplitude characteristics, Hz.
     pub band_hz: [f64; 2],
@@ -43,20 +51,63 @@ pub struct StudySettings {
     pub currents_a: Vec<f64>,
     /// Sensors the optimum minimizes (empty: the first torque sensor).
     pub sensors: Vec<String>,
-    /// Harmonic load amplitude, N m (default: the model's load, 0.25 x nominal on the lab rig).
+    /// Harmonic load amplitude, N m (None: the model's load).
     pub load_amplitude_nm: Option<f64>,
+    /// The keys the study file set (the others follow the model).
+    pub from_file: Vec<&'static str>,
 }
 
-impl Default for StudySettings {
-    fn default() -> Self {
+/// Most load frequencies of a default sweep: the 0.5 Hz step is widened on its grid beyond.
+const MAX_DEFAULT_FREQUENCIES: f64 = 600.0;
+
+impl StudySettings {
+    /// The defaults for `model`: the band of its damper's modes (`modal::band`), a step of
+    /// 0.5 Hz (coarser on the same grid for a wide band), round currents over the range every
+    /// damper admits, the first torque sensor, the model's own load amplitude.
+    pub fn for_model(model: &Model, band: &BandOfInterest) -> Self {
+        let [f0, f1] = band.band_hz;
+        let top = f1.min(MAX_FREQUENCY_HZ);
+        let widen = ((top - f0) / (MAX_DEFAULT_FREQUENCIES * BAND_STEP_HZ))
+            .ceil()
+            .max(1.0);
+        let (lowest, highest) = current_range_a(model);
         StudySettings {
-            band_hz: [0.5, 150.5],
-            frequency_step_hz: 0.5,
-            currents_a: vec![0.0, 0.5, 1.0, 1.5],
+            band_hz: [f0, top],
+            frequency_step_hz: BAND_STEP_HZ * widen,
+            currents_a: current_steps_a(lowest, highest),
             sensors: Vec::new(),
             load_amplitude_nm: None,
+            from_file: Vec::new(),
         }
     }
+
+    /// Where `key` came from, for the report.
+    pub fn origin(&self, key: &str) -> &'static str {
+        if self.from_file.contains(&key) {
+            "study file"
+        } else {
+            "model"
+        }
+    }
+}
+
+/// The currents every damper admits, A: from the highest table start to the lowest
+/// admissible maximum (one current drives all dampers in the study's steps); `(0, 0)` without
+/// dampers.
+pub fn current_range_a(model: &Model) -> (f64, f64) {
+    let tables = model
+        .dampers
+        .iter()
+        .map(|d| Characteristic::new(&model.characteristics[d.characteristic]));
+    let lowest = tables
+        .clone()
+        .map(|c| c.table.current_a[0])
+        .fold(0.0, f64::max);
+    let highest = tables
+        .map(|c| c.max_admissible_current_a())
+        .reduce(f64::min)
+        .unwrap_or(lowest);
+    (lowest, highest.max(lowest))
 }
 
 /// Parse a command's arguments as the command line would.
@@ -76,8 +127,32 @@ fn args(items: &[&str]) -> Vec<String> {
     items.iter().map(|s| s.to_string()).collect()
 }
 
-fn step(title: &str, n: usize) {
-    println!("\n== [{n}/11] {title}");
+/// One step of the study: run, or left out with the reason (the report says which and why).
+#[derive(Debug, Clone, Serialize)]
+pub struct Step {
+    /// The step's title.
+    pub title: String,
+    /// Whether it runs.
+    pub ran: bool,
+    /// Why it was left out.
+    pub skipped_because: Option<String>,
+}
+
+/// Everything the report knows beyond the steps' own result files.
+#[derive(Debug, Clone, Serialize)]
+pub struct StudyRun {
+    /// Version, command line, inputs with SHA-256, date.
+    pub provenance: provenance::Provenance,
+    /// The settings, each with its origin.
+    pub settings: StudySettings,
+    /// The modes the band was built on.
+    pub band: BandOfInterest,
+    /// The steps, in order, run or left out.
+    pub steps: Vec<Step>,
+    /// Whether the model has an asynchronous motor (the machines in the loop).
+    pub machines: bool,
+    /// The currents of the time histories at resonance, A, each with why it was chosen.
+    pub simulated_currents: Vec<(f64, String)>,
 }
 
 /// The control file a study runs the closed loop with: `<model stem>.control.toml` beside the
@@ -88,19 +163,120 @@ pub fn control_file_of(model: &Path) -> Option<std::path::PathBuf> {
     path.is_file().then_some(path)
 }
 
+/// The plan: every step, with the ones the model has no use for left out and why.
+fn plan(model: &Path, machines: bool) -> Vec<Step> {
+    let run = |t: &str| Step {
+        title: t.into(),
+        ran: true,
+        skipped_because: None,
+    };
+    let skip = |t: &str, why: String| Step {
+        title: t.into(),
+        ran: false,
+        skipped_because: Some(why),
+    };
+    let no_motor = "the model has no asynchronous motor (an ideal drive)".to_string();
+    let drive = if machines {
+        "with the motor in the loop"
+    } else {
+        "with an ideal drive"
+    };
+    let mut steps = vec![
+        run("check"),
+        run("modes: FEM and hybrid, free and locked rings"),
+        run("hybrid against FEM"),
+        run("damper characteristics (Figs. 4-5)"),
+        run("FRF surface (Fig. 7)"),
+        run("optimum damping and current, eq. (5.1), ideal drive"),
+    ];
+    let optimum_with_motor = "optimum damping and current, eq. (5.1), motor in the loop";
+    steps.push(if machines {
+        run(optimum_with_motor)
+    } else {
+        skip(optimum_with_motor, no_motor.clone())
+    });
+    steps.push(run("time histories at resonance (Figs. 8-9)"));
+    steps.push(run(&format!(
+        "amplitude characteristics {drive} (Figs. 10-11)"
+    )));
+    steps.push(if machines {
+        run("direct-on-line start-up")
+    } else {
+        skip("direct-on-line start-up", no_motor)
+    });
+    let stem = model
+        .file_stem()
+        .map_or("MODEL".into(), |s| s.to_string_lossy().into_owned());
+    let closed = "closed loop: every strategy of the control file in every scenario";
+    steps.push(match control_file_of(model) {
+        Some(_) => run(closed),
+        None => skip(
+            closed,
+            format!("no control file {stem}.control.toml beside the model"),
+        ),
+    });
+    steps.push(run("report"));
+    steps
+}
+
+/// Prints `== [n/N] title` for the steps that run, numbered among themselves.
+struct Progress<'a> {
+    steps: &'a [Step],
+    done: usize,
+}
+
+impl Progress<'_> {
+    fn next(&mut self, title_starts: &str) {
+        self.done += 1;
+        let total = self.steps.iter().filter(|s| s.ran).count();
+        let title = self
+            .steps
+            .iter()
+            .find(|s| s.ran && s.title.starts_with(title_starts))
+            .map_or(title_starts, |s| s.title.as_str());
+        println!("\n== [{}/{total}] {title}", self.done);
+    }
+}
+
 pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let model = load_model(&a.model)?;
+    let band = band_of_interest(&model).map_err(|e| match e {
+        BandError::Modal(e) => super::modal_error(e),
+        e => InputError(format!("study: {e}")).into(),
+    })?;
+    let defaults = StudySettings::for_model(&model, &band);
     let settings = match &a.study {
-        Some(path) => settings::read(path, &model)?,
-        None => StudySettings::default(),
+        Some(path) => settings::read(path, &model, defaults)?,
+        None => defaults,
     };
     settings::check_work(&settings)?;
+    let mut inputs = vec![provenance::input("model", &a.model)?];
+    if let Some(path) = &a.study {
+        inputs.push(provenance::input("study settings", path)?);
+    }
+    if let Some(path) = control_file_of(&a.model) {
+        inputs.push(provenance::input("control", &path)?);
+    }
+    let machines = tordyn_core::motor::has_machines(&model);
+    let mut study = StudyRun {
+        provenance: provenance::Provenance {
+            tool: format!("tordyn {}", env!("CARGO_PKG_VERSION")),
+            command_line: provenance::command_line(),
+            inputs,
+            date_utc: provenance::now_utc(),
+        },
+        settings,
+        band,
+        steps: plan(&a.model, machines),
+        machines,
+        simulated_currents: Vec::new(),
+    };
     // Before any step: the output directory must be new, empty or the study's own.
     let dir = outdir::prepare(&a.out)?;
     // The steps write below the work directory while naming the final paths.
     let staging = crate::output::stage(&a.out, dir.work());
-    steps(a, &model, &settings, &a.out)?;
+    steps(a, &model, &mut study, &a.out)?;
     drop(staging);
     dir.commit()?;
     println!(
@@ -112,8 +288,31 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The currents of the time histories: the lowest and the next of the sweep's currents, then
+/// the optimum when a current realizes it, else the highest.
+fn simulated_currents(settings: &StudySettings, optimum: Option<f64>) -> Vec<(f64, String)> {
+    let c = &settings.currents_a;
+    let mut out = vec![(c[0], "the lowest current".to_string())];
+    if let Some(&next) = c.get(1) {
+        out.push((next, "the next current of the sweep".into()));
+    }
+    match optimum {
+        Some(i0) => out.push((i0, "the optimum i0 of eq. (5.1)".into())),
+        None => {
+            if let Some(&top) = c.last().filter(|t| !out.iter().any(|o| o.0 == **t)) {
+                out.push((
+                    top,
+                    "the highest current (no current realizes the optimum)".into(),
+                ));
+            }
+        }
+    }
+    out
+}
+
 /// Run every step into `dir` (the final output directory: the writes are staged).
-fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> anyhow::Result<()> {
+fn steps(a: &StudyArgs, model: &Model, study: &mut StudyRun, dir: &Path) -> anyhow::Result<()> {
+    let settings = study.settings.clone();
     let [f0, f1] = settings.band_hz;
     let m = a.model.display().to_string();
     let out = |sub: &str| dir.join(sub).display().to_string();
@@ -130,9 +329,14 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         }
         v
     };
-    step("check", 1);
+    let plan = study.steps.clone();
+    let mut progress = Progress {
+        steps: &plan,
+        done: 0,
+    };
+    progress.next("check");
     super::check::run(&a.model, false)?;
-    step("modes: FEM and hybrid, free and locked rings", 2);
+    progress.next("modes");
     for (structure, rings) in [
         ("fem", "free"),
         ("fem", "locked"),
@@ -144,17 +348,30 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
             &m, "--model", structure, "--rings", rings, "--count", "6", "--out", &dir,
         ]))?)?;
     }
-    step("hybrid against FEM", 3);
+    progress.next("hybrid against FEM");
     super::compare::run(&parse(&args(&[&m, "--out", &out("compare")]))?)?;
-    step("damper characteristics (Figs. 4-5)", 4);
-    super::damper::run(&parse(&args(&[&m, "--out", &out("damper")]))?)?;
-    step("FRF surface (Fig. 7)", 5);
+    progress.next("damper characteristics");
+    let currents_list = settings
+        .currents_a
+        .iter()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    super::damper::run(&parse(&args(&[
+        &m,
+        "--currents",
+        &currents_list,
+        "--out",
+        &out("damper"),
+    ]))?)?;
+    progress.next("FRF surface");
     let band = format!("{f0}:{f1}");
+    // The sweep's step (0.5 Hz on the paper's band) keeps the inline heat map light; the
+    // optimum refines its peaks itself.
     let mut frf = args(&[
         &m,
         "--f",
-        // 0.5 Hz columns keep the inline heat map light; the optimum refines its peaks itself.
-        &format!("{f0}:{f1}:0.5"),
+        &format!("{f0}:{f1}:{}", settings.frequency_step_hz),
         "--out",
         &out("frf"),
     ]);
@@ -163,18 +380,13 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         frf.extend(args(&["--sensor", first]));
     }
     super::frf::run(&parse(&frf)?)?;
-    let machines = tordyn_core::motor::has_machines(model);
-    step(
-        if machines {
-            "optimum damping and current, eq. (5.1), ideal drive and motor in the loop"
-        } else {
-            "optimum damping and current, eq. (5.1)"
-        },
-        6,
-    );
+    progress.next("optimum damping and current, eq. (5.1), ideal");
     for (sub, motors) in [("optimize", false), ("optimize-motors", true)] {
-        if motors && !machines {
+        if motors && !study.machines {
             continue;
+        }
+        if motors {
+            progress.next("optimum damping and current, eq. (5.1), motor");
         }
         let mut v = args(&[&m, "--band", &band, "--out", &out(sub)]);
         if motors {
@@ -186,12 +398,12 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         read_json(&crate::output::staged(&dir.join("optimize/optimum.json")))?;
     let i0 = optimum["current_a"].as_f64();
     let f_res = optimum["passive_peak_frequency_hz"].as_f64().unwrap_or(f0);
-    step("time histories at resonance (Figs. 8-9)", 7);
-    let mut currents = vec![0.0, 0.5];
-    currents.extend(i0);
-    let currents = currents
+    progress.next("time histories");
+    study.simulated_currents = simulated_currents(&settings, i0);
+    let currents = study
+        .simulated_currents
         .iter()
-        .map(|c| format!("{c:.4}"))
+        .map(|(c, _)| format!("{c:.4}"))
         .collect::<Vec<_>>()
         .join(",");
     let sim = args(&[
@@ -206,25 +418,19 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         &out("simulate"),
     ]);
     super::simulate::run(&parse(&with_amplitude(sim))?)?;
-    step("amplitude characteristics with the motors (Figs. 10-11)", 8);
-    let list = settings
-        .currents_a
-        .iter()
-        .map(|c| c.to_string())
-        .collect::<Vec<_>>()
-        .join(",");
+    progress.next("amplitude characteristics");
     let sweep = args(&[
         &m,
         "--currents",
-        &list,
+        &currents_list,
         "--f",
         &format!("{f0}:{f1}:{}", settings.frequency_step_hz),
         "--out",
         &out("sweep"),
     ]);
     super::sweep::run(&parse(&with_amplitude(sweep))?)?;
-    if machines {
-        step("direct-on-line start-up", 9);
+    if study.machines {
+        progress.next("direct-on-line start-up");
         super::simulate::run(&parse(&args(&[
             &m,
             "--start-up",
@@ -233,10 +439,7 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
         ]))?)?;
     }
     if let Some(control) = control_file_of(&a.model) {
-        step(
-            "closed loop: every strategy of the control file in every scenario (issue 13)",
-            10,
-        );
+        progress.next("closed loop");
         super::control::run(&parse(&args(&[
             &m,
             "--control",
@@ -245,9 +448,21 @@ fn steps(a: &StudyArgs, model: &Model, settings: &StudySettings, dir: &Path) -> 
             &out("control"),
         ]))?)?;
     }
-    step("report", 11);
-    let html = super::report::html(model, &crate::output::staged(dir), settings, machines)?;
-    crate::output::write_all(dir, &[crate::output::OutputFile::new("index.html", html)])?;
+    progress.next("report");
+    let staged = crate::output::staged(dir);
+    let summary = super::report::summary(model, &staged, study)?;
+    let html = super::report::html(model, &staged, study, &summary)?;
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "study": study,
+        "results": summary,
+    }))?;
+    crate::output::write_all(
+        dir,
+        &[
+            crate::output::OutputFile::new("study.json", format!("{json}\n")),
+            crate::output::OutputFile::new("index.html", html),
+        ],
+    )?;
     Ok(())
 }
 

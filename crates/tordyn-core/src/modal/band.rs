@@ -6,9 +6,10 @@
 //! runs roughly along a half circle between the two poles on the imaginary axis, so the largest
 //! damping ratio any current can give it is about `(f_free - f_locked) / (f_free + f_locked)`:
 //! a mode that the rings hardly move is out of the damper's reach whatever the current. The
-//! modes of interest are those the rings move by at least [`MIN_DAMPER_SHIFT`]; the band runs
-//! from [`BAND_START_HZ`] to [`BAND_MARGIN`] times the highest of them (free rings, the higher
-//! frequency), on the [`BAND_STEP_HZ`] grid.
+//! modes of interest are the first run of consecutive modes the rings move by at least
+//! [`MIN_DAMPER_SHIFT`] ([`mark_modes_of_interest`]); the band
+//! runs from [`BAND_START_HZ`] to [`BAND_MARGIN`] times the highest of them (free rings, the
+//! higher frequency), on the [`BAND_STEP_HZ`] grid.
 
 use serde::Serialize;
 
@@ -28,18 +29,18 @@ pub const BAND_START_HZ: f64 = 0.5;
 /// The grid of the band's upper end and of the default frequency step, Hz.
 pub const BAND_STEP_HZ: f64 = 0.5;
 
-/// One elastic mode with free and with locked rings.
+/// One elastic mode (free rings) and how far locking the rings would move it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModePair {
     /// Elastic mode number (1 = lowest), as in every command.
     pub mode: usize,
     /// Natural frequency with the rings free, Hz.
     pub free_hz: f64,
-    /// Natural frequency with the rings locked, Hz.
+    /// Natural frequency of the mode of the same number with the rings locked, Hz.
     pub locked_hz: f64,
     /// `(free_hz - locked_hz) / free_hz`.
     pub shift: f64,
-    /// Whether the damper acts on it (`shift >= MIN_DAMPER_SHIFT`).
+    /// Whether the band is built on it (see [`mark_modes_of_interest`]).
     pub of_interest: bool,
 }
 
@@ -73,9 +74,29 @@ pub fn band_top_hz(top_mode_hz: f64) -> f64 {
     BAND_START_HZ + BAND_STEP_HZ * k.max(1.0)
 }
 
+/// Mark the modes of interest in `pairs` (lowest first) and return the highest: the first
+/// run of consecutive modes the damper acts on (the lowest acted mode and the acted modes
+/// right above it). The run ends at the first mode out of the damper's reach above it; acted
+/// modes further up are local modes of stiff parts (a damper rotor between stiff shafts: kHz
+/// on the lab rig), far above the train's own modes.
+pub fn mark_modes_of_interest(pairs: &mut [ModePair]) -> Option<f64> {
+    let mut top: Option<f64> = None;
+    for p in pairs.iter_mut() {
+        let acted = p.shift >= MIN_DAMPER_SHIFT;
+        if !acted && top.is_some() {
+            break;
+        }
+        p.of_interest = acted;
+        if acted {
+            top = Some(p.free_hz);
+        }
+    }
+    top
+}
+
 /// The damper's modes of interest and the band that covers them, from the exact (hybrid)
-/// modes with free and with locked rings. The discrete train has about one elastic mode per
-/// station; those above are modes of the shafts' own continuum, which no ring moves.
+/// modes with free and with locked rings, paired by number (the modes of interest lie low,
+/// where locking the rings does not reorder the modes).
 pub fn band_of_interest(model: &Model) -> Result<BandOfInterest, BandError> {
     let count = model.stations.len() + model.dampers.len() + 1;
     let modes = |rings| {
@@ -98,27 +119,20 @@ pub fn band_of_interest(model: &Model) -> Result<BandOfInterest, BandError> {
         })
     };
     let (free, locked) = (modes(RingState::Free)?, modes(RingState::Locked)?);
-    let pairs: Vec<ModePair> = free
+    let mut pairs: Vec<ModePair> = free
         .iter()
         .zip(&locked)
         .enumerate()
-        .map(|(k, (&f, &l))| {
-            let shift = (f - l) / f;
-            ModePair {
-                mode: k + 1,
-                free_hz: f,
-                locked_hz: l,
-                shift,
-                of_interest: shift >= MIN_DAMPER_SHIFT,
-            }
+        .map(|(k, (&f, &l))| ModePair {
+            mode: k + 1,
+            free_hz: f,
+            locked_hz: l,
+            shift: (f - l) / f,
+            of_interest: false,
         })
         .collect();
     let lowest = pairs.first().ok_or(BandError::NoElasticMode)?.free_hz;
-    let top = pairs
-        .iter()
-        .filter(|p| p.of_interest)
-        .map(|p| p.free_hz)
-        .reduce(f64::max);
+    let top = mark_modes_of_interest(&mut pairs);
     let top_mode_hz = top.unwrap_or(lowest);
     Ok(BandOfInterest {
         damper_acts: top.is_some(),
@@ -128,14 +142,15 @@ pub fn band_of_interest(model: &Model) -> Result<BandOfInterest, BandError> {
     })
 }
 
-/// Default coil currents of a study: from 0 A to `max_a` (the largest current every damper
+/// Default coil currents of a study: from `lowest_a` to `highest_a` (the range every damper
 /// admits) in steps of a round size (1, 2, 2.5 or 5 times a power of ten) giving 4 to 6
-/// currents; `max_a` itself is always the last.
-pub fn current_steps_a(max_a: f64) -> Vec<f64> {
-    if !(max_a.is_finite() && max_a > 0.0) {
-        return vec![0.0];
+/// currents; `highest_a` itself is always the last.
+pub fn current_steps_a(lowest_a: f64, highest_a: f64) -> Vec<f64> {
+    let span = highest_a - lowest_a;
+    if !(span.is_finite() && span > 0.0 && lowest_a >= 0.0) {
+        return vec![lowest_a.max(0.0)];
     }
-    let raw = max_a / 4.0;
+    let raw = span / 4.0;
     let decade = 10f64.powf(raw.log10().floor());
     let step = [1.0, 2.0, 2.5, 5.0, 10.0]
         .iter()
@@ -143,10 +158,10 @@ pub fn current_steps_a(max_a: f64) -> Vec<f64> {
         .find(|s| *s >= raw * (1.0 - 1e-9))
         .unwrap_or(10.0 * decade);
     let mut out: Vec<f64> = (0..)
-        .map(|k| k as f64 * step)
-        .take_while(|i| *i < max_a * (1.0 - 1e-9))
+        .map(|k| lowest_a + k as f64 * step)
+        .take_while(|i| *i < highest_a - 1e-9 * span)
         .collect();
-    out.push(max_a);
+    out.push(highest_a);
     out
 }
 
@@ -208,7 +223,11 @@ characteristic = "c"
             "{} vs {free}",
             p.free_hz
         );
-        assert!((p.locked_hz - locked).abs() < 1e-8 * locked);
+        assert!(
+            (p.locked_hz - locked).abs() < 1e-8 * locked,
+            "{} vs {locked}",
+            p.locked_hz
+        );
         assert!(p.of_interest && b.damper_acts);
         assert_eq!(b.top_mode_hz, p.free_hz);
         let top = b.band_hz[1];
@@ -224,6 +243,37 @@ characteristic = "c"
         assert_eq!(b.top_mode_hz, b.modes[0].free_hz);
     }
 
+    fn pair(mode: usize, free_hz: f64, shift: f64) -> ModePair {
+        ModePair {
+            mode,
+            free_hz,
+            locked_hz: free_hz * (1.0 - shift),
+            shift,
+            of_interest: false,
+        }
+    }
+
+    #[test]
+    fn modes_of_interest_are_the_first_run_of_acted_modes() {
+        // The lab rig's pattern: two acted modes, one the rings hardly move, a local kHz mode.
+        let mut p = vec![
+            pair(1, 54.4, 0.099),
+            pair(2, 112.7, 0.246),
+            pair(3, 238.4, 0.041),
+            pair(4, 1147.0, 0.36),
+        ];
+        assert_eq!(mark_modes_of_interest(&mut p), Some(112.7));
+        let marks: Vec<bool> = p.iter().map(|m| m.of_interest).collect();
+        assert_eq!(marks, [true, true, false, false]);
+        // A first mode out of reach does not hide the next one.
+        let mut p = vec![pair(1, 66.1, 0.002), pair(2, 217.9, 0.21)];
+        assert_eq!(mark_modes_of_interest(&mut p), Some(217.9));
+        // The run ends at the first mode out of reach above it.
+        let mut p = vec![pair(1, 50.0, 0.1), pair(2, 70.0, 0.01), pair(3, 95.0, 0.2)];
+        assert_eq!(mark_modes_of_interest(&mut p), Some(50.0));
+        assert!(!p[2].of_interest);
+    }
+
     #[test]
     fn the_band_end_is_on_the_grid() {
         // 112.67 x 4/3 = 150.23 -> 150.5; exact grid values stay.
@@ -233,12 +283,21 @@ characteristic = "c"
 
     #[test]
     fn currents_span_the_range_in_round_steps() {
-        assert_eq!(current_steps_a(2.0), vec![0.0, 0.5, 1.0, 1.5, 2.0]);
-        assert_eq!(current_steps_a(1.5), vec![0.0, 0.5, 1.0, 1.5]);
-        assert_eq!(current_steps_a(1.0), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
-        assert_eq!(current_steps_a(3.0), vec![0.0, 1.0, 2.0, 3.0]);
-        let c = current_steps_a(0.7);
+        assert_eq!(current_steps_a(0.0, 2.0), vec![0.0, 0.5, 1.0, 1.5, 2.0]);
+        assert_eq!(current_steps_a(0.0, 1.5), vec![0.0, 0.5, 1.0, 1.5]);
+        assert_eq!(current_steps_a(0.0, 1.0), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!(current_steps_a(0.0, 3.0), vec![0.0, 1.0, 2.0, 3.0]);
+        let c = current_steps_a(0.0, 0.7);
         assert_eq!((c[1], *c.last().unwrap()), (0.2, 0.7));
         assert!((4..=6).contains(&c.len()), "{c:?}");
+        // A table from 0.2 A: the steps start there.
+        let c = current_steps_a(0.2, 1.2);
+        let want = [0.2, 0.45, 0.7, 0.95, 1.2];
+        assert_eq!(c.len(), want.len(), "{c:?}");
+        // reason: 0.2 + k 0.25 rounds in the last bit
+        assert!(
+            c.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15),
+            "{c:?}"
+        );
     }
 }

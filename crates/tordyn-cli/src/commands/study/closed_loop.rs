@@ -130,7 +130,7 @@ fn verdict(order: &[String], table: &BTreeMap<String, Vec<(String, String, f64)>
             let holds = (cut_closed - cut_open).abs() <= ABOUT_AS_EFFECTIVE;
             let _ = write!(
                 h,
-                "<b>The claim (Szolc et al. 2010: with one dominant frequency, open loop is about as effective as closed loop) {} on this rig.</b> On the steady resonant load the best open-loop strategy, <code>{}</code>, leaves {:.2} of the passive peak, the best feedback strategy, <code>{}</code>, {:.2}: they remove {:.0} % and {:.0} % of it (\"about as effective\": within {:.0} points). ",
+                "<b>The claim (Szolc et al. 2010: with one dominant frequency, open loop is about as effective as closed loop) {} on this model.</b> On the steady resonant load the best open-loop strategy, <code>{}</code>, leaves {:.2} of the passive peak, the best feedback strategy, <code>{}</code>, {:.2}: they remove {:.0} % and {:.0} % of it (\"about as effective\": within {:.0} points). ",
                 if holds { "holds" } else { "does not hold" },
                 escape(o), ro, escape(c), rc, 100.0 * cut_open, 100.0 * cut_closed, 100.0 * ABOUT_AS_EFFECTIVE
             );

@@ -27,8 +27,9 @@ struct RawStudy {
 }
 
 /// Read and check a study file against the model (currents within every damper's
-/// characteristic, known sensors, a band the sweep can run within its limits).
-pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
+/// characteristic, known sensors, a band the sweep can run within its limits); the keys it
+/// leaves out keep their value in `defaults` (the model's).
+pub fn read(path: &Path, model: &Model, defaults: StudySettings) -> anyhow::Result<StudySettings> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path)
         .map_err(|e| InputError(format!("cannot read study file {file}: {e}")))?;
@@ -43,7 +44,7 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
     };
     let raw: RawStudy = toml::from_str(text)
         .map_err(|e| at(e.span().unwrap_or(0..0), e.message().trim().to_string()))?;
-    let mut s = StudySettings::default();
+    let mut s = defaults;
     if let Some(b) = raw.band_hz {
         let [f0, f1] = *b.get_ref();
         if !(f0 > 0.0 && f1 > f0 && f1 <= MAX_FREQUENCY_HZ) {
@@ -58,6 +59,7 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
             ));
         }
         s.band_hz = [f0, f1];
+        s.from_file.push("band_hz");
     }
     if let Some(step) = raw.frequency_step_hz {
         let x = *step.get_ref();
@@ -73,6 +75,7 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
             ));
         }
         s.frequency_step_hz = x;
+        s.from_file.push("frequency_step_hz");
     }
     if let Some(c) = raw.currents_a {
         if c.get_ref().is_empty() {
@@ -94,6 +97,7 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
             damper_parameters(model, i).map_err(|e| at(c.span(), format!("currents_a: {e}")))?;
         }
         s.currents_a = c.into_inner();
+        s.from_file.push("currents_a");
     }
     if let Some(names) = raw.sensors {
         if let Some(bad) = names.get_ref().iter().find(|n| model.sensor(n).is_none()) {
@@ -104,6 +108,7 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
             ));
         }
         s.sensors = names.into_inner();
+        s.from_file.push("sensors");
     }
     if let Some(a) = raw.load_amplitude_nm {
         let x = *a.get_ref();
@@ -114,6 +119,7 @@ pub fn read(path: &Path, model: &Model) -> anyhow::Result<StudySettings> {
             ));
         }
         s.load_amplitude_nm = Some(x);
+        s.from_file.push("load_amplitude_nm");
     }
     Ok(s)
 }
