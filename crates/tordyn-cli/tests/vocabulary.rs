@@ -99,3 +99,134 @@ fn modes_are_numbered_alike_in_modes_compare_and_tune() {
         .unwrap();
     assert!(line.contains("54.4000"), "{line}");
 }
+
+/// The page's text without the figures and markup (what a reader reads).
+fn page_text(html: &str) -> String {
+    let mut text = String::new();
+    let mut rest = html.find("<body>").map_or(html, |k| &html[k..]);
+    // Drop the inline SVGs: their labels are the model's own names, checked elsewhere.
+    while let Some(k) = rest.find("<svg") {
+        text += &rest[..k];
+        rest = rest[k..].find("</svg>").map_or("", |e| &rest[k + e + 6..]);
+    }
+    text += rest;
+    let mut plain = String::new();
+    let mut in_tag = false;
+    for c in text.chars() {
+        match c {
+            '<' => in_tag = true,
+            '>' => {
+                in_tag = false;
+                plain.push(' ');
+            }
+            _ if !in_tag => plain.push(c),
+            _ => {}
+        }
+    }
+    plain.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[test]
+fn the_study_of_a_three_disk_model_speaks_about_that_model() {
+    let model = format!(
+        "{}/../../examples/three-disk.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let dir = common::scratch("vocabulary-three-disk");
+    let out = dir.join("study");
+    let o = tordyn(&["study", &model, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let text = page_text(&html);
+    // Nothing of the lab rig: its damper, its brake, its sensors, its story.
+    for leak in [
+        "LORD",
+        "RD-2087",
+        "brake",
+        "torque-meter",
+        "lab-rig",
+        " rig ",
+        " rig.",
+        "with the motors",
+        "ideal drive motor in the loop",
+        "the resonance cut",
+        "150.5",
+        "Operating point",
+    ] {
+        let hit = text
+            .find(leak)
+            .map(|k| &text[k.saturating_sub(80)..(k + 80).min(text.len())]);
+        assert!(hit.is_none(), "`{leak}` in the three-disk report: {hit:?}");
+    }
+    // Its own names instead.
+    for own in [
+        "mr-1",
+        "middle-disk",
+        "small-mr",
+        "exciter-end",
+        "coupling-torque",
+    ] {
+        assert!(text.contains(own), "{own} missing");
+    }
+    // The defaults follow the model: the 2 A range, a band above the 217.9 Hz mode.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let settings = &v["study"]["settings"];
+    assert_eq!(
+        settings["currents_a"],
+        serde_json::json!([0.0, 0.5, 1.0, 1.5, 2.0])
+    );
+    let top = settings["band_hz"][1].as_f64().unwrap();
+    let mode_2 = v["study"]["band"]["modes"][1]["free_hz"].as_f64().unwrap();
+    assert!((217.0..219.0).contains(&mode_2), "{mode_2}");
+    assert!(
+        top >= 4.0 / 3.0 * mode_2 && top < 4.0 / 3.0 * mode_2 + 0.5,
+        "{top}"
+    );
+    // No claim the numbers do not carry: the reductions are below the stated threshold.
+    let reduction = v["results"]["optimum"]["reduction"].as_f64().unwrap();
+    assert!(reduction < v["results"]["cut_factor"].as_f64().unwrap());
+    assert!(text.contains("no cut") && !text.contains("(cut)"), "{text}");
+    assert!(text.contains("report calls a reduction a cut from a factor 1.25 on"));
+    // Steps the model has no use for are named with the reason, not run.
+    assert!(text.contains("direct-on-line start-up: left out, the model has no asynchronous motor"));
+    assert!(!out.join("startup").exists());
+    // Provenance on the first screen: version, command line, the model's SHA-256, the date.
+    use sha2::Digest;
+    let hash: String = sha2::Sha256::digest(std::fs::read(&model).unwrap())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let first_screen = &text[..text.find("Key numbers").unwrap()];
+    let version = format!("tordyn {}", env!("CARGO_PKG_VERSION"));
+    for needle in [
+        version.as_str(),
+        hash.as_str(),
+        "tordyn study ",
+        "date (UTC)",
+        "band_hz",
+    ] {
+        assert!(
+            first_screen.contains(needle),
+            "{needle} not on the first screen"
+        );
+    }
+    // The key numbers of study.json are on the page as printed.
+    let d0 = v["results"]["optimum"]["optimal_damping_nms_per_rad"]
+        .as_f64()
+        .unwrap();
+    assert!(text.contains(&format!("{d0:.3}")), "d0 {d0:.3}");
+    // Every figure links the JSON of its directory.
+    for json in [
+        "damper/damper.json",
+        "frf/frf.json",
+        "sweep/sweep.json",
+        "optimize/optimum.json",
+    ] {
+        assert!(
+            html.contains(&format!("href=\"{json}\"")),
+            "{json} not linked"
+        );
+        assert!(out.join(json).is_file(), "{json} not written");
+    }
+}
