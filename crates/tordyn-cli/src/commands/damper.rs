@@ -138,8 +138,7 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 format!("{}: friction torque M_F(i) (paper Fig. 4a)", table.name),
                 "Coil current i [A]",
                 "Friction torque M_F [N m]",
-            )
-            .legend_left(),
+            ),
             curves(mf, &table.friction_torque_nm),
         ));
         panels.push((
@@ -147,8 +146,7 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 format!("{}: viscous coefficient d(i) (paper Fig. 4b)", table.name),
                 "Coil current i [A]",
                 "Viscous coefficient d [N m s/rad]",
-            )
-            .legend_left(),
+            ),
             curves(d, &table.viscous_damping_nms_per_rad),
         ));
         let mut series = Vec::new();
@@ -216,8 +214,7 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 format!("{}: damper torque, eq. (2.1) (paper Fig. 5)", table.name),
                 "Slip speed dOmega = Omega_shaft - Omega_ring [rad/s]",
                 "Damper torque -M_D [N m]",
-            )
-            .legend_left(),
+            ),
             series,
         ));
     }

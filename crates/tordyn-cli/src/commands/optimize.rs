@@ -20,7 +20,6 @@ use tordyn_core::modal::truncation::TruncationCheck;
 use super::frf::{damping_at, FrfModel};
 use super::grid::{input_station, parse_band, sensor_names, Range};
 use super::load_model;
-use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};
 use crate::InputError;
 
@@ -212,94 +211,21 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
             }
             Ok(())
         })?;
-        let line = |v: &[f64]| {
-            grid.iter()
-                .copied()
-                .zip(v.iter().copied())
-                .collect::<Vec<_>>()
+        let dampers = match model.dampers.as_slice() {
+            [one] => format!("damper {}", one.name),
+            all => format!("all {} dampers alike", all.len()),
         };
-        let freq: Vec<Series> = locus
-            .branches
-            .iter()
-            .enumerate()
-            .map(|(i, b)| Series::line(format!("mode {}", i + 1), line(&b.frequency_hz)))
-            .collect();
-        let zeta: Vec<Series> = locus
-            .branches
-            .iter()
-            .enumerate()
-            .map(|(i, b)| Series::line(format!("mode {}", i + 1), line(&b.damping_ratio)))
-            .collect();
-        let mark = |series: &mut Vec<Series>, values: &[f64]| {
-            let ys: Vec<f64> = values
-                .iter()
-                .flat_map(|s| s.is_finite().then_some(*s))
-                .collect();
-            let (lo, hi) = ys
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                    (a.min(v), b.max(v))
-                });
-            series.push(Series {
-                label: format!("d0 = {:.3} N m s/rad", d0[0]),
-                points: vec![(d0[0], lo), (d0[0], hi)],
-                dashed: true,
-                markers: false,
-                color: Some(7),
-            });
-        };
-        let mut freq = freq;
-        let mut zeta = zeta;
-        mark(
-            &mut freq,
-            &locus
-                .branches
-                .iter()
-                .flat_map(|b| b.frequency_hz.clone())
-                .collect::<Vec<_>>(),
-        );
-        mark(
-            &mut zeta,
-            &locus
-                .branches
-                .iter()
-                .flat_map(|b| b.damping_ratio.clone())
-                .collect::<Vec<_>>(),
-        );
-        let title = format!(
-            "{}: root locus against the damper coefficient (free rings -> lock-up)",
-            model.name
-        );
         let files = vec![
             OutputFile::new("optimum.json", json.clone()),
             OutputFile::new("root_locus.csv", csv),
             OutputFile::new(
                 "root_locus.svg",
-                chart::svg(
-                    (1000, 820),
-                    1,
-                    &[
-                        (
-                            Axes::new(
-                                title,
-                                "Damper viscous coefficient d (both dampers) [N m s/rad]",
-                                "Natural frequency |lambda| / 2 pi [Hz]",
-                            )
-                            .log_x()
-                            .legend_left(),
-                            freq,
-                        ),
-                        (
-                            Axes::new(
-                                "",
-                                "Damper viscous coefficient d (both dampers) [N m s/rad]",
-                                "Damping ratio -Re(lambda) / |lambda| [-]",
-                            )
-                            .log_x()
-                            .legend_left(),
-                            zeta,
-                        ),
-                    ],
+                crate::output::plot::locus::root_locus_svg(
+                    &model.name,
+                    &locus,
+                    d0[0],
+                    args.band.1,
+                    &dampers,
                 )?,
             ),
         ];

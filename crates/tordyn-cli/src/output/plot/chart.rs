@@ -2,7 +2,9 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::ticks::{linear_label, log_label, log_ticks};
 use super::{plot_err, register_font, PALETTE};
 
 /// One curve.
@@ -36,8 +38,8 @@ pub struct Axes {
     pub y_desc: String,
     pub x_log: bool,
     pub y_log: bool,
-    /// Where the legend goes.
-    pub legend: SeriesLabelPosition,
+    /// Text notes at data points (written beside the point).
+    pub notes: Vec<((f64, f64), String)>,
 }
 
 impl Axes {
@@ -53,14 +55,8 @@ impl Axes {
             y_desc: y_desc.into(),
             x_log: false,
             y_log: false,
-            legend: SeriesLabelPosition::UpperRight,
+            notes: Vec::new(),
         }
-    }
-
-    /// The legend at the upper left instead.
-    pub fn legend_left(mut self) -> Self {
-        self.legend = SeriesLabelPosition::UpperLeft;
-        self
     }
 
     /// Logarithmic x axis.
@@ -79,7 +75,7 @@ fn bounds(series: &[Series], log: bool, pick: impl Fn(&(f64, f64)) -> f64) -> (f
         (a.min(v), b.max(v))
     });
     if !lo.is_finite() {
-        return (0.0, 1.0);
+        return (if log { 0.1 } else { 0.0 }, 1.0);
     }
     if log {
         (lo / 1.3, hi * 1.3)
@@ -89,90 +85,199 @@ fn bounds(series: &[Series], log: bool, pick: impl Fn(&(f64, f64)) -> f64) -> (f
     }
 }
 
-/// Draw a line chart into an area.
+/// One axis' map from data to pixels, in floating point: the curves are written as SVG
+/// polylines with sub-pixel coordinates (plotters rounds to whole pixels: stair-steps when
+/// zoomed).
+#[derive(Clone, Copy)]
+struct AxisMap {
+    lo: f64,
+    hi: f64,
+    log: bool,
+    /// Pixel of `lo` and of `hi`.
+    p_lo: f64,
+    p_hi: f64,
+}
+
+impl AxisMap {
+    fn pixel(&self, v: f64) -> f64 {
+        let t = if self.log {
+            (v.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln())
+        } else {
+            (v - self.lo) / (self.hi - self.lo)
+        };
+        self.p_lo + t * (self.p_hi - self.p_lo)
+    }
+}
+
+/// An SVG polyline (or markers) of `points` in data coordinates.
+fn svg_curve(s: &Series, color: RGBColor, x: AxisMap, y: AxisMap) -> String {
+    let RGBColor(r, g, b) = color;
+    let pts: Vec<(f64, f64)> = s
+        .points
+        .iter()
+        .filter(|p| {
+            p.0.is_finite() && p.1.is_finite() && (!x.log || p.0 > 0.0) && (!y.log || p.1 > 0.0)
+        })
+        .map(|p| (x.pixel(p.0), y.pixel(p.1)))
+        .collect();
+    if s.markers {
+        return pts
+            .iter()
+            .map(|(px, py)| {
+                format!(
+                    "<circle cx=\"{px:.2}\" cy=\"{py:.2}\" r=\"4\" fill=\"rgb({r},{g},{b})\"/>\n"
+                )
+            })
+            .collect();
+    }
+    let coords: Vec<String> = pts
+        .iter()
+        .map(|(px, py)| format!("{px:.2},{py:.2}"))
+        .collect();
+    let dash = if s.dashed {
+        " stroke-dasharray=\"7 5\""
+    } else {
+        ""
+    };
+    format!(
+        "<polyline fill=\"none\" stroke=\"rgb({r},{g},{b})\" stroke-width=\"2\" stroke-linejoin=\"round\"{dash} points=\"{}\"/>\n",
+        coords.join(" ")
+    )
+}
+
+/// The legend in its own strip right of the plot: never over the data.
+fn draw_legend(
+    area: &DrawingArea<SVGBackend, Shift>,
+    series: &[Series],
+    top: i32,
+) -> anyhow::Result<()> {
+    let mut y = top;
+    for (i, s) in series.iter().enumerate() {
+        if s.label.is_empty() {
+            continue;
+        }
+        let color = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
+        if s.markers {
+            area.draw(&Circle::new((18, y), 4, color.filled()))
+                .map_err(plot_err)?;
+        } else if s.dashed {
+            for x0 in [6, 19] {
+                area.draw(&PathElement::new(
+                    vec![(x0, y), (x0 + 8, y)],
+                    color.stroke_width(2),
+                ))
+                .map_err(plot_err)?;
+            }
+        } else {
+            area.draw(&PathElement::new(
+                vec![(6, y), (30, y)],
+                color.stroke_width(2),
+            ))
+            .map_err(plot_err)?;
+        }
+        let style = ("sans-serif", 13)
+            .into_font()
+            .into_text_style(area)
+            .pos(Pos::new(HPos::Left, VPos::Center));
+        area.draw(&Text::new(s.label.clone(), (38, y), style))
+            .map_err(plot_err)?;
+        y += 20;
+    }
+    Ok(())
+}
+
+/// Width of the legend strip for `series`, px (0 without labels).
+fn legend_width(series: &[Series], total: u32) -> u32 {
+    let longest = series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    if longest == 0 {
+        return 0;
+    }
+    ((longest as u32) * 8 + 50).min(total * 2 / 5)
+}
+
+/// Draw a line chart into an area; returns the SVG of its curves (written after plotters'
+/// output, in the same pixel frame).
 pub fn draw_lines(
     area: &DrawingArea<SVGBackend, Shift>,
     axes: &Axes,
     series: &[Series],
-) -> anyhow::Result<()> {
+) -> anyhow::Result<String> {
     let (x0, x1) = bounds(series, axes.x_log, |p| p.0);
     let (y0, y1) = bounds(series, axes.y_log, |p| p.1);
+    let width = area.dim_in_pixel().0;
+    let legend = legend_width(series, width);
+    let (plot, strip) = area.split_horizontally(width - legend);
+    let mut curves = String::new();
+    let (x_span, y_span) = (x1 - x0, y1 - y0);
     macro_rules! render {
         ($chart:expr) => {{
             let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc(axes.x_desc.as_str())
+            let mut mesh = chart.configure_mesh();
+            mesh.x_desc(axes.x_desc.as_str())
                 .y_desc(axes.y_desc.as_str())
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 15))
-                .light_line_style(WHITE.mix(0.0))
-                .x_label_formatter(&|v| short(*v))
-                .y_label_formatter(&|v| short(*v))
+                .light_line_style(WHITE.mix(0.0));
+            let x_label = |v: &f64| {
+                if axes.x_log {
+                    log_label(*v)
+                } else {
+                    linear_label(*v, x_span)
+                }
+            };
+            let y_label = |v: &f64| {
+                if axes.y_log {
+                    log_label(*v)
+                } else {
+                    linear_label(*v, y_span)
+                }
+            };
+            mesh.x_label_formatter(&x_label)
+                .y_label_formatter(&y_label)
                 .draw()
                 .map_err(plot_err)?;
+            let (px, py) = chart.plotting_area().get_pixel_range();
+            let xm = AxisMap {
+                lo: x0,
+                hi: x1,
+                log: axes.x_log,
+                p_lo: px.start as f64,
+                p_hi: (px.end - 1) as f64,
+            };
+            let ym = AxisMap {
+                lo: y0,
+                hi: y1,
+                log: axes.y_log,
+                p_lo: (py.end - 1) as f64,
+                p_hi: py.start as f64,
+            };
             for (i, s) in series.iter().enumerate() {
                 let color = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
-                let style = color.stroke_width(2);
-                let pts: Vec<(f64, f64)> = s
-                    .points
-                    .iter()
-                    .copied()
-                    .filter(|p| {
-                        p.0.is_finite()
-                            && p.1.is_finite()
-                            && (!axes.x_log || p.0 > 0.0)
-                            && (!axes.y_log || p.1 > 0.0)
-                    })
-                    .collect();
-                if s.markers {
-                    let anno = chart
-                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
-                        .map_err(plot_err)?;
-                    if !s.label.is_empty() {
-                        anno.label(s.label.clone())
-                            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
-                    }
+                curves += &svg_curve(s, color, xm, ym);
+            }
+            // A note too close to one already written is left out (no overprinted text).
+            let mut placed: Vec<(f64, f64)> = Vec::new();
+            for ((x, y), text) in &axes.notes {
+                let (px, py) = (xm.pixel(*x) + 6.0, ym.pixel(*y) - 4.0);
+                if placed.iter().any(|(qx, qy)| (px - qx).abs() < 48.0 && (py - qy).abs() < 13.0) {
                     continue;
                 }
-                let anno = if s.dashed {
-                    chart
-                        .draw_series(DashedLineSeries::new(pts.clone(), 7, 5, style))
-                        .map_err(plot_err)?
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(pts.clone(), style))
-                        .map_err(plot_err)?
-                };
-                if !s.label.is_empty() {
-                    if s.dashed {
-                        anno.label(s.label.clone()).legend(move |(x, y)| {
-                            EmptyElement::at((x, y))
-                                + PathElement::new(vec![(0, 0), (7, 0)], color.stroke_width(2))
-                                + PathElement::new(vec![(12, 0), (19, 0)], color.stroke_width(2))
-                        });
-                    } else {
-                        anno.label(s.label.clone()).legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                        });
-                    }
-                }
+                placed.push((px, py));
+                curves += &format!(
+                    "<text x=\"{px:.2}\" y=\"{py:.2}\" font-family=\"sans-serif\" font-size=\"11\" fill=\"#444\">{}</text>\n",
+                    text.replace('&', "&amp;").replace('<', "&lt;")
+                );
             }
-            if series.iter().any(|s| !s.label.is_empty()) {
-                chart
-                    .configure_series_labels()
-                    .position(axes.legend.clone())
-                    .background_style(WHITE.mix(0.9))
-                    .border_style(BLACK.mix(0.4))
-                    .label_font(("sans-serif", 13))
-                    .draw()
-                    .map_err(plot_err)?;
-            }
+            py.start
         }};
     }
     macro_rules! builder {
         () => {{
-            let mut b = ChartBuilder::on(area);
+            let mut b = ChartBuilder::on(&plot);
             b.caption(axes.title.as_str(), ("sans-serif", 19))
                 .margin(14)
                 .x_label_area_size(44)
@@ -180,21 +285,37 @@ pub fn draw_lines(
             b
         }};
     }
-    match (axes.x_log, axes.y_log) {
+    let keyed = |lo: f64, hi: f64| log_ticks(lo, hi);
+    let top = match (axes.x_log, axes.y_log) {
         (false, false) => render!(builder!()
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(plot_err)?),
         (true, false) => render!(builder!()
-            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+            .build_cartesian_2d((x0..x1).log_scale().with_key_points(keyed(x0, x1)), y0..y1)
             .map_err(plot_err)?),
         (false, true) => render!(builder!()
-            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale().with_key_points(keyed(y0, y1)))
             .map_err(plot_err)?),
         (true, true) => render!(builder!()
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .build_cartesian_2d(
+                (x0..x1).log_scale().with_key_points(keyed(x0, x1)),
+                (y0..y1).log_scale().with_key_points(keyed(y0, y1))
+            )
             .map_err(plot_err)?),
+    };
+    if legend > 0 {
+        let strip_top = strip.get_pixel_range().1.start;
+        draw_legend(&strip, series, top - strip_top + 10)?;
     }
-    Ok(())
+    Ok(curves)
+}
+
+/// Put `extra` SVG elements at the end of a finished SVG document (above everything drawn).
+pub fn append_svg(mut svg: String, extra: &str) -> String {
+    if let Some(k) = svg.rfind("</svg>") {
+        svg.insert_str(k, extra);
+    }
+    svg
 }
 
 /// A whole SVG of `panels` charts stacked vertically (or side by side with `columns`).
@@ -205,29 +326,25 @@ pub fn svg(
 ) -> anyhow::Result<String> {
     register_font();
     let mut out = String::new();
+    let mut curves = String::new();
     {
         let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         let rows = panels.len().div_ceil(columns.max(1));
         let areas = root.split_evenly((rows, columns.max(1)));
         for (area, (axes, series)) in areas.iter().zip(panels) {
-            draw_lines(area, axes, series)?;
+            curves += &draw_lines(area, axes, series)?;
         }
         root.present().map_err(plot_err)?;
     }
-    Ok(out)
+    Ok(append_svg(out, &curves))
 }
 
-/// Compact tick labels: 0.5, 12, 1.5e3, 2e-5.
+/// Compact tick labels without axis context (colour bars): 0.5, 12, 1.5e3, 2e-5.
 pub fn short(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if !(1e-3..1e5).contains(&a) {
-        format!("{v:.0e}")
+    if v > 0.0 {
+        log_label(v)
     } else {
-        let s = format!("{v:.4}");
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        s.to_string()
+        linear_label(v, v.abs())
     }
 }

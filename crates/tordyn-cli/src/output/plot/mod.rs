@@ -11,6 +11,8 @@ use tordyn_core::Model;
 
 pub mod chart;
 pub mod frf;
+pub mod locus;
+pub mod ticks;
 
 static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
