@@ -4,7 +4,7 @@ use plotters::prelude::*;
 use tordyn_core::frequency_response::surface::FrfSurface;
 
 use super::chart::short;
-use super::{plot_err, register_font};
+use super::{plot_err, raster, register_font};
 
 /// Viridis, 9 stops.
 const VIRIDIS: [(u8, u8, u8); 9] = [
@@ -94,6 +94,7 @@ pub fn surface_svg(
         })
         .collect();
     let mut out = String::new();
+    let mut image = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (1100, 620)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
@@ -106,27 +107,27 @@ pub fn surface_svg(
             .y_label_area_size(72)
             .build_cartesian_2d(f_min..f_max, d_edges[0]..d_edges[nd])
             .map_err(plot_err)?;
-        // Colours quantized to LEVELS steps (finer than the eye separates on viridis), and runs
-        // of equal colour along d drawn as one rectangle: the SVG shrinks several times.
-        const LEVELS: f64 = 128.0;
-        let level = |v: f64| (t(v).clamp(0.0, 1.0) * LEVELS).round() / LEVELS;
-        let mut cells = Vec::new();
-        for (f0, f1, maxes) in &columns {
-            let mut j = 0;
-            while j < nd {
-                let c = level(maxes[j]);
-                let mut end = j + 1;
-                while end < nd && level(maxes[end]) == c {
-                    end += 1;
-                }
-                cells.push(Rectangle::new(
-                    [(*f0, d_edges[j]), (*f1, d_edges[end])],
-                    colour(c).filled(),
-                ));
-                j = end;
+        // One raster pixel per (frequency column, d) cell, the top row the largest d.
+        let mut rgb = Vec::with_capacity(columns.len() * nd * 3);
+        for j in (0..nd).rev() {
+            for (_, _, maxes) in &columns {
+                let RGBColor(r, g, b) = colour(t(maxes[j]).clamp(0.0, 1.0));
+                rgb.extend_from_slice(&[r, g, b]);
             }
         }
-        chart.draw_series(cells).map_err(plot_err)?;
+        let (left, top) = chart.backend_coord(&(f_min, d_edges[nd]));
+        let (right, bottom) = chart.backend_coord(&(f_max, d_edges[0]));
+        image += &raster::svg_image(
+            columns.len() as u32,
+            nd as u32,
+            &rgb,
+            (
+                left as f64,
+                top as f64,
+                (right - left) as f64,
+                (bottom - top) as f64,
+            ),
+        );
         chart
             .configure_mesh()
             .disable_mesh()
@@ -144,29 +145,50 @@ pub fn surface_svg(
             .margin_right(60)
             .y_label_area_size(0)
             .right_y_label_area_size(56)
-            .build_cartesian_2d(0.0..1.0, (lo.max(hi * 1e-4)..hi).log_scale())
-            .map_err(plot_err)?;
-        let steps = 120;
-        let (vlo, vhi) = (llo.exp(), lhi.exp());
-        cb.draw_series((0..steps).map(|k| {
-            let a = (vlo.ln() + (vhi.ln() - vlo.ln()) * k as f64 / steps as f64).exp();
-            let b = (vlo.ln() + (vhi.ln() - vlo.ln()) * (k + 1) as f64 / steps as f64).exp();
-            Rectangle::new(
-                [(0.0, a), (1.0, b)],
-                colour(k as f64 / steps as f64).filled(),
+            .build_cartesian_2d(
+                0.0..1.0,
+                (lo.max(hi * 1e-4)..hi)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(lo.max(hi * 1e-4), hi)),
             )
-        }))
-        .map_err(plot_err)?;
+            .map_err(plot_err)?;
+        // The colour bar: one column of pixels, the top the largest value.
+        let steps = 256u32;
+        let bar_rgb: Vec<u8> = (0..steps)
+            .rev()
+            .flat_map(|k| {
+                let RGBColor(r, g, b) = colour(k as f64 / (steps - 1) as f64);
+                [r, g, b]
+            })
+            .collect();
+        let (vlo, vhi) = (llo.exp(), lhi.exp());
+        let (bl, bt) = cb.backend_coord(&(0.0, vhi));
+        let (br, bb) = cb.backend_coord(&(1.0, vlo));
+        image += &raster::svg_image(
+            1,
+            steps,
+            &bar_rgb,
+            (bl as f64, bt as f64, (br - bl) as f64, (bb - bt) as f64),
+        );
         cb.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
             .y_desc(value_desc)
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 14))
-            .y_label_formatter(&|v| short(*v))
+            .y_label_formatter(&|v| super::ticks::log_label(*v))
             .draw()
             .map_err(plot_err)?;
         root.present().map_err(plot_err)?;
     }
-    Ok(out)
+    // The images go first in the document, under the axes plotters drew.
+    Ok(match out.find("<rect") {
+        Some(k) => {
+            let after_background = out[k..].find("/>").map_or(k, |e| k + e + 2);
+            let mut svg = out;
+            svg.insert_str(after_background, &format!("\n{image}"));
+            svg
+        }
+        None => super::chart::append_svg(out, &image),
+    })
 }

@@ -5,6 +5,7 @@ use std::sync::Once;
 
 use anyhow::anyhow;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::FontStyle;
 use tordyn_core::modal::ModalAnalysis;
 use tordyn_core::Model;
@@ -12,6 +13,7 @@ use tordyn_core::Model;
 pub mod chart;
 pub mod frf;
 pub mod locus;
+pub mod raster;
 pub mod ticks;
 
 static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
@@ -42,13 +44,37 @@ pub fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e:?}")
 }
 
-/// Elastic mode shapes along the train, stations marked and labelled.
+/// Stations at one axial position share one label, their names joined by " / ".
+fn station_labels(stations: &[(String, f64)]) -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> = Vec::new();
+    for (name, x) in stations {
+        match out.last_mut() {
+            Some((label, at)) if (*at - *x).abs() <= 1e-12 * x.abs().max(1.0) => {
+                *label = format!("{label} / {name}");
+            }
+            _ => out.push((name.clone(), *x)),
+        }
+    }
+    out
+}
+
+/// Elastic mode shapes along the train, stations marked and labelled in full (rotated, the
+/// top margin sized to the longest name), the legend beside the plot.
 pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<String> {
     register_font();
     let mut svg = String::new();
+    let labels = station_labels(&modal.stations);
+    let longest = labels
+        .iter()
+        .map(|(n, _)| n.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    // DejaVu Sans at 12 px: about 7 px a character.
+    let top = 40 + 7 * longest;
     {
-        let root = SVGBackend::with_string(&mut svg, (1100, 620)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (1100, 560 + top)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
+        let (plot, strip) = root.split_horizontally(880);
         let x_max = modal
             .node_positions_m
             .last()
@@ -65,14 +91,16 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
             "{}: mode shapes ({structure}, rings {})",
             model.name, modal.rings
         );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
+        root.draw(&Text::new(title, (20, 8), ("sans-serif", 22).into_font()))
+            .map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&plot)
             .margin(18)
-            .margin_top(70)
+            .margin_top(top as i32)
             .x_label_area_size(48)
             .y_label_area_size(64)
             .build_cartesian_2d(-0.02 * x_max..1.02 * x_max, -1.15f64..1.15f64)
             .map_err(plot_err)?;
+        let x_span = 1.04 * x_max;
         chart
             .configure_mesh()
             .x_desc("Axial position along the train [m]")
@@ -80,10 +108,12 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
             .label_style(("sans-serif", 15))
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(WHITE.mix(0.0))
+            .x_label_formatter(&|v| ticks::linear_label(*v, x_span))
+            .y_label_formatter(&|v| ticks::linear_label(*v, 2.3))
             .draw()
             .map_err(plot_err)?;
-        // Stations: dashed verticals with names written along them at the top.
-        for (name, x) in &modal.stations {
+        // Stations: dashed verticals with their names written along them above the plot.
+        for (name, x) in &labels {
             chart
                 .draw_series(DashedLineSeries::new(
                     vec![(*x, -1.15), (*x, 1.15)],
@@ -98,7 +128,7 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
                 .color(&grey);
             root.draw(&Text::new(
                 name.clone(),
-                (chart.backend_coord(&(*x, 1.15)).0 - 6, 66),
+                (chart.backend_coord(&(*x, 1.15)).0 - 6, top as i32 - 4),
                 style,
             ))
             .map_err(plot_err)?;
@@ -119,23 +149,46 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
                 .collect();
             chart
                 .draw_series(LineSeries::new(points, color.stroke_width(2)))
-                .map_err(plot_err)?
-                .label(format!("mode {}: {:.2} Hz", m.label(), m.frequency_hz))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+                .map_err(plot_err)?;
+            let y = top as i32 + 10 + 22 * i as i32;
+            strip
+                .draw(&PathElement::new(
+                    vec![(6, y), (30, y)],
+                    color.stroke_width(2),
+                ))
+                .map_err(plot_err)?;
+            let style = ("sans-serif", 14)
+                .into_font()
+                .into_text_style(&strip)
+                .pos(Pos::new(HPos::Left, VPos::Center));
+            strip
+                .draw(&Text::new(
+                    format!("mode {}: {:.2} Hz", m.label(), m.frequency_hz),
+                    (38, y),
+                    style,
+                ))
+                .map_err(plot_err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(plot_err)?;
         root.present().map_err(plot_err)?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn stations_at_one_position_share_one_label() {
+        let s = |n: &str, x: f64| (n.to_string(), x);
+        let labels = super::station_labels(&[
+            s("drive-end", 0.0),
+            s("middle-disk", 0.3),
+            s("exciter-end", 0.3),
+        ]);
+        assert_eq!(
+            labels,
+            [s("drive-end", 0.0), s("middle-disk / exciter-end", 0.3)]
+        );
+    }
 }
 
 /// FEM relative error of the first elastic modes against the hybrid model, against the number
