@@ -20,6 +20,7 @@
 //! fields whose names end in `_hz`.
 
 pub mod assembly;
+pub mod campbell;
 pub mod control;
 pub mod damper;
 pub mod element;

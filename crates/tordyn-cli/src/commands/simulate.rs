@@ -236,8 +236,13 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(
         &serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "drive": drive.as_str(), "coupling": args.drive.coupling(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }),
     )?;
-    // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid.
-    let window = duration.min(0.2);
+    // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid;
+    // from rest the whole run from t = 0 (the transient is what that run is for).
+    let window = if args.from_rest {
+        duration
+    } else {
+        duration.min(0.2)
+    };
     let panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
         .enumerate()
