@@ -46,6 +46,9 @@ enum Command {
     Control(commands::control::ControlArgs),
     /// Amplitude characteristics over load frequency for several currents (paper Figs. 10-11).
     Sweep(commands::sweep::SweepArgs),
+    /// Interference (Campbell) diagram: natural frequencies against running speed (rpm) with
+    /// shaft-order and electrical excitation lines, crossings and the API 684 margin.
+    Campbell(commands::campbell::CampbellArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
     /// The paper's whole semi-active design study with an HTML report (index.html).
@@ -131,6 +134,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => commands::sweep::run(&args),
         Command::Control(args) => commands::control::run(&args),
         Command::Study(args) => commands::study::run(&args),
+        Command::Campbell(args) => commands::campbell::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     match result {

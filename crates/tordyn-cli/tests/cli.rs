@@ -710,3 +710,69 @@ fn optimize_with_the_motor_in_the_loop() {
     // that fails if the motor's impedance entered the optimum wrongly.
     assert!((d1 - d0).abs() < 0.02 * d0, "{d1} vs {d0}");
 }
+
+#[test]
+fn campbell_lists_crossings_with_their_margins_in_csv_json_and_figure() {
+    let dir = scratch("campbell");
+    let out = tordyn(&[
+        "campbell",
+        &lab_rig(),
+        "--speed",
+        "1420:1500",
+        "--orders",
+        "1,2",
+        "--electrical",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f1 = v["natural_frequencies"][0]["frequency_hz"]
+        .as_f64()
+        .unwrap();
+    // Order 2 meets the first free-ring mode at n = 60 f / 2 (a constant line and a ray).
+    let c = v["crossings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["excitation"] == "order 2" && c["natural"] == "mode 1 (rings free)")
+        .unwrap();
+    let n = c["speed_rpm"].as_f64().unwrap();
+    // reason: the same arithmetic in the library; rounding only
+    assert!((n - 30.0 * f1).abs() < 1e-9 * n, "{n} vs {}", 30.0 * f1);
+    let margin = c["margin"].as_f64().unwrap();
+    assert!((margin - (n - 1500.0) / 1500.0).abs() < 1e-12);
+    // 1632 rpm is 8.8 % above the range: API 684's 10 % is not met.
+    assert_eq!(c["pass"], false);
+    assert_eq!(v["all_pass"], false);
+    let csv = std::fs::read_to_string(dir.join("campbell.csv")).unwrap();
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with("required_margin,pass"));
+    assert!(csv.contains("2 x slip frequency"));
+    let svg = std::fs::read_to_string(dir.join("campbell.svg")).unwrap();
+    assert!(svg.contains("crossing, margin not met"));
+    // The electrical lines need an asynchronous motor: an input error otherwise.
+    let three_disk = format!(
+        "{}/../../examples/three-disk.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = tordyn(&[
+        "campbell",
+        &three_disk,
+        "--speed",
+        "1000:1200",
+        "--electrical",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("asynchronous"));
+    let o = tordyn(&["campbell", &three_disk, "--speed", "1200:1000"]);
+    assert_eq!(o.status.code(), Some(2));
+}

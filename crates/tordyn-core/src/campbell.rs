@@ -112,7 +112,10 @@ pub fn crossings(
     for e in excitations {
         for nf in naturals {
             let (speed, margin) = if e.slope_hz_per_rpm == 0.0 {
-                (None, (nf.frequency_hz - e.offset_hz).abs() / e.offset_hz.abs())
+                (
+                    None,
+                    (nf.frequency_hz - e.offset_hz).abs() / e.offset_hz.abs(),
+                )
             } else {
                 let n = (nf.frequency_hz - e.offset_hz) / e.slope_hz_per_rpm;
                 if !(n > 0.0 && n <= max_speed_rpm) {
@@ -192,7 +195,10 @@ mod tests {
             (12.7 / 100.0, true),
         ];
         for ((got, pass), (w, p)) in m.iter().zip(want) {
-            assert!((got - w).abs() < 1e-12 && *pass == p, "{got} {pass} vs {w} {p}");
+            assert!(
+                (got - w).abs() < 1e-12 && *pass == p,
+                "{got} {pass} vs {w} {p}"
+            );
         }
         assert!(c.iter().all(|x| x.speed_rpm.is_none()));
     }

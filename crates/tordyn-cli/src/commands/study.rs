@@ -202,7 +202,16 @@ fn plan(model: &Path, machines: bool) -> Vec<Step> {
     steps.push(if machines {
         run("direct-on-line start-up")
     } else {
-        skip("direct-on-line start-up", no_motor)
+        skip("direct-on-line start-up", no_motor.clone())
+    });
+    let campbell = "interference (Campbell) diagram, API 684 separation margins";
+    steps.push(if machines {
+        run(campbell)
+    } else {
+        skip(
+            campbell,
+            format!("{no_motor}: no running speed or supply to check"),
+        )
     });
     let stem = model
         .file_stem()
@@ -436,6 +445,21 @@ fn steps(a: &StudyArgs, model: &Model, study: &mut StudyRun, dir: &Path) -> anyh
             "--start-up",
             "--out",
             &out("startup"),
+        ]))?)?;
+    }
+    if let Some([low, high]) = study
+        .machines
+        .then(|| super::campbell::operating_range_rpm(model))
+        .flatten()
+    {
+        progress.next("interference");
+        super::campbell::run(&parse(&args(&[
+            &m,
+            "--speed",
+            &format!("{low}:{high}"),
+            "--electrical",
+            "--out",
+            &out("campbell"),
         ]))?)?;
     }
     if let Some(control) = control_file_of(&a.model) {

@@ -308,6 +308,44 @@ pub fn figures(model: &Model, out: &Path, study: &StudyRun, s: &Summary) -> Vec<
             "startup/startup.svg",
         ));
     }
+    if let Ok(c) = crate::commands::study::read_json(&out.join("campbell/campbell.json")) {
+        let range = crate::output::plot::ticks::linear_label;
+        let speeds = &c["speed_range_rpm"];
+        let failures: Vec<String> = c["crossings"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|x| x["pass"] == false)
+            .map(|x| {
+                format!(
+                    "{} with {} ({:.1} %)",
+                    x["natural"].as_str().unwrap_or("-"),
+                    x["excitation"].as_str().unwrap_or("-"),
+                    100.0 * x["margin"].as_f64().unwrap_or(f64::NAN)
+                )
+            })
+            .collect();
+        let count = c["crossings"].as_array().map_or(0, Vec::len);
+        let required = 100.0 * c["required_margin"].as_f64().unwrap_or(f64::NAN);
+        let verdict = if failures.is_empty() {
+            format!("all {count} keep the {required:.0} % margin of API 684")
+        } else {
+            format!(
+                "{} of {count} fall short of the {required:.0} % margin of API 684: {}",
+                failures.len(),
+                list(&failures)
+            )
+        };
+        out_figs.push(fig(
+            "Interference (Campbell) diagram",
+            format!(
+                "Natural frequencies (rings free solid, locked dashed) against running speed, with the shaft orders, the supply frequency and its second harmonic, and twice the slip frequency; operating range {} to {} rpm (nominal to synchronous speed of the motor). Crossings and constant lines: {verdict}.",
+                range(speeds[0].as_f64().unwrap_or(f64::NAN), 1.0),
+                range(speeds[1].as_f64().unwrap_or(f64::NAN), 1.0),
+            ),
+            "campbell/campbell.svg",
+        ));
+    }
     out_figs.retain(|f| out.join(&f.file).exists());
     out_figs
 }
