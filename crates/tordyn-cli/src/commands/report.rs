@@ -367,7 +367,7 @@ body{{font-family:'DejaVu Sans',Arial,sans-serif;max-width:1100px;margin:2em aut
 h1{{font-size:1.6em}} h2{{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ccc}}\
 table{{border-collapse:collapse;margin:0.5em 0}} td,th{{border:1px solid #bbb;padding:0.25em 0.6em;text-align:right}}\
 th{{background:#f0f0f0}} td:first-child,th:first-child{{text-align:left}} table.left td,table.left th{{text-align:left}}\
-code{{font-size:0.9em;word-break:break-all}} li.skipped{{color:#777}}\
+code{{font-size:0.9em;word-break:break-all}} td:first-child code{{white-space:nowrap;word-break:normal}} li.skipped{{color:#777}}\
 svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 0.3em}} .note,.data{{color:#555;font-size:0.92em}} .data{{margin-bottom:1.5em}}\
 </style></head><body>\n<h1>{title}</h1>\n<p>{}</p>\n", escape(&model.description))?;
     h += &header(model, study, s)?;
