@@ -21,6 +21,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Write a commented starting model (three disks, one MR damper) to FILE.
+    Init(commands::init::InitArgs),
     /// Validate a model file and summarize it (stations, elements, sensors, total inertia).
     Check {
         /// Model file (TOML).
@@ -123,6 +125,7 @@ fn main() -> ExitCode {
     tordyn_core::numeric::use_sequential_dense_kernels();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Init(args) => commands::init::run(&args),
         Command::Check { model, json } => commands::check::run(&model, json),
         Command::Modes(args) => commands::modes::run(&args),
         Command::Compare(args) => commands::compare::run(&args),

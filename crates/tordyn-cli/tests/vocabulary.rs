@@ -230,3 +230,79 @@ fn the_study_of_a_three_disk_model_speaks_about_that_model() {
         assert!(out.join(json).is_file(), "{json} not written");
     }
 }
+
+#[test]
+fn init_writes_the_tutorial_model_and_the_tutorial_commands_run_on_it() {
+    let dir = common::scratch("vocabulary-init");
+    let model = dir.join("my-train.toml");
+    let m = model.to_str().unwrap();
+    let o = tordyn(&["init", m]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The written model is the example the tutorial quotes.
+    let example = format!(
+        "{}/../../examples/three-disk.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    assert_eq!(
+        std::fs::read_to_string(&model).unwrap(),
+        std::fs::read_to_string(example).unwrap()
+    );
+    // Never over a user's file.
+    let again = tordyn(&["init", m]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(stderr(&again).contains("exists"), "{}", stderr(&again));
+    // docs/tutorial.md's commands, in its order (the study is checked in its own test).
+    let out = |sub: &str| dir.join(sub).display().to_string();
+    for args in [
+        vec!["check", m],
+        vec!["modes", m, "--count", "4"],
+        vec!["modes", m, "--rings", "locked", "--count", "4"],
+        vec![
+            "optimize",
+            m,
+            "--band",
+            "0.5:291",
+            "--out",
+            &out("optimize"),
+        ],
+        vec![
+            "sweep",
+            m,
+            "--currents",
+            "0,1,2",
+            "--f",
+            "40:100:1",
+            "--out",
+            &out("sweep"),
+        ],
+        vec![
+            "simulate",
+            m,
+            "--current",
+            "0,1",
+            "--load-frequency",
+            "66",
+            "--duration",
+            "0.3",
+            "--out",
+            &out("sim"),
+        ],
+    ] {
+        let o = tordyn(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+    // The tutorial's numbers are what the commands print.
+    let o = tordyn(&["optimize", m, "--band", "0.5:291", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        format!("{:.4}", v["optimal_damping_nms_per_rad"].as_f64().unwrap()),
+        "1.1486"
+    );
+    assert_eq!(format!("{:.2}", v["reduction"].as_f64().unwrap()), "1.12");
+    let tutorial = std::fs::read_to_string(format!(
+        "{}/../../docs/tutorial.md",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    assert!(tutorial.contains("d0 = 1.1486 N m s/rad") && tutorial.contains("reduction 1.12x"));
+}

@@ -8,6 +8,7 @@ pub mod control;
 pub mod damper;
 pub mod frf;
 pub mod grid;
+pub mod init;
 pub mod modes;
 pub mod optimize;
 pub mod per_frequency;
