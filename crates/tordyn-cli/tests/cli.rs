@@ -776,3 +776,52 @@ fn campbell_lists_crossings_with_their_margins_in_csv_json_and_figure() {
     let o = tordyn(&["campbell", &three_disk, "--speed", "1200:1000"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn every_help_shows_defaults_as_accepted_and_names_no_lab_rig_part() {
+    let top = tordyn(&["--help"]);
+    let text = String::from_utf8_lossy(&top.stdout).into_owned();
+    let commands: Vec<String> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|c| c != "help")
+        .collect();
+    assert!(commands.len() >= 14, "{commands:?}");
+    for c in &commands {
+        let o = tordyn(&[c, "--help"]);
+        assert!(o.status.success(), "{c} --help");
+        let help = String::from_utf8_lossy(&o.stdout).into_owned();
+        for line in help.lines() {
+            // Lab-rig names only as labelled examples.
+            if !line.contains("e.g.") && !line.contains("examples/") {
+                for name in [
+                    "torque-meter",
+                    "brake",
+                    "lab rig",
+                    "lab-rig",
+                    "RD-2087",
+                    "LORD",
+                ] {
+                    assert!(!line.contains(name), "`{c} --help` names `{name}`: {line}");
+                }
+            }
+        }
+        // A default is shown in the form the option accepts: a list with commas.
+        let mut rest = help.as_str();
+        while let Some(k) = rest.find("[default: ") {
+            let value = &rest[k + 10..];
+            let value = &value[..value.find(']').unwrap()];
+            assert!(
+                !value.contains(' ') || !value.chars().next().unwrap().is_ascii_digit(),
+                "`{c} --help`: default `{value}` is not in the accepted form"
+            );
+            rest = &rest[k + 10..];
+        }
+    }
+    // The comma defaults parse as before.
+    let o = tordyn(&["damper", "--help"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("[default: 0,0.5,1,1.5]"));
+}

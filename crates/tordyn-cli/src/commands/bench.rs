@@ -54,7 +54,7 @@ pub struct BenchArgs {
     /// frf: excitation station (default: the station of the first load, else the last).
     #[arg(long)]
     pub input: Option<String>,
-    /// frf: response sensor (default: torque-meter-I, else the first sensor).
+    /// frf: response sensor (default: the first torque sensor, else the first sensor).
     #[arg(long)]
     pub sensor: Option<String>,
     /// transient: fixed time step, s.

@@ -23,7 +23,7 @@ pub struct CampbellArgs {
     #[arg(long, value_parser = parse_speed)]
     pub speed: (f64, f64),
     /// Shaft orders of the excitation lines (times per revolution), comma list.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![1.0, 2.0], value_parser = order)]
+    #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = order)]
     pub orders: Vec<f64>,
     /// Add the electrical excitations of the first asynchronous motor: its supply frequency
     /// and twice it, and twice the slip frequency.

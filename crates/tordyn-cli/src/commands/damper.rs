@@ -16,7 +16,7 @@ pub struct DamperArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Currents of the torque characteristics (Fig. 5), A.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0, 1.5], value_parser = super::values::current_a)]
+    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,1.5", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
     /// Largest slip speed of Fig. 5, rad/s.
     #[arg(long, default_value_t = 10.0, value_parser = super::values::slip_rad_s)]

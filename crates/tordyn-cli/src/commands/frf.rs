@@ -52,14 +52,14 @@ pub struct FrfArgs {
     /// Damper coefficient grid A:B:STEP, N m s/rad (the surface).
     #[arg(long = "d", default_value = "0:5:0.05")]
     pub d: Range,
-    /// Excitation station (default: the station of the first load, the brake).
+    /// Excitation station (default: the station of the first load, else the last station).
     #[arg(long)]
     pub input: Option<String>,
     /// Include the asynchronous motor's linearized electro-magnetic impedance at its operating
     /// point (default: an ideal drive, the paper's FRF).
     #[arg(long)]
     pub motors: bool,
-    /// Response sensor (default: torque-meter-I).
+    /// Response sensor (default: the first torque sensor, else the first sensor).
     #[arg(long)]
     pub sensor: Option<String>,
     /// Apply the grid value only to these dampers (repeatable); the others keep --others.

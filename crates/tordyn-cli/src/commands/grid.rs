@@ -145,8 +145,8 @@ pub fn parse_band(s: &str) -> Result<(f64, f64), String> {
     Ok((a, b))
 }
 
-/// The excitation station: `--input`, else the station of the first load (the brake), else the
-/// last station.
+/// The excitation station: `--input`, else the station of the first load, else the last
+/// station.
 pub fn input_station(model: &Model, name: Option<&str>) -> anyhow::Result<StationId> {
     match name {
         Some(n) => model.station(n).ok_or_else(|| {
@@ -168,11 +168,14 @@ pub fn input_station(model: &Model, name: Option<&str>) -> anyhow::Result<Statio
     }
 }
 
-/// The response sensor: `--sensor`, else `torque-meter-I`, else the first sensor.
+/// The response sensor: `--sensor`, else the first torque sensor, else the first sensor (one
+/// rule in every command and the study).
 pub fn sensor_names(model: &Model, names: &[String]) -> anyhow::Result<Vec<String>> {
     if names.is_empty() {
         let default = model
-            .sensor("torque-meter-I")
+            .sensors
+            .iter()
+            .find(|s| matches!(s.kind, tordyn_core::model::SensorKind::Torque { .. }))
             .or(model.sensors.first())
             .ok_or_else(|| InputError("the model has no [[sensor]]".into()))?;
         return Ok(vec![default.name.clone()]);

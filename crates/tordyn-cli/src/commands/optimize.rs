@@ -41,10 +41,11 @@ pub struct OptimizeArgs {
     /// Frequency grid A:B:STEP of --per-frequency, Hz (0 Hz is evaluated at 1 mHz).
     #[arg(long = "f", default_value = "0:150:0.5", requires = "per_frequency")]
     pub f: Range,
-    /// Sensors whose worst case is minimized together (default: torque-meter-I).
+    /// Sensors whose worst case is minimized together, comma list (default: the first torque
+    /// sensor, else the first sensor).
     #[arg(long, value_delimiter = ',')]
     pub sensor: Vec<String>,
-    /// Excitation station (default: the station of the first load, the brake).
+    /// Excitation station (default: the station of the first load, else the last station).
     #[arg(long)]
     pub input: Option<String>,
     /// Include the asynchronous motor's linearized electro-magnetic impedance at its operating

@@ -25,30 +25,30 @@ pub struct SimulateArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Constant coil currents, A (one run each).
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0], value_parser = super::values::current_a)]
+    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1", value_parser = super::values::current_a)]
     pub current: Vec<f64>,
     /// Load frequency, Hz (default: the model's harmonic load). All dynamic loads of the file act
-    /// (harmonic, step, chirp, table); constant means are left out (motor and brake balance).
+    /// (harmonic, step, chirp, table); constant means are left out (the drive balances them).
     #[arg(long, value_parser = super::values::load_frequency_hz)]
     pub load_frequency: Option<f64>,
     /// Load amplitude, N m (default: the model's harmonic load).
     #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
-    /// Simulated time, s [default: 0.5, 1 with --start-up].
+    /// Simulated time, s (default: 0.5; with --start-up 1).
     #[arg(long, value_parser = super::values::duration_s)]
     pub duration: Option<f64>,
     /// Structural model.
     #[arg(long = "model", value_enum, default_value_t = TimeModel::Modal)]
     pub structure: TimeModel,
     /// Start at rest instead of the linear harmonic steady state (at the operating point with
-    /// machines).
+    /// machines); the figure then shows the whole run from t = 0.
     #[arg(long)]
     pub from_rest: bool,
     #[command(flatten)]
     pub drive: DriveArgs,
-    /// Direct-on-line start-up of the motor from standstill against the brake's mean torque, at
-    /// the first --current: speed, motor torque, stator current and the torque-meter torques
-    /// (startup.*).
+    /// Direct-on-line start-up of the asynchronous motor from standstill against the loads'
+    /// mean torque, at the first --current: speed, motor torque, stator current and the
+    /// torque sensors' torques (startup.*).
     #[arg(long)]
     pub start_up: bool,
     /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.

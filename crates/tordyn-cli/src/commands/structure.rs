@@ -94,11 +94,11 @@ pub fn dynamic_loads(
 /// What drives the train in a time-domain run.
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum DriveKind {
-    /// Ideal drive: the motor balances the brake's mean torque exactly, only the dynamic load
+    /// Ideal drive: the drive balances the loads' mean torque exactly, only the dynamic load
     /// acts (the FRF's assumption).
     Ideal,
-    /// The model's asynchronous motor and brake machine in the loop (Park's equations), from
-    /// their operating point.
+    /// The model's asynchronous motor (and any load machine) in the loop (Park's equations),
+    /// from their operating point.
     Machines,
 }
 

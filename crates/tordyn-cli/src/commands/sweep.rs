@@ -30,12 +30,12 @@ pub struct SweepArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Constant coil currents, A.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0, 1.5], value_parser = super::values::current_a)]
+    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,1.5", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
     /// Load frequencies A:B:STEP, Hz.
     #[arg(long = "f", default_value = "0.5:150:0.5")]
     pub f: Range,
-    /// Load amplitude, N m (default: the model's harmonic load, 0.25 x nominal on the lab rig).
+    /// Load amplitude, N m (default: the model's harmonic load).
     #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
     /// Structural model.
