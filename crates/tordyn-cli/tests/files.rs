@@ -418,7 +418,7 @@ fn f09_study_refuses_a_plain_file_and_foreign_files_before_any_step() {
     let run = study(&model, &settings, &file);
     assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
     assert!(
-        !stdout(&run).contains("== [1/11]"),
+        !stdout(&run).contains("== [1/"),
         "refused before the first step"
     );
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x\n");
@@ -429,7 +429,7 @@ fn f09_study_refuses_a_plain_file_and_foreign_files_before_any_step() {
     let run = study(&model, &settings, &out);
     assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
     assert!(stderr(&run).contains("sweep/mine.csv"), "{}", stderr(&run));
-    assert!(!stdout(&run).contains("== [1/11]"));
+    assert!(!stdout(&run).contains("== [1/"));
     assert_eq!(tree(&out), vec!["sweep", "sweep/mine.csv"]);
     assert_eq!(
         tree(&dir),
@@ -515,7 +515,8 @@ fn f09_study_replaces_only_its_own_files() {
     let run = study(broken.to_str().unwrap(), &settings, &out);
     assert!(!run.status.success(), "{}", stdout(&run));
     assert!(
-        stdout(&run).contains("== [2/11]"),
+        // Steps are numbered among those that run (their total depends on the model).
+        stdout(&run).contains("== [2/"),
         "it failed after a step wrote files"
     );
     let after: Vec<(String, Vec<u8>)> = tree(&out)

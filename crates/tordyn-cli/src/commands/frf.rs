@@ -219,7 +219,7 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             .enumerate()
             .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
     };
-    let json = serde_json::to_string_pretty(&serde_json::json!({
+    let mut json = serde_json::json!({
         "model": model.name,
         "structural_model": args.structure.path().as_str(),
         "sensor": sensor_name,
@@ -241,11 +241,15 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             let (k, p) = peak(a);
             serde_json::json!({ "d_nms_per_rad": d, "peak": p, "peak_frequency_hz": freqs[k] })
         }).collect::<Vec<_>>(),
-        "truncation": truncation.as_ref().map(|t| serde_json::json!({
+    });
+    // The modal path's truncation estimate; the key is left out for the exact paths (no null).
+    if let Some(t) = &truncation {
+        json["truncation"] = serde_json::json!({
             "modes": t.modes,
             "estimated_error": t.estimated_error,
-        })),
-    }))?;
+        });
+    }
+    let json = serde_json::to_string_pretty(&json)?;
     let files = vec![
         OutputFile::new("frf.json", format!("{json}\n")),
         OutputFile::new("frf_curves.csv", curves_csv(&freqs, &curves)?),
