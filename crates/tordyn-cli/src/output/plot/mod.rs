@@ -174,23 +174,6 @@ pub fn mode_shapes_svg(model: &Model, modal: &ModalAnalysis) -> anyhow::Result<S
     Ok(svg)
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn stations_at_one_position_share_one_label() {
-        let s = |n: &str, x: f64| (n.to_string(), x);
-        let labels = super::station_labels(&[
-            s("drive-end", 0.0),
-            s("middle-disk", 0.3),
-            s("exciter-end", 0.3),
-        ]);
-        assert_eq!(
-            labels,
-            [s("drive-end", 0.0), s("middle-disk / exciter-end", 0.3)]
-        );
-    }
-}
-
 /// FEM relative error of the first elastic modes against the hybrid model, against the number
 /// of elements per shaft segment (log-log; h is proportional to its inverse), with an O(h^2)
 /// reference slope.
@@ -259,4 +242,21 @@ pub fn convergence_svg(
     .log_x();
     axes.y_log = true;
     chart::svg((900, 600), 1, &[(axes, series)])
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn stations_at_one_position_share_one_label() {
+        let s = |n: &str, x: f64| (n.to_string(), x);
+        let labels = super::station_labels(&[
+            s("drive-end", 0.0),
+            s("middle-disk", 0.3),
+            s("exciter-end", 0.3),
+        ]);
+        assert_eq!(
+            labels,
+            [s("drive-end", 0.0), s("middle-disk / exciter-end", 0.3)]
+        );
+    }
 }
