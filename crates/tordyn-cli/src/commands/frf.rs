@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+use rayon::prelude::*;
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
 use tordyn_core::frequency_response::Path;
 use tordyn_core::integration::steady::damper_parameters;
@@ -186,6 +187,25 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("the frequency response is not finite: numerical failure, nothing written");
     }
+    // The phase of each curve (the Bode pair's second half): one complex response per
+    // (frequency, curve d), unwrapped along frequency.
+    let phases: Vec<Vec<f64>> = curves
+        .d_nms_per_rad
+        .iter()
+        .map(|&d| {
+            let c = setting.coefficients(model.dampers.len(), d);
+            let raw: Vec<f64> = evaluated
+                .par_iter()
+                .map(|&f| {
+                    response
+                        .response(input, &sensor, &c, 2.0 * std::f64::consts::PI * f)
+                        .map(|z| z.arg().to_degrees())
+                        .unwrap_or(f64::NAN)
+                })
+                .collect();
+            unwrap_degrees(&raw)
+        })
+        .collect();
     let unit = match sensor {
         SensorKind::Torque { .. } => "N m / N m",
         SensorKind::Angle { .. } => "rad / N m",
@@ -214,6 +234,25 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         .collect();
     let mut axes = Axes::new(title.clone(), "Excitation frequency [Hz]", what.clone());
     axes.y_log = true;
+    let phase_series: Vec<Series> = curves
+        .d_nms_per_rad
+        .iter()
+        .zip(&phases)
+        .map(|(d, p)| {
+            Series::line(
+                format!("d = {d:.3} N m s/rad"),
+                freqs.iter().copied().zip(p.iter().copied()).collect(),
+            )
+        })
+        .collect();
+    let phase_axes = Axes::new(
+        "",
+        "Excitation frequency [Hz]",
+        format!(
+            "Phase of {sensor_name} / torque at {} [deg]",
+            model.stations[input].name
+        ),
+    );
     let peak = |a: &[f64]| {
         a.iter()
             .enumerate()
@@ -227,11 +266,12 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         "unit": unit,
         "motors": args.motors,
         "frequency_hz": freqs,
-        "curves": curves.d_nms_per_rad.iter().zip(&curves.amplitude).map(|(d, a)| {
+        "curves": curves.d_nms_per_rad.iter().zip(&curves.amplitude).zip(&phases).map(|((d, a), ph)| {
             let (k, p) = peak(a);
             serde_json::json!({
                 "d_nms_per_rad": d,
                 "amplitude": a,
+                "phase_deg": ph,
                 "peak": p,
                 "peak_frequency_hz": freqs[k],
             })
@@ -255,7 +295,11 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         OutputFile::new("frf_curves.csv", curves_csv(&freqs, &curves)?),
         OutputFile::new(
             "frf_curves.svg",
-            chart::svg((1000, 600), 1, &[(axes, series)])?,
+            chart::svg(
+                (1000, 900),
+                1,
+                &[(axes, series), (phase_axes, phase_series)],
+            )?,
         ),
         OutputFile::new("frf_surface.csv", surface_csv(&freqs, &surface)?),
         OutputFile::new(
@@ -315,6 +359,25 @@ pub fn truncation_line(t: &Truncation) -> String {
     )
 }
 
+/// Phases in degrees without the +-360 jumps of `atan2` (each step taken as the smallest turn).
+pub fn unwrap_degrees(raw: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(raw.len());
+    let mut offset = 0.0;
+    let mut last: Option<f64> = None;
+    for &p in raw {
+        if let (Some(prev), true) = (last, p.is_finite()) {
+            let step = p + offset - prev;
+            offset -= 360.0 * (step / 360.0).round();
+        }
+        let v = p + offset;
+        if v.is_finite() {
+            last = Some(v);
+        }
+        out.push(v);
+    }
+    out
+}
+
 fn curves_csv(freqs: &[f64], c: &FrfSurface) -> anyhow::Result<String> {
     output::csv_string(|w| {
         let mut header = vec!["frequency_hz".to_string()];
@@ -353,4 +416,17 @@ fn surface_csv(freqs: &[f64], s: &FrfSurface) -> anyhow::Result<String> {
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn unwrapping_removes_the_atan2_jumps_only() {
+        // A phase falling steadily through -180 deg, as atan2 reports it.
+        let raw = [-170.0, -179.0, 172.0, 160.0, f64::NAN, 100.0];
+        let u = super::unwrap_degrees(&raw);
+        assert_eq!(&u[..4], &[-170.0, -179.0, -188.0, -200.0]);
+        assert!(u[4].is_nan());
+        assert_eq!(u[5], -260.0);
+    }
 }

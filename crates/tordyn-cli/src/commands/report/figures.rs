@@ -228,6 +228,24 @@ pub fn figures(model: &Model, out: &Path, study: &StudyRun, s: &Summary) -> Vec<
         ),
         "frf/frf_surface.svg",
     ));
+    if let Ok(frf) = crate::commands::study::read_json(&out.join("frf/frf.json")) {
+        let ds: Vec<String> = frf["curves"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|c| c["d_nms_per_rad"].as_f64())
+            .map(|d| number(d, 3))
+            .collect();
+        out_figs.push(fig(
+            "Frequency response, amplitude and phase (Bode pair)",
+            format!(
+                "The linear FRF at `{}` for d = {} N m s/rad (the damper's d at 0, 0.5 and 1 A where its table has them, and the surface's largest d): amplitude on a log axis, phase unwrapped along frequency.",
+                s.sensor,
+                list(&ds)
+            ),
+            "frf/frf_curves.svg",
+        ));
+    }
     let in_band = band_modes(study).len();
     let best = s
         .root_locus_best
