@@ -217,7 +217,7 @@ characteristic = "c"
         let (free, locked) = closed_form_hz(0.005);
         let p = &b.modes[0];
         // reason: the hybrid model's modes of a spring train are exact up to the root solver
-        // (observed ~1e-12 relative)
+        // (observed 4.9e-16 free and 3.7e-16 locked, relative); 1e-8 leaves room for the solver
         assert!(
             (p.free_hz - free).abs() < 1e-8 * free,
             "{} vs {free}",
