@@ -21,6 +21,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Write a commented starting model (three disks, one MR damper) to FILE.
+    Init(commands::init::InitArgs),
     /// Validate a model file and summarize it (stations, elements, sensors, total inertia).
     Check {
         /// Model file (TOML).
@@ -46,6 +48,9 @@ enum Command {
     Control(commands::control::ControlArgs),
     /// Amplitude characteristics over load frequency for several currents (paper Figs. 10-11).
     Sweep(commands::sweep::SweepArgs),
+    /// Interference (Campbell) diagram: natural frequencies against running speed (rpm) with
+    /// shaft-order and electrical excitation lines, crossings and the API 684 margin.
+    Campbell(commands::campbell::CampbellArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
     Tune(commands::tune::TuneArgs),
     /// The paper's whole semi-active design study with an HTML report (index.html).
@@ -120,6 +125,7 @@ fn main() -> ExitCode {
     tordyn_core::numeric::use_sequential_dense_kernels();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Init(args) => commands::init::run(&args),
         Command::Check { model, json } => commands::check::run(&model, json),
         Command::Modes(args) => commands::modes::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
@@ -131,6 +137,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => commands::sweep::run(&args),
         Command::Control(args) => commands::control::run(&args),
         Command::Study(args) => commands::study::run(&args),
+        Command::Campbell(args) => commands::campbell::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     match result {

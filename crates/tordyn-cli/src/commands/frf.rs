@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+use rayon::prelude::*;
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
 use tordyn_core::frequency_response::Path;
 use tordyn_core::integration::steady::damper_parameters;
@@ -52,14 +53,14 @@ pub struct FrfArgs {
     /// Damper coefficient grid A:B:STEP, N m s/rad (the surface).
     #[arg(long = "d", default_value = "0:5:0.05")]
     pub d: Range,
-    /// Excitation station (default: the station of the first load, the brake).
+    /// Excitation station (default: the station of the first load, else the last station).
     #[arg(long)]
     pub input: Option<String>,
     /// Include the asynchronous motor's linearized electro-magnetic impedance at its operating
     /// point (default: an ideal drive, the paper's FRF).
     #[arg(long)]
     pub motors: bool,
-    /// Response sensor (default: torque-meter-I).
+    /// Response sensor (default: the first torque sensor, else the first sensor).
     #[arg(long)]
     pub sensor: Option<String>,
     /// Apply the grid value only to these dampers (repeatable); the others keep --others.
@@ -71,7 +72,7 @@ pub struct FrfArgs {
     /// d values of the FRF curves, N m s/rad (default: d at 0, 0.5 and 1 A, and the grid end).
     #[arg(long, value_delimiter = ',', value_parser = super::values::damping_nms_per_rad)]
     pub curves: Vec<f64>,
-    /// Output directory for frf_curves.{csv,svg} and frf_surface.{csv,svg}.
+    /// Output directory for frf.json, frf_curves.{csv,svg} and frf_surface.{csv,svg}.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }
@@ -186,6 +187,25 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("the frequency response is not finite: numerical failure, nothing written");
     }
+    // The phase of each curve (the Bode pair's second half): one complex response per
+    // (frequency, curve d), unwrapped along frequency.
+    let phases: Vec<Vec<f64>> = curves
+        .d_nms_per_rad
+        .iter()
+        .map(|&d| {
+            let c = setting.coefficients(model.dampers.len(), d);
+            let raw: Vec<f64> = evaluated
+                .par_iter()
+                .map(|&f| {
+                    response
+                        .response(input, &sensor, &c, 2.0 * std::f64::consts::PI * f)
+                        .map(|z| z.arg().to_degrees())
+                        .unwrap_or(f64::NAN)
+                })
+                .collect();
+            unwrap_degrees(&raw)
+        })
+        .collect();
     let unit = match sensor {
         SensorKind::Torque { .. } => "N m / N m",
         SensorKind::Angle { .. } => "rad / N m",
@@ -214,11 +234,72 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         .collect();
     let mut axes = Axes::new(title.clone(), "Excitation frequency [Hz]", what.clone());
     axes.y_log = true;
+    let phase_series: Vec<Series> = curves
+        .d_nms_per_rad
+        .iter()
+        .zip(&phases)
+        .map(|(d, p)| {
+            Series::line(
+                format!("d = {d:.3} N m s/rad"),
+                freqs.iter().copied().zip(p.iter().copied()).collect(),
+            )
+        })
+        .collect();
+    let phase_axes = Axes::new(
+        "",
+        "Excitation frequency [Hz]",
+        format!(
+            "Phase of {sensor_name} / torque at {} [deg]",
+            model.stations[input].name
+        ),
+    );
+    let peak = |a: &[f64]| {
+        a.iter()
+            .enumerate()
+            .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+    };
+    let mut json = serde_json::json!({
+        "model": model.name,
+        "structural_model": args.structure.path().as_str(),
+        "sensor": sensor_name,
+        "input_station": model.stations[input].name,
+        "unit": unit,
+        "motors": args.motors,
+        "frequency_hz": freqs,
+        "curves": curves.d_nms_per_rad.iter().zip(&curves.amplitude).zip(&phases).map(|((d, a), ph)| {
+            let (k, p) = peak(a);
+            serde_json::json!({
+                "d_nms_per_rad": d,
+                "amplitude": a,
+                "phase_deg": ph,
+                "peak": p,
+                "peak_frequency_hz": freqs[k],
+            })
+        }).collect::<Vec<_>>(),
+        // The whole surface is in frf_surface.csv; here each d's peak.
+        "surface_peaks": surface.d_nms_per_rad.iter().zip(&surface.amplitude).map(|(d, a)| {
+            let (k, p) = peak(a);
+            serde_json::json!({ "d_nms_per_rad": d, "peak": p, "peak_frequency_hz": freqs[k] })
+        }).collect::<Vec<_>>(),
+    });
+    // The modal path's truncation estimate; the key is left out for the exact paths (no null).
+    if let Some(t) = &truncation {
+        json["truncation"] = serde_json::json!({
+            "modes": t.modes,
+            "estimated_error": t.estimated_error,
+        });
+    }
+    let json = serde_json::to_string_pretty(&json)?;
     let files = vec![
+        OutputFile::new("frf.json", format!("{json}\n")),
         OutputFile::new("frf_curves.csv", curves_csv(&freqs, &curves)?),
         OutputFile::new(
             "frf_curves.svg",
-            chart::svg((1000, 600), 1, &[(axes, series)])?,
+            chart::svg(
+                (1000, 900),
+                1,
+                &[(axes, series), (phase_axes, phase_series)],
+            )?,
         ),
         OutputFile::new("frf_surface.csv", surface_csv(&freqs, &surface)?),
         OutputFile::new(
@@ -257,7 +338,7 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         println!("{}", truncation_line(t));
     }
     println!(
-        "wrote frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
+        "wrote frf.json, frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
         args.out.display()
     );
     Ok(())
@@ -276,6 +357,25 @@ pub fn truncation_line(t: &Truncation) -> String {
         t.worst_frequency_hz,
         t.worst_damping_nms_per_rad
     )
+}
+
+/// Phases in degrees without the +-360 jumps of `atan2` (each step taken as the smallest turn).
+pub fn unwrap_degrees(raw: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(raw.len());
+    let mut offset = 0.0;
+    let mut last: Option<f64> = None;
+    for &p in raw {
+        if let (Some(prev), true) = (last, p.is_finite()) {
+            let step = p + offset - prev;
+            offset -= 360.0 * (step / 360.0).round();
+        }
+        let v = p + offset;
+        if v.is_finite() {
+            last = Some(v);
+        }
+        out.push(v);
+    }
+    out
 }
 
 fn curves_csv(freqs: &[f64], c: &FrfSurface) -> anyhow::Result<String> {
@@ -316,4 +416,17 @@ fn surface_csv(freqs: &[f64], s: &FrfSurface) -> anyhow::Result<String> {
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn unwrapping_removes_the_atan2_jumps_only() {
+        // A phase falling steadily through -180 deg, as atan2 reports it.
+        let raw = [-170.0, -179.0, 172.0, 160.0, f64::NAN, 100.0];
+        let u = super::unwrap_degrees(&raw);
+        assert_eq!(&u[..4], &[-170.0, -179.0, -188.0, -200.0]);
+        assert!(u[4].is_nan());
+        assert_eq!(u[5], -260.0);
+    }
 }

@@ -1,12 +1,14 @@
 //! One module per command.
 
 pub mod bench;
+pub mod campbell;
 pub mod check;
 pub mod compare;
 pub mod control;
 pub mod damper;
 pub mod frf;
 pub mod grid;
+pub mod init;
 pub mod modes;
 pub mod optimize;
 pub mod per_frequency;

@@ -25,30 +25,30 @@ pub struct SimulateArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Constant coil currents, A (one run each).
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 0.5, 1.0], value_parser = super::values::current_a)]
+    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1", value_parser = super::values::current_a)]
     pub current: Vec<f64>,
     /// Load frequency, Hz (default: the model's harmonic load). All dynamic loads of the file act
-    /// (harmonic, step, chirp, table); constant means are left out (motor and brake balance).
+    /// (harmonic, step, chirp, table); constant means are left out (the drive balances them).
     #[arg(long, value_parser = super::values::load_frequency_hz)]
     pub load_frequency: Option<f64>,
     /// Load amplitude, N m (default: the model's harmonic load).
     #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
-    /// Simulated time, s [default: 0.5, 1 with --start-up].
+    /// Simulated time, s (default: 0.5; with --start-up 1).
     #[arg(long, value_parser = super::values::duration_s)]
     pub duration: Option<f64>,
     /// Structural model.
     #[arg(long = "model", value_enum, default_value_t = TimeModel::Modal)]
     pub structure: TimeModel,
     /// Start at rest instead of the linear harmonic steady state (at the operating point with
-    /// machines).
+    /// machines); the figure then shows the whole run from t = 0.
     #[arg(long)]
     pub from_rest: bool,
     #[command(flatten)]
     pub drive: DriveArgs,
-    /// Direct-on-line start-up of the motor from standstill against the brake's mean torque, at
-    /// the first --current: speed, motor torque, stator current and the torque-meter torques
-    /// (startup.*).
+    /// Direct-on-line start-up of the asynchronous motor from standstill against the loads'
+    /// mean torque, at the first --current: speed, motor torque, stator current and the
+    /// torque sensors' torques (startup.*).
     #[arg(long)]
     pub start_up: bool,
     /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.
@@ -236,8 +236,13 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(
         &serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "drive": drive.as_str(), "coupling": args.drive.coupling(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }),
     )?;
-    // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid.
-    let window = duration.min(0.2);
+    // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid;
+    // from rest the whole run from t = 0 (the transient is what that run is for).
+    let window = if args.from_rest {
+        duration
+    } else {
+        duration.min(0.2)
+    };
     let panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
         .enumerate()
