@@ -30,7 +30,14 @@ use faer::Mat;
 use num_complex::Complex64;
 
 use crate::modal::reduced::ModalModel;
-use crate::model::{SensorKind, StationId};
+use crate::model::StationId;
+
+mod linearized;
+mod names;
+pub use linearized::{linearized_train, ExportError, ExportStructure, Linearization};
+use names::{
+    check_dampers, damper_inputs, sensor_outputs, slip_outputs, station_ids, station_inputs,
+};
 
 /// What an input of the state space is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -141,36 +148,8 @@ impl StateSpace {
         input_stations: &[&str],
     ) -> Result<StateSpace, StateSpaceError> {
         let model = modal.model;
-        if damper_d.len() != model.dampers.len() {
-            return Err(StateSpaceError::DamperCount {
-                expected: model.dampers.len(),
-                found: damper_d.len(),
-            });
-        }
-        for (dm, &d) in model.dampers.iter().zip(damper_d) {
-            if !(d.is_finite() && d >= 0.0) {
-                return Err(StateSpaceError::BadDamping {
-                    damper: dm.name.clone(),
-                    value: d,
-                });
-            }
-        }
-        let stations = input_stations
-            .iter()
-            .map(|name| {
-                model
-                    .station(name)
-                    .ok_or_else(|| StateSpaceError::UnknownStation {
-                        name: name.to_string(),
-                        known: model
-                            .stations
-                            .iter()
-                            .map(|s| s.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", "),
-                    })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        check_dampers(model, damper_d)?;
+        let stations = station_ids(model, input_stations)?;
         let n_modes = modal.mode_count();
         let r = model.dampers.len();
         let size = n_modes + r;
@@ -197,17 +176,8 @@ impl StateSpace {
             };
             v / inertia[row]
         });
-        let mut inputs: Vec<Input> = stations
-            .iter()
-            .map(|&s| Input {
-                name: format!("torque:{}", model.stations[s].name),
-                kind: InputKind::StationTorque(s),
-            })
-            .collect();
-        inputs.extend(model.dampers.iter().enumerate().map(|(j, dm)| Input {
-            name: format!("damper:{}", dm.name),
-            kind: InputKind::DamperTorque(j),
-        }));
+        let mut inputs = station_inputs(model, &stations);
+        inputs.extend(damper_inputs(model));
         // Generalized force of each input on the N + R coordinates: a station torque
         // `Q_m = V_m(x_s)`, a damper torque also `-1` on its ring.
         let forces: Vec<Vec<f64>> = stations
@@ -225,25 +195,8 @@ impl StateSpace {
                 b[(n_modes + i, col)] = fi / inertia[i];
             }
         }
-        let mut outputs: Vec<Output> = model
-            .sensors
-            .iter()
-            .enumerate()
-            .map(|(i, s)| Output {
-                name: s.name.clone(),
-                unit: match s.kind {
-                    SensorKind::Torque { .. } => "N m",
-                    SensorKind::Speed { .. } => "rad/s",
-                    SensorKind::Angle { .. } => "rad",
-                },
-                kind: OutputKind::Sensor(i),
-            })
-            .collect();
-        outputs.extend(model.dampers.iter().enumerate().map(|(j, dm)| Output {
-            name: format!("slip:{}", dm.name),
-            unit: "rad/s",
-            kind: OutputKind::Slip(j),
-        }));
+        let mut outputs = sensor_outputs(model);
+        outputs.extend(slip_outputs(model));
         let mut c = Mat::<f64>::zeros(outputs.len(), n);
         for (row, sensor) in model.sensors.iter().enumerate() {
             // The modal row at omega is `p + i omega r` (p on the amplitudes, r on the
