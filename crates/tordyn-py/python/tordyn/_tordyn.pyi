@@ -1,0 +1,124 @@
+"""Type stubs of the native module (crates/tordyn-py/src). Units: SI, frequencies in Hz."""
+
+from os import PathLike
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+DamperValues = Union[float, Sequence[float]]
+
+class TordynError(Exception): ...
+
+class ModelError(TordynError):
+    """A refused model file; str(e) is `file:line:column: message` as the CLI prints it."""
+
+    kind: str
+    file: str
+    line: int
+    column: int
+    message: str
+    allowed: Optional[str]
+
+class InputError(TordynError): ...
+class NumericalError(TordynError): ...
+
+class StateSpace:
+    """x' = A x + B u, y = C x + D u; inputs N m, outputs in `output_units`."""
+
+    @property
+    def A(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def B(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def C(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def D(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def states(self) -> List[str]: ...
+    @property
+    def inputs(self) -> List[str]: ...
+    @property
+    def outputs(self) -> List[str]: ...
+    @property
+    def output_units(self) -> List[str]: ...
+
+class Model:
+    @staticmethod
+    def from_file(path: Union[str, "PathLike[str]"]) -> "Model": ...
+    @staticmethod
+    def from_toml(text: str, file: str = "<string>") -> "Model": ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def stations(self) -> List[str]: ...
+    @property
+    def sensors(self) -> List[str]: ...
+    @property
+    def dampers(self) -> List[str]: ...
+    def passive_damping(self) -> npt.NDArray[np.float64]:
+        """d of every damper at 0 A, N m s/rad."""
+    def modes(
+        self, model: str = "fem", rings: str = "free", count: int = 10
+    ) -> Dict[str, Any]:
+        """Keys: structural_model, rings, label, frequency_hz, damping_ratio,
+        damped_frequency_hz, rigid, modal_inertia_kg_m2, shapes (count x nodes),
+        node_positions_m."""
+    def frf(
+        self,
+        frequencies_hz: Sequence[float],
+        d: Optional[DamperValues] = None,
+        sensor: Optional[str] = None,
+        input: Optional[str] = None,
+        model: str = "fem",
+    ) -> npt.NDArray[np.complex128]:
+        """Complex response per N m at `input`: N m (torque), rad (angle), rad/s (speed)."""
+    def frf_surface(
+        self,
+        frequencies_hz: Sequence[float],
+        d: Sequence[float],
+        sensor: Optional[str] = None,
+        input: Optional[str] = None,
+        model: str = "fem",
+    ) -> Dict[str, npt.NDArray[np.float64]]:
+        """Keys: frequency_hz, d_nms_per_rad, amplitude (len(d) x len(f))."""
+    def optimize(
+        self,
+        band_hz: Tuple[float, float] = (0.0, 150.0),
+        sensors: Optional[Sequence[str]] = None,
+        input: Optional[str] = None,
+        per_damper: bool = False,
+        model: str = "hybrid",
+    ) -> Dict[str, Any]:
+        """Keys: optimal_damping_nms_per_rad, min_max_frf, peak_frequency_hz, peak_sensor,
+        current_a, passive_damping_nms_per_rad, passive_max_frf,
+        passive_peak_frequency_hz, reduction (None: no improvement), evaluations."""
+    def simulate(
+        self,
+        current_a: float = 0.0,
+        load_frequency_hz: Optional[float] = None,
+        amplitude_nm: Optional[float] = None,
+        duration_s: float = 0.5,
+        model: str = "modal",
+        from_rest: bool = False,
+    ) -> Dict[str, Any]:
+        """Keys: time_s, sensors (name -> array), slip_rad_s, damper_torque_nm
+        (dampers x samples), events, energy_relative_residual."""
+    def sweep(
+        self,
+        frequencies_hz: Sequence[float],
+        currents_a: Sequence[float] = ...,
+        amplitude_nm: Optional[float] = None,
+        friction: bool = True,
+        model: str = "modal",
+    ) -> Dict[str, Any]:
+        """Keys: frequency_hz, current_a, amplitude and half_peak_to_peak (sensor ->
+        currents x frequencies), periodic (currents x frequencies)."""
+    def state_space(
+        self,
+        model: str = "fem",
+        rings: str = "free",
+        d: Optional[DamperValues] = None,
+        inputs: Optional[Sequence[str]] = None,
+        modes: int = 12,
+    ) -> StateSpace: ...
