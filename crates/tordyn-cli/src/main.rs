@@ -44,6 +44,8 @@ enum Command {
     /// Closed-loop semi-active control: every strategy of a control file in every scenario
     /// (docs/control-file.md).
     Control(commands::control::ControlArgs),
+    /// The linearized train as a state space (A, B, C, D) in .npz, .mat or .json.
+    Export(commands::export::ExportArgs),
     /// Amplitude characteristics over load frequency for several currents (paper Figs. 10-11).
     Sweep(commands::sweep::SweepArgs),
     /// Tune stiffnesses (and optionally inertias) to measured natural frequencies.
@@ -129,6 +131,7 @@ fn main() -> ExitCode {
         Command::Optimize(args) => commands::optimize::run(&args),
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Sweep(args) => commands::sweep::run(&args),
+        Command::Export(args) => commands::export::run(&args),
         Command::Control(args) => commands::control::run(&args),
         Command::Study(args) => commands::study::run(&args),
         Command::Bench(args) => commands::bench::run(&args),

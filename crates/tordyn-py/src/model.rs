@@ -1,7 +1,7 @@
 //! `tordyn.Model`: a validated model file, its modes and frequency responses.
 
-use numpy::{IntoPyArray, PyArray1, PyArray2};
 use num_complex::Complex64;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -266,10 +266,7 @@ impl Model {
         let out = PyDict::new(py);
         out.set_item("structural_model", modal.structural_model)?;
         out.set_item("rings", modal.rings)?;
-        out.set_item(
-            "label",
-            modes.iter().map(|m| m.label()).collect::<Vec<_>>(),
-        )?;
+        out.set_item("label", modes.iter().map(|m| m.label()).collect::<Vec<_>>())?;
         out.set_item("frequency_hz", column(&|m| m.frequency_hz).into_pyarray(py))?;
         out.set_item(
             "damping_ratio",
@@ -281,7 +278,11 @@ impl Model {
         )?;
         out.set_item(
             "rigid",
-            modes.iter().map(|m| m.rigid).collect::<Vec<_>>().into_pyarray(py),
+            modes
+                .iter()
+                .map(|m| m.rigid)
+                .collect::<Vec<_>>()
+                .into_pyarray(py),
         )?;
         out.set_item(
             "modal_inertia_kg_m2",
@@ -443,7 +444,15 @@ impl Model {
         model: &str,
         from_rest: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        self.run_simulate(py, current_a, load_frequency_hz, amplitude_nm, duration_s, model, from_rest)
+        self.run_simulate(
+            py,
+            current_a,
+            load_frequency_hz,
+            amplitude_nm,
+            duration_s,
+            model,
+            from_rest,
+        )
     }
 
     /// Amplitude characteristics (CLI `tordyn sweep`, ideal drive): the periodic steady state
@@ -465,7 +474,14 @@ impl Model {
         friction: bool,
         model: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
-        self.run_sweep(py, frequencies_hz, currents_a, amplitude_nm, friction, model)
+        self.run_sweep(
+            py,
+            frequencies_hz,
+            currents_a,
+            amplitude_nm,
+            friction,
+            model,
+        )
     }
 
     /// The linearized train (friction neglected, dampers viscous at `d`) as a `StateSpace`

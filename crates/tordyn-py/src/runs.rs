@@ -16,8 +16,8 @@ use tordyn_core::integration::steady::{
     damper_parameters, steady_point, steps_per_period, SteadySettings,
 };
 use tordyn_core::integration::{simulate, Excitation, LinearStructure, SimOptions, Start};
-use tordyn_core::model::LoadKind;
 use tordyn_core::modal::reduced::ModalModel;
+use tordyn_core::model::LoadKind;
 use tordyn_core::signal::excitation::TimeFunction;
 
 use crate::model::{frf_path, passive_damping, response_for, Model};
@@ -97,7 +97,10 @@ impl Model {
     /// A table load's time function from its CSV file, relative to the model file.
     fn table(&self, l: &tordyn_core::model::Load) -> PyResult<TimeFunction> {
         let LoadKind::Table { file } = &l.kind else {
-            return Err(input_error(format!("load `{}` has no time function", l.name)));
+            return Err(input_error(format!(
+                "load `{}` has no time function",
+                l.name
+            )));
         };
         let Some(model_path) = &self.path else {
             return Err(input_error(format!(
@@ -110,7 +113,11 @@ impl Model {
             .unwrap_or(std::path::Path::new("."))
             .join(file);
         let text = std::fs::read_to_string(&path).map_err(|e| {
-            input_error(format!("load `{}`: cannot read {}: {e}", l.name, path.display()))
+            input_error(format!(
+                "load `{}`: cannot read {}: {e}",
+                l.name,
+                path.display()
+            ))
         })?;
         TimeFunction::from_csv(&text)
             .map_err(|e| input_error(format!("load `{}`: {}: {e}", l.name, path.display())))
@@ -130,7 +137,9 @@ impl Model {
     ) -> PyResult<Bound<'py, PyDict>> {
         let m = &self.inner;
         if m.dampers.is_empty() {
-            return Err(input_error("the model has no [[damper]]: nothing to optimize"));
+            return Err(input_error(
+                "the model has no [[damper]]: nothing to optimize",
+            ));
         }
         let (a, b) = band_hz;
         if !(a >= 0.0 && b > a && b.is_finite() && b - a >= 1e-6 * b.max(1e-3)) {

@@ -104,9 +104,8 @@ impl Model {
             structure,
             rings: ring_state(rings)?,
             damper_d: self.damper_coefficients(d)?,
-            input_stations: inputs.unwrap_or_else(|| {
-                self.inner.stations.iter().map(|s| s.name.clone()).collect()
-            }),
+            input_stations: inputs
+                .unwrap_or_else(|| self.inner.stations.iter().map(|s| s.name.clone()).collect()),
         };
         let m = &self.inner;
         let inner = py

@@ -5,6 +5,7 @@ pub mod check;
 pub mod compare;
 pub mod control;
 pub mod damper;
+pub mod export;
 pub mod frf;
 pub mod grid;
 pub mod modes;

@@ -8,6 +8,7 @@
 //! SIGKILL has the name the next write uses and is replaced by it.
 
 pub mod plot;
+pub mod state_space;
 pub mod temporary;
 
 use std::io::Write;
@@ -84,7 +85,7 @@ pub fn create_output_dir(dir: &Path) -> anyhow::Result<Vec<temporary::Temporary>
 }
 
 /// Write `contents` to the hidden temporary beside `target`; the guard removes it unless kept.
-fn write_temporary(target: &Path, contents: &str) -> anyhow::Result<temporary::Temporary> {
+fn write_temporary(target: &Path, contents: &[u8]) -> anyhow::Result<temporary::Temporary> {
     let name = target
         .file_name()
         .context("output path has no file name")?
@@ -92,7 +93,7 @@ fn write_temporary(target: &Path, contents: &str) -> anyhow::Result<temporary::T
     let tmp = target.with_file_name(format!(".{name}.partial"));
     let (guard, mut file) = temporary::create(&tmp, Kind::File, |p| std::fs::File::create(p))
         .with_context(|| format!("cannot write {}", tmp.display()))?;
-    file.write_all(contents.as_bytes())
+    file.write_all(contents)
         .and_then(|()| file.flush())
         .with_context(|| format!("cannot write {}", tmp.display()))?;
     Ok(guard)
@@ -122,7 +123,7 @@ pub fn write_all(dir: &Path, files: &[OutputFile]) -> anyhow::Result<()> {
     let mut written = Vec::new();
     for f in files {
         let target = dir.join(&f.name);
-        written.push((write_temporary(&target, &f.contents)?, target));
+        written.push((write_temporary(&target, f.contents.as_bytes())?, target));
     }
     for (tmp, target) in written {
         std::fs::rename(tmp.path(), &target)
@@ -134,7 +135,7 @@ pub fn write_all(dir: &Path, files: &[OutputFile]) -> anyhow::Result<()> {
 }
 
 /// Write one file atomically (temporary name, then rename; the temporary is removed on error).
-pub fn write_all_to(path: &Path, contents: &str) -> anyhow::Result<()> {
+pub fn write_all_to(path: &Path, contents: impl AsRef<[u8]>) -> anyhow::Result<()> {
     let path = staged(path);
     let dir = path
         .parent()
@@ -142,7 +143,7 @@ pub fn write_all_to(path: &Path, contents: &str) -> anyhow::Result<()> {
         .unwrap_or(Path::new("."));
     refuse_directory(&path)?;
     let created = create_output_dir(dir)?;
-    let tmp = write_temporary(&path, contents)?;
+    let tmp = write_temporary(&path, contents.as_ref())?;
     std::fs::rename(tmp.path(), &path)
         .with_context(|| format!("cannot write {}", path.display()))?;
     tmp.keep();

@@ -1,0 +1,4 @@
+import tordyn
+
+def test_import():
+    assert tordyn.Model is not None
