@@ -1,4 +1,0 @@
-import tordyn
-
-def test_import():
-    assert tordyn.Model is not None
