@@ -206,7 +206,7 @@ def summary(rows, args):
 
 # ---- figures: plain SVG, so that nothing beyond numpy is needed ----------------------------
 
-W, H, L, R, T, B = 720, 440, 70, 20, 40, 60
+W, H, L, R, T, B = 720, 440, 70, 20, 40, 70
 
 
 def svg_frame(title, xlabel, ylabel, xs, ys, xticks, yticks, body):
@@ -222,8 +222,11 @@ def svg_frame(title, xlabel, ylabel, xs, ys, xticks, yticks, body):
            f'<text x="{W / 2}" y="22" text-anchor="middle" font-size="14">{title}</text>',
            f'<rect x="{L}" y="{T}" width="{W - L - R}" height="{H - T - B}" fill="none" stroke="black"/>']
     for x, label in xticks:
+        # A label of several lines (`a\nb`) as stacked lines.
+        lines = "".join(f'<tspan x="{sx(x):.1f}" dy="{0 if k == 0 else 13}">{part}</tspan>'
+                        for k, part in enumerate(str(label).split("\n")))
         out.append(f'<line x1="{sx(x):.1f}" y1="{H - B}" x2="{sx(x):.1f}" y2="{H - B + 5}" stroke="black"/>'
-                   f'<text x="{sx(x):.1f}" y="{H - B + 18}" text-anchor="middle">{label}</text>')
+                   f'<text x="{sx(x):.1f}" y="{H - B + 18}" text-anchor="middle">{lines}</text>')
     for y in yticks:
         out.append(f'<line x1="{L - 5}" y1="{sy(y):.1f}" x2="{L}" y2="{sy(y):.1f}" stroke="black"/>'
                    f'<text x="{L - 8}" y="{sy(y) + 4:.1f}" text-anchor="end">{y:g}</text>')
@@ -284,12 +287,11 @@ def figures(out, rows):
                         f'<circle cx="{x:.1f}" cy="{sy(q["median"]):.1f}" r="4" fill="#d62728"/>')
         return body
 
-    frame = svg_frame("Worst-case reduction by damper placement (median, 10-90 %)",
-                      "stations of MR-damper-1 + MR-damper-2", "reduction [-]",
-                      (0, len(keys)), ys, xt, yt, bars)
-    (out / "reduction_vs_position.svg").write_text(
-        frame.replace('text-anchor="middle">', 'text-anchor="middle" font-size="8">', len(keys) + 1)
-        if len(keys) > 6 else frame)
+    xt = [(x, name.replace(" + ", "\n")) for x, name in xt]
+    (out / "reduction_vs_position.svg").write_text(svg_frame(
+        "Worst-case reduction by damper placement (median, 10-90 %)",
+        "stations of MR-damper-1 (upper) and MR-damper-2 (lower)", "reduction [-]",
+        (0, len(keys)), ys, xt, yt, bars))
     # Spread over the tolerances: histogram of the reduction.
     counts, edges = np.histogram(red, bins=40, range=ys)
     top = max(1, int(counts.max()))
