@@ -228,7 +228,7 @@ impl OutDir {
         let manifest = self.out.join(MANIFEST);
         let write_manifest = |files: Vec<String>| -> anyhow::Result<()> {
             let text = serde_json::to_string_pretty(&Manifest::new(files))?;
-            crate::output::write_all_to(&manifest, &format!("{text}\n"))
+            crate::output::write_all_to(&manifest, format!("{text}\n"))
         };
         write_manifest(union)?;
         for rel in &new {
