@@ -10,6 +10,7 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
+mod control;
 mod model;
 mod runs;
 mod space;

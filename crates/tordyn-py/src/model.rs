@@ -505,6 +505,30 @@ impl Model {
         self.build_state_space(py, model, rings, d, inputs, modes)
     }
 
+    /// The closed-loop runs of a control file (CLI `tordyn control`, docs/control-file.md):
+    /// every strategy in every scenario through the sampled-data loop, in parallel.
+    ///
+    /// control: path of the control file (TOML; a refused file raises `ModelError` with
+    /// `file:line:column`); strategies, scenarios: names to run (default: all); model:
+    /// "modal" or "fem" for every scenario (default: each scenario's `model`, else modal).
+    /// Returns a list of dicts, one per run: `strategy`, `kind`, `scenario`,
+    /// `metrics_from_s` (s), `time_s`, `sensors` (name -> array, N m / rad / rad/s),
+    /// `operating_value` (sensor -> value at the operating point), `setpoint_a`, `current_a`
+    /// and `slip_rad_s` (dampers x samples; A, A, rad/s), `sample_time_s`, `switches` (per
+    /// damper), `coil_energy_j` (per damper, J, None without a coil resistance). Ctrl-C acts
+    /// between batches of runs (one batch per core).
+    #[pyo3(signature = (control, strategies = None, scenarios = None, model = None))]
+    fn control<'py>(
+        &self,
+        py: Python<'py>,
+        control: std::path::PathBuf,
+        strategies: Option<Vec<String>>,
+        scenarios: Option<Vec<String>>,
+        model: Option<&str>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyList>> {
+        self.run_control(py, control, strategies, scenarios, model)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Model({:?}: {} stations, {} dampers, {} sensors)",

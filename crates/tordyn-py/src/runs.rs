@@ -25,7 +25,7 @@ use crate::{input_error, numerical_error};
 
 /// The time-domain structure (CLI `structure::build`): finite elements, or the modal model
 /// with every mode below 1.5 `f_max_hz` and at least 12.
-fn time_structure<'m>(
+pub(crate) fn time_structure<'m>(
     model: &'m tordyn_core::Model,
     kind: &str,
     f_max_hz: f64,
@@ -391,7 +391,10 @@ impl Model {
 }
 
 /// Rows of equal length as a 2-D array (0 rows: shape (0, 0)).
-fn rows<'py>(py: Python<'py>, rows: Vec<Vec<f64>>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+pub(crate) fn rows<'py>(
+    py: Python<'py>,
+    rows: Vec<Vec<f64>>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let width = rows.first().map_or(0, Vec::len);
     let flat: Vec<f64> = rows.iter().flatten().copied().collect();
     let array = numpy::ndarray::Array2::from_shape_vec((rows.len(), width), flat)

@@ -321,8 +321,11 @@ fn control_workload(
         &model.sensors[sensors[reference]].kind,
     )
     .map_err(|e| InputError(format!("{at}: {e}")))?;
-    let (dt_s, record_every) =
-        runs::steps(&entry.scenario, &loop_settings, control.metrics.record_hz);
+    let (dt_s, record_every) = tordyn_core::control::runs::steps(
+        &entry.scenario,
+        &loop_settings,
+        control.metrics.record_hz,
+    );
     let case = runs::Case {
         factor: 1.0,
         model: &model,

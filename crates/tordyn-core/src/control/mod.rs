@@ -16,6 +16,7 @@ pub mod on_off;
 pub mod open_loop;
 pub mod registry;
 pub mod root_locus;
+pub mod runs;
 pub mod sampled;
 pub mod scenario;
 pub mod schedule;

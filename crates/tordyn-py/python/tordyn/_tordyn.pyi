@@ -122,3 +122,13 @@ class Model:
         inputs: Optional[Sequence[str]] = None,
         modes: int = 12,
     ) -> StateSpace: ...
+    def control(
+        self,
+        control: Union[str, "PathLike[str]"],
+        strategies: Optional[Sequence[str]] = None,
+        scenarios: Optional[Sequence[str]] = None,
+        model: Optional[str] = None,
+    ) -> List[Dict[str, Any]]:
+        """One dict per run: strategy, kind, scenario, metrics_from_s, time_s, sensors,
+        operating_value, setpoint_a, current_a, slip_rad_s (dampers x samples),
+        sample_time_s, switches, coil_energy_j."""

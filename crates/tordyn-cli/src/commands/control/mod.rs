@@ -15,7 +15,6 @@ use rayon::prelude::*;
 use tordyn_core::control::file::ControlFile;
 use tordyn_core::control::scenario::{self, StructuralChoice};
 use tordyn_core::limits::{self, readable};
-use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
 
 use super::load_model;
@@ -60,45 +59,13 @@ pub(crate) fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile
     )?)
 }
 
-/// The metrics sensors (model indices) and the reference sensor's index among them.
+/// The metrics sensors (model indices) and the reference sensor's index among them
+/// ([`tordyn_core::control::runs::metric_sensors`]; an unknown sensor is an input error).
 pub(crate) fn metric_sensors(
     model: &Model,
     control: &ControlFile,
 ) -> anyhow::Result<(Vec<usize>, usize)> {
-    let names: Vec<String> = match &control.metrics.sensors {
-        Some(list) => list.clone(),
-        None => model
-            .sensors
-            .iter()
-            .filter(|s| matches!(s.kind, SensorKind::Torque { .. }))
-            .map(|s| s.name.clone())
-            .collect(),
-    };
-    let mut idx = Vec::new();
-    for n in &names {
-        let Some(k) = model.sensors.iter().position(|s| &s.name == n) else {
-            let known: Vec<&str> = model.sensors.iter().map(|s| s.name.as_str()).collect();
-            return Err(InputError(format!(
-                "{}: [metrics] names sensor `{n}`, which the model does not have (it has: {})",
-                control.file,
-                known.join(", ")
-            ))
-            .into());
-        };
-        idx.push(k);
-    }
-    if idx.is_empty() {
-        return Err(InputError(format!(
-            "{}: no metrics sensors: the model has no torque sensor; list [metrics] sensors",
-            control.file
-        ))
-        .into());
-    }
-    let reference = match &control.metrics.reference_sensor {
-        Some(r) => names.iter().position(|n| n == r).unwrap_or(0),
-        None => 0,
-    };
-    Ok((idx, reference))
+    tordyn_core::control::runs::metric_sensors(model, control).map_err(|e| InputError(e).into())
 }
 
 pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
@@ -144,7 +111,8 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
                 &model.sensors[sensors[reference]].kind,
             )
             .map_err(|e| InputError(format!("{at}: {e}")))?;
-            let (dt_s, record_every) = runs::steps(sc, &loop_settings, control.metrics.record_hz);
+            let (dt_s, record_every) =
+                tordyn_core::control::runs::steps(sc, &loop_settings, control.metrics.record_hz);
             let steps = sc.duration_s / dt_s;
             limits::check(
                 &format!("the time steps of scenario `{}`", sc.name),

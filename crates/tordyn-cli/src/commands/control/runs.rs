@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 use tordyn_core::control::file::{ControlFile, StrategyEntry, StrategyParams};
-use tordyn_core::control::scenario::{self, RunSetup, Scenario};
+use tordyn_core::control::scenario::{RunSetup, Scenario};
 use tordyn_core::control::{registry, LoopSettings};
 use tordyn_core::integration::{
     simulate_controlled, ControlledHistory, FaultRecord, LinearStructure, SimError, SimOptions,
@@ -107,13 +107,12 @@ pub fn run(
         case.scenario.name,
         factor_label(case.factor)
     );
-    // Today's open loop holds its current from before t = 0 (so `constant` at i is the
-    // `simulate` run at i); the other strategies start from [loop] initial_current_a.
-    let mut loop_settings = case.loop_settings.clone();
-    if strategy.kind == "constant" && control.initial_current_a.is_none() {
-        loop_settings.initial_current_a =
-            vec![strategy.params.current_a.unwrap_or(0.0); case.model.dampers.len()];
-    }
+    let loop_settings = tordyn_core::control::runs::loop_for_strategy(
+        control,
+        strategy,
+        &case.loop_settings,
+        case.model.dampers.len(),
+    );
     let mut s = registry::build(strategy, case.model, &loop_settings)
         .map_err(|e| Failure::Input(format!("{}: {label}: {e}", control.at(strategy.place))))?;
     let options = SimOptions {
@@ -210,13 +209,4 @@ pub fn rows(
             }
         })
         .collect()
-}
-
-/// The step and recording stride of a scenario in the loop `settings`.
-pub fn steps(scenario: &Scenario, settings: &LoopSettings, record_hz: f64) -> (f64, usize) {
-    let dt = scenario
-        .dt_s
-        .unwrap_or_else(|| scenario::default_dt_s(settings.sampling_hz));
-    let every = ((1.0 / (record_hz * dt)) * (1.0 + 1e-9)).floor().max(1.0) as usize;
-    (dt, every)
 }
