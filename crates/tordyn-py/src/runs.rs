@@ -331,16 +331,14 @@ impl Model {
             friction,
             ..SteadySettings::default()
         };
-        let work: f64 = frequencies_hz
-            .iter()
-            .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, &settings))
-            .sum::<f64>()
-            * currents_a.len() as f64;
-        tordyn_core::limits::check(
-            "the time steps of the sweep",
-            work,
-            tordyn_core::limits::MAX_TIME_STEPS as f64 * 100.0,
-            "fewer frequencies or currents",
+        tordyn_core::integration::steady::check_sweep_work(
+            &frequencies_hz,
+            currents_a.len(),
+            &settings,
+            (
+                "raise the lowest frequency",
+                "fewer frequencies or currents",
+            ),
         )
         .map_err(|e| input_error(e.to_string()))?;
         let f_max = frequencies_hz.iter().copied().fold(0.0, f64::max);

@@ -55,10 +55,6 @@ pub struct SweepArgs {
     pub out: Option<PathBuf>,
 }
 
-/// Most time steps one sweep may take, in the worst case of no early periodicity: 2e10, about
-/// two hours on two cores (the lab rig's default sweep needs at most ~2e8).
-pub const MAX_SWEEP_STEPS: f64 = 2e10;
-
 pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let model = load_model(&args.model)?;
     let (station, file_amplitude, _) = file_load(&model)
@@ -382,24 +378,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
 /// Refuse, before any run, a sweep whose lowest frequency or total work exceeds the limits.
 pub fn check_work(freqs: &[f64], currents: usize, settings: &SteadySettings) -> anyhow::Result<()> {
     check_lowest_frequency(freqs[0], settings)?;
-    let steps: Vec<f64> = freqs
-        .iter()
-        .map(|&f| tordyn_core::integration::steady::worst_case_steps(f, settings))
-        .collect();
-    let per_point = steps.iter().copied().fold(0.0, f64::max);
-    tordyn_core::limits::check(
-        "the time steps of one steady-state point",
-        per_point,
-        tordyn_core::limits::MAX_TIME_STEPS as f64,
-        "raise the lowest frequency of --f (below ~0.1 Hz a period takes millions of steps)",
-    )
-    .map_err(|e| InputError(e.to_string()))?;
-    let total = steps.iter().sum::<f64>() * currents as f64;
-    tordyn_core::limits::check(
-        "the time steps of the whole sweep (at most)",
-        total,
-        MAX_SWEEP_STEPS,
-        "choose fewer frequencies (a larger STEP in --f) or fewer --currents",
+    tordyn_core::integration::steady::check_sweep_work(
+        freqs,
+        currents,
+        settings,
+        (
+            "raise the lowest frequency of --f (below ~0.1 Hz a period takes millions of steps)",
+            "choose fewer frequencies (a larger STEP in --f) or fewer --currents",
+        ),
     )
     .map_err(|e| InputError(e.to_string()))?;
     Ok(())

@@ -187,6 +187,37 @@ pub fn steady_operating_point(
     crate::motor::mean_operation(model, structure).map(|(_, op)| Some(op))
 }
 
+/// Most time steps one sweep may take, in the worst case of no early periodicity: 2e10, about
+/// two hours on two cores (the lab rig's default sweep needs at most ~2e8).
+pub const MAX_SWEEP_STEPS: f64 = 2e10;
+
+/// Refuse, before any run, a sweep over `frequencies_hz` and `currents` currents whose one
+/// point ([`crate::limits::MAX_TIME_STEPS`]) or whole work ([`MAX_SWEEP_STEPS`]) exceeds the
+/// limits, in the worst case of [`worst_case_steps`]. `remedy` says how to ask for less.
+pub fn check_sweep_work(
+    frequencies_hz: &[f64],
+    currents: usize,
+    settings: &SteadySettings,
+    remedy: (&str, &str),
+) -> Result<(), crate::limits::LimitExceeded> {
+    let steps: Vec<f64> = frequencies_hz
+        .iter()
+        .map(|&f| worst_case_steps(f, settings))
+        .collect();
+    crate::limits::check(
+        "the time steps of one steady-state point",
+        steps.iter().copied().fold(0.0, f64::max),
+        crate::limits::MAX_TIME_STEPS as f64,
+        remedy.0,
+    )?;
+    crate::limits::check(
+        "the time steps of the whole sweep (at most)",
+        steps.iter().sum::<f64>() * currents as f64,
+        MAX_SWEEP_STEPS,
+        remedy.1,
+    )
+}
+
 /// The periodic steady state at one load frequency and current.
 pub fn steady_point(
     model: &Model,
