@@ -302,7 +302,10 @@ impl Model {
     /// frequencies_hz: Hz (0 Hz is evaluated at 1 mHz); d: N m s/rad, one number for every
     /// damper or one per damper (default: d at 0 A); sensor: default `torque-meter-I` or the
     /// first sensor; input: default the first load's station; model: "fem", "hybrid" (exact
-    /// dynamic stiffness) or "modal". Returns a complex array: N m / N m for torque sensors,
+    /// dynamic stiffness) or "modal" (the modal model with the static correction and as many
+    /// modes as the library's default 1 % check up to max(f) needs; the CLI's `frf --model
+    /// modal` checks against its own grid, so its mode count can differ). Returns a complex
+    /// array: N m / N m for torque sensors,
     /// rad / N m for angle, rad/s / N m for speed. Interruptible with Ctrl-C.
     #[pyo3(signature = (frequencies_hz, d = None, sensor = None, input = None, model = "fem"))]
     fn frf<'py>(
