@@ -304,6 +304,26 @@ def figures(out, rows):
         [(t, f"{t:g}") for t in yt], nice_ticks(0, top * 1.05), hist))
 
 
+OUTPUTS = ["samples.csv", "summary.json", "reduction_vs_ring_inertia.svg",
+           "reduction_vs_position.svg", "reduction_spread.svg"]
+
+
+def refuse_foreign_output(out, ap):
+    """Replace the study's files only where an earlier run of this script wrote them."""
+    if out.exists() and not out.is_dir():
+        ap.error(f"--out {out} exists and is not a directory")
+    present = [n for n in OUTPUTS if (out / n).exists()]
+    if not present:
+        return
+    try:
+        ours = json.loads((out / "summary.json").read_text()).get("written_by") == "examples/design_study.py"
+    except (OSError, ValueError, AttributeError):
+        ours = False
+    if not ours:
+        ap.error(f"--out {out} holds {', '.join(present)} not written by this study: "
+                 "move them or choose another --out")
+
+
 def parse_band(text):
     a, b = (float(v) for v in text.split(":"))
     return a, b
@@ -329,6 +349,7 @@ def main(argv=None):
 
     args.model_name = tordyn.Model.from_toml(base, file=args.model).name  # refuse a bad file early
     out = pathlib.Path(args.out)
+    refuse_foreign_output(out, ap)
     out.mkdir(parents=True, exist_ok=True)
     from dask.distributed import Client, LocalCluster
 

@@ -36,3 +36,11 @@ def test_one_and_four_workers_write_identical_files(tmp_path):
     for row in rows[1:]:
         cells = row.split(",")
         assert cells[status] == "ok" and float(cells[reduction]) >= 1.0
+
+
+def test_refuses_to_replace_files_it_did_not_write(tmp_path):
+    (tmp_path / "samples.csv").write_text("my data\n")
+    done = subprocess.run([sys.executable, str(STUDY), "--samples", "2", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2 and "not written by this study" in done.stderr
+    assert (tmp_path / "samples.csv").read_text() == "my data\n"
