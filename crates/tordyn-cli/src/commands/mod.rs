@@ -6,6 +6,7 @@ pub mod check;
 pub mod compare;
 pub mod control;
 pub mod damper;
+pub mod export;
 pub mod frf;
 pub mod grid;
 pub mod init;
