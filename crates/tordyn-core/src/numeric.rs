@@ -178,8 +178,8 @@ pub fn nelder_mead_min(
                 .collect();
             // The point c + t (c - worst), projected onto the box.
             let mut along = |t: f64, out: &mut [f64], worst: &[f64]| {
-                for i in 0..n {
-                    out[i] = centroid[i] + t * (centroid[i] - worst[i]);
+                for ((o, c), w) in out.iter_mut().zip(&centroid).zip(worst) {
+                    *o = c + t * (c - w);
                 }
                 clamp(out);
                 eval(out)

@@ -40,8 +40,9 @@ pub struct MapProblem {
     pub sensor: (String, SensorKind),
     /// Frequency grid, Hz: finite, positive, strictly increasing.
     pub frequency_hz: Vec<f64>,
-    /// An independent coefficient per damper (coordinate descent, as [`super::open_loop`]
-    /// does for eq. 5.1) instead of one common value.
+    /// An independent coefficient per damper instead of one common value, by coordinate
+    /// descent: at one frequency |H| is smooth in d. (Eq. 5.1's maximum over the band is not,
+    /// which is why [`super::open_loop`] uses a simplex search there.)
     pub per_damper: bool,
 }
 
