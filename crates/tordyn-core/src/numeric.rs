@@ -224,7 +224,8 @@ pub fn nelder_mead_min(
             }
         }
         sign = -sign;
-        if run_start - best_value <= 1e-12 * run_start.abs() || evaluations.get() >= max_evaluations {
+        if run_start - best_value <= 1e-12 * run_start.abs() || evaluations.get() >= max_evaluations
+        {
             return (best, best_value);
         }
     }
@@ -411,7 +412,10 @@ mod tests {
         eprintln!("kink: {x:?}, {v}");
         // A smooth minimum in each coordinate: x to ~sqrt(eps) (f is flat below that; exact
         // here, the simplex steps being binary fractions).
-        assert!((x[0] - 3.0).abs() < 1e-7 && (x[1] + 1.0).abs() < 1e-7, "{x:?}");
+        assert!(
+            (x[0] - 3.0).abs() < 1e-7 && (x[1] + 1.0).abs() < 1e-7,
+            "{x:?}"
+        );
         assert!((v - 1.0).abs() < 1e-14, "{v}");
     }
 
@@ -420,7 +424,15 @@ mod tests {
         // Rosenbrock's valley with the unconstrained minimum (1, 1) cut off by x <= 0.5: the
         // bounded minimum is at x = 0.5, y = 0.25 (the valley floor y = x^2), value 0.25.
         let f = |x: &[f64]| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2);
-        let (x, v) = nelder_mead_min(f, &[-1.2, 1.0], &[-2.0, -2.0], &[0.5, 2.0], 0.5, 1e-10, 4000);
+        let (x, v) = nelder_mead_min(
+            f,
+            &[-1.2, 1.0],
+            &[-2.0, -2.0],
+            &[0.5, 2.0],
+            0.5,
+            1e-10,
+            4000,
+        );
         eprintln!("bound: {x:?}, {v}");
         // x on the bound exactly (projection); y only to where 100 dy^2 drops below the
         // rounding of 0.25, sqrt(0.25 eps / 100) ~ 7e-10 (5e-10 observed).

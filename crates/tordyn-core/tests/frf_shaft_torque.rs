@@ -42,7 +42,10 @@ fn closed_form(w: f64) -> (Complex64, Complex64, Complex64, Complex64) {
     let (c, s) = ((k * LENGTH_M).cos(), (k * LENGTH_M).sin());
     // [[-w^2 J_a, -G* J k], [-w^2 J_b c - G* J k s, -w^2 J_b s + G* J k c]] [A; B] = [1; 0].
     let (m11, m12) = (Complex64::from(-w * w * DISK_A), -gj * k);
-    let (m21, m22) = (-w * w * DISK_B * c - gj * k * s, -w * w * DISK_B * s + gj * k * c);
+    let (m21, m22) = (
+        -w * w * DISK_B * c - gj * k * s,
+        -w * w * DISK_B * s + gj * k * c,
+    );
     let det = m11 * m22 - m12 * m21;
     (m22 / det, -m21 / det, k, gj)
 }
@@ -68,7 +71,10 @@ fn torque_inside_a_damped_free_free_shaft_has_the_closed_form_value_and_phase() 
             let err = (got - want).norm() / unit;
             worst = worst.max(err);
             // Both sides are exact: rounding only (3.6e-16 observed), so 3e-14.
-            assert!(err < 3e-14, "{f} Hz {kind:?}: {got} vs closed form {want} ({err:.1e})");
+            assert!(
+                err < 3e-14,
+                "{f} Hz {kind:?}: {got} vs closed form {want} ({err:.1e})"
+            );
         };
         // The angles come from the solve's nodes: they validate the closed form itself.
         check(SensorKind::Angle { station: a }, v(0.0), v(0.0).norm());

@@ -70,7 +70,11 @@ impl Response for TwoMassChain {
         let b = self.k12 - w * w * self.j[1] + ring(w, damper_d[1], self.j_ring[1]);
         // [[a, -k12], [-k12, b]] theta = [1, 0] by Cramer's rule.
         let det = a * b - self.k12 * self.k12;
-        Ok(if station == 0 { b / det } else { self.k12 / det })
+        Ok(if station == 0 {
+            b / det
+        } else {
+            self.k12 / det
+        })
     }
 }
 
@@ -251,6 +255,9 @@ fn a_per_damper_search_that_cannot_converge_stops_at_its_budget() {
     p.per_damper = true;
     let per = optimize(&FallingWithEveryCall(Default::default()), &p).unwrap();
     let extra = per.evaluations - common.evaluations;
-    eprintln!("{} common evaluations, {extra} more per damper", common.evaluations);
+    eprintln!(
+        "{} common evaluations, {extra} more per damper",
+        common.evaluations
+    );
     assert!((2000..=2000 + 3).contains(&extra), "{extra}");
 }
