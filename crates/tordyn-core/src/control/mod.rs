@@ -6,6 +6,7 @@
 
 pub mod clipped;
 pub mod clipped_optimal;
+pub mod controller;
 pub mod estimator;
 pub mod file;
 pub mod kalman;
@@ -24,6 +25,7 @@ pub mod state_space;
 pub mod strategy;
 
 pub use clipped_optimal::{ClippedOptimal, ClippedOptimalSettings, ClippedVariant};
+pub use controller::{Answer, Controller, InProcess};
 pub use estimator::{EstimatorSettings, MeanRemoval, ModalEstimator};
 pub use file::{parse_control, ControlFile};
 pub use lyapunov::{Lyapunov, LyapunovSettings};

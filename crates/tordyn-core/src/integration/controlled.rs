@@ -13,6 +13,7 @@
 use super::stepper::{LoopHook, Problem, State};
 use super::structure::LinearStructure;
 use super::types::{Excitation, SimError, SimOptions, TimeHistory};
+use crate::control::controller::{Answer, Controller, InProcess};
 use crate::control::sampled::{
     FaultKind, LoopSettings, MeasurementChain, ResolvedFault, ResolvedLoop,
 };
@@ -74,6 +75,29 @@ pub fn simulate_controlled(
     options: &SimOptions,
     settings: &LoopSettings,
     strategy: &mut dyn Strategy,
+) -> Result<ControlledHistory, SimError> {
+    simulate_with_controller(
+        model,
+        structure,
+        excitations,
+        drives,
+        options,
+        settings,
+        &mut InProcess(strategy),
+    )
+}
+
+/// [`simulate_controlled`] with the set-points from any [`Controller`]: in process, or a
+/// remote `tordyn serve` ([`crate::rig::client::RemoteController`]). The same loop, so a
+/// controller that answers every sample as [`InProcess`] does gives the same run bit for bit.
+pub fn simulate_with_controller(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    excitations: &[Excitation],
+    drives: &[Drive],
+    options: &SimOptions,
+    settings: &LoopSettings,
+    strategy: &mut dyn Controller,
 ) -> Result<ControlledHistory, SimError> {
     if !options.friction_nm.is_empty() || !options.viscous_nms_per_rad.is_empty() {
         return Err(SimError::Settings(
@@ -156,7 +180,7 @@ impl DelayQueue {
 }
 
 struct Loop<'s> {
-    strategy: &'s mut dyn Strategy,
+    strategy: &'s mut dyn Controller,
     r: ResolvedLoop,
     settings_for_chain: LoopSettings,
     chain: Option<MeasurementChain>,
@@ -189,7 +213,7 @@ impl<'s> Loop<'s> {
         model: &Model,
         settings: &LoopSettings,
         r: ResolvedLoop,
-        strategy: &'s mut dyn Strategy,
+        strategy: &'s mut dyn Controller,
         options: &SimOptions,
         steps: usize,
     ) -> Self {
@@ -297,7 +321,9 @@ impl<'s> Loop<'s> {
                 coil_current_a: &x.i,
                 last_setpoint_a: &self.last_setpoint_a,
             };
-            self.strategy.update(&sample, &mut self.setpoint_buf);
+            let answer =
+                self.strategy
+                    .update(&sample, &mut self.setpoint_buf, &mut self.diagnostic_buf);
             for (k, sp) in self.setpoint_buf.iter_mut().enumerate() {
                 if sp.is_nan() {
                     return Err(SimError::Settings(format!(
@@ -308,8 +334,9 @@ impl<'s> Loop<'s> {
                 }
                 *sp = sp.clamp(0.0, self.r.max_current_a[k]);
             }
-            self.last_setpoint_a.copy_from_slice(&self.setpoint_buf);
-            self.strategy.diagnostics(&mut self.diagnostic_buf);
+            if answer == Answer::SetPoints {
+                self.last_setpoint_a.copy_from_slice(&self.setpoint_buf);
+            }
             self.queue.push(arrives, Some(&self.setpoint_buf));
         }
         for (rec, v) in self.diagnostics.iter_mut().zip(&self.diagnostic_buf) {
@@ -347,7 +374,7 @@ impl<'s> Loop<'s> {
     ) -> ControlledHistory {
         ControlledHistory {
             history,
-            strategy: self.strategy.name().to_string(),
+            strategy: self.strategy.name(),
             setpoint_a: self.setpoint_a,
             sample_time_s: self.sample_time_s,
             measured: settings

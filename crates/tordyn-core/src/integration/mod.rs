@@ -39,7 +39,9 @@ mod trapezoid;
 mod types;
 
 pub use crate::motor::Drive;
-pub use controlled::{simulate_controlled, ControlledHistory, FaultRecord};
+pub use controlled::{
+    simulate_controlled, simulate_with_controller, ControlledHistory, FaultRecord,
+};
 pub use stepper::{simulate, simulate_with_coils};
 pub use structure::LinearStructure;
 pub use types::{

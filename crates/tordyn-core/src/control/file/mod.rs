@@ -8,6 +8,7 @@
 
 mod entries;
 pub mod schema;
+mod serve;
 
 use std::collections::HashSet;
 use std::ops::Range;
@@ -20,6 +21,7 @@ use super::scenario::{Scenario, SCENARIO_KINDS};
 use crate::model::schema::S;
 use crate::model::{Model, ModelError, ModelErrorKind as Kind, Sensor, SensorKind};
 use schema::*;
+pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS};
 
 /// Place of an entry in the control file, 1-based.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -115,6 +117,8 @@ pub struct ControlFile {
     pub strategies: Vec<StrategyEntry>,
     pub scenarios: Vec<ScenarioEntry>,
     pub metrics: Metrics,
+    /// `[serve]`: the fail-safe of `tordyn serve`.
+    pub serve: ServeSection,
 }
 
 impl ControlFile {
@@ -398,6 +402,7 @@ impl Parser<'_> {
                 .push(self.fault(f, &loop_settings.sensors)?);
         }
         let metrics = self.metrics(raw.metrics.as_ref())?;
+        let serve = self.serve(raw.serve.as_ref(), &loop_settings.sensors)?;
         let initial_current_a = match &raw.sampled_loop {
             Some(l) => self.opt("initial_current_a", &l.get_ref().initial_current_a, true)?,
             None => None,
@@ -410,6 +415,7 @@ impl Parser<'_> {
             strategies,
             scenarios,
             metrics,
+            serve,
         })
     }
 

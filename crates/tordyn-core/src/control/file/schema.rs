@@ -41,6 +41,26 @@ pub struct RawControl {
     #[serde(default)]
     pub fault: Vec<S<RawFault>>,
     pub metrics: Option<S<RawMetrics>>,
+    pub serve: Option<S<RawServe>>,
+}
+
+/// `[serve]`: the fail-safe of `tordyn serve` (docs/control-file.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawServe {
+    pub safe_current_a: Option<S<f64>>,
+    pub silent_periods: Option<S<i64>>,
+    #[serde(default)]
+    pub range: Vec<S<RawRange>>,
+}
+
+/// `[[serve.range]]`: the declared range of a loop sensor.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRange {
+    pub sensor: S<String>,
+    pub min: S<f64>,
+    pub max: S<f64>,
 }
 
 #[derive(Debug, Deserialize)]

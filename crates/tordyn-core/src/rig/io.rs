@@ -1,0 +1,148 @@
+//! Whole frames from a byte stream into one fixed buffer, with time limits (issue 14 items 1
+//! and 4): a frame that is not whole within the limit counts as truncated (a slow-drip peer
+//! cannot hold a connection open byte by byte), a length prefix above
+//! [`MAX_FRAME_BYTES`] is refused before any of its body is read. No allocation after
+//! [`FrameReader::new`].
+
+use std::io::{ErrorKind, Read};
+use std::time::{Duration, Instant};
+
+use super::protocol::{frame_length, ProtocolError, MAX_FRAME_BYTES, PREFIX_BYTES};
+
+/// What [`FrameReader::read`] got.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReadOutcome {
+    /// A whole frame: [`FrameReader::frame`].
+    Frame,
+    /// Nothing more arrived within the time given; `partial`: part of a frame is pending.
+    Timeout { partial: bool },
+    /// The peer closed the stream (between frames).
+    Closed,
+}
+
+/// Why a frame could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("{0}")]
+    Protocol(#[from] ProtocolError),
+    /// The stream ended inside a frame, or a frame was not whole within its time limit.
+    #[error("truncated frame: the stream ended or stalled after {0} bytes of a frame")]
+    Truncated(usize),
+    #[error("connection error: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// A stream whose read timeout can be set (a `TcpStream`; tests' in-memory streams).
+pub trait TimedRead: Read {
+    /// Set the timeout of the next reads (None: block).
+    fn set_timeout(&mut self, timeout: Option<Duration>) -> std::io::Result<()>;
+}
+
+impl TimedRead for std::net::TcpStream {
+    fn set_timeout(&mut self, timeout: Option<Duration>) -> std::io::Result<()> {
+        self.set_read_timeout(timeout)
+    }
+}
+
+/// Reads length-prefixed frames one at a time into a buffer of the largest frame.
+pub struct FrameReader {
+    buf: Vec<u8>,
+    have: usize,
+    length: usize,
+    done: bool,
+    started: Option<Instant>,
+    timeout: Option<Option<Duration>>,
+    /// Longest time a frame may take from its first byte to its last.
+    pub frame_limit: Duration,
+}
+
+impl FrameReader {
+    /// A reader whose frames must be whole within `frame_limit` of their first byte.
+    pub fn new(frame_limit: Duration) -> Self {
+        FrameReader {
+            buf: vec![0; PREFIX_BYTES + MAX_FRAME_BYTES],
+            have: 0,
+            length: 0,
+            done: false,
+            started: None,
+            timeout: None,
+            frame_limit,
+        }
+    }
+
+    /// The last whole frame: its type byte and body (without the prefix).
+    pub fn frame(&self) -> &[u8] {
+        &self.buf[PREFIX_BYTES..PREFIX_BYTES + self.length]
+    }
+
+    /// The last whole frame with its prefix (as it came over the wire).
+    pub fn raw(&self) -> &[u8] {
+        &self.buf[..PREFIX_BYTES + self.length]
+    }
+
+    /// Read until a frame is whole, the stream closes, or `wait` (None: no limit) passes
+    /// without a frame becoming whole.
+    pub fn read<S: TimedRead>(
+        &mut self,
+        stream: &mut S,
+        wait: Option<Duration>,
+    ) -> Result<ReadOutcome, ReadError> {
+        if self.done {
+            self.have = 0;
+            self.length = 0;
+            self.done = false;
+            self.started = None;
+        }
+        let until = wait.map(|w| Instant::now() + w);
+        loop {
+            let need = if self.have < PREFIX_BYTES {
+                PREFIX_BYTES
+            } else {
+                PREFIX_BYTES + self.length
+            };
+            if self.have == need {
+                if self.have == PREFIX_BYTES && self.length == 0 {
+                    let mut p = [0; PREFIX_BYTES];
+                    p.copy_from_slice(&self.buf[..PREFIX_BYTES]);
+                    self.length = frame_length(p)?;
+                    continue;
+                }
+                self.done = true;
+                return Ok(ReadOutcome::Frame);
+            }
+            let now = Instant::now();
+            let mut limit = until.map(|u| u.saturating_duration_since(now));
+            if let Some(s) = self.started {
+                let left = (s + self.frame_limit).saturating_duration_since(now);
+                if left.is_zero() {
+                    return Err(ReadError::Truncated(self.have));
+                }
+                limit = Some(limit.map_or(left, |l| l.min(left)));
+            }
+            if limit.is_some_and(|l| l.is_zero()) {
+                return Ok(ReadOutcome::Timeout {
+                    partial: self.have > 0,
+                });
+            }
+            // A zero timeout means "block" to the socket: at least a microsecond.
+            let limit = limit.map(|l| l.max(Duration::from_micros(1)));
+            if self.timeout != Some(limit) {
+                stream.set_timeout(limit)?;
+                self.timeout = Some(limit);
+            }
+            match stream.read(&mut self.buf[self.have..need]) {
+                Ok(0) if self.have == 0 => return Ok(ReadOutcome::Closed),
+                Ok(0) => return Err(ReadError::Truncated(self.have)),
+                Ok(n) => {
+                    if self.have == 0 {
+                        self.started = Some(Instant::now());
+                    }
+                    self.have += n;
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+}

@@ -1,0 +1,511 @@
+//! The TCP server of `tordyn serve` (issue 14 items 1, 2 and 4): one thread per connection
+//! (at most [`ServerConfig::max_connections`]), one controlling client at a time, read-only
+//! monitor clients beside it. Every protocol violation gets an error frame and closes that
+//! connection only; the others go on. Loopback by default; any other address needs a token.
+//!
+//! The per-frame path (read a measurement, run the strategy, write the answer, log it, copy it
+//! to the monitors) allocates nothing: fixed buffers, a bounded channel per monitor.
+
+use std::io::Write;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::frames::{encode_monitor, encode_setpoint, encode_text, Exchange, Hello};
+use super::io::{FrameReader, ReadError, ReadOutcome};
+use super::json::JsonLink;
+use super::log::{ExchangeRow, FrameLog};
+use super::monitor::Snapshot;
+use super::protocol::{
+    frame_type, ErrorCode, FrameType, ProtocolError, Role, MAX_FRAME_BYTES, PREFIX_BYTES,
+};
+use super::session::Session;
+
+/// Settings of a server.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    pub listen: SocketAddr,
+    /// The shared secret every hello must carry (required off loopback).
+    pub token: Option<Vec<u8>>,
+    /// JSON lines instead of binary frames (for debugging by hand; allocates per frame).
+    pub json_lines: bool,
+    /// Most simultaneous connections (controlling and monitors); more are refused.
+    pub max_connections: usize,
+    /// Periods of silence after which the controller commands the safe current.
+    pub silent_periods: u32,
+    /// Longest a frame (the hello included) may take from its first byte to its last.
+    pub frame_limit: Duration,
+    /// Longest a new connection may take to send its hello.
+    pub hello_limit: Duration,
+}
+
+impl ServerConfig {
+    /// Defaults for `listen`: no token, binary, 8 connections, 10 silent periods, 1 s per
+    /// frame, 5 s for the hello.
+    pub fn new(listen: SocketAddr) -> Self {
+        ServerConfig {
+            listen,
+            token: None,
+            json_lines: false,
+            max_connections: 8,
+            silent_periods: crate::control::file::DEFAULT_SILENT_PERIODS,
+            frame_limit: Duration::from_secs(1),
+            hello_limit: Duration::from_secs(5),
+        }
+    }
+}
+
+/// Refuse a bind off loopback without a token (before anything listens).
+pub fn check_bind(listen: &SocketAddr, token: Option<&[u8]>) -> Result<(), String> {
+    if !listen.ip().is_loopback() && token.is_none_or(|t| t.is_empty()) {
+        return Err(format!(
+            "refusing to listen on {listen} without --token: any address but loopback \
+             (127.0.0.1, ::1) needs a shared secret that every client's hello must carry"
+        ));
+    }
+    if token.is_some_and(|t| t.len() > super::protocol::MAX_NAME_BYTES) {
+        return Err("the token must be at most 255 bytes".into());
+    }
+    Ok(())
+}
+
+/// What the server's threads share.
+pub(crate) struct Shared {
+    pub(crate) session: Mutex<Session>,
+    controlling: AtomicBool,
+    connections: AtomicUsize,
+    next_id: AtomicU64,
+    monitors: Mutex<Vec<SyncSender<MonitorFrame>>>,
+    pub(crate) log: Option<FrameLog>,
+    pub(crate) snapshot: Mutex<Snapshot>,
+    config: ServerConfig,
+    stop: AtomicBool,
+}
+
+/// A monitor frame on its way to a monitor's thread.
+type MonitorFrame = ([u8; MONITOR_FRAME_BYTES], usize);
+const MONITOR_FRAME_BYTES: usize = 1024;
+/// Frames a slow monitor may lag behind before frames are dropped for it.
+const MONITOR_QUEUE: usize = 256;
+
+/// A bound server.
+pub struct Server {
+    listener: TcpListener,
+    shared: Arc<Shared>,
+}
+
+impl Server {
+    /// Bind `config.listen` (refused off loopback without a token) for `session`.
+    pub fn bind(
+        config: ServerConfig,
+        session: Session,
+        log: Option<FrameLog>,
+    ) -> Result<Self, String> {
+        check_bind(&config.listen, config.token.as_deref())?;
+        let listener = TcpListener::bind(config.listen)
+            .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;
+        let snapshot = Snapshot::new(session.accept());
+        Ok(Server {
+            listener,
+            shared: Arc::new(Shared {
+                session: Mutex::new(session),
+                controlling: AtomicBool::new(false),
+                connections: AtomicUsize::new(0),
+                next_id: AtomicU64::new(1),
+                monitors: Mutex::new(Vec::new()),
+                log,
+                snapshot: Mutex::new(snapshot),
+                config,
+                stop: AtomicBool::new(false),
+            }),
+        })
+    }
+
+    /// The address it listens on (the port chosen for port 0).
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.listener.local_addr()
+    }
+
+    /// The live state the monitoring page shows.
+    pub fn live(&self) -> super::monitor::Live {
+        super::monitor::Live(self.shared.clone())
+    }
+
+    /// Serve until [`ServerHandle::stop`] (never returns for a plain `run`).
+    pub fn run(&self) {
+        for stream in self.listener.incoming() {
+            if self.shared.stop.load(Ordering::SeqCst) {
+                break;
+            }
+            let Ok(stream) = stream else { continue };
+            let shared = self.shared.clone();
+            let n = shared.connections.fetch_add(1, Ordering::SeqCst);
+            if n >= shared.config.max_connections {
+                shared.connections.fetch_sub(1, Ordering::SeqCst);
+                let mut s = stream;
+                let _ = send_error(
+                    &mut s,
+                    ErrorCode::TooManyConnections,
+                    "too many connections",
+                );
+                continue;
+            }
+            let spawned = std::thread::Builder::new()
+                .name("tordyn-serve-connection".into())
+                .spawn(move || {
+                    connection(&shared, stream);
+                    shared.connections.fetch_sub(1, Ordering::SeqCst);
+                });
+            if spawned.is_err() {
+                self.shared.connections.fetch_sub(1, Ordering::SeqCst);
+            }
+        }
+    }
+
+    /// Serve on a thread of its own (tests, the benchmark).
+    pub fn spawn(self) -> ServerHandle {
+        let addr = self.local_addr().ok();
+        let shared = self.shared.clone();
+        let thread = std::thread::spawn(move || self.run());
+        ServerHandle {
+            addr,
+            shared,
+            thread: Some(thread),
+        }
+    }
+}
+
+/// A server running on its own thread.
+pub struct ServerHandle {
+    addr: Option<SocketAddr>,
+    shared: Arc<Shared>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl ServerHandle {
+    /// The address it listens on.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr.expect("a bound listener has an address")
+    }
+
+    /// Stop accepting (connections already open finish on their own).
+    pub fn stop(mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        if let Some(a) = self.addr {
+            let _ = TcpStream::connect(a);
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+
+    /// The number of exchanges answered so far.
+    pub fn exchanges(&self) -> u64 {
+        self.shared.snapshot.lock().map_or(0, |s| s.exchanges)
+    }
+}
+
+fn send_error(stream: &mut TcpStream, code: ErrorCode, text: &str) -> std::io::Result<()> {
+    let mut buf = [0u8; PREFIX_BYTES + 1100];
+    if let Ok(n) = encode_text(&mut buf, FrameType::Error, code as u16, text) {
+        stream.write_all(&buf[..n])?;
+    }
+    Ok(())
+}
+
+/// A connection's byte stream, binary or JSON lines (translated to binary frames).
+pub(crate) enum Link {
+    Binary(FrameReader, TcpStream),
+    Json(Box<JsonLink>),
+}
+
+impl Link {
+    fn read(&mut self, wait: Option<Duration>) -> Result<ReadOutcome, ReadError> {
+        match self {
+            Link::Binary(r, s) => r.read(s, wait),
+            Link::Json(j) => j.read(wait),
+        }
+    }
+    fn frame(&self) -> &[u8] {
+        match self {
+            Link::Binary(r, _) => r.frame(),
+            Link::Json(j) => j.frame(),
+        }
+    }
+    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+        match self {
+            Link::Binary(_, s) => s.write_all(frame),
+            Link::Json(j) => j.send(frame),
+        }
+    }
+}
+
+fn connection(shared: &Shared, stream: TcpStream) {
+    let id = shared.next_id.fetch_add(1, Ordering::SeqCst);
+    let _ = stream.set_nodelay(true);
+    let peer = stream
+        .peer_addr()
+        .map_or_else(|_| "?".to_string(), |a| a.to_string());
+    let cfg = &shared.config;
+    let mut link = if cfg.json_lines {
+        match stream.try_clone() {
+            Ok(w) => Link::Json(Box::new(JsonLink::new(stream, w, cfg.frame_limit))),
+            Err(_) => return,
+        }
+    } else {
+        Link::Binary(FrameReader::new(cfg.frame_limit), stream)
+    };
+    let log = |event: &str, detail: &str| {
+        if let Some(l) = &shared.log {
+            l.event(id, event, detail);
+        }
+    };
+    let mut out = [0u8; PREFIX_BYTES + MAX_FRAME_BYTES];
+    let fail = |link: &mut Link, out: &mut [u8], e: &ReadError| {
+        let (code, text) = match e {
+            ReadError::Protocol(p) => (p.code(), p.to_string()),
+            ReadError::Truncated(_) => (ErrorCode::Truncated, e.to_string()),
+            ReadError::Io(_) => (ErrorCode::Malformed, e.to_string()),
+        };
+        if let Ok(n) = encode_text(out, FrameType::Error, code as u16, &text) {
+            let _ = link.send(&out[..n]);
+        }
+        log("error", &text);
+    };
+    // The hello.
+    let hello = match link.read(Some(cfg.hello_limit)) {
+        Ok(ReadOutcome::Frame) => match Hello::decode(link.frame()) {
+            Ok(h) => h,
+            Err(p) => return fail(&mut link, &mut out, &ReadError::Protocol(p)),
+        },
+        Ok(ReadOutcome::Timeout { .. }) => {
+            let e = ReadError::Truncated(0);
+            return fail(&mut link, &mut out, &e);
+        }
+        Ok(ReadOutcome::Closed) => return log("close", &format!("{peer} before its hello")),
+        Err(e) => return fail(&mut link, &mut out, &e),
+    };
+    log(
+        "hello",
+        &format!(
+            "{peer} role={:?} sampling_period_s={:e} sensors={} dampers={}",
+            hello.role,
+            hello.sampling_period_s,
+            hello.sensors.len(),
+            hello.dampers.len()
+        ),
+    );
+    let refuse = |link: &mut Link, out: &mut [u8], code: super::protocol::RefuseCode, why: &str| {
+        if let Ok(n) = encode_text(out, FrameType::Refuse, code as u16, why) {
+            let _ = link.send(&out[..n]);
+        }
+        log("refuse", why);
+    };
+    let verdict = shared
+        .session
+        .lock()
+        .ok()
+        .map(|s| (s.judge(&hello), s.accept().clone()));
+    let Some((verdict, accept)) = verdict else {
+        return;
+    };
+    if let Some((code, why)) = verdict {
+        return refuse(&mut link, &mut out, code, &why);
+    }
+    if hello.role == Role::Control
+        && shared
+            .controlling
+            .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
+            .is_err()
+    {
+        let why = "another client is controlling (one at a time; connect as a monitor to watch)";
+        return refuse(&mut link, &mut out, super::protocol::RefuseCode::Busy, why);
+    }
+    match accept.encode(&mut out) {
+        Ok(n) => {
+            if link.send(&out[..n]).is_err() {
+                if hello.role == Role::Control {
+                    shared.controlling.store(false, Ordering::SeqCst);
+                }
+                return;
+            }
+        }
+        Err(e) => return log("error", &e.to_string()),
+    }
+    log("accept", &format!("{peer} as {:?}", hello.role));
+    match hello.role {
+        Role::Monitor => monitor(shared, &mut link, id),
+        Role::Control => {
+            control(shared, &mut link, &hello, id, &mut out, &fail);
+            shared.controlling.store(false, Ordering::SeqCst);
+        }
+    }
+}
+
+/// Serve the controlling client until it closes or breaks the protocol.
+fn control(
+    shared: &Shared,
+    link: &mut Link,
+    hello: &Hello,
+    id: u64,
+    out: &mut [u8],
+    fail: &dyn Fn(&mut Link, &mut [u8], &ReadError),
+) {
+    let Ok(mut session) = shared.session.lock() else {
+        return;
+    };
+    session.begin(hello);
+    let silence = Duration::from_secs_f64(
+        (hello.sampling_period_s * shared.config.silent_periods as f64).clamp(1e-4, 3600.0),
+    );
+    let mut silent = false;
+    let mut monitor_buf = [0u8; MONITOR_FRAME_BYTES];
+    loop {
+        let outcome = match link.read(Some(silence)) {
+            Ok(o) => o,
+            Err(e) => return fail(link, out, &e),
+        };
+        let received = Instant::now();
+        let (seq, status) = match outcome {
+            ReadOutcome::Frame => match frame_type(link.frame()) {
+                Ok(FrameType::Measurement) => match session.measurement(link.frame()) {
+                    Ok(r) => {
+                        silent = false;
+                        r
+                    }
+                    Err(p) => return fail(link, out, &ReadError::Protocol(p)),
+                },
+                Ok(t) => {
+                    return fail(
+                        link,
+                        out,
+                        &ReadError::Protocol(ProtocolError::Unexpected(t)),
+                    )
+                }
+                Err(p) => return fail(link, out, &ReadError::Protocol(p)),
+            },
+            ReadOutcome::Timeout { partial: true } => continue,
+            ReadOutcome::Timeout { partial: false } => {
+                let seq = session.silence();
+                if !silent {
+                    if let Some(l) = &shared.log {
+                        l.event(
+                            id,
+                            "silent",
+                            "no measurement for the configured periods: safe current",
+                        );
+                    }
+                    if let Ok(mut s) = shared.snapshot.lock() {
+                        s.status = super::protocol::Status::SafeSilent;
+                    }
+                }
+                silent = true;
+                (seq, super::protocol::Status::SafeSilent)
+            }
+            ReadOutcome::Closed => {
+                if let Some(l) = &shared.log {
+                    l.event(id, "close", "the controlling client closed the connection");
+                }
+                return;
+            }
+        };
+        let n = match encode_setpoint(
+            out,
+            seq,
+            status,
+            session.setpoints_a(),
+            session.diagnostics(),
+        ) {
+            Ok(n) => n,
+            Err(p) => return fail(link, out, &ReadError::Protocol(p)),
+        };
+        if link.send(&out[..n]).is_err() {
+            if let Some(l) = &shared.log {
+                l.event(
+                    id,
+                    "close",
+                    "the answer could not be sent (connection lost)",
+                );
+            }
+            return;
+        }
+        let service_ns = received.elapsed().as_nanos() as u64;
+        if status == super::protocol::Status::SafeSilent {
+            continue;
+        }
+        if let Some(l) = &shared.log {
+            l.exchange(&ExchangeRow {
+                connection: id,
+                seq,
+                time_s: session.last_time_s(),
+                status,
+                service_ns,
+                values: session.values(),
+                valid: session.valid(),
+                coil_a: session.coil_a(),
+                setpoints_a: session.setpoints_a(),
+                diagnostics: session.diagnostics(),
+            });
+        }
+        let x = Exchange {
+            seq,
+            time_s: session.last_time_s(),
+            status,
+            service_ns: service_ns.min(u32::MAX as u64) as u32,
+            values: session.values(),
+            coil_a: session.coil_a(),
+            setpoints_a: session.setpoints_a(),
+        };
+        if let Ok(mut s) = shared.snapshot.lock() {
+            s.record(&x);
+        }
+        publish(shared, &x, &mut monitor_buf);
+    }
+}
+
+/// Copy an exchange to every monitor (dropped for a monitor whose queue is full).
+fn publish(shared: &Shared, x: &Exchange<'_>, buf: &mut [u8; MONITOR_FRAME_BYTES]) {
+    let Ok(mut monitors) = shared.monitors.lock() else {
+        return;
+    };
+    if monitors.is_empty() {
+        return;
+    }
+    let Ok(n) = encode_monitor(buf, x) else {
+        return;
+    };
+    monitors.retain(|m| !matches!(m.try_send((*buf, n)), Err(TrySendError::Disconnected(_))));
+}
+
+/// Feed a monitor until it closes (anything it sends is a protocol error).
+fn monitor(shared: &Shared, link: &mut Link, id: u64) {
+    let (tx, rx): (SyncSender<MonitorFrame>, Receiver<MonitorFrame>) = sync_channel(MONITOR_QUEUE);
+    if let Ok(mut m) = shared.monitors.lock() {
+        m.push(tx);
+    }
+    loop {
+        match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok((buf, n)) => {
+                if link.send(&buf[..n]).is_err() {
+                    break;
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                // A monitor only listens: a closed or talking peer ends it.
+                match link.read(Some(Duration::from_micros(1))) {
+                    Ok(ReadOutcome::Timeout { partial: false }) => {}
+                    _ => break,
+                }
+                if shared.stop.load(Ordering::SeqCst) {
+                    break;
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    if let Some(l) = &shared.log {
+        l.event(id, "close", "monitor left");
+    }
+}
