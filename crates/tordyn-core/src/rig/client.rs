@@ -215,6 +215,10 @@ impl RemoteController {
             Mode::RealTime => settings.deadline_s.unwrap_or(0.5 * period_s),
         };
         let ng = accept.diagnostics.len();
+        if settings.mode == Mode::RealTime {
+            stream.set_nonblocking(true).map_err(|e| e.to_string())?;
+            reader.spin = true;
+        }
         Ok(RemoteController {
             report: RemoteReport {
                 mode: settings.mode,
@@ -399,14 +403,26 @@ impl Controller for RemoteController {
                     if status != Status::Ok {
                         self.report.server_safe_answers += 1;
                     }
-                    if answer_seq < seq {
+                    // An answer read after its deadline is late even if it is this sample's.
+                    if answer_seq < seq || Instant::now() > until {
                         self.report.late += 1;
                         if self.settings.late == LatePolicy::Apply {
                             self.late_setpoints.copy_from_slice(&self.setpoints);
                             self.late_diagnostics.copy_from_slice(&self.diagnostics);
                             self.have_late = true;
                         }
-                        continue;
+                        if answer_seq < seq {
+                            continue;
+                        }
+                        self.report.missed_deadlines += 1;
+                        if self.settings.late == LatePolicy::Apply {
+                            self.have_late = false;
+                            self.report.late_applied += 1;
+                            setpoints_a.copy_from_slice(&self.setpoints);
+                            diagnostics.copy_from_slice(&self.diagnostics);
+                            return Answer::SetPoints;
+                        }
+                        return self.safe_current(setpoints_a);
                     }
                     self.report.on_time += 1;
                     self.report.last_answer_s = Some(sample.time_s);

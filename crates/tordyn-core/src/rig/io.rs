@@ -54,6 +54,10 @@ pub struct FrameReader {
     timeout: Option<Option<Duration>>,
     /// Longest time a frame may take from its first byte to its last.
     pub frame_limit: Duration,
+    /// The stream is non-blocking: poll it until the time is up instead of setting its read
+    /// timeout (a socket's timeout has the kernel's tick as granularity, milliseconds, too
+    /// coarse for a deadline of a fraction of a 10 kHz period).
+    pub spin: bool,
 }
 
 impl FrameReader {
@@ -67,6 +71,7 @@ impl FrameReader {
             started: None,
             timeout: None,
             frame_limit,
+            spin: false,
         }
     }
 
@@ -126,7 +131,7 @@ impl FrameReader {
             }
             // A zero timeout means "block" to the socket: at least a microsecond.
             let limit = limit.map(|l| l.max(Duration::from_micros(1)));
-            if self.timeout != Some(limit) {
+            if !self.spin && self.timeout != Some(limit) {
                 stream.set_timeout(limit)?;
                 self.timeout = Some(limit);
             }
@@ -139,7 +144,11 @@ impl FrameReader {
                     }
                     self.have += n;
                 }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    if self.spin {
+                        std::hint::spin_loop();
+                    }
+                }
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
                 Err(e) => return Err(e.into()),
             }
