@@ -23,12 +23,21 @@ fn lock_step_over_tcp_is_the_in_process_run_bit_for_bit() {
     for name in ["clipped-optimal", "on-off"] {
         let expected = in_process(&model, &s, name, 0.3);
         let server = serve(session(&model, name, 0.0));
-        let (got, report) = over_tcp(&model, &s, &server.addr().to_string(), 0.3, RemoteSettings::default());
+        let (got, report) = over_tcp(
+            &model,
+            &s,
+            &server.addr().to_string(),
+            0.3,
+            RemoteSettings::default(),
+        );
         // Whole histories: every recorded signal, command, measurement, diagnostic, count.
         assert_eq!(got, expected, "{name}");
         assert_eq!(report.samples, expected.sample_time_s.len() as u64);
         assert_eq!(report.on_time, report.samples);
-        assert_eq!((report.safe_samples, report.late, report.disconnected_at_s), (0, 0, None));
+        assert_eq!(
+            (report.safe_samples, report.late, report.disconnected_at_s),
+            (0, 0, None)
+        );
         // The strategy acted (the comparison is not one of two idle runs).
         let moved = expected.setpoint_a[0].iter().any(|i| *i > 0.05);
         assert!(moved, "{name} never commanded a current");
@@ -63,12 +72,19 @@ fn a_wrong_token_is_refused_and_the_right_one_served() {
     .unwrap();
     let server = serve(sess);
     let addr = server.addr().to_string();
-    for (token, ok) in [(&b""[..], false), (b"s3creT", false), (b"s3cret-", false), (b"s3cret", true)] {
+    for (token, ok) in [
+        (&b""[..], false),
+        (b"s3creT", false),
+        (b"s3cret-", false),
+        (b"s3cret", true),
+    ] {
         let remote = RemoteSettings {
             token: token.to_vec(),
             ..RemoteSettings::default()
         };
-        let r = tordyn_core::rig::client::RemoteController::connect(&addr, &model, &settings, DT_S, remote);
+        let r = tordyn_core::rig::client::RemoteController::connect(
+            &addr, &model, &settings, DT_S, remote,
+        );
         match r {
             Ok(_) => assert!(ok, "token {token:?} accepted"),
             Err(e) => {
@@ -80,8 +96,14 @@ fn a_wrong_token_is_refused_and_the_right_one_served() {
     server.stop();
 }
 
-/// A fake server: answers `answer` exchanges with the real session, then drops the link.
-fn dying_server(model: &tordyn_core::Model, answer: usize, safe_a: f64) -> (String, std::thread::JoinHandle<()>) {
+/// A fake server: answers `answer` exchanges with the real session, each after `delay`, then
+/// drops the link.
+fn fake_server(
+    model: &tordyn_core::Model,
+    answer: usize,
+    delay: Duration,
+    safe_a: f64,
+) -> (String, std::thread::JoinHandle<()>) {
     use tordyn_core::rig::frames::encode_setpoint;
     use tordyn_core::rig::io::{FrameReader, ReadOutcome};
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
@@ -97,10 +119,22 @@ fn dying_server(model: &tordyn_core::Model, answer: usize, safe_a: f64) -> (Stri
         stream.write_all(&out[..n]).unwrap();
         sess.begin(&hello);
         for _ in 0..answer {
-            assert_eq!(reader.read(&mut stream, None).unwrap(), ReadOutcome::Frame);
+            let Ok(ReadOutcome::Frame) = reader.read(&mut stream, None) else {
+                return;
+            };
             let (seq, status) = sess.measurement(reader.frame()).unwrap();
-            let n = encode_setpoint(&mut out, seq, status, sess.setpoints_a(), sess.diagnostics()).unwrap();
-            stream.write_all(&out[..n]).unwrap();
+            std::thread::sleep(delay);
+            let n = encode_setpoint(
+                &mut out,
+                seq,
+                status,
+                sess.setpoints_a(),
+                sess.diagnostics(),
+            )
+            .unwrap();
+            if stream.write_all(&out[..n]).is_err() {
+                return;
+            }
         }
         // Read the next measurement and die without answering it.
         let _ = reader.read(&mut stream, None);
@@ -114,7 +148,7 @@ fn a_server_dying_mid_run_leaves_the_run_on_the_safe_current_from_that_sample() 
     let s = structure(&model);
     let safe_a = 0.3;
     let answered = 120;
-    let (addr, t) = dying_server(&model, answered, safe_a);
+    let (addr, t) = fake_server(&model, answered, Duration::ZERO, safe_a);
     let remote = RemoteSettings {
         safe_current_a: safe_a,
         ..RemoteSettings::default()
@@ -127,32 +161,67 @@ fn a_server_dying_mid_run_leaves_the_run_on_the_safe_current_from_that_sample() 
     let lost = report.disconnected_at_s.expect("the loss is reported");
     let last = report.last_answer_s.unwrap();
     // The sample after the last answer found the link lost: within one period.
-    assert!((lost - h.sample_time_s[answered]).abs() < 1e-12, "lost at {lost} s");
-    assert!((lost - last - period).abs() < 1e-9, "last answer {last} s, lost {lost} s");
+    assert!(
+        (lost - h.sample_time_s[answered]).abs() < 1e-12,
+        "lost at {lost} s"
+    );
+    assert!(
+        (lost - last - period).abs() < 1e-9,
+        "last answer {last} s, lost {lost} s"
+    );
     assert_eq!(report.on_time, answered as u64);
-    assert_eq!(report.safe_samples, (h.sample_time_s.len() - answered) as u64);
+    assert_eq!(
+        report.safe_samples,
+        (h.sample_time_s.len() - answered) as u64
+    );
     // From that sample (after the loop's delay of 2e-4 s) to the end the command is the safe
     // current on both dampers; before it, the in-process run's commands.
     let expected = in_process(&model, &s, "clipped-optimal", 0.3);
-    let from = h.history.time_s.iter().position(|t| *t >= lost + 2e-4 - 1e-12).unwrap();
+    let from = h
+        .history
+        .time_s
+        .iter()
+        .position(|t| *t >= lost + 2e-4 - 1e-12)
+        .unwrap();
     for k in 0..2 {
-        assert!(h.setpoint_a[k][from..].iter().all(|i| *i == safe_a), "damper {k}");
-        assert_eq!(h.setpoint_a[k][..from], expected.setpoint_a[k][..from], "damper {k}");
+        assert!(
+            h.setpoint_a[k][from..].iter().all(|i| *i == safe_a),
+            "damper {k}"
+        );
+        assert_eq!(
+            h.setpoint_a[k][..from],
+            expected.setpoint_a[k][..from],
+            "damper {k}"
+        );
     }
 }
 
 /// A client that sends `bytes` (in chunks of `chunk` with `pause` between) and reads what
 /// comes back until the server closes; returns the bytes read.
 fn garbage_client(addr: &str, bytes: Vec<u8>, chunk: usize, pause: Duration) -> Vec<u8> {
-    let Ok(mut s) = TcpStream::connect(addr) else { return Vec::new() };
-    s.set_read_timeout(Some(Duration::from_secs(3))).unwrap();
+    let Ok(mut s) = TcpStream::connect(addr) else {
+        return Vec::new();
+    };
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
     for c in bytes.chunks(chunk.max(1)) {
         if s.write_all(c).is_err() {
             break;
         }
-        std::thread::sleep(pause);
+        if !pause.is_zero() {
+            // A slow drip listens between its bytes and stops at the server's answer.
+            s.set_read_timeout(Some(pause)).unwrap();
+            match s.read(&mut buf) {
+                Ok(0) => return got,
+                Ok(n) => {
+                    got.extend_from_slice(&buf[..n]);
+                    break;
+                }
+                Err(_) => {}
+            }
+        }
     }
-    let mut got = Vec::new();
+    s.set_read_timeout(Some(Duration::from_secs(3))).unwrap();
     let _ = s.read_to_end(&mut got);
     got
 }
@@ -181,7 +250,14 @@ fn garbage_from_other_clients_never_disturbs_the_controlling_one() {
     let server = serve(session(&model, "clipped-optimal", 0.0));
     let addr = server.addr().to_string();
     let settings = loop_settings();
-    let mut c = tordyn_core::rig::client::RemoteController::connect(&addr, &model, &settings, DT_S, RemoteSettings::default()).unwrap();
+    let mut c = tordyn_core::rig::client::RemoteController::connect(
+        &addr,
+        &model,
+        &settings,
+        DT_S,
+        RemoteSettings::default(),
+    )
+    .unwrap();
     // Seeded garbage (xorshift): random bytes, a huge length prefix, truncated frames, a
     // hello of another version, a slow drip, a second controller.
     let mut x: u64 = 0x9E3779B97F4A7C15;
@@ -202,7 +278,16 @@ fn garbage_from_other_clients_never_disturbs_the_controlling_one() {
         }
     }
     attacks.push((u32::MAX.to_le_bytes().to_vec(), 4, Duration::ZERO));
-    attacks.push(((1u32 << 20).to_le_bytes().iter().chain(&[4u8; 64]).copied().collect(), 68, Duration::ZERO));
+    attacks.push((
+        (1u32 << 20)
+            .to_le_bytes()
+            .iter()
+            .chain(&[4u8; 64])
+            .copied()
+            .collect(),
+        68,
+        Duration::ZERO,
+    ));
     attacks.push((hello_bytes(&model, VERSION + 1, 1e-3), 1024, Duration::ZERO));
     attacks.push((good_hello.clone(), 1024, Duration::ZERO));
     attacks.push((good_hello.clone(), 3, Duration::from_millis(40)));
@@ -215,48 +300,70 @@ fn garbage_from_other_clients_never_disturbs_the_controlling_one() {
         })
         .collect();
     let (e, drives, st) = case(&model, &s, false, 2.5, F1_HZ);
-    let got = tordyn_core::integration::simulate_with_controller(&model, &s, &e, &drives, &options(DT_S, 0.3, st), &settings, &mut c).unwrap();
+    let got = tordyn_core::integration::simulate_with_controller(
+        &model,
+        &s,
+        &e,
+        &drives,
+        &options(DT_S, 0.3, st),
+        &settings,
+        &mut c,
+    )
+    .unwrap();
     let answers: Vec<Vec<u8>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
-    assert_eq!(got, expected, "the controlling client's run changed under attack");
+    assert_eq!(
+        got, expected,
+        "the controlling client's run changed under attack"
+    );
     assert_eq!(c.report().on_time, expected.sample_time_s.len() as u64);
     // Every attacker was answered with an error or a refusal frame (type 6 or 3) and closed,
     // none served; the slow drip was cut by the frame limit (200 ms), not by the test.
     let mut errors = 0;
     for (k, a) in answers.iter().enumerate() {
         if a.len() >= 5 {
-            assert!(matches!(a[4], 3 | 6), "attacker {k} got frame type {}", a[4]);
+            assert!(
+                matches!(a[4], 3 | 6),
+                "attacker {k} got frame type {}",
+                a[4]
+            );
             errors += (a[4] == 6) as usize;
         }
     }
     // The last three: another version (error), a second controller (refused: busy), the
     // slow drip (error: truncated).
     let n = answers.len();
-    assert_eq!([answers[n - 3][4], answers[n - 2][4], answers[n - 1][4]], [6, 3, 6]);
+    assert_eq!(
+        [answers[n - 3][4], answers[n - 2][4], answers[n - 1][4]],
+        [6, 3, 6]
+    );
     assert!(errors >= 12, "only {errors} error frames");
     assert!(start.elapsed() < Duration::from_secs(10));
     // The server still serves a new controller.
     drop(c);
     std::thread::sleep(Duration::from_millis(50));
     let (again, _) = over_tcp(&model, &s, &addr, 0.05, RemoteSettings::default());
-    assert_eq!(again.history, in_process(&model, &s, "clipped-optimal", 0.05).history);
+    assert_eq!(
+        again.history,
+        in_process(&model, &s, "clipped-optimal", 0.05).history
+    );
     server.stop();
 }
 
 #[test]
 fn real_time_against_a_slow_controller_misses_and_falls_back() {
-    // The server answers every frame, but within a deadline of 1 ns no answer can come:
+    // A controller that takes 3 ms per answer against the deadline of half a 1 ms period:
     // every sample misses and takes the safe current.
     let model = rig_with_speeds();
     let s = structure(&model);
-    let server = serve(session(&model, "clipped-optimal", 0.0));
+    let (addr, t) = fake_server(&model, 1000, Duration::from_millis(3), 0.0);
     let remote = RemoteSettings {
         mode: Mode::RealTime,
-        deadline_s: Some(1e-9),
         safe_current_a: 0.2,
         ..RemoteSettings::default()
     };
     let t0 = Instant::now();
-    let (h, r) = over_tcp(&model, &s, &server.addr().to_string(), 0.1, remote);
+    let (h, r) = over_tcp(&model, &s, &addr, 0.1, remote);
+    t.join().unwrap();
     let wall = t0.elapsed().as_secs_f64();
     assert_eq!(r.samples, h.sample_time_s.len() as u64);
     assert_eq!(r.missed_deadlines, r.samples, "{r:?}");
@@ -265,14 +372,19 @@ fn real_time_against_a_slow_controller_misses_and_falls_back() {
     assert!(h.setpoint_a[0][10..].iter().all(|i| *i == 0.2));
     // Paced to the wall clock: 0.1 s of rig time took at least 0.1 s.
     assert!(wall >= 0.099, "{wall} s");
-    // The default deadline (half a period): whatever the machine's load, every sample is
-    // accounted for once, and every answer read is timed once.
+    // The real server with the default deadline: whatever the machine's load, every sample
+    // is accounted for once, and every answer read is timed once.
+    let server = serve(session(&model, "clipped-optimal", 0.0));
     let remote = RemoteSettings {
         mode: Mode::RealTime,
         ..RemoteSettings::default()
     };
     let (h, r) = over_tcp(&model, &s, &server.addr().to_string(), 0.1, remote);
-    assert_eq!(r.on_time + r.missed_deadlines, h.sample_time_s.len() as u64, "{r:?}");
+    assert_eq!(
+        r.on_time + r.missed_deadlines,
+        h.sample_time_s.len() as u64,
+        "{r:?}"
+    );
     assert_eq!(r.safe_samples, r.missed_deadlines);
     assert!(r.latency.count >= r.on_time && r.latency.count <= r.on_time + r.late);
     assert!(r.on_time > 0, "{r:?}");

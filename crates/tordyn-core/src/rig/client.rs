@@ -350,11 +350,13 @@ impl Controller for RemoteController {
                 return self.safe_current(setpoints_a);
             }
         };
+        // The round trip starts before the write: a write to loopback can wake the server and
+        // see its answer back before this thread runs again.
+        let sent = Instant::now();
         if let Err(e) = self.stream.write_all(&self.out[..n]) {
             self.lost(sample.time_s, format!("cannot send: {e}"));
             return self.safe_current(setpoints_a);
         }
-        let sent = Instant::now();
         self.sent_at[(seq as usize) % IN_FLIGHT] = Some(sent);
         let until = sent + self.deadline;
         loop {

@@ -51,6 +51,11 @@ impl JsonLink {
         }
     }
 
+    /// The stream (for closing it).
+    pub fn stream(&mut self) -> &mut TcpStream {
+        &mut self.reader
+    }
+
     /// The last line as a binary frame (type byte first).
     pub fn frame(&self) -> &[u8] {
         let n = u32::from_le_bytes([self.frame[0], self.frame[1], self.frame[2], self.frame[3]]);

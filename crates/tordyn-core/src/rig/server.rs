@@ -74,6 +74,10 @@ pub fn check_bind(listen: &SocketAddr, token: Option<&[u8]>) -> Result<(), Strin
 /// What the server's threads share.
 pub(crate) struct Shared {
     pub(crate) session: Mutex<Session>,
+    /// What a hello is judged against (outside the session's lock, which the controlling
+    /// connection holds for its whole run).
+    accept: super::frames::Accept,
+    token: Option<Vec<u8>>,
     controlling: AtomicBool,
     connections: AtomicUsize,
     next_id: AtomicU64,
@@ -110,6 +114,8 @@ impl Server {
         Ok(Server {
             listener,
             shared: Arc::new(Shared {
+                accept: session.accept().clone(),
+                token: session.token().map(<[u8]>::to_vec),
                 session: Mutex::new(session),
                 controlling: AtomicBool::new(false),
                 connections: AtomicUsize::new(0),
@@ -240,6 +246,32 @@ impl Link {
             Link::Json(j) => j.send(frame),
         }
     }
+    /// Close after a last frame so that the peer gets it: end our side, then read and
+    /// discard what the peer still sends for a moment (closing with unread input would
+    /// reset the connection, and a reset can discard the last frame before the peer reads
+    /// it).
+    fn linger(&mut self) {
+        let s = match self {
+            Link::Binary(_, s) => s,
+            Link::Json(j) => j.stream(),
+        };
+        let _ = s.shutdown(std::net::Shutdown::Write);
+        let until = Instant::now() + Duration::from_millis(100);
+        let mut sink = [0u8; 4096];
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            let _ = s.set_read_timeout(Some(left.max(Duration::from_millis(1))));
+            match std::io::Read::read(s, &mut sink) {
+                Ok(0) => break,
+                Ok(_) => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) => {}
+                Err(_) => break,
+            }
+        }
+    }
 }
 
 fn connection(shared: &Shared, stream: TcpStream) {
@@ -273,6 +305,7 @@ fn connection(shared: &Shared, stream: TcpStream) {
             let _ = link.send(&out[..n]);
         }
         log("error", &text);
+        link.linger();
     };
     // The hello.
     let hello = match link.read(Some(cfg.hello_limit)) {
@@ -302,16 +335,10 @@ fn connection(shared: &Shared, stream: TcpStream) {
             let _ = link.send(&out[..n]);
         }
         log("refuse", why);
+        link.linger();
     };
-    let verdict = shared
-        .session
-        .lock()
-        .ok()
-        .map(|s| (s.judge(&hello), s.accept().clone()));
-    let Some((verdict, accept)) = verdict else {
-        return;
-    };
-    if let Some((code, why)) = verdict {
+    let accept = &shared.accept;
+    if let Some((code, why)) = super::session::judge(accept, shared.token.as_deref(), &hello) {
         return refuse(&mut link, &mut out, code, &why);
     }
     if hello.role == Role::Control

@@ -54,6 +54,58 @@ pub fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     std::hint::black_box(diff) == 0
 }
 
+/// Judge a hello against what a server accepts: None if served, else the refusal's code and
+/// reason. A controlling hello must declare the server's sensors (names and units, in
+/// order), dampers and sampling period (to 1e-9 relative); a monitor's only the token.
+pub fn judge(accept: &Accept, token: Option<&[u8]>, hello: &Hello) -> Option<(RefuseCode, String)> {
+    if let Some(t) = token {
+        if !constant_time_eq(t, &hello.token) {
+            return Some((RefuseCode::Token, "wrong or missing token".into()));
+        }
+    }
+    if hello.role == Role::Monitor {
+        return None;
+    }
+    let a = accept;
+    if hello.sensors != a.sensors {
+        let list = |s: &[SensorDecl]| {
+            s.iter()
+                .map(|s| format!("{} [{}]", s.name, s.unit))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        return Some((
+            RefuseCode::Sensors,
+            format!(
+                "the strategy reads the sensors {} in this order; the hello declares {}",
+                list(&a.sensors),
+                list(&hello.sensors)
+            ),
+        ));
+    }
+    if hello.dampers != a.dampers {
+        return Some((
+            RefuseCode::Dampers,
+            format!(
+                "the model's dampers are {}; the hello declares {}",
+                a.dampers.join(", "),
+                hello.dampers.join(", ")
+            ),
+        ));
+    }
+    let p = hello.sampling_period_s;
+    if (p - accept.sampling_period_s).abs() > 1e-9 * accept.sampling_period_s {
+        return Some((
+            RefuseCode::SamplingPeriod,
+            format!(
+                "the strategy was built for a sampling period of {} s; the hello's is {p} s",
+                accept.sampling_period_s
+            ),
+        ));
+    }
+    None
+}
+
 /// One controlling connection's controller.
 pub struct Session {
     strategy: Box<dyn Strategy>,
@@ -145,52 +197,12 @@ impl Session {
     /// hello must declare the server's sensors (names and units, in order), dampers and
     /// sampling period (to 1e-9 relative); a monitor's only the token.
     pub fn judge(&self, hello: &Hello) -> Option<(RefuseCode, String)> {
-        if let Some(t) = &self.token {
-            if !constant_time_eq(t, &hello.token) {
-                return Some((RefuseCode::Token, "wrong or missing token".into()));
-            }
-        }
-        if hello.role == Role::Monitor {
-            return None;
-        }
-        let a = &self.accept;
-        if hello.sensors != a.sensors {
-            let list = |s: &[SensorDecl]| {
-                s.iter()
-                    .map(|s| format!("{} [{}]", s.name, s.unit))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            return Some((
-                RefuseCode::Sensors,
-                format!(
-                    "the strategy reads the sensors {} in this order; the hello declares {}",
-                    list(&a.sensors),
-                    list(&hello.sensors)
-                ),
-            ));
-        }
-        if hello.dampers != a.dampers {
-            return Some((
-                RefuseCode::Dampers,
-                format!(
-                    "the model's dampers are {}; the hello declares {}",
-                    a.dampers.join(", "),
-                    hello.dampers.join(", ")
-                ),
-            ));
-        }
-        let p = hello.sampling_period_s;
-        if (p - self.period_s).abs() > 1e-9 * self.period_s {
-            return Some((
-                RefuseCode::SamplingPeriod,
-                format!(
-                    "the strategy was built for a sampling period of {} s; the hello's is {p} s",
-                    self.period_s
-                ),
-            ));
-        }
-        None
+        judge(&self.accept, self.token.as_deref(), hello)
+    }
+
+    /// The token hellos must carry.
+    pub fn token(&self) -> Option<&[u8]> {
+        self.token.as_deref()
     }
 
     /// Start a controlling connection's run: the strategy forgets its state.

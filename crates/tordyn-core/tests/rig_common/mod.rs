@@ -29,9 +29,14 @@ pub const DT_S: f64 = 1e-4;
 /// The loop: both torque-meters (noisy, filtered) and the dampers' shaft speeds, 1 kHz, a
 /// delay of two steps.
 pub fn loop_settings() -> LoopSettings {
-    let sensors: Vec<String> = ["torque-meter-I", "torque-meter-II", "speed-damper-1", "speed-damper-2"]
-        .map(String::from)
-        .to_vec();
+    let sensors: Vec<String> = [
+        "torque-meter-I",
+        "torque-meter-II",
+        "speed-damper-1",
+        "speed-damper-2",
+    ]
+    .map(String::from)
+    .to_vec();
     let mut measurement = vec![Measurement::default(); sensors.len()];
     measurement[1] = Measurement {
         noise_std: 0.01,
@@ -105,11 +110,25 @@ pub fn structure(model: &Model) -> ModalStructure<'_> {
 }
 
 /// A resonant run of `duration_s` in process.
-pub fn in_process(model: &Model, s: &dyn LinearStructure, name: &str, duration_s: f64) -> ControlledHistory {
+pub fn in_process(
+    model: &Model,
+    s: &dyn LinearStructure,
+    name: &str,
+    duration_s: f64,
+) -> ControlledHistory {
     let settings = loop_settings();
     let mut st = strategy(model, &settings, name);
     let (e, drives, start) = case(model, s, false, 2.5, F1_HZ);
-    simulate_controlled(model, s, &e, &drives, &options(DT_S, duration_s, start), &settings, st.as_mut()).unwrap()
+    simulate_controlled(
+        model,
+        s,
+        &e,
+        &drives,
+        &options(DT_S, duration_s, start),
+        &settings,
+        st.as_mut(),
+    )
+    .unwrap()
 }
 
 /// The same run with the set-points from the server at `addr`.
@@ -123,6 +142,15 @@ pub fn over_tcp(
     let settings = loop_settings();
     let mut c = RemoteController::connect(addr, model, &settings, DT_S, remote).unwrap();
     let (e, drives, start) = case(model, s, false, 2.5, F1_HZ);
-    let h = simulate_with_controller(model, s, &e, &drives, &options(DT_S, duration_s, start), &settings, &mut c).unwrap();
+    let h = simulate_with_controller(
+        model,
+        s,
+        &e,
+        &drives,
+        &options(DT_S, duration_s, start),
+        &settings,
+        &mut c,
+    )
+    .unwrap();
     (h, c.report())
 }
