@@ -289,6 +289,14 @@ fn connection(shared: &Shared, stream: TcpStream) {
     } else {
         Link::Binary(FrameReader::new(cfg.frame_limit), stream)
     };
+    serve(shared, &mut link, id, &peer);
+    // After the controlling flag is released: a client that saw the close may reconnect.
+    link.linger();
+}
+
+/// The exchange of one connection, from its hello to its close.
+fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
+    let cfg = &shared.config;
     let log = |event: &str, detail: &str| {
         if let Some(l) = &shared.log {
             l.event(id, event, detail);
@@ -305,20 +313,19 @@ fn connection(shared: &Shared, stream: TcpStream) {
             let _ = link.send(&out[..n]);
         }
         log("error", &text);
-        link.linger();
     };
     // The hello.
     let hello = match link.read(Some(cfg.hello_limit)) {
         Ok(ReadOutcome::Frame) => match Hello::decode(link.frame()) {
             Ok(h) => h,
-            Err(p) => return fail(&mut link, &mut out, &ReadError::Protocol(p)),
+            Err(p) => return fail(link, &mut out, &ReadError::Protocol(p)),
         },
         Ok(ReadOutcome::Timeout { .. }) => {
             let e = ReadError::Truncated(0);
-            return fail(&mut link, &mut out, &e);
+            return fail(link, &mut out, &e);
         }
         Ok(ReadOutcome::Closed) => return log("close", &format!("{peer} before its hello")),
-        Err(e) => return fail(&mut link, &mut out, &e),
+        Err(e) => return fail(link, &mut out, &e),
     };
     log(
         "hello",
@@ -335,11 +342,10 @@ fn connection(shared: &Shared, stream: TcpStream) {
             let _ = link.send(&out[..n]);
         }
         log("refuse", why);
-        link.linger();
     };
     let accept = &shared.accept;
     if let Some((code, why)) = super::session::judge(accept, shared.token.as_deref(), &hello) {
-        return refuse(&mut link, &mut out, code, &why);
+        return refuse(link, &mut out, code, &why);
     }
     if hello.role == Role::Control
         && shared
@@ -348,7 +354,7 @@ fn connection(shared: &Shared, stream: TcpStream) {
             .is_err()
     {
         let why = "another client is controlling (one at a time; connect as a monitor to watch)";
-        return refuse(&mut link, &mut out, super::protocol::RefuseCode::Busy, why);
+        return refuse(link, &mut out, super::protocol::RefuseCode::Busy, why);
     }
     match accept.encode(&mut out) {
         Ok(n) => {
@@ -363,9 +369,9 @@ fn connection(shared: &Shared, stream: TcpStream) {
     }
     log("accept", &format!("{peer} as {:?}", hello.role));
     match hello.role {
-        Role::Monitor => monitor(shared, &mut link, id),
+        Role::Monitor => monitor(shared, link, id),
         Role::Control => {
-            control(shared, &mut link, &hello, id, &mut out, &fail);
+            control(shared, link, &hello, id, &mut out, &fail);
             shared.controlling.store(false, Ordering::SeqCst);
         }
     }

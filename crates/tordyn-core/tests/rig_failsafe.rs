@@ -1,0 +1,179 @@
+//! The server's fail-safe over a real socket (issue 14 item 4): a silent client gets the safe
+//! current with the status saying so after the configured periods; a NaN or out-of-range
+//! reading gets the safe current for that sample and the strategy's answer again after it;
+//! an out-of-order, a wrong-version or a malformed frame gets an error frame and that
+//! connection alone is closed, the next client is served; one controller at a time.
+
+mod rig_common;
+
+use std::io::Write;
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+use rig_common::*;
+use tordyn_core::rig::frames::{
+    decode_setpoint, decode_text, encode_measurement, Hello, MeasurementHead,
+};
+use tordyn_core::rig::io::{FrameReader, ReadOutcome};
+use tordyn_core::rig::protocol::{frame_type, ErrorCode, FrameType, Role, Status, VERSION};
+use tordyn_core::rig::server::{Server, ServerConfig, ServerHandle};
+use tordyn_core::rig::session::{sensor_decls, Session};
+
+const SAFE_A: f64 = 0.4;
+
+/// A server of on-off with safe current 0.4 A, torque-meter-I limited to [-50, 50] N m.
+fn server() -> ServerHandle {
+    let model = rig_with_speeds();
+    let settings = loop_settings();
+    let mut serve = serve_section(&settings, SAFE_A);
+    serve.ranges[0] = (-50.0, 50.0);
+    serve.silent_periods = 5;
+    let sess = Session::new(
+        &model,
+        &settings,
+        strategy(&model, &settings, "on-off"),
+        &serve,
+        None,
+    )
+    .unwrap();
+    let mut config = ServerConfig::new("127.0.0.1:0".parse().unwrap());
+    config.silent_periods = 5;
+    Server::bind(config, sess, None).unwrap().spawn()
+}
+
+struct Raw {
+    s: TcpStream,
+    r: FrameReader,
+    buf: Vec<u8>,
+}
+
+impl Raw {
+    fn connect(addr: &str, role: Role, version: u16) -> Raw {
+        let model = rig_with_speeds();
+        let s = TcpStream::connect(addr).unwrap();
+        let mut raw = Raw {
+            s,
+            r: FrameReader::new(Duration::from_secs(2)),
+            buf: vec![0; 9000],
+        };
+        let h = Hello {
+            version,
+            role,
+            sampling_period_s: 1e-3,
+            token: Vec::new(),
+            sensors: sensor_decls(&model, &loop_settings()).unwrap(),
+            dampers: model.dampers.iter().map(|d| d.name.clone()).collect(),
+        };
+        let n = h.encode(&mut raw.buf).unwrap();
+        raw.s.write_all(&raw.buf[..n]).unwrap();
+        raw
+    }
+    /// The next frame's type and a copy of it.
+    fn next(&mut self) -> Option<(FrameType, Vec<u8>)> {
+        match self.r.read(&mut self.s, Some(Duration::from_secs(2))) {
+            Ok(ReadOutcome::Frame) => {
+                Some((frame_type(self.r.frame()).unwrap(), self.r.frame().to_vec()))
+            }
+            _ => None,
+        }
+    }
+    fn send(&mut self, seq: u64, t: f64, values: [f64; 4]) {
+        let head = MeasurementHead { seq, time_s: t };
+        let n = encode_measurement(&mut self.buf, head, &values, &[true; 4], &[0.0, 0.0]).unwrap();
+        self.s.write_all(&self.buf[..n]).unwrap();
+    }
+    fn answer(&mut self) -> (u64, Status, [f64; 2]) {
+        let (t, f) = self.next().expect("an answer");
+        assert_eq!(t, FrameType::SetPoint);
+        let mut sp = [0.0; 2];
+        let mut diagnostics = vec![0.0; f[11] as usize];
+        let (seq, st) = decode_setpoint(&f, &mut sp, &mut diagnostics).unwrap();
+        (seq, st, sp)
+    }
+    fn error_code(&mut self) -> u16 {
+        let (t, f) = self.next().expect("an error frame");
+        assert_eq!(t, FrameType::Error);
+        let code = decode_text(&f).unwrap().1;
+        assert!(
+            self.next().is_none(),
+            "the connection is closed after an error"
+        );
+        code
+    }
+}
+
+#[test]
+fn silence_nan_and_out_of_range_give_the_safe_current() {
+    let server = server();
+    let addr = server.addr().to_string();
+    let mut c = Raw::connect(&addr, Role::Control, VERSION);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    // Speeds of opposite sign to the torque: on-off's high current, not the safe one.
+    c.send(0, 0.0, [1.0, 1.0, 5.0, 5.0]);
+    let (seq, st, sp) = c.answer();
+    assert_eq!((seq, st), (0, Status::Ok));
+    assert!(sp.iter().all(|i| *i != SAFE_A), "{sp:?}");
+    // NaN, then out of its declared range: the safe current, status saying why.
+    c.send(1, 1e-3, [f64::NAN, 1.0, 5.0, 5.0]);
+    assert_eq!(c.answer(), (1, Status::SafeInvalidMeasurement, [SAFE_A; 2]));
+    c.send(2, 2e-3, [50.5, 1.0, 5.0, 5.0]);
+    assert_eq!(c.answer(), (2, Status::SafeInvalidMeasurement, [SAFE_A; 2]));
+    c.send(3, 3e-3, [1.0, 1.0, 5.0, 5.0]);
+    assert_eq!(c.answer().1, Status::Ok);
+    // Silent for 5 periods (5 ms): the server commands the safe current on its own, echoing
+    // the last sequence number.
+    let t0 = Instant::now();
+    let (seq, st, sp) = c.answer();
+    let waited = t0.elapsed();
+    assert_eq!((seq, st, sp), (3, Status::SafeSilent, [SAFE_A; 2]));
+    assert!(waited >= Duration::from_millis(4), "{waited:?}");
+    // Out of order: an error frame, closed.
+    c.send(3, 4e-3, [1.0; 4]);
+    loop {
+        let (t, f) = c.next().expect("an error frame");
+        if t == FrameType::Error {
+            assert_eq!(decode_text(&f).unwrap().1, ErrorCode::OutOfOrder as u16);
+            break;
+        }
+    }
+    server.stop();
+}
+
+#[test]
+fn protocol_violations_close_only_their_connection() {
+    let server = server();
+    let addr = server.addr().to_string();
+    // Wrong version.
+    let mut c = Raw::connect(&addr, Role::Control, VERSION + 1);
+    assert_eq!(c.error_code(), ErrorCode::Version as u16);
+    // A monitor watches while a controller runs; a second controller is refused.
+    let mut m = Raw::connect(&addr, Role::Monitor, VERSION);
+    assert_eq!(m.next().unwrap().0, FrameType::Accept);
+    let mut c = Raw::connect(&addr, Role::Control, VERSION);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    let mut c2 = Raw::connect(&addr, Role::Control, VERSION);
+    let (t, f) = c2.next().unwrap();
+    assert_eq!((t, decode_text(&f).unwrap().1), (FrameType::Refuse, 5));
+    c.send(0, 0.0, [1.0; 4]);
+    assert_eq!(c.answer().1, Status::Ok);
+    assert_eq!(m.next().unwrap().0, FrameType::Monitor);
+    // A set-point frame from the client is unexpected; a huge length prefix is oversized.
+    c.s.write_all(&[1, 0, 0, 0, FrameType::SetPoint as u8])
+        .unwrap();
+    assert_eq!(c.error_code(), ErrorCode::Unexpected as u16);
+    let mut c = Raw::connect(&addr, Role::Control, VERSION);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    c.s.write_all(&u32::MAX.to_le_bytes()).unwrap();
+    assert_eq!(c.error_code(), ErrorCode::Oversized as u16);
+    // A truncated frame (half a measurement, then nothing): cut at the frame limit (1 s).
+    let mut c = Raw::connect(&addr, Role::Control, VERSION);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    c.s.write_all(&[60, 0, 0, 0, 4, 1, 2]).unwrap();
+    assert_eq!(c.error_code(), ErrorCode::Truncated as u16);
+    // After all that, a controller is served from sequence number 0 again.
+    let mut c = Raw::connect(&addr, Role::Control, VERSION);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    c.send(0, 0.0, [1.0; 4]);
+    assert_eq!(c.answer().0, 0);
+    server.stop();
+}
