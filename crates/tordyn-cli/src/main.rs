@@ -50,6 +50,11 @@ enum Command {
     Tune(commands::tune::TuneArgs),
     /// The paper's whole semi-active design study with an HTML report (index.html).
     Study(commands::study::StudyArgs),
+    /// The rig's measurement-control system: a controller running a control file's strategy
+    /// over TCP (docs/protocol.md).
+    Serve(commands::serve::ServeArgs),
+    /// Summarize and plot a `tordyn serve --log` file (torques, currents, latency).
+    Log(commands::log::LogArgs),
     /// Time one library computation in process (median of N runs) and print JSON with the
     /// results, for comparisons with other programs (docs/benchmarks.md).
     Bench(commands::bench::BenchArgs),
@@ -132,6 +137,8 @@ fn main() -> ExitCode {
         Command::Control(args) => commands::control::run(&args),
         Command::Study(args) => commands::study::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
+        Command::Serve(args) => commands::serve::run(&args),
+        Command::Log(args) => commands::log::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

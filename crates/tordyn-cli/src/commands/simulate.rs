@@ -54,6 +54,12 @@ pub struct SimulateArgs {
     /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// With --controller: the loop (sampling, sensors, measurement model) of this control
+    /// file [default: every model sensor at 1 kHz, ideal measurement].
+    #[arg(long, value_name = "FILE", requires = "controller")]
+    pub control: Option<PathBuf>,
+    #[command(flatten)]
+    pub remote: super::remote::RemoteArgs,
 }
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
@@ -123,6 +129,21 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             (excitation, drives, start)
         }
     };
+    if args.remote.controller.is_some() {
+        // One run from the first --current, the set-points from the server.
+        return super::remote::simulate(
+            &model,
+            &args.remote,
+            args.control.as_ref(),
+            structure.as_ref(),
+            &excitation,
+            &drives,
+            start,
+            duration,
+            args.current.first().copied().unwrap_or(0.0),
+            &args.out,
+        );
+    }
     let runs: Vec<(f64, TimeHistory, bool)> =
         args.current
             .par_iter()

@@ -72,6 +72,11 @@ impl FrameLog {
         header.extend(accept.dampers.iter().map(|d| format!("setpoint_a.{d}")));
         header.extend(accept.diagnostics.iter().map(|d| format!("diagnostic.{d}")));
         header.push("detail".into());
+        // A name with a comma (a diagnostic's "slip, rad/s") would split its column.
+        let header: Vec<String> = header
+            .iter()
+            .map(|h| h.replace([',', '\n', '\r', '"'], ";"))
+            .collect();
         let columns = header.len();
         file.write_all(format!("{}\n", header.join(",")).as_bytes())?;
         let log = FrameLog {
@@ -127,7 +132,7 @@ impl FrameLog {
         };
         let (file, buf) = &mut *guard;
         buf.clear();
-        let _ = write!(buf, "{:.6},{connection},{event},,,,", wall_s());
+        let _ = write!(buf, "{:.6},{connection},{event},,,,,", wall_s());
         for _ in HEAD.len()..self.columns - 1 {
             buf.push(',');
         }

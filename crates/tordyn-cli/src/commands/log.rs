@@ -1,0 +1,181 @@
+//! `tordyn log FILE --out DIR`: summarize and plot a `tordyn serve --log` file (issue 14
+//! item 2): log_summary.json (counts, statuses, gaps, events, the service time's
+//! distribution), log_stats.csv (per signal: min, max, mean, RMS) and log.svg (the measured
+//! signals, the coil currents and set-points, the service time).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use tordyn_core::rig::log::read_log;
+
+use crate::output::plot::chart::{self, Axes, Series};
+use crate::output::{self, OutputFile};
+use crate::InputError;
+
+#[derive(Args)]
+pub struct LogArgs {
+    /// The log (CSV) written by `tordyn serve --log`.
+    pub file: PathBuf,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
+    let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = finite.len().max(1) as f64;
+    let min = finite.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mean = finite.iter().sum::<f64>() / n;
+    let rms = (finite.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    (min, max, mean, rms)
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
+}
+
+pub fn run(args: &LogArgs) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&args.file)
+        .map_err(|e| InputError(format!("cannot read log {}: {e}", args.file.display())))?;
+    let log = read_log(&bytes).map_err(|e| InputError(format!("{}: {e}", args.file.display())))?;
+    if log.torn_tail_bytes > 0 {
+        eprintln!(
+            "note: {} ends in a torn row of {} bytes (the server was killed while writing it): left out",
+            args.file.display(),
+            log.torn_tail_bytes
+        );
+    }
+    let x = &log.exchanges;
+    // Gaps: a sequence number that does not follow its predecessor on the same connection.
+    let gaps = x
+        .windows(2)
+        .filter(|w| w[0].connection == w[1].connection && w[1].seq != w[0].seq + 1)
+        .count();
+    let mut service: Vec<f64> = x.iter().map(|e| e.service_us).collect();
+    service.sort_by(f64::total_cmp);
+    let mut statuses = std::collections::BTreeMap::new();
+    for e in x {
+        *statuses.entry(e.status.clone()).or_insert(0usize) += 1;
+    }
+    let mut events = std::collections::BTreeMap::new();
+    for e in &log.events {
+        *events.entry(e.event.clone()).or_insert(0usize) += 1;
+    }
+    // Per signal statistics.
+    let mut rows: Vec<(String, &str, (f64, f64, f64, f64))> = Vec::new();
+    for (k, name) in log.sensors.iter().enumerate() {
+        let v: Vec<f64> = x.iter().map(|e| e.values[k]).collect();
+        rows.push((format!("measured.{name}"), "sensor unit", stats(&v)));
+    }
+    for (k, d) in log.dampers.iter().enumerate() {
+        let c: Vec<f64> = x.iter().map(|e| e.coil_a[k]).collect();
+        let s: Vec<f64> = x.iter().map(|e| e.setpoints_a[k]).collect();
+        rows.push((format!("coil_a.{d}"), "A", stats(&c)));
+        rows.push((format!("setpoint_a.{d}"), "A", stats(&s)));
+    }
+    rows.push(("service_us".into(), "us", stats(&service)));
+    let csv = output::csv_string(|w| {
+        w.write_record(["signal", "unit", "min", "max", "mean", "rms"])?;
+        let mut f = output::Fields::default();
+        for (name, unit, (a, b, c, d)) in &rows {
+            w.write_field(name)?;
+            w.write_field(unit)?;
+            for v in [*a, *b, *c, *d] {
+                f.optional(w, v.is_finite().then_some(v))?;
+            }
+            f.end(w)?;
+        }
+        Ok(())
+    })?;
+    let summary = serde_json::json!({
+        "log": args.file.display().to_string(),
+        "exchanges": x.len(),
+        "connections": x.iter().map(|e| e.connection).collect::<std::collections::BTreeSet<_>>().len(),
+        "first_seq": x.first().map(|e| e.seq), "last_seq": x.last().map(|e| e.seq),
+        "sequence_gaps": gaps,
+        "time_span_s": x.first().zip(x.last()).map(|(a, b)| [a.time_s, b.time_s]),
+        "statuses": statuses, "events": events,
+        "torn_tail_bytes": log.torn_tail_bytes,
+        "service_us": { "p50": quantile(&service, 0.5), "p99": quantile(&service, 0.99), "max": service.last() },
+        "sensors": log.sensors, "dampers": log.dampers, "diagnostics": log.diagnostics,
+    });
+    let t: Vec<f64> = x.iter().map(|e| e.time_s).collect();
+    let line = |label: String, y: Vec<f64>| {
+        Series::line(
+            label,
+            t.iter()
+                .copied()
+                .zip(y)
+                .filter(|p| p.1.is_finite())
+                .collect(),
+        )
+    };
+    let signals: Vec<Series> = log
+        .sensors
+        .iter()
+        .enumerate()
+        .map(|(k, n)| line(n.clone(), x.iter().map(|e| e.values[k]).collect()))
+        .collect();
+    let mut currents = Vec::new();
+    for (k, d) in log.dampers.iter().enumerate() {
+        currents.push(line(
+            format!("{d} set-point"),
+            x.iter().map(|e| e.setpoints_a[k]).collect(),
+        ));
+        let mut c = line(
+            format!("{d} coil current"),
+            x.iter().map(|e| e.coil_a[k]).collect(),
+        );
+        c.dashed = true;
+        currents.push(c);
+    }
+    let latency = vec![line(
+        "server service time".into(),
+        x.iter().map(|e| e.service_us).collect(),
+    )];
+    let panels = vec![
+        (
+            Axes::new(
+                format!("{}: measured signals", args.file.display()),
+                "Rig time [s]",
+                "Measured value [N m, rad/s]",
+            ),
+            signals,
+        ),
+        (
+            Axes::new("Damper currents", "Rig time [s]", "Current [A]"),
+            currents,
+        ),
+        (
+            Axes::new(
+                "Service time (measurement read to answer written)",
+                "Rig time [s]",
+                "Service time [us]",
+            ),
+            latency,
+        ),
+    ];
+    output::write_all(
+        &args.out,
+        &[
+            OutputFile::new("log_summary.json", serde_json::to_string_pretty(&summary)?),
+            OutputFile::new("log_stats.csv", csv),
+            OutputFile::new("log.svg", chart::svg((1000, 1100), 1, &panels)?),
+        ],
+    )?;
+    println!(
+        "{} exchanges on {} connection(s), {} sequence gaps, statuses {:?}; service p50 {:.1} us, p99 {:.1} us; wrote log_summary.json, log_stats.csv, log.svg to {}",
+        x.len(),
+        summary["connections"],
+        gaps,
+        statuses,
+        quantile(&service, 0.5),
+        quantile(&service, 0.99),
+        args.out.display()
+    );
+    Ok(())
+}

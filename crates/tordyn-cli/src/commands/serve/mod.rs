@@ -1,0 +1,141 @@
+//! `tordyn serve --control FILE --model MODEL`: the rig's measurement-control system (paper
+//! sec. 2; issue 14; docs/protocol.md): a controller process running one strategy of the
+//! control file over TCP, logging every exchange, with an optional monitoring page.
+
+mod http;
+
+use std::net::{SocketAddr, ToSocketAddrs};
+use std::path::PathBuf;
+
+use clap::Args;
+use tordyn_core::control::registry;
+use tordyn_core::rig::log::FrameLog;
+use tordyn_core::rig::server::{check_bind, Server, ServerConfig};
+use tordyn_core::rig::session::Session;
+
+use super::control::load_control;
+use super::load_model;
+use crate::InputError;
+
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Control file (TOML, docs/control-file.md): the loop, the strategy and `[serve]`.
+    #[arg(long, value_name = "FILE")]
+    pub control: PathBuf,
+    /// Model file (TOML) the strategy is built for.
+    #[arg(long, value_name = "MODEL")]
+    pub model: PathBuf,
+    /// The control file's strategy to run (default: its first).
+    #[arg(long, value_name = "NAME")]
+    pub strategy: Option<String>,
+    /// Address to listen on; anything but loopback needs --token.
+    #[arg(long, default_value = "127.0.0.1:7878", value_name = "HOST:PORT")]
+    pub listen: String,
+    /// Shared secret every client's hello must carry (compared in constant time).
+    #[arg(long, value_name = "T")]
+    pub token: Option<String>,
+    /// Serve the monitoring page on this address (loopback only), e.g. 127.0.0.1:8080.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub http: Option<String>,
+    /// Register every exchange and event in this CSV log (docs/protocol.md, "The log").
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<PathBuf>,
+    /// Speak JSON lines instead of binary frames (for debugging by hand).
+    #[arg(long)]
+    pub json_lines: bool,
+    /// Most simultaneous connections (controller and monitors).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub max_connections: u16,
+}
+
+/// `HOST:PORT` resolved to one address (an input error otherwise).
+pub fn address(flag: &str, text: &str) -> anyhow::Result<SocketAddr> {
+    text.to_socket_addrs()
+        .map_err(|e| InputError(format!("{flag} {text}: {e} (expected HOST:PORT)")))?
+        .next()
+        .ok_or_else(|| InputError(format!("{flag} {text} resolves to no address")).into())
+}
+
+pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
+    let listen = address("--listen", &args.listen)?;
+    let token = args.token.as_ref().map(|t| t.as_bytes().to_vec());
+    check_bind(&listen, token.as_deref()).map_err(InputError)?;
+    let http = args
+        .http
+        .as_deref()
+        .map(|h| address("--http", h))
+        .transpose()?;
+    if let Some(h) = http {
+        if !h.ip().is_loopback() {
+            return Err(InputError(format!(
+                "--http {h}: the monitoring page has no authentication and is served on loopback only"
+            ))
+            .into());
+        }
+    }
+    let model = load_model(&args.model)?;
+    let control = load_control(&args.control)?;
+    let model = control.model_with_sensors(&model).map_err(InputError)?;
+    let settings = control.loop_for(&model);
+    let entry = match &args.strategy {
+        None => &control.strategies[0],
+        Some(name) => control
+            .strategies
+            .iter()
+            .find(|s| &s.name == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = control.strategies.iter().map(|s| s.name.as_str()).collect();
+                InputError(format!(
+                    "--strategy {name}: {} has no such strategy (it has: {})",
+                    control.file,
+                    names.join(", ")
+                ))
+            })?,
+    };
+    let strategy = registry::build(entry, &model, &settings)
+        .map_err(|e| InputError(format!("{}: {e}", control.at(entry.place))))?;
+    let session = Session::new(&model, &settings, strategy, &control.serve, token.clone())
+        .map_err(|e| {
+            let at = control
+                .serve
+                .safe_current_at
+                .map_or(control.file.clone(), |p| control.at(p));
+            InputError(format!("{at}: {e}"))
+        })?;
+    let log = match &args.log {
+        Some(p) => Some(
+            FrameLog::create(p, session.accept())
+                .map_err(|e| anyhow::anyhow!("cannot create the log {}: {e}", p.display()))?,
+        ),
+        None => None,
+    };
+    let mut config = ServerConfig::new(listen);
+    config.token = token;
+    config.json_lines = args.json_lines;
+    config.max_connections = args.max_connections as usize;
+    config.silent_periods = control.serve.silent_periods;
+    let sensors: Vec<String> = session
+        .accept()
+        .sensors
+        .iter()
+        .map(|s| format!("{} [{}]", s.name, s.unit))
+        .collect();
+    let server = Server::bind(config, session, log).map_err(|e| anyhow::anyhow!(e))?;
+    let bound = server.local_addr()?;
+    println!(
+        "tordyn serve: strategy `{}` ({}) at {} Hz on {bound}{}; sensors {}; safe current {} A after {} silent periods",
+        entry.name,
+        entry.kind,
+        settings.sampling_hz,
+        if args.json_lines { " (JSON lines)" } else { "" },
+        sensors.join(", "),
+        control.serve.safe_current_a,
+        control.serve.silent_periods
+    );
+    if let Some(h) = http {
+        let bound_http = http::spawn(h, server.live())?;
+        println!("monitoring page: http://{bound_http}/");
+    }
+    server.run();
+    Ok(())
+}
