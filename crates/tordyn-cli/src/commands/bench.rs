@@ -334,7 +334,7 @@ fn control_workload(
         record_every,
     };
     let (times, done) = timed(args.repeat, || {
-        match runs::run(0, &case, &strategy, &control) {
+        match runs::run(0, &case, &strategy, &control, None) {
             Ok(d) => Ok(d),
             Err(runs::Failure::Input(m)) => Err(InputError(m).into()),
             Err(runs::Failure::Numerical(m)) => Err(anyhow::anyhow!(m)),

@@ -42,6 +42,11 @@ pub struct ControlArgs {
     /// Structural model of every scenario (default: each scenario's `model`, else modal).
     #[arg(long = "model", value_enum)]
     pub structure: Option<TimeModel>,
+    /// With --controller: the strategy runs in that `tordyn serve` (one run per scenario, in
+    /// turn, named `remote`; the file's strategies are not run) and controller.json reports
+    /// each run's link.
+    #[command(flatten)]
+    pub remote: super::remote::RemoteArgs,
 }
 
 /// Read and check the control file (errors with file, line and column: exit 2).
@@ -120,7 +125,28 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
             m
         })
         .collect();
-    let strategies = runs::strategies_with_passive(&control);
+    let address = args.remote.address()?;
+    let remote_settings = match &address {
+        Some(_) if study => {
+            return Err(InputError(
+                "--ring-inertia needs the strategies in process: leave out --controller".into(),
+            )
+            .into())
+        }
+        Some(_) => Some(args.remote.settings(&base)?),
+        None => None,
+    };
+    let remote = address.as_deref().zip(remote_settings.as_ref());
+    let strategies = if remote.is_some() {
+        vec![tordyn_core::control::file::StrategyEntry {
+            name: "remote".into(),
+            kind: "remote".into(),
+            params: Default::default(),
+            place: control.strategies[0].place,
+        }]
+    } else {
+        runs::strategies_with_passive(&control)
+    };
     // The cases, checked before anything runs.
     let mut cases: Vec<Case> = Vec::new();
     let mut total_steps = 0.0;
@@ -198,14 +224,17 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         .progress_chars("=> "),
     );
     bar.set_message(format!("control ({} steps)", readable(total_steps)));
-    let outcomes: Vec<Result<Done, Failure>> = plan
-        .par_iter()
-        .map(|&(c, s)| {
-            let r = runs::run(c, &cases[c], &strategies[s], &control);
-            bar.inc(1);
-            r
-        })
-        .collect();
+    let one = |&(c, s): &(usize, usize)| {
+        let r = runs::run(c, &cases[c], &strategies[s], &control, remote);
+        bar.inc(1);
+        r
+    };
+    // One controlling client at a time: the remote runs in turn.
+    let outcomes: Vec<Result<Done, Failure>> = if remote.is_some() {
+        plan.iter().map(one).collect()
+    } else {
+        plan.par_iter().map(one).collect()
+    };
     bar.finish_and_clear();
     let mut done = Vec::new();
     let mut input = Vec::new();
@@ -237,6 +266,24 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         &reference_name,
         study,
     )?;
+    if remote.is_some() {
+        let reports: Vec<serde_json::Value> = done
+            .iter()
+            .map(|d| serde_json::json!({ "scenario": cases[d.case].scenario.name, "link": d.remote }))
+            .collect();
+        crate::output::write_all_to(
+            &args.out.join("controller.json"),
+            &serde_json::to_string_pretty(
+                &serde_json::json!({ "controller": args.remote.controller, "runs": reports }),
+            )?,
+        )?;
+        for d in &done {
+            if let Some(r) = &d.remote {
+                print!("{}: ", cases[d.case].scenario.name);
+                super::remote::print_report(r);
+            }
+        }
+    }
     if args.json {
         println!(
             "{}",

@@ -79,6 +79,8 @@ pub struct Row {
 
 /// A finished run.
 pub struct Done {
+    /// The link's report when the set-points came from a `tordyn serve`.
+    pub remote: Option<tordyn_core::rig::client::RemoteReport>,
     pub case: usize,
     pub strategy: String,
     pub kind: String,
@@ -100,6 +102,7 @@ pub fn run(
     case: &Case<'_>,
     strategy: &StrategyEntry,
     control: &ControlFile,
+    remote: Option<(&str, &tordyn_core::rig::client::RemoteSettings)>,
 ) -> Result<Done, Failure> {
     let label = format!(
         "strategy `{}` in scenario `{}`{}",
@@ -114,8 +117,6 @@ pub fn run(
         loop_settings.initial_current_a =
             vec![strategy.params.current_a.unwrap_or(0.0); case.model.dampers.len()];
     }
-    let mut s = registry::build(strategy, case.model, &loop_settings)
-        .map_err(|e| Failure::Input(format!("{}: {label}: {e}", control.at(strategy.place))))?;
     let options = SimOptions {
         steady: None,
         dt_s: case.dt_s,
@@ -126,20 +127,50 @@ pub fn run(
         viscous_nms_per_rad: Vec::new(),
         coupling: Default::default(),
     };
-    let h = simulate_controlled(
-        case.model,
-        case.structure.as_ref(),
-        &case.setup.excitations,
-        &case.setup.drives,
-        &options,
-        &loop_settings,
-        s.as_mut(),
-    )
+    let mut report = None;
+    let h = match remote {
+        Some((address, settings)) => {
+            let mut c = tordyn_core::rig::client::RemoteController::connect(
+                address,
+                case.model,
+                &loop_settings,
+                case.dt_s,
+                settings.clone(),
+            )
+            .map_err(|e| Failure::Numerical(format!("{label}: {e}")))?;
+            let h = tordyn_core::integration::simulate_with_controller(
+                case.model,
+                case.structure.as_ref(),
+                &case.setup.excitations,
+                &case.setup.drives,
+                &options,
+                &loop_settings,
+                &mut c,
+            );
+            report = Some(c.report());
+            h
+        }
+        None => {
+            let mut s = registry::build(strategy, case.model, &loop_settings).map_err(|e| {
+                Failure::Input(format!("{}: {label}: {e}", control.at(strategy.place)))
+            })?;
+            simulate_controlled(
+                case.model,
+                case.structure.as_ref(),
+                &case.setup.excitations,
+                &case.setup.drives,
+                &options,
+                &loop_settings,
+                s.as_mut(),
+            )
+        }
+    }
     .map_err(|e| match e {
         SimError::Settings(m) => Failure::Input(format!("{label}: {m}")),
         e => Failure::Numerical(format!("{label}: {e}")),
     })?;
     Ok(Done {
+        remote: report,
         case: index,
         strategy: strategy.name.clone(),
         kind: strategy.kind.clone(),

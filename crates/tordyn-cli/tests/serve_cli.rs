@@ -1,0 +1,270 @@
+//! `tordyn serve`, `tordyn log` and `--controller` end to end (issue 14 item 6): `tordyn
+//! control --controller` equals the in-process run byte for byte; a server killed with
+//! SIGKILL mid-run leaves a log that reads back whole up to its last exchange, and the
+//! simulator finishes on the safe current from the sample the link was lost at, one period
+//! after the last answer; a non-loopback bind without a token is refused; a torn last row is
+//! left out and reported.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{scratch, stderr, stdout, tordyn};
+
+const CONTROL: &str = r#"
+[loop]
+sampling_hz = 1000.0
+sensors = ["torque-meter-I", "torque-meter-II"]
+seed = 3
+
+[[loop.measurement]]
+sensor = "torque-meter-II"
+noise_std = 0.01
+anti_alias_corner_hz = 400.0
+
+[[strategy]]
+name = "clipped-optimal"
+kind = "clipped-optimal"
+
+[[scenario]]
+name = "resonant"
+kind = "resonant"
+duration_s = 0.2
+drive = "ideal"
+
+[serve]
+safe_current_a = 0.0
+silent_periods = 20
+"#;
+
+fn model() -> String {
+    format!("{}/../../examples/lab-rig.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `tordyn serve` on a free loopback port; the child and its address (from its first line).
+fn serve(control: &Path, log: Option<&Path>) -> (Child, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tordyn"));
+    cmd.args([
+        "serve",
+        "--control",
+        control.to_str().unwrap(),
+        "--model",
+        &model(),
+    ]);
+    cmd.args(["--listen", "127.0.0.1:0"]);
+    if let Some(l) = log {
+        cmd.args(["--log", l.to_str().unwrap()]);
+    }
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .split(" on ")
+        .nth(1)
+        .and_then(|r| r.split(';').next())
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    (child, addr)
+}
+
+#[test]
+fn control_over_tcp_writes_the_in_process_history_byte_for_byte() {
+    let dir = scratch("serve-control");
+    let control = dir.join("one.control.toml");
+    std::fs::write(&control, CONTROL).unwrap();
+    let (mut server, addr) = serve(&control, None);
+    let c = control.to_str().unwrap();
+    let a = dir.join("a");
+    let b = dir.join("b");
+    let o = tordyn(&[
+        "control",
+        &model(),
+        "--control",
+        c,
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let url = format!("tcp://{addr}");
+    let o = tordyn(&[
+        "control",
+        &model(),
+        "--control",
+        c,
+        "--out",
+        b.to_str().unwrap(),
+        "--controller",
+        &url,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    server.kill().unwrap();
+    let _ = server.wait();
+    let x = std::fs::read(a.join("run--resonant--clipped-optimal.csv")).unwrap();
+    let y = std::fs::read(b.join("run--resonant--remote.csv")).unwrap();
+    // Every recorded signal in shortest round-trip form: equal text is equal bits.
+    assert!(x.len() > 10_000);
+    assert!(x == y, "the histories differ");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("controller.json")).unwrap()).unwrap();
+    assert_eq!(report["runs"][0]["link"]["on_time"], 201);
+    assert_eq!(report["runs"][0]["link"]["safe_samples"], 0);
+}
+
+#[test]
+fn non_loopback_bind_without_token_is_refused() {
+    let dir = scratch("serve-bind");
+    let control = dir.join("one.control.toml");
+    std::fs::write(&control, CONTROL).unwrap();
+    let o = tordyn(&[
+        "serve",
+        "--control",
+        control.to_str().unwrap(),
+        "--model",
+        &model(),
+        "--listen",
+        "0.0.0.0:0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    assert!(stderr(&o).contains("--token"), "{}", stderr(&o));
+    let o = tordyn(&[
+        "serve",
+        "--control",
+        control.to_str().unwrap(),
+        "--model",
+        &model(),
+        "--http",
+        "0.0.0.0:0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn sigkill_mid_run_leaves_a_whole_log_and_the_run_finishes_on_the_safe_current() {
+    let dir = scratch("serve-kill");
+    let control = dir.join("one.control.toml");
+    std::fs::write(&control, CONTROL).unwrap();
+    let log = dir.join("frames.csv");
+    let (mut server, addr) = serve(&control, Some(&log));
+    let out = dir.join("sim");
+    let url = format!("tcp://{addr}");
+    let sim = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args([
+            "simulate",
+            &model(),
+            "--duration",
+            "6",
+            "--control",
+            control.to_str().unwrap(),
+        ])
+        .args([
+            "--controller",
+            &url,
+            "--safe-current",
+            "0.25",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Kill the server once a few hundred exchanges are in the log.
+    let t0 = Instant::now();
+    while std::fs::read(&log).map_or(0, |b| b.iter().filter(|c| **c == b'\n').count()) < 300 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    server.kill().unwrap(); // SIGKILL
+    let _ = server.wait();
+    let o = sim.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The run: lost one period after its last answer, finished on the safe current.
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("simulate.json")).unwrap()).unwrap();
+    let link = &s["link"];
+    let lost = link["disconnected_at_s"]
+        .as_f64()
+        .expect("the loss is reported");
+    let last = link["last_answer_s"].as_f64().unwrap();
+    assert!(
+        (lost - last - 1e-3).abs() < 1e-9,
+        "last answer {last} s, lost {lost} s"
+    );
+    let csv = std::fs::read_to_string(out.join("simulate.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    let final_time: f64 = rows
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((final_time - 6.0).abs() < 1e-9);
+    let header: Vec<&str> = rows[0].split(',').collect();
+    let cmd = header.iter().position(|h| *h == "command_0_a").unwrap();
+    for r in &rows[1..] {
+        let f: Vec<&str> = r.split(',').collect();
+        if f[0].parse::<f64>().unwrap() >= lost + 1e-9 {
+            assert_eq!(f[cmd], "0.25", "at {}", f[0]);
+        }
+    }
+    // The log: whole rows only, every exchange from 0 without a gap, up to the answers the
+    // run got (the last may be lost with the kill, either before it was logged or on its way).
+    let o = tordyn(&[
+        "log",
+        log.to_str().unwrap(),
+        "--out",
+        dir.join("log").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sum: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("log/log_summary.json")).unwrap()).unwrap();
+    assert_eq!(sum["sequence_gaps"], 0);
+    assert_eq!(sum["first_seq"], 0);
+    let logged = sum["exchanges"].as_i64().unwrap();
+    let answered = link["on_time"].as_i64().unwrap();
+    assert!(
+        (logged - answered).abs() <= 1,
+        "logged {logged}, answered {answered}"
+    );
+    assert!(std::fs::metadata(dir.join("log/log.svg")).unwrap().len() > 1000);
+    // A torn last row (the file cut inside it) is left out and reported.
+    let bytes = std::fs::read(&log).unwrap();
+    let cut = bytes.len() - 7;
+    let torn = dir.join("torn.csv");
+    std::fs::write(&torn, &bytes[..cut]).unwrap();
+    let o = tordyn(&[
+        "log",
+        torn.to_str().unwrap(),
+        "--out",
+        dir.join("torn").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("torn row"), "{}", stderr(&o));
+    let t: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("torn/log_summary.json")).unwrap()).unwrap();
+    let last_is_exchange = std::str::from_utf8(&bytes)
+        .unwrap()
+        .lines()
+        .last()
+        .unwrap()
+        .contains(",exchange,");
+    assert_eq!(
+        t["exchanges"].as_i64().unwrap(),
+        logged - last_is_exchange as i64
+    );
+    assert!(t["torn_tail_bytes"].as_u64().unwrap() > 0);
+}
