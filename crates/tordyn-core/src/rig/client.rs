@@ -142,7 +142,29 @@ impl RemoteController {
     /// Connect to `address` (`HOST:PORT`), send the hello for `model` in the loop `loop_settings`
     /// at the integration step `dt_s`, and wait for the accept (5 s at most). A refusal is an
     /// error with the server's reason.
+    ///
+    /// A refusal because another client is controlling is retried for up to a second: the
+    /// server frees its controller only once it has read the previous client's close, so a
+    /// run right after another (`tordyn control` over several scenarios) may find it busy.
     pub fn connect(
+        address: &str,
+        model: &Model,
+        loop_settings: &LoopSettings,
+        dt_s: f64,
+        settings: RemoteSettings,
+    ) -> Result<Self, String> {
+        let until = Instant::now() + Duration::from_secs(1);
+        loop {
+            match Self::attempt(address, model, loop_settings, dt_s, settings.clone()) {
+                Err(e) if e.contains("(busy)") && Instant::now() < until => {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                r => return r,
+            }
+        }
+    }
+
+    fn attempt(
         address: &str,
         model: &Model,
         loop_settings: &LoopSettings,
