@@ -66,7 +66,8 @@ impl Snapshot {
             self.len = 0;
             self.last_kept_s = f64::NEG_INFINITY;
         }
-        if x.time_s - self.last_kept_s < 1.0 / Self::RATE_HZ {
+        // (Sample times are sums of steps: a relative slack keeps every other one at 1 kHz.)
+        if x.time_s - self.last_kept_s < (1.0 - 1e-6) / Self::RATE_HZ {
             return;
         }
         self.last_kept_s = x.time_s;
