@@ -33,6 +33,11 @@ pub enum Workload {
     /// One closed-loop run of `tordyn control`: `--strategy` in `--scenario` of `--control`
     /// at `--sampling-hz`; reports the wall time per simulated second.
     Control,
+    /// `tordyn serve`'s round trip over loopback (docs/protocol.md): `--frames` measurement
+    /// frames paced at each of `--rates` to an in-process server running `--strategy` of
+    /// `--control` (default: its clipped-optimal), then `--realtime-s` of the simulator as
+    /// the rig in real time at the last rate: p50/p99/max and missed deadlines.
+    Serve,
 }
 
 #[derive(Args)]
@@ -78,6 +83,15 @@ pub struct BenchArgs {
     /// control: the loop's sampling rate, Hz (replaces the file's).
     #[arg(long, default_value_t = 5000.0)]
     pub sampling_hz: f64,
+    /// serve: sampling rates of the paced round trips, Hz.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![1000.0, 10000.0])]
+    pub rates: Vec<f64>,
+    /// serve: frames per rate.
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    pub frames: u64,
+    /// serve: seconds of the real-time run of the simulator against the server (0: none).
+    #[arg(long, default_value_t = 60.0)]
+    pub realtime_s: f64,
 }
 
 /// Median of `times` (sorted in place), s.
@@ -137,6 +151,9 @@ fn timed<T>(
 
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let model = load_model(&args.model)?;
+    if args.workload == Workload::Serve {
+        return super::bench_serve::run(args, &model);
+    }
     let (mut times, result) = match args.workload {
         Workload::Modes => {
             let options = ModeOptions {
@@ -225,6 +242,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             )
         }
         Workload::Control => control_workload(args, &model)?,
+        Workload::Serve => unreachable!("handled above"),
     };
     let wall = times.wall.clone();
     let median_s = median(&mut times.wall);

@@ -1,6 +1,7 @@
 //! One module per command.
 
 pub mod bench;
+pub mod bench_serve;
 pub mod check;
 pub mod compare;
 pub mod control;

@@ -1,0 +1,172 @@
+//! `tordyn bench serve MODEL --control FILE` (issue 14 item 7): the round trip of
+//! `tordyn serve`'s protocol over loopback, paced at each sampling rate, and a real-time run of
+//! the simulator as the rig. The server runs in this process on its own threads (the same
+//! code as `tordyn serve`); the client is the simulator's remote controller.
+
+use serde_json::json;
+use tordyn_core::control::strategy::Sample;
+use tordyn_core::control::{registry, Controller};
+use tordyn_core::integration::{SimOptions, Start};
+use tordyn_core::model::SensorKind;
+use tordyn_core::rig::client::{Mode, RemoteController, RemoteSettings};
+use tordyn_core::rig::server::{Server, ServerConfig};
+use tordyn_core::rig::session::Session;
+use tordyn_core::Model;
+
+use super::bench::BenchArgs;
+use super::structure::{build, dynamic_loads, file_load, TimeModel};
+use crate::InputError;
+
+pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
+    let path = args
+        .control
+        .as_ref()
+        .ok_or_else(|| InputError("bench serve needs --control FILE".into()))?;
+    let control = super::control::load_control(path)?;
+    let model = control.model_with_sensors(model).map_err(InputError)?;
+    let entry = match &args.strategy {
+        Some(n) => control.strategies.iter().find(|s| &s.name == n),
+        None => control
+            .strategies
+            .iter()
+            .find(|s| s.kind == "clipped-optimal")
+            .or(control.strategies.last()),
+    }
+    .ok_or_else(|| InputError("--strategy: no such strategy in the control file".into()))?;
+    let server_for = |rate: f64| -> anyhow::Result<(
+        tordyn_core::rig::server::ServerHandle,
+        tordyn_core::control::LoopSettings,
+    )> {
+        let mut settings = control.loop_for(&model);
+        settings.sampling_hz = rate;
+        let strategy =
+            registry::build(entry, &model, &settings).map_err(|e| InputError(e.to_string()))?;
+        let session =
+            Session::new(&model, &settings, strategy, &control.serve, None).map_err(InputError)?;
+        let mut config = ServerConfig::new("127.0.0.1:0".parse()?);
+        config.silent_periods = 1_000_000;
+        let server = Server::bind(config, session, None).map_err(|e| anyhow::anyhow!(e))?;
+        Ok((server.spawn(), settings))
+    };
+    let mut round_trips = Vec::new();
+    for &rate in &args.rates {
+        if !(rate > 0.0 && rate <= tordyn_core::control::sampled::MAX_SAMPLING_HZ) {
+            return Err(InputError(format!("--rates {rate}: must lie in (0, 40000] Hz")).into());
+        }
+        let (server, settings) = server_for(rate)?;
+        let period = 1.0 / rate;
+        // Paced like the rig: each frame at its instant; an answer within 90 % of the period
+        // is on time.
+        let remote = RemoteSettings {
+            mode: Mode::RealTime,
+            deadline_s: Some(0.9 * period),
+            ..RemoteSettings::default()
+        };
+        let mut c = RemoteController::connect(
+            &server.addr().to_string(),
+            &model,
+            &settings,
+            period,
+            remote,
+        )
+        .map_err(|e| anyhow::anyhow!(e))?;
+        let kinds: Vec<bool> = settings
+            .sensors
+            .iter()
+            .map(|n| {
+                matches!(
+                    model.sensor(n).map(|s| s.kind),
+                    Some(SensorKind::Torque { .. })
+                )
+            })
+            .collect();
+        let (mut values, valid, coil) = (
+            vec![0.0; kinds.len()],
+            vec![true; kinds.len()],
+            vec![0.0; model.dampers.len()],
+        );
+        let mut sp = vec![0.0; model.dampers.len()];
+        let mut dg = vec![0.0; c.diagnostic_names().len()];
+        let mut previous = vec![0.0; model.dampers.len()];
+        let started = std::time::Instant::now();
+        for k in 0..args.frames {
+            let t = k as f64 * period;
+            // A resonant torque at the rig's first natural frequency and the shafts' speeds.
+            let w = 2.0 * std::f64::consts::PI * 54.4 * t;
+            for (v, torque) in values.iter_mut().zip(&kinds) {
+                *v = if *torque {
+                    5.0 * w.sin()
+                } else {
+                    150.0 + 2.0 * w.cos()
+                };
+            }
+            previous.copy_from_slice(&sp);
+            let s = Sample {
+                time_s: t,
+                period_s: period,
+                measured: &values,
+                valid: &valid,
+                coil_current_a: &coil,
+                last_setpoint_a: &previous,
+            };
+            c.update(&s, &mut sp, &mut dg);
+        }
+        let r = c.report();
+        round_trips.push(json!({
+            "rate_hz": rate, "frames": r.samples, "wall_s": started.elapsed().as_secs_f64(),
+            "round_trip_us": r.latency, "missed_deadlines": r.missed_deadlines, "late": r.late,
+            "simulation_overruns": r.simulation_overruns, "deadline_us": r.deadline_s * 1e6,
+        }));
+        drop(c);
+        server.stop();
+    }
+    let mut realtime = serde_json::Value::Null;
+    if args.realtime_s > 0.0 {
+        let rate = *args.rates.last().unwrap_or(&10_000.0);
+        let (server, mut settings) = server_for(rate)?;
+        let (_, _, f) = file_load(&model)
+            .ok_or_else(|| InputError("the model has no harmonic [[load]]".into()))?;
+        let structure = build(&model, TimeModel::Modal, 150.0, 12)?;
+        let excitation = dynamic_loads(&model, &args.model, None)?;
+        let dt_s = tordyn_core::control::scenario::default_dt_s(rate);
+        settings.initial_current_a = vec![0.0; model.dampers.len()];
+        let options = SimOptions {
+            steady: None,
+            dt_s,
+            duration_s: args.realtime_s,
+            record_every: ((1e-3 / dt_s).round() as usize).max(1),
+            start: Start::Harmonic { frequency_hz: f },
+            friction_nm: Vec::new(),
+            viscous_nms_per_rad: Vec::new(),
+            coupling: Default::default(),
+        };
+        let remote = RemoteSettings {
+            mode: Mode::RealTime,
+            ..RemoteSettings::default()
+        };
+        let started = std::time::Instant::now();
+        let (_, r) = super::remote::run_remote(
+            &server.addr().to_string(),
+            &remote,
+            &model,
+            structure.as_ref(),
+            &excitation,
+            &[],
+            &options,
+            &settings,
+        )?;
+        realtime = json!({
+            "rate_hz": rate, "duration_s": args.realtime_s, "wall_s": started.elapsed().as_secs_f64(),
+            "dt_s": dt_s, "link": r,
+        });
+        server.stop();
+    }
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&json!({
+            "workload": "serve", "model": model.name, "strategy": entry.name,
+            "round_trips": round_trips, "realtime": realtime,
+        }))?
+    );
+    Ok(())
+}
