@@ -4,6 +4,7 @@
 //! an out-of-order, a wrong-version or a malformed frame gets an error frame and that
 //! connection alone is closed, the next client is served; one controller at a time.
 
+mod loop_rig;
 mod rig_common;
 
 use std::io::Write;

@@ -4,6 +4,7 @@
 //! mid-run leaves the simulator on the safe current from the very sample it died at; a
 //! non-loopback bind without a token is refused; a wrong token is refused.
 
+mod loop_rig;
 mod rig_common;
 
 use std::io::{Read, Write};

@@ -21,7 +21,10 @@ pub struct LogArgs {
     pub out: PathBuf,
 }
 
-fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
+/// Min, max, mean and RMS of a signal's finite values.
+type Stats = (f64, f64, f64, f64);
+
+fn stats(v: &[f64]) -> Stats {
     let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     let n = finite.len().max(1) as f64;
     let min = finite.iter().copied().fold(f64::INFINITY, f64::min);
@@ -66,7 +69,7 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         *events.entry(e.event.clone()).or_insert(0usize) += 1;
     }
     // Per signal statistics.
-    let mut rows: Vec<(String, &str, (f64, f64, f64, f64))> = Vec::new();
+    let mut rows: Vec<(String, &str, Stats)> = Vec::new();
     for (k, name) in log.sensors.iter().enumerate() {
         let v: Vec<f64> = x.iter().map(|e| e.values[k]).collect();
         rows.push((format!("measured.{name}"), "sensor unit", stats(&v)));

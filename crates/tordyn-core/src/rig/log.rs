@@ -136,9 +136,9 @@ impl FrameLog {
         for _ in HEAD.len()..self.columns - 1 {
             buf.push(',');
         }
-        let _ = write!(
+        let _ = writeln!(
             buf,
-            "\"{}\"\n",
+            "\"{}\"",
             detail.replace('"', "\"\"").replace(['\n', '\r'], " ")
         );
         let _ = file.write_all(buf.as_bytes());

@@ -1,13 +1,11 @@
 //! Shared pieces of the TCP rig tests: the lab rig's loop, a server on a free loopback port
-//! running a strategy of the closed-loop code, runs in process and over TCP.
+//! running a strategy of the closed-loop code, runs in process and over TCP (the including
+//! test declares `mod loop_rig;` beside `mod rig_common;`).
 #![allow(dead_code)]
-
-#[path = "../loop_rig/mod.rs"]
-mod loop_rig;
 
 use std::time::Duration;
 
-pub use loop_rig::{case, options, rig_with_speeds, F1_HZ};
+pub use crate::loop_rig::{case, options, rig_with_speeds, F1_HZ};
 use tordyn_core::control::file::ServeSection;
 use tordyn_core::control::{
     ClippedOptimal, ClippedOptimalSettings, LoopSettings, Measurement, OnOff, OnOffSettings,
