@@ -178,3 +178,89 @@ fn protocol_violations_close_only_their_connection() {
     assert_eq!(c.answer().0, 0);
     server.stop();
 }
+
+#[test]
+fn json_lines_speak_the_same_protocol() {
+    use std::io::{BufRead, BufReader};
+    let model = rig_with_speeds();
+    let settings = loop_settings();
+    let sess = Session::new(
+        &model,
+        &settings,
+        strategy(&model, &settings, "on-off"),
+        &serve_section(&settings, SAFE_A),
+        None,
+    )
+    .unwrap();
+    let mut config = ServerConfig::new("127.0.0.1:0".parse().unwrap());
+    config.json_lines = true;
+    let server = Server::bind(config, sess, None).unwrap().spawn();
+    let mut s = TcpStream::connect(server.addr()).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut lines = BufReader::new(s.try_clone().unwrap()).lines();
+    let sensors: Vec<serde_json::Value> = sensor_decls(&model, &settings)
+        .unwrap()
+        .iter()
+        .map(|d| serde_json::json!({"name": d.name, "unit": d.unit}))
+        .collect();
+    let dampers: Vec<&str> = model.dampers.iter().map(|d| d.name.as_str()).collect();
+    let hello = serde_json::json!({"type": "hello", "version": VERSION, "role": "control", "sampling_period_s": 1e-3, "sensors": sensors, "dampers": dampers});
+    writeln!(s, "{hello}").unwrap();
+    let accept: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+    assert_eq!(
+        (accept["type"].as_str(), accept["strategy"].as_str()),
+        (Some("accept"), Some("on-off"))
+    );
+    // The same answers as the binary protocol's session for the same measurements.
+    let mut reference = rig_common::session(&model, "on-off", SAFE_A);
+    reference.begin(&Hello {
+        version: VERSION,
+        role: Role::Control,
+        sampling_period_s: 1e-3,
+        token: Vec::new(),
+        sensors: sensor_decls(&model, &settings).unwrap(),
+        dampers: dampers.iter().map(|d| d.to_string()).collect(),
+    });
+    let mut buf = vec![0u8; 2048];
+    for (k, v) in [
+        [1.0, 1.0, 5.0, 5.0],
+        [-2.0, 1.0, 5.0, 4.0],
+        [f64::NAN, 0.0, 0.0, 0.0],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let values: Vec<Option<f64>> = v
+            .iter()
+            .map(|x| Some(*x).filter(|x| x.is_finite()))
+            .collect();
+        let m = serde_json::json!({"type": "measurement", "seq": k, "time_s": k as f64 * 1e-3, "values": values, "coil_a": [0.0, 0.0]});
+        writeln!(s, "{m}").unwrap();
+        let a: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+        let n = encode_measurement(
+            &mut buf,
+            MeasurementHead {
+                seq: k as u64,
+                time_s: k as f64 * 1e-3,
+            },
+            v,
+            &[true; 4],
+            &[0.0, 0.0],
+        )
+        .unwrap();
+        let (_, status) = reference.measurement(&buf[4..n]).unwrap();
+        assert_eq!(a["seq"], k);
+        assert_eq!(a["status"].as_str(), Some(status.name()));
+        let sp: Vec<f64> = serde_json::from_value(a["setpoints_a"].clone()).unwrap();
+        assert_eq!(sp, reference.setpoints_a(), "measurement {k}");
+    }
+    // A line that is not JSON: an error line, closed.
+    writeln!(s, "not json").unwrap();
+    let e: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+    assert_eq!(
+        (e["type"].as_str(), e["code"].as_u64()),
+        (Some("error"), Some(ErrorCode::Malformed as u64))
+    );
+    assert!(lines.next().is_none());
+    server.stop();
+}
