@@ -156,3 +156,44 @@ fn the_default_step_divides_the_sampling_period() {
         assert!(dt <= crate::control::scenario::DEFAULT_MAX_DT_S * (1.0 + 1e-12));
     }
 }
+
+#[test]
+fn the_serve_section_is_read_and_its_errors_name_line_and_column() {
+    let c = parse_control(MINIMAL, "c.toml").unwrap();
+    assert_eq!(c.serve.safe_current_a, 0.0);
+    assert_eq!(c.serve.silent_periods, DEFAULT_SILENT_PERIODS);
+    assert_eq!(c.serve.ranges, vec![(f64::NEG_INFINITY, f64::INFINITY); 2]);
+    let with = format!(
+        "{MINIMAL}\n[serve]\nsafe_current_a = 0.5\nsilent_periods = 4\n\n[[serve.range]]\nsensor = \"speed-1\"\nmin = -10.0\nmax = 200.0\n"
+    );
+    let c = parse_control(&with, "c.toml").unwrap();
+    assert_eq!((c.serve.safe_current_a, c.serve.silent_periods), (0.5, 4));
+    assert_eq!(c.serve.ranges[1], (-10.0, 200.0));
+    for (bad, needle, kind) in [
+        ("silent_periods = 4", "silent_periods = 0", Kind::OutOfRange),
+        (
+            "safe_current_a = 0.5",
+            "safe_current_a = -1.0",
+            Kind::OutOfRange,
+        ),
+        (
+            "sensor = \"speed-1\"",
+            "sensor = \"speed-9\"",
+            Kind::UnknownReference,
+        ),
+        ("max = 200.0", "max = -20.0", Kind::OutOfRange),
+        ("silent_periods = 4", "silent_period = 4", Kind::UnknownKey),
+    ] {
+        let source = with.replace(bad, needle);
+        let e = error(&source);
+        assert_eq!(e.kind, kind, "{needle}: {e}");
+        // At the key for an unknown key, else at the value.
+        let (line, column) = place_of(&source, needle);
+        let value = if kind == Kind::UnknownKey {
+            0
+        } else {
+            needle.find(" = ").unwrap() + 3
+        };
+        assert_eq!((e.line, e.column), (line, column + value), "{needle}: {e}");
+    }
+}
