@@ -373,6 +373,22 @@ fn real_time_against_a_slow_controller_misses_and_falls_back() {
     assert!(h.setpoint_a[0][10..].iter().all(|i| *i == 0.2));
     // Paced to the wall clock: 0.1 s of rig time took at least 0.1 s.
     assert!(wall >= 0.099, "{wall} s");
+    // The same slow controller with late answers applied: each late answer that comes in
+    // replaces the safe current at the next sample that misses (all do).
+    let (addr, t) = fake_server(&model, 1000, Duration::from_millis(3), 0.0);
+    let remote = RemoteSettings {
+        mode: Mode::RealTime,
+        late: tordyn_core::rig::client::LatePolicy::Apply,
+        safe_current_a: 0.2,
+        ..RemoteSettings::default()
+    };
+    let (h, r) = over_tcp(&model, &s, &addr, 0.1, remote);
+    t.join().unwrap();
+    assert_eq!(r.missed_deadlines, r.samples, "{r:?}");
+    assert!(r.late_applied > 0 && r.late_applied <= r.late, "{r:?}");
+    assert_eq!(r.safe_samples + r.late_applied, r.samples);
+    // (From 1 ms on: before the first sample's command arrives the coils hold 0 A.)
+    assert!(h.setpoint_a[0][10..].iter().any(|i| *i != 0.2));
     // The real server with the default deadline: whatever the machine's load, every sample
     // is accounted for once, and every answer read is timed once.
     let server = serve(session(&model, "clipped-optimal", 0.0));
