@@ -1,4 +1,5 @@
-//! The `[[scenario]]` and `[[fault]]` entries of the control file (docs/control-file.md).
+//! The `[[scenario]]` and `[[fault]]` entries of the control file (docs/control-file.md), and
+//! its `[[sensor]]` entries added to a model.
 
 use std::collections::HashSet;
 
@@ -10,6 +11,9 @@ use crate::control::scenario::{
 };
 use crate::model::schema::S;
 use crate::model::ModelErrorKind as Kind;
+use crate::model::{Model, Sensor, SensorKind};
+
+use super::ControlFile;
 
 impl Parser<'_> {
     pub(super) fn scenario(
@@ -165,5 +169,41 @@ impl Parser<'_> {
             }
         };
         Ok(Fault { time_s, kind })
+    }
+}
+
+impl ControlFile {
+    /// `model` with the control file's extra sensors added (an error names the entry's place
+    /// and the model's stations or sensors).
+    pub fn model_with_sensors(&self, model: &Model) -> Result<Model, String> {
+        let mut m = model.clone();
+        for s in &self.sensors {
+            if m.sensors.iter().any(|x| x.name == s.name) {
+                return Err(format!(
+                    "{}: sensor `{}` is already a sensor of the model",
+                    self.at(s.place),
+                    s.name
+                ));
+            }
+            let Some(station) = m.station(&s.station) else {
+                let known: Vec<&str> = m.stations.iter().map(|x| x.name.as_str()).collect();
+                return Err(format!(
+                    "{}: sensor `{}`: the model has no station `{}` (it has: {})",
+                    self.at(s.place),
+                    s.name,
+                    s.station,
+                    known.join(", ")
+                ));
+            };
+            let kind = match s.kind.as_str() {
+                "speed" => SensorKind::Speed { station },
+                _ => SensorKind::Angle { station },
+            };
+            m.sensors.push(Sensor {
+                name: s.name.clone(),
+                kind,
+            });
+        }
+        Ok(m)
     }
 }

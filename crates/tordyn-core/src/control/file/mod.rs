@@ -19,7 +19,7 @@ use super::registry::KINDS;
 use super::sampled::{LoopSettings, Measurement};
 use super::scenario::{Scenario, SCENARIO_KINDS};
 use crate::model::schema::S;
-use crate::model::{Model, ModelError, ModelErrorKind as Kind, Sensor, SensorKind};
+use crate::model::{Model, ModelError, ModelErrorKind as Kind};
 use schema::*;
 pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS};
 
@@ -135,40 +135,6 @@ impl ControlFile {
     /// `file:line:column` of an entry.
     pub fn at(&self, place: Place) -> String {
         format!("{}:{}:{}", self.file, place.line, place.column)
-    }
-
-    /// `model` with the control file's extra sensors added (an error names the entry's place
-    /// and the model's stations or sensors).
-    pub fn model_with_sensors(&self, model: &Model) -> Result<Model, String> {
-        let mut m = model.clone();
-        for s in &self.sensors {
-            if m.sensors.iter().any(|x| x.name == s.name) {
-                return Err(format!(
-                    "{}: sensor `{}` is already a sensor of the model",
-                    self.at(s.place),
-                    s.name
-                ));
-            }
-            let Some(station) = m.station(&s.station) else {
-                let known: Vec<&str> = m.stations.iter().map(|x| x.name.as_str()).collect();
-                return Err(format!(
-                    "{}: sensor `{}`: the model has no station `{}` (it has: {})",
-                    self.at(s.place),
-                    s.name,
-                    s.station,
-                    known.join(", ")
-                ));
-            };
-            let kind = match s.kind.as_str() {
-                "speed" => SensorKind::Speed { station },
-                _ => SensorKind::Angle { station },
-            };
-            m.sensors.push(Sensor {
-                name: s.name.clone(),
-                kind,
-            });
-        }
-        Ok(m)
     }
 }
 
