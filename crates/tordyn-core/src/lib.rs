@@ -31,6 +31,7 @@ pub mod modal;
 pub mod model;
 pub mod motor;
 pub mod numeric;
+pub mod rig;
 pub mod signal;
 pub mod tune;
 pub mod units;

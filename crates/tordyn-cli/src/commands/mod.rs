@@ -1,6 +1,7 @@
 //! One module per command.
 
 pub mod bench;
+pub mod bench_serve;
 pub mod campbell;
 pub mod check;
 pub mod compare;
@@ -10,10 +11,13 @@ pub mod export;
 pub mod frf;
 pub mod grid;
 pub mod init;
+pub mod log;
 pub mod modes;
 pub mod optimize;
 pub mod per_frequency;
+pub mod remote;
 pub mod report;
+pub mod serve;
 pub mod simulate;
 pub mod startup;
 pub mod structure;

@@ -8,6 +8,7 @@
 
 mod entries;
 pub mod schema;
+mod serve;
 
 use std::collections::HashSet;
 use std::ops::Range;
@@ -18,8 +19,9 @@ use super::registry::KINDS;
 use super::sampled::{LoopSettings, Measurement};
 use super::scenario::{Scenario, SCENARIO_KINDS};
 use crate::model::schema::S;
-use crate::model::{Model, ModelError, ModelErrorKind as Kind, Sensor, SensorKind};
+use crate::model::{Model, ModelError, ModelErrorKind as Kind};
 use schema::*;
+pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS};
 
 /// Place of an entry in the control file, 1-based.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -115,6 +117,8 @@ pub struct ControlFile {
     pub strategies: Vec<StrategyEntry>,
     pub scenarios: Vec<ScenarioEntry>,
     pub metrics: Metrics,
+    /// `[serve]`: the fail-safe of `tordyn serve`.
+    pub serve: ServeSection,
 }
 
 impl ControlFile {
@@ -131,40 +135,6 @@ impl ControlFile {
     /// `file:line:column` of an entry.
     pub fn at(&self, place: Place) -> String {
         format!("{}:{}:{}", self.file, place.line, place.column)
-    }
-
-    /// `model` with the control file's extra sensors added (an error names the entry's place
-    /// and the model's stations or sensors).
-    pub fn model_with_sensors(&self, model: &Model) -> Result<Model, String> {
-        let mut m = model.clone();
-        for s in &self.sensors {
-            if m.sensors.iter().any(|x| x.name == s.name) {
-                return Err(format!(
-                    "{}: sensor `{}` is already a sensor of the model",
-                    self.at(s.place),
-                    s.name
-                ));
-            }
-            let Some(station) = m.station(&s.station) else {
-                let known: Vec<&str> = m.stations.iter().map(|x| x.name.as_str()).collect();
-                return Err(format!(
-                    "{}: sensor `{}`: the model has no station `{}` (it has: {})",
-                    self.at(s.place),
-                    s.name,
-                    s.station,
-                    known.join(", ")
-                ));
-            };
-            let kind = match s.kind.as_str() {
-                "speed" => SensorKind::Speed { station },
-                _ => SensorKind::Angle { station },
-            };
-            m.sensors.push(Sensor {
-                name: s.name.clone(),
-                kind,
-            });
-        }
-        Ok(m)
     }
 }
 
@@ -398,6 +368,7 @@ impl Parser<'_> {
                 .push(self.fault(f, &loop_settings.sensors)?);
         }
         let metrics = self.metrics(raw.metrics.as_ref())?;
+        let serve = self.serve(raw.serve.as_ref(), &loop_settings.sensors)?;
         let initial_current_a = match &raw.sampled_loop {
             Some(l) => self.opt("initial_current_a", &l.get_ref().initial_current_a, true)?,
             None => None,
@@ -410,6 +381,7 @@ impl Parser<'_> {
             strategies,
             scenarios,
             metrics,
+            serve,
         })
     }
 
