@@ -84,7 +84,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5000.0)]
     pub sampling_hz: f64,
     /// serve: sampling rates of the paced round trips, Hz.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![1000.0, 10000.0])]
+    #[arg(long, value_delimiter = ',', default_value = "1000,10000")]
     pub rates: Vec<f64>,
     /// serve: frames per rate.
     #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
