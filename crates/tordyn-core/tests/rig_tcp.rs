@@ -21,9 +21,15 @@ use tordyn_core::rig::server::{check_bind, Server, ServerConfig};
 fn lock_step_over_tcp_is_the_in_process_run_bit_for_bit() {
     let model = rig_with_speeds();
     let s = structure(&model);
-    for name in ["clipped-optimal", "on-off"] {
+    // The busy-polled server (`serve --busy-poll`) reads the same frames without sleeping:
+    // the same answers.
+    for (name, busy_poll) in [
+        ("clipped-optimal", false),
+        ("on-off", false),
+        ("clipped-optimal", true),
+    ] {
         let expected = in_process(&model, &s, name, 0.3);
-        let server = serve(session(&model, name, 0.0));
+        let server = serve_with(session(&model, name, 0.0), busy_poll);
         let (got, report) = over_tcp(
             &model,
             &s,
@@ -32,7 +38,7 @@ fn lock_step_over_tcp_is_the_in_process_run_bit_for_bit() {
             RemoteSettings::default(),
         );
         // Whole histories: every recorded signal, command, measurement, diagnostic, count.
-        assert_eq!(got, expected, "{name}");
+        assert_eq!(got, expected, "{name}, busy poll {busy_poll}");
         assert_eq!(report.samples, expected.sample_time_s.len() as u64);
         assert_eq!(report.on_time, report.samples);
         assert_eq!(

@@ -92,6 +92,9 @@ pub struct BenchArgs {
     /// serve: seconds of the real-time run of the simulator against the server (0: none).
     #[arg(long, default_value_t = 60.0)]
     pub realtime_s: f64,
+    /// serve: the server polls the controlling connection without sleeping (`serve --busy-poll`).
+    #[arg(long)]
+    pub busy_poll: bool,
 }
 
 /// Median of `times` (sorted in place), s.

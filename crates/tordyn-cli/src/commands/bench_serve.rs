@@ -45,6 +45,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
             Session::new(&model, &settings, strategy, &control.serve, None).map_err(InputError)?;
         let mut config = ServerConfig::new("127.0.0.1:0".parse()?);
         config.silent_periods = 1_000_000;
+        config.busy_poll = args.busy_poll;
         let server = Server::bind(config, session, None).map_err(|e| anyhow::anyhow!(e))?;
         Ok((server.spawn(), settings))
     };
@@ -164,7 +165,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
     println!(
         "{}",
         serde_json::to_string_pretty(&json!({
-            "workload": "serve", "model": model.name, "strategy": entry.name,
+            "workload": "serve", "model": model.name, "strategy": entry.name, "busy_poll": args.busy_poll,
             "round_trips": round_trips, "realtime": realtime,
         }))?
     );

@@ -39,6 +39,11 @@ pub struct ServerConfig {
     pub frame_limit: Duration,
     /// Longest a new connection may take to send its hello.
     pub hello_limit: Duration,
+    /// Poll the controlling connection without sleeping (binary frames only): the thread
+    /// keeps one core busy while a controller is connected, and in exchange a frame is
+    /// answered without the scheduler's wake-up latency (tens of microseconds on this
+    /// machine's idle cores, most of a 10 kHz period).
+    pub busy_poll: bool,
 }
 
 impl ServerConfig {
@@ -53,6 +58,7 @@ impl ServerConfig {
             silent_periods: crate::control::file::DEFAULT_SILENT_PERIODS,
             frame_limit: Duration::from_secs(1),
             hello_limit: Duration::from_secs(5),
+            busy_poll: false,
         }
     }
 }
@@ -390,6 +396,13 @@ fn control(
         return;
     };
     session.begin(hello);
+    if shared.config.busy_poll {
+        if let Link::Binary(reader, stream) = link {
+            if stream.set_nonblocking(true).is_ok() {
+                reader.spin = true;
+            }
+        }
+    }
     let silence = Duration::from_secs_f64(
         (hello.sampling_period_s * shared.config.silent_periods as f64).clamp(1e-4, 3600.0),
     );

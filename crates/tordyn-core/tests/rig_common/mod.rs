@@ -95,7 +95,13 @@ pub fn session(model: &Model, name: &str, safe_a: f64) -> Session {
 
 /// A server of `session` on a free loopback port, with short limits for the tests.
 pub fn serve(session: Session) -> ServerHandle {
+    serve_with(session, false)
+}
+
+/// [`serve`], the controlling connection polled without sleeping when `busy_poll`.
+pub fn serve_with(session: Session, busy_poll: bool) -> ServerHandle {
     let mut config = ServerConfig::new("127.0.0.1:0".parse().unwrap());
+    config.busy_poll = busy_poll;
     config.frame_limit = Duration::from_millis(200);
     config.hello_limit = Duration::from_millis(500);
     config.max_connections = 32;

@@ -46,6 +46,11 @@ pub struct ServeArgs {
     /// Most simultaneous connections (controller and monitors).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub max_connections: u16,
+    /// Poll the controlling connection without sleeping: one core stays busy while a
+    /// controller is connected, and frames are answered without the scheduler's wake-up
+    /// latency (docs/protocol.md, "Latency").
+    #[arg(long)]
+    pub busy_poll: bool,
 }
 
 /// `HOST:PORT` resolved to one address (an input error otherwise).
@@ -113,6 +118,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     config.token = token;
     config.json_lines = args.json_lines;
     config.max_connections = args.max_connections as usize;
+    config.busy_poll = args.busy_poll;
     config.silent_periods = control.serve.silent_periods;
     let sensors: Vec<String> = session
         .accept()
