@@ -2,6 +2,7 @@
 //! reduction against ring inertia.
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
 
@@ -127,8 +128,12 @@ pub fn comparison_svg(model: &Model, rows: &[Row], reference: &str) -> anyhow::R
     {
         let root = SVGBackend::with_string(&mut out, (1100, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
+        // The legend in a strip beside the bars, never over them (a bar may reach the top).
+        let longest = strategies.iter().map(|s| s.chars().count()).max();
+        let legend_px = longest.map_or(0, |c| (c as u32 * 8 + 40).min(400));
+        let (bars_area, strip) = root.split_horizontally(1100 - legend_px);
         let n = scenarios.len().max(1);
-        let mut c = ChartBuilder::on(&root)
+        let mut c = ChartBuilder::on(&bars_area)
             .caption(
                 format!(
                     "{}: peak dynamic torque at {reference} relative to constant 0 A{}",
@@ -175,25 +180,24 @@ pub fn comparison_svg(model: &Model, rows: &[Row], reference: &str) -> anyhow::R
                     ))
                 })
                 .collect();
-            c.draw_series(bars)
-                .map_err(plot_err)?
-                .label(name.to_string())
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
-                });
+            c.draw_series(bars).map_err(plot_err)?;
+            let y = 60 + 20 * s as i32;
+            strip
+                .draw(&Rectangle::new([(4, y - 5), (16, y + 5)], color.filled()))
+                .map_err(plot_err)?;
+            let style = ("sans-serif", 13)
+                .into_font()
+                .into_text_style(&strip)
+                .pos(Pos::new(HPos::Left, VPos::Center));
+            strip
+                .draw(&Text::new(name.to_string(), (22, y), style))
+                .map_err(plot_err)?;
         }
         c.draw_series(LineSeries::new(
             [(0.0, 1.0), (n as f64, 1.0)],
             BLACK.stroke_width(1),
         ))
         .map_err(plot_err)?;
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(plot_err)?;
         root.present().map_err(plot_err)?;
     }
     Ok(out)
