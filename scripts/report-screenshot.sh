@@ -1,21 +1,15 @@
 #!/usr/bin/env bash
 # Open the study report in headless Chromium and take a full-page screenshot.
 #   scripts/report-screenshot.sh [STUDY_DIR] [PNG]
-# Runs the study first if STUDY_DIR/index.html is missing. Installs Debian's `chromium` package
-# when no Chromium is on PATH (needs root or sudo). Fails if the screenshot is missing or blank.
+# Runs the study first if STUDY_DIR/index.html is missing. Chromium comes from
+# scripts/install-chromium.sh (Debian's package when none is on PATH; needs root or sudo).
+# Fails if the screenshot is missing or blank.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 study="${1:-study}"
 png="${2:-$study/report.png}"
 
-browser="$(command -v chromium || command -v chromium-browser || true)"
-if [ -z "$browser" ]; then
-    echo "installing Debian package chromium ..."
-    sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
-    $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends chromium
-    browser="$(command -v chromium)"
-fi
+browser="$(scripts/install-chromium.sh)"
 if [ ! -f "$study/index.html" ]; then
     cargo run --release -q -p tordyn -- study examples/lab-rig.toml --out "$study"
 fi
