@@ -118,36 +118,20 @@ impl Factored for Tridiagonal<'_> {
         let (mut above, mut below) = (0.0, 0.0);
         for t in 0..both {
             let j = n - 1 - t;
-            let top = if t > 0 {
-                eliminate(&mut l[t - 1], d_inv[t], off(t - 1), above)
-            } else {
-                d_inv[t]
-            };
-            let bottom = if j + 1 < n {
-                eliminate(&mut l[j], d_inv[j], off(j), below)
-            } else {
-                d_inv[j]
-            };
+            let top = pivot_from_above(d_inv, l, t, &off, above);
+            let bottom = pivot_from_below(d_inv, l, j, &off, below);
             (above, below) = (1.0 / top, 1.0 / bottom);
             (d_inv[t], d_inv[j]) = (above, below);
             ok &= definite(top, scale) & definite(bottom, scale);
         }
         for i in both..top_rows {
-            let top = if i > 0 {
-                eliminate(&mut l[i - 1], d_inv[i], off(i - 1), above)
-            } else {
-                d_inv[i]
-            };
+            let top = pivot_from_above(d_inv, l, i, &off, above);
             above = 1.0 / top;
             d_inv[i] = above;
             ok &= definite(top, scale);
         }
         for j in (p + 1..n - both).rev() {
-            let bottom = if j + 1 < n {
-                eliminate(&mut l[j], d_inv[j], off(j), below)
-            } else {
-                d_inv[j]
-            };
+            let bottom = pivot_from_below(d_inv, l, j, &off, below);
             below = 1.0 / bottom;
             d_inv[j] = below;
             ok &= definite(bottom, scale);
@@ -163,6 +147,38 @@ impl Factored for Tridiagonal<'_> {
         d_inv[p] = 1.0 / gamma;
         ok & definite(gamma, scale)
     }
+}
+
+/// Row i's pivot with row i - 1 (reciprocal pivot `above`) eliminated into it (the top chain;
+/// row 0 keeps its diagonal).
+#[inline(always)]
+fn pivot_from_above(
+    d_inv: &[f64],
+    l: &mut [f64],
+    i: usize,
+    off: &impl Fn(usize) -> f64,
+    above: f64,
+) -> f64 {
+    if i == 0 {
+        return d_inv[0];
+    }
+    eliminate(&mut l[i - 1], d_inv[i], off(i - 1), above)
+}
+
+/// Row j's pivot with row j + 1 (reciprocal pivot `below`) eliminated into it (the bottom
+/// chain; the last row keeps its diagonal).
+#[inline(always)]
+fn pivot_from_below(
+    d_inv: &[f64],
+    l: &mut [f64],
+    j: usize,
+    off: &impl Fn(usize) -> f64,
+    below: f64,
+) -> f64 {
+    if j + 1 == d_inv.len() {
+        return d_inv[j];
+    }
+    eliminate(&mut l[j], d_inv[j], off(j), below)
 }
 
 /// Eliminate a factored row (reciprocal pivot `inverse`) into a row whose pivot so far is
