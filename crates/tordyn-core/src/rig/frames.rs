@@ -3,7 +3,7 @@
 //! caller's slices and a byte buffer (every frame, no allocation).
 
 use super::protocol::{
-    count, FrameType, ProtocolError, Reader, RefuseCode, Role, Status, Writer, MAGIC, MAX_DAMPERS,
+    FrameType, ProtocolError, Reader, RefuseCode, Role, Status, Writer, MAGIC, MAX_DAMPERS,
     MAX_DIAGNOSTICS, MAX_NAME_BYTES, MAX_SENSORS, VERSION,
 };
 
@@ -46,21 +46,13 @@ impl Hello {
         w.u16(self.version)?;
         w.u8(self.role as u8)?;
         w.f64(self.sampling_period_s)?;
-        w.u8(count(
-            self.sensors.len(),
-            MAX_SENSORS,
-            "more than 64 sensors",
-        )?)?;
-        w.u8(count(
-            self.dampers.len(),
-            MAX_DAMPERS,
-            "more than 16 dampers",
-        )?)?;
-        w.u8(count(
+        w.count(self.sensors.len(), MAX_SENSORS, "more than 64 sensors")?;
+        w.count(self.dampers.len(), MAX_DAMPERS, "more than 16 dampers")?;
+        w.count(
             self.token.len(),
             MAX_NAME_BYTES,
             "token longer than 255 bytes",
-        )?)?;
+        )?;
         w.bytes(&self.token)?;
         for s in &self.sensors {
             w.name(&s.name)?;
@@ -163,21 +155,13 @@ impl Accept {
         w.u16(self.version)?;
         w.name(&self.strategy)?;
         w.f64(self.sampling_period_s)?;
-        w.u8(count(
-            self.sensors.len(),
-            MAX_SENSORS,
-            "more than 64 sensors",
-        )?)?;
-        w.u8(count(
-            self.dampers.len(),
-            MAX_DAMPERS,
-            "more than 16 dampers",
-        )?)?;
-        w.u8(count(
+        w.count(self.sensors.len(), MAX_SENSORS, "more than 64 sensors")?;
+        w.count(self.dampers.len(), MAX_DAMPERS, "more than 16 dampers")?;
+        w.count(
             self.diagnostics.len(),
             MAX_DIAGNOSTICS,
             "more than 32 diagnostics",
-        )?)?;
+        )?;
         for s in &self.sensors {
             w.name(&s.name)?;
             w.name(&s.unit)?;
@@ -294,8 +278,8 @@ pub fn encode_measurement(
     let mut w = Writer::new(out, FrameType::Measurement)?;
     w.u64(head.seq)?;
     w.f64(head.time_s)?;
-    w.u8(count(values.len(), MAX_SENSORS, "more than 64 sensors")?)?;
-    w.u8(count(coil_a.len(), MAX_DAMPERS, "more than 16 dampers")?)?;
+    w.count(values.len(), MAX_SENSORS, "more than 64 sensors")?;
+    w.count(coil_a.len(), MAX_DAMPERS, "more than 16 dampers")?;
     for &v in values {
         w.f64(v)?;
     }
@@ -355,16 +339,12 @@ pub fn encode_setpoint(
     let mut w = Writer::new(out, FrameType::SetPoint)?;
     w.u64(seq)?;
     w.u8(status as u8)?;
-    w.u8(count(
-        setpoints_a.len(),
-        MAX_DAMPERS,
-        "more than 16 dampers",
-    )?)?;
-    w.u8(count(
+    w.count(setpoints_a.len(), MAX_DAMPERS, "more than 16 dampers")?;
+    w.count(
         diagnostics.len(),
         MAX_DIAGNOSTICS,
         "more than 32 diagnostics",
-    )?)?;
+    )?;
     for &i in setpoints_a.iter().chain(diagnostics) {
         w.f64(i)?;
     }
@@ -419,8 +399,8 @@ pub fn encode_monitor(out: &mut [u8], x: &Exchange<'_>) -> Result<usize, Protoco
     w.f64(x.time_s)?;
     w.u8(x.status as u8)?;
     w.u32(x.service_ns)?;
-    w.u8(count(x.values.len(), MAX_SENSORS, "more than 64 sensors")?)?;
-    w.u8(count(x.coil_a.len(), MAX_DAMPERS, "more than 16 dampers")?)?;
+    w.count(x.values.len(), MAX_SENSORS, "more than 64 sensors")?;
+    w.count(x.coil_a.len(), MAX_DAMPERS, "more than 16 dampers")?;
     if x.setpoints_a.len() != x.coil_a.len() {
         return Err(ProtocolError::Malformed("one set-point per damper"));
     }

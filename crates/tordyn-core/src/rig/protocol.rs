@@ -303,6 +303,18 @@ impl<'a> Writer<'a> {
     pub(crate) fn bytes(&mut self, b: &[u8]) -> Result<(), ProtocolError> {
         self.put(b)
     }
+    /// A count of at most `max` (<= 255) as one byte; `what` is the refusal's text beyond it.
+    pub(crate) fn count(
+        &mut self,
+        n: usize,
+        max: usize,
+        what: &'static str,
+    ) -> Result<(), ProtocolError> {
+        if n > max {
+            return Err(ProtocolError::Malformed(what));
+        }
+        self.u8(n as u8)
+    }
     pub(crate) fn name(&mut self, s: &str) -> Result<(), ProtocolError> {
         if s.len() > MAX_NAME_BYTES {
             return Err(ProtocolError::Malformed("name longer than 255 bytes"));
@@ -325,12 +337,4 @@ impl<'a> Writer<'a> {
         self.out[..PREFIX_BYTES].copy_from_slice(&n.to_le_bytes());
         self.at
     }
-}
-
-/// A count of at most `max` in a `u8`.
-pub(crate) fn count(n: usize, max: usize, what: &'static str) -> Result<u8, ProtocolError> {
-    if n > max {
-        return Err(ProtocolError::Malformed(what));
-    }
-    Ok(n as u8)
 }
