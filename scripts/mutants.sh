@@ -17,7 +17,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# kernel name, source file, test targets ("lib" = the crate's unit tests)
+# kernel name, source file, test files of tests/ ("lib" = the crate's unit tests)
 kernels=(
   "element|crates/tordyn-core/src/element.rs|lib closed_form_shaft hybrid_exact frf_paths validation frf_phase trust_numerics"
   "characteristic|crates/tordyn-core/src/damper/characteristic.rs|lib damper_laws damper_optimum paper_rig optimum_verdict"
@@ -42,10 +42,21 @@ eval "extra=(${MUTANTS_ARGS:-})"
 for entry in "${kernels[@]}"; do
   IFS='|' read -r name file targets <<<"$entry"
   if [ ${#wanted[@]} -gt 0 ] && [[ ! " ${wanted[*]} " =~ " $name " ]]; then continue; fi
-  args=()
+  # The integration tests are modules of one binary (tests/suite.rs), and libtest's name
+  # filters apply to every binary of a run: each target becomes a filter. The library's unit
+  # tests all live in `mod tests` (filter `tests::`); no_alloc_step is its own binary whose
+  # tests all say "allocate".
+  args=() filters=() suite=no
   for t in $targets; do
-    if [ "$t" = lib ]; then args+=(--cargo-arg=--lib); else args+=(--cargo-arg=--test="$t"); fi
+    case "$t" in
+      lib) args+=(--cargo-arg=--lib); filters+=("tests::") ;;
+      no_alloc_step) args+=(--cargo-arg=--test=no_alloc_step); filters+=(allocate) ;;
+      *) suite=yes; filters+=("$t::") ;;
+    esac
   done
+  if [ $suite = yes ]; then args+=(--cargo-arg=--test=suite); fi
+  args+=(--cargo-test-arg=--)
+  for f in "${filters[@]}"; do args+=(--cargo-test-arg="$f"); done
   echo "== $name ($file): tests $targets"
   mkdir -p mutants.out
   cargo mutants --profile mutants --in-place -f "$file" --timeout 120 --build-timeout 300 \

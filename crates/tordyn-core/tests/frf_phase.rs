@@ -159,8 +159,7 @@ fn harmonic_start_is_the_periodic_solution_of_the_closed_form() {
 }
 
 #[test]
-fn steady_state_from_rest_has_the_closed_form_phase_by_fft() {
-    use realfft::RealFftPlanner;
+fn steady_state_from_rest_has_the_closed_form_phase_by_dft() {
     let wn = natural_rad_s();
     let per = 800;
     let d = dampings()[1];
@@ -170,17 +169,24 @@ fn steady_state_from_rest_has_the_closed_form_phase_by_fft() {
         // zeta >= 0.1 at the optimum: 120 periods shed the transient to e^{-2 pi 0.1 110} ~ 1e-30.
         let (periods, tail) = (120, 10);
         let x = run(d, f, 0.0, Start::Rest, periods, per);
-        let mut last = x[x.len() - 1 - tail * per..x.len() - 1].to_vec();
-        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(last.len());
-        let mut spectrum = fft.make_output_vec();
-        fft.process(&mut last, &mut spectrum).unwrap();
-        // The tail starts at an integer period (t = 110 T): bin `tail` is (2 / n) sum x e^{-i w t},
-        // (n / 2) c for x = Re(c e^{i w t}); the closed form's c is H (-i).
-        let c = spectrum[tail] * 2.0 / (tail * per) as f64;
+        let last = &x[x.len() - 1 - tail * per..x.len() - 1];
+        // The tail starts at an integer period (t = 110 T): the DFT bin `tail`,
+        // (2 / n) sum x e^{-i w t}, is c for x = Re(c e^{i w t}); the closed form's c is H (-i).
+        // Summed directly with each twiddle from its own sin_cos: independent of the library's
+        // one-bin DFT (signal::spectrum), and no FFT crate compiled into this test for one bin.
+        let n = last.len();
+        let c = last
+            .iter()
+            .enumerate()
+            .map(|(j, &v)| {
+                v * Complex64::from_polar(1.0, -2.0 * PI * (tail * j % n) as f64 / n as f64)
+            })
+            .sum::<Complex64>()
+            * (2.0 / n as f64);
         let exact = closed_form(warp(w, f, per), d) * Complex64::new(0.0, -1.0);
         let err = (c - exact).norm() / exact.norm();
         eprintln!(
-            "f/fn {ratio}: FFT {c:.6e} vs closed form {exact:.6e}: {err:.2e} (phase {:.4} vs {:.4} rad)",
+            "f/fn {ratio}: DFT {c:.6e} vs closed form {exact:.6e}: {err:.2e} (phase {:.4} vs {:.4} rad)",
             c.arg(),
             exact.arg()
         );

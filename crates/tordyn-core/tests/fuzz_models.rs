@@ -34,7 +34,7 @@ const MAX_ANALYSIS_S: f64 = 20.0;
 const MAX_ANALYZED_ELEMENTS: usize = 5_000;
 
 /// Multiplier of the mutant counts from `TORDYN_FUZZ_SCALE` (default 1): a longer hunt is
-/// `TORDYN_FUZZ_SCALE=50 cargo test --release -p tordyn-core --test fuzz_models`.
+/// `TORDYN_FUZZ_SCALE=50 cargo test --release -p tordyn-core --test suite -- fuzz_models::`.
 fn scale() -> u64 {
     std::env::var("TORDYN_FUZZ_SCALE")
         .ok()

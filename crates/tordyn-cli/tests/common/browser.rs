@@ -68,11 +68,7 @@ impl Browser {
     /// Start Chromium headless with a fresh profile and attach to a blank page.
     pub fn launch() -> Result<Browser, String> {
         let exe = chromium()?;
-        let profile = std::env::temp_dir().join(format!(
-            "tordyn-chromium-{}-{}",
-            std::process::id(),
-            profile_number()
-        ));
+        let profile = fresh_profile()?;
         let (to_browser_read, to_browser_write) = pipe()?;
         let (from_browser_read, from_browser_write) = pipe()?;
         let (read_fd, write_fd) = (
@@ -292,11 +288,21 @@ impl Drop for Browser {
     }
 }
 
-/// Distinguishes the profiles of browsers started by parallel tests of one process.
-fn profile_number() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNT: AtomicU64 = AtomicU64::new(0);
-    COUNT.fetch_add(1, Ordering::Relaxed)
+/// A new, empty profile directory of this browser alone. Created, not just named: a directory
+/// two browsers share makes the second hand its page to the first and exit (Chromium's
+/// process singleton), and a per-module counter is not unique where several test modules
+/// include this file into one binary.
+fn fresh_profile() -> Result<PathBuf, String> {
+    let base = std::env::temp_dir();
+    for n in 0..10_000 {
+        let dir = base.join(format!("tordyn-chromium-{}-{n}", std::process::id()));
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(format!("create {}: {e}", dir.display())),
+        }
+    }
+    Err(format!("no free profile directory in {}", base.display()))
 }
 
 /// Standard base64 (RFC 4648, with padding), as DevTools sends binary data.
