@@ -2,6 +2,9 @@
 //! `mod common;` still resolves beside it). One binary links once instead of once per file, and
 //! libtest runs the files' tests side by side instead of one binary after another. Run one file
 //! with `cargo test --release -p tordyn --test suite -- FILE::`.
+// Each file keeps its own `mod common;` (as when it was a binary of its own), so the shared
+// helpers are compiled once per file that includes them.
+#![allow(clippy::duplicate_mod)]
 
 #[path = "bench_cmd.rs"]
 mod bench_cmd;

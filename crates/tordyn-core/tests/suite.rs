@@ -4,6 +4,9 @@
 //! instead of one binary after another. Files that need a process of their own (a global
 //! allocator, wall-clock TCP timing) are `[[test]]` targets in Cargo.toml. Run one file with
 //! `cargo test --release -p tordyn-core --test suite -- FILE::`.
+// Each file keeps its own `mod common;` (as when it was a binary of its own), so the shared
+// helpers are compiled once per file that includes them.
+#![allow(clippy::duplicate_mod)]
 
 #[path = "clipped_lyapunov.rs"]
 mod clipped_lyapunov;
