@@ -91,9 +91,10 @@ impl Rings {
 #[derive(Clone, Copy, Debug, ValueEnum, Default)]
 pub enum Structure {
     /// Finite elements (paper eq. 3.5), mesh from the model file.
-    #[default]
     Fem,
-    /// Continuous macro-elements with exact eigenfunctions (paper eqs. 3.1-3.3).
+    /// Continuous macro-elements with exact eigenfunctions (paper eqs. 3.1-3.3): the default of
+    /// every command that can evaluate it.
+    #[default]
     Hybrid,
 }
 

@@ -257,14 +257,7 @@ fn init_writes_the_tutorial_model_and_the_tutorial_commands_run_on_it() {
         vec!["check", m],
         vec!["modes", m, "--count", "4"],
         vec!["modes", m, "--rings", "locked", "--count", "4"],
-        vec![
-            "optimize",
-            m,
-            "--band",
-            "0.5:291",
-            "--out",
-            &out("optimize"),
-        ],
+        vec!["optimize", m, "--out", &out("optimize")],
         vec![
             "sweep",
             m,
@@ -292,8 +285,10 @@ fn init_writes_the_tutorial_model_and_the_tutorial_commands_run_on_it() {
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
     }
     // The tutorial's numbers are what the commands print.
-    let o = tordyn(&["optimize", m, "--band", "0.5:291", "--json"]);
+    let o = tordyn(&["optimize", m, "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The band the tutorial quotes is the model's default.
+    assert_eq!(v["band_hz"], serde_json::json!([0.5, 291.0]));
     assert_eq!(
         format!("{:.4}", v["optimal_damping_nms_per_rad"].as_f64().unwrap()),
         "1.1486"

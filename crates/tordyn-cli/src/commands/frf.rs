@@ -12,19 +12,21 @@ use tordyn_core::modal::truncation::{Truncation, TruncationCheck};
 use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
 
+use super::band;
 use super::grid::{evaluable_hz, input_station, sensor_names, Range};
 use super::load_model;
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};
 use crate::InputError;
 
-/// How the frequency response is computed.
+/// How the frequency response is computed. The default is the hybrid model, as in every
+/// command (`modal`, its time-domain form, where only that integrates).
 #[derive(Clone, Copy, Debug, ValueEnum, Default)]
 pub enum FrfModel {
     /// Finite elements (eq. 3.5).
-    #[default]
     Fem,
     /// Hybrid model, exact dynamic stiffness (no truncation).
+    #[default]
     Hybrid,
     /// Hybrid modal model (eq. 3.4).
     Modal,
@@ -44,12 +46,13 @@ impl FrfModel {
 pub struct FrfArgs {
     /// Model file (TOML).
     pub model: PathBuf,
-    /// Structural model.
-    #[arg(long = "model", value_enum, default_value_t = FrfModel::Fem)]
+    /// Structural model (the hybrid model by default, as in every command).
+    #[arg(long = "model", value_enum, default_value_t = FrfModel::Hybrid)]
     pub structure: FrfModel,
-    /// Frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz).
-    #[arg(long = "f", default_value = "0:150:0.1")]
-    pub f: Range,
+    /// Frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz) [default: the model's band, from
+    /// its modes, step 0.1 Hz, coarser beyond 1500 points; see docs/tutorial.md, "Frequency band"].
+    #[arg(long = "f", value_name = "A:B:STEP")]
+    pub f: Option<Range>,
     /// Damper coefficient grid A:B:STEP, N m s/rad (the surface).
     #[arg(long = "d", default_value = "0:5:0.05")]
     pub d: Range,
@@ -91,9 +94,10 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
-    args.f.check_frequency("--f")?;
+    let f_grid = band::grid_or_default(args.f, &model, "frf", band::GridUse::Frf)?;
+    f_grid.check_frequency("--f")?;
     args.d.check_damping("--d")?;
-    let points = args.f.len() as f64 * (args.d.len() + args.curves.len().max(4)) as f64;
+    let points = f_grid.len() as f64 * (args.d.len() + args.curves.len().max(4)) as f64;
     tordyn_core::limits::check(
         "the FRF surface's (frequency, d) points",
         points,
@@ -125,7 +129,7 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             others_nms_per_rad: others,
         }
     };
-    let freqs: Vec<f64> = args.f.values();
+    let freqs: Vec<f64> = f_grid.values();
     let evaluated: Vec<f64> = freqs.iter().map(|&f| evaluable_hz(f)).collect();
     let mut curve_d = args.curves.clone();
     if curve_d.is_empty() {
@@ -156,7 +160,7 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             (r, Some(t))
         }
         path => (
-            super::structure::frf_evaluator(&model, path, args.f.end, args.motors)?,
+            super::structure::frf_evaluator(&model, path, f_grid.end, args.motors)?,
             None,
         ),
     };

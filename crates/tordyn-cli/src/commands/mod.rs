@@ -1,5 +1,6 @@
 //! One module per command.
 
+pub mod band;
 pub mod bench;
 pub mod bench_serve;
 pub mod campbell;

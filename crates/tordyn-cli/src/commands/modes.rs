@@ -15,7 +15,7 @@ pub struct ModesArgs {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Structural model: finite elements or exact continuous macro-elements.
-    #[arg(long = "model", value_enum, default_value_t = Structure::Fem)]
+    #[arg(long = "model", value_enum, default_value_t = Structure::Hybrid)]
     pub structure: Structure,
     /// Damper rings free (not part of the undamped problem) or locked to their stations.
     #[arg(long, value_enum, default_value_t = Rings::Free)]

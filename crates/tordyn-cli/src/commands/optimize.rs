@@ -17,6 +17,7 @@ use tordyn_core::frequency_response::Path;
 use tordyn_core::modal::reduced::ModalModel;
 use tordyn_core::modal::truncation::TruncationCheck;
 
+use super::band;
 use super::frf::{damping_at, FrfModel};
 use super::grid::{input_station, parse_band, sensor_names, Range};
 use super::load_model;
@@ -27,20 +28,22 @@ use crate::InputError;
 pub struct OptimizeArgs {
     /// Model file (TOML).
     pub model: PathBuf,
-    /// Structural model.
+    /// Structural model (the hybrid model by default, as in every command).
     #[arg(long = "model", value_enum, default_value_t = FrfModel::Hybrid)]
     pub structure: FrfModel,
-    /// Frequency band A:B of the worst case, Hz.
-    #[arg(long, default_value = "0:150", value_parser = parse_band, conflicts_with = "per_frequency")]
-    pub band: (f64, f64),
+    /// Frequency band A:B of the worst case, Hz [default: the model's band, from its modes; see
+    /// docs/tutorial.md, "Frequency band"].
+    #[arg(long, value_name = "A:B", value_parser = parse_band, conflicts_with = "per_frequency")]
+    pub band: Option<(f64, f64)>,
     /// Instead of eq. (5.1): at each frequency of --f, the current minimizing the response of
     /// one sensor there (the scheduled strategy's map i0(f)); --out writes
     /// optimize_per_frequency.{csv,json,svg}.
     #[arg(long)]
     pub per_frequency: bool,
-    /// Frequency grid A:B:STEP of --per-frequency, Hz (0 Hz is evaluated at 1 mHz).
-    #[arg(long = "f", default_value = "0:150:0.5", requires = "per_frequency")]
-    pub f: Range,
+    /// Frequency grid A:B:STEP of --per-frequency, Hz (0 Hz is evaluated at 1 mHz) [default:
+    /// the model's band, from its modes, step 0.5 Hz, coarser beyond 600 points; see docs/tutorial.md, "Frequency band"].
+    #[arg(long = "f", value_name = "A:B:STEP", requires = "per_frequency")]
+    pub f: Option<Range>,
     /// Sensors whose worst case is minimized together, comma list (default: the first torque
     /// sensor, else the first sensor).
     #[arg(long, value_delimiter = ',')]
@@ -77,14 +80,21 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         return super::per_frequency::run(args, &model);
     }
     let sensors = sensor_names(&model, &args.sensor)?;
+    let band = match args.band {
+        Some(b) => b,
+        None => {
+            let [f0, f1] = band::default_band_hz(&band::of_model(&model, "optimize")?);
+            (f0, f1)
+        }
+    };
     let problem = OptimumProblem {
         input: input_station(&model, args.input.as_deref())?,
         sensors: sensors
             .iter()
             .map(|n| (n.clone(), model.sensor(n).expect("checked").kind))
             .collect(),
-        band_hz: (args.band.0.max(1e-3), args.band.1),
-        scan_step_hz: ((args.band.1 - args.band.0) / 1500.0).max(1e-4),
+        band_hz: (band.0.max(1e-3), band.1),
+        scan_step_hz: ((band.1 - band.0) / 1500.0).max(1e-4),
         dampers: model.dampers.len(),
         per_damper: args.per_damper,
         d_range: (1e-3, 1e3),
@@ -106,7 +116,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
             (r, Some(t))
         }
         path => (
-            super::structure::frf_evaluator(&model, path, args.band.1, args.motors)?,
+            super::structure::frf_evaluator(&model, path, band.1, args.motors)?,
             None,
         ),
     };
@@ -190,7 +200,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
     });
     let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &args.out {
-        let modal = ModalModel::for_band(&model, args.band.1, 1.5, 12)?;
+        let modal = ModalModel::for_band(&model, band.1, 1.5, 12)?;
         let grid: Vec<f64> = (0..=120)
             .map(|k| 10f64.powf(-3.0 + 7.0 * k as f64 / 120.0))
             .collect();
@@ -225,7 +235,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
                     &model.name,
                     &locus,
                     d0[0],
-                    args.band.1,
+                    band.1,
                     &dampers,
                 )?,
             ),

@@ -33,7 +33,13 @@ fn response_keys(kind: &SensorKind) -> [String; 3] {
 }
 
 pub fn run(args: &OptimizeArgs, model: &Model) -> anyhow::Result<()> {
-    args.f.check_frequency("--f")?;
+    let f_grid = super::band::grid_or_default(
+        args.f,
+        model,
+        "optimize --per-frequency",
+        super::band::GridUse::Sweep,
+    )?;
+    f_grid.check_frequency("--f")?;
     let sensors = sensor_names(model, &args.sensor)?;
     if sensors.len() != 1 {
         return Err(InputError(format!(
@@ -44,7 +50,7 @@ pub fn run(args: &OptimizeArgs, model: &Model) -> anyhow::Result<()> {
     }
     let sensor_name = sensors[0].clone();
     let kind = model.sensor(&sensor_name).expect("checked").kind;
-    let frequency_hz: Vec<f64> = args.f.values().into_iter().map(evaluable_hz).collect();
+    let frequency_hz: Vec<f64> = f_grid.values().into_iter().map(evaluable_hz).collect();
     let evaluations = frequency_hz.len() as f64
         * evaluations_per_frequency(model.dampers.len(), args.per_damper) as f64;
     tordyn_core::limits::check(
@@ -85,7 +91,7 @@ pub fn run(args: &OptimizeArgs, model: &Model) -> anyhow::Result<()> {
             (r, Some(t))
         }
         path => (
-            super::structure::frf_evaluator(model, path, args.f.end, args.motors)?,
+            super::structure::frf_evaluator(model, path, f_grid.end, args.motors)?,
             None,
         ),
     };

@@ -37,7 +37,8 @@ pub struct SimulateArgs {
     /// Simulated time, s (default: 0.5; with --start-up 1).
     #[arg(long, value_parser = super::values::duration_s)]
     pub duration: Option<f64>,
-    /// Structural model.
+    /// Structural model (by default the hybrid model in its time-domain form, as in every
+    /// time-domain command).
     #[arg(long = "model", value_enum, default_value_t = TimeModel::Modal)]
     pub structure: TimeModel,
     /// Start at rest instead of the linear harmonic steady state (at the operating point with

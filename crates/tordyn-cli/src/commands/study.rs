@@ -18,12 +18,8 @@ use clap::{Args, Parser};
 use serde::Serialize;
 
 use super::load_model;
-use super::values::MAX_FREQUENCY_HZ;
-use crate::InputError;
 use tordyn_core::damper::Characteristic;
-use tordyn_core::modal::band::{
-    band_of_interest, current_steps_a, BandError, BandOfInterest, BAND_STEP_HZ,
-};
+use tordyn_core::modal::band::{current_steps_a, BandOfInterest};
 use tordyn_core::Model;
 
 #[derive(Args)]
@@ -57,23 +53,16 @@ pub struct StudySettings {
     pub from_file: Vec<&'static str>,
 }
 
-/// Most load frequencies of a default sweep: the 0.5 Hz step is widened on its grid beyond.
-const MAX_DEFAULT_FREQUENCIES: f64 = 600.0;
-
 impl StudySettings {
-    /// The defaults for `model`: the band of its damper's modes (`modal::band`), a step of
-    /// 0.5 Hz (coarser on the same grid for a wide band), round currents over the range every
+    /// The defaults for `model`: the band of its damper's modes (`modal::band`) on the sweep's
+    /// step, as every command's default (`super::band`), round currents over the range every
     /// damper admits, the first torque sensor, the model's own load amplitude.
     pub fn for_model(model: &Model, band: &BandOfInterest) -> Self {
-        let [f0, f1] = band.band_hz;
-        let top = f1.min(MAX_FREQUENCY_HZ);
-        let widen = ((top - f0) / (MAX_DEFAULT_FREQUENCIES * BAND_STEP_HZ))
-            .ceil()
-            .max(1.0);
+        let band_hz = super::band::default_band_hz(band);
         let (lowest, highest) = current_range_a(model);
         StudySettings {
-            band_hz: [f0, top],
-            frequency_step_hz: BAND_STEP_HZ * widen,
+            band_hz,
+            frequency_step_hz: super::band::default_step_hz(band_hz, super::band::GridUse::Sweep),
             currents_a: current_steps_a(lowest, highest),
             sensors: Vec::new(),
             load_amplitude_nm: None,
@@ -250,10 +239,7 @@ impl Progress<'_> {
 pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let model = load_model(&a.model)?;
-    let band = band_of_interest(&model).map_err(|e| match e {
-        BandError::Modal(e) => super::modal_error(e),
-        e => InputError(format!("study: {e}")).into(),
-    })?;
+    let band = super::band::of_model(&model, "study")?;
     let defaults = StudySettings::for_model(&model, &band);
     let settings = match &a.study {
         Some(path) => settings::read(path, &model, defaults)?,

@@ -32,13 +32,15 @@ pub struct SweepArgs {
     /// Constant coil currents, A.
     #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,1.5", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
-    /// Load frequencies A:B:STEP, Hz.
-    #[arg(long = "f", default_value = "0.5:150:0.5")]
-    pub f: Range,
+    /// Load frequencies A:B:STEP, Hz [default: the model's band, from its modes, step 0.5 Hz, coarser beyond 600 points;
+    /// see docs/tutorial.md, "Frequency band"].
+    #[arg(long = "f", value_name = "A:B:STEP")]
+    pub f: Option<Range>,
     /// Load amplitude, N m (default: the model's harmonic load).
     #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
-    /// Structural model.
+    /// Structural model (by default the hybrid model in its time-domain form, as in every
+    /// time-domain command).
     #[arg(long = "model", value_enum, default_value_t = TimeModel::Modal)]
     pub structure: TimeModel,
     /// Neglect the friction torque M_F (viscous dampers only, as the FRF).
@@ -60,7 +62,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let (station, file_amplitude, _) = file_load(&model)
         .ok_or_else(|| InputError(format!("{} has no harmonic [[load]]", args.model.display())))?;
     let amplitude = args.amplitude.unwrap_or(file_amplitude);
-    if args.f.start <= 0.0 {
+    let f_grid =
+        super::band::grid_or_default(args.f, &model, "sweep", super::band::GridUse::Sweep)?;
+    if f_grid.start <= 0.0 {
         return Err(InputError(
             "sweep frequencies must be > 0 Hz (a steady state at 0 Hz is static)".into(),
         )
@@ -72,7 +76,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             damper_parameters(&model, i).map_err(|e| InputError(format!("--currents {i}: {e}")))?;
         extrapolated.push(ex);
     }
-    let freqs = args.f.values();
+    let freqs = f_grid.values();
     let settings = SteadySettings {
         load: (station, amplitude),
         friction: !args.no_friction,
@@ -98,7 +102,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         load_station: &model.stations[station].name,
         settings: &settings,
         currents_a: &args.currents,
-        band_hz: [args.f.start, args.f.end, args.f.step],
+        band_hz: [f_grid.start, f_grid.end, f_grid.step],
     });
     let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
     let grid: Vec<(f64, f64)> = args
