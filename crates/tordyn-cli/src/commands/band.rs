@@ -21,11 +21,10 @@ pub enum GridUse {
     Frf,
 }
 
-/// Most load frequencies of a default sweep: the step is widened beyond (by whole multiples,
-/// so the grid stays on the 0.5 Hz one).
+/// Most load frequencies of a default sweep: the step is widened beyond.
 pub const MAX_SWEEP_POINTS: f64 = 600.0;
-/// Most frequencies of a default FRF grid.
-pub const MAX_FRF_POINTS: f64 = 1500.0;
+/// Most frequencies of a default FRF grid: 0.1 Hz up to a band of 300 Hz.
+pub const MAX_FRF_POINTS: f64 = 3000.0;
 
 /// The model's band of interest, errors as every command reports them (`command` names the
 /// command in the message).
@@ -50,19 +49,23 @@ pub fn default_step_hz(band_hz: [f64; 2], use_: GridUse) -> f64 {
         GridUse::Sweep => (BAND_STEP_HZ, MAX_SWEEP_POINTS),
         GridUse::Frf => (BAND_STEP_HZ / 5.0, MAX_FRF_POINTS),
     };
-    let widen = ((band_hz[1] - band_hz[0]) / (max_points * base))
+    let widen = ((band_hz[1] - band_hz[0]) / (max_points * base) - 1e-9)
         .ceil()
         .max(1.0);
     base * widen
 }
 
-/// The default grid `A:B:STEP` of a command: the default band on the step of its use.
+/// The default grid `A:B:STEP` of a command: the default band on the step of its use. The
+/// base steps divide the band (its ends are on the 0.5 Hz grid); a widened step may not, and
+/// then the grid ends at the first point at or above the band's end, so it still covers it.
 pub fn default_grid(band: &BandOfInterest, use_: GridUse) -> Range {
-    let band_hz = default_band_hz(band);
+    let [f0, f1] = default_band_hz(band);
+    let step = default_step_hz([f0, f1], use_);
+    let intervals = ((f1 - f0) / step - 1e-9).ceil();
     Range {
-        start: band_hz[0],
-        end: band_hz[1],
-        step: default_step_hz(band_hz, use_),
+        start: f0,
+        end: f0 + step * intervals,
+        step,
         // The band's ends and both base steps have one decimal.
         decimals: Some(1),
     }
@@ -86,23 +89,46 @@ mod tests {
     use super::*;
 
     #[test]
-    fn steps_stay_on_the_half_hertz_grid_and_bound_the_points() {
+    fn steps_stay_on_the_base_grid_and_bound_the_points() {
         // The lab rig's band: the study's 0.5 Hz sweep and a 0.1 Hz FRF.
         assert_eq!(default_step_hz([0.5, 150.5], GridUse::Sweep), 0.5);
         assert_eq!(default_step_hz([0.5, 150.5], GridUse::Frf), 0.1);
-        // A 291 Hz band: 0.2 Hz for the FRF (1451 points), 0.5 Hz for the sweep (581).
+        // The three-disk train's 291 Hz band keeps both base steps.
         assert_eq!(default_step_hz([0.5, 291.0], GridUse::Sweep), 0.5);
-        assert_eq!(default_step_hz([0.5, 291.0], GridUse::Frf), 0.2);
-        // A wide band: widened by whole factors, never more than the points admitted.
-        for (top, use_, max) in [
-            (2000.5, GridUse::Sweep, MAX_SWEEP_POINTS),
-            (2000.5, GridUse::Frf, MAX_FRF_POINTS),
+        assert_eq!(default_step_hz([0.5, 291.0], GridUse::Frf), 0.1);
+        // Exactly the most points: not widened.
+        assert_eq!(default_step_hz([0.5, 300.0], GridUse::Sweep), 0.5);
+        // A wide band: widened by whole factors, never more points than admitted.
+        for (top, use_, base, max) in [
+            (2000.5, GridUse::Sweep, 0.5, MAX_SWEEP_POINTS),
+            (2000.5, GridUse::Frf, 0.1, MAX_FRF_POINTS),
+            (400.0, GridUse::Sweep, 0.5, MAX_SWEEP_POINTS),
         ] {
             let step = default_step_hz([0.5, top], use_);
-            let base = if use_ == GridUse::Sweep { 0.5 } else { 0.1 };
             let k = step / base;
-            assert!((k - k.round()).abs() < 1e-12, "{step}");
-            assert!((top - 0.5) / step + 1.0 <= max + 1.0, "{step}");
+            assert!(k > 1.5 && (k - k.round()).abs() < 1e-9, "{step}");
+            assert!((top - 0.5) / step <= max, "{step}");
         }
+    }
+
+    fn band(top_hz: f64) -> BandOfInterest {
+        BandOfInterest {
+            modes: Vec::new(),
+            top_mode_hz: top_hz * 0.75,
+            damper_acts: true,
+            band_hz: [0.5, top_hz],
+        }
+    }
+
+    #[test]
+    fn a_default_grid_covers_the_band_to_its_end() {
+        // Base steps end on the band's end exactly.
+        let g = default_grid(&band(291.0), GridUse::Frf);
+        assert_eq!((g.start, g.step, g.len()), (0.5, 0.1, 2906));
+        assert_eq!(*g.values().last().unwrap(), 291.0);
+        // 0.5 to 400 Hz in 1 Hz steps: 399.5 is not on the grid; it ends at 400.5.
+        let g = default_grid(&band(400.0), GridUse::Sweep);
+        assert_eq!(g.step, 1.0);
+        assert_eq!(*g.values().last().unwrap(), 400.5);
     }
 }

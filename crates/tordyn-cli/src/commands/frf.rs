@@ -49,8 +49,9 @@ pub struct FrfArgs {
     /// Structural model (the hybrid model by default, as in every command).
     #[arg(long = "model", value_enum, default_value_t = FrfModel::Hybrid)]
     pub structure: FrfModel,
-    /// Frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz) [default: the model's band, from
-    /// its modes, step 0.1 Hz, coarser beyond 1500 points; see docs/tutorial.md, "Frequency band"].
+    /// Frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz) [default: the model's band,
+    /// from its modes, step 0.1 Hz, coarser beyond 3000 points; see docs/tutorial.md,
+    /// "Frequency band"].
     #[arg(long = "f", value_name = "A:B:STEP")]
     pub f: Option<Range>,
     /// Damper coefficient grid A:B:STEP, N m s/rad (the surface).

@@ -32,8 +32,8 @@ pub struct SweepArgs {
     /// Constant coil currents, A.
     #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,1.5", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
-    /// Load frequencies A:B:STEP, Hz [default: the model's band, from its modes, step 0.5 Hz, coarser beyond 600 points;
-    /// see docs/tutorial.md, "Frequency band"].
+    /// Load frequencies A:B:STEP, Hz [default: the model's band, from its modes, step 0.5 Hz,
+    /// coarser beyond 600 points; see docs/tutorial.md, "Frequency band"].
     #[arg(long = "f", value_name = "A:B:STEP")]
     pub f: Option<Range>,
     /// Load amplitude, N m (default: the model's harmonic load).
