@@ -39,7 +39,7 @@ fn numbers(v: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn optimize_variants_equal_the_library_optimizer_and_its_worst_case() {
     let rig = lab_rig();
-    let frf = evaluator(&rig, Path::Exact, 150.0).unwrap();
+    let frf = evaluator(&rig, Path::Exact, 150.5).unwrap();
     // 0 A of the RD-2087-01 characteristic: d = 0.2 N m s/rad per damper (the passive setting).
     let passive_d = [0.2, 0.2];
     let mut common_worst = None;
@@ -58,12 +58,14 @@ fn optimize_variants_equal_the_library_optimizer_and_its_worst_case() {
         args.extend_from_slice(&extra);
         let v = json(&args);
         assert_eq!(v["input"], input);
-        // The CLI's problem (commands/optimize.rs): band 0:150 Hz, scan step band / 1500.
+        // The CLI's problem (commands/optimize.rs): the model's default band, 0.5:150.5 Hz
+        // (as optimum.json says), scan step band / 1500.
+        assert_eq!(v["band_hz"], serde_json::json!([0.5, 150.5]));
         let problem = OptimumProblem {
             input: rig.station(input).unwrap(),
             sensors: vec![(sensor.into(), rig.sensor(sensor).unwrap().kind)],
-            band_hz: (1e-3, 150.0),
-            scan_step_hz: (150.0 - 0.0) / 1500.0,
+            band_hz: (0.5, 150.5),
+            scan_step_hz: (150.5 - 0.5) / 1500.0,
             dampers: 2,
             per_damper,
             d_range: (1e-3, 1e3),

@@ -202,8 +202,9 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &args.out {
         let modal = ModalModel::for_band(&model, band.1, 1.5, 12)?;
-        let grid: Vec<f64> = (0..=120)
-            .map(|k| 10f64.powf(-3.0 + 7.0 * k as f64 / 120.0))
+        // 40 points a decade: the damping ratio's peak is round, not a corner.
+        let grid: Vec<f64> = (0..=280)
+            .map(|k| 10f64.powf(-3.0 + 7.0 * k as f64 / 280.0))
             .collect();
         let locus = root_locus(&modal, &grid, 3);
         let csv = output::csv_string(|w| {
@@ -225,6 +226,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         })?;
         let dampers = match model.dampers.as_slice() {
             [one] => format!("damper {}", one.name),
+            [_, _] => "both dampers alike".to_string(),
             all => format!("all {} dampers alike", all.len()),
         };
         let files = vec![

@@ -199,19 +199,89 @@ fn legend_width(series: &[Series], total: u32) -> u32 {
     ((longest as u32) * 8 + 50).min(total * 2 / 5)
 }
 
-/// Draw a line chart into an area; returns the SVG of its curves (written after plotters'
-/// output, in the same pixel frame).
-pub fn draw_lines(
+/// Largest and smallest title font, px.
+const TITLE_PX: f64 = 19.0;
+const MIN_TITLE_PX: f64 = 11.0;
+/// A title stays on one line down to this size, px; two lines are at most this size.
+const ONE_LINE_MIN_PX: f64 = 14.0;
+const TWO_LINE_PX: f64 = 16.0;
+/// Average advance of a sans-serif character per px of font size (DejaVu Sans, the browsers'
+/// sans-serif on Debian, averages 0.55 over mixed text; 0.6 leaves room for wider fonts).
+const CHAR_EM: f64 = 0.6;
+
+/// The title in lines that fit `width_px`, and their font size: one line at up to
+/// [`TITLE_PX`] (down to [`ONE_LINE_MIN_PX`]), else two lines broken at the separator nearest
+/// the middle (", ", ": ", " (", a space), shrunk as far as needed. A title is never clipped
+/// at the figure's edge.
+pub fn fit_title(title: &str, width_px: f64) -> (f64, Vec<String>) {
+    let n = title.chars().count().max(1) as f64;
+    let px_for = |chars: f64| (width_px / (CHAR_EM * chars)).min(TITLE_PX);
+    if px_for(n) >= ONE_LINE_MIN_PX {
+        return (px_for(n).floor(), vec![title.to_string()]);
+    }
+    let middle = title.len() / 2;
+    let split = [", ", ": ", " (", " "]
+        .iter()
+        .find_map(|sep| {
+            title
+                .match_indices(sep)
+                .map(|(k, _)| k + if *sep == " (" { 1 } else { sep.len() })
+                .min_by_key(|k| k.abs_diff(middle))
+        })
+        .filter(|k| *k > 0 && *k < title.len());
+    let Some(k) = split else {
+        return (px_for(n).max(MIN_TITLE_PX).floor(), vec![title.to_string()]);
+    };
+    let lines = vec![
+        title[..k].trim_end().to_string(),
+        title[k..].trim_start().to_string(),
+    ];
+    let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(1) as f64;
+    (
+        px_for(longest).clamp(MIN_TITLE_PX, TWO_LINE_PX).floor(),
+        lines,
+    )
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Draw a line chart into an area with a legend strip of `legend` px (panels stacked in one
+/// figure share one, so that their axes line up); returns the SVG of its title and curves
+/// (written after plotters' output, in the same pixel frame).
+fn draw_lines(
     area: &DrawingArea<SVGBackend, Shift>,
     axes: &Axes,
     series: &[Series],
+    legend: u32,
 ) -> anyhow::Result<String> {
     let (x0, x1) = bounds(series, axes.x_log, |p| p.0);
     let (y0, y1) = bounds(series, axes.y_log, |p| p.1);
     let width = area.dim_in_pixel().0;
-    let legend = legend_width(series, width);
     let (plot, strip) = area.split_horizontally(width - legend);
     let mut curves = String::new();
+    // The title: drawn here, left-aligned over the whole panel (legend strip included).
+    let (area_x, area_y) = area.get_pixel_range();
+    let (title_px, title_lines) = fit_title(&axes.title, width as f64 - 28.0);
+    let title_height = if axes.title.is_empty() {
+        0
+    } else {
+        (title_lines.len() as f64 * (title_px + 4.0)).ceil() as u32
+    };
+    for (k, line) in title_lines.iter().enumerate() {
+        if axes.title.is_empty() {
+            break;
+        }
+        curves += &format!(
+            "<text x=\"{}\" y=\"{:.1}\" font-family=\"sans-serif\" font-size=\"{title_px}\" fill=\"#000\">{}</text>\n",
+            area_x.start + 14,
+            area_y.start as f64 + 12.0 + (k as f64 + 1.0) * (title_px + 4.0) - 4.0,
+            escape(line)
+        );
+    }
     let (x_span, y_span) = (x1 - x0, y1 - y0);
     macro_rules! render {
         ($chart:expr) => {{
@@ -269,7 +339,7 @@ pub fn draw_lines(
                 placed.push((px, py));
                 curves += &format!(
                     "<text x=\"{px:.2}\" y=\"{py:.2}\" font-family=\"sans-serif\" font-size=\"11\" fill=\"#444\">{}</text>\n",
-                    text.replace('&', "&amp;").replace('<', "&lt;")
+                    escape(text)
                 );
             }
             py.start
@@ -278,8 +348,8 @@ pub fn draw_lines(
     macro_rules! builder {
         () => {{
             let mut b = ChartBuilder::on(&plot);
-            b.caption(axes.title.as_str(), ("sans-serif", 19))
-                .margin(14)
+            b.margin(14)
+                .margin_top(14 + title_height)
                 .x_label_area_size(44)
                 .y_label_area_size(72);
             b
@@ -332,8 +402,15 @@ pub fn svg(
         root.fill(&WHITE).map_err(plot_err)?;
         let rows = panels.len().div_ceil(columns.max(1));
         let areas = root.split_evenly((rows, columns.max(1)));
+        // One legend width for every panel: their plot areas line up.
+        let legend = panels
+            .iter()
+            .zip(&areas)
+            .map(|((_, series), area)| legend_width(series, area.dim_in_pixel().0))
+            .max()
+            .unwrap_or(0);
         for (area, (axes, series)) in areas.iter().zip(panels) {
-            curves += &draw_lines(area, axes, series)?;
+            curves += &draw_lines(area, axes, series, legend)?;
         }
         root.present().map_err(plot_err)?;
     }

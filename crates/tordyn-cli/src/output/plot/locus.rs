@@ -76,8 +76,8 @@ pub fn root_locus_svg(
     // The complex plane: each branch, the decades of d and d0 marked on it.
     let mut plane = Axes::new(
         format!("{model}: poles in the complex plane as d grows (d marked along each branch)"),
-        "Re(lambda) [1/s]",
-        "Im(lambda) / 2 pi [Hz]",
+        "Re(λ) [1/s]",
+        "Im(λ) / 2π [Hz]",
     );
     let mut branches = Vec::new();
     let mut decade_marks = Vec::new();
@@ -134,13 +134,13 @@ pub fn root_locus_svg(
                 Axes::new(
                     format!("{model}: root locus against the damper coefficient (free rings -> lock-up)"),
                     d_desc.clone(),
-                    "Natural frequency |lambda| / 2 pi [Hz]",
+                    "Natural frequency |λ| / 2π [Hz]",
                 )
                 .log_x(),
                 freq,
             ),
             (
-                Axes::new("", d_desc, "Damping ratio -Re(lambda) / |lambda| [-]").log_x(),
+                Axes::new("", d_desc, "Damping ratio −Re(λ) / |λ| [-]").log_x(),
                 zeta,
             ),
         ],
