@@ -1,6 +1,7 @@
-//! The study report in a real browser (headless Chromium, installed by
-//! `scripts/install-chromium.sh` when missing): no console error, every image decoded, the key
-//! numbers of `study.json` on the page as a reader sees it.
+//! The study reports in a real browser (headless Chromium, installed by
+//! `scripts/install-chromium.sh` when missing): the tutorial's three-disk train and the lab rig
+//! (motor, Campbell diagram, closed loop), both in one Chromium: no console error, every image
+//! decoded, the key numbers of `study.json` on the page as a reader sees it.
 
 // The harness's helpers this test does not use (wait_until) are fine to leave unused here.
 #[allow(dead_code)]
@@ -8,27 +9,35 @@
 mod browser;
 mod common;
 
+use std::path::{Path, PathBuf};
+
 use browser::Browser;
 use common::{stderr, tordyn};
+use serde_json::Value;
 
-#[test]
-fn the_three_disk_report_renders_without_errors_and_shows_its_numbers() {
-    let model = format!(
-        "{}/../../examples/three-disk.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let dir = common::scratch("report-browser");
+/// Run the study of `examples/NAME` into the scratch directory `dir`; its output directory.
+fn study(name: &str, dir: &Path) -> PathBuf {
+    let model = format!("{}/../../examples/{name}", env!("CARGO_MANIFEST_DIR"));
     let out = dir.join("study");
     let o = tordyn(&["study", &model, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
-    let mut page = Browser::launch()
-        .unwrap()
+    assert!(o.status.success(), "{name}: {}", stderr(&o));
+    out
+}
+
+/// Open `out/index.html` in `browser` and check it: no console error since the page opened,
+/// every image decoded, at least `figures` figures of real height, `numbers` in the page
+/// text. Returns the browser, on that page.
+fn check_report(browser: Browser, out: &Path, figures: usize, numbers: &[String]) -> Browser {
+    let before = browser.console_errors().len();
+    let mut page = browser
         .open(&format!("file://{}", out.join("index.html").display()))
         .unwrap();
-    let errors = page.console_errors();
-    assert!(errors.is_empty(), "console errors: {errors:?}");
+    let errors = page.console_errors().split_off(before);
+    assert!(
+        errors.is_empty(),
+        "{}: console errors: {errors:?}",
+        out.display()
+    );
     // Every <img> and every raster <image> inside the figures decodes to a non-empty bitmap.
     let widths = page
         .eval(
@@ -46,22 +55,36 @@ fn the_three_disk_report_renders_without_errors_and_shows_its_numbers() {
     // The FRF heat map and its colour bar at least.
     assert!(
         widths.len() >= 2 && widths.iter().all(|w| *w > 0.0),
-        "{widths:?}"
+        "{}: {widths:?}",
+        out.display()
     );
     let heights = page
         .eval("[...document.querySelectorAll('svg.figure')].map(s => s.getBoundingClientRect().height)")
         .unwrap();
     let heights = heights.as_array().unwrap();
-    assert!(heights.len() >= 9, "{heights:?}");
+    assert!(heights.len() >= figures, "{}: {heights:?}", out.display());
     assert!(
         heights.iter().all(|h| h.as_f64().unwrap() > 100.0),
-        "{heights:?}"
+        "{}: {heights:?}",
+        out.display()
     );
-    // The numbers a reader looks for, as study.json has them and the page prints them.
     let text = page.eval("document.body.innerText").unwrap();
     let text = text.as_str().unwrap();
+    for n in numbers {
+        assert!(
+            text.contains(n.as_str()),
+            "{}: {n} not on the page",
+            out.display()
+        );
+    }
+    page
+}
+
+/// The numbers a reader looks for, as study.json has them and the page prints them: the
+/// optimum, the band, the model's SHA-256 and each sweep reduction.
+fn key_numbers(v: &Value) -> Vec<String> {
     let r = &v["results"]["optimum"];
-    let numbers = [
+    let mut numbers = vec![
         format!("{:.3}", r["optimal_damping_nms_per_rad"].as_f64().unwrap()),
         format!("{:.3}", r["current_a"].as_f64().unwrap()),
         format!("{:.2}x", r["reduction"].as_f64().unwrap()),
@@ -75,17 +98,57 @@ fn the_three_disk_report_renders_without_errors_and_shows_its_numbers() {
             .unwrap()
             .to_string(),
     ];
-    for n in &numbers {
-        assert!(text.contains(n.as_str()), "{n} not on the page");
-    }
     for p in v["results"]["sweep"].as_array().unwrap() {
-        let n = format!("{:.2}x", p["reduction"].as_f64().unwrap());
-        assert!(text.contains(&n), "sweep reduction {n} not on the page");
+        numbers.push(format!("{:.2}x", p["reduction"].as_f64().unwrap()));
     }
-    let shot = dir.join("report.png");
+    numbers
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn the_three_disk_and_lab_rig_reports_render_without_errors_and_show_their_numbers() {
+    let three_dir = common::scratch("report-browser");
+    let lab_dir = common::scratch("report-browser-lab-rig");
+    // Both studies at once (one per core), then one Chromium for both pages.
+    let (three, lab) = std::thread::scope(|s| {
+        let lab = s.spawn(|| study("lab-rig.toml", &lab_dir));
+        let three = study("three-disk.toml", &three_dir);
+        (three, lab.join().unwrap())
+    });
+    let v = read_json(&three.join("study.json"));
+    let browser = Browser::launch().unwrap();
+    let mut page = check_report(browser, &three, 9, &key_numbers(&v));
+    let shot = three_dir.join("report.png");
     page.screenshot(&shot).unwrap();
     assert!(
         std::fs::metadata(&shot).unwrap().len() > 100_000,
         "blank screenshot"
     );
+    // The lab rig's report has what the three-disk train's has not: the optimum with the
+    // motor, the start-up, the Campbell diagram and the closed loop.
+    let v = read_json(&lab.join("study.json"));
+    let mut numbers = key_numbers(&v);
+    numbers.push(format!(
+        "{:.2}x",
+        v["results"]["optimum_with_motor"]["reduction"]
+            .as_f64()
+            .unwrap()
+    ));
+    // The paper's band, unchanged by the model-derived default.
+    assert_eq!(
+        v["study"]["settings"]["band_hz"],
+        serde_json::json!([0.5, 150.5])
+    );
+    for heading in [
+        "Direct-on-line start-up",
+        "Interference (Campbell) diagram",
+        "Closed-loop semi-active control",
+    ] {
+        numbers.push(heading.to_string());
+    }
+    let page = check_report(page, &lab, 13, &numbers);
+    drop(page);
 }

@@ -160,7 +160,10 @@ pub fn comparison_svg(model: &Model, rows: &[Row], reference: &str) -> anyhow::R
                     String::new()
                 }
             })
+            .y_label_formatter(&|v| crate::output::plot::ticks::linear_label(*v, top))
             .disable_x_mesh()
+            // Major grid lines only: the minor ones are noise between bars.
+            .light_line_style(WHITE.mix(0.0))
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 15))
             .draw()
