@@ -425,3 +425,35 @@ pub fn short(v: f64) -> String {
         linear_label(v, v.abs())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn titles_fit_the_panel_on_one_or_two_lines() {
+        // A short title: one line at the full size.
+        assert_eq!(
+            fit_title("lab-rig: FEM error", 900.0),
+            (TITLE_PX, vec!["lab-rig: FEM error".to_string()])
+        );
+        // The simulate title that was clipped at both edges: two lines at a comma, each within
+        // the width at the chosen size, nothing lost.
+        let title = "lab-rig: torque (mean load included) at torque-meter-II, load 2.5 N m at 54.26 Hz (modal, machines drive)";
+        let (px, lines) = fit_title(title, 972.0 * 0.72);
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        assert_eq!(lines.join(" "), title);
+        assert!(lines[0].ends_with("torque-meter-II,"), "{lines:?}");
+        for l in &lines {
+            assert!(
+                l.chars().count() as f64 * CHAR_EM * px <= 972.0 * 0.72,
+                "{l} at {px}"
+            );
+        }
+        assert!((MIN_TITLE_PX..=TWO_LINE_PX).contains(&px));
+        // One word too long for any line: one line at the smallest size (the SVG clips it
+        // rather than overprinting).
+        let (px, lines) = fit_title(&"x".repeat(300), 300.0);
+        assert_eq!((px, lines.len()), (MIN_TITLE_PX, 1));
+    }
+}
