@@ -119,7 +119,10 @@ fn every_help_shows_defaults_as_accepted_and_names_no_lab_rig_part() {
             rest = &rest[k + 10..];
         }
     }
-    // The comma defaults parse as before.
+    // The comma defaults parse as before; a list the model decides is said in words, with a
+    // comma example.
+    let o = tordyn(&["campbell", "--help"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("[default: 1,2]"));
     let o = tordyn(&["damper", "--help"]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("[default: 0,0.5,1,1.5]"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("e.g. 0,0.5,1,1.5 up to 1.5 A"));
 }

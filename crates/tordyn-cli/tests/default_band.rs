@@ -169,6 +169,39 @@ fn every_command_defaults_to_a_band_over_the_three_disk_trains_second_mode() {
     check_model("three-disk.toml", [0.5, 291.0], 217.9);
 }
 
+/// `sweep --currents` and `damper --currents` left out step over the dampers' range as the
+/// study does: 0 to 1.5 A on the lab rig (its table ends at 1 A, extrapolation admitted to
+/// 1.5 A), 0 to 2 A on the three-disk train.
+#[test]
+fn sweep_and_damper_default_to_the_studys_currents() {
+    for (file, want) in [
+        ("lab-rig.toml", vec![0.0, 0.5, 1.0, 1.5]),
+        ("three-disk.toml", vec![0.0, 0.5, 1.0, 1.5, 2.0]),
+    ] {
+        let model = example(file);
+        let sweep = json_of(&["sweep", &model, "--f", "50:51:1", "--json"]);
+        let mut got: Vec<f64> = sweep["curves"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["current_a"].as_f64().unwrap())
+            .collect();
+        got.dedup();
+        assert_eq!(got, want, "{file}: sweep");
+        let dir = common::scratch(&format!("default-currents-{file}"));
+        let o = tordyn(&["damper", &model, "--out", dir.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let damper = read_json(&dir.join("damper.json"));
+        let got: Vec<f64> = damper["characteristics"][0]["at_currents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["current_a"].as_f64().unwrap())
+            .collect();
+        assert_eq!(got, want, "{file}: damper");
+    }
+}
+
 #[test]
 fn help_states_the_model_derived_defaults_in_the_accepted_form() {
     for (command, options) in [

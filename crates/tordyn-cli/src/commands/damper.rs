@@ -15,8 +15,9 @@ use crate::InputError;
 pub struct DamperArgs {
     /// Model file (TOML).
     pub model: PathBuf,
-    /// Currents of the torque characteristics (Fig. 5), A.
-    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,1.5", value_parser = super::values::current_a)]
+    /// Currents of the torque characteristics (Fig. 5), A, comma list [default: round steps
+    /// over the range the dampers admit, as the study's; e.g. 0,0.5,1,1.5 up to 1.5 A].
+    #[arg(long, value_delimiter = ',', value_name = "A,...", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
     /// Largest slip speed of Fig. 5, rad/s.
     #[arg(long, default_value_t = 10.0, value_parser = super::values::slip_rad_s)]
@@ -38,8 +39,13 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    let currents = if args.currents.is_empty() {
+        super::study::default_currents_a(&model)
+    } else {
+        args.currents.clone()
+    };
     if !(args.max_slip > 0.0 && args.max_slip.is_finite())
-        || args.currents.iter().any(|i| !(*i >= 0.0 && i.is_finite()))
+        || currents.iter().any(|i| !(*i >= 0.0 && i.is_finite()))
     {
         return Err(InputError("--max-slip must be > 0 and --currents >= 0".into()).into());
     }
@@ -65,7 +71,7 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
         let mut at_currents = Vec::new();
         let i_last = table.current_a[table.current_a.len() - 1];
         let i_max = if table.extrapolate {
-            args.currents.iter().copied().fold(i_last, f64::max)
+            currents.iter().copied().fold(i_last, f64::max)
         } else {
             i_last
         };
@@ -150,7 +156,7 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
             curves(d, &table.viscous_damping_nms_per_rad),
         ));
         let mut series = Vec::new();
-        for &i in &args.currents {
+        for &i in &currents {
             let (Ok(f), Ok(v)) = (c.friction_torque_nm(i), c.viscous_damping_nms_per_rad(i)) else {
                 eprintln!(
                     "note: {} A lies outside `{}` and is not extrapolated: skipped",

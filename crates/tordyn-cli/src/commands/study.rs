@@ -59,11 +59,10 @@ impl StudySettings {
     /// damper admits, the first torque sensor, the model's own load amplitude.
     pub fn for_model(model: &Model, band: &BandOfInterest) -> Self {
         let band_hz = super::band::default_band_hz(band);
-        let (lowest, highest) = current_range_a(model);
         StudySettings {
             band_hz,
             frequency_step_hz: super::band::default_step_hz(band_hz, super::band::GridUse::Sweep),
-            currents_a: current_steps_a(lowest, highest),
+            currents_a: default_currents_a(model),
             sensors: Vec::new(),
             load_amplitude_nm: None,
             from_file: Vec::new(),
@@ -81,13 +80,17 @@ impl StudySettings {
 }
 
 /// The currents every damper admits, A: from the highest table start to the lowest
-/// admissible maximum (one current drives all dampers in the study's steps); `(0, 0)` without
-/// dampers.
+/// admissible maximum (one current drives all dampers in the study's steps); without dampers,
+/// those every characteristic admits; `(0, 0)` without either.
 pub fn current_range_a(model: &Model) -> (f64, f64) {
-    let tables = model
-        .dampers
-        .iter()
-        .map(|d| Characteristic::new(&model.characteristics[d.characteristic]));
+    let used: Vec<usize> = if model.dampers.is_empty() {
+        (0..model.characteristics.len()).collect()
+    } else {
+        model.dampers.iter().map(|d| d.characteristic).collect()
+    };
+    let tables = used
+        .into_iter()
+        .map(|k| Characteristic::new(&model.characteristics[k]));
     let lowest = tables
         .clone()
         .map(|c| c.table.current_a[0])
@@ -97,6 +100,13 @@ pub fn current_range_a(model: &Model) -> (f64, f64) {
         .reduce(f64::min)
         .unwrap_or(lowest);
     (lowest, highest.max(lowest))
+}
+
+/// The default currents of `sweep`, `damper` and the study, A: round steps over
+/// [`current_range_a`] ([`current_steps_a`]).
+pub fn default_currents_a(model: &Model) -> Vec<f64> {
+    let (lowest, highest) = current_range_a(model);
+    current_steps_a(lowest, highest)
 }
 
 /// Parse a command's arguments as the command line would.

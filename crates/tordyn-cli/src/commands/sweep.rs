@@ -29,8 +29,9 @@ use crate::InputError;
 pub struct SweepArgs {
     /// Model file (TOML).
     pub model: PathBuf,
-    /// Constant coil currents, A.
-    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,1.5", value_parser = super::values::current_a)]
+    /// Constant coil currents, A, comma list [default: round steps over the range the dampers
+    /// admit, as the study's; e.g. 0,0.5,1,1.5 up to 1.5 A].
+    #[arg(long, value_delimiter = ',', value_name = "A,...", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
     /// Load frequencies A:B:STEP, Hz [default: the model's band, from its modes, step 0.5 Hz,
     /// coarser beyond 600 points; see docs/tutorial.md, "Frequency band"].
@@ -62,6 +63,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let (station, file_amplitude, _) = file_load(&model)
         .ok_or_else(|| InputError(format!("{} has no harmonic [[load]]", args.model.display())))?;
     let amplitude = args.amplitude.unwrap_or(file_amplitude);
+    let currents = if args.currents.is_empty() {
+        super::study::default_currents_a(&model)
+    } else {
+        args.currents.clone()
+    };
     let f_grid =
         super::band::grid_or_default(args.f, &model, "sweep", super::band::GridUse::Sweep)?;
     if f_grid.start <= 0.0 {
@@ -71,7 +77,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         .into());
     }
     let mut extrapolated = Vec::new();
-    for &i in &args.currents {
+    for &i in &currents {
         let (_, _, ex) =
             damper_parameters(&model, i).map_err(|e| InputError(format!("--currents {i}: {e}")))?;
         extrapolated.push(ex);
@@ -83,7 +89,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         drive: args.drive.steady(&model)?,
         ..SteadySettings::default()
     };
-    check_work(&freqs, args.currents.len(), &settings)?;
+    check_work(&freqs, currents.len(), &settings)?;
     let drive_name = args.drive.resolve(&model)?.as_str();
     let structure = build(&model, args.structure, freqs[freqs.len() - 1], 12)?;
     let operating = steady_operating_point(&model, structure.as_ref(), &settings)
@@ -101,12 +107,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         structural_model: args.structure.as_str(),
         load_station: &model.stations[station].name,
         settings: &settings,
-        currents_a: &args.currents,
+        currents_a: &currents,
         band_hz: [f_grid.start, f_grid.end, f_grid.step],
     });
     let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
-    let grid: Vec<(f64, f64)> = args
-        .currents
+    let grid: Vec<(f64, f64)> = currents
         .iter()
         .flat_map(|&i| freqs.iter().map(move |&f| (i, f)))
         .collect();
@@ -212,7 +217,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         .max_by_key(Vec::len)
         .unwrap_or_default();
     let mut curves = Vec::new();
-    for &i in &args.currents {
+    for &i in &currents {
         let pts: Vec<&SteadyPoint> = done.iter().filter(|p| p.current_a == i).collect();
         for (k, name) in names.iter().enumerate() {
             let unit = model
@@ -284,8 +289,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         .enumerate()
         .filter(|(k, _)| matches!(model.sensors[*k].kind, tordyn_core::model::SensorKind::Torque { .. }))
         .map(|(k, name)| {
-            let series = args
-                .currents
+            let series = currents
                 .iter()
                 .zip(&extrapolated)
                 .map(|(&i, &ex)| {
@@ -301,8 +305,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     if let Some(motor) = drive_names.first() {
         // The motor's own torque at the load frequency (paper sec. 5: the motor answers the
         // brake's excitation with a torque component of the same frequency).
-        let series = args
-            .currents
+        let series = currents
             .iter()
             .map(|&i| {
                 let pts = done
@@ -344,7 +347,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     println!("{} - amplitude characteristics ({} model, {drive_name} drive, load {amplitude} N m at {}, friction {}): {} points ({} resumed) in {wall:.1} s", model.name, args.structure.as_str(), model.stations[station].name, if settings.friction { "on" } else { "off" }, done.len(), resumed);
-    for &i in &args.currents {
+    for &i in &currents {
         for (k, name) in names.iter().enumerate().filter(|(k, _)| {
             matches!(
                 model.sensors[*k].kind,
