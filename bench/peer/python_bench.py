@@ -41,14 +41,14 @@ def main():
     f = [10.0 + 20.0 * i for i in range(200)]
     rows = []
 
-    t_td, h_td = median_s(a.repeat, lambda: model.frf(f, input="a", sensor="angle-b"))
+    t_td, h_td = median_s(a.repeat, lambda: model.frf(f, input="a", sensor="angle-b", model="fem"))
     t_ot, h_ot = median_s(a.repeat, lambda: peer.peer_frf(c, "a", "angle-b", f))
     # Reason: as in peer.py, the dense inverse loses ~cond * 1e-16 near the resonances.
     rel = np.max(np.abs(np.abs(h_td) - h_ot) / h_ot)
     peer.check("frf (400 elements x 200)", rel < 1e-6, f"max relative difference {rel:.1e} (tolerance 1e-6)")
     rows.append(("model.frf, 400 elements x 200 frequencies", t_td, t_ot))
 
-    t_td, m_td = median_s(a.repeat, lambda: model.modes(count=10))
+    t_td, m_td = median_s(a.repeat, lambda: model.modes(model="fem", count=10))
     t_ot, f_ot = median_s(a.repeat, lambda: peer.peer_modes(c, 10))
     f_td = m_td["frequency_hz"]
     rel = np.max(np.abs(f_td[1:] - f_ot[1:]) / f_td[1:])

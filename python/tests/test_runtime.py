@@ -27,7 +27,7 @@ def test_other_threads_run_while_frf_computes(rig):
     counter = threading.Thread(target=count)
     counter.start()
     started = time.perf_counter()
-    rig.frf(MANY_HZ[:100_000], d=1.0)
+    rig.frf(MANY_HZ[:100_000], d=1.0, model="fem")
     elapsed = time.perf_counter() - started
     done.set()
     counter.join()
@@ -43,7 +43,7 @@ def test_ctrl_c_interrupts_a_long_frf():
         print("ready", flush=True)
         started = time.perf_counter()
         try:
-            rig.frf(np.linspace(1.0, 150.0, 4_000_000), d=1.0)
+            rig.frf(np.linspace(1.0, 150.0, 4_000_000), d=1.0, model="fem")
         except KeyboardInterrupt:
             print(f"interrupted after {{time.perf_counter() - started:.2f}} s", flush=True)
             sys.exit(0)

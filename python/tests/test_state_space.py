@@ -60,7 +60,7 @@ def test_cli_file_response_equals_model_frf(rig, exported, fmt):
     for station in ["brake", "motor"]:
         col = inputs.index(f"torque:{station}")
         for sensor in rig.sensors:
-            h = rig.frf(FREQUENCIES_HZ, d=D, sensor=sensor, input=station)
+            h = rig.frf(FREQUENCIES_HZ, d=D, sensor=sensor, input=station, model="fem")
             g = np.array([direct_response(sys, 2 * np.pi * f)[outputs.index(sensor), col]
                           for f in FREQUENCIES_HZ])
             worst = max(worst, np.max(np.abs(g - h) / np.abs(h)))

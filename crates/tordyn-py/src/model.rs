@@ -213,12 +213,12 @@ impl Model {
 
     /// Natural frequencies, damping ratios and mode shapes (CLI `tordyn modes`).
     ///
-    /// model: "fem" (finite elements, eq. 3.5) or "hybrid" (exact continuous elements);
-    /// rings: "free" or "locked"; count: modes, rigid-body modes included.
+    /// model: "hybrid" (default, as the CLI: exact continuous elements) or "fem" (finite
+    /// elements, eq. 3.5); rings: "free" or "locked"; count: modes, rigid-body modes included.
     /// Returns a dict: `label` (list), `frequency_hz`, `damping_ratio` (NaN where the CLI
     /// prints null), `damped_frequency_hz` (Hz), `rigid` (bool), `modal_inertia_kg_m2`,
     /// `shapes` (count x nodes, max |angle| = 1 rad), `node_positions_m`.
-    #[pyo3(signature = (model = "fem", rings = "free", count = 10))]
+    #[pyo3(signature = (model = "hybrid", rings = "free", count = 10))]
     fn modes<'py>(
         &self,
         py: Python<'py>,
@@ -301,13 +301,13 @@ impl Model {
     ///
     /// frequencies_hz: Hz (0 Hz is evaluated at 1 mHz); d: N m s/rad, one number for every
     /// damper or one per damper (default: d at 0 A); sensor: default `torque-meter-I` or the
-    /// first sensor; input: default the first load's station; model: "fem", "hybrid" (exact
-    /// dynamic stiffness) or "modal" (the modal model with the static correction and as many
+    /// first sensor; input: default the first load's station; model: "hybrid" (default, as
+    /// the CLI: exact dynamic stiffness), "fem" or "modal" (the modal model with the static correction and as many
     /// modes as the library's default 1 % check up to max(f) needs; the CLI's `frf --model
     /// modal` checks against its own grid, so its mode count can differ). Returns a complex
     /// array: N m / N m for torque sensors,
     /// rad / N m for angle, rad/s / N m for speed. Interruptible with Ctrl-C.
-    #[pyo3(signature = (frequencies_hz, d = None, sensor = None, input = None, model = "fem"))]
+    #[pyo3(signature = (frequencies_hz, d = None, sensor = None, input = None, model = "hybrid"))]
     fn frf<'py>(
         &self,
         py: Python<'py>,
@@ -346,9 +346,9 @@ impl Model {
     /// FRF amplitude over frequency and a common damper coefficient (CLI `frf`'s surface,
     /// paper Fig. 7): every damper at each value of `d` (N m s/rad).
     ///
-    /// Returns a dict: `frequency_hz`, `d_nms_per_rad` and `amplitude` (len(d) x len(f), the
-    /// units of `frf`). Interruptible with Ctrl-C between frequency chunks.
-    #[pyo3(signature = (frequencies_hz, d, sensor = None, input = None, model = "fem"))]
+    /// model: as `frf` ("hybrid" by default). Returns a dict: `frequency_hz`, `d_nms_per_rad`
+    /// and `amplitude` (len(d) x len(f), the units of `frf`). Interruptible with Ctrl-C between frequency chunks.
+    #[pyo3(signature = (frequencies_hz, d, sensor = None, input = None, model = "hybrid"))]
     fn frf_surface<'py>(
         &self,
         py: Python<'py>,
@@ -407,17 +407,18 @@ impl Model {
     /// minimizing the worst case over `band_hz` of |FRF| at `sensors` for a unit torque at
     /// `input`, and its comparison with the passive train (d at 0 A).
     ///
-    /// band_hz: (A, B) Hz; sensors: names (default `torque-meter-I`); model: "hybrid"
+    /// band_hz: (A, B) Hz (default: the model's band from its modes, as the CLI's `optimize`,
+    /// `tordyn_core::modal::band`); sensors: names (default the first torque sensor); model: "hybrid"
     /// (default, as the CLI), "fem" or "modal". Returns a dict: `optimal_damping_nms_per_rad`
     /// (one per damper), `min_max_frf`, `peak_frequency_hz`, `peak_sensor`, `current_a` (per
     /// damper, NaN where no current realizes d0), `passive_damping_nms_per_rad`,
     /// `passive_max_frf`, `passive_peak_frequency_hz`, `reduction` (passive / optimum, None
     /// when the dampers cannot help), `evaluations`. Not interruptible (one library call).
-    #[pyo3(signature = (band_hz = (0.0, 150.0), sensors = None, input = None, per_damper = false, model = "hybrid"))]
+    #[pyo3(signature = (band_hz = None, sensors = None, input = None, per_damper = false, model = "hybrid"))]
     fn optimize<'py>(
         &self,
         py: Python<'py>,
-        band_hz: (f64, f64),
+        band_hz: Option<(f64, f64)>,
         sensors: Option<Vec<String>>,
         input: Option<&str>,
         per_damper: bool,

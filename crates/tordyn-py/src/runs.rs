@@ -129,7 +129,7 @@ impl Model {
     pub(crate) fn run_optimize<'py>(
         &self,
         py: Python<'py>,
-        band_hz: (f64, f64),
+        band_hz: Option<(f64, f64)>,
         sensors: Option<Vec<String>>,
         input: Option<&str>,
         per_damper: bool,
@@ -141,7 +141,16 @@ impl Model {
                 "the model has no [[damper]]: nothing to optimize",
             ));
         }
-        let (a, b) = band_hz;
+        let (a, b) = match band_hz {
+            Some(band) => band,
+            // The CLI's default: the band of the modes the dampers act on.
+            None => {
+                let band = py
+                    .detach(|| tordyn_core::modal::band::band_of_interest(m))
+                    .map_err(numerical_error)?;
+                (band.band_hz[0], band.band_hz[1])
+            }
+        };
         if !(a >= 0.0 && b > a && b.is_finite() && b - a >= 1e-6 * b.max(1e-3)) {
             return Err(PyValueError::new_err(format!(
                 "band_hz=({a}, {b}): need 0 <= A < B, finite, and wide enough to scan"

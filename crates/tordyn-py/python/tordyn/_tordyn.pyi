@@ -59,7 +59,7 @@ class Model:
     def passive_damping(self) -> npt.NDArray[np.float64]:
         """d of every damper at 0 A, N m s/rad."""
     def modes(
-        self, model: str = "fem", rings: str = "free", count: int = 10
+        self, model: str = "hybrid", rings: str = "free", count: int = 10
     ) -> Dict[str, Any]:
         """Keys: structural_model, rings, label, frequency_hz, damping_ratio,
         damped_frequency_hz, rigid, modal_inertia_kg_m2, shapes (count x nodes),
@@ -70,7 +70,7 @@ class Model:
         d: Optional[DamperValues] = None,
         sensor: Optional[str] = None,
         input: Optional[str] = None,
-        model: str = "fem",
+        model: str = "hybrid",
     ) -> npt.NDArray[np.complex128]:
         """Complex response per N m at `input`: N m (torque), rad (angle), rad/s (speed)."""
     def frf_surface(
@@ -79,12 +79,12 @@ class Model:
         d: Sequence[float],
         sensor: Optional[str] = None,
         input: Optional[str] = None,
-        model: str = "fem",
+        model: str = "hybrid",
     ) -> Dict[str, npt.NDArray[np.float64]]:
         """Keys: frequency_hz, d_nms_per_rad, amplitude (len(d) x len(f))."""
     def optimize(
         self,
-        band_hz: Tuple[float, float] = (0.0, 150.0),
+        band_hz: Optional[Tuple[float, float]] = None,
         sensors: Optional[Sequence[str]] = None,
         input: Optional[str] = None,
         per_damper: bool = False,
