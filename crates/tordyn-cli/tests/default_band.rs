@@ -247,3 +247,62 @@ fn help_states_the_model_derived_defaults_in_the_accepted_form() {
     .unwrap();
     assert!(tutorial.contains("## Frequency band and structural model"));
 }
+
+/// A model without an elastic mode has no band to default to: each command says which option
+/// gives one (exit 2), and runs with it.
+#[test]
+fn without_an_elastic_mode_the_commands_ask_for_the_band() {
+    let dir = common::scratch("default-band-rigid");
+    let model = dir.join("one-disk.toml");
+    std::fs::write(
+        &model,
+        r#"
+[[station]]
+name = "a"
+[[rigid_body]]
+name = "A"
+station = "a"
+inertia_kg_m2 = 0.02
+[[characteristic]]
+name = "c"
+current_a = [0.0, 1.0]
+friction_torque_nm = [0.0, 1.0]
+viscous_damping_nms_per_rad = [0.1, 1.0]
+[[damper]]
+name = "d"
+station = "a"
+ring_inertia_kg_m2 = 0.005
+characteristic = "c"
+[[sensor]]
+name = "speed-a"
+kind = "speed"
+station = "a"
+"#,
+    )
+    .unwrap();
+    let m = model.to_str().unwrap();
+    let out = dir.join("frf");
+    for (args, option) in [
+        (
+            vec!["frf", m, "--out", out.to_str().unwrap()],
+            "--f A:B:STEP",
+        ),
+        (vec!["optimize", m], "--band A:B"),
+    ] {
+        let o = tordyn(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("no elastic mode") && e.contains(option), "{e}");
+    }
+    let o = tordyn(&[
+        "frf",
+        m,
+        "--f",
+        "1:10:1",
+        "--d",
+        "0:1:1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

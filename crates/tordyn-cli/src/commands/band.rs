@@ -31,7 +31,17 @@ pub const MAX_FRF_POINTS: f64 = 3000.0;
 pub fn of_model(model: &Model, command: &str) -> anyhow::Result<BandOfInterest> {
     band_of_interest(model).map_err(|e| match e {
         BandError::Modal(e) => super::modal_error(e),
-        e => InputError(format!("{command}: {e}")).into(),
+        // The study reports the band's modes: it cannot run without them.
+        e if command == "study" => InputError(format!("{command}: {e}")).into(),
+        e => InputError(format!(
+            "{command}: {e} (the default band is built on the model's modes); give the band: {}",
+            if command == "optimize" {
+                "--band A:B"
+            } else {
+                "--f A:B:STEP"
+            }
+        ))
+        .into(),
     })
 }
 
