@@ -18,6 +18,8 @@ mod claims;
 mod cli;
 #[path = "control_cli.rs"]
 mod control_cli;
+#[path = "default_band.rs"]
+mod default_band;
 #[path = "files.rs"]
 mod files;
 #[path = "fuzz_cli.rs"]
