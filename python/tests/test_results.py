@@ -76,7 +76,7 @@ def test_simulate_equals_the_cli_csv(rig, cli, tmp_path):
     header, rows = read_csv(tmp_path / "simulate.csv")
     for current in [0.0, 1.0]:
         run = [r for r in rows if float(r[0]) == current]
-        ours = rig.simulate(current_a=current, duration_s=0.1)
+        ours = rig.simulate(current_a=current, duration_s=0.1, drive="ideal")
         np.testing.assert_array_equal(ours["time_s"], [float(r[1]) for r in run])
         for col, name in enumerate(header[2:], start=2):
             theirs = np.array([float(r[col]) for r in run])
@@ -94,7 +94,7 @@ def test_simulate_equals_the_cli_csv(rig, cli, tmp_path):
 
 def test_sweep_equals_the_cli_json(rig, cli_json):
     theirs = cli_json("sweep", RIG, "--json", "--f", "20:40:10", "--currents", "0,1", "--drive", "ideal")
-    ours = rig.sweep([20.0, 30.0, 40.0], currents_a=[0.0, 1.0])
+    ours = rig.sweep([20.0, 30.0, 40.0], currents_a=[0.0, 1.0], drive="ideal")
     assert len(theirs["curves"]) == 2 * len(rig.sensors)
     for curve in theirs["curves"]:
         row = list(ours["current_a"]).index(curve["current_a"])

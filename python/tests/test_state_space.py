@@ -122,3 +122,39 @@ def test_export_refuses_a_user_file_and_an_unknown_format(cli, tmp_path):
     cli("export", RIG, "--state-space", "--out", ours)
     cli("export", RIG, "--state-space", "--out", ours, "--rings", "locked")
     assert "locked" in [s.rstrip() for s in scipy.io.loadmat(ours)["rings"]]
+
+
+def test_static_correction_from_the_cli_and_python_brings_the_low_band_to_the_exact_frf(
+        rig, cli, tmp_path):
+    path = tmp_path / "corrected.npz"
+    cli("export", RIG, "--state-space", "--model", "modal", "--modes", 4, "--static-correction",
+        "--out", path, "--d", "1.2", "--input", "brake")
+    sys = load(path)
+    assert str(np.atleast_1d(sys["structural_model"])[0]) == "modal+static-correction"
+    corrected = rig.state_space(model="modal", modes=4, d=1.2, inputs=["brake"],
+                                static_correction=True)
+    plain = rig.state_space(model="modal", modes=4, d=1.2, inputs=["brake"])
+    for name in "ABCD":
+        np.testing.assert_array_equal(sys[name], getattr(corrected, name))
+    np.testing.assert_array_equal(corrected.A, plain.A)
+    outputs = corrected.outputs
+    low_hz = [0.5, 2.0, 10.0]
+    errors = {}
+    for label, ss in [("plain", plain), ("corrected", corrected)]:
+        m = {n: getattr(ss, n) for n in "ABCD"}
+        worst = 0.0
+        for sensor in ["torque-meter-I", "torque-meter-II", "mid-train"]:
+            exact = rig.frf(low_hz, d=1.2, sensor=sensor, input="brake", model="hybrid")
+            got = np.array([direct_response(m, 2 * np.pi * f)[outputs.index(sensor), 0]
+                            for f in low_hz])
+            worst = max(worst, np.max(np.abs(got - exact) / np.abs(exact)))
+        errors[label] = worst
+    print(f"4 modes, 0.5-10 Hz against the exact hybrid frf: {errors}")
+    # Reason: crates/tordyn-core/tests/state_space_static_correction.rs measures 0.63 and
+    # 5.6e-4 on 0.5-20 Hz with both station inputs; the brake alone is no worse.
+    assert errors["plain"] > 0.1 and errors["corrected"] < 1e-3
+    done = cli("export", RIG, "--state-space", "--static-correction", "--out",
+               tmp_path / "fem.npz", check=False)
+    assert done.returncode == 2 and "--model modal" in done.stderr
+    with pytest.raises(ValueError, match="modal"):
+        rig.state_space(static_correction=True)

@@ -154,7 +154,10 @@ fn modal_system_reproduces_the_modal_frf() {
     let ss = linearized_train(
         &rig,
         &Linearization {
-            structure: ExportStructure::Modal { modes: 8 },
+            structure: ExportStructure::Modal {
+                modes: 8,
+                static_correction: false,
+            },
             rings: RingState::Free,
             damper_d: d.clone(),
             input_stations: vec!["brake".into(), "motor".into()],
@@ -187,7 +190,10 @@ fn refuses_what_it_cannot_export() {
     };
     assert!(matches!(
         ask(
-            ExportStructure::Modal { modes: 6 },
+            ExportStructure::Modal {
+                modes: 6,
+                static_correction: false,
+            },
             RingState::Locked,
             vec![]
         ),

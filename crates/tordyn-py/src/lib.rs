@@ -11,6 +11,7 @@ use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
 mod control;
+mod drives;
 mod model;
 mod runs;
 mod space;

@@ -132,8 +132,33 @@ pub(crate) fn check_frequencies(f: &[f64]) -> PyResult<()> {
     }
 }
 
-/// The evaluator of `path` up to `f_max_hz` (the library's [`evaluator`], as the CLI's `frf`).
+/// The evaluator of `path` up to `f_max_hz` (the library's [`evaluator`], as the CLI's `frf`),
+/// with `motors` the asynchronous machines' linearized impedances at their operating point
+/// around it (CLI `--motors`; an input error when the model has none).
 pub(crate) fn response_for<'m>(
+    model: &'m tordyn_core::Model,
+    path: Path,
+    f_max_hz: f64,
+    motors: bool,
+) -> PyResult<Box<dyn Response + 'm>> {
+    let inner = plain_response(model, path, f_max_hz)?;
+    if !motors {
+        return Ok(inner);
+    }
+    if !tordyn_core::motor::has_machines(model) {
+        return Err(input_error(
+            "motors=True needs a [[motor]] with kind = \"asynchronous\" in the model",
+        ));
+    }
+    let machines = tordyn_core::motor::machine_impedances(model)
+        .map_err(|e| input_error(format!("operating point: {e}")))?;
+    Ok(Box::new(
+        tordyn_core::frequency_response::motors::WithMachines::new(inner, machines),
+    ))
+}
+
+/// [`response_for`] with an ideal drive.
+fn plain_response<'m>(
     model: &'m tordyn_core::Model,
     path: Path,
     f_max_hz: f64,
@@ -306,8 +331,11 @@ impl Model {
     /// modes as the library's default 1 % check up to max(f) needs; the CLI's `frf --model
     /// modal` checks against its own grid, so its mode count can differ). Returns a complex
     /// array: N m / N m for torque sensors,
-    /// rad / N m for angle, rad/s / N m for speed. Interruptible with Ctrl-C.
-    #[pyo3(signature = (frequencies_hz, d = None, sensor = None, input = None, model = "fem"))]
+    /// rad / N m for angle, rad/s / N m for speed. motors: include the asynchronous motors'
+    /// linearized electro-magnetic impedance at their operating point (CLI `--motors`;
+    /// default False: an ideal drive, the paper's FRF). Interruptible with Ctrl-C.
+    #[pyo3(signature = (frequencies_hz, d = None, sensor = None, input = None, model = "fem", motors = false))]
+    #[allow(clippy::too_many_arguments)]
     fn frf<'py>(
         &self,
         py: Python<'py>,
@@ -316,6 +344,7 @@ impl Model {
         sensor: Option<&str>,
         input: Option<&str>,
         model: &str,
+        motors: bool,
     ) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
         check_frequencies(&frequencies_hz)?;
         let path = frf_path(model)?;
@@ -324,7 +353,7 @@ impl Model {
         let (_, sensor) = self.sensor(sensor)?;
         let f_max = frequencies_hz.iter().copied().fold(0.0, f64::max);
         let m = &self.inner;
-        let response = py.detach(|| response_for(m, path, f_max))?;
+        let response = py.detach(|| response_for(m, path, f_max, motors))?;
         let mut out = Vec::with_capacity(frequencies_hz.len());
         for chunk in frequencies_hz.chunks(CHUNK) {
             let part: Vec<Complex64> = py.detach(|| {
@@ -347,8 +376,10 @@ impl Model {
     /// paper Fig. 7): every damper at each value of `d` (N m s/rad).
     ///
     /// Returns a dict: `frequency_hz`, `d_nms_per_rad` and `amplitude` (len(d) x len(f), the
-    /// units of `frf`). Interruptible with Ctrl-C between frequency chunks.
-    #[pyo3(signature = (frequencies_hz, d, sensor = None, input = None, model = "fem"))]
+    /// units of `frf`); motors: as in `frf`. Interruptible with Ctrl-C between frequency
+    /// chunks.
+    #[pyo3(signature = (frequencies_hz, d, sensor = None, input = None, model = "fem", motors = false))]
+    #[allow(clippy::too_many_arguments)]
     fn frf_surface<'py>(
         &self,
         py: Python<'py>,
@@ -357,6 +388,7 @@ impl Model {
         sensor: Option<&str>,
         input: Option<&str>,
         model: &str,
+        motors: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         check_frequencies(&frequencies_hz)?;
         if d.is_empty() {
@@ -371,7 +403,7 @@ impl Model {
         let (_, sensor) = self.sensor(sensor)?;
         let f_max = frequencies_hz.iter().copied().fold(0.0, f64::max);
         let m = &self.inner;
-        let response = py.detach(|| response_for(m, path, f_max))?;
+        let response = py.detach(|| response_for(m, path, f_max, motors))?;
         let evaluated: Vec<f64> = frequencies_hz.iter().map(|&f| evaluable_hz(f)).collect();
         let mut amplitude = vec![Vec::with_capacity(evaluated.len()); d.len()];
         for chunk in evaluated.chunks(CHUNK) {
@@ -412,8 +444,10 @@ impl Model {
     /// (one per damper), `min_max_frf`, `peak_frequency_hz`, `peak_sensor`, `current_a` (per
     /// damper, NaN where no current realizes d0), `passive_damping_nms_per_rad`,
     /// `passive_max_frf`, `passive_peak_frequency_hz`, `reduction` (passive / optimum, None
-    /// when the dampers cannot help), `evaluations`. Not interruptible (one library call).
-    #[pyo3(signature = (band_hz = (0.0, 150.0), sensors = None, input = None, per_damper = false, model = "hybrid"))]
+    /// when the dampers cannot help), `evaluations`. motors: the FRF with the asynchronous
+    /// motors' linearized impedance (CLI `--motors`). Not interruptible (one library call).
+    #[pyo3(signature = (band_hz = (0.0, 150.0), sensors = None, input = None, per_damper = false, model = "hybrid", motors = false))]
+    #[allow(clippy::too_many_arguments)]
     fn optimize<'py>(
         &self,
         py: Python<'py>,
@@ -422,20 +456,28 @@ impl Model {
         input: Option<&str>,
         per_damper: bool,
         model: &str,
+        motors: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        self.run_optimize(py, band_hz, sensors, input, per_damper, model)
+        self.run_optimize(py, band_hz, sensors, input, per_damper, model, motors)
     }
 
-    /// Nonlinear time integration at constant coil currents (CLI `tordyn simulate`, ideal
-    /// drive: only the dynamic loads act), from the linear harmonic steady state unless
+    /// Nonlinear time integration at constant coil currents (CLI `tordyn simulate`), from the
+    /// linear harmonic steady state (with machines: at their operating point) unless
     /// `from_rest`.
     ///
     /// current_a: A; load_frequency_hz, amplitude_nm: the first harmonic load's (default: the
-    /// model file's); duration_s: s (0 < T <= 60); model: "modal" (default) or "fem".
-    /// Returns a dict: `time_s`, `sensors` (name -> array, N m / rad / rad/s), `slip_rad_s`
-    /// and `damper_torque_nm` (dampers x samples), `events` (stick/slip transitions),
-    /// `energy_relative_residual`. One library call: Ctrl-C acts when it returns.
-    #[pyo3(signature = (current_a = 0.0, load_frequency_hz = None, amplitude_nm = None, duration_s = 0.5, model = "modal", from_rest = false))]
+    /// model file's); duration_s: s (0 < T <= 60); model: "modal" (default) or "fem"; drive:
+    /// "ideal" (only the dynamic loads act, the drive balances the means) or "machines" (the
+    /// asynchronous motor and brake by Park's equations in the loop, every load with its
+    /// mean); default, as the CLI: machines when the model has an asynchronous motor;
+    /// coupling: "monolithic" (motor and train solved together every step) or "extrapolated"
+    /// (the paper's step-by-step motor speed). Returns a dict: `time_s`, `sensors` (name ->
+    /// array, N m / rad / rad/s), `slip_rad_s` and `damper_torque_nm` (dampers x samples),
+    /// `drive_torque_nm` (drive name -> array, N m on its station; empty with an ideal
+    /// drive), `drive` ("ideal" or "machines"), `operating_speed_rpm` (None with an ideal
+    /// drive), `events` (stick/slip transitions), `energy_relative_residual`. One library
+    /// call: Ctrl-C acts when it returns.
+    #[pyo3(signature = (current_a = 0.0, load_frequency_hz = None, amplitude_nm = None, duration_s = 0.5, model = "modal", from_rest = false, drive = None, coupling = "monolithic"))]
     #[allow(clippy::too_many_arguments)]
     fn simulate<'py>(
         &self,
@@ -446,28 +488,35 @@ impl Model {
         duration_s: f64,
         model: &str,
         from_rest: bool,
+        drive: Option<&str>,
+        coupling: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let drive = crate::runs::drive_choice(&self.inner, drive, coupling)?;
         self.run_simulate(
             py,
             current_a,
-            load_frequency_hz,
-            amplitude_nm,
+            (load_frequency_hz, amplitude_nm),
             duration_s,
             model,
             from_rest,
+            drive,
         )
     }
 
-    /// Amplitude characteristics (CLI `tordyn sweep`, ideal drive): the periodic steady state
-    /// under the first harmonic load at each frequency and current.
+    /// Amplitude characteristics (CLI `tordyn sweep`): the periodic steady state under the
+    /// first harmonic load at each frequency and current.
     ///
     /// frequencies_hz: Hz (> 0); currents_a: A; amplitude_nm: default the model file's;
     /// friction: include M_F(i) (False: viscous only, the FRF's assumption); model: "modal"
-    /// or "fem". Returns a dict: `frequency_hz`, `current_a`, `amplitude` and
+    /// or "fem"; drive, coupling: as in `simulate` (default: machines when the model has an
+    /// asynchronous motor). Returns a dict: `frequency_hz`, `current_a`, `amplitude` and
     /// `half_peak_to_peak` (sensor name -> currents x frequencies, N m / rad / rad/s, by FFT
-    /// at the load frequency), `periodic` (currents x frequencies, bool). Ctrl-C acts between
-    /// frequencies.
-    #[pyo3(signature = (frequencies_hz, currents_a = vec![0.0, 0.5, 1.0], amplitude_nm = None, friction = true, model = "modal"))]
+    /// at the load frequency), `drive_amplitude` (drive name -> currents x frequencies, N m:
+    /// the machine's torque at the load frequency; empty with an ideal drive), `periodic`
+    /// (currents x frequencies, bool), `drive`, `operating_speed_rpm` (None with an ideal
+    /// drive). Ctrl-C acts between frequencies.
+    #[pyo3(signature = (frequencies_hz, currents_a = vec![0.0, 0.5, 1.0], amplitude_nm = None, friction = true, model = "modal", drive = None, coupling = "monolithic"))]
+    #[allow(clippy::too_many_arguments)]
     fn sweep<'py>(
         &self,
         py: Python<'py>,
@@ -476,7 +525,10 @@ impl Model {
         amplitude_nm: Option<f64>,
         friction: bool,
         model: &str,
+        drive: Option<&str>,
+        coupling: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let drive = crate::runs::drive_choice(&self.inner, drive, coupling)?;
         self.run_sweep(
             py,
             frequencies_hz,
@@ -484,6 +536,7 @@ impl Model {
             amplitude_nm,
             friction,
             model,
+            drive,
         )
     }
 
@@ -491,11 +544,15 @@ impl Model {
     /// (CLI `tordyn export --state-space`).
     ///
     /// model: "fem" (every free node of the mesh, eq. 3.5) or "modal" (the `modes` lowest
-    /// modes of the hybrid model, eq. 3.4, plain truncation: the static correction has no
-    /// state-space form); rings: "free" (ring speeds are states) or "locked" (FEM only);
-    /// d: N m s/rad, one number or one per damper (default: d at 0 A); inputs: stations with
-    /// a torque input (default: every station).
-    #[pyo3(signature = (model = "fem", rings = "free", d = None, inputs = None, modes = 12))]
+    /// modes of the hybrid model, eq. 3.4, rigid included); static_correction (modal only):
+    /// add the truncated modes' residual flexibility (inertia relief on a free train) to the
+    /// torque and angle outputs as D (rad/(N m), N m/(N m)) and C terms, no new states;
+    /// speeds and slips stay uncorrected (their residual `i omega R` is improper); rings:
+    /// "free" (ring speeds are states) or "locked" (FEM only); d: N m s/rad, one number or
+    /// one per damper (default: d at 0 A); inputs: stations with a torque input (default:
+    /// every station).
+    #[pyo3(signature = (model = "fem", rings = "free", d = None, inputs = None, modes = 12, static_correction = false))]
+    #[allow(clippy::too_many_arguments)]
     fn state_space(
         &self,
         py: Python<'_>,
@@ -504,8 +561,9 @@ impl Model {
         d: Option<DamperValues>,
         inputs: Option<Vec<String>>,
         modes: usize,
+        static_correction: bool,
     ) -> PyResult<StateSpace> {
-        self.build_state_space(py, model, rings, d, inputs, modes)
+        self.build_state_space(py, model, rings, d, inputs, modes, static_correction)
     }
 
     /// The closed-loop runs of a control file (CLI `tordyn control`, docs/control-file.md):

@@ -1,5 +1,6 @@
 //! `Model.optimize`, `Model.simulate` and `Model.sweep`: the library calls of the CLI's
-//! `optimize`, `simulate` and `sweep` (ideal drive), results as dicts of numpy arrays.
+//! `optimize`, `simulate` and `sweep` (ideal drive or the machines in the loop), results as
+//! dicts of numpy arrays.
 
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::exceptions::PyValueError;
@@ -13,13 +14,17 @@ use tordyn_core::control::open_loop::{
 use tordyn_core::integration::fem::FemStructure;
 use tordyn_core::integration::modal::ModalStructure;
 use tordyn_core::integration::steady::{
-    damper_parameters, steady_point, steps_per_period, SteadySettings,
+    damper_parameters, steady_operating_point, steady_point, steps_per_period, SteadyDrive,
+    SteadySettings,
 };
 use tordyn_core::integration::{simulate, Excitation, LinearStructure, SimOptions, Start};
 use tordyn_core::modal::reduced::ModalModel;
 use tordyn_core::model::LoadKind;
+use tordyn_core::motor::{model_drives, operating_point_on};
 use tordyn_core::signal::excitation::TimeFunction;
 
+pub(crate) use crate::drives::drive_choice;
+use crate::drives::drive_name;
 use crate::model::{frf_path, passive_damping, response_for, Model};
 use crate::{input_error, numerical_error};
 
@@ -95,7 +100,7 @@ impl Model {
     }
 
     /// A table load's time function from its CSV file, relative to the model file.
-    fn table(&self, l: &tordyn_core::model::Load) -> PyResult<TimeFunction> {
+    pub(crate) fn table(&self, l: &tordyn_core::model::Load) -> PyResult<TimeFunction> {
         let LoadKind::Table { file } = &l.kind else {
             return Err(input_error(format!(
                 "load `{}` has no time function",
@@ -126,6 +131,7 @@ impl Model {
 
 impl Model {
     /// The body of `Model.optimize`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn run_optimize<'py>(
         &self,
         py: Python<'py>,
@@ -134,6 +140,7 @@ impl Model {
         input: Option<&str>,
         per_damper: bool,
         model: &str,
+        motors: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let m = &self.inner;
         if m.dampers.is_empty() {
@@ -167,7 +174,7 @@ impl Model {
         let passive_d = passive_damping(m)?;
         let path = frf_path(model)?;
         let (opt, passive, verdict) = py.detach(|| -> PyResult<_> {
-            let response = response_for(m, path, b)?;
+            let response = response_for(m, path, b, motors)?;
             let opt = optimize(response.as_ref(), &problem).map_err(numerical_error)?;
             let passive =
                 worst_case(response.as_ref(), &problem, &passive_d).map_err(numerical_error)?;
@@ -228,22 +235,22 @@ impl Model {
         Ok(out)
     }
 
-    /// The body of `Model.simulate`.
-    #[allow(clippy::too_many_arguments)]
+    /// The body of `Model.simulate`: `load` is (frequency Hz, amplitude N m), each defaulting
+    /// to the model file's first harmonic load.
     pub(crate) fn run_simulate<'py>(
         &self,
         py: Python<'py>,
         current_a: f64,
-        load_frequency_hz: Option<f64>,
-        amplitude_nm: Option<f64>,
+        load: (Option<f64>, Option<f64>),
         duration_s: f64,
         model: &str,
         from_rest: bool,
+        drive: SteadyDrive,
     ) -> PyResult<Bound<'py, PyDict>> {
         let m = &self.inner;
         let (_, file_amplitude, file_frequency) = file_load(m)?;
-        let f = load_frequency_hz.unwrap_or(file_frequency);
-        let amplitude = amplitude_nm.unwrap_or(file_amplitude);
+        let f = load.0.unwrap_or(file_frequency);
+        let amplitude = load.1.unwrap_or(file_amplitude);
         if !(f > 0.0 && f.is_finite() && duration_s > 0.0 && duration_s <= 60.0) {
             return Err(PyValueError::new_err(
                 "need load_frequency_hz > 0 and 0 < duration_s <= 60 s",
@@ -254,7 +261,6 @@ impl Model {
         }
         let (mf, d, _) = damper_parameters(m, current_a)
             .map_err(|e| input_error(format!("current_a={current_a}: {e}")))?;
-        let excitation = self.dynamic_loads(f, amplitude)?;
         let per = steps_per_period(
             f,
             &SteadySettings {
@@ -270,7 +276,11 @@ impl Model {
             "shorten duration_s or lower load_frequency_hz",
         )
         .map_err(|e| input_error(e.to_string()))?;
-        let options = SimOptions {
+        let coupling = match drive {
+            SteadyDrive::Machines(c) => c,
+            SteadyDrive::Ideal => Default::default(),
+        };
+        let mut options = SimOptions {
             steady: None,
             dt_s: 1.0 / (f * per as f64),
             duration_s,
@@ -282,30 +292,65 @@ impl Model {
             },
             friction_nm: mf,
             viscous_nms_per_rad: d,
-            coupling: Default::default(),
+            coupling,
         };
-        let h = py.detach(|| -> PyResult<_> {
+        // Ideal: only the dynamic loads act. Machines (CLI `simulate --drive machines`): every
+        // load with its mean, the settled machines, the run from their operating point.
+        let loads = match drive {
+            SteadyDrive::Ideal => None,
+            SteadyDrive::Machines(_) => Some(self.full_loads(f, amplitude)?),
+        };
+        let excitation = match &loads {
+            None => self.dynamic_loads(f, amplitude)?,
+            Some(_) => Vec::new(),
+        };
+        let (h, speed) = py.detach(|| -> PyResult<_> {
             let structure = time_structure(m, model, 150.0_f64.max(f))?;
-            simulate(m, structure.as_ref(), &excitation, &[], &options).map_err(|e| match e {
-                tordyn_core::integration::SimError::Settings(s) => input_error(s),
-                e => numerical_error(e),
-            })
+            let (excitation, drives, speed) = match &loads {
+                None => (excitation, Vec::new(), None),
+                Some(loads) => {
+                    let (drives, excitation) = model_drives(m, loads);
+                    let drives: Vec<_> = drives.into_iter().map(|d| d.settled()).collect();
+                    let op = operating_point_on(structure.as_ref(), &drives, &excitation)
+                        .map_err(|e| input_error(format!("operating point: {e}")))?;
+                    options.start = Start::Operating {
+                        speed_rad_s: op.speed_rad_s,
+                        frequency_hz: (!from_rest).then_some(f),
+                    };
+                    (excitation, drives, Some(op.speed_rpm))
+                }
+            };
+            let h = simulate(m, structure.as_ref(), &excitation, &drives, &options).map_err(
+                |e| match e {
+                    tordyn_core::integration::SimError::Settings(s) => input_error(s),
+                    e => numerical_error(e),
+                },
+            )?;
+            Ok((h, speed))
         })?;
         let out = PyDict::new(py);
         let sensors = PyDict::new(py);
         for (name, y) in h.sensors {
             sensors.set_item(name, y.into_pyarray(py))?;
         }
+        let drives = PyDict::new(py);
+        for d in h.drives {
+            drives.set_item(d.name, d.torque_nm.into_pyarray(py))?;
+        }
         out.set_item("time_s", h.time_s.into_pyarray(py))?;
         out.set_item("sensors", sensors)?;
         out.set_item("slip_rad_s", rows(py, h.slip_rad_s)?)?;
         out.set_item("damper_torque_nm", rows(py, h.damper_torque_nm)?)?;
+        out.set_item("drive_torque_nm", drives)?;
+        out.set_item("drive", drive_name(drive))?;
+        out.set_item("operating_speed_rpm", speed)?;
         out.set_item("events", h.events.len())?;
         out.set_item("energy_relative_residual", h.energy.relative_residual)?;
         Ok(out)
     }
 
     /// The body of `Model.sweep`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn run_sweep<'py>(
         &self,
         py: Python<'py>,
@@ -314,6 +359,7 @@ impl Model {
         amplitude_nm: Option<f64>,
         friction: bool,
         model: &str,
+        drive: SteadyDrive,
     ) -> PyResult<Bound<'py, PyDict>> {
         let m = &self.inner;
         crate::model::check_frequencies(&frequencies_hz)?;
@@ -329,6 +375,7 @@ impl Model {
         let settings = SteadySettings {
             load: (station, amplitude_nm.unwrap_or(file_amplitude)),
             friction,
+            drive,
             ..SteadySettings::default()
         };
         tordyn_core::integration::steady::check_sweep_work(
@@ -343,6 +390,9 @@ impl Model {
         .map_err(|e| input_error(e.to_string()))?;
         let f_max = frequencies_hz.iter().copied().fold(0.0, f64::max);
         let structure = py.detach(|| time_structure(m, model, f_max))?;
+        let operating = py
+            .detach(|| steady_operating_point(m, structure.as_ref(), &settings))
+            .map_err(|e| input_error(format!("operating point: {e}")))?;
         let mut points = vec![Vec::with_capacity(frequencies_hz.len()); currents_a.len()];
         for &f in &frequencies_hz {
             let at_f = py.detach(|| {
@@ -372,6 +422,18 @@ impl Model {
             amplitude.set_item(&s.name, grid(&|p| p.amplitudes[k].fft)?)?;
             half.set_item(&s.name, grid(&|p| p.amplitudes[k].half_peak_to_peak)?)?;
         }
+        let drive_amplitude = PyDict::new(py);
+        let drive_names: Vec<String> = points
+            .first()
+            .and_then(|row| row.first())
+            .map(|p| p.drive_torques.iter().map(|a| a.sensor.clone()).collect())
+            .unwrap_or_default();
+        for (k, name) in drive_names.iter().enumerate() {
+            let torque = |p: &tordyn_core::integration::steady::SteadyPoint| {
+                p.drive_torques.get(k).map_or(f64::NAN, |a| a.fft)
+            };
+            drive_amplitude.set_item(name, grid(&torque)?)?;
+        }
         let periodic: Vec<bool> = points.iter().flatten().map(|p| p.periodic).collect();
         let periodic = numpy::ndarray::Array2::from_shape_vec(
             (currents_a.len(), frequencies_hz.len()),
@@ -383,7 +445,10 @@ impl Model {
         out.set_item("current_a", currents_a.into_pyarray(py))?;
         out.set_item("amplitude", amplitude)?;
         out.set_item("half_peak_to_peak", half)?;
+        out.set_item("drive_amplitude", drive_amplitude)?;
         out.set_item("periodic", PyArray2::from_owned_array(py, periodic))?;
+        out.set_item("drive", drive_name(drive))?;
+        out.set_item("operating_speed_rpm", operating.map(|op| op.speed_rpm))?;
         Ok(out)
     }
 }

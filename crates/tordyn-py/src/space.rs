@@ -44,7 +44,8 @@ impl StateSpace {
     fn c<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         array(py, &self.inner.c)
     }
-    /// Feedthrough, p x m (zero: no output reads an input directly).
+    /// Feedthrough, p x m: zero, except with `static_correction` (the truncated modes'
+    /// residual flexibility, rad/(N m) or N m/(N m), on torque and angle outputs).
     #[getter(D)]
     fn d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         array(py, &self.inner.d)
@@ -82,6 +83,7 @@ impl StateSpace {
 
 impl Model {
     /// The body of `Model.state_space`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn build_state_space(
         &self,
         py: Python<'_>,
@@ -90,10 +92,20 @@ impl Model {
         d: Option<DamperValues>,
         inputs: Option<Vec<String>>,
         modes: usize,
+        static_correction: bool,
     ) -> PyResult<StateSpace> {
         let structure = match model {
+            "fem" if static_correction => {
+                return Err(PyValueError::new_err(
+                    "static_correction=True corrects a modal truncation: give model=\"modal\" \
+                     (the FEM export keeps every node)",
+                ))
+            }
             "fem" => ExportStructure::Fem,
-            "modal" => ExportStructure::Modal { modes },
+            "modal" => ExportStructure::Modal {
+                modes,
+                static_correction,
+            },
             other => {
                 return Err(PyValueError::new_err(format!(
                     "model={other:?}: allowed are \"fem\" and \"modal\""

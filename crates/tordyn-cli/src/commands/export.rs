@@ -29,7 +29,8 @@ pub enum ExportModel {
     /// Finite elements (eq. 3.5), every free node of the mesh.
     #[default]
     Fem,
-    /// The hybrid modal model (eq. 3.4) with --modes modes, plain truncation.
+    /// The hybrid modal model (eq. 3.4) with --modes modes, plain truncation (with
+    /// --static-correction: the truncated modes' residual flexibility in D and C).
     Modal,
 }
 
@@ -52,6 +53,11 @@ pub struct ExportArgs {
     /// Modes of the modal model, rigid included.
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u16).range(1..=1000))]
     pub modes: u16,
+    /// With --model modal: add the truncated modes' static (residual-flexibility) share to
+    /// the torque and angle outputs (D and C terms, no new states; inertia relief on a free
+    /// train). Speeds and slips stay uncorrected (their residual `i omega R` is improper).
+    #[arg(long)]
+    pub static_correction: bool,
     /// Damper rings free (ring speeds are states) or locked (FEM only).
     #[arg(long, value_enum, default_value_t = Rings::Free)]
     pub rings: Rings,
@@ -85,6 +91,14 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     if !args.state_space {
         return Err(InputError("nothing to export: give --state-space".into()).into());
     }
+    if args.static_correction && args.structure != ExportModel::Modal {
+        return Err(InputError(
+            "--static-correction corrects a modal truncation: give --model modal (the FEM \
+             export keeps every node)"
+                .into(),
+        )
+        .into());
+    }
     let format = format_of(args)?;
     refuse_foreign_file(&args.out)?;
     let model = load_model(&args.model)?;
@@ -111,6 +125,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         ExportModel::Fem => ExportStructure::Fem,
         ExportModel::Modal => ExportStructure::Modal {
             modes: usize::from(args.modes),
+            static_correction: args.static_correction,
         },
     };
     let rings = args.rings.core();
@@ -131,9 +146,10 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     }
     let about = files::Description {
         model: &model.name,
-        structural_model: match args.structure {
-            ExportModel::Fem => "fem",
-            ExportModel::Modal => "modal",
+        structural_model: match (args.structure, args.static_correction) {
+            (ExportModel::Fem, _) => "fem",
+            (ExportModel::Modal, false) => "modal",
+            (ExportModel::Modal, true) => "modal+static-correction",
         },
         rings: rings.as_str(),
         damper_d_nms_per_rad: &damper_d,

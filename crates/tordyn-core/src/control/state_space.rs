@@ -16,9 +16,9 @@
 //!
 //! The system is the plain truncation of eq. (3.4), as [`ModalModel::matrices`]: its
 //! frequency response equals [`ModalModel`]'s `response` after `without_static_correction()`.
-//! The static correction has no state of its own (a frequency-independent flexibility
-//! between the input, the damper stations and the sensor would make the rings' equations
-//! algebraic in the inputs), so it is left out.
+//! [`StateSpace::from_modal_with_static_correction`] adds the truncated modes' static
+//! (residual-flexibility) share to the torque and angle outputs as `D` and `C` terms
+//! (state_space/static_correction.rs); it has no state of its own.
 //!
 //! Rigid-body motion: a free train turns as a whole without twisting. In these states it is a
 //! double zero eigenvalue (the rigid mode's angle integrates its speed, and the total angular
@@ -34,6 +34,7 @@ use crate::model::StationId;
 
 mod linearized;
 mod names;
+mod static_correction;
 pub use linearized::{linearized_train, ExportError, ExportStructure, Linearization};
 use names::{
     check_dampers, damper_inputs, sensor_outputs, slip_outputs, station_ids, station_inputs,
@@ -107,7 +108,8 @@ pub struct StateSpace {
     pub b: Mat<f64>,
     /// p x n.
     pub c: Mat<f64>,
-    /// p x m (zero for this model).
+    /// p x m (zero for the plain truncation and the FEM model; the residual flexibility with
+    /// the static correction).
     pub d: Mat<f64>,
     /// State names: `xi:<mode>`, `xi':<mode>`, `ring:<damper>` (mode labels as
     /// [`crate::modal::Mode::label`]); in the vibratory system `ring-rel:<damper>`.

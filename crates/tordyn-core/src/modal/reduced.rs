@@ -219,6 +219,15 @@ impl<'m> ModalModel<'m> {
         }
     }
 
+    /// The truncated modes' static reading `R_N` of `sensor` per unit torque at `load`: rad
+    /// per N m for an angle, N m per N m for a torque (its elastic part: the Voigt factor
+    /// `1 + i omega tau` is 1 at rest), 0 for a speed (`i omega R_N` vanishes at rest) and
+    /// without the correction. The state-space export's static correction
+    /// ([`crate::control::state_space::StateSpace::from_modal_with_static_correction`]).
+    pub fn static_residual(&self, sensor: &SensorKind, load: StationId) -> f64 {
+        self.residual_reading(sensor, load, 0.0).re
+    }
+
     /// The truncated modes' static reading of `sensor` per unit torque at `load` (0 without
     /// the correction): [`residual`] of the sensor's functional, with the same complex
     /// factor and `i omega` as the modal rows.

@@ -71,8 +71,10 @@ class Model:
         sensor: Optional[str] = None,
         input: Optional[str] = None,
         model: str = "fem",
+        motors: bool = False,
     ) -> npt.NDArray[np.complex128]:
-        """Complex response per N m at `input`: N m (torque), rad (angle), rad/s (speed)."""
+        """Complex response per N m at `input`: N m (torque), rad (angle), rad/s (speed);
+        motors: the asynchronous motors' linearized impedance at their operating point."""
     def frf_surface(
         self,
         frequencies_hz: Sequence[float],
@@ -80,6 +82,7 @@ class Model:
         sensor: Optional[str] = None,
         input: Optional[str] = None,
         model: str = "fem",
+        motors: bool = False,
     ) -> Dict[str, npt.NDArray[np.float64]]:
         """Keys: frequency_hz, d_nms_per_rad, amplitude (len(d) x len(f))."""
     def optimize(
@@ -89,6 +92,7 @@ class Model:
         input: Optional[str] = None,
         per_damper: bool = False,
         model: str = "hybrid",
+        motors: bool = False,
     ) -> Dict[str, Any]:
         """Keys: optimal_damping_nms_per_rad, min_max_frf, peak_frequency_hz, peak_sensor,
         current_a, passive_damping_nms_per_rad, passive_max_frf,
@@ -101,9 +105,14 @@ class Model:
         duration_s: float = 0.5,
         model: str = "modal",
         from_rest: bool = False,
+        drive: Optional[str] = None,
+        coupling: str = "monolithic",
     ) -> Dict[str, Any]:
-        """Keys: time_s, sensors (name -> array), slip_rad_s, damper_torque_nm
-        (dampers x samples), events, energy_relative_residual."""
+        """drive "ideal" or "machines" (default: machines when the model has an
+        asynchronous motor); coupling "monolithic" or "extrapolated". Keys: time_s, sensors
+        (name -> array), slip_rad_s, damper_torque_nm (dampers x samples), drive_torque_nm
+        (drive -> array, N m), drive, operating_speed_rpm (None: ideal), events,
+        energy_relative_residual."""
     def sweep(
         self,
         frequencies_hz: Sequence[float],
@@ -111,9 +120,13 @@ class Model:
         amplitude_nm: Optional[float] = None,
         friction: bool = True,
         model: str = "modal",
+        drive: Optional[str] = None,
+        coupling: str = "monolithic",
     ) -> Dict[str, Any]:
-        """Keys: frequency_hz, current_a, amplitude and half_peak_to_peak (sensor ->
-        currents x frequencies), periodic (currents x frequencies)."""
+        """drive, coupling as in simulate. Keys: frequency_hz, current_a, amplitude and
+        half_peak_to_peak (sensor -> currents x frequencies), drive_amplitude (drive ->
+        currents x frequencies, N m), periodic (currents x frequencies), drive,
+        operating_speed_rpm (None: ideal)."""
     def state_space(
         self,
         model: str = "fem",
@@ -121,7 +134,11 @@ class Model:
         d: Optional[DamperValues] = None,
         inputs: Optional[Sequence[str]] = None,
         modes: int = 12,
-    ) -> StateSpace: ...
+        static_correction: bool = False,
+    ) -> StateSpace:
+        """model "fem" or "modal" (modes: lowest modes kept, rigid included);
+        static_correction (modal only): the truncated modes' residual flexibility on the
+        torque and angle outputs (D and C terms, no new states); d in N m s/rad."""
     def control(
         self,
         control: Union[str, "PathLike[str]"],

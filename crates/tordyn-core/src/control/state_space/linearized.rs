@@ -12,11 +12,11 @@
 //! of [`StateSpace::from_modal`]: station torques, then one damper torque per damper (free
 //! rings only), outputs every sensor, then every damper's slip (free rings only).
 //!
-//! The modal form is [`StateSpace::from_modal`] on the plain truncation: the static
-//! (residual-flexibility) correction of the truncated modes cannot be a state-space term. For
-//! a speed sensor it is `i omega R` (an improper transfer function), and at the damper
-//! stations it puts a frequency-independent flexibility in series with each ring's dashpot,
-//! which makes the ring equations algebraic in the inputs' derivatives.
+//! The modal form is [`StateSpace::from_modal`] on the plain truncation, or with
+//! `static_correction` [`StateSpace::from_modal_with_static_correction`]: the truncated
+//! modes' residual flexibility (inertia relief on a free train) as `D` and `C` terms of the
+//! torque and angle outputs (none for speeds: `i omega R_N` is improper; see
+//! state_space/static_correction.rs).
 
 use faer::linalg::solvers::Solve;
 use faer::Mat;
@@ -34,8 +34,11 @@ pub enum ExportStructure {
     /// Finite elements on the model file's mesh (eq. 3.5), every free node.
     Fem,
     /// The hybrid modal model (eq. 3.4) with the `modes` lowest modes (rigid included),
-    /// plain truncation.
-    Modal { modes: usize },
+    /// plain truncation or with the static correction of the truncated modes.
+    Modal {
+        modes: usize,
+        static_correction: bool,
+    },
 }
 
 /// What to export.
@@ -71,10 +74,22 @@ pub fn linearized_train(model: &Model, options: &Linearization) -> Result<StateS
         ExportStructure::Modal { .. } if options.rings == RingState::Locked => {
             Err(ExportError::LockedModal)
         }
-        ExportStructure::Modal { modes: 0 } => Err(ExportError::NoModes(0)),
-        ExportStructure::Modal { modes } => {
-            let modal = ModalModel::with_modes(model, modes)?.without_static_correction();
-            Ok(StateSpace::from_modal(&modal, &options.damper_d, &inputs)?)
+        ExportStructure::Modal { modes: 0, .. } => Err(ExportError::NoModes(0)),
+        ExportStructure::Modal {
+            modes,
+            static_correction,
+        } => {
+            let modal = ModalModel::with_modes(model, modes)?;
+            if static_correction {
+                Ok(StateSpace::from_modal_with_static_correction(
+                    &modal,
+                    &options.damper_d,
+                    &inputs,
+                )?)
+            } else {
+                let plain = modal.without_static_correction();
+                Ok(StateSpace::from_modal(&plain, &options.damper_d, &inputs)?)
+            }
         }
         ExportStructure::Fem => {
             StateSpace::from_fem(model, options.rings, &options.damper_d, &inputs)
