@@ -6,9 +6,19 @@
 //! then golden section in ln d. Per damper: from the common optimum, a restarted Nelder-Mead
 //! simplex search in ln d (a min-max is not smooth where its worst case switches peaks, and a
 //! search along one coefficient at a time stalls there).
+//!
+//! The outer search evaluates the worst case some 70 times on the same scan grid, and the
+//! coefficients enter the response only through the ring impedances: [`optimize`] therefore
+//! solves the ring-free train once per scan frequency and sensor ([`Response::port_block`],
+//! the path the FRF surface uses) and gets each scan point at each d from a small checked
+//! `ports x ports` system; a point whose check does not pass, a path without blocks, and every
+//! refinement point off the grid are solved on their own. The scan values agree with the
+//! per-point solves to rounding, and the refined peaks are per-point solves, so the optimum is
+//! the same (tests/open_loop_blocks.rs); on the lab rig it takes ~6x less time.
 
 use serde::Serialize;
 
+use crate::frequency_response::block::PortBlock;
 use crate::frequency_response::{FrfError, Response};
 use crate::model::{SensorKind, StationId};
 use crate::numeric::{golden_section_min, nelder_mead_min};
@@ -105,7 +115,28 @@ pub fn worst_case(
     problem: &OptimumProblem,
     d: &[f64],
 ) -> Result<WorstCase, FrfError> {
-    worst_case_on(response, problem, d, &scan_grid(problem, false))
+    worst_case_on(response, problem, d, &scan_grid(problem, false), None)
+}
+
+/// The ring-free receptances of every sensor at every point of a scan grid: `[sensor][point]`,
+/// None where the path has no block or its uncoupled solve failed its own checks (that point
+/// is then solved on its own, whose verdict stands).
+type ScanBlocks = Vec<Vec<Option<PortBlock>>>;
+
+fn scan_blocks(response: &dyn Response, problem: &OptimumProblem, grid: &[f64]) -> ScanBlocks {
+    problem
+        .sensors
+        .iter()
+        .map(|(_, sensor)| {
+            grid.iter()
+                .map(|&f| {
+                    response
+                        .port_block(problem.input, sensor, hz_to_rad_s(f))
+                        .and_then(Result::ok)
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The scan frequencies of the inner maximum, Hz: the band in equal steps of at most
@@ -181,7 +212,7 @@ pub fn check_worst_case(
             }));
         }
     }
-    let again = worst_case_on(response, problem, d, &scan_grid(problem, true))?;
+    let again = worst_case_on(response, problem, d, &scan_grid(problem, true), None)?;
     let scale = found.max_frf.abs().max(again.max_frf.abs());
     Ok(
         ((again.max_frf - found.max_frf).abs() > tolerance * scale).then_some(
@@ -195,11 +226,13 @@ pub fn check_worst_case(
     )
 }
 
+/// The worst case on `grid`, its scan points from `blocks` (of the same grid) where given.
 fn worst_case_on(
     response: &dyn Response,
     problem: &OptimumProblem,
     d: &[f64],
     grid: &[f64],
+    blocks: Option<&ScanBlocks>,
 ) -> Result<WorstCase, FrfError> {
     let f0 = grid[0];
     let mut best = WorstCase {
@@ -207,13 +240,23 @@ fn worst_case_on(
         peak_frequency_hz: f0,
         sensor: String::new(),
     };
-    for (name, sensor) in &problem.sensors {
+    for (k, (name, sensor)) in problem.sensors.iter().enumerate() {
         let at = |f: f64| {
             response
                 .response(problem.input, sensor, d, hz_to_rad_s(f))
                 .map(|z| z.norm())
         };
-        let values: Vec<f64> = grid.iter().map(|&f| at(f)).collect::<Result<_, _>>()?;
+        let row = blocks.map(|b| &b[k]);
+        let values: Vec<f64> = grid
+            .iter()
+            .enumerate()
+            .map(
+                |(i, &f)| match row.and_then(|r| r[i].as_ref()).and_then(|b| b.response(d)) {
+                    Some(z) => Ok(z.norm()),
+                    None => at(f),
+                },
+            )
+            .collect::<Result<_, _>>()?;
         for i in 0..values.len() {
             let left = if i > 0 {
                 values[i - 1]
@@ -269,11 +312,14 @@ const PER_DAMPER_EVALUATIONS_PER_DAMPER: usize = 1000;
 
 /// Solve eq. (5.1).
 pub fn optimize(response: &dyn Response, problem: &OptimumProblem) -> Result<Optimum, FrfError> {
+    let frequencies = scan_grid(problem, false);
+    let blocks = scan_blocks(response, problem, &frequencies);
+    let worst_case = |d: &[f64]| worst_case_on(response, problem, d, &frequencies, Some(&blocks));
     let mut evaluations = 0;
     let mut failure: Option<FrfError> = None;
     let mut cost = |d: &[f64]| -> f64 {
         evaluations += 1;
-        match worst_case(response, problem, d) {
+        match worst_case(d) {
             Ok(w) => w.max_frf,
             Err(e) => {
                 failure.get_or_insert(e);
@@ -325,7 +371,7 @@ pub fn optimize(response: &dyn Response, problem: &OptimumProblem) -> Result<Opt
     if let Some(e) = failure {
         return Err(e);
     }
-    let worst = worst_case(response, problem, &d)?;
+    let worst = worst_case(&d)?;
     Ok(Optimum {
         optimal_damping_nms_per_rad: d,
         worst_case: worst,
