@@ -19,8 +19,10 @@ the same byte for byte for any number of workers or partitions.
 
 Writes into --out: samples.csv (one row per train), summary.json, and three SVG figures:
 reduction_vs_ring_inertia.svg, reduction_vs_position.svg, reduction_spread.svg.
-Cost: ~0.7 s per train on one core (the hybrid model's optimum), so the default 10^4 trains
-take ~1 h on two cores.
+Cost: ~0.06 s per train on one core (the hybrid model's optimum: 70 worst cases over 1501
+scan frequencies, each scan point from the ring-free port block solved once per frequency,
+then the passive train and the two checks of `Model.optimize`), so the default 10^4 trains
+take ~6 min on two cores (~0.5 s per train before the port blocks: ~45 min).
 """
 
 import argparse
