@@ -10,10 +10,10 @@ import scipy.signal
 
 from conftest import RIG
 
-# Off the poles and above 2 Hz: below, the free train's rigid motion swamps the twist the
-# torque sensors read and round-off grows as (f1 / f)^2 (crates/tordyn-core/tests/
-# state_space_export.rs).
-FREQUENCIES_HZ = [5.0, 23.3, 41.9, 63.1, 97.7, 148.0]
+# Off the poles, from far below the first mode (the free train's FEM export is in twist
+# coordinates, so its rigid rotation does not round the twist: crates/tordyn-core/tests/
+# state_space_export.rs) to above the second.
+FREQUENCIES_HZ = [0.7, 5.0, 23.3, 41.9, 63.1, 97.7, 148.0]
 D = [1.2, 0.8]
 
 

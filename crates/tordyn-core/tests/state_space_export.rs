@@ -76,21 +76,55 @@ fn fem_system_reproduces_the_fem_frf_with_free_rings() {
 }
 
 #[test]
-fn fem_system_below_the_first_mode_loses_digits_as_the_rigid_motion_grows() {
-    // The free train in absolute node angles: below the first mode f1 the rigid-body motion
-    // grows as (f1 / f)^2 over the twist the torque sensors read, and so does the round-off
-    // of that twist (the reference solves for the twist directly).
+fn fem_system_of_the_free_train_keeps_its_digits_below_the_first_mode() {
+    // The free train in twist coordinates (state_space/twist.rs): below the first mode f1 the
+    // rigid rotation grows as (f1 / f)^2 over the twist the torque sensors read; in absolute
+    // node angles the twist was rounded with the rotation's size (4.6e-9 at 0.7 Hz), here it
+    // is solved on its own.
     let rig = lab_rig();
     let reference = FemResponse::new(&rig, &rig.mesh);
-    let ss = fem_export(&rig, RingState::Free, 0.0);
-    let f1 = 54.4;
-    for f in [0.7, 2.0] {
-        let err = worst_frf_error(&rig, &ss, &reference, &[0.0, 0.0], &[f]);
-        let bound = 1e-11 * (f1 / f) * (f1 / f);
-        println!("FEM export at {f} Hz: worst relative FRF error {err:.3e} (bound {bound:.2e})");
-        // Reason: ~5e3 eps (the consistent-mass LU's condition at f1) times (f1 / f)^2.
-        assert!(err <= bound, "{f} Hz: {err:.3e} > {bound:.2e}");
+    for d in [0.0, 1.2] {
+        let ss = fem_export(&rig, RingState::Free, d);
+        assert_eq!(ss.states[0], "theta:motor");
+        assert!(ss.states[2].starts_with("twist:"), "{}", ss.states[2]);
+        let dampers = vec![d; rig.dampers.len()];
+        for f in [0.05, 0.7, 2.0] {
+            let err = worst_frf_error(&rig, &ss, &reference, &dampers, &[f]);
+            println!("FEM export at {f} Hz, d = {d}: worst relative FRF error {err:.3e}");
+            // Reason: as in the band (1e-9), now that the rotation no longer rounds the twist.
+            assert!(err <= 1e-9, "{f} Hz, d = {d}: {err:.3e}");
+        }
     }
+}
+
+#[test]
+fn a_held_train_stays_in_absolute_coordinates() {
+    // With a fixed station there is no rigid rotation: node angles as they are.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/lab-rig.toml"
+    ))
+    .unwrap()
+    .replacen("name = \"brake\"\n", "name = \"brake\"\nfixed = true\n", 1);
+    let held = tordyn_core::parse_model(&text, "held.toml").unwrap();
+    let ss = fem_export(&held, RingState::Free, 1.2);
+    assert!(
+        ss.states.iter().all(|s| !s.starts_with("twist")),
+        "{:?}",
+        ss.states
+    );
+    let reference = FemResponse::new(&held, &held.mesh);
+    let g = ss.frequency_response(hz_to_rad_s(41.9)).unwrap();
+    let col = ss.input("torque:motor").unwrap();
+    let station = held.station("motor").unwrap();
+    let sensor = held.sensor("torque-meter-I").unwrap();
+    let exact = reference
+        .response(station, &sensor.kind, &[1.2, 1.2], hz_to_rad_s(41.9))
+        .unwrap();
+    let row = ss.output("torque-meter-I").unwrap();
+    let err = (g[(row, col)] - exact).norm() / exact.norm();
+    // Reason: the band's 1e-9 (the same FEM equations solved two ways).
+    assert!(err <= 1e-9, "{err:.3e}");
 }
 
 #[test]

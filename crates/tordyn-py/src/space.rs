@@ -50,8 +50,10 @@ impl StateSpace {
     fn d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         array(py, &self.inner.d)
     }
-    /// State names (`theta:<node>`, `theta':<node>`, `ring:<damper>` for FEM; `xi:<mode>`,
-    /// `xi':<mode>`, `ring:<damper>` for the modal model).
+    /// State names. FEM: `theta:<node>`, `theta':<node>`, `ring:<damper>` on a held train; a
+    /// free train in twist coordinates, `theta:<node 1>`, `theta':<node 1>`, `twist:<a>..<b>`,
+    /// `twist':<a>..<b>`, `ring-rel:<damper>` (digits kept below the first mode). Modal:
+    /// `xi:<mode>`, `xi':<mode>`, `ring:<damper>`.
     #[getter]
     fn states(&self) -> Vec<String> {
         self.inner.states.clone()

@@ -35,6 +35,7 @@ use crate::model::StationId;
 mod linearized;
 mod names;
 mod static_correction;
+mod twist;
 pub use linearized::{linearized_train, ExportError, ExportStructure, Linearization};
 use names::{
     check_dampers, damper_inputs, sensor_outputs, slip_outputs, station_ids, station_inputs,

@@ -6,7 +6,11 @@
 //!
 //! FEM states, in this order (n free nodes, R dampers, order 2 n + R with free rings):
 //! `[theta:<node>.., theta':<node>.., ring:<damper>..]` — node angles (rad), node speeds
-//! (rad/s), ring speeds (rad/s; the ring angle feeds back nowhere, so it is no state). The
+//! (rad/s), ring speeds (rad/s; the ring angle feeds back nowhere, so it is no state). A free
+//! train (no fixed node) comes in twist coordinates instead, `[theta:<node 1>,
+//! theta':<node 1>, twist:<a>..<b>.., twist':<a>..<b>.., ring-rel:<damper>..]` (rad, rad/s;
+//! ring speeds relative to node 1), so that its response keeps its digits below the first
+//! mode, where the rigid rotation dominates (state_space/twist.rs). The
 //! equations are `M theta'' + C theta' + K theta = F` with the FEM's consistent or lumped M,
 //! the ring coupling `d (u u^T)`, `u = e_node - e_ring`, in C. Inputs and outputs are those
 //! of [`StateSpace::from_modal`]: station torques, then one damper torque per damper (free
@@ -257,7 +261,7 @@ impl StateSpace {
                 0.0
             }
         });
-        Ok(StateSpace {
+        let absolute = StateSpace {
             d: Mat::zeros(outputs.len(), inputs.len()),
             a,
             b,
@@ -275,6 +279,12 @@ impl StateSpace {
                 inertia: Vec::new(),
                 damping: Vec::new(),
             },
+        };
+        // A free train in twist coordinates: its response keeps its digits below f1.
+        Ok(if n == fem.len() {
+            super::twist::in_twist_coordinates(absolute, n, r)
+        } else {
+            absolute
         })
     }
 }
