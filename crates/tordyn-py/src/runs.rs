@@ -237,6 +237,7 @@ impl Model {
 
     /// The body of `Model.simulate`: `load` is (frequency Hz, amplitude N m), each defaulting
     /// to the model file's first harmonic load.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn run_simulate<'py>(
         &self,
         py: Python<'py>,
