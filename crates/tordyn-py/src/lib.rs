@@ -13,6 +13,7 @@ use pyo3::prelude::*;
 mod control;
 mod drives;
 mod model;
+mod responses;
 mod runs;
 mod space;
 
