@@ -11,7 +11,9 @@ use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
 mod control;
+mod drives;
 mod model;
+mod responses;
 mod runs;
 mod space;
 

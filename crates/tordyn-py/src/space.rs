@@ -44,13 +44,16 @@ impl StateSpace {
     fn c<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         array(py, &self.inner.c)
     }
-    /// Feedthrough, p x m (zero: no output reads an input directly).
+    /// Feedthrough, p x m: zero, except with `static_correction` (the truncated modes'
+    /// residual flexibility, rad/(N m) or N m/(N m), on torque and angle outputs).
     #[getter(D)]
     fn d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         array(py, &self.inner.d)
     }
-    /// State names (`theta:<node>`, `theta':<node>`, `ring:<damper>` for FEM; `xi:<mode>`,
-    /// `xi':<mode>`, `ring:<damper>` for the modal model).
+    /// State names. FEM: `theta:<node>`, `theta':<node>`, `ring:<damper>` on a held train; a
+    /// free train in twist coordinates, `theta:<node 1>`, `theta':<node 1>`, `twist:<a>..<b>`,
+    /// `twist':<a>..<b>`, `ring-rel:<damper>` (digits kept below the first mode). Modal:
+    /// `xi:<mode>`, `xi':<mode>`, `ring:<damper>`.
     #[getter]
     fn states(&self) -> Vec<String> {
         self.inner.states.clone()
@@ -82,6 +85,7 @@ impl StateSpace {
 
 impl Model {
     /// The body of `Model.state_space`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn build_state_space(
         &self,
         py: Python<'_>,
@@ -90,10 +94,20 @@ impl Model {
         d: Option<DamperValues>,
         inputs: Option<Vec<String>>,
         modes: usize,
+        static_correction: bool,
     ) -> PyResult<StateSpace> {
         let structure = match model {
+            "fem" if static_correction => {
+                return Err(PyValueError::new_err(
+                    "static_correction=True corrects a modal truncation: give model=\"modal\" \
+                     (the FEM export keeps every node)",
+                ))
+            }
             "fem" => ExportStructure::Fem,
-            "modal" => ExportStructure::Modal { modes },
+            "modal" => ExportStructure::Modal {
+                modes,
+                static_correction,
+            },
             other => {
                 return Err(PyValueError::new_err(format!(
                     "model={other:?}: allowed are \"fem\" and \"modal\""
