@@ -31,7 +31,6 @@ pub mod modal;
 pub mod model;
 pub mod motor;
 pub mod numeric;
-pub mod rig;
 pub mod signal;
 pub mod tune;
 pub mod units;

@@ -8,10 +8,10 @@ use tordyn_core::control::strategy::Sample;
 use tordyn_core::control::{registry, Controller};
 use tordyn_core::integration::{SimOptions, Start};
 use tordyn_core::model::SensorKind;
-use tordyn_core::rig::client::{Mode, RemoteController, RemoteSettings};
-use tordyn_core::rig::server::{Server, ServerConfig};
-use tordyn_core::rig::session::Session;
 use tordyn_core::Model;
+use tordyn_rig::client::{Mode, RemoteController, RemoteSettings};
+use tordyn_rig::server::{Server, ServerConfig};
+use tordyn_rig::session::Session;
 
 use super::bench::BenchArgs;
 use super::structure::{build, dynamic_loads, file_load, TimeModel};
@@ -34,7 +34,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
     }
     .ok_or_else(|| InputError("--strategy: no such strategy in the control file".into()))?;
     let server_for = |rate: f64| -> anyhow::Result<(
-        tordyn_core::rig::server::ServerHandle,
+        tordyn_rig::server::ServerHandle,
         tordyn_core::control::LoopSettings,
     )> {
         let mut settings = control.loop_for(&model);

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use tordyn_core::rig::log::read_log;
+use tordyn_rig::log::read_log;
 
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};

@@ -10,8 +10,8 @@ use tordyn_core::integration::{
     simulate_with_controller, ControlledHistory, Drive, Excitation, LinearStructure, SimError,
     SimOptions, Start,
 };
-use tordyn_core::rig::client::{LatePolicy, Mode, RemoteController, RemoteReport, RemoteSettings};
 use tordyn_core::Model;
+use tordyn_rig::client::{LatePolicy, Mode, RemoteController, RemoteReport, RemoteSettings};
 
 use crate::output::plot::chart::{self, Axes, Series};
 use crate::output::{self, OutputFile};

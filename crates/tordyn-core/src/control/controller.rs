@@ -3,8 +3,9 @@
 //! rig's side: the train, the measurement chain, the delay queue, the zero-order hold, the
 //! coil lag and slew, the faults. A [`Controller`] owns the other side: given a sample it
 //! answers with set-points or says that none came. [`InProcess`] calls a [`Strategy`] directly;
-//! the remote controller of [`crate::rig::client`] sends the sample over TCP to `tordyn serve`,
-//! which runs the same strategy, so a lock-step run over TCP is the in-process run bit for bit.
+//! the remote controller of the tordyn-rig crate (`tordyn_rig::client`) sends the sample over
+//! TCP to `tordyn serve`, which runs the same strategy, so a lock-step run over TCP is the
+//! in-process run bit for bit.
 
 use super::strategy::{Sample, Strategy};
 

@@ -151,6 +151,15 @@ pub(crate) struct ResolvedLoop {
 }
 
 impl LoopSettings {
+    /// The sampling period the loop runs at over `model` with the integration step `dt_s`, s:
+    /// a whole number of steps, as the loop itself computes it (integration::controlled), so
+    /// that a remote controller is told the very period of the in-process run, bit for bit.
+    /// The settings are checked as [`crate::integration::simulate_controlled`] checks them.
+    pub fn sampling_period_s(&self, model: &Model, dt_s: f64) -> Result<f64, SimError> {
+        let r = self.resolve(model, dt_s)?;
+        Ok(r.steps_per_sample as f64 * dt_s)
+    }
+
     /// Check the settings against `model` and the integration step `dt_s`.
     pub(crate) fn resolve(&self, model: &Model, dt_s: f64) -> Result<ResolvedLoop, SimError> {
         let bad = |m: String| Err(SimError::Settings(m));

@@ -88,7 +88,7 @@ pub fn simulate_controlled(
 }
 
 /// [`simulate_controlled`] with the set-points from any [`Controller`]: in process, or a
-/// remote `tordyn serve` ([`crate::rig::client::RemoteController`]). The same loop, so a
+/// remote `tordyn serve` (the tordyn-rig crate's `RemoteController`). The same loop, so a
 /// controller that answers every sample as [`InProcess`] does gives the same run bit for bit.
 pub fn simulate_with_controller(
     model: &Model,

@@ -80,7 +80,7 @@ pub struct Row {
 /// A finished run.
 pub struct Done {
     /// The link's report when the set-points came from a `tordyn serve`.
-    pub remote: Option<tordyn_core::rig::client::RemoteReport>,
+    pub remote: Option<tordyn_rig::client::RemoteReport>,
     pub case: usize,
     pub strategy: String,
     pub kind: String,
@@ -102,7 +102,7 @@ pub fn run(
     case: &Case<'_>,
     strategy: &StrategyEntry,
     control: &ControlFile,
-    remote: Option<(&str, &tordyn_core::rig::client::RemoteSettings)>,
+    remote: Option<(&str, &tordyn_rig::client::RemoteSettings)>,
 ) -> Result<Done, Failure> {
     let label = format!(
         "strategy `{}` in scenario `{}`{}",
@@ -129,7 +129,7 @@ pub fn run(
     let mut report = None;
     let h = match remote {
         Some((address, settings)) => {
-            let mut c = tordyn_core::rig::client::RemoteController::connect(
+            let mut c = tordyn_rig::client::RemoteController::connect(
                 address,
                 case.model,
                 &loop_settings,

@@ -8,7 +8,7 @@ use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::time::Duration;
 
-use tordyn_core::rig::monitor::Live;
+use tordyn_rig::monitor::Live;
 
 const PAGE: &str = include_str!("../../../assets/monitor.html");
 

@@ -9,9 +9,9 @@ use std::path::PathBuf;
 
 use clap::Args;
 use tordyn_core::control::registry;
-use tordyn_core::rig::log::FrameLog;
-use tordyn_core::rig::server::{check_bind, Server, ServerConfig};
-use tordyn_core::rig::session::Session;
+use tordyn_rig::log::FrameLog;
+use tordyn_rig::server::{check_bind, Server, ServerConfig};
+use tordyn_rig::session::Session;
 
 use super::control::load_control;
 use super::load_model;

@@ -4,6 +4,8 @@
 //! mid-run leaves the simulator on the safe current from the very sample it died at; a
 //! non-loopback bind without a token is refused; a wrong token is refused.
 
+// The closed-loop tests' lab rig, shared with tordyn-core's tests rather than copied.
+#[path = "../../tordyn-core/tests/loop_rig/mod.rs"]
 mod loop_rig;
 mod rig_common;
 
@@ -12,10 +14,10 @@ use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use rig_common::*;
-use tordyn_core::rig::client::{Mode, RemoteSettings};
-use tordyn_core::rig::frames::Hello;
-use tordyn_core::rig::protocol::{Role, VERSION};
-use tordyn_core::rig::server::{check_bind, Server, ServerConfig};
+use tordyn_rig::client::{Mode, RemoteSettings};
+use tordyn_rig::frames::Hello;
+use tordyn_rig::protocol::{Role, VERSION};
+use tordyn_rig::server::{check_bind, Server, ServerConfig};
 
 #[test]
 fn lock_step_over_tcp_is_the_in_process_run_bit_for_bit() {
@@ -69,7 +71,7 @@ fn non_loopback_bind_without_token_is_refused() {
 fn a_wrong_token_is_refused_and_the_right_one_served() {
     let model = rig_with_speeds();
     let settings = loop_settings();
-    let sess = tordyn_core::rig::session::Session::new(
+    let sess = tordyn_rig::session::Session::new(
         &model,
         &settings,
         strategy(&model, &settings, "on-off"),
@@ -89,9 +91,8 @@ fn a_wrong_token_is_refused_and_the_right_one_served() {
             token: token.to_vec(),
             ..RemoteSettings::default()
         };
-        let r = tordyn_core::rig::client::RemoteController::connect(
-            &addr, &model, &settings, DT_S, remote,
-        );
+        let r =
+            tordyn_rig::client::RemoteController::connect(&addr, &model, &settings, DT_S, remote);
         match r {
             Ok(_) => assert!(ok, "token {token:?} accepted"),
             Err(e) => {
@@ -111,8 +112,8 @@ fn fake_server(
     delay: Duration,
     safe_a: f64,
 ) -> (String, std::thread::JoinHandle<()>) {
-    use tordyn_core::rig::frames::encode_setpoint;
-    use tordyn_core::rig::io::{FrameReader, ReadOutcome};
+    use tordyn_rig::frames::encode_setpoint;
+    use tordyn_rig::io::{FrameReader, ReadOutcome};
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = listener.local_addr().unwrap().to_string();
     let mut sess = session(model, "clipped-optimal", safe_a);
@@ -240,7 +241,7 @@ fn hello_bytes(model: &tordyn_core::Model, version: u16, period_s: f64) -> Vec<u
         role: Role::Control,
         sampling_period_s: period_s,
         token: Vec::new(),
-        sensors: tordyn_core::rig::session::sensor_decls(model, &settings).unwrap(),
+        sensors: tordyn_rig::session::sensor_decls(model, &settings).unwrap(),
         dampers: model.dampers.iter().map(|d| d.name.clone()).collect(),
     };
     let mut out = vec![0u8; 9000];
@@ -257,7 +258,7 @@ fn garbage_from_other_clients_never_disturbs_the_controlling_one() {
     let server = serve(session(&model, "clipped-optimal", 0.0));
     let addr = server.addr().to_string();
     let settings = loop_settings();
-    let mut c = tordyn_core::rig::client::RemoteController::connect(
+    let mut c = tordyn_rig::client::RemoteController::connect(
         &addr,
         &model,
         &settings,
@@ -384,7 +385,7 @@ fn real_time_against_a_slow_controller_misses_and_falls_back() {
     let (addr, t) = fake_server(&model, 1000, Duration::from_millis(3), 0.0);
     let remote = RemoteSettings {
         mode: Mode::RealTime,
-        late: tordyn_core::rig::client::LatePolicy::Apply,
+        late: tordyn_rig::client::LatePolicy::Apply,
         safe_current_a: 0.2,
         ..RemoteSettings::default()
     };

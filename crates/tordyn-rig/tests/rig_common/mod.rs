@@ -1,6 +1,6 @@
 //! Shared pieces of the TCP rig tests: the lab rig's loop, a server on a free loopback port
 //! running a strategy of the closed-loop code, runs in process and over TCP (the including
-//! test declares `mod loop_rig;` beside `mod rig_common;`).
+//! test declares `mod loop_rig;`, tordyn-core's tests/loop_rig, beside `mod rig_common;`).
 #![allow(dead_code)]
 
 use std::time::Duration;
@@ -16,10 +16,10 @@ use tordyn_core::integration::{
     simulate_controlled, simulate_with_controller, ControlledHistory, LinearStructure,
 };
 use tordyn_core::modal::reduced::ModalModel;
-use tordyn_core::rig::client::{RemoteController, RemoteReport, RemoteSettings};
-use tordyn_core::rig::server::{Server, ServerConfig, ServerHandle};
-use tordyn_core::rig::session::Session;
 use tordyn_core::Model;
+use tordyn_rig::client::{RemoteController, RemoteReport, RemoteSettings};
+use tordyn_rig::server::{Server, ServerConfig, ServerHandle};
+use tordyn_rig::session::Session;
 
 /// Integration step of the runs, s (10 per 1 kHz sample).
 pub const DT_S: f64 = 1e-4;

@@ -55,7 +55,7 @@ impl ServerConfig {
             token: None,
             json_lines: false,
             max_connections: 8,
-            silent_periods: crate::control::file::DEFAULT_SILENT_PERIODS,
+            silent_periods: tordyn_core::control::file::DEFAULT_SILENT_PERIODS,
             frame_limit: Duration::from_secs(1),
             hello_limit: Duration::from_secs(5),
             busy_poll: false,

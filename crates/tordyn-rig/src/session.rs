@@ -6,11 +6,11 @@
 
 use super::frames::{decode_measurement, Accept, Hello, SensorDecl};
 use super::protocol::{ProtocolError, RefuseCode, Role, Status, VERSION};
-use crate::control::file::ServeSection;
-use crate::control::sampled::LoopSettings;
-use crate::control::strategy::{Sample, Strategy};
-use crate::damper::Characteristic;
-use crate::model::{Model, SensorKind};
+use tordyn_core::control::file::ServeSection;
+use tordyn_core::control::sampled::LoopSettings;
+use tordyn_core::control::strategy::{Sample, Strategy};
+use tordyn_core::damper::Characteristic;
+use tordyn_core::model::{Model, SensorKind};
 
 /// The unit a protocol hello gives a sensor of this kind.
 pub fn sensor_unit(kind: &SensorKind) -> &'static str {

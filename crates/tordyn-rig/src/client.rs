@@ -21,10 +21,10 @@ use super::protocol::{
 };
 use super::session::sensor_decls;
 use super::stats::{LatencyHistogram, LatencySummary};
-use crate::control::controller::{Answer, Controller};
-use crate::control::sampled::LoopSettings;
-use crate::control::strategy::Sample;
-use crate::model::Model;
+use tordyn_core::control::controller::{Answer, Controller};
+use tordyn_core::control::sampled::LoopSettings;
+use tordyn_core::control::strategy::Sample;
+use tordyn_core::model::Model;
 
 /// How the simulation keeps time with the controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -171,11 +171,9 @@ impl RemoteController {
         dt_s: f64,
         settings: RemoteSettings,
     ) -> Result<Self, String> {
-        let r = loop_settings
-            .resolve(model, dt_s)
+        let period_s = loop_settings
+            .sampling_period_s(model, dt_s)
             .map_err(|e| e.to_string())?;
-        // The loop's own period expression (integration::controlled), bit for bit.
-        let period_s = r.steps_per_sample as f64 * dt_s;
         let addr: SocketAddr = address
             .to_socket_addrs()
             .map_err(|e| format!("controller address `{address}`: {e}"))?

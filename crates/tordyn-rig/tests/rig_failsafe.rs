@@ -4,6 +4,8 @@
 //! an out-of-order, a wrong-version or a malformed frame gets an error frame and that
 //! connection alone is closed, the next client is served; one controller at a time.
 
+// The closed-loop tests' lab rig, shared with tordyn-core's tests rather than copied.
+#[path = "../../tordyn-core/tests/loop_rig/mod.rs"]
 mod loop_rig;
 mod rig_common;
 
@@ -12,13 +14,13 @@ use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use rig_common::*;
-use tordyn_core::rig::frames::{
+use tordyn_rig::frames::{
     decode_setpoint, decode_text, encode_measurement, Hello, MeasurementHead,
 };
-use tordyn_core::rig::io::{FrameReader, ReadOutcome};
-use tordyn_core::rig::protocol::{frame_type, ErrorCode, FrameType, Role, Status, VERSION};
-use tordyn_core::rig::server::{Server, ServerConfig, ServerHandle};
-use tordyn_core::rig::session::{sensor_decls, Session};
+use tordyn_rig::io::{FrameReader, ReadOutcome};
+use tordyn_rig::protocol::{frame_type, ErrorCode, FrameType, Role, Status, VERSION};
+use tordyn_rig::server::{Server, ServerConfig, ServerHandle};
+use tordyn_rig::session::{sensor_decls, Session};
 
 const SAFE_A: f64 = 0.4;
 
