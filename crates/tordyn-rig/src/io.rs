@@ -44,10 +44,16 @@ impl TimedRead for std::net::TcpStream {
     }
 }
 
-/// Reads length-prefixed frames one at a time into a buffer of the largest frame.
+/// Reads length-prefixed frames one at a time. Each `read` call on the stream asks for as
+/// much as the buffer holds, so a frame that arrived whole costs one system call (not one for
+/// the prefix and one for the body); bytes of the next frame read with it wait in the buffer.
 pub struct FrameReader {
     buf: Vec<u8>,
+    /// Start of the current frame in `buf`.
+    at: usize,
+    /// End of the bytes read.
     have: usize,
+    /// The current frame's length (after its prefix), once its prefix is in.
     length: usize,
     done: bool,
     started: Option<Instant>,
@@ -60,11 +66,24 @@ pub struct FrameReader {
     pub spin: bool,
 }
 
+/// Bytes of the largest frame with its prefix.
+const WHOLE_FRAME_BYTES: usize = PREFIX_BYTES + MAX_FRAME_BYTES;
+
+/// A socket read timeout rounded up to whole milliseconds: the kernel counts it in ticks
+/// anyway, and a value that stays the same from one frame to the next is set once instead of
+/// by one `setsockopt` per frame.
+fn socket_timeout(limit: Duration) -> Duration {
+    let ms = limit.as_nanos().div_ceil(1_000_000).max(1);
+    Duration::from_millis(ms.min(u64::MAX as u128) as u64)
+}
+
 impl FrameReader {
     /// A reader whose frames must be whole within `frame_limit` of their first byte.
     pub fn new(frame_limit: Duration) -> Self {
         FrameReader {
-            buf: vec![0; PREFIX_BYTES + MAX_FRAME_BYTES],
+            // Room for a whole frame after a partial one moved to the front.
+            buf: vec![0; 2 * WHOLE_FRAME_BYTES],
+            at: 0,
             have: 0,
             length: 0,
             done: false,
@@ -77,12 +96,32 @@ impl FrameReader {
 
     /// The last whole frame: its type byte and body (without the prefix).
     pub fn frame(&self) -> &[u8] {
-        &self.buf[PREFIX_BYTES..PREFIX_BYTES + self.length]
+        &self.buf[self.at + PREFIX_BYTES..self.at + PREFIX_BYTES + self.length]
     }
 
     /// The last whole frame with its prefix (as it came over the wire).
     pub fn raw(&self) -> &[u8] {
-        &self.buf[..PREFIX_BYTES + self.length]
+        &self.buf[self.at..self.at + PREFIX_BYTES + self.length]
+    }
+
+    /// Drop the frame returned last; bytes read beyond it start the next one.
+    fn consume(&mut self) {
+        self.at += PREFIX_BYTES + self.length;
+        self.length = 0;
+        self.done = false;
+        if self.at == self.have {
+            self.at = 0;
+            self.have = 0;
+            self.started = None;
+        } else {
+            // Those bytes came with the last read.
+            self.started = Some(Instant::now());
+            if self.at + WHOLE_FRAME_BYTES > self.buf.len() {
+                self.buf.copy_within(self.at..self.have, 0);
+                self.have -= self.at;
+                self.at = 0;
+            }
+        }
     }
 
     /// Read until a frame is whole, the stream closes, or `wait` (None: no limit) passes
@@ -93,25 +132,17 @@ impl FrameReader {
         wait: Option<Duration>,
     ) -> Result<ReadOutcome, ReadError> {
         if self.done {
-            self.have = 0;
-            self.length = 0;
-            self.done = false;
-            self.started = None;
+            self.consume();
         }
         let until = wait.map(|w| Instant::now() + w);
         loop {
-            let need = if self.have < PREFIX_BYTES {
-                PREFIX_BYTES
-            } else {
-                PREFIX_BYTES + self.length
-            };
-            if self.have == need {
-                if self.have == PREFIX_BYTES && self.length == 0 {
-                    let mut p = [0; PREFIX_BYTES];
-                    p.copy_from_slice(&self.buf[..PREFIX_BYTES]);
-                    self.length = frame_length(p)?;
-                    continue;
-                }
+            let pending = self.have - self.at;
+            if self.length == 0 && pending >= PREFIX_BYTES {
+                let mut p = [0; PREFIX_BYTES];
+                p.copy_from_slice(&self.buf[self.at..self.at + PREFIX_BYTES]);
+                self.length = frame_length(p)?;
+            }
+            if self.length > 0 && pending >= PREFIX_BYTES + self.length {
                 self.done = true;
                 return Ok(ReadOutcome::Frame);
             }
@@ -120,26 +151,31 @@ impl FrameReader {
             if let Some(s) = self.started {
                 let left = (s + self.frame_limit).saturating_duration_since(now);
                 if left.is_zero() {
-                    return Err(ReadError::Truncated(self.have));
+                    return Err(ReadError::Truncated(pending));
                 }
                 limit = Some(limit.map_or(left, |l| l.min(left)));
             }
             if limit.is_some_and(|l| l.is_zero()) {
                 return Ok(ReadOutcome::Timeout {
-                    partial: self.have > 0,
+                    partial: pending > 0,
                 });
             }
-            // A zero timeout means "block" to the socket: at least a microsecond.
-            let limit = limit.map(|l| l.max(Duration::from_micros(1)));
-            if !self.spin && self.timeout != Some(limit) {
-                stream.set_timeout(limit)?;
-                self.timeout = Some(limit);
+            if !self.spin {
+                let limit = limit.map(socket_timeout);
+                if self.timeout != Some(limit) {
+                    stream.set_timeout(limit)?;
+                    self.timeout = Some(limit);
+                }
             }
-            match stream.read(&mut self.buf[self.have..need]) {
-                Ok(0) if self.have == 0 => return Ok(ReadOutcome::Closed),
-                Ok(0) => return Err(ReadError::Truncated(self.have)),
+            // Up to the current frame's largest end (within the buffer: `consume` keeps
+            // `at + WHOLE_FRAME_BYTES <= buf.len()`), past its actual end when the next
+            // frame's bytes are there too; `have` is below that end, or the frame was whole.
+            let end = self.at + WHOLE_FRAME_BYTES;
+            match stream.read(&mut self.buf[self.have..end]) {
+                Ok(0) if pending == 0 => return Ok(ReadOutcome::Closed),
+                Ok(0) => return Err(ReadError::Truncated(pending)),
                 Ok(n) => {
-                    if self.have == 0 {
+                    if pending == 0 {
                         self.started = Some(Instant::now());
                     }
                     self.have += n;

@@ -14,6 +14,7 @@
 //! computation: the seam both sides meet at, `tordyn_core::control::Controller`, and the
 //! sampled-data loop `tordyn_core::integration::simulate_with_controller` are tordyn-core's.
 
+pub mod affinity;
 pub mod client;
 pub mod frames;
 pub mod io;

@@ -44,6 +44,9 @@ pub struct ServerConfig {
     /// answered without the scheduler's wake-up latency (tens of microseconds on this
     /// machine's idle cores, most of a 10 kHz period).
     pub busy_poll: bool,
+    /// Pin the controlling connection's thread to this processor while it serves
+    /// ([`crate::affinity`]); a failure is logged and the thread runs unpinned.
+    pub controller_cpu: Option<usize>,
 }
 
 impl ServerConfig {
@@ -59,6 +62,7 @@ impl ServerConfig {
             frame_limit: Duration::from_secs(1),
             hello_limit: Duration::from_secs(5),
             busy_poll: false,
+            controller_cpu: None,
         }
     }
 }
@@ -396,6 +400,14 @@ fn control(
         return;
     };
     session.begin(hello);
+    if let Some(cpu) = shared.config.controller_cpu {
+        // The connection's own thread, which ends with it: nothing to undo.
+        if let Err(e) = crate::affinity::pin_current_thread(cpu) {
+            if let Some(l) = &shared.log {
+                l.event(id, "error", &e);
+            }
+        }
+    }
     if shared.config.busy_poll {
         if let Link::Binary(reader, stream) = link {
             if stream.set_nonblocking(true).is_ok() {

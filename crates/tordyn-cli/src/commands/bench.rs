@@ -95,6 +95,12 @@ pub struct BenchArgs {
     /// serve: the server polls the controlling connection without sleeping (`serve --busy-poll`).
     #[arg(long)]
     pub busy_poll: bool,
+    /// serve: pin the server's controlling thread to this processor (`serve --cpu`).
+    #[arg(long, value_name = "N")]
+    pub server_cpu: Option<usize>,
+    /// serve: pin the client (this benchmark's simulator side) to this processor.
+    #[arg(long, value_name = "N")]
+    pub client_cpu: Option<usize>,
 }
 
 /// Median of `times` (sorted in place), s.

@@ -33,6 +33,11 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
             .or(control.strategies.last()),
     }
     .ok_or_else(|| InputError("--strategy: no such strategy in the control file".into()))?;
+    let server_cpu = super::serve::processor("--server-cpu", args.server_cpu)?;
+    if let Some(c) = super::serve::processor("--client-cpu", args.client_cpu)? {
+        // This thread is the client: the remote controller runs in it.
+        tordyn_rig::affinity::pin_current_thread(c).map_err(InputError)?;
+    }
     let server_for = |rate: f64| -> anyhow::Result<(
         tordyn_rig::server::ServerHandle,
         tordyn_core::control::LoopSettings,
@@ -46,6 +51,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         let mut config = ServerConfig::new("127.0.0.1:0".parse()?);
         config.silent_periods = 1_000_000;
         config.busy_poll = args.busy_poll;
+        config.controller_cpu = server_cpu;
         let server = Server::bind(config, session, None).map_err(|e| anyhow::anyhow!(e))?;
         Ok((server.spawn(), settings))
     };
@@ -54,6 +60,15 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         if !(rate > 0.0 && rate <= tordyn_core::control::sampled::MAX_SAMPLING_HZ) {
             return Err(InputError(format!("--rates {rate}: must lie in (0, 40000] Hz")).into());
         }
+        let service = {
+            let mut settings = control.loop_for(&model);
+            settings.sampling_hz = rate;
+            let strategy =
+                registry::build(entry, &model, &settings).map_err(|e| InputError(e.to_string()))?;
+            let session = Session::new(&model, &settings, strategy, &control.serve, None)
+                .map_err(InputError)?;
+            in_process_service(&model, &settings, session, args.frames)?
+        };
         let (server, settings) = server_for(rate)?;
         let period = 1.0 / rate;
         // Paced like the rig: each frame at its instant; an answer within 90 % of the period
@@ -71,16 +86,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
             remote,
         )
         .map_err(|e| anyhow::anyhow!(e))?;
-        let kinds: Vec<bool> = settings
-            .sensors
-            .iter()
-            .map(|n| {
-                matches!(
-                    model.sensor(n).map(|s| s.kind),
-                    Some(SensorKind::Torque { .. })
-                )
-            })
-            .collect();
+        let kinds = torque_sensors(&model, &settings);
         let (mut values, valid, coil) = (
             vec![0.0; kinds.len()],
             vec![true; kinds.len()],
@@ -92,15 +98,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         let started = std::time::Instant::now();
         for k in 0..args.frames {
             let t = k as f64 * period;
-            // A resonant torque at the rig's first natural frequency and the shafts' speeds.
-            let w = 2.0 * std::f64::consts::PI * 54.4 * t;
-            for (v, torque) in values.iter_mut().zip(&kinds) {
-                *v = if *torque {
-                    5.0 * w.sin()
-                } else {
-                    150.0 + 2.0 * w.cos()
-                };
-            }
+            resonant_values(&kinds, t, &mut values);
             previous.copy_from_slice(&sp);
             let s = Sample {
                 time_s: t,
@@ -115,6 +113,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         let r = c.report();
         round_trips.push(json!({
             "rate_hz": rate, "frames": r.samples, "wall_s": started.elapsed().as_secs_f64(),
+            "in_process_service_us": service,
             "round_trip_us": r.latency, "missed_deadlines": r.missed_deadlines, "late": r.late,
             "simulation_overruns": r.simulation_overruns, "deadline_us": r.deadline_s * 1e6,
         }));
@@ -166,8 +165,94 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         "{}",
         serde_json::to_string_pretty(&json!({
             "workload": "serve", "model": model.name, "strategy": entry.name, "busy_poll": args.busy_poll,
+            "server_cpu": args.server_cpu, "client_cpu": args.client_cpu,
             "round_trips": round_trips, "realtime": realtime,
         }))?
     );
     Ok(())
+}
+
+/// The same resonant measurements as the round trips (a torque at the rig's first natural
+/// frequency on every torque sensor, the shafts' speeds on the others) at instant `t_s`.
+fn resonant_values(kinds: &[bool], t_s: f64, values: &mut [f64]) {
+    let w = 2.0 * std::f64::consts::PI * 54.4 * t_s;
+    for (v, torque) in values.iter_mut().zip(kinds) {
+        *v = if *torque {
+            5.0 * w.sin()
+        } else {
+            150.0 + 2.0 * w.cos()
+        };
+    }
+}
+
+/// Which loop sensors are torque-meters.
+fn torque_sensors(model: &Model, settings: &tordyn_core::control::LoopSettings) -> Vec<bool> {
+    settings
+        .sensors
+        .iter()
+        .map(|n| {
+            matches!(
+                model.sensor(n).map(|s| s.kind),
+                Some(SensorKind::Torque { .. })
+            )
+        })
+        .collect()
+}
+
+/// The server's work per frame without the network: decode the measurement, run the
+/// strategy, encode the answer, back to back over `frames` frames on this thread; exact
+/// p50/p99/p99.9/max, us. What the round trip adds to it is the sockets and the scheduler.
+fn in_process_service(
+    model: &Model,
+    settings: &tordyn_core::control::LoopSettings,
+    mut session: Session,
+    frames: u64,
+) -> anyhow::Result<serde_json::Value> {
+    use tordyn_rig::frames::{encode_measurement, encode_setpoint, Hello, MeasurementHead};
+    let accept = session.accept().clone();
+    session.begin(&Hello {
+        version: tordyn_rig::protocol::VERSION,
+        role: tordyn_rig::protocol::Role::Control,
+        sampling_period_s: accept.sampling_period_s,
+        token: Vec::new(),
+        sensors: accept.sensors.clone(),
+        dampers: accept.dampers.clone(),
+    });
+    let kinds = torque_sensors(model, settings);
+    let (mut values, valid, coil) = (
+        vec![0.0; kinds.len()],
+        vec![true; kinds.len()],
+        vec![0.0; model.dampers.len()],
+    );
+    let (mut frame, mut answer) = (vec![0u8; 8192], vec![0u8; 8192]);
+    let mut ns = Vec::with_capacity(frames as usize);
+    for k in 0..frames {
+        let t = k as f64 * accept.sampling_period_s;
+        resonant_values(&kinds, t, &mut values);
+        let head = MeasurementHead { seq: k, time_s: t };
+        let n = encode_measurement(&mut frame, head, &values, &valid, &coil)
+            .map_err(|e| anyhow::anyhow!(e))?;
+        let started = std::time::Instant::now();
+        let (seq, status) = session
+            .measurement(&frame[4..n])
+            .map_err(|e| anyhow::anyhow!(e))?;
+        encode_setpoint(
+            &mut answer,
+            seq,
+            status,
+            session.setpoints_a(),
+            session.diagnostics(),
+        )
+        .map_err(|e| anyhow::anyhow!(e))?;
+        ns.push(started.elapsed().as_nanos() as u64);
+    }
+    ns.sort_unstable();
+    let q = |p: f64| {
+        let k = ((p * ns.len() as f64).ceil() as usize).clamp(1, ns.len()) - 1;
+        ns[k] as f64 / 1000.0
+    };
+    Ok(
+        json!({"frames": frames, "p50_us": q(0.5), "p99_us": q(0.99), "p999_us": q(0.999),
+              "max_us": q(1.0)}),
+    )
 }

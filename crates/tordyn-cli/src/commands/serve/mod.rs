@@ -51,6 +51,25 @@ pub struct ServeArgs {
     /// latency (docs/protocol.md, "Latency").
     #[arg(long)]
     pub busy_poll: bool,
+    /// Pin the controlling connection's thread to this processor (0-based; Linux), e.g. one
+    /// the rig's acquisition does not run on (docs/protocol.md, "Latency").
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+}
+
+/// A processor index checked against the processors this process may use (an input error
+/// otherwise): pinning to one it may not use would fail only when a controller connects.
+pub fn processor(flag: &str, cpu: Option<usize>) -> anyhow::Result<Option<usize>> {
+    let Some(c) = cpu else { return Ok(None) };
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if c >= n {
+        return Err(InputError(format!(
+            "{flag} {c}: this process may use {n} processors, numbered 0 to {}",
+            n - 1
+        ))
+        .into());
+    }
+    Ok(Some(c))
 }
 
 /// `HOST:PORT` resolved to one address (an input error otherwise).
@@ -63,6 +82,7 @@ pub fn address(flag: &str, text: &str) -> anyhow::Result<SocketAddr> {
 
 pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     let listen = address("--listen", &args.listen)?;
+    let cpu = processor("--cpu", args.cpu)?;
     let token = args.token.as_ref().map(|t| t.as_bytes().to_vec());
     check_bind(&listen, token.as_deref()).map_err(InputError)?;
     let http = args
@@ -119,6 +139,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     config.json_lines = args.json_lines;
     config.max_connections = args.max_connections as usize;
     config.busy_poll = args.busy_poll;
+    config.controller_cpu = cpu;
     config.silent_periods = control.serve.silent_periods;
     let sensors: Vec<String> = session
         .accept()
