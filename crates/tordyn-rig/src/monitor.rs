@@ -17,6 +17,10 @@ pub struct Snapshot {
     pub safe_exchanges: u64,
     /// The last status (also set by a silence).
     pub status: Status,
+    /// The safe current per damper, A, and where it comes from (`configured`,
+    /// `open-loop-optimum`).
+    pub safe_current_a: Vec<f64>,
+    pub safe_current_source: String,
     last_seq: u64,
     last_service_ns: u32,
     last_kept_s: f64,
@@ -42,6 +46,8 @@ impl Snapshot {
             exchanges: 0,
             safe_exchanges: 0,
             status: Status::Ok,
+            safe_current_a: vec![0.0; nd],
+            safe_current_source: "configured".into(),
             last_seq: 0,
             last_service_ns: 0,
             last_kept_s: f64::NEG_INFINITY,
@@ -107,6 +113,8 @@ impl Snapshot {
             "exchanges": self.exchanges,
             "safe_exchanges": self.safe_exchanges,
             "status": self.status.name(),
+            "safe_current_a": self.safe_current_a,
+            "safe_current_source": self.safe_current_source,
             "last_seq": self.last_seq,
             "last_service_us": self.last_service_ns as f64 / 1000.0,
             "time_s": slots.iter().map(|s| self.time_s[*s]).collect::<Vec<_>>(),

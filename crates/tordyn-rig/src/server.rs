@@ -120,7 +120,9 @@ impl Server {
         check_bind(&config.listen, config.token.as_deref())?;
         let listener = TcpListener::bind(config.listen)
             .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;
-        let snapshot = Snapshot::new(session.accept());
+        let mut snapshot = Snapshot::new(session.accept());
+        snapshot.safe_current_a = session.safe_current_a().to_vec();
+        snapshot.safe_current_source = session.safe_current_source().to_string();
         Ok(Server {
             listener,
             shared: Arc::new(Shared {

@@ -113,6 +113,7 @@ pub struct Session {
     token: Option<Vec<u8>>,
     max_current_a: Vec<f64>,
     safe_current_a: Vec<f64>,
+    safe_current_source: String,
     ranges: Vec<(f64, f64)>,
     period_s: f64,
     /// Last sequence number and time received.
@@ -175,6 +176,7 @@ impl Session {
             token,
             max_current_a,
             safe_current_a: vec![serve.safe_current_a; nd],
+            safe_current_source: "configured".into(),
             ranges,
             period_s: 1.0 / settings.sampling_hz,
             last: None,
@@ -186,6 +188,51 @@ impl Session {
             diagnostics: vec![0.0; diagnostics.len()],
             status: Status::Ok,
         })
+    }
+
+    /// Replace the safe current by one per damper, A (the open-loop optimum of eq. (5.1),
+    /// `[serve] safe_current_a = "open-loop-optimum"`), each checked admissible as
+    /// [`Self::new`] checks the configured one.
+    /// `source` names where the currents come from, for the status and the log.
+    pub fn set_safe_current_a(
+        &mut self,
+        per_damper_a: &[f64],
+        source: &str,
+    ) -> Result<(), String> {
+        if per_damper_a.len() != self.safe_current_a.len() {
+            return Err(format!(
+                "{} safe currents for {} dampers",
+                per_damper_a.len(),
+                self.safe_current_a.len()
+            ));
+        }
+        for ((i, max), name) in per_damper_a
+            .iter()
+            .zip(&self.max_current_a)
+            .zip(&self.accept.dampers)
+        {
+            if !(i.is_finite() && *i >= 0.0 && *i <= *max) {
+                return Err(format!(
+                    "the safe current {i} A of damper `{name}` lies outside its admissible \
+                     range [0, {max}] A"
+                ));
+            }
+        }
+        self.safe_current_a.copy_from_slice(per_damper_a);
+        self.setpoints_a.copy_from_slice(per_damper_a);
+        self.safe_current_source = source.to_string();
+        Ok(())
+    }
+
+    /// Where the safe current comes from: `configured` (`[serve] safe_current_a`, A) or what
+    /// [`Self::set_safe_current_a`] was given.
+    pub fn safe_current_source(&self) -> &str {
+        &self.safe_current_source
+    }
+
+    /// The safe current per damper, A.
+    pub fn safe_current_a(&self) -> &[f64] {
+        &self.safe_current_a
     }
 
     /// What the server answers a hello it serves.

@@ -76,118 +76,19 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
     if args.per_frequency {
         return super::per_frequency::run(args, &model);
     }
-    let sensors = sensor_names(&model, &args.sensor)?;
-    let problem = OptimumProblem {
-        input: input_station(&model, args.input.as_deref())?,
-        sensors: sensors
-            .iter()
-            .map(|n| (n.clone(), model.sensor(n).expect("checked").kind))
-            .collect(),
-        band_hz: (args.band.0.max(1e-3), args.band.1),
-        scan_step_hz: ((args.band.1 - args.band.0) / 1500.0).max(1e-4),
-        dampers: model.dampers.len(),
-        per_damper: args.per_damper,
-        d_range: (1e-3, 1e3),
-    };
-    let passive_d = damping_at(&model, 0.0).ok_or_else(|| {
-        InputError("a characteristic does not cover 0 A: no passive reference".into())
-    })?;
-    let (response, truncation) = match args.structure.path() {
-        Path::Modal => {
-            // The worst case's scan grid, every damper over the search range, and passive.
-            let grid = scan_grid(&problem, false);
-            let (lo, hi) = (problem.d_range.0.ln(), problem.d_range.1.ln());
-            let d: Vec<f64> = (0..13)
-                .map(|k| (lo + (hi - lo) * k as f64 / 12.0).exp())
-                .collect();
-            let mut check = TruncationCheck::every_sensor(&model, problem.input, grid, &d);
-            check.damper_settings.push(passive_d.clone());
-            let (r, t) = super::structure::modal_frf_evaluator(&model, &check, args.motors)?;
-            (r, Some(t))
-        }
-        path => (
-            super::structure::frf_evaluator(&model, path, args.band.1, args.motors)?,
-            None,
-        ),
-    };
-    let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
-    let passive = worst_case(response.as_ref(), &problem, &passive_d)?;
-    if !(opt.worst_case.max_frf.is_finite() && passive.max_frf.is_finite()) {
-        anyhow::bail!("the worst-case response is not finite: numerical failure, nothing written");
-    }
-    // Each worst case carries its own check before it is compared or written.
-    for (what, d, w) in [
-        (
-            "the optimum",
-            &opt.optimal_damping_nms_per_rad,
-            &opt.worst_case,
-        ),
-        ("the passive setting", &passive_d, &passive),
-    ] {
-        if let Some(defect) =
-            check_worst_case(response.as_ref(), &problem, d, w, OPTIMUM_TOLERANCE)?
-        {
-            anyhow::bail!(
-                "numerical failure at {what} (d = {d:?} N m s/rad): {defect}; nothing written"
-            );
-        }
-    }
-    let verdict = compare_with_passive(
-        &opt.worst_case,
-        &passive,
-        &passive_d,
-        &problem,
-        OPTIMUM_TOLERANCE,
-    );
-    if let Improvement::Worse { ratio } = verdict {
-        anyhow::bail!(
-            "numerical failure: the optimum's worst case {:.6e} at d = {:?} N m s/rad is {ratio:.4}x \
-             the passive {:.6e} at d = {passive_d:?} (inside the search range, so the search or \
-             the frequency response is not reliable on this model); nothing written",
-            opt.worst_case.max_frf,
-            opt.optimal_damping_nms_per_rad,
-            passive.max_frf
-        );
-    }
-    let reduction = match verdict {
-        Improvement::Reduced { reduction } => Some(reduction),
-        _ => None,
-    };
-    let currents: Vec<serde_json::Value> = model
-        .dampers
-        .iter()
-        .zip(&opt.optimal_damping_nms_per_rad)
-        .map(|(damper, &d)| match Characteristic::new(&model.characteristics[damper.characteristic]).current_for_damping(d) {
-            Ok(i) => json!({ "damper": damper.name, "current_a": i.value, "extrapolated": i.extrapolated }),
-            Err(e) => json!({ "damper": damper.name, "current_a": null, "reason": e.to_string() }),
-        })
-        .collect();
-    let first = &currents[0];
-    let d0 = &opt.optimal_damping_nms_per_rad;
-    let result = json!({
-        "model": model.name,
-        "structural_model": args.structure.path().as_str(),
-        "motors": args.motors,
-        "band_hz": [problem.band_hz.0, problem.band_hz.1],
-        "input": model.stations[problem.input].name,
-        "sensors": sensors,
-        "optimal_damping_nms_per_rad": if args.per_damper { json!(d0) } else { json!(d0[0]) },
-        "min_max_frf": opt.worst_case.max_frf,
-        "peak_frequency_hz": opt.worst_case.peak_frequency_hz,
-        "peak_sensor": opt.worst_case.sensor,
-        "current_a": if args.per_damper { json!(currents.iter().map(|c| c["current_a"].clone()).collect::<Vec<_>>()) } else { first["current_a"].clone() },
-        "current_extrapolated": currents.iter().any(|c| c["extrapolated"] == true),
-        "reason": currents.iter().find_map(|c| c.get("reason").cloned()),
-        "currents": currents,
-        "passive_damping_nms_per_rad": passive_d,
-        "passive_max_frf": passive.max_frf,
-        "passive_peak_frequency_hz": passive.peak_frequency_hz,
-        "improvement": reduction.is_some(),
-        "reduction": reduction,
-        "optimizer_tolerance": OPTIMUM_TOLERANCE,
-        "modal_truncation": truncation,
-        "evaluations": opt.evaluations,
-    });
+    let OptimumRun {
+        problem,
+        sensors,
+        currents,
+        d0,
+        result,
+        opt,
+        passive,
+        passive_d,
+        reduction,
+        truncation,
+    } = compute(args, &model)?;
+    let d0 = &d0;
     let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &args.out {
         let modal = ModalModel::for_band(&model, args.band.1, 1.5, 12)?;
@@ -292,3 +193,182 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// What [`compute`] found: the problem solved, its sensors, the current per damper (JSON
+/// objects of optimum.json's `currents`), the optimal d0 per damper and optimum.json itself.
+pub struct OptimumRun {
+    pub problem: OptimumProblem,
+    pub sensors: Vec<String>,
+    pub currents: Vec<serde_json::Value>,
+    pub d0: Vec<f64>,
+    pub result: serde_json::Value,
+    pub opt: tordyn_core::control::open_loop::Optimum,
+    pub passive: tordyn_core::control::open_loop::WorstCase,
+    /// The passive coefficients (0 A), N m s/rad.
+    pub passive_d: Vec<f64>,
+    /// passive / optimum worst case, when the optimum is better.
+    pub reduction: Option<f64>,
+    pub truncation: Option<tordyn_core::modal::truncation::Truncation>,
+}
+
+/// The open-loop optimum of eq. (5.1) for `args` (without --per-frequency) on `model`, checked
+/// as `tordyn optimize` checks it; also `tordyn serve`'s `safe_current_a = "open-loop-optimum"`.
+pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Result<OptimumRun> {
+    let model = model;
+    let sensors = sensor_names(model, &args.sensor)?;
+    let problem = OptimumProblem {
+        input: input_station(model, args.input.as_deref())?,
+        sensors: sensors
+            .iter()
+            .map(|n| (n.clone(), model.sensor(n).expect("checked").kind))
+            .collect(),
+        band_hz: (args.band.0.max(1e-3), args.band.1),
+        scan_step_hz: ((args.band.1 - args.band.0) / 1500.0).max(1e-4),
+        dampers: model.dampers.len(),
+        per_damper: args.per_damper,
+        d_range: (1e-3, 1e3),
+    };
+    let passive_d = damping_at(model, 0.0).ok_or_else(|| {
+        InputError("a characteristic does not cover 0 A: no passive reference".into())
+    })?;
+    let (response, truncation) = match args.structure.path() {
+        Path::Modal => {
+            // The worst case's scan grid, every damper over the search range, and passive.
+            let grid = scan_grid(&problem, false);
+            let (lo, hi) = (problem.d_range.0.ln(), problem.d_range.1.ln());
+            let d: Vec<f64> = (0..13)
+                .map(|k| (lo + (hi - lo) * k as f64 / 12.0).exp())
+                .collect();
+            let mut check = TruncationCheck::every_sensor(model, problem.input, grid, &d);
+            check.damper_settings.push(passive_d.clone());
+            let (r, t) = super::structure::modal_frf_evaluator(model, &check, args.motors)?;
+            (r, Some(t))
+        }
+        path => (
+            super::structure::frf_evaluator(model, path, args.band.1, args.motors)?,
+            None,
+        ),
+    };
+    let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
+    let passive = worst_case(response.as_ref(), &problem, &passive_d)?;
+    if !(opt.worst_case.max_frf.is_finite() && passive.max_frf.is_finite()) {
+        anyhow::bail!("the worst-case response is not finite: numerical failure, nothing written");
+    }
+    // Each worst case carries its own check before it is compared or written.
+    for (what, d, w) in [
+        (
+            "the optimum",
+            &opt.optimal_damping_nms_per_rad,
+            &opt.worst_case,
+        ),
+        ("the passive setting", &passive_d, &passive),
+    ] {
+        if let Some(defect) =
+            check_worst_case(response.as_ref(), &problem, d, w, OPTIMUM_TOLERANCE)?
+        {
+            anyhow::bail!(
+                "numerical failure at {what} (d = {d:?} N m s/rad): {defect}; nothing written"
+            );
+        }
+    }
+    let verdict = compare_with_passive(
+        &opt.worst_case,
+        &passive,
+        &passive_d,
+        &problem,
+        OPTIMUM_TOLERANCE,
+    );
+    if let Improvement::Worse { ratio } = verdict {
+        anyhow::bail!(
+            "numerical failure: the optimum's worst case {:.6e} at d = {:?} N m s/rad is {ratio:.4}x \
+             the passive {:.6e} at d = {passive_d:?} (inside the search range, so the search or \
+             the frequency response is not reliable on this model); nothing written",
+            opt.worst_case.max_frf,
+            opt.optimal_damping_nms_per_rad,
+            passive.max_frf
+        );
+    }
+    let reduction = match verdict {
+        Improvement::Reduced { reduction } => Some(reduction),
+        _ => None,
+    };
+    let currents: Vec<serde_json::Value> = model
+        .dampers
+        .iter()
+        .zip(&opt.optimal_damping_nms_per_rad)
+        .map(|(damper, &d)| match Characteristic::new(&model.characteristics[damper.characteristic]).current_for_damping(d) {
+            Ok(i) => json!({ "damper": damper.name, "current_a": i.value, "extrapolated": i.extrapolated }),
+            Err(e) => json!({ "damper": damper.name, "current_a": null, "reason": e.to_string() }),
+        })
+        .collect();
+    let first = &currents[0];
+    let d0 = opt.optimal_damping_nms_per_rad.clone();
+    let result = json!({
+        "model": model.name,
+        "structural_model": args.structure.path().as_str(),
+        "motors": args.motors,
+        "band_hz": [problem.band_hz.0, problem.band_hz.1],
+        "input": model.stations[problem.input].name,
+        "sensors": sensors,
+        "optimal_damping_nms_per_rad": if args.per_damper { json!(&d0) } else { json!(d0[0]) },
+        "min_max_frf": opt.worst_case.max_frf,
+        "peak_frequency_hz": opt.worst_case.peak_frequency_hz,
+        "peak_sensor": opt.worst_case.sensor,
+        "current_a": if args.per_damper { json!(currents.iter().map(|c| c["current_a"].clone()).collect::<Vec<_>>()) } else { first["current_a"].clone() },
+        "current_extrapolated": currents.iter().any(|c| c["extrapolated"] == true),
+        "reason": currents.iter().find_map(|c| c.get("reason").cloned()),
+        "currents": currents,
+        "passive_damping_nms_per_rad": passive_d,
+        "passive_max_frf": passive.max_frf,
+        "passive_peak_frequency_hz": passive.peak_frequency_hz,
+        "improvement": reduction.is_some(),
+        "reduction": reduction,
+        "optimizer_tolerance": OPTIMUM_TOLERANCE,
+        "modal_truncation": truncation,
+        "evaluations": opt.evaluations,
+    });
+    Ok(OptimumRun {
+        problem,
+        sensors,
+        currents,
+        d0,
+        result,
+        opt,
+        passive,
+        passive_d,
+        reduction,
+        truncation,
+    })
+}
+
+/// The per-damper currents of the open-loop optimum `tordyn optimize MODEL` reports with its
+/// defaults, for `model` read from `path`, A; an error names a damper whose current is not
+/// available (the optimal coefficient outside its characteristic).
+pub fn default_optimum_currents(
+    path: &std::path::Path,
+    model: &tordyn_core::Model,
+) -> anyhow::Result<(Vec<f64>, serde_json::Value)> {
+    #[derive(clap::Parser)]
+    struct Defaults {
+        #[command(flatten)]
+        args: OptimizeArgs,
+    }
+    use clap::Parser as _;
+    let d = Defaults::try_parse_from([std::ffi::OsStr::new("optimize"), path.as_os_str()])?;
+    let run = compute(&d.args, model)?;
+    let currents = run
+        .currents
+        .iter()
+        .map(|c| {
+            c["current_a"].as_f64().ok_or_else(|| {
+                anyhow::anyhow!(
+                    "the open-loop optimum has no current for damper {}: {}",
+                    c["damper"],
+                    c["reason"]
+                )
+            })
+        })
+        .collect::<anyhow::Result<Vec<f64>>>()?;
+    Ok((currents, run.result))
+}
+

@@ -76,6 +76,7 @@ pub fn serve_section(settings: &LoopSettings, safe_a: f64) -> ServeSection {
         safe_current_a: safe_a,
         silent_periods: 10,
         ranges: vec![(f64::NEG_INFINITY, f64::INFINITY); settings.sensors.len()],
+        open_loop_optimum: false,
         safe_current_at: None,
     }
 }

@@ -8,6 +8,7 @@ use std::net::{SocketAddr, ToSocketAddrs};
 use std::path::PathBuf;
 
 use clap::Args;
+use tordyn_core::control::file::OPEN_LOOP_OPTIMUM;
 use tordyn_core::control::registry;
 use tordyn_rig::log::FrameLog;
 use tordyn_rig::server::{check_bind, Server, ServerConfig};
@@ -98,9 +99,11 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
             .into());
         }
     }
-    let model = load_model(&args.model)?;
+    let file_model = load_model(&args.model)?;
     let control = load_control(&args.control)?;
-    let model = control.model_with_sensors(&model).map_err(InputError)?;
+    let model = control
+        .model_with_sensors(&file_model)
+        .map_err(InputError)?;
     let settings = control.loop_for(&model);
     let entry = match &args.strategy {
         None => &control.strategies[0],
@@ -119,19 +122,42 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     };
     let strategy = registry::build(entry, &model, &settings)
         .map_err(|e| InputError(format!("{}: {e}", control.at(entry.place))))?;
-    let session = Session::new(&model, &settings, strategy, &control.serve, token.clone())
-        .map_err(|e| {
-            let at = control
-                .serve
-                .safe_current_at
-                .map_or(control.file.clone(), |p| control.at(p));
-            InputError(format!("{at}: {e}"))
-        })?;
+    let safe_at = control
+        .serve
+        .safe_current_at
+        .map_or(control.file.clone(), |p| control.at(p));
+    let mut session = Session::new(&model, &settings, strategy, &control.serve, token.clone())
+        .map_err(|e| InputError(format!("{safe_at}: {e}")))?;
+    if control.serve.open_loop_optimum {
+        // `tordyn optimize MODEL`'s optimum, on the model file as that command reads it (the
+        // loop's extra sensors would not change it, but the same input gives the same bits).
+        let (currents, _) = super::optimize::default_optimum_currents(&args.model, &file_model)
+            .map_err(|e| InputError(format!("{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e:#}")))?;
+        session
+            .set_safe_current_a(&currents, OPEN_LOOP_OPTIMUM)
+            .map_err(|e| InputError(format!("{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e}")))?;
+    }
+    let safe: Vec<String> = session
+        .accept()
+        .dampers
+        .iter()
+        .zip(session.safe_current_a())
+        .map(|(d, i)| format!("{d}={i} A"))
+        .collect();
+    let safe = format!("{} {}", session.safe_current_source(), safe.join(" "));
+    let safe_line = if control.serve.open_loop_optimum {
+        safe.clone()
+    } else {
+        format!("{} A", control.serve.safe_current_a)
+    };
     let log = match &args.log {
-        Some(p) => Some(
-            FrameLog::create(p, session.accept())
-                .map_err(|e| anyhow::anyhow!("cannot create the log {}: {e}", p.display()))?,
-        ),
+        Some(p) => {
+            let log = FrameLog::create(p, session.accept())
+                .map_err(|e| anyhow::anyhow!("cannot create the log {}: {e}", p.display()))?;
+            // Before the first frame: what a frame's status `safe-*` commanded.
+            log.event(0, "safe-current", &safe);
+            Some(log)
+        }
         None => None,
     };
     let mut config = ServerConfig::new(listen);
@@ -150,13 +176,13 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     let server = Server::bind(config, session, log).map_err(|e| anyhow::anyhow!(e))?;
     let bound = server.local_addr()?;
     println!(
-        "tordyn serve: strategy `{}` ({}) at {} Hz on {bound}{}; sensors {}; safe current {} A after {} silent periods",
+        "tordyn serve: strategy `{}` ({}) at {} Hz on {bound}{}; sensors {}; safe current {} after {} silent periods",
         entry.name,
         entry.kind,
         settings.sampling_hz,
         if args.json_lines { " (JSON lines)" } else { "" },
         sensors.join(", "),
-        control.serve.safe_current_a,
+        safe_line,
         control.serve.silent_periods
     );
     if let Some(h) = http {

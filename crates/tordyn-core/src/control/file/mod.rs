@@ -21,7 +21,7 @@ use super::scenario::{Scenario, SCENARIO_KINDS};
 use crate::model::schema::S;
 use crate::model::{Model, ModelError, ModelErrorKind as Kind};
 use schema::*;
-pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS};
+pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS, OPEN_LOOP_OPTIMUM};
 
 /// Place of an entry in the control file, 1-based.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

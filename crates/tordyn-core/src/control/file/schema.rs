@@ -48,10 +48,18 @@ pub struct RawControl {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawServe {
-    pub safe_current_a: Option<S<f64>>,
+    pub safe_current_a: Option<S<RawSafeCurrent>>,
     pub silent_periods: Option<S<i64>>,
     #[serde(default)]
     pub range: Vec<S<RawRange>>,
+}
+
+/// `[serve] safe_current_a`: a current, A, or the name of one computed at start-up.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum RawSafeCurrent {
+    Amperes(f64),
+    Named(String),
 }
 
 /// `[[serve.range]]`: the declared range of a loop sensor.

@@ -3,10 +3,13 @@
 
 use std::collections::HashSet;
 
-use super::schema::RawServe;
+use super::schema::{RawSafeCurrent, RawServe};
 use super::{quoted, Parser, Res};
 use crate::model::schema::S;
 use crate::model::ModelErrorKind as Kind;
+
+/// The name `[serve] safe_current_a` takes for the open-loop optimum of eq. (5.1).
+pub const OPEN_LOOP_OPTIMUM: &str = "open-loop-optimum";
 
 /// Default number of silent sampling periods after which the server commands the safe
 /// current.
@@ -19,6 +22,10 @@ pub struct ServeSection {
     /// default) is the passive train; the open-loop optimum of eq. (5.1) is `tordyn optimize`'s
     /// current. Checked admissible against the model when the server starts.
     pub safe_current_a: f64,
+    /// `safe_current_a = "open-loop-optimum"`: the server computes the open-loop optimum of
+    /// eq. (5.1) (`tordyn optimize`'s current per damper) at start-up and uses it instead of
+    /// `safe_current_a` (then 0).
+    pub open_loop_optimum: bool,
     /// After this many sampling periods without a measurement the server commands the safe
     /// current (and says so in the status).
     pub silent_periods: u32,
@@ -33,6 +40,7 @@ impl Parser<'_> {
     pub(super) fn serve(&self, raw: Option<&S<RawServe>>, sensors: &[String]) -> Res<ServeSection> {
         let mut s = ServeSection {
             safe_current_a: 0.0,
+            open_loop_optimum: false,
             silent_periods: DEFAULT_SILENT_PERIODS,
             ranges: vec![(f64::NEG_INFINITY, f64::INFINITY); sensors.len()],
             safe_current_at: None,
@@ -40,7 +48,23 @@ impl Parser<'_> {
         let Some(raw) = raw else { return Ok(s) };
         let r = raw.get_ref();
         if let Some(v) = &r.safe_current_a {
-            s.safe_current_a = self.number("safe_current_a", v, true)?;
+            match v.get_ref() {
+                RawSafeCurrent::Amperes(x) => {
+                    let x = S::new(v.span(), *x);
+                    s.safe_current_a = self.number("safe_current_a", &x, true)?;
+                }
+                RawSafeCurrent::Named(name) if name == OPEN_LOOP_OPTIMUM => {
+                    s.open_loop_optimum = true;
+                }
+                RawSafeCurrent::Named(name) => {
+                    return Err(self.err(
+                        Kind::OutOfRange,
+                        v.span(),
+                        format!("safe_current_a = \"{name}\" is not a current"),
+                        "a finite number >= 0 (A), or \"open-loop-optimum\"",
+                    ))
+                }
+            }
             s.safe_current_at = Some(self.place(v.span()));
         }
         if let Some(v) = &r.silent_periods {
