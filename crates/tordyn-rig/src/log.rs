@@ -72,11 +72,7 @@ impl FrameLog {
         header.extend(accept.dampers.iter().map(|d| format!("setpoint_a.{d}")));
         header.extend(accept.diagnostics.iter().map(|d| format!("diagnostic.{d}")));
         header.push("detail".into());
-        // A name with a comma (a diagnostic's "slip, rad/s") would split its column.
-        let header: Vec<String> = header
-            .iter()
-            .map(|h| h.replace([',', '\n', '\r', '"'], ";"))
-            .collect();
+        let header: Vec<String> = header.iter().map(|h| column_name(h)).collect();
         let columns = header.len();
         file.write_all(format!("{}\n", header.join(",")).as_bytes())?;
         let log = FrameLog {
@@ -91,6 +87,13 @@ impl FrameLog {
                 accept.strategy, accept.sampling_period_s, accept.version
             ),
         );
+        // Before the first frame, in one whole row like every other: a log cut anywhere
+        // after its first rows still says what its numbers measure.
+        let units: serde_json::Map<String, serde_json::Value> = column_units(accept)
+            .into_iter()
+            .filter_map(|(c, u)| Some((c, serde_json::Value::String(u?))))
+            .collect();
+        log.event(0, "units", &serde_json::Value::Object(units).to_string());
         Ok(log)
     }
 
@@ -145,6 +148,43 @@ impl FrameLog {
     }
 }
 
+/// A column name as the header writes it: a name with a comma (a diagnostic's "slip, rad/s")
+/// would split its column.
+fn column_name(name: &str) -> String {
+    name.replace([',', '\n', '\r', '"'], ";")
+}
+
+/// The unit of a strategy's diagnostic from its name: the text after its last ", " (`slip,
+/// rad/s`), `Hz` for a name ending in `_hz`; None for a name that gives none (a flag).
+pub fn diagnostic_unit(name: &str) -> Option<String> {
+    if let Some((_, unit)) = name.rsplit_once(", ") {
+        return Some(unit.to_string());
+    }
+    name.ends_with("_hz").then(|| "Hz".to_string())
+}
+
+/// Every column of the log for `accept` with its unit (docs/protocol.md "The log"), None
+/// for columns without one (counts, names, flags, text).
+pub fn column_units(accept: &Accept) -> Vec<(String, Option<String>)> {
+    let unit = |u: &str| Some(u.to_string());
+    let mut c: Vec<(String, Option<String>)> = vec![
+        ("wall_time_s".into(), unit("s")),
+        ("time_s".into(), unit("s")),
+        ("service_us".into(), unit("us")),
+    ];
+    for s in &accept.sensors {
+        c.push((column_name(&format!("measured.{}", s.name)), unit(&s.unit)));
+    }
+    for d in &accept.dampers {
+        c.push((column_name(&format!("coil_a.{d}")), unit("A")));
+        c.push((column_name(&format!("setpoint_a.{d}")), unit("A")));
+    }
+    for g in &accept.diagnostics {
+        c.push((column_name(&format!("diagnostic.{g}")), diagnostic_unit(g)));
+    }
+    c
+}
+
 /// An exchange read back from a log.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoggedExchange {
@@ -178,8 +218,19 @@ pub struct LogContents {
     pub diagnostics: Vec<String>,
     pub exchanges: Vec<LoggedExchange>,
     pub events: Vec<LoggedEvent>,
+    /// Unit of each column that has one, from the log's `units` event (empty for a log
+    /// written before units were recorded).
+    pub units: std::collections::BTreeMap<String, String>,
     /// Bytes after the last whole row (a row torn by a kill), left out.
     pub torn_tail_bytes: usize,
+}
+
+impl LogContents {
+    /// The unit of a column (`measured.torque-meter-I`, `coil_a.MR-damper-1`, ...), if the
+    /// log records one.
+    pub fn unit(&self, column: &str) -> Option<&str> {
+        self.units.get(column).map(String::as_str)
+    }
 }
 
 /// Read a log: every whole row; a torn last row (no newline) is left out and counted in
@@ -238,6 +289,11 @@ pub fn read_log(bytes: &[u8]) -> Result<LogContents, String> {
                 .and_then(|d| d.strip_suffix('"'))
                 .ok_or_else(|| bad("an event's detail is not quoted"))?
                 .replace("\"\"", "\"");
+            if fields[2] == "units" {
+                let map: std::collections::BTreeMap<String, String> = serde_json::from_str(&detail)
+                    .map_err(|e| bad(&format!("the units are not a JSON object: {e}")))?;
+                c.units.extend(map);
+            }
             c.events.push(LoggedEvent {
                 wall_time_s,
                 connection,

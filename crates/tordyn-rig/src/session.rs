@@ -194,11 +194,7 @@ impl Session {
     /// `[serve] safe_current_a = "open-loop-optimum"`), each checked admissible as
     /// [`Self::new`] checks the configured one.
     /// `source` names where the currents come from, for the status and the log.
-    pub fn set_safe_current_a(
-        &mut self,
-        per_damper_a: &[f64],
-        source: &str,
-    ) -> Result<(), String> {
+    pub fn set_safe_current_a(&mut self, per_damper_a: &[f64], source: &str) -> Result<(), String> {
         if per_damper_a.len() != self.safe_current_a.len() {
             return Err(format!(
                 "{} safe currents for {} dampers",

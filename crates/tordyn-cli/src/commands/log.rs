@@ -70,9 +70,12 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
     }
     // Per signal statistics.
     let mut rows: Vec<(String, &str, Stats)> = Vec::new();
+    // A log from before units were recorded says so instead of guessing.
+    let sensor_unit = |name: &str| log.unit(&format!("measured.{name}"));
     for (k, name) in log.sensors.iter().enumerate() {
         let v: Vec<f64> = x.iter().map(|e| e.values[k]).collect();
-        rows.push((format!("measured.{name}"), "sensor unit", stats(&v)));
+        let unit = sensor_unit(name).unwrap_or("sensor unit");
+        rows.push((format!("measured.{name}"), unit, stats(&v)));
     }
     for (k, d) in log.dampers.iter().enumerate() {
         let c: Vec<f64> = x.iter().map(|e| e.coil_a[k]).collect();
@@ -105,6 +108,7 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         "torn_tail_bytes": log.torn_tail_bytes,
         "service_us": { "p50": quantile(&service, 0.5), "p99": quantile(&service, 0.99), "max": service.last() },
         "sensors": log.sensors, "dampers": log.dampers, "diagnostics": log.diagnostics,
+        "units": log.units,
     });
     let t: Vec<f64> = x.iter().map(|e| e.time_s).collect();
     let line = |label: String, y: Vec<f64>| {
@@ -117,12 +121,18 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
                 .collect(),
         )
     };
-    let signals: Vec<Series> = log
-        .sensors
-        .iter()
-        .enumerate()
-        .map(|(k, n)| line(n.clone(), x.iter().map(|e| e.values[k]).collect()))
-        .collect();
+    // One panel of measured signals per unit (torques and speeds differ by orders of
+    // magnitude and cannot share an axis), in the order the units first appear.
+    let mut by_unit: Vec<(Option<&str>, Vec<Series>)> = Vec::new();
+    for (k, n) in log.sensors.iter().enumerate() {
+        let unit = sensor_unit(n);
+        let label = unit.map_or_else(|| n.clone(), |u| format!("{n} [{u}]"));
+        let s = line(label, x.iter().map(|e| e.values[k]).collect());
+        match by_unit.iter_mut().find(|(u, _)| *u == unit) {
+            Some((_, v)) => v.push(s),
+            None => by_unit.push((unit, vec![s])),
+        }
+    }
     let mut currents = Vec::new();
     for (k, d) in log.dampers.iter().enumerate() {
         currents.push(line(
@@ -140,15 +150,18 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         "server service time".into(),
         x.iter().map(|e| e.service_us).collect(),
     )];
-    let panels = vec![
-        (
-            Axes::new(
-                format!("{}: measured signals", args.file.display()),
-                "Rig time [s]",
-                "Measured value [N m, rad/s]",
-            ),
-            signals,
-        ),
+    let mut panels: Vec<(Axes, Vec<Series>)> = by_unit
+        .into_iter()
+        .map(|(unit, signals)| {
+            let y = match unit {
+                Some(u) => format!("{} [{u}]", quantity(u)),
+                None => "Measured value (no units in the log)".to_string(),
+            };
+            let title = format!("{}: measured signals", args.file.display());
+            (Axes::new(title, "Rig time [s]", y), signals)
+        })
+        .collect();
+    panels.extend([
         (
             Axes::new("Damper currents", "Rig time [s]", "Current [A]"),
             currents,
@@ -161,13 +174,14 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
             ),
             latency,
         ),
-    ];
+    ]);
+    let height = 1100 + 350 * panels.len().saturating_sub(3) as u32;
     output::write_all(
         &args.out,
         &[
             OutputFile::new("log_summary.json", serde_json::to_string_pretty(&summary)?),
             OutputFile::new("log_stats.csv", csv),
-            OutputFile::new("log.svg", chart::svg((1000, 1100), 1, &panels)?),
+            OutputFile::new("log.svg", chart::svg((1000, height), 1, &panels)?),
         ],
     )?;
     println!(
@@ -181,4 +195,14 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The quantity a sensor unit measures, for an axis label.
+fn quantity(unit: &str) -> &'static str {
+    match unit {
+        "N m" => "Torque",
+        "rad" => "Angle",
+        "rad/s" => "Speed",
+        _ => "Measured value",
+    }
 }

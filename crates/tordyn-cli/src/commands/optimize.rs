@@ -371,4 +371,3 @@ pub fn default_optimum_currents(
         .collect::<anyhow::Result<Vec<f64>>>()?;
     Ok((currents, run.result))
 }
-

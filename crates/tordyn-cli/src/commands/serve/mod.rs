@@ -132,10 +132,18 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         // `tordyn optimize MODEL`'s optimum, on the model file as that command reads it (the
         // loop's extra sensors would not change it, but the same input gives the same bits).
         let (currents, _) = super::optimize::default_optimum_currents(&args.model, &file_model)
-            .map_err(|e| InputError(format!("{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e:#}")))?;
+            .map_err(|e| {
+                InputError(format!(
+                    "{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e:#}"
+                ))
+            })?;
         session
             .set_safe_current_a(&currents, OPEN_LOOP_OPTIMUM)
-            .map_err(|e| InputError(format!("{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e}")))?;
+            .map_err(|e| {
+                InputError(format!(
+                    "{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e}"
+                ))
+            })?;
     }
     let safe: Vec<String> = session
         .accept()
