@@ -46,6 +46,12 @@ fn model() -> String {
 
 /// `tordyn serve` on a free loopback port; the child and its address (from its first line).
 fn serve(control: &Path, log: Option<&Path>) -> (Child, String) {
+    let (child, addr, _) = serve_with(control, log, &[]);
+    (child, addr)
+}
+
+/// [`serve`] with `extra` arguments; also its first line.
+fn serve_with(control: &Path, log: Option<&Path>, extra: &[&str]) -> (Child, String, String) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_tordyn"));
     cmd.args([
         "serve",
@@ -54,7 +60,7 @@ fn serve(control: &Path, log: Option<&Path>) -> (Child, String) {
         "--model",
         &model(),
     ]);
-    cmd.args(["--listen", "127.0.0.1:0"]);
+    cmd.args(["--listen", "127.0.0.1:0"]).args(extra);
     if let Some(l) = log {
         cmd.args(["--log", l.to_str().unwrap()]);
     }
@@ -70,10 +76,10 @@ fn serve(control: &Path, log: Option<&Path>) -> (Child, String) {
     let addr = line
         .split(" on ")
         .nth(1)
-        .and_then(|r| r.split(';').next())
+        .and_then(|r| r.split([';', ' ']).next())
         .unwrap_or_else(|| panic!("no address in {line:?}"))
         .to_string();
-    (child, addr)
+    (child, addr, line)
 }
 
 #[test]
@@ -267,4 +273,105 @@ fn sigkill_mid_run_leaves_a_whole_log_and_the_run_finishes_on_the_safe_current()
         logged - last_is_exchange as i64
     );
     assert!(t["torn_tail_bytes"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn the_open_loop_optimum_as_safe_current_is_tordyn_optimizes_and_the_log_has_units() {
+    // `safe_current_a = "open-loop-optimum"`: the server computes eq. (5.1)'s optimum at
+    // start-up; a NaN reading gets exactly `tordyn optimize`'s current on every damper (same
+    // bits), and the start-up line, the log and the log's plot say what it is and in what units.
+    let dir = scratch("serve-optimum");
+    let control = dir.join("optimum.control.toml");
+    std::fs::write(
+        &control,
+        CONTROL.replace(
+            "safe_current_a = 0.0",
+            "safe_current_a = \"open-loop-optimum\"",
+        ),
+    )
+    .unwrap();
+    let o = tordyn(&["optimize", &model(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let opt: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let want: Vec<f64> = opt["currents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["current_a"].as_f64().unwrap())
+        .collect();
+    assert_eq!(want.len(), 2);
+    assert!(want.iter().all(|i| *i > 0.0), "{want:?}");
+    let log = dir.join("frames.csv");
+    let (mut server, addr, line) = serve_with(&control, Some(&log), &["--json-lines"]);
+    assert!(line.contains("safe current open-loop-optimum"), "{line}");
+    let stream = std::net::TcpStream::connect(&addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let mut lines = BufReader::new(stream.try_clone().unwrap()).lines();
+    let mut w = stream;
+    let send = |w: &mut std::net::TcpStream, v: serde_json::Value| {
+        use std::io::Write;
+        w.write_all(format!("{v}\n").as_bytes()).unwrap();
+    };
+    send(
+        &mut w,
+        serde_json::json!({"type": "hello", "version": 1, "role": "control",
+            "sampling_period_s": 1e-3, "dampers": ["MR-damper-1", "MR-damper-2"],
+            "sensors": [{"name": "torque-meter-I", "unit": "N m"},
+                        {"name": "torque-meter-II", "unit": "N m"}]}),
+    );
+    let accept: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+    assert_eq!(accept["type"], "accept", "{accept}");
+    let mut answers = Vec::new();
+    for (seq, values) in [(0, [1.0, 2.0]), (1, [f64::NAN, 2.0])] {
+        let values: Vec<Option<f64>> = values.iter().map(|v| v.is_finite().then_some(*v)).collect();
+        send(
+            &mut w,
+            serde_json::json!({"type": "measurement", "seq": seq, "time_s": seq as f64 * 1e-3,
+                "values": values, "coil_a": [0.0, 0.0]}),
+        );
+        let a: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+        answers.push(a);
+    }
+    assert_eq!(answers[0]["status"], "ok", "{}", answers[0]);
+    assert_eq!(
+        answers[1]["status"], "safe-invalid-measurement",
+        "{}",
+        answers[1]
+    );
+    let got: Vec<f64> = serde_json::from_value(answers[1]["setpoints_a"].clone()).unwrap();
+    assert_eq!(got, want, "the safe current is not tordyn optimize's");
+    drop(w);
+    server.kill().unwrap();
+    let _ = server.wait();
+    // The log: the safe current before any frame, every signal's unit, and the plot's axes.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let safe_row = text.lines().find(|l| l.contains(",safe-current,")).unwrap();
+    assert!(
+        safe_row.contains(&format!("MR-damper-1={} A", want[0])),
+        "{safe_row}"
+    );
+    let first_exchange = text.lines().position(|l| l.contains(",exchange,")).unwrap();
+    let units_row = text.lines().position(|l| l.contains(",units,")).unwrap();
+    assert!(units_row < first_exchange);
+    let out = dir.join("log");
+    let o = tordyn(&["log", log.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sum: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("log_summary.json")).unwrap()).unwrap();
+    assert_eq!(sum["units"]["measured.torque-meter-I"], "N m");
+    assert_eq!(sum["units"]["setpoint_a.MR-damper-2"], "A");
+    assert_eq!(sum["events"]["safe-current"], 1);
+    let stats = std::fs::read_to_string(out.join("log_stats.csv")).unwrap();
+    assert!(stats.contains("measured.torque-meter-II,N m,"), "{stats}");
+    let svg = std::fs::read_to_string(out.join("log.svg")).unwrap();
+    for label in [
+        "Torque [N m]",
+        "torque-meter-I [N m]",
+        "Current [A]",
+        "Service time [us]",
+    ] {
+        assert!(svg.contains(label), "log.svg has no {label:?}");
+    }
 }

@@ -370,3 +370,60 @@ fn constant_time_comparison_is_equality() {
         assert!(!constant_time_eq(b"secret", other), "{other:?}");
     }
 }
+
+#[test]
+fn the_log_records_every_signal_columns_unit_before_the_first_frame() {
+    let accept = Accept {
+        version: VERSION,
+        strategy: "clipped-optimal".into(),
+        sampling_period_s: 1e-3,
+        sensors: vec![
+            SensorDecl {
+                name: "torque-meter-I".into(),
+                unit: "N m".into(),
+            },
+            SensorDecl {
+                name: "speed-1".into(),
+                unit: "rad/s".into(),
+            },
+        ],
+        dampers: vec!["MR-damper-1".into()],
+        diagnostics: vec![
+            "MR-damper-1: estimated slip, rad/s".into(),
+            "estimated_frequency_hz".into(),
+            "locked".into(),
+        ],
+    };
+    let path = std::env::temp_dir().join(format!("tordyn-units-{}.csv", std::process::id()));
+    let log = super::log::FrameLog::create(&path, &accept).unwrap();
+    drop(log);
+    // No exchange yet: the units are there all the same.
+    let bytes = std::fs::read(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let back = super::log::read_log(&bytes).unwrap();
+    assert!(back.exchanges.is_empty());
+    for (column, unit) in [
+        ("measured.torque-meter-I", Some("N m")),
+        ("measured.speed-1", Some("rad/s")),
+        ("coil_a.MR-damper-1", Some("A")),
+        ("setpoint_a.MR-damper-1", Some("A")),
+        // The header's column name: the comma of the diagnostic's name replaced.
+        (
+            "diagnostic.MR-damper-1: estimated slip; rad/s",
+            Some("rad/s"),
+        ),
+        ("diagnostic.estimated_frequency_hz", Some("Hz")),
+        ("diagnostic.locked", None),
+        ("service_us", Some("us")),
+        ("time_s", Some("s")),
+        ("valid.speed-1", None),
+    ] {
+        assert_eq!(back.unit(column), unit, "{column}");
+    }
+    // Every column with a unit is a column of the header: 9 of its 17.
+    let text = std::str::from_utf8(&bytes).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 17);
+    assert_eq!(back.units.len(), 9);
+    assert!(back.units.keys().all(|c| header.contains(&c.as_str())));
+}

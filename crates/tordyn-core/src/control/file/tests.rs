@@ -168,6 +168,18 @@ fn the_serve_section_is_read_and_its_errors_name_line_and_column() {
     );
     let c = parse_control(&with, "c.toml").unwrap();
     assert_eq!((c.serve.safe_current_a, c.serve.silent_periods), (0.5, 4));
+    assert!(!c.serve.open_loop_optimum);
+    // The name of the open-loop optimum instead of a number: computed by the server.
+    let named = with.replace(
+        "safe_current_a = 0.5",
+        "safe_current_a = \"open-loop-optimum\"",
+    );
+    let c = parse_control(&named, "c.toml").unwrap();
+    assert!(c.serve.open_loop_optimum);
+    assert_eq!(c.serve.safe_current_a, 0.0);
+    assert!(c.serve.safe_current_at.is_some());
+    let e = error(&with.replace("safe_current_a = 0.5", "safe_current_a = \"half\""));
+    assert!(e.to_string().contains("open-loop-optimum"), "{e}");
     assert_eq!(c.serve.ranges[1], (-10.0, 200.0));
     for (bad, needle, kind) in [
         ("silent_periods = 4", "silent_periods = 0", Kind::OutOfRange),
@@ -183,6 +195,11 @@ fn the_serve_section_is_read_and_its_errors_name_line_and_column() {
         ),
         ("max = 200.0", "max = -20.0", Kind::OutOfRange),
         ("silent_periods = 4", "silent_period = 4", Kind::UnknownKey),
+        (
+            "safe_current_a = 0.5",
+            "safe_current_a = \"open-loop-optimal\"",
+            Kind::OutOfRange,
+        ),
     ] {
         let source = with.replace(bad, needle);
         let e = error(&source);
