@@ -214,7 +214,6 @@ pub struct OptimumRun {
 /// The open-loop optimum of eq. (5.1) for `args` (without --per-frequency) on `model`, checked
 /// as `tordyn optimize` checks it; also `tordyn serve`'s `safe_current_a = "open-loop-optimum"`.
 pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Result<OptimumRun> {
-    let model = model;
     let sensors = sensor_names(model, &args.sensor)?;
     let problem = OptimumProblem {
         input: input_station(model, args.input.as_deref())?,
@@ -354,6 +353,9 @@ pub fn default_optimum_currents(
         args: OptimizeArgs,
     }
     use clap::Parser as _;
+    if model.dampers.is_empty() {
+        anyhow::bail!("the model has no [[damper]]: there is no open-loop optimum");
+    }
     let d = Defaults::try_parse_from([std::ffi::OsStr::new("optimize"), path.as_os_str()])?;
     let run = compute(&d.args, model)?;
     let currents = run
