@@ -2,7 +2,8 @@
 //! current with the status saying so after the configured periods; a NaN or out-of-range
 //! reading gets the safe current for that sample and the strategy's answer again after it;
 //! an out-of-order, a wrong-version or a malformed frame gets an error frame and that
-//! connection alone is closed, the next client is served; one controller at a time.
+//! connection alone is closed, the next client is served; one controller at a time; a safe
+//! current per damper (the open-loop optimum's) is checked, commanded and reported.
 
 // The closed-loop tests' lab rig, shared with tordyn-core's tests rather than copied.
 #[path = "../../tordyn-core/tests/loop_rig/mod.rs"]
@@ -265,4 +266,57 @@ fn json_lines_speak_the_same_protocol() {
     );
     assert!(lines.next().is_none());
     server.stop();
+}
+
+#[test]
+fn a_safe_current_per_damper_is_checked_commanded_and_reported_in_the_status() {
+    // `[serve] safe_current_a = "open-loop-optimum"` hands the session one current per
+    // damper: an inadmissible one is refused (and changes nothing), an admissible one is what
+    // a NaN reading gets, and the monitoring status names it and its source.
+    let model = rig_with_speeds();
+    let mut session = session(&model, "on-off", SAFE_A);
+    assert_eq!(session.safe_current_a(), &[SAFE_A, SAFE_A]);
+    assert_eq!(session.safe_current_source(), "configured");
+    let e = session
+        .set_safe_current_a(&[0.3, 1e9], "open-loop-optimum")
+        .unwrap_err();
+    assert!(e.contains("admissible"), "{e}");
+    assert!(session.set_safe_current_a(&[0.3], "x").is_err());
+    assert_eq!(session.safe_current_a(), &[SAFE_A, SAFE_A]);
+    session
+        .set_safe_current_a(&[0.3, 0.5], "open-loop-optimum")
+        .unwrap();
+    let accept = session.accept().clone();
+    session.begin(&Hello {
+        version: VERSION,
+        role: Role::Control,
+        sampling_period_s: accept.sampling_period_s,
+        token: Vec::new(),
+        sensors: accept.sensors.clone(),
+        dampers: accept.dampers.clone(),
+    });
+    let mut buf = [0u8; 512];
+    let n = encode_measurement(
+        &mut buf,
+        MeasurementHead {
+            seq: 0,
+            time_s: 0.0,
+        },
+        &[f64::NAN, 1.0, 150.0, 150.0],
+        &[true; 4],
+        &[0.0, 0.0],
+    )
+    .unwrap();
+    let (_, status) = session.measurement(&buf[4..n]).unwrap();
+    assert_eq!(status, Status::SafeInvalidMeasurement);
+    assert_eq!(session.setpoints_a(), &[0.3, 0.5]);
+    let server = Server::bind(
+        ServerConfig::new("127.0.0.1:0".parse().unwrap()),
+        session,
+        None,
+    )
+    .unwrap();
+    let state: serde_json::Value = serde_json::from_str(&server.live().json()).unwrap();
+    assert_eq!(state["safe_current_a"], serde_json::json!([0.3, 0.5]));
+    assert_eq!(state["safe_current_source"], "open-loop-optimum");
 }
