@@ -60,6 +60,8 @@ mod model_claims;
 mod motors;
 #[path = "on_off.rs"]
 mod on_off;
+#[path = "open_loop_blocks.rs"]
+mod open_loop_blocks;
 #[path = "optimum_verdict.rs"]
 mod optimum_verdict;
 #[path = "paper_rig.rs"]
@@ -72,6 +74,8 @@ mod scheduled;
 mod shaft_damping;
 #[path = "state_space_export.rs"]
 mod state_space_export;
+#[path = "state_space_static_correction.rs"]
+mod state_space_static_correction;
 #[path = "stick_slip_analytic.rs"]
 mod stick_slip_analytic;
 #[path = "time_domain.rs"]

@@ -44,6 +44,9 @@ pub struct ServerConfig {
     /// answered without the scheduler's wake-up latency (tens of microseconds on this
     /// machine's idle cores, most of a 10 kHz period).
     pub busy_poll: bool,
+    /// Pin the controlling connection's thread to this processor while it serves
+    /// ([`crate::affinity`]); a failure is logged and the thread runs unpinned.
+    pub controller_cpu: Option<usize>,
 }
 
 impl ServerConfig {
@@ -55,10 +58,11 @@ impl ServerConfig {
             token: None,
             json_lines: false,
             max_connections: 8,
-            silent_periods: crate::control::file::DEFAULT_SILENT_PERIODS,
+            silent_periods: tordyn_core::control::file::DEFAULT_SILENT_PERIODS,
             frame_limit: Duration::from_secs(1),
             hello_limit: Duration::from_secs(5),
             busy_poll: false,
+            controller_cpu: None,
         }
     }
 }
@@ -116,7 +120,9 @@ impl Server {
         check_bind(&config.listen, config.token.as_deref())?;
         let listener = TcpListener::bind(config.listen)
             .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;
-        let snapshot = Snapshot::new(session.accept());
+        let mut snapshot = Snapshot::new(session.accept());
+        snapshot.safe_current_a = session.safe_current_a().to_vec();
+        snapshot.safe_current_source = session.safe_current_source().to_string();
         Ok(Server {
             listener,
             shared: Arc::new(Shared {
@@ -396,6 +402,14 @@ fn control(
         return;
     };
     session.begin(hello);
+    if let Some(cpu) = shared.config.controller_cpu {
+        // The connection's own thread, which ends with it: nothing to undo.
+        if let Err(e) = crate::affinity::pin_current_thread(cpu) {
+            if let Some(l) = &shared.log {
+                l.event(id, "error", &e);
+            }
+        }
+    }
     if shared.config.busy_poll {
         if let Link::Binary(reader, stream) = link {
             if stream.set_nonblocking(true).is_ok() {
