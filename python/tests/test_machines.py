@@ -63,7 +63,7 @@ def test_frf_surface_with_the_motors_equals_the_cli_csv(rig, cli, tmp_path):
     ours = rig.frf_surface(f, d, model="fem", motors=True)
     np.testing.assert_array_equal(ours["amplitude"], theirs)
     for k, dk in enumerate(d):
-        np.testing.assert_allclose(np.abs(rig.frf(f, d=dk, motors=True)), theirs[k], rtol=1e-9)
+        np.testing.assert_allclose(np.abs(rig.frf(f, d=dk, model="fem", motors=True)), theirs[k], rtol=1e-9)
     # Below 3 Hz the motor holds the train: the response differs from the ideal drive's.
     ideal = np.abs(rig.frf([1.0], d=1.5))[0]
     held = np.abs(rig.frf([1.0], d=1.5, motors=True))[0]
