@@ -152,9 +152,16 @@ impl Model {
             Some(band) => band,
             // The CLI's default: the band of the modes the dampers act on.
             None => {
+                use tordyn_core::modal::band::BandError;
                 let band = py
                     .detach(|| tordyn_core::modal::band::band_of_interest(m))
-                    .map_err(numerical_error)?;
+                    .map_err(|e| match e {
+                        // An input problem, as the CLI's exit 2: the band must then be given.
+                        BandError::NoElasticMode => crate::input_error(format!(
+                            "{e} (the default band is built on the model's modes); give band_hz=(A, B)"
+                        )),
+                        e => numerical_error(e),
+                    })?;
                 (band.band_hz[0], band.band_hz[1])
             }
         };

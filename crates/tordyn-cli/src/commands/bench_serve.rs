@@ -34,10 +34,27 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
     }
     .ok_or_else(|| InputError("--strategy: no such strategy in the control file".into()))?;
     let server_cpu = super::serve::processor("--server-cpu", args.server_cpu)?;
-    if let Some(c) = super::serve::processor("--client-cpu", args.client_cpu)? {
-        // This thread is the client: the remote controller runs in it.
-        tordyn_rig::affinity::pin_current_thread(c).map_err(InputError)?;
-    }
+    // This thread is the client: the remote controller runs in it. It is pinned only while it
+    // measures, after each server has started its threads: threads inherit their creator's
+    // processors, and the server's would otherwise share the client's one core.
+    let client_cpu = super::serve::processor("--client-cpu", args.client_cpu)?;
+    let all_processors = match client_cpu {
+        Some(_) => tordyn_rig::affinity::allowed_processors().map_err(InputError)?,
+        None => Vec::new(),
+    };
+    let pin_client = || -> anyhow::Result<()> {
+        match client_cpu {
+            Some(c) => Ok(tordyn_rig::affinity::pin_current_thread(c).map_err(InputError)?),
+            None => Ok(()),
+        }
+    };
+    let unpin_client = || -> anyhow::Result<()> {
+        match client_cpu {
+            Some(_) => Ok(tordyn_rig::affinity::set_current_thread(&all_processors)
+                .map_err(|e| anyhow::anyhow!(e))?),
+            None => Ok(()),
+        }
+    };
     let server_for = |rate: f64| -> anyhow::Result<(
         tordyn_rig::server::ServerHandle,
         tordyn_core::control::LoopSettings,
@@ -70,6 +87,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
             in_process_service(&model, &settings, session, args.frames)?
         };
         let (server, settings) = server_for(rate)?;
+        pin_client()?;
         let period = 1.0 / rate;
         // Paced like the rig: each frame at its instant; an answer within 90 % of the period
         // is on time.
@@ -119,11 +137,13 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         }));
         drop(c);
         server.stop();
+        unpin_client()?;
     }
     let mut realtime = serde_json::Value::Null;
     if args.realtime_s > 0.0 {
         let rate = *args.rates.last().unwrap_or(&10_000.0);
         let (server, mut settings) = server_for(rate)?;
+        pin_client()?;
         let (_, _, f) = file_load(&model)
             .ok_or_else(|| InputError("the model has no harmonic [[load]]".into()))?;
         let structure = build(&model, TimeModel::Modal, 150.0, 12)?;

@@ -370,7 +370,12 @@ pub fn default_optimum_currents(
     if model.dampers.is_empty() {
         anyhow::bail!("the model has no [[damper]]: there is no open-loop optimum");
     }
-    let d = Defaults::try_parse_from([std::ffi::OsStr::new("optimize"), path.as_os_str()])?;
+    // `--`: a model path that begins with '-' is still the path, not an option.
+    let d = Defaults::try_parse_from([
+        std::ffi::OsStr::new("optimize"),
+        std::ffi::OsStr::new("--"),
+        path.as_os_str(),
+    ])?;
     let run = compute(&d.args, model)?;
     let currents = run
         .currents
@@ -379,8 +384,8 @@ pub fn default_optimum_currents(
             c["current_a"].as_f64().ok_or_else(|| {
                 anyhow::anyhow!(
                     "the open-loop optimum has no current for damper {}: {}",
-                    c["damper"],
-                    c["reason"]
+                    c["damper"].as_str().unwrap_or("?"),
+                    c["reason"].as_str().unwrap_or("no reason given")
                 )
             })
         })

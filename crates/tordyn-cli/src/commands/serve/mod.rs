@@ -62,11 +62,17 @@ pub struct ServeArgs {
 /// otherwise): pinning to one it may not use would fail only when a controller connects.
 pub fn processor(flag: &str, cpu: Option<usize>) -> anyhow::Result<Option<usize>> {
     let Some(c) = cpu else { return Ok(None) };
-    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if c >= n {
+    // The set, not a count: under a cpuset or `taskset -c 2,3` the processors are 2 and 3.
+    let allowed = tordyn_rig::affinity::allowed_processors()
+        .map_err(|e| InputError(format!("{flag} {c}: {e}")))?;
+    if !allowed.contains(&c) {
         return Err(InputError(format!(
-            "{flag} {c}: this process may use {n} processors, numbered 0 to {}",
-            n - 1
+            "{flag} {c}: this process may use processors {}",
+            allowed
+                .iter()
+                .map(|p| p.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
         ))
         .into());
     }
