@@ -236,3 +236,53 @@ fn time_domain_mode_count_truncation_error_is_available() {
     assert!(!t.static_correction);
     assert!(t.estimated_error.is_finite() && t.estimated_error > 0.0);
 }
+
+/// The check behind the evaluator's modal path covers what its doc promises: the whole band
+/// `(0, f_max]` on the midpoints of 400 equal steps plus `f_max` (never a round fraction of
+/// the band, where an undamped resonance could land), every sensor, the first load's station
+/// (or the last station without loads), and the optimizer's range 1e-3..1e3 N m s/rad in
+/// half decades. A grid shifted out of the band, or a narrower d range, would select a modal
+/// model that was never compared with the exact path where it is used.
+#[test]
+fn the_default_modal_check_covers_the_band_and_the_optimizer_range() {
+    use tordyn_core::frequency_response::default_modal_check;
+    let rig = lab_rig();
+    let f_max = 150.0;
+    let check = default_modal_check(&rig, f_max);
+    assert_eq!(check.input, rig.loads[0].station);
+    assert_eq!(check.sensors.len(), rig.sensors.len());
+    let f = &check.frequency_hz;
+    assert_eq!(f.len(), 401);
+    assert_eq!(f[400], f_max);
+    let step = f_max / 400.0;
+    // Each point a product and a quotient of exact small integers and f_max: a few ulps of
+    // f_max, so 1e-13 of the step.
+    let ulps = 1e-13 * step;
+    assert!((f[0] - 0.5 * step).abs() < ulps, "first {}", f[0]);
+    assert!(
+        (f[399] - (f_max - 0.5 * step)).abs() < ulps,
+        "last midpoint {}",
+        f[399]
+    );
+    for pair in f[..400].windows(2) {
+        assert!((pair[1] - pair[0] - step).abs() < ulps, "{pair:?}");
+    }
+    let d: Vec<f64> = check.damper_settings.iter().map(|s| s[0]).collect();
+    assert!(check
+        .damper_settings
+        .iter()
+        .all(|s| s.len() == rig.dampers.len() && s.iter().all(|&v| v == s[0])));
+    assert_eq!(d.len(), 13);
+    // powf rounds to an ulp or two.
+    assert!(
+        (d[0] - 1e-3).abs() < 1e-18 && (d[12] - 1e3).abs() < 1e-12,
+        "{d:?}"
+    );
+    for pair in d.windows(2) {
+        assert!((pair[1] / pair[0] - 10f64.sqrt()).abs() < 1e-14, "{pair:?}");
+    }
+    // Without a load: a unit torque at the last station.
+    let bare = model(&common::inertia_chain(&[0.01, 0.02, 0.03], &[1e4, 2e4]));
+    assert!(bare.loads.is_empty());
+    assert_eq!(default_modal_check(&bare, 50.0).input, 2);
+}
