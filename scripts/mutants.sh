@@ -27,7 +27,7 @@ kernels=(
   # exercised by the kernels that call them)
   "numeric|crates/tordyn-core/src/numeric.rs|lib per_damper_optimum"
   "induction|crates/tordyn-core/src/motor/induction.rs|lib motors"
-  "frequency_response|crates/tordyn-core/src/frequency_response/mod.rs|lib frf_paths frf_phase damper_optimum validation model_claims frf_coupling_torque"
+  "frequency_response|crates/tordyn-core/src/frequency_response/mod.rs|lib frf_paths frf_phase frf_coupling_torque frf_damper_ring modal_truncation model_claims trust_numerics frf_surface"
   "frequency_response_exact|crates/tordyn-core/src/frequency_response/exact.rs|frf_paths frf_phase hybrid_exact trust_numerics model_claims frf_surface frf_shaft_torque frf_coupling_torque"
   "frequency_response_block|crates/tordyn-core/src/frequency_response/block.rs|lib frf_paths frf_phase frf_surface hybrid_exact modal_truncation"
   "stepper|crates/tordyn-core/src/integration/stepper.rs|lib time_domain stick_slip_analytic damper_laws"

@@ -356,3 +356,59 @@ impl Response for FemResponse<'_> {
         }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(residual: f64, amplification: f64) -> Option<SolveCheck> {
+        Some(SolveCheck {
+            residual,
+            amplification,
+        })
+    }
+
+    #[test]
+    fn the_verdict_refuses_what_its_bounds_exclude_and_says_which_bound() {
+        // A solve's check is accepted up to both bounds; beyond the amplification bound (or
+        // without a check: a zero pivot) the system counts as singular, beyond the residual
+        // bound the result as rounding noise, with the numbers in the error.
+        assert_eq!(accept(check(1e-15, 1e3), 7.0), Ok(()));
+        assert_eq!(
+            accept(check(FRF_RESIDUAL_BOUND, AMPLIFICATION_BOUND), 7.0),
+            Ok(())
+        );
+        for amplification in [1e12, f64::INFINITY] {
+            assert_eq!(
+                accept(check(1e-15, amplification), 7.0),
+                Err(FrfError::Singular { frequency_hz: 7.0 })
+            );
+        }
+        assert_eq!(
+            accept(None, 7.0),
+            Err(FrfError::Singular { frequency_hz: 7.0 })
+        );
+        for residual in [3e-8, f64::INFINITY] {
+            assert_eq!(
+                accept(check(residual, 1e3), 7.0),
+                Err(FrfError::Residual {
+                    frequency_hz: 7.0,
+                    residual,
+                    bound: FRF_RESIDUAL_BOUND
+                })
+            );
+        }
+    }
+
+    #[test]
+    fn each_path_has_its_own_label() {
+        // The label names the path in plot titles and JSON results: distinct, so two results
+        // of different paths are never labelled alike.
+        let names = [Path::Fem, Path::Exact, Path::Modal].map(Path::as_str);
+        assert!(names.iter().all(|n| !n.is_empty()), "{names:?}");
+        assert!(
+            names[0] != names[1] && names[1] != names[2] && names[0] != names[2],
+            "{names:?}"
+        );
+    }
+}
