@@ -36,6 +36,8 @@ mod damper_optimum;
 mod frequency_estimator;
 #[path = "frf_coupling_torque.rs"]
 mod frf_coupling_torque;
+#[path = "frf_damper_ring.rs"]
+mod frf_damper_ring;
 #[path = "frf_paths.rs"]
 mod frf_paths;
 #[path = "frf_phase.rs"]
