@@ -86,8 +86,9 @@ pub struct BenchArgs {
     /// serve: sampling rates of the paced round trips, Hz.
     #[arg(long, value_delimiter = ',', default_value = "1000,10000")]
     pub rates: Vec<f64>,
-    /// serve: frames per rate.
-    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    /// serve: frames per rate, at most 10^7 (each frame's latency is kept for the quantiles:
+    /// 8 bytes a frame, 80 MB at the limit).
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub frames: u64,
     /// serve: seconds of the real-time run of the simulator against the server (0: none).
     #[arg(long, default_value_t = 60.0)]

@@ -55,11 +55,39 @@ pub struct RawServe {
 }
 
 /// `[serve] safe_current_a`: a current, A, or the name of one computed at start-up.
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug)]
 pub enum RawSafeCurrent {
+    /// A current, A (an integer is taken as that many amperes).
     Amperes(f64),
+    /// The name of a current computed at start-up (checked in `serve.rs`).
     Named(String),
+}
+
+/// By hand rather than `#[serde(untagged)]`: a wrong type (`true`, a table) then says what is
+/// allowed instead of "data did not match any variant".
+impl<'de> Deserialize<'de> for RawSafeCurrent {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = RawSafeCurrent;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a current in A (a number >= 0) or \"open-loop-optimum\"")
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<RawSafeCurrent, E> {
+                Ok(RawSafeCurrent::Amperes(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<RawSafeCurrent, E> {
+                Ok(RawSafeCurrent::Amperes(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<RawSafeCurrent, E> {
+                Ok(RawSafeCurrent::Amperes(v as f64))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<RawSafeCurrent, E> {
+                Ok(RawSafeCurrent::Named(v.to_string()))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
 
 /// `[[serve.range]]`: the declared range of a loop sensor.

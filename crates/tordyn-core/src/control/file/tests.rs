@@ -180,6 +180,21 @@ fn the_serve_section_is_read_and_its_errors_name_line_and_column() {
     assert!(c.serve.safe_current_at.is_some());
     let e = error(&with.replace("safe_current_a = 0.5", "safe_current_a = \"half\""));
     assert!(e.to_string().contains("open-loop-optimum"), "{e}");
+    // A wrong type says what is allowed, at the value.
+    let source = with.replace("safe_current_a = 0.5", "safe_current_a = true");
+    let e = error(&source);
+    assert!(
+        e.to_string().contains("a number >= 0") && e.to_string().contains("open-loop-optimum"),
+        "{e}"
+    );
+    assert_eq!(
+        (e.line, e.column),
+        (
+            place_of(&source, "safe_current_a = true").0,
+            place_of(&source, "safe_current_a = true").1 + "safe_current_a = ".len()
+        ),
+        "{e}"
+    );
     assert_eq!(c.serve.ranges[1], (-10.0, 200.0));
     for (bad, needle, kind) in [
         ("silent_periods = 4", "silent_periods = 0", Kind::OutOfRange),
