@@ -21,9 +21,9 @@ Writes into --out: samples.csv (one row per train), summary.json, and three SVG 
 reduction_vs_ring_inertia.svg, reduction_vs_position.svg, reduction_spread.svg.
 Cost: ~0.06 s per train on one core (the hybrid model's optimum: 70 worst cases over 1501
 scan frequencies, each scan point from the ring-free port block solved once per frequency,
-then the passive train and the two checks of `Model.optimize`), so the default 10^4 trains
-take ~6-14 min on two cores (2000 took 164 s on two workers of a busy machine; ~0.5 s per
-train before the port blocks: ~45 min).
+then the passive train and the two checks of `Model.optimize`): the default 10^4 trains took
+156 s on two workers of two idle cores (2000 took 164 s on a busy machine; ~0.5 s per train
+before the port blocks: ~45 min).
 """
 
 import argparse
