@@ -4,12 +4,14 @@
 
 mod common;
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use num_complex::Complex64;
 
 use common::lab_rig;
 use tordyn_core::control::open_loop::{optimize, Optimum, OptimumProblem};
+use tordyn_core::frequency_response::block::PortBlock;
 use tordyn_core::frequency_response::exact::ExactResponse;
 use tordyn_core::frequency_response::{FemResponse, FrfError, Response};
 use tordyn_core::model::{Model, SensorKind, StationId};
@@ -27,6 +29,35 @@ impl Response for PointByPoint<'_> {
         omega_rad_s: f64,
     ) -> Result<Complex64, FrfError> {
         self.0.response(input, sensor, damper_d, omega_rad_s)
+    }
+}
+
+/// Forwards both the point solves and the port blocks of a path, counting the point solves:
+/// the block scan must leave only the refinements and checks to them.
+struct CountingPoints<'a> {
+    inner: &'a dyn Response,
+    points: AtomicUsize,
+}
+
+impl Response for CountingPoints<'_> {
+    fn response(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        damper_d: &[f64],
+        omega_rad_s: f64,
+    ) -> Result<Complex64, FrfError> {
+        self.points.fetch_add(1, Ordering::Relaxed);
+        self.inner.response(input, sensor, damper_d, omega_rad_s)
+    }
+
+    fn port_block(
+        &self,
+        input: StationId,
+        sensor: &SensorKind,
+        omega_rad_s: f64,
+    ) -> Option<Result<PortBlock, FrfError>> {
+        self.inner.port_block(input, sensor, omega_rad_s)
     }
 }
 
@@ -65,8 +96,28 @@ fn block_scan_finds_the_optimum_of_the_point_by_point_scan() {
     for (path, response, sensors) in cases {
         {
             let p = problem(&rig, sensors);
-            let (blocks, t_blocks) = timed(response, &p);
-            let (points, t_points) = timed(&PointByPoint(response), &p);
+            let counting = CountingPoints {
+                inner: response,
+                points: AtomicUsize::new(0),
+            };
+            let (blocks, t_blocks) = timed(&counting, &p);
+            let counted = CountingPoints {
+                inner: &PointByPoint(response),
+                points: AtomicUsize::new(0),
+            };
+            let (points, t_points) = timed(&counted, &p);
+            let (solves_blocks, solves_points) = (
+                counting.points.load(Ordering::Relaxed),
+                counted.points.load(Ordering::Relaxed),
+            );
+            println!("{path} {sensors:?}: {solves_blocks} point solves with the blocks, {solves_points} without");
+            // The scan itself comes from the blocks: only the peaks' refinements are solved
+            // point by point (each worst case scans 1501 frequencies and refines a few peaks
+            // with tens of solves), so a search back on the per-point scan would need > 10x.
+            assert!(
+                solves_blocks * 10 < solves_points,
+                "{path}: {solves_blocks} point solves with the blocks against {solves_points}"
+            );
             let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
             let d_err = rel(
                 blocks.optimal_damping_nms_per_rad[0],
