@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use browser::Browser;
-use common::{scratch, stderr, tordyn};
+use common::{scratch, stderr, tordyn, KillOnDrop};
 
 #[test]
 fn the_monitoring_page_shows_the_live_signals() {
@@ -22,21 +22,23 @@ fn the_monitoring_page_shows_the_live_signals() {
         "{}/../../examples/lab-rig.control.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let mut server = Command::new(env!("CARGO_BIN_EXE_tordyn"))
-        .args([
-            "serve",
-            "--control",
-            &control,
-            "--model",
-            &model,
-            "--strategy",
-            "on-off",
-        ])
-        .args(["--listen", "127.0.0.1:0", "--http", "127.0.0.1:0"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut server = KillOnDrop(
+        Command::new(env!("CARGO_BIN_EXE_tordyn"))
+            .args([
+                "serve",
+                "--control",
+                &control,
+                "--model",
+                &model,
+                "--strategy",
+                "on-off",
+            ])
+            .args(["--listen", "127.0.0.1:0", "--http", "127.0.0.1:0"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let mut lines = BufReader::new(server.stdout.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
     let addr = first

@@ -93,3 +93,28 @@ pub fn interrupt_when(args: &[&str], ready: impl Fn() -> bool) -> std::process::
     signal(child.id(), "-CONT");
     child.wait().unwrap()
 }
+
+/// A child process killed and reaped when the guard drops, also when the test panics first
+/// (a failed assertion must not leave a server running after the test binary ends).
+pub struct KillOnDrop(pub std::process::Child);
+
+impl std::ops::Deref for KillOnDrop {
+    type Target = std::process::Child;
+    fn deref(&self) -> &std::process::Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for KillOnDrop {
+    fn deref_mut(&mut self) -> &mut std::process::Child {
+        &mut self.0
+    }
+}
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        // Already ended or already killed: both errors mean there is nothing left to stop.
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
