@@ -43,28 +43,17 @@ mod serve_monitor;
 #[path = "vocabulary.rs"]
 mod vocabulary;
 
+#[path = "../../tordyn-core/tests/common/suite_guard.rs"]
+mod suite_guard;
+
 /// Every `tests/*.rs` file is compiled exactly once: as a module of this suite or as a
 /// `[[test]]` target of its own (`autotests = false`, so a file listed in neither would
 /// silently never run).
 #[test]
 fn every_test_file_is_a_module_of_the_suite_or_a_test_target() {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests");
-    let (suite, manifest) = (include_str!("suite.rs"), include_str!("../Cargo.toml"));
-    let mut files = 0;
-    for entry in std::fs::read_dir(dir).expect("the tests directory") {
-        let name = entry.expect("a directory entry").file_name();
-        let name = name.to_string_lossy();
-        if !name.ends_with(".rs") || name == "suite.rs" {
-            continue;
-        }
-        files += 1;
-        let in_suite = suite.contains(&format!("#[path = \"{name}\"]"));
-        let own_target = manifest.contains(&format!("path = \"tests/{name}\""));
-        assert!(
-            in_suite != own_target,
-            "tests/{name}: a module of tests/suite.rs {in_suite}, a [[test]] of Cargo.toml {own_target}; \
-             add it to exactly one of them"
-        );
-    }
-    assert!(files > 1, "found only {files} test files in {dir}");
+    suite_guard::assert_every_test_file_is_a_module_or_a_target(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/tests"),
+        include_str!("suite.rs"),
+        include_str!("../Cargo.toml"),
+    );
 }
