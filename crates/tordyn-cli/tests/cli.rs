@@ -461,65 +461,6 @@ fn sweep_json_curves_and_no_resume_file_left() {
 }
 
 #[test]
-fn simulate_applies_step_chirp_and_csv_table_loads() {
-    let dir = scratch("loads");
-    std::fs::write(
-        dir.join("pulse.csv"),
-        "time_s,torque_nm\n0,0\n0.02,1.0\n0.04,0\n",
-    )
-    .unwrap();
-    let mut text = std::fs::read_to_string(lab_rig()).unwrap();
-    text += "\n[[load]]\nname = \"pulse\"\nstation = \"motor\"\nkind = \"table\"\nfile = \"pulse.csv\"\n\
-             [[load]]\nname = \"run-up\"\nstation = \"brake\"\nkind = \"chirp\"\namplitude_nm = 0.5\nf0_hz = 10.0\nf1_hz = 100.0\nduration_s = 0.1\n\
-             [[load]]\nname = \"kick\"\nstation = \"motor\"\nkind = \"step\"\ntorque_nm = 0.0\ntime_s = 0.05\nafter_nm = 0.3\n";
-    let model = dir.join("loads.toml");
-    std::fs::write(&model, &text).unwrap();
-    let base = dir.join("base");
-    let with = dir.join("with");
-    let out = tordyn(&[
-        "simulate",
-        &lab_rig(),
-        "--current",
-        "0.5",
-        "--duration",
-        "0.1",
-        "--out",
-        base.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
-    let out = tordyn(&[
-        "simulate",
-        model.to_str().unwrap(),
-        "--current",
-        "0.5",
-        "--duration",
-        "0.1",
-        "--out",
-        with.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let a = std::fs::read_to_string(base.join("simulate.csv")).unwrap();
-    let b = std::fs::read_to_string(with.join("simulate.csv")).unwrap();
-    assert_eq!(a.lines().count(), b.lines().count());
-    assert_ne!(a, b, "the extra loads must change the response");
-    std::fs::write(dir.join("pulse.csv"), "time_s,torque_nm\n0,0\n0,1\n").unwrap();
-    let out = tordyn(&[
-        "simulate",
-        model.to_str().unwrap(),
-        "--out",
-        with.to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("pulse.csv: times must increase strictly")
-    );
-}
-
-#[test]
 fn start_up_runs_the_motor_to_its_operating_point() {
     let dir = scratch("startup");
     let out = tordyn(&[

@@ -26,6 +26,8 @@ mod files;
 mod fuzz_cli;
 #[path = "input_bounds.rs"]
 mod input_bounds;
+#[path = "loads.rs"]
+mod loads;
 #[path = "optimize_per_frequency.rs"]
 mod optimize_per_frequency;
 #[path = "optimize_verdict.rs"]
