@@ -99,6 +99,17 @@ fn on_off_never_makes_a_damper_inject_energy() {
                     r.switches.iter().sum::<usize>(),
                     h.events.len()
                 );
+                // The loop's per-step damper energies add up to the run's own account of the
+                // damper dissipation (the same sub-step terms, summed per step first): rounding.
+                for (k, p) in r.damper_power_w.iter().enumerate() {
+                    let from_steps = -p.iter().sum::<f64>() * 1e-4;
+                    let total = h.energy.damper_dissipation_j[k];
+                    assert!(total > 0.0, "{name}: damper {k} dissipates");
+                    assert!(
+                        (from_steps - total).abs() <= 1e-12 * total,
+                        "{name}: damper {k}: {from_steps} J from the steps, {total} J in all"
+                    );
+                }
                 assert!(r.switches.iter().all(|&n| n > 10), "the strategy switched");
                 assert!(!h.events.is_empty(), "stick-slip occurred");
                 // Rounding: powers ~1 W, so 1e-12 W is 1e4 ulps; the instantaneous value at an

@@ -78,6 +78,8 @@ mod shaft_damping;
 mod state_space_export;
 #[path = "state_space_static_correction.rs"]
 mod state_space_static_correction;
+#[path = "stepper_settings.rs"]
+mod stepper_settings;
 #[path = "stick_slip_analytic.rs"]
 mod stick_slip_analytic;
 #[path = "time_domain.rs"]

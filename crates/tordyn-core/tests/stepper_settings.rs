@@ -1,0 +1,83 @@
+//! The time integrator's contract at its edges: settings it cannot honour are refused (not run
+//! with a zero or negative step, nor for no time), and a run of a handful of steps is the start
+//! of a longer one.
+
+mod common;
+
+use common::lab_rig;
+use tordyn_core::integration::fem::FemStructure;
+use tordyn_core::integration::{simulate, Excitation, SimError, SimOptions, Start};
+use tordyn_core::signal::excitation::TimeFunction;
+use tordyn_core::Model;
+
+fn load(model: &Model) -> Vec<Excitation> {
+    vec![Excitation {
+        station: model.station("brake").unwrap(),
+        torque: TimeFunction::Harmonic {
+            mean_nm: 0.0,
+            amplitude_nm: 2.5,
+            frequency_hz: 54.0,
+            phase_rad: 0.0,
+        },
+    }]
+}
+
+fn options(dt_s: f64, duration_s: f64, record_every: usize) -> SimOptions {
+    SimOptions {
+        steady: None,
+        dt_s,
+        duration_s,
+        record_every,
+        start: Start::Rest,
+        friction_nm: vec![0.3; 2],
+        viscous_nms_per_rad: vec![1.3; 2],
+        coupling: Default::default(),
+    }
+}
+
+#[test]
+fn a_step_duration_or_record_interval_that_is_not_positive_is_refused() {
+    let rig = lab_rig();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let cases = [
+        ("zero step", options(0.0, 0.01, 1)),
+        ("negative step", options(-1e-4, 0.01, 1)),
+        ("NaN step", options(f64::NAN, 0.01, 1)),
+        ("zero duration", options(1e-4, 0.0, 1)),
+        ("negative duration", options(1e-4, -0.01, 1)),
+        ("NaN duration", options(1e-4, f64::NAN, 1)),
+        ("zero record interval", options(1e-4, 0.01, 0)),
+    ];
+    for (what, o) in cases {
+        match simulate(&rig, &fem, &load(&rig), &[], &o) {
+            Err(SimError::Settings(message)) => {
+                assert!(message.contains("must be positive"), "{what}: {message}")
+            }
+            other => panic!("{what}: expected a settings error, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_run_of_a_few_steps_is_the_start_of_a_longer_run() {
+    // Few steps (fewer than the event list's reserve per step, nd steps / 8 < 16): the short
+    // run must record every step and agree bit for bit with the first steps of a long one
+    // (the same arithmetic on the same states; only the stopping time differs).
+    let rig = lab_rig();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let dt = 1.0 / (54.0 * 200.0);
+    let short = simulate(&rig, &fem, &load(&rig), &[], &options(dt, 5.0 * dt, 1)).unwrap();
+    let long = simulate(&rig, &fem, &load(&rig), &[], &options(dt, 400.0 * dt, 1)).unwrap();
+    assert_eq!(short.steps, 5);
+    assert_eq!(short.time_s.len(), 6, "t = 0 and five steps");
+    for (k, t) in short.time_s.iter().enumerate() {
+        assert_eq!(*t, k as f64 * dt, "sample {k}");
+    }
+    for ((name, a), (_, b)) in short.sensors.iter().zip(&long.sensors) {
+        assert_eq!(a[..], b[..6], "{name}");
+    }
+    assert!(
+        long.sensors[0].1.iter().any(|v| v.abs() > 1e-3),
+        "the load moves the train"
+    );
+}
