@@ -6,7 +6,8 @@ mod common;
 
 use common::lab_rig;
 use tordyn_core::integration::fem::FemStructure;
-use tordyn_core::integration::{simulate, Excitation, SimError, SimOptions, Start};
+use tordyn_core::integration::{simulate, Excitation, SimError, SimOptions, Start, SteadyState};
+use tordyn_core::model::{Sensor, SensorKind};
 use tordyn_core::signal::excitation::TimeFunction;
 use tordyn_core::Model;
 
@@ -79,5 +80,78 @@ fn a_run_of_a_few_steps_is_the_start_of_a_longer_run() {
     assert!(
         long.sensors[0].1.iter().any(|v| v.abs() > 1e-3),
         "the load moves the train"
+    );
+}
+
+fn steady_options(per_period: usize, periods: usize) -> SimOptions {
+    SimOptions {
+        steady: Some(SteadyState {
+            period_steps: per_period,
+            tolerance: 1e-6,
+            consecutive: 2,
+            min_periods: 5,
+        }),
+        friction_nm: vec![0.0; 2],
+        ..options(1.0 / (54.0 * per_period as f64), periods as f64 / 54.0, 1)
+    }
+}
+
+#[test]
+fn a_steady_state_period_that_is_not_a_whole_number_of_records_is_refused() {
+    let rig = lab_rig();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    for (period_steps, record_every) in [(0, 1), (7, 2)] {
+        let mut o = steady_options(100, 10);
+        o.record_every = record_every;
+        o.steady.as_mut().unwrap().period_steps = period_steps;
+        match simulate(&rig, &fem, &load(&rig), &[], &o) {
+            Err(SimError::Settings(m)) => assert!(m.contains("whole number"), "{m}"),
+            other => panic!("period {period_steps}, record {record_every}: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn periodicity_is_judged_on_torques_and_speeds_not_on_drifting_angles() {
+    // From rest the load's first half-period gives the free train a mean speed: its angles
+    // drift without bound while torques and speeds become periodic. With a torque sensor
+    // beside an angle sensor the steady state is found; with the angle alone it is judged on
+    // the angle and never found.
+    let mut rig = lab_rig();
+    let brake = rig.station("brake").unwrap();
+    rig.sensors.push(Sensor {
+        name: "brake-angle".into(),
+        kind: SensorKind::Angle { station: brake },
+    });
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let per = 200;
+    let both = simulate(&rig, &fem, &load(&rig), &[], &steady_options(per, 300)).unwrap();
+    let outcome = both.steady_state.unwrap();
+    assert!(outcome.reached, "{outcome:?}");
+    let angle = &both.sensors.last().unwrap().1;
+    let n = angle.len();
+    let drift = angle[n - 1] - angle[n - 1 - per];
+    let swing = angle[n - per..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    eprintln!("angle drift over the last period {drift:.3e} rad of {swing:.3e} rad");
+    assert!(
+        drift.abs() > 1e-3 * swing,
+        "the angle drifts (not periodic to the 1e-6 tolerance)"
+    );
+    let mut angle_only = rig.clone();
+    angle_only
+        .sensors
+        .retain(|s| matches!(s.kind, SensorKind::Angle { .. }));
+    let fem = FemStructure::new(&angle_only, &angle_only.mesh);
+    let alone = simulate(
+        &angle_only,
+        &fem,
+        &load(&angle_only),
+        &[],
+        &steady_options(per, 60),
+    )
+    .unwrap();
+    assert!(
+        !alone.steady_state.unwrap().reached,
+        "a drifting angle is not periodic"
     );
 }
