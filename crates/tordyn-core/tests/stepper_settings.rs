@@ -155,3 +155,45 @@ fn periodicity_is_judged_on_torques_and_speeds_not_on_drifting_angles() {
         "a drifting angle is not periodic"
     );
 }
+
+#[test]
+fn a_step_split_into_substeps_for_a_stiff_tanh_band_equals_the_run_at_the_substep() {
+    // The tanh law's stick band relaxes at lambda = (M_F / eps + d) / J_r; steps longer than
+    // 1 / lambda are split into equal substeps. Splitting is then the same arithmetic as a run
+    // whose step is the substep (only the sample times are rounded differently).
+    use tordyn_core::damper::TorqueLaw;
+    let mut rig = lab_rig();
+    let eps = 0.003;
+    for d in &mut rig.dampers {
+        d.law = TorqueLaw::Tanh {
+            regularization_speed_rad_s: eps,
+        };
+    }
+    let (mf, d) = (0.3, 1.3);
+    let lambda = rig
+        .dampers
+        .iter()
+        .map(|dm| (mf / eps + d) / dm.ring_inertia_kg_m2)
+        .fold(0.0f64, f64::max);
+    // 3.5 / lambda: four substeps per step (ceil), one per step at a quarter of it.
+    let dt = 3.5 / lambda;
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let mut coarse = options(dt, 400.0 * dt, 1);
+    coarse.friction_nm = vec![mf; 2];
+    let mut fine = options(dt / 4.0, 400.0 * dt, 4);
+    fine.friction_nm = vec![mf; 2];
+    let a = simulate(&rig, &fem, &load(&rig), &[], &coarse).unwrap();
+    let b = simulate(&rig, &fem, &load(&rig), &[], &fine).unwrap();
+    assert_eq!(a.time_s.len(), b.time_s.len());
+    for ((name, x), (_, y)) in a.sensors.iter().zip(&b.sensors) {
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = x
+            .iter()
+            .zip(y)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+        eprintln!("{name}: {worst:.2e} of {scale:.3e}");
+        assert!(scale > 1e-3, "{name}: the load moves the train");
+        // Only the load's sample times differ (by rounding): 1e-12 of the peak.
+        assert!(worst <= 1e-12 * scale, "{name}: {worst:e} of {scale:e}");
+    }
+}
