@@ -97,8 +97,26 @@ fn steady_power_balance_closes() {
         for slip in [0.02, 0.2] {
             let [torque, input, copper] = park_at_constant_speed(machine, u, f, slip);
             let omega = (1.0 - slip) * machine.synchronous_speed_rad_s(f);
-            let rel = (input - copper - torque * omega).abs() / input;
-            assert!(rel < 1e-4, "s = {slip}: {rel:e}");
+            let rel = (input - copper - torque * omega).abs() / input.abs();
+            // The T-circuit's input and copper loss at this slip: the same steady state by
+            // the per-phase phasors (an independent formula).
+            let c = machine.circuit(slip, u, f);
+            let (input_rel, copper_rel) = (
+                (input - c.input_power_w).abs() / c.input_power_w,
+                (copper - c.copper_loss_w).abs() / c.copper_loss_w,
+            );
+            eprintln!(
+                "s = {slip}: balance {rel:.1e}, input {input_rel:.1e}, copper {copper_rel:.1e}"
+            );
+            assert!(input > 0.0, "a motoring machine draws power: {input} W");
+            // Reason: the steady state is exact in the supply frame, so what is left after 50
+            // rotor time constants is the transient's remainder and rounding (observed at most
+            // 6.7e-14 for the balance, 1.7e-12 against the circuit): 1e-10.
+            assert!(rel < 1e-10, "s = {slip}: {rel:e}");
+            assert!(
+                input_rel < 1e-10 && copper_rel < 1e-10,
+                "s = {slip}: {input_rel:e} {copper_rel:e}"
+            );
         }
     }
 }
