@@ -246,6 +246,41 @@ mod tests {
     }
 
     #[test]
+    fn instantaneous_powers_of_the_steady_state_are_the_circuit_powers_at_every_instant() {
+        // In the sinusoidal steady state the space vectors rotate at constant length, so
+        // 3/2 (u_a i_a + u_b i_b) and 3/2 R |i|^2 are constant: the T-circuit's three-phase
+        // input and copper loss, at instants where both voltage components are non-zero.
+        let m = five_hp();
+        let (u, f) = (230.0, 50.0);
+        let ws = 2.0 * std::f64::consts::PI * f;
+        for s in [0.002, 0.04, 0.5] {
+            let omega = (1.0 - s) * m.synchronous_speed_rad_s(f);
+            let c = m.circuit(s, u, f);
+            for t in [0.0011, 0.0123, 0.0171] {
+                let psi = m.steady_fluxes(omega, u, f, t);
+                let v = [
+                    2f64.sqrt() * u * (ws * t).cos(),
+                    2f64.sqrt() * u * (ws * t).sin(),
+                ];
+                assert!(v[0].abs() > 10.0 && v[1].abs() > 10.0, "both components act");
+                let p_in = m.input_power_w(&psi, v);
+                let p_cu = m.copper_loss_w(&psi);
+                // Rounding of a 2 x 2 complex solve and the products: 1e-12.
+                assert!(
+                    (p_in - c.input_power_w).abs() < 1e-12 * c.input_power_w,
+                    "s = {s}, t = {t}: {p_in} W against {} W",
+                    c.input_power_w
+                );
+                assert!(
+                    (p_cu - c.copper_loss_w).abs() < 1e-12 * c.copper_loss_w,
+                    "s = {s}, t = {t}: {p_cu} W against {} W",
+                    c.copper_loss_w
+                );
+            }
+        }
+    }
+
+    #[test]
     fn phasor_fluxes_give_the_circuit_torque() {
         let m = five_hp();
         for s in [0.002, 0.04, 0.5] {
