@@ -197,3 +197,61 @@ fn a_step_split_into_substeps_for_a_stiff_tanh_band_equals_the_run_at_the_subste
         assert!(worst <= 1e-12 * scale, "{name}: {worst:e} of {scale:e}");
     }
 }
+
+/// Whether the `samples` recorded over period `p` (1-based) of every non-angle sensor repeat
+/// those of period `p - 1` to `tolerance` of the later period's peak.
+fn period_repeats(
+    h: &tordyn_core::integration::TimeHistory,
+    samples: usize,
+    p: usize,
+    tolerance: f64,
+) -> bool {
+    h.sensors.iter().all(|(_, y)| {
+        let later = &y[1 + (p - 1) * samples..1 + p * samples];
+        let earlier = &y[1 + (p - 2) * samples..1 + (p - 1) * samples];
+        let scale = later.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        later
+            .iter()
+            .zip(earlier)
+            .all(|(a, b)| (a - b).abs() <= tolerance * scale)
+    })
+}
+
+#[test]
+fn a_steady_state_run_stops_at_the_first_period_that_repeats_often_enough() {
+    // The rule as documented: after each whole period, compare it with the one before; stop
+    // at the first period from `min_periods` on that ends `consecutive` repeating periods.
+    // Recorded every second step, so a period is 100 samples.
+    let rig = lab_rig();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let per = 200;
+    let mut o = steady_options(per, 400);
+    o.record_every = 2;
+    let settings = o.steady.unwrap();
+    let h = simulate(&rig, &fem, &load(&rig), &[], &o).unwrap();
+    let outcome = h.steady_state.unwrap();
+    assert!(outcome.reached, "{outcome:?}");
+    assert_eq!(h.steps, outcome.periods * per, "it stops at a period's end");
+    let samples = per / 2;
+    let mut calm = 0;
+    let mut expected = None;
+    // Only the recorded periods can be judged: a rule that stops late finds an earlier
+    // period here, one that stops early none.
+    for p in 2..=outcome.periods {
+        calm = if period_repeats(&h, samples, p, settings.tolerance) {
+            calm + 1
+        } else {
+            0
+        };
+        if calm >= settings.consecutive && p >= settings.min_periods {
+            expected = Some(p);
+            break;
+        }
+    }
+    eprintln!("stopped after {} periods", outcome.periods);
+    assert!(
+        outcome.periods > 2 * settings.min_periods,
+        "the transient lasts: {outcome:?}"
+    );
+    assert_eq!(Some(outcome.periods), expected);
+}

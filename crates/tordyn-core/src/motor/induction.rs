@@ -262,7 +262,10 @@ mod tests {
                     2f64.sqrt() * u * (ws * t).cos(),
                     2f64.sqrt() * u * (ws * t).sin(),
                 ];
-                assert!(v[0].abs() > 10.0 && v[1].abs() > 10.0, "both components act");
+                assert!(
+                    v[0].abs() > 10.0 && v[1].abs() > 10.0,
+                    "both components act"
+                );
                 let p_in = m.input_power_w(&psi, v);
                 let p_cu = m.copper_loss_w(&psi);
                 // Rounding of a 2 x 2 complex solve and the products: 1e-12.
