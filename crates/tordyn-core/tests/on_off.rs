@@ -212,3 +212,113 @@ fn sampling_at_20_and_40_khz_agree() {
     );
     assert!(d20 < 2e-3, "20 and 40 kHz differ by {d20:e} of the peak");
 }
+
+#[test]
+fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_jumps() {
+    // Coils without lag: the currents jump at the samples, between two steps, so the torque
+    // recorded at a step's end must be the one under the new currents (for a stuck ring: the
+    // holding torque recomputed after the jump). The ring's equation J_r dw/dt = -T, which the
+    // trapezoidal rule takes as J_r (w1 - w0) = -h (T0 + T1) / 2, then holds on every step
+    // that no event splits and that does not end at a jump, the steps after a jump included.
+    let mut rig = rig_with_speeds();
+    for d in &mut rig.dampers {
+        d.coil.time_constant_s = 0.0;
+    }
+    // The modal structure: its accelerations couple every station at once, so a stuck ring's
+    // holding torque depends on the other ring's friction (in the FEM chain only through the
+    // shaft elements between them).
+    let s = ModalStructure::new(ModalModel::for_band(&rig, 150.0, 1.5, 12).unwrap());
+    let settings = loop_at(1000.0);
+    // Damper 1 held at 1.5 A (its ring sticks for long spells) while damper 2 toggles between
+    // 0 and 1.5 A every 3 ms: the jumps come while ring 1 is stuck and ring 2 slips, so ring
+    // 1's holding torque changes with ring 2's friction at the jump.
+    struct Toggle;
+    impl Strategy for Toggle {
+        fn name(&self) -> &'static str {
+            "toggle"
+        }
+        fn reset(&mut self) {}
+        fn update(&mut self, sample: &Sample<'_>, setpoints_a: &mut [f64]) {
+            setpoints_a[0] = 1.5;
+            let phase = (sample.time_s / 3e-3).round() as usize;
+            setpoints_a[1] = if phase % 2 == 0 { 0.5 } else { 1.0 };
+        }
+    }
+    // A load small enough for 1.5 A to hold ring 1 most of the time.
+    let (e, drives, start) = case(&rig, &s, false, 0.5, F1_HZ);
+    let r = simulate_controlled(
+        &rig,
+        &s,
+        &e,
+        &drives,
+        &options(2e-5, 0.3, start),
+        &settings,
+        &mut Toggle,
+    )
+    .unwrap();
+    let h = &r.history;
+    let station_speed = |k: usize| {
+        let name = format!("speed-damper-{}", k + 1);
+        &h.sensors.iter().find(|(n, _)| *n == name).unwrap().1
+    };
+    let (mut after_jump, mut jumps_checked) = (0, 0);
+    for k in 0..2 {
+        let ring: Vec<f64> = station_speed(k)
+            .iter()
+            .zip(&h.slip_rad_s[k])
+            .map(|(v, s)| v - s)
+            .collect();
+        let torque = &h.damper_torque_nm[k];
+        let jr = rig.dampers[k].ring_inertia_kg_m2;
+        let mut worst = 0.0f64;
+        for i in 1..ring.len() - 1 {
+            let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
+            let (s0, s1) = (h.slip_rad_s[k][i], h.slip_rad_s[k][i + 1]);
+            // At 0 A (M_F 0.02 N m) a slipping ring can pass through zero slip inside a step
+            // without sticking (no event is recorded): the friction torque flips there, and
+            // the step is split at that instant for every ring. Only steps on which every
+            // ring is stuck at both ends, or slips farther from zero than twice the step's
+            // change of slip, are taken.
+            let calm = |r: usize| {
+                let (a, b) = (h.slip_rad_s[r][i], h.slip_rad_s[r][i + 1]);
+                (a == 0.0 && b == 0.0)
+                    || (a.signum() == b.signum() && a.abs().min(b.abs()) > 2.0 * (b - a).abs())
+            };
+            let stuck = s0 == 0.0 && s1 == 0.0;
+            let reversed = !(0..2).all(calm);
+            // A step that ends at a jump ran under the old currents, but its end is recorded
+            // under the new ones: left out, as steps split by an event.
+            let ends_at_jump = h.coil_current_a.iter().any(|c| c[i + 1] != c[i]);
+            if reversed || ends_at_jump || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1)
+            {
+                continue;
+            }
+            let jumped = h.coil_current_a.iter().any(|c| c[i] != c[i - 1]);
+            if jumped {
+                jumps_checked += 1;
+                if stuck {
+                    after_jump += 1;
+                }
+            }
+            let lhs = jr * (ring[i + 1] - ring[i]) / (t1 - t0);
+            let rhs = -0.5 * (torque[i] + torque[i + 1]);
+            worst = worst.max((lhs - rhs).abs());
+        }
+        eprintln!("damper {k}: ring equation off by {worst:.2e} N m");
+        // Reason: as for the uncontrolled run (time_domain.rs): rounding of a difference of
+        // recorded speeds times J_r / h against torques of ~1 N m, observed <= 1.9e-12 N m;
+        // a holding torque left from before a jump is off by 2.8e-11 here (the modal
+        // coupling of the two stations is weak), so 1e-11.
+        assert!(worst < 1e-11, "damper {k}: {worst:e} N m");
+    }
+    let stuck_steps: usize = h
+        .slip_rad_s
+        .iter()
+        .map(|s| s.iter().filter(|v| **v == 0.0).count())
+        .sum();
+    eprintln!("{after_jump} steps of a stuck ring right after a current jump, {jumps_checked} after a jump, {stuck_steps} stuck samples, {} switches", r.switches.iter().sum::<usize>());
+    assert!(
+        after_jump > 10,
+        "the case has stuck rings at jumps: {after_jump}"
+    );
+}

@@ -478,22 +478,84 @@ pub(super) fn run<'m>(
         .max(e.stored_change_j.abs())
         .max(f64::MIN_POSITIVE);
     e.relative_residual = e.residual_j.abs() / scale;
-    // The trapezoidal rule's energy identity is exact, so the balance closes to rounding: a
-    // run that misses it (a start at an undamped resonance, a diverging run whose energies
-    // are rounding noise) is an error, not a result. Measured against the stored energies
-    // too: a train turning steadily at its operating point stores 1e2 J and exchanges ~0, so
-    // the rounding of the stored energy alone is no failure. NaN fails too.
-    let against_stored = e.residual_j.abs() / scale.max(e0.abs()).max(e1.abs());
-    if against_stored.is_nan() || against_stored > ENERGY_RESIDUAL_BOUND {
+    balance_verdict(e.residual_j, scale, e0, e1)?;
+    Ok(history)
+}
+
+/// The verdict on a run's energy balance: its residual `residual_j` against the largest of the
+/// exchanged energies `exchanged_j` and the stored energies at the start and the end, J.
+///
+/// The trapezoidal rule's energy identity is exact, so the balance closes to rounding: a run
+/// that misses it (a start at an undamped resonance, a diverging run whose energies are
+/// rounding noise) is an error, not a result. Measured against the stored energies too: a
+/// train turning steadily at its operating point stores 1e2 J and exchanges ~0, so the
+/// rounding of the stored energy alone is no failure. NaN fails too.
+fn balance_verdict(
+    residual_j: f64,
+    exchanged_j: f64,
+    stored_start_j: f64,
+    stored_end_j: f64,
+) -> Result<(), SimError> {
+    let relative = residual_j.abs()
+        / exchanged_j
+            .max(stored_start_j.abs())
+            .max(stored_end_j.abs());
+    if relative.is_nan() || relative > ENERGY_RESIDUAL_BOUND {
         return Err(SimError::EnergyBalance {
-            relative_residual: against_stored,
+            relative_residual: relative,
             bound: ENERGY_RESIDUAL_BOUND,
         });
     }
-    Ok(history)
+    Ok(())
 }
 
 /// Largest accepted relative energy-balance residual of a run (see [`EnergyBalance`]).
 /// Monolithic runs close to ~1e-12, runs with stick-slip events or the extrapolated motor
 /// coupling to ~1e-6; 1e-3 flags a broken run without refusing a sound one.
 pub const ENERGY_RESIDUAL_BOUND: f64 = 1e-3;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_energy_verdict_is_relative_to_the_largest_energy_at_every_scale() {
+        let refused = |r: f64, x: f64, e0: f64, e1: f64| balance_verdict(r, x, e0, e1).is_err();
+        // The same balances at energies of 1e-12 J, 1 J and 1e6 J: the verdict is relative.
+        for unit in [1e-12, 1.0, 1e6] {
+            assert!(!refused(1e-4 * unit, unit, 0.0, 0.0), "{unit}: 1e-4 passes");
+            assert!(
+                !refused(ENERGY_RESIDUAL_BOUND * unit, unit, 0.0, 0.0),
+                "{unit}: at the bound"
+            );
+            assert!(
+                refused(1e-2 * unit, unit, 0.0, 0.0),
+                "{unit}: 1e-2 is refused"
+            );
+            // A large stored energy (a turning train) scales the residual, either end.
+            assert!(
+                !refused(1e-2 * unit, unit, 100.0 * unit, 0.0),
+                "{unit}: stored at start"
+            );
+            assert!(
+                !refused(1e-2 * unit, unit, 0.0, -100.0 * unit),
+                "{unit}: stored at end"
+            );
+            assert!(
+                refused(1e-2 * unit, unit, 5.0 * unit, 5.0 * unit),
+                "{unit}: 2e-3 of stored"
+            );
+        }
+        assert!(refused(f64::NAN, 1.0, 0.0, 0.0), "NaN residual");
+        assert!(refused(1.0, f64::NAN, f64::NAN, f64::NAN), "NaN energies");
+        match balance_verdict(0.5, 1.0, 0.0, 0.0) {
+            Err(SimError::EnergyBalance {
+                relative_residual,
+                bound,
+            }) => {
+                assert_eq!((relative_residual, bound), (0.5, ENERGY_RESIDUAL_BOUND))
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}
