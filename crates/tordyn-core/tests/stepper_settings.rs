@@ -255,3 +255,32 @@ fn a_steady_state_run_stops_at_the_first_period_that_repeats_often_enough() {
     );
     assert_eq!(Some(outcome.periods), expected);
 }
+
+#[test]
+fn the_reported_energy_account_adds_up_and_its_residual_is_relative_to_the_exchange() {
+    // The fields of the energy balance, as documented: residual = stored change - (work in -
+    // dissipated), relative to the largest of |work in|, dissipated and |stored change|.
+    let rig = lab_rig();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let dt = 1.0 / (54.0 * 200.0);
+    let h = simulate(&rig, &fem, &load(&rig), &[], &options(dt, 2000.0 * dt, 1)).unwrap();
+    let e = &h.energy;
+    let structural: f64 = e.structural_dissipation_j.iter().map(|(_, v)| v).sum();
+    let dissipated = structural + e.damper_dissipation_j.iter().sum::<f64>();
+    assert!(e.work_in_j > 0.0 && dissipated > 0.0 && e.stored_change_j > 0.0);
+    assert_eq!(
+        e.residual_j,
+        e.stored_change_j - (e.work_in_j - dissipated),
+        "the residual is the account's difference"
+    );
+    let scale = e
+        .work_in_j
+        .abs()
+        .max(dissipated)
+        .max(e.stored_change_j.abs());
+    assert_eq!(e.relative_residual, e.residual_j.abs() / scale);
+    // Reason: the trapezoidal rule's energy identity is exact for the discrete solution, so
+    // the balance closes to rounding (observed ~1e-14 with stick-slip events): 1e-12.
+    assert!(e.relative_residual < 1e-12, "{}", e.relative_residual);
+    assert!(e.residual_j.abs() > 0.0 || e.relative_residual == 0.0);
+}
