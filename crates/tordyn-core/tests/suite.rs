@@ -82,6 +82,8 @@ mod state_space_static_correction;
 mod stepper_settings;
 #[path = "stick_slip_analytic.rs"]
 mod stick_slip_analytic;
+#[path = "stick_slip_edges.rs"]
+mod stick_slip_edges;
 #[path = "time_domain.rs"]
 mod time_domain;
 #[path = "trust_numerics.rs"]
