@@ -439,4 +439,34 @@ mod tests {
         assert!(x[0] == 0.5 && (x[1] - 0.25).abs() < 1e-8, "{x:?}");
         assert!((v - 0.25).abs() < 1e-12, "{v}");
     }
+
+    #[test]
+    fn nelder_mead_starts_from_a_simplex_with_volume_also_on_a_bound() {
+        // The first n + 1 points evaluated are the start and one vertex per coordinate, a step
+        // from it: inwards where the start sits on a bound (a vertex pushed outwards would be
+        // projected back onto the start, and the simplex would lose that dimension).
+        let (lo, hi, step) = ([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0], 0.25);
+        for start in [
+            [-1.0, 0.3, 1.0],
+            [0.2, -1.0, 0.5],
+            [0.0, 0.0, 0.0],
+            [1.0, 1.0, -1.0],
+        ] {
+            let mut points: Vec<Vec<f64>> = Vec::new();
+            let f = |x: &[f64]| {
+                points.push(x.to_vec());
+                x.iter().map(|v| (v - 0.1).powi(2)).sum::<f64>()
+            };
+            nelder_mead_min(f, &start, &lo, &hi, step, 1e-9, 200);
+            assert_eq!(points[0], start.to_vec(), "the start first");
+            for i in 0..3 {
+                let vertex = &points[1 + i];
+                // The first run steps towards +x_i, inwards from the upper bound.
+                let inward = if start[i] == hi[i] { -step } else { step };
+                let mut expected = start.to_vec();
+                expected[i] += inward;
+                assert_eq!(vertex, &expected, "start {start:?}, coordinate {i}");
+            }
+        }
+    }
 }
