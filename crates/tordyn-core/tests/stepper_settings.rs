@@ -284,3 +284,38 @@ fn the_reported_energy_account_adds_up_and_its_residual_is_relative_to_the_excha
     assert!(e.relative_residual < 1e-12, "{}", e.relative_residual);
     assert!(e.residual_j.abs() > 0.0 || e.relative_residual == 0.0);
 }
+
+#[test]
+fn a_train_at_rest_is_periodic_from_the_second_period_for_periods_of_one_or_two_samples() {
+    // Nothing moves (a load of zero amplitude): every period repeats the one before, so with
+    // `consecutive` 2 and `min_periods` 1 the rule stops at the end of period 3 (period 2 is
+    // the first one with a period before it to compare), however short the period.
+    let rig = lab_rig();
+    let fem = FemStructure::new(&rig, &rig.mesh);
+    let still = vec![Excitation {
+        station: rig.station("brake").unwrap(),
+        torque: TimeFunction::Harmonic {
+            mean_nm: 0.0,
+            amplitude_nm: 0.0,
+            frequency_hz: 54.0,
+            phase_rad: 0.0,
+        },
+    }];
+    for (period_steps, record_every) in [(1, 1), (2, 1), (4, 2), (2, 2)] {
+        let mut o = options(1e-4, 1.0, record_every);
+        o.steady = Some(SteadyState {
+            period_steps,
+            tolerance: 1e-6,
+            consecutive: 2,
+            min_periods: 1,
+        });
+        let h = simulate(&rig, &fem, &still, &[], &o).unwrap();
+        let outcome = h.steady_state.unwrap();
+        assert!(outcome.reached, "{outcome:?}");
+        assert_eq!(
+            (outcome.periods, h.steps),
+            (3, 3 * period_steps),
+            "period of {period_steps} steps, recorded every {record_every}"
+        );
+    }
+}
