@@ -469,4 +469,43 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn after_converging_onto_a_corner_the_restart_steps_inwards_from_it() {
+        // A linear function falls towards the corner (5, 5), where the first run ends (moves
+        // are projected onto the box). The restart steps the other way (-step): inwards, so
+        // its vertices are the corner minus the step in each coordinate, also for a step
+        // longer than 1.
+        let step = 1.5;
+        let mut points: Vec<Vec<f64>> = Vec::new();
+        let f = |x: &[f64]| {
+            points.push(x.to_vec());
+            -(x[0] + x[1])
+        };
+        let (x, _) = nelder_mead_min(f, &[0.0, 0.0], &[-5.0; 2], &[5.0; 2], step, 1e-9, 500);
+        assert_eq!(x, vec![5.0, 5.0]);
+        for vertex in [[5.0 - step, 5.0], [5.0, 5.0 - step]] {
+            assert!(
+                points.iter().any(|p| p[..] == vertex[..]),
+                "the restart's vertex {vertex:?} was evaluated"
+            );
+        }
+    }
+
+    #[test]
+    fn the_search_stops_at_its_budget_of_evaluations() {
+        // On a function that falls at every call every trial improves, so each iteration is a
+        // reflection and an expansion: two evaluations after the n + 1 of the first simplex
+        // (3 in two dimensions). The budget is checked before each iteration: a budget the
+        // count meets at a check (an odd one here) is met exactly, an even one is passed by 1.
+        for (budget, expected) in [(101, 101), (100, 101), (7, 7)] {
+            let mut calls = 0usize;
+            let f = |_: &[f64]| {
+                calls += 1;
+                -(calls as f64)
+            };
+            nelder_mead_min(f, &[0.0, 0.0], &[-1e9; 2], &[1e9; 2], 0.5, 1e-9, budget);
+            assert_eq!(calls, expected, "budget {budget}");
+        }
+    }
 }
