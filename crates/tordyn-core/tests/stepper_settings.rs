@@ -81,6 +81,20 @@ fn a_run_of_a_few_steps_is_the_start_of_a_longer_run() {
         long.sensors[0].1.iter().any(|v| v.abs() > 1e-3),
         "the load moves the train"
     );
+    // Every recorded series is reserved whole before the first step (the stepping loop must
+    // not allocate): its capacity is its length, every step or every third step recorded.
+    let every_third = simulate(&rig, &fem, &load(&rig), &[], &options(dt, 400.0 * dt, 3)).unwrap();
+    for h in [&short, &long, &every_third] {
+        let n = h.steps / if h.time_s.len() == h.steps + 1 { 1 } else { 3 } + 1;
+        assert_eq!(h.time_s.len(), n);
+        assert_eq!(h.time_s.capacity(), n, "time");
+        for (name, y) in &h.sensors {
+            assert_eq!((y.len(), y.capacity()), (n, n), "{name}");
+        }
+        for y in h.damper_torque_nm.iter().chain(&h.slip_rad_s) {
+            assert_eq!((y.len(), y.capacity()), (n, n), "damper series");
+        }
+    }
 }
 
 fn steady_options(per_period: usize, periods: usize) -> SimOptions {
