@@ -153,8 +153,9 @@ impl InductionMachine {
         (s, -t)
     }
 
-    /// Slip on the stable motoring branch (0 < s < breakdown) at which the steady torque is
-    /// `torque_nm` (> 0), or None if it exceeds the breakdown torque.
+    /// Slip on the stable motoring branch (0 < s <= breakdown) at which the steady torque is
+    /// `torque_nm` (> 0; the breakdown slip at the breakdown torque), or None if it exceeds
+    /// the breakdown torque.
     pub fn slip_for_torque(
         &self,
         torque_nm: f64,
@@ -162,7 +163,7 @@ impl InductionMachine {
         frequency_hz: f64,
     ) -> Option<f64> {
         let (sb, tb) = self.breakdown(phase_voltage_v, frequency_hz);
-        if !(torque_nm > 0.0 && torque_nm < tb) {
+        if !(torque_nm > 0.0 && torque_nm <= tb) {
             return None;
         }
         let f = |s: f64| self.circuit(s, phase_voltage_v, frequency_hz).torque_nm - torque_nm;
@@ -280,6 +281,30 @@ mod tests {
                     c.copper_loss_w
                 );
             }
+        }
+    }
+
+    #[test]
+    fn slip_for_torque_inverts_the_torque_curve_up_to_breakdown_and_refuses_beyond() {
+        let m = five_hp();
+        let (u, f) = (230.0, 50.0);
+        let (sb, tb) = m.breakdown(u, f);
+        for fraction in [1e-3, 0.3, 0.9, 1.0] {
+            let torque = fraction * tb;
+            let s = m.slip_for_torque(torque, u, f).unwrap();
+            let t = m.circuit(s, u, f).torque_nm;
+            assert!(s > 0.0 && s <= sb, "{fraction}: slip {s}, breakdown {sb}");
+            // Brent's root to 1e-15 in slip on a slope of ~1e3 N m per unit slip: 1e-9.
+            assert!(
+                (t - torque).abs() < 1e-9 * tb,
+                "{fraction}: {t} N m for {torque}"
+            );
+        }
+        // At the breakdown torque, the breakdown slip itself.
+        let at_breakdown = m.slip_for_torque(tb, u, f).unwrap();
+        assert!((at_breakdown - sb).abs() < 1e-9, "{at_breakdown} {sb}");
+        for torque in [0.0, -1.0, tb * (1.0 + 1e-9), 2.0 * tb, f64::NAN] {
+            assert_eq!(m.slip_for_torque(torque, u, f), None, "{torque} N m");
         }
     }
 
