@@ -168,3 +168,26 @@ fn a_slip_reversal_in_the_step_where_friction_switches_on_is_located() {
         }
     }
 }
+
+#[test]
+fn each_stick_slip_event_is_located_in_a_few_trial_substeps() {
+    // Event location is regula falsi for the first trial, then a safeguarded inverse
+    // quadratic interpolation: superlinear, so from a bracket of one step to 1e-11 of it
+    // takes about four trials per event (4.27 observed) where regula falsi alone takes eight
+    // to ten and bisection ~37 (log2 1e11). Reason for 5: a bisection in place of the first
+    // falsi trial costs 5.7 per event, a wrong parabola 7.7 to 8.2 (both measured).
+    let m = rig(|t| t);
+    let s = FemStructure::new(&m, &m.mesh);
+    let mut held = options(1.0 / (F_HZ * 200.0), 20.0 / F_HZ, Start::Rest);
+    held.friction_nm = vec![0.4; 2];
+    held.viscous_nms_per_rad = vec![0.5; 2];
+    let h = simulate(&m, &s, &load(&m, 0.0), &[], &held).unwrap();
+    let events = h.events.len();
+    let per_event = h.event_trial_steps as f64 / events as f64;
+    eprintln!(
+        "{events} events, {} trial sub-steps: {per_event:.2} per event",
+        h.event_trial_steps
+    );
+    assert!(events >= 10, "stick-slip: {events} events");
+    assert!(per_event <= 5.0, "{per_event} trial sub-steps per event");
+}

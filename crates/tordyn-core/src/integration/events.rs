@@ -218,6 +218,7 @@ pub(super) fn locate<'a>(
     scratch: &mut Step,
 ) -> Option<(f64, bool)> {
     let mut g = |theta: f64, ws: &mut Work<'a>| -> Option<f64> {
+        ws.trial_substeps += 1;
         p.step(x, theta * h, ws, scratch)?;
         if scratch.next.rings[k] == Ring::Stuck {
             p.holding_torques(&scratch.next, ws)?;

@@ -332,6 +332,7 @@ pub(super) fn run<'m>(
             relative_residual: 0.0,
         },
         steps,
+        event_trial_steps: 0,
     };
     let mut dissipation_state = vec![0.0; structure.dissipation_state_len()];
     // (The holding torques at x come in `hold`, from [`Problem::holds_at`].)
@@ -459,6 +460,7 @@ pub(super) fn run<'m>(
             }
         }
     }
+    history.event_trial_steps = ws.trial_substeps;
     let e1 = p.energy(&x);
     let structural: Vec<(String, f64)> = structure
         .dissipation_names()

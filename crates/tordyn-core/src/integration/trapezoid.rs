@@ -52,6 +52,8 @@ pub(super) struct Work<'a> {
     pub(super) hold_end: Vec<f64>,
     /// Whether `hold` belongs to the state the last [`super::events::advance`] ended at.
     pub(super) hold_valid: bool,
+    /// Trial sub-steps [`super::events::locate`] has taken in the run so far.
+    pub(super) trial_substeps: usize,
 }
 
 impl<'a> Work<'a> {
@@ -72,6 +74,7 @@ impl<'a> Work<'a> {
             hold: vec![0.0; nd],
             hold_end: vec![0.0; nd],
             hold_valid: false,
+            trial_substeps: 0,
         }
     }
 }

@@ -148,6 +148,9 @@ pub struct TimeHistory {
     pub drives: Vec<DriveHistory>,
     pub energy: EnergyBalance,
     pub steps: usize,
+    /// Trial sub-steps taken to locate the stick-slip events (each one solve of the step's
+    /// equations, as a whole step): the cost of event location beside `steps`.
+    pub event_trial_steps: usize,
     /// Set when the run looked for a periodic steady state.
     pub steady_state: Option<SteadyOutcome>,
 }
