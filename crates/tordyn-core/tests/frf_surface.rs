@@ -136,3 +136,72 @@ fn a_singular_ring_free_train_falls_back_to_direct_solves() {
     );
     assert!(matches!(s, Err(FrfError::Singular { .. })), "{s:?}");
 }
+
+/// Four dampers at four stations of a damped six-disk chain: the block reads all
+/// `MAX_PORTS` ports, and every point it accepts equals the direct solve.
+#[test]
+fn four_damper_stations_fill_the_block_and_match_direct_solves() {
+    let inertias = [0.02, 0.01, 0.015, 0.01, 0.012, 0.03];
+    let mut text = String::new();
+    for (i, j) in inertias.iter().enumerate() {
+        text += &format!(
+            "[[station]]\nname = \"s{i}\"\n[[rigid_body]]\nname = \"j{i}\"\nstation = \"s{i}\"\ninertia_kg_m2 = {j:e}\n"
+        );
+    }
+    for (i, k) in [4000.0, 3000.0, 5000.0, 3500.0, 4500.0].iter().enumerate() {
+        text += &format!(
+            "[[coupling]]\nname = \"k{i}\"\nfrom = \"s{i}\"\nto = \"s{}\"\nstiffness_nm_per_rad = {k:e}\ndamping_nms_per_rad = 0.3\n",
+            i + 1
+        );
+    }
+    text += "[[characteristic]]\nname = \"mr\"\ncurrent_a = [0.0, 1.0]\nfriction_torque_nm = [0.1, 0.2]\n\
+             viscous_damping_nms_per_rad = [0.2, 1.0]\n";
+    for (i, ring) in [0.004, 0.002, 0.005, 0.003].iter().enumerate() {
+        text += &format!(
+            "[[damper]]\nname = \"d{i}\"\nstation = \"s{}\"\nring_inertia_kg_m2 = {ring:e}\ncharacteristic = \"mr\"\n",
+            i + 1
+        );
+    }
+    let m = model(&text);
+    let input = m.station("s0").unwrap();
+    let freqs: Vec<f64> = (1..=60).map(|i| 7.3 * i as f64).collect();
+    let ds = [0.0, 0.05, 0.5, 5.0, 50.0, 1e4];
+    let settings = [
+        DamperSetting::AllEqual,
+        DamperSetting::Some {
+            vary: vec![true, false, true, false],
+            others_nms_per_rad: 2.0,
+        },
+    ];
+    let sensors = [
+        SensorKind::Torque {
+            element: ElementId::Coupling(2),
+            position_m: 0.0,
+        },
+        SensorKind::Angle {
+            station: m.station("s5").unwrap(),
+        },
+    ];
+    let paths: Vec<(&str, Box<dyn Response + '_>)> = vec![
+        ("fem", Box::new(FemResponse::new(&m, &m.mesh))),
+        (
+            "exact",
+            Box::new(ExactResponse::new(&m, hz_to_rad_s(450.0))),
+        ),
+    ];
+    for (name, r) in &paths {
+        let block = r.port_block(input, &sensors[0], hz_to_rad_s(freqs[0]));
+        assert_eq!(block.unwrap().unwrap().ports, 4, "{name}");
+        for sensor in &sensors {
+            for setting in &settings {
+                let (e, accepted) =
+                    surface_against_direct(r.as_ref(), &m, input, sensor, &freqs, &ds, setting);
+                // Reason: as on the lab rig (both backward-stable solves, amplification
+                // < 1e4 here).
+                assert!(e < 1e-9, "{name} {sensor:?} {setting:?}: {e:e}");
+                // The chain is damped: the block's check passes everywhere.
+                assert_eq!(accepted, 1.0, "{name} {sensor:?} {setting:?}");
+            }
+        }
+    }
+}

@@ -114,10 +114,42 @@ pub(crate) fn build(
     Ok(block)
 }
 
+/// A point of a [`PortBlock`] before its verdict: the response with the small system's solution
+/// and the bounds of its check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckedPoint {
+    /// The response: the sensor reading of the implied solution `x(d)`.
+    pub value: Complex64,
+    /// `Theta_S`, the small system's solution (the first `ports` entries; the rest 0).
+    pub theta: [Complex64; MAX_PORTS],
+    /// Upper bound of the residual norm `||b - D(d) x(d)||` (for `||b|| = 1`), N m.
+    pub residual: f64,
+    /// Upper bound of the element-torque norm `|| |D(d)| |x(d)| ||`, N m.
+    pub terms: f64,
+}
+
+impl CheckedPoint {
+    /// Whether the bounds prove the per-point limits ([`accept`]) and the response is finite.
+    pub fn passes(&self) -> bool {
+        self.value.is_finite()
+            && self.residual <= FRF_RESIDUAL_BOUND
+            && self.terms <= AMPLIFICATION_BOUND
+    }
+}
+
 impl PortBlock {
     /// The response at the damper coefficients `damper_d` (N m s/rad, one per damper), or None
     /// when its check does not prove the per-point limits (the caller then solves the point).
     pub fn response(&self, damper_d: &[f64]) -> Option<Complex64> {
+        self.checked(damper_d)
+            .filter(CheckedPoint::passes)
+            .map(|p| p.value)
+    }
+
+    /// The response at `damper_d` with the bounds of its check, before the verdict of
+    /// [`CheckedPoint::passes`]; None when the coefficients are not one per damper or the
+    /// small system is singular.
+    pub fn checked(&self, damper_d: &[f64]) -> Option<CheckedPoint> {
         // One coefficient per damper, as the per-point solve demands (it reports the mismatch).
         if damper_d.len() != self.damper.len() {
             return None;
@@ -159,8 +191,12 @@ impl PortBlock {
         // The combination itself rounds like a perturbation of x(d) of relative size eps,
         // whose residual is at most eps times the element torques.
         residual += 4.0 * f64::EPSILON * terms;
-        (out.is_finite() && residual <= FRF_RESIDUAL_BOUND && terms <= AMPLIFICATION_BOUND)
-            .then_some(out)
+        Some(CheckedPoint {
+            value: out,
+            theta,
+            residual,
+            terms,
+        })
     }
 }
 
@@ -198,3 +234,6 @@ fn solve_small(
     }
     x[..k].iter().all(|v| v.is_finite()).then_some(x)
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,420 @@
+//! The port block's check on small explicit systems, against the test's own dense solves.
+//!
+//! A point the block refuses falls back to the per-point solve, which gives the same value,
+//! and a bound too loose shows only where a point that should be refused comes up: values
+//! alone cannot see the bounds. So these tests observe the bounds themselves. Each builds a
+//! block from solves it makes itself (dense elimination of a complex chain `D_0`, each
+//! solution optionally perturbed by a chosen amount, its [`SolveCheck`] computed from its
+//! definition), forms the solution the block implies, `x(d) = x_0 - sum_q Y_q z_q Theta_q`,
+//! and its true residual and element torques against `D(d) = D_0 + E Z E^T`: the bounds must
+//! cover them (the block's claim), and, where one term dominates, stay within a factor of
+//! them that follows from how the bound is made.
+
+use num_complex::Complex64;
+
+use super::*;
+
+type Matrix = Vec<Vec<Complex64>>;
+
+fn c(re: f64, im: f64) -> Complex64 {
+    Complex64::new(re, im)
+}
+
+/// `|re| + |im|`, the complex magnitude of [`SolveCheck`]'s norms.
+fn size(z: Complex64) -> f64 {
+    z.re.abs() + z.im.abs()
+}
+
+fn norm(v: impl IntoIterator<Item = f64>) -> f64 {
+    v.into_iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn unit(n: usize, i: usize) -> Vec<Complex64> {
+    (0..n)
+        .map(|j| c(f64::from(u8::from(i == j)), 0.0))
+        .collect()
+}
+
+/// `a x = b` by Gaussian elimination with partial pivoting (the test's own solver).
+fn solve_dense(a: &Matrix, b: &[Complex64]) -> Vec<Complex64> {
+    let n = b.len();
+    let (mut a, mut b) = (a.clone(), b.to_vec());
+    for col in 0..n {
+        let p = (col..n)
+            .max_by(|&i, &j| a[i][col].norm().total_cmp(&a[j][col].norm()))
+            .unwrap();
+        a.swap(col, p);
+        b.swap(col, p);
+        let (pivot_row, pivot_b) = (a[col].clone(), b[col]);
+        for r in col + 1..n {
+            let f = a[r][col] / pivot_row[col];
+            for (x, &y) in a[r][col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * y;
+            }
+            b[r] -= f * pivot_b;
+        }
+    }
+    let mut x = vec![Complex64::default(); n];
+    for row in (0..n).rev() {
+        let s = (row + 1..n).fold(b[row], |s, j| s - a[row][j] * x[j]);
+        x[row] = s / a[row][row];
+    }
+    x
+}
+
+/// `b - a x`.
+fn residual(a: &Matrix, x: &[Complex64], b: &[Complex64]) -> Vec<Complex64> {
+    a.iter()
+        .zip(b)
+        .map(|(row, &bi)| row.iter().zip(x).fold(bi, |s, (&aij, &xj)| s - aij * xj))
+        .collect()
+}
+
+/// `|a| |x|` row by row, in sizes.
+fn abs_terms(a: &Matrix, x: &[Complex64]) -> Vec<f64> {
+    a.iter()
+        .map(|row| {
+            row.iter()
+                .zip(x)
+                .map(|(&aij, &xj)| size(aij) * size(xj))
+                .sum()
+        })
+        .collect()
+}
+
+/// The check of a solution as [`SolveCheck`] defines it: `||b - A x|| / || |A||x| + |b| ||`
+/// and `|| |A||x| || / ||b||`, with sizes for the complex magnitudes.
+fn check_of(a: &Matrix, x: &[Complex64], b: &[Complex64]) -> SolveCheck {
+    let terms = abs_terms(a, x);
+    let r = norm(residual(a, x, b).into_iter().map(size));
+    let scale = norm(terms.iter().zip(b).map(|(t, &bi)| t + size(bi)));
+    let b_norm = norm(b.iter().map(|&bi| size(bi)));
+    SolveCheck {
+        residual: r / scale,
+        amplification: norm(terms) / b_norm,
+    }
+}
+
+/// Dynamic stiffness `K - w^2 J + i w C` of a chain of inertias `inertia` (kg m^2) joined by
+/// couplings `coupling` (N m/rad), each station tied to the ground by `ground` (N m/rad) and
+/// damped by `damping` (N m s/rad).
+fn chain(inertia: &[f64], coupling: &[f64], ground: &[f64], damping: f64, w: f64) -> Matrix {
+    let n = inertia.len();
+    let mut a = vec![vec![Complex64::default(); n]; n];
+    for i in 0..n {
+        a[i][i] = c(ground[i] - w * w * inertia[i], w * damping);
+    }
+    for (i, &k) in coupling.iter().enumerate() {
+        a[i][i] += k;
+        a[i + 1][i + 1] += k;
+        a[i][i + 1] -= k;
+        a[i + 1][i] -= k;
+    }
+    a
+}
+
+/// Ring impedance from the ring's equation of motion, `-w^2 J Theta_r = i w d (Theta_s -
+/// Theta_r)`: the torque `z Theta_s` the ring takes, as the textbook quotient.
+fn ring_z(w: f64, ring_inertia: f64, d: f64) -> Complex64 {
+    let iwd = c(0.0, w * d);
+    let mass = c(-w * w * ring_inertia, 0.0);
+    iwd * mass / (iwd + mass)
+}
+
+/// A block of `d0` for a unit torque at `input`, one damper (ring inertia `rings[p]`) at
+/// each of the distinct `ports`, an angle sensor at `sensor`; solve `j` (0 the input, `1 + p`
+/// port p) is the exact solution plus `perturbation[j]` times its largest entry times a fixed
+/// pattern of unit complex numbers.
+struct Case {
+    d0: Matrix,
+    w: f64,
+    input: usize,
+    ports: Vec<usize>,
+    rings: Vec<f64>,
+    sensor: usize,
+    /// The solutions fed to the block, in the order of its solves.
+    solutions: Vec<Vec<Complex64>>,
+    block: PortBlock,
+}
+
+/// What the block claims at one point and what the test finds there.
+struct Verdict {
+    point: CheckedPoint,
+    /// `||e_input - D(d) x(d)||`.
+    true_residual: f64,
+    /// `|| |D(d)| |x(d)| ||`.
+    true_terms: f64,
+}
+
+impl Case {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        d0: Matrix,
+        w: f64,
+        input: usize,
+        ports: &[usize],
+        rings: &[f64],
+        sensor: usize,
+        perturbation: &[f64],
+        exact: impl Fn(Vec<Complex64>) -> Vec<Complex64>,
+    ) -> Case {
+        let n = d0.len();
+        let sources: Vec<usize> = std::iter::once(input)
+            .chain(ports.iter().copied())
+            .collect();
+        let solutions: Vec<Vec<Complex64>> = sources
+            .iter()
+            .enumerate()
+            .map(|(j, &s)| {
+                let mut x = exact(solve_dense(&d0, &unit(n, s)));
+                let largest = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                for (i, v) in x.iter_mut().enumerate() {
+                    *v += perturbation[j]
+                        * largest
+                        * Complex64::from_polar(1.0, 1.3 * i as f64 + 0.7 * j as f64);
+                }
+                x
+            })
+            .collect();
+        let damper = rings
+            .iter()
+            .enumerate()
+            .map(|(p, &r)| (Some(p), r))
+            .collect();
+        let mut call = 0;
+        let block = build(w, input, ports, damper, |source, readings| {
+            assert_eq!(
+                source, sources[call],
+                "the solves come in the documented order"
+            );
+            let x = &solutions[call];
+            call += 1;
+            readings[0] = x[sensor];
+            for (r, &s) in readings[1..].iter_mut().zip(ports) {
+                *r = x[s];
+            }
+            Ok(check_of(&d0, x, &unit(n, source)))
+        })
+        .unwrap();
+        Case {
+            d0,
+            w,
+            input,
+            ports: ports.to_vec(),
+            rings: rings.to_vec(),
+            sensor,
+            solutions,
+            block,
+        }
+    }
+
+    /// The block's point at `d` (one coefficient per port) and the true residual and element
+    /// torques of the solution it implies, which the response must be the reading of.
+    fn at(&self, d: &[f64]) -> Verdict {
+        let n = self.d0.len();
+        let point = self.block.checked(d).expect("the small system is regular");
+        let mut x = self.solutions[0].clone();
+        let mut combination_size: Vec<f64> = x.iter().map(|&v| size(v)).collect();
+        let mut d_of_d = self.d0.clone();
+        for (q, &s) in self.ports.iter().enumerate() {
+            let z = ring_z(self.w, self.rings[q], d[q]);
+            let u = z * point.theta[q];
+            for i in 0..n {
+                x[i] -= self.solutions[1 + q][i] * u;
+                combination_size[i] += size(self.solutions[1 + q][i]) * size(u);
+            }
+            d_of_d[s][s] += z;
+        }
+        // Reason: the response is the same combination of the sensor readings in another
+        // rounding order (and with the ring impedance evaluated in another form): a few eps
+        // of its terms; 1e-13 of them is a wide margin for 1 to 5 terms.
+        let s = self.sensor;
+        assert!(
+            (point.value - x[s]).norm() <= 1e-13 * combination_size[s],
+            "response {} against the reading {} of x(d)",
+            point.value,
+            x[s]
+        );
+        let b = unit(n, self.input);
+        Verdict {
+            point,
+            true_residual: norm(residual(&d_of_d, &x, &b).into_iter().map(size)),
+            true_terms: norm(abs_terms(&d_of_d, &x)),
+        }
+    }
+}
+
+/// Five disks, the first tied to the ground, lightly damped, at 1 rad/s (below the first
+/// resonance); a torque at station 0, dampers at stations 2 and 4, the angle of station 4.
+fn five_disks(perturbation: &[f64]) -> Case {
+    let w = 1.0;
+    let d0 = chain(
+        &[1.0; 5],
+        &[4.0, 3.0, 5.0, 2.0],
+        &[6.0, 0.0, 0.0, 0.0, 0.0],
+        0.02,
+        w,
+    );
+    Case::new(d0, w, 0, &[2, 4], &[0.5, 0.8], 4, perturbation, |x| x)
+}
+
+#[test]
+fn the_residual_bound_covers_the_input_solve_residual_within_a_factor_two() {
+    // The input solve off by 1e-9 of its size, the port solves exact to rounding (1e-16):
+    // the implied solution's residual is that solve's, ||r_0||. The block bounds it by the
+    // check's residual times `amplification + 1`, which is at least the check's scale
+    // `|| |D_0||x_0| + |b| ||` and at most twice it (the scale is at least the larger of
+    // `amplification` and `||b|| = 1`), so `||r_0|| <= bound <= 2 ||r_0||`.
+    let case = five_disks(&[1e-9, 0.0, 0.0]);
+    for d in [[0.3, 0.5], [3.0, 0.05], [1e3, 1e3]] {
+        let v = case.at(&d);
+        let (bound, r) = (v.point.residual, v.true_residual);
+        // Reason: the rounding-level terms are ~1e-7 of ||r_0|| ~ 1e-9 (1e-16 solves).
+        assert!(
+            r <= bound && bound <= 2.0 * r * (1.0 + 1e-6),
+            "d {d:?}: {r:e} {bound:e}"
+        );
+    }
+}
+
+#[test]
+fn the_residual_bound_covers_each_port_solve_residual_times_the_ring_torque() {
+    // Only the solve of the second port (station 4) off by 1e-9: the implied solution's
+    // residual is that solve's times `u_1 = z_1 Theta_1`. The bound takes the solve's bound
+    // (at most twice its residual, as above) times `size(u_1)`, while the true residual is at
+    // least half of `||r|| size(u_1)` (`size(r u) >= |r| |u| >= size(r) size(u) / 2`): within
+    // a factor four. A bound from another solve's residual (1e-16) falls far below.
+    let case = five_disks(&[0.0, 0.0, 1e-9]);
+    for d in [[0.3, 0.5], [3.0, 0.05], [1e3, 1e3]] {
+        let v = case.at(&d);
+        let (bound, r) = (v.point.residual, v.true_residual);
+        assert!(
+            r <= bound && bound <= 4.0 * r * (1.0 + 1e-6),
+            "d {d:?}: {r:e} {bound:e}"
+        );
+    }
+}
+
+#[test]
+fn the_element_torque_bound_is_close_where_the_ring_terms_do_not_cancel() {
+    // `|D(d)| |x(d)| <= |D_0| (|x_0| + sum |Y_q| |u_q|) + |Z| (|Theta| + |rho|)` (x(d) at the
+    // ports is `Theta + rho`): the bound is loose by the cancellation between `x_0` and the
+    // ring terms. Four disks (grounded at station 0, and at 2 in the second case) driven at a
+    // damper station, where a ring's torque adds to the response's element torques more than
+    // it cancels them: the bound must cover the true norm and stay close to it, so that no
+    // term of it can be dropped, swapped for another port's or inflated unseen.
+    let cases = [
+        // input station 0 stiffly grounded, rings at stations 0 and 2, 2 rad/s
+        (
+            chain(
+                &[1.0; 4],
+                &[3.0, 6.0, 3.0],
+                &[20.0, 0.0, 0.0, 0.0],
+                0.01,
+                2.0,
+            ),
+            2.0,
+            [0, 2],
+            [1.0, 1.0],
+            0.1,
+            1.009,
+        ),
+        // locked rings (d = 1e6) at stations 1 and 3, input at 0, 1 rad/s
+        (
+            chain(
+                &[1.0; 4],
+                &[1.0, 2.0, 1.0],
+                &[4.0, 0.0, 0.0, 0.0],
+                0.01,
+                1.0,
+            ),
+            1.0,
+            [1, 3],
+            [0.3, 0.3],
+            1e6,
+            1.171,
+        ),
+    ];
+    for (d0, w, ports, rings, d, observed) in cases {
+        let case = Case::new(d0, w, 0, &ports, &rings, 3, &[0.0; 3], |x| x);
+        let v = case.at(&[d, d]);
+        let (bound, t) = (v.point.terms, v.true_terms);
+        // Reason: the bound's slack is the cancellation named above, observed `observed`
+        // (1.009 and 1.171); 5 % more than observed catches a term changed by a factor.
+        assert!(
+            t <= bound && bound <= (observed + 0.05) * t,
+            "ports {ports:?}: {t:e} {bound:e}"
+        );
+    }
+}
+
+#[test]
+fn with_exact_solves_the_residual_bound_is_the_rounding_allowance_of_the_combination() {
+    // A unimodular Gaussian-integer chain (det D_0 = 1): its inverse has Gaussian-integer
+    // entries, so the solves are exact (zero residual). The ring (w = J = d = 1: z = (-1 +
+    // i) / 2) against the port receptance -1 - i makes the small system 2 Theta = h: Theta,
+    // rho = 0, u = -1/2 and x(d) all exact in binary, so the implied solution solves D(d)
+    // exactly. The bound is then only the allowance for rounding the combination, 4 eps
+    // times the element torques, and is an upper bound of the (zero) residual only if it is
+    // added, not subtracted.
+    let d0 = vec![
+        vec![c(1.0, 0.0), c(-1.0, -1.0), c(0.0, 0.0)],
+        vec![c(-1.0, -1.0), c(-1.0, 1.0), c(-1.0, 0.0)],
+        vec![c(0.0, 0.0), c(-1.0, 0.0), c(-1.0, 1.0)],
+    ];
+    let round = |x: Vec<Complex64>| -> Vec<Complex64> {
+        x.into_iter()
+            .map(|v| c(v.re.round(), v.im.round()))
+            .collect()
+    };
+    let case = Case::new(d0, 1.0, 0, &[2], &[1.0], 1, &[0.0; 2], round);
+    for (j, source) in [0, 2].into_iter().enumerate() {
+        let r = residual(&case.d0, &case.solutions[j], &unit(3, source));
+        assert!(
+            r.iter().all(|v| *v == Complex64::default()),
+            "solve {j}: {r:?}"
+        );
+    }
+    assert_eq!(case.solutions[1][2], c(-1.0, -1.0));
+    let v = case.at(&[1.0]);
+    assert_eq!(v.point.theta[0], c(0.5, 0.5));
+    assert_eq!(v.true_residual, 0.0);
+    assert!(
+        v.true_terms <= v.point.terms,
+        "{} {}",
+        v.true_terms,
+        v.point.terms
+    );
+    // Reason: 4 eps of element torques ~20 is 1.9e-14 (observed); nothing but rounding
+    // may enter, so at most 1e-13.
+    let bound = v.point.residual;
+    assert!(v.true_residual <= bound && bound <= 1e-13, "{bound:e}");
+}
+
+#[test]
+fn a_point_is_accepted_only_when_its_bounds_prove_the_per_point_limits() {
+    // Every solve passes the per-point check (relative residual <= 1e-8), but the input
+    // solve off by 7e-9 of its size leaves the implied solution a residual above 1e-8 of the
+    // unit torque (the point may not stand in for a solve), 2e-9 one below (it may).
+    for (perturbation, accepted) in [(7e-9, false), (2e-9, true)] {
+        let case = five_disks(&[perturbation, 0.0, 0.0]);
+        let d = [0.3, 0.5];
+        let v = case.at(&d);
+        assert!(v.point.terms <= AMPLIFICATION_BOUND);
+        assert_eq!(
+            v.true_residual > FRF_RESIDUAL_BOUND,
+            !accepted,
+            "{perturbation:e}: {:e}",
+            v.true_residual
+        );
+        assert_eq!(v.point.residual <= FRF_RESIDUAL_BOUND, accepted);
+        assert_eq!(case.block.response(&d), accepted.then_some(v.point.value));
+    }
+    // The sensor readings enter neither bound: a non-finite reading is kept out by the
+    // response's own finiteness test, with both bounds passing.
+    let mut case = five_disks(&[0.0; 3]);
+    case.block.sensor[0] = c(f64::NAN, 0.0);
+    let point = case.block.checked(&[0.3, 0.5]).unwrap();
+    assert!(point.residual <= FRF_RESIDUAL_BOUND && point.terms <= AMPLIFICATION_BOUND);
+    assert_eq!(case.block.response(&[0.3, 0.5]), None);
+}
