@@ -62,11 +62,61 @@ fn solve_dense(a: &Matrix, b: &[Complex64]) -> Vec<Complex64> {
     x
 }
 
-/// `b - a x`.
-fn residual(a: &Matrix, x: &[Complex64], b: &[Complex64]) -> Vec<Complex64> {
-    a.iter()
-        .zip(b)
-        .map(|(row, &bi)| row.iter().zip(x).fold(bi, |s, (&aij, &xj)| s - aij * xj))
+/// `a + b` as the rounded sum and its exact error (Knuth's TwoSum).
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    let v = s - a;
+    (s, (a - (s - v)) + (b - v))
+}
+
+/// The sum of `terms` in twice the working precision (Ogita, Rump and Oishi's Sum2): off by
+/// at most eps of the sum plus (n eps)^2 of the sum of magnitudes.
+fn accurate_sum(terms: &[f64]) -> f64 {
+    let (mut sum, mut error) = (0.0, 0.0);
+    for &t in terms {
+        let (s, e) = two_sum(sum, t);
+        sum = s;
+        error += e;
+    }
+    sum + error
+}
+
+/// `b - (a + diag(extra)) x`, every product split exactly into its rounded value and error
+/// (fused multiply-add) and summed in twice the working precision: a residual of rounding
+/// size is measured, not swamped by the evaluation's own rounding (a float evaluation is off
+/// by about eps times the element torques, as much as such a residual).
+fn residual(
+    a: &Matrix,
+    extra: &[(usize, Complex64)],
+    x: &[Complex64],
+    b: &[Complex64],
+) -> Vec<Complex64> {
+    let n = b.len();
+    (0..n)
+        .map(|i| {
+            let (mut re, mut im) = (vec![b[i].re], vec![b[i].im]);
+            let mut subtract = |p: Complex64, q: Complex64| {
+                for (terms, products) in [
+                    (&mut re, [(p.re, q.re, -1.0), (p.im, q.im, 1.0)]),
+                    (&mut im, [(p.re, q.im, -1.0), (p.im, q.re, -1.0)]),
+                ] {
+                    for (f, g, sign) in products {
+                        let rounded = f * g;
+                        terms.push(sign * rounded);
+                        terms.push(sign * f.mul_add(g, -rounded));
+                    }
+                }
+            };
+            for j in 0..n {
+                subtract(a[i][j], x[j]);
+            }
+            for &(k, z) in extra {
+                if k == i {
+                    subtract(z, x[i]);
+                }
+            }
+            Complex64::new(accurate_sum(&re), accurate_sum(&im))
+        })
         .collect()
 }
 
@@ -86,7 +136,7 @@ fn abs_terms(a: &Matrix, x: &[Complex64]) -> Vec<f64> {
 /// and `|| |A||x| || / ||b||`, with sizes for the complex magnitudes.
 fn check_of(a: &Matrix, x: &[Complex64], b: &[Complex64]) -> SolveCheck {
     let terms = abs_terms(a, x);
-    let r = norm(residual(a, x, b).into_iter().map(size));
+    let r = norm(residual(a, &[], x, b).into_iter().map(size));
     let scale = norm(terms.iter().zip(b).map(|(t, &bi)| t + size(bi)));
     let b_norm = norm(b.iter().map(|&bi| size(bi)));
     SolveCheck {
@@ -111,14 +161,6 @@ fn chain(inertia: &[f64], coupling: &[f64], ground: &[f64], damping: f64, w: f64
         a[i + 1][i] -= k;
     }
     a
-}
-
-/// Ring impedance from the ring's equation of motion, `-w^2 J Theta_r = i w d (Theta_s -
-/// Theta_r)`: the torque `z Theta_s` the ring takes, as the textbook quotient.
-fn ring_z(w: f64, ring_inertia: f64, d: f64) -> Complex64 {
-    let iwd = c(0.0, w * d);
-    let mass = c(-w * w * ring_inertia, 0.0);
-    iwd * mass / (iwd + mass)
 }
 
 /// A block of `d0` for a unit torque at `input`, one damper (ring inertia `rings[p]`) at
@@ -216,14 +258,19 @@ impl Case {
         let mut x = self.solutions[0].clone();
         let mut combination_size: Vec<f64> = x.iter().map(|&v| size(v)).collect();
         let mut d_of_d = self.d0.clone();
+        let mut rings = Vec::new();
         for (q, &s) in self.ports.iter().enumerate() {
-            let z = ring_z(self.w, self.rings[q], d[q]);
+            // The ring impedance as the block evaluates it (against the ring's equation of
+            // motion in tests/frf_damper_ring.rs): the residual is then that of the block's
+            // own D(d).
+            let z = ring_impedance(self.w, self.rings[q], d[q]);
             let u = z * point.theta[q];
             for i in 0..n {
                 x[i] -= self.solutions[1 + q][i] * u;
                 combination_size[i] += size(self.solutions[1 + q][i]) * size(u);
             }
             d_of_d[s][s] += z;
+            rings.push((s, z));
         }
         // Reason: the response is the same combination of the sensor readings in another
         // rounding order (and with the ring impedance evaluated in another form): a few eps
@@ -238,7 +285,7 @@ impl Case {
         let b = unit(n, self.input);
         Verdict {
             point,
-            true_residual: norm(residual(&d_of_d, &x, &b).into_iter().map(size)),
+            true_residual: norm(residual(&self.d0, &rings, &x, &b).into_iter().map(size)),
             true_terms: norm(abs_terms(&d_of_d, &x)),
         }
     }
@@ -369,13 +416,14 @@ fn with_exact_solves_the_residual_bound_is_the_rounding_allowance_of_the_combina
     };
     let case = Case::new(d0, 1.0, 0, &[2], &[1.0], 1, &[0.0; 2], round);
     for (j, source) in [0, 2].into_iter().enumerate() {
-        let r = residual(&case.d0, &case.solutions[j], &unit(3, source));
+        let r = residual(&case.d0, &[], &case.solutions[j], &unit(3, source));
         assert!(
             r.iter().all(|v| *v == Complex64::default()),
             "solve {j}: {r:?}"
         );
     }
     assert_eq!(case.solutions[1][2], c(-1.0, -1.0));
+    assert_eq!(ring_impedance(1.0, 1.0, 1.0), c(-0.5, 0.5));
     let v = case.at(&[1.0]);
     assert_eq!(v.point.theta[0], c(0.5, 0.5));
     assert_eq!(v.true_residual, 0.0);
@@ -389,6 +437,43 @@ fn with_exact_solves_the_residual_bound_is_the_rounding_allowance_of_the_combina
     // may enter, so at most 1e-13.
     let bound = v.point.residual;
     assert!(v.true_residual <= bound && bound <= 1e-13, "{bound:e}");
+}
+
+#[test]
+fn the_rounding_allowance_covers_the_combination_where_the_element_torques_are_large() {
+    // D_0 = L L^T with L unit lower bidiagonal, off-diagonal -100 and -1 - i: det D_0 = 1,
+    // so the solves are exact Gaussian integers (zero residual), with element torques ~1e7
+    // times the unit torque. A generic ring (w = 1, J_r = 0.7, d = 0.3) leaves Theta, u and
+    // the combination x(d) rounded: the implied solution's residual is then the rounding of
+    // the combination, up to a few eps times the element torques, which the small system's
+    // residual (eps |1 + H z| |Theta| |z|, the ports' solves being exact) does not reach and
+    // only the allowance 4 eps T covers.
+    let l = [c(-100.0, 0.0), c(-1.0, -1.0)];
+    let one = c(1.0, 0.0);
+    let d0 = vec![
+        vec![one, l[0], c(0.0, 0.0)],
+        vec![l[0], l[0] * l[0] + one, l[1]],
+        vec![c(0.0, 0.0), l[1], l[1] * l[1] + one],
+    ];
+    let round = |x: Vec<Complex64>| -> Vec<Complex64> {
+        x.into_iter()
+            .map(|v| c(v.re.round(), v.im.round()))
+            .collect()
+    };
+    let case = Case::new(d0, 1.0, 0, &[2], &[0.7], 1, &[0.0; 2], round);
+    for (j, source) in [0, 2].into_iter().enumerate() {
+        let r = residual(&case.d0, &[], &case.solutions[j], &unit(3, source));
+        assert!(
+            r.iter().all(|v| *v == Complex64::default()),
+            "solve {j}: {r:?}"
+        );
+    }
+    let v = case.at(&[0.3]);
+    let (bound, r) = (v.point.residual, v.true_residual);
+    assert!(v.point.terms > 1e6, "{:e}", v.point.terms);
+    // Observed: residual 2.3e-11, bound 7.4e-9 (T = 8.4e6); the small system's term alone
+    // is far below the residual, the allowance far above it.
+    assert!(0.0 < r && r <= bound, "{r:e} {bound:e}");
 }
 
 #[test]
