@@ -440,6 +440,25 @@ fn with_exact_solves_the_residual_bound_is_the_rounding_allowance_of_the_combina
 }
 
 #[test]
+fn the_residual_bound_covers_the_small_systems_residual_where_it_dominates() {
+    // A locked ring of 1e4 kg m^2 on a disk of 1e-4 kg m^2 between two of 1 kg m^2, at
+    // 1 rad/s: the ring's impedance (-1e4 N m/rad) against the port's receptance gives
+    // |H z| ~ 1e2, so the small system's own residual `rho` (a few eps of `|1 + H z| |Theta|`)
+    // times `|z|`, 5.9e-15, is a sizable part of the implied solution's residual, 1.5e-14, and
+    // more than the slack of the rest of the bound: the bound covers the residual only with
+    // its `|z| |rho|` term added. (Far beyond, from |H z| ~ 1e3, the computed `rho` is itself
+    // as uncertain as `rho` and the bound no longer holds: docs/mutation-testing.md, port
+    // block.)
+    let w = 1.0;
+    let d0 = chain(&[1.0, 1e-4, 1.0], &[1.0, 1.0], &[1.0, 0.0, 0.0], 0.01, w);
+    let case = Case::new(d0, w, 0, &[1], &[1e4], 2, &[0.0; 2], |x| x);
+    let v = case.at(&[1e6]);
+    let (bound, r) = (v.point.residual, v.true_residual);
+    // Observed: residual 1.5e-14, bound 2.2e-14.
+    assert!(r <= bound, "{r:e} {bound:e}");
+}
+
+#[test]
 fn the_rounding_allowance_covers_the_combination_where_the_element_torques_are_large() {
     // D_0 = L L^T with L unit lower bidiagonal, off-diagonal -100 and -1 - i: det D_0 = 1,
     // so the solves are exact Gaussian integers (zero residual), with element torques ~1e7
