@@ -316,7 +316,8 @@ fn the_residual_bound_covers_the_input_solve_residual_within_a_factor_two() {
     for d in [[0.3, 0.5], [3.0, 0.05], [1e3, 1e3]] {
         let v = case.at(&d);
         let (bound, r) = (v.point.residual, v.true_residual);
-        // Reason: the rounding-level terms are ~1e-7 of ||r_0|| ~ 1e-9 (1e-16 solves).
+        // Reason: the rounding-level terms are ~1e-7 of ||r_0|| ~ 1e-9 (1e-16 solves);
+        // observed bound / residual 1.087.
         assert!(
             r <= bound && bound <= 2.0 * r * (1.0 + 1e-6),
             "d {d:?}: {r:e} {bound:e}"
@@ -334,6 +335,7 @@ fn the_residual_bound_covers_each_port_solve_residual_times_the_ring_torque() {
     let case = five_disks(&[0.0, 0.0, 1e-9]);
     for d in [[0.3, 0.5], [3.0, 0.05], [1e3, 1e3]] {
         let v = case.at(&d);
+        // Observed bound / residual 1.07 to 1.70.
         let (bound, r) = (v.point.residual, v.true_residual);
         assert!(
             r <= bound && bound <= 4.0 * r * (1.0 + 1e-6),
@@ -444,11 +446,10 @@ fn the_residual_bound_covers_the_small_systems_residual_where_it_dominates() {
     // A locked ring of 1e4 kg m^2 on a disk of 1e-4 kg m^2 between two of 1 kg m^2, at
     // 1 rad/s: the ring's impedance (-1e4 N m/rad) against the port's receptance gives
     // |H z| ~ 1e2, so the small system's own residual `rho` (a few eps of `|1 + H z| |Theta|`)
-    // times `|z|`, 5.9e-15, is a sizable part of the implied solution's residual, 1.5e-14, and
-    // more than the slack of the rest of the bound: the bound covers the residual only with
-    // its `|z| |rho|` term added. (Far beyond, from |H z| ~ 1e3, the computed `rho` is itself
-    // as uncertain as `rho` and the bound no longer holds: docs/mutation-testing.md, port
-    // block.)
+    // times `|z|`, 5.9e-15, is 40 % of the implied solution's residual, 1.5e-14, which the
+    // bound, 2.2e-14, covers by less than twice that term. (At |H z| ~ 1e3 and beyond, with rings 1e8 to 1e10 times
+    // their disk's inertia, the bound was found not to hold in three of five cases:
+    // docs/mutation-testing.md, port block.)
     let w = 1.0;
     let d0 = chain(&[1.0, 1e-4, 1.0], &[1.0, 1.0], &[1.0, 0.0, 0.0], 0.01, w);
     let case = Case::new(d0, w, 0, &[1], &[1e4], 2, &[0.0; 2], |x| x);
