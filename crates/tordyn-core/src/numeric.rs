@@ -508,4 +508,56 @@ mod tests {
             assert_eq!(calls, expected, "budget {budget}");
         }
     }
+
+    #[test]
+    fn the_simplex_search_converges_at_its_known_cost() {
+        // Nelder-Mead's reflection, expansion, the two contractions and the shrink together
+        // set its cost; a search that has lost one still converges on these (restarts), but
+        // slower. Rosenbrock's valley from (-1.2, 1) and an ill-conditioned quadratic in four
+        // dimensions (curvatures 1 to 1000), to 1e-10 in x. Observed 390 and 1217 evaluations;
+        // reason for the bounds, 1.25 times those: the method is deterministic, and each
+        // mutation of a step rule seen here cost 1.5 times or more, or did not converge.
+        let rosenbrock = |x: &[f64]| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2);
+        let quadratic = |x: &[f64]| {
+            x.iter()
+                .enumerate()
+                .map(|(i, v)| 10f64.powi(i as i32) * (v - 0.25).powi(2))
+                .sum::<f64>()
+        };
+        let cases: [(&str, &dyn Fn(&[f64]) -> f64, Vec<f64>, f64, usize); 2] = [
+            ("rosenbrock", &rosenbrock, vec![-1.2, 1.0], 1.0, 490),
+            (
+                "quadratic",
+                &quadratic,
+                vec![0.3, -0.7, 0.9, 0.1],
+                0.25,
+                1520,
+            ),
+        ];
+        for (name, f, start, minimum, bound) in cases {
+            let mut calls = 0usize;
+            let n = start.len();
+            let counted = |x: &[f64]| {
+                calls += 1;
+                f(x)
+            };
+            let (x, _) = nelder_mead_min(
+                counted,
+                &start,
+                &vec![-5.0; n],
+                &vec![5.0; n],
+                0.5,
+                1e-10,
+                100_000,
+            );
+            let error = x.iter().fold(0.0f64, |m, v| m.max((v - minimum).abs()));
+            eprintln!("{name}: {calls} evaluations, error {error:.1e}");
+            // The minimum to ~sqrt(eps) of its curvature's scale (f is flat below that).
+            assert!(error < 1e-6, "{name}: {x:?}");
+            assert!(
+                calls <= bound,
+                "{name}: {calls} evaluations (at most {bound})"
+            );
+        }
+    }
 }
