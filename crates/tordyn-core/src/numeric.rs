@@ -524,7 +524,9 @@ mod tests {
                 .map(|(i, v)| 10f64.powi(i as i32) * (v - 0.25).powi(2))
                 .sum::<f64>()
         };
-        let cases: [(&str, &dyn Fn(&[f64]) -> f64, Vec<f64>, f64, usize); 2] = [
+        // (name, function, start, the minimum's coordinates, the evaluation bound)
+        type Case<'a> = (&'a str, &'a dyn Fn(&[f64]) -> f64, Vec<f64>, f64, usize);
+        let cases: [Case; 2] = [
             ("rosenbrock", &rosenbrock, vec![-1.2, 1.0], 1.0, 490),
             (
                 "quadratic",
