@@ -526,7 +526,11 @@ mod tests {
         };
         // (name, function, start, the minimum's coordinates, the evaluation bound)
         type Case<'a> = (&'a str, &'a dyn Fn(&[f64]) -> f64, Vec<f64>, f64, usize);
-        let cases: [Case; 2] = [
+        // A valley with a kink along |x - 1/4| = |y - 1/4| (where shrinks happen): minimum 0
+        // at (0.25, 0.25).
+        let kink = |x: &[f64]| (x[0] - 0.25).abs().max((x[1] - 0.25).abs()) + (x[0] - x[1]).powi(2);
+        let cases: [Case; 3] = [
+            ("kink", &kink, vec![-1.3, 2.1], 0.25, 560),
             ("rosenbrock", &rosenbrock, vec![-1.2, 1.0], 1.0, 490),
             (
                 "quadratic",
