@@ -514,9 +514,11 @@ mod tests {
         // Nelder-Mead's reflection, expansion, the two contractions and the shrink together
         // set its cost; a search that has lost one still converges on these (restarts), but
         // slower. Rosenbrock's valley from (-1.2, 1) and an ill-conditioned quadratic in four
-        // dimensions (curvatures 1 to 1000), to 1e-10 in x. Observed 390 and 1217 evaluations;
-        // reason for the bounds, 1.25 times those: the method is deterministic, and each
-        // mutation of a step rule seen here cost 1.5 times or more, or did not converge.
+        // dimensions (curvatures 1 to 1000), to 1e-10 in x. Observed 390 and 1217 evaluations
+        // (and 448 on a kinked valley, 788 on a sharp ridge); reason for the bounds, 1.25 times
+        // those: the method is deterministic; the mutations of its step rules this catches cost
+        // 1.3 to 9 times as much or end elsewhere (some others cost less, and survive:
+        // docs/mutation-testing.md).
         let rosenbrock = |x: &[f64]| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2);
         let quadratic = |x: &[f64]| {
             x.iter()
@@ -529,7 +531,11 @@ mod tests {
         // A valley with a kink along |x - 1/4| = |y - 1/4| (where shrinks happen): minimum 0
         // at (0.25, 0.25).
         let kink = |x: &[f64]| (x[0] - 0.25).abs().max((x[1] - 0.25).abs()) + (x[0] - x[1]).powi(2);
-        let cases: [Case; 3] = [
+        // A sharp ridge along y = |x| (where the contractions fail and the simplex shrinks):
+        // minimum 0 at (0.5, 0.5).
+        let ridge = |x: &[f64]| 10.0 * (x[1] - x[0].abs()).abs() + (x[0] - 0.5).powi(2);
+        let cases: [Case; 4] = [
+            ("ridge", &ridge, vec![-1.3, 2.1], 0.5, 985),
             ("kink", &kink, vec![-1.3, 2.1], 0.25, 560),
             ("rosenbrock", &rosenbrock, vec![-1.2, 1.0], 1.0, 490),
             (
