@@ -230,8 +230,9 @@ fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_j
     let s = ModalStructure::new(ModalModel::for_band(&rig, 150.0, 1.5, 12).unwrap());
     let settings = loop_at(1000.0);
     // Damper 1 held at 1.5 A (its ring sticks for long spells) while damper 2 toggles between
-    // 0 and 1.5 A every 3 ms: the jumps come while ring 1 is stuck and ring 2 slips, so ring
-    // 1's holding torque changes with ring 2's friction at the jump.
+    // 0.5 and 1 A every 3 ms: the jumps come while ring 1 is stuck and ring 2 slips, so ring
+    // 1's holding torque changes with ring 2's friction at the jump (2e-5 s steps keep ring
+    // 2's slip clear of zero on most steps after a jump).
     struct Toggle;
     impl Strategy for Toggle {
         fn name(&self) -> &'static str {
