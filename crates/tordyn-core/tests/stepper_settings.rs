@@ -61,9 +61,9 @@ fn a_step_duration_or_record_interval_that_is_not_positive_is_refused() {
 
 #[test]
 fn a_run_of_a_few_steps_is_the_start_of_a_longer_run() {
-    // Few steps (fewer than the event list's reserve per step, nd steps / 8 < 16): the short
-    // run must record every step and agree bit for bit with the first steps of a long one
-    // (the same arithmetic on the same states; only the stopping time differs).
+    // Five steps: the short run records every step and agrees bit for bit with the first
+    // steps of a long one (the same arithmetic on the same states; only the stopping time
+    // differs).
     let rig = lab_rig();
     let fem = FemStructure::new(&rig, &rig.mesh);
     let dt = 1.0 / (54.0 * 200.0);
