@@ -2,6 +2,7 @@
 //! (issue 13 item 7): no damper ever injects energy, the ring observer tracks the true ring
 //! slip, and 20 kHz and 40 kHz sampling agree.
 
+mod common;
 mod loop_rig;
 
 use loop_rig::{case, options, rig_with_speeds, F1_HZ};
@@ -264,47 +265,46 @@ fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_j
     };
     let (mut after_jump, mut jumps_checked) = (0, 0);
     for k in 0..2 {
-        let ring: Vec<f64> = station_speed(k)
-            .iter()
-            .zip(&h.slip_rad_s[k])
-            .map(|(v, s)| v - s)
-            .collect();
-        let torque = &h.damper_torque_nm[k];
-        let jr = rig.dampers[k].ring_inertia_kg_m2;
-        let mut worst = 0.0f64;
-        for i in 1..ring.len() - 1 {
-            let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
-            let (s0, s1) = (h.slip_rad_s[k][i], h.slip_rad_s[k][i + 1]);
-            // At 0 A (M_F 0.02 N m) a slipping ring can pass through zero slip inside a step
-            // without sticking (no event is recorded): the friction torque flips there, and
-            // the step is split at that instant for every ring. Only steps on which every
-            // ring is stuck at both ends, or slips farther from zero than twice the step's
-            // change of slip, are taken.
-            let calm = |r: usize| {
-                let (a, b) = (h.slip_rad_s[r][i], h.slip_rad_s[r][i + 1]);
-                (a == 0.0 && b == 0.0)
-                    || (a.signum() == b.signum() && a.abs().min(b.abs()) > 2.0 * (b - a).abs())
-            };
-            let stuck = s0 == 0.0 && s1 == 0.0;
-            let reversed = !(0..2).all(calm);
-            // A step that ends at a jump ran under the old currents, but its end is recorded
-            // under the new ones: left out, as steps split by an event.
-            let ends_at_jump = h.coil_current_a.iter().any(|c| c[i + 1] != c[i]);
-            if reversed || ends_at_jump || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1)
-            {
-                continue;
-            }
-            let jumped = h.coil_current_a.iter().any(|c| c[i] != c[i - 1]);
-            if jumped {
-                jumps_checked += 1;
-                if stuck {
-                    after_jump += 1;
+        let (worst, _) = common::ring_equation_residual(
+            h,
+            station_speed(k),
+            k,
+            rig.dampers[k].ring_inertia_kg_m2,
+            |i| {
+                // From the second step on: whether a current jumped is read against the step
+                // before.
+                if i == 0 {
+                    return false;
                 }
-            }
-            let lhs = jr * (ring[i + 1] - ring[i]) / (t1 - t0);
-            let rhs = -0.5 * (torque[i] + torque[i + 1]);
-            worst = worst.max((lhs - rhs).abs());
-        }
+                let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
+                // A slipping ring can pass through zero slip inside a step without sticking
+                // (its holding torque beyond M_F there: no event is recorded): the friction
+                // torque flips there, and the step is split at that instant for every ring.
+                // Only steps on which every ring is stuck at both ends, or slips farther from
+                // zero than twice the step's change of slip, are taken.
+                let calm = |r: usize| {
+                    let (a, b) = (h.slip_rad_s[r][i], h.slip_rad_s[r][i + 1]);
+                    (a == 0.0 && b == 0.0)
+                        || (a.signum() == b.signum() && a.abs().min(b.abs()) > 2.0 * (b - a).abs())
+                };
+                // A step that ends at a jump ran under the old currents, but its end is
+                // recorded under the new ones: left out, as steps split by an event.
+                let ends_at_jump = h.coil_current_a.iter().any(|c| c[i + 1] != c[i]);
+                if !(0..2).all(calm)
+                    || ends_at_jump
+                    || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1)
+                {
+                    return false;
+                }
+                if h.coil_current_a.iter().any(|c| c[i] != c[i - 1]) {
+                    jumps_checked += 1;
+                    if h.slip_rad_s[k][i] == 0.0 && h.slip_rad_s[k][i + 1] == 0.0 {
+                        after_jump += 1;
+                    }
+                }
+                true
+            },
+        );
         eprintln!("damper {k}: ring equation off by {worst:.2e} N m");
         // Reason: as for the uncontrolled run (time_domain.rs): rounding of a difference of
         // recorded speeds times J_r / h against torques of ~1 N m, observed <= 1.9e-12 N m;

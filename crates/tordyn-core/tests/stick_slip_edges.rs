@@ -3,6 +3,9 @@
 //! with no friction torque) has its slip reversal there handled like any other: eq. (2.1)'s
 //! friction torque always opposes the slip.
 
+mod loop_rig;
+
+use loop_rig::{options, F1_HZ as F_HZ};
 use std::f64::consts::PI;
 use tordyn_core::integration::fem::FemStructure;
 use tordyn_core::integration::{
@@ -10,8 +13,6 @@ use tordyn_core::integration::{
 };
 use tordyn_core::signal::excitation::TimeFunction;
 use tordyn_core::{parse_model, Model};
-
-const F_HZ: f64 = 54.4;
 
 fn rig(text_edit: impl Fn(String) -> String) -> Model {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml");
@@ -29,19 +30,6 @@ fn load(model: &Model, phase_rad: f64) -> Vec<Excitation> {
             phase_rad,
         },
     }]
-}
-
-fn options(dt_s: f64, duration_s: f64, start: Start) -> SimOptions {
-    SimOptions {
-        steady: None,
-        dt_s,
-        duration_s,
-        record_every: 1,
-        start,
-        friction_nm: Vec::new(),
-        viscous_nms_per_rad: Vec::new(),
-        coupling: Default::default(),
-    }
 }
 
 #[test]

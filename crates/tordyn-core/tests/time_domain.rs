@@ -280,37 +280,27 @@ fn recorded_damper_torque_obeys_the_ring_equation_of_motion_and_events_alternate
         )
         .unwrap();
         for k in 0..2 {
-            // Ring speed from the station's speed sensor and the recorded slip.
-            let station = &h.sensors[first + 1 + k].1;
-            let ring: Vec<f64> = station
-                .iter()
-                .zip(&h.slip_rad_s[k])
-                .map(|(v, s)| v - s)
-                .collect();
-            let torque = &h.damper_torque_nm[k];
-            let jr = rig.dampers[k].ring_inertia_kg_m2;
             // The ring feels minus the torque on the shaft: J_r dw/dt = -T, which the
             // trapezoidal rule takes as J_r (w1 - w0) = -h (T0 + T1) / 2 on every step; steps
             // split by an event or a slip reversal are left out (their end points miss it).
-            let mut worst = 0.0f64;
-            let mut checked = 0;
-            for i in 0..ring.len() - 1 {
-                let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
-                let (s0, s1) = (h.slip_rad_s[k][i], h.slip_rad_s[k][i + 1]);
-                let reversed = s0.signum() != s1.signum() || (s0 == 0.0) != (s1 == 0.0);
-                if reversed || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1) {
-                    continue;
-                }
-                let lhs = jr * (ring[i + 1] - ring[i]) / (t1 - t0);
-                let rhs = -0.5 * (torque[i] + torque[i + 1]);
-                worst = worst.max((lhs - rhs).abs());
-                checked += 1;
-            }
+            let (worst, checked) = common::ring_equation_residual(
+                &h,
+                &h.sensors[first + 1 + k].1,
+                k,
+                rig.dampers[k].ring_inertia_kg_m2,
+                |i| {
+                    let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
+                    let (s0, s1) = (h.slip_rad_s[k][i], h.slip_rad_s[k][i + 1]);
+                    let reversed = s0.signum() != s1.signum() || (s0 == 0.0) != (s1 == 0.0);
+                    !(reversed || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1))
+                },
+            );
+            let torque = &h.damper_torque_nm[k];
             eprintln!("M_F {mf}, d {d}, damper {k}: ring equation off by {worst:.2e} N m on {checked} steps, {} events", h.events.iter().filter(|e| e.damper == k).count());
             // Reason: rounding of the ring speed (a difference of recorded speeds) times J_r / h,
             // against torques of M_F = 0.4 N m: observed <= 1.04e-12 N m, so 1e-11.
             assert!(worst < 1e-11, "M_F {mf}, d {d}, damper {k}: {worst:e}");
-            assert!(checked > ring.len() / 2);
+            assert!(checked > h.time_s.len() / 2);
             for (slip, t) in h.slip_rad_s[k].iter().zip(torque) {
                 if *slip == 0.0 {
                     // Reason: the holding torque stays within M_F by the stick condition; 1e-9

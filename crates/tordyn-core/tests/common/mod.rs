@@ -118,3 +118,33 @@ pub fn lab_rig() -> Model {
     let text = std::fs::read_to_string(path).unwrap();
     parse_model(&text, "lab-rig.toml").unwrap()
 }
+
+/// The worst residual, N m, of damper `k`'s ring equation `J_r dw/dt = -T` as the trapezoidal
+/// rule takes it on a step, `J_r (w1 - w0) / h = -(T0 + T1) / 2`, over the recorded steps `i ->
+/// i + 1` that `take(i)` accepts, with the ring speed from its station's speed record
+/// `station_speed` less the recorded slip; and the number of steps checked.
+pub fn ring_equation_residual(
+    h: &tordyn_core::integration::TimeHistory,
+    station_speed: &[f64],
+    k: usize,
+    ring_inertia_kg_m2: f64,
+    mut take: impl FnMut(usize) -> bool,
+) -> (f64, usize) {
+    let ring: Vec<f64> = station_speed
+        .iter()
+        .zip(&h.slip_rad_s[k])
+        .map(|(v, s)| v - s)
+        .collect();
+    let torque = &h.damper_torque_nm[k];
+    let (mut worst, mut checked) = (0.0f64, 0);
+    for i in 0..ring.len() - 1 {
+        if !take(i) {
+            continue;
+        }
+        let lhs = ring_inertia_kg_m2 * (ring[i + 1] - ring[i]) / (h.time_s[i + 1] - h.time_s[i]);
+        let rhs = -0.5 * (torque[i] + torque[i + 1]);
+        worst = worst.max((lhs - rhs).abs());
+        checked += 1;
+    }
+    (worst, checked)
+}
