@@ -1,6 +1,7 @@
 //! Event location inside a step (stick and break-away of the rings) and the periodicity test
 //! of steady-state runs.
 
+use super::event_root::event_root;
 use super::stepper::{Problem, Ring, State};
 use super::trapezoid::{Step, Work};
 use super::types::{Event, EventKind, SimError, TimeHistory};
@@ -186,28 +187,10 @@ pub(super) fn periodic(
         })
 }
 
-/// Bracket on theta (fraction of the step) below which a trial that did not halve the event
-/// function ends the search of [`locate`]: 1e-7 of the step is four orders below the O(h^2)
-/// error of the located time (tests/stick_slip_analytic.rs: 19-45 h^2 / s, 3e-3 of the step
-/// on the lab rig), and the ring's slip (or its holding torque's excess over M_F) left at the
-/// event is then at most 1e-7 of its change over the step. (1e-9 took 25 % more trials on
-/// the lab rig with the machines: a stuck ring's holding torque carries ~1e-9 N m of noise.)
-const NOISE_BRACKET: f64 = 1e-7;
-
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero, and
 /// whether `scratch` holds the sub-step to exactly that theta (the caller then need not repeat
 /// it). `g_end` is the event function at the end of the whole step (already known: negative).
-///
-/// Safeguarded inverse quadratic interpolation (Brent's idea) on the sub-step length, regula
-/// falsi when the parabola leaves the bracket, bisection after a trial that did not halve the
-/// event function (so the bracket always shrinks): the event function is
-/// smooth in theta, so three or four trial sub-steps usually find the root to 1e-11 of the
-/// step where plain Illinois needed eight to ten. Stops when the bracket is below 1e-12 or the
-/// event function below 1e-11 of its change over the step (theta then known to ~1e-11), or
-/// when a trial inside a bracket below [`NOISE_BRACKET`] did not halve the event function: it
-/// is then at its rounding noise (a FEM train turning at speed stores angles of ~1e2 rad, so a
-/// stuck ring's holding torque carries ~1e-10 N m of noise from `K q`), the root is no better
-/// defined than the bracket already is, and further bisections were half the trials of a run.
+/// The search is [`event_root`]; each of its trials is a sub-step of the train from `x`.
 pub(super) fn locate<'a>(
     p: &Problem<'a>,
     x: &State,
@@ -217,7 +200,11 @@ pub(super) fn locate<'a>(
     ws: &mut Work<'a>,
     scratch: &mut Step,
 ) -> Option<(f64, bool)> {
-    let mut g = |theta: f64, ws: &mut Work<'a>| -> Option<f64> {
+    if x.rings[k] == Ring::Stuck {
+        p.holding_torques(x, ws)?;
+    }
+    let g_start = p.event_value(x, k, &ws.hold);
+    let g = |theta: f64| -> Option<f64> {
         ws.trial_substeps += 1;
         p.step(x, theta * h, ws, scratch)?;
         if scratch.next.rings[k] == Ring::Stuck {
@@ -225,54 +212,5 @@ pub(super) fn locate<'a>(
         }
         Some(p.event_value(&scratch.next, k, &ws.hold))
     };
-    let (mut a, mut b) = (0.0, 1.0);
-    if x.rings[k] == Ring::Stuck {
-        p.holding_torques(x, ws)?;
-    }
-    let mut ga = p.event_value(x, k, &ws.hold);
-    let mut gb = g_end;
-    if ga <= 0.0 {
-        return Some((1e-9, false));
-    }
-    let tolerance = 1e-11 * (ga - gb);
-    // The latest point not kept as an end of the bracket (for the parabola).
-    let mut older: Option<(f64, f64)> = None;
-    let mut last = f64::NAN;
-    let (mut stalled, mut previous) = (false, ga.max(-gb));
-    for _ in 0..60 {
-        let falsi = (a * gb - b * ga) / (gb - ga);
-        let parabola = older.and_then(|(d, gd)| {
-            // Inverse quadratic through (a, ga), (b, gb), (d, gd): theta as a function of g at 0.
-            let (ab, ad, bd) = (ga - gb, ga - gd, gb - gd);
-            let c = a * gb * gd / (ab * ad) - b * ga * gd / (ab * bd) + d * ga * gb / (ad * bd);
-            (c.is_finite() && c > a && c < b).then_some(c)
-        });
-        let c = match parabola {
-            _ if stalled => 0.5 * (a + b),
-            Some(c) => c,
-            None if falsi.is_finite() && falsi > a && falsi < b => falsi,
-            None => 0.5 * (a + b),
-        };
-        let gc = g(c, ws)?;
-        last = c;
-        if gc.abs() <= tolerance {
-            return Some((c.max(1e-9), c >= 1e-9));
-        }
-        // A trial that did not halve the event function (rounding noise near the root, a
-        // kink) is followed by a bisection: the bracket keeps shrinking.
-        stalled = gc.abs() > 0.5 * previous;
-        previous = gc.abs();
-        if gc > 0.0 {
-            older = Some((a, ga));
-            (a, ga) = (c, gc);
-        } else {
-            older = Some((b, gb));
-            (b, gb) = (c, gc);
-        }
-        if b - a < 1e-12 || (stalled && b - a < NOISE_BRACKET) {
-            break;
-        }
-    }
-    let theta = b.max(1e-9);
-    Some((theta, theta == last))
+    event_root(g, g_start, g_end)
 }

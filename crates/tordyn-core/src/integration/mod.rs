@@ -13,8 +13,9 @@
 //! **Stick-slip.** Each ring is either slipping (friction torque `-M_F sgn(slip)` constant over
 //! the step, viscous part implicit) or stuck (ring speed = station speed exactly: the ring is
 //! added inertia). Re-sticking (slip crosses zero) and break-away (the torque needed to hold the
-//! ring exceeds M_F) are located inside the step by regula falsi on the sub-step length, the
-//! step is split there and the mode switched: no creep, no chatter.
+//! ring exceeds M_F) are located inside the step by a safeguarded inverse quadratic search on
+//! the sub-step length (module `event_root`), the step is split there and the mode switched: no
+//! creep, no chatter.
 //!
 //! **Smooth laws and the coil lag.** A ring under tanh or Bouc-Wen has no stick phase; its
 //! trapezoidal ring equation is solved with the drives' end torques by Newton's method, z by the
@@ -27,6 +28,7 @@
 pub mod controlled;
 mod coupling;
 pub(crate) mod dense;
+mod event_root;
 mod events;
 pub mod fem;
 mod laws;
