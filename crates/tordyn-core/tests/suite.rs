@@ -74,6 +74,8 @@ mod per_damper_optimum;
 mod scheduled;
 #[path = "shaft_damping.rs"]
 mod shaft_damping;
+#[path = "simplex_rules.rs"]
+mod simplex_rules;
 #[path = "state_space_export.rs"]
 mod state_space_export;
 #[path = "state_space_static_correction.rs"]
