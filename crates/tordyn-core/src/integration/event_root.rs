@@ -191,6 +191,25 @@ mod tests {
         }
     }
 
+    /// The event function's units (N m for a holding torque, rad/s for a slip) do not change
+    /// the search: on `2^20 g` and `2^-20 g` (exact scalings) it takes the same trials to the
+    /// same theta, its tolerance being relative to g's change over the step.
+    #[test]
+    fn the_search_does_not_depend_on_the_event_function_s_units() {
+        for case in cases() {
+            let (theta, _, trials) = search(case.g);
+            for scale in [1048576.0, 1.0 / 1048576.0] {
+                let scaled = search(|t| scale * (case.g)(t));
+                assert_eq!(
+                    (scaled.0, &scaled.2),
+                    (theta, &trials),
+                    "{} x {scale:e}",
+                    case.name
+                );
+            }
+        }
+    }
+
     /// With rounding noise of 1e-9 on the event function (tolerance 1e-11) the search cannot
     /// meet its tolerance: it stops at the first stalled trial inside a bracket below
     /// NOISE_BRACKET, at the bracket's end past the event (g < 0 there: the mode switch is due).
