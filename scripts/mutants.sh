@@ -25,14 +25,15 @@ kernels=(
   "open_loop|crates/tordyn-core/src/control/open_loop.rs|lib damper_optimum optimum_verdict paper_rig trust_numerics worst_case_check per_damper_optimum open_loop_blocks"
   # numeric.rs: run with MUTANTS_ARGS="--re nelder_mead_min" (the other functions there are
   # exercised by the kernels that call them)
-  "numeric|crates/tordyn-core/src/numeric.rs|lib per_damper_optimum damper_optimum"
+  "numeric|crates/tordyn-core/src/numeric.rs|lib per_damper_optimum damper_optimum simplex_rules"
   "induction|crates/tordyn-core/src/motor/induction.rs|lib motors model_claims"
   "frequency_response|crates/tordyn-core/src/frequency_response/mod.rs|lib frf_paths frf_phase frf_coupling_torque frf_damper_ring modal_truncation model_claims trust_numerics frf_surface"
   "frequency_response_exact|crates/tordyn-core/src/frequency_response/exact.rs|frf_paths frf_phase hybrid_exact trust_numerics model_claims frf_surface frf_shaft_torque frf_coupling_torque"
   "frequency_response_block|crates/tordyn-core/src/frequency_response/block.rs|lib frf_paths frf_phase frf_surface hybrid_exact modal_truncation open_loop_blocks"
   "stepper|crates/tordyn-core/src/integration/stepper.rs|lib time_domain stick_slip_analytic damper_laws harmonic_start closed_loop closed_loop_faults on_off scheduled model_claims control_schedule stepper_settings no_alloc_step"
   "events|crates/tordyn-core/src/integration/events.rs|lib time_domain stick_slip_analytic damper_laws harmonic_start closed_loop closed_loop_faults on_off scheduled model_claims control_schedule stepper_settings no_alloc_step"
-  "trapezoid|crates/tordyn-core/src/integration/trapezoid.rs|lib time_domain stick_slip_analytic damper_laws no_alloc_step"
+  "event_root|crates/tordyn-core/src/integration/event_root.rs|lib time_domain stick_slip_analytic stick_slip_edges damper_laws closed_loop on_off"
+  "trapezoid|crates/tordyn-core/src/integration/trapezoid.rs|lib time_domain stick_slip_analytic damper_laws harmonic_start closed_loop closed_loop_faults on_off scheduled model_claims control_schedule stepper_settings stick_slip_edges motors shaft_damping no_alloc_step"
   "dense|crates/tordyn-core/src/integration/dense.rs|lib time_domain modal_truncation motors damper_laws"
 )
 
