@@ -18,8 +18,9 @@ pub(super) const NOISE_BRACKET: f64 = 1e-7;
 /// Fraction theta in (0, 1] of a step at which an event function `g` goes from `g_start > 0`
 /// (its value at theta = 0) to `g_end < 0` (at theta = 1) through zero, and whether the last
 /// call of `g` was at exactly that theta. `g(theta)` takes a trial sub-step of length
-/// theta h; `None` from it (a failed sub-step) ends the search with `None`. A `g_start <= 0`
-/// (the event at the step's start) gives theta = 1e-9 without a trial.
+/// theta h; `None` from it (a failed sub-step) ends the search with `None`. An end where g
+/// is already within the tolerance (below) is the root, found without a trial: theta = 1e-9
+/// (the least sub-step) at the start, 1 at the end.
 ///
 /// Safeguarded inverse quadratic interpolation (Brent's idea), regula falsi when the parabola
 /// leaves the bracket, bisection after a trial that did not halve the event function (so the
@@ -39,10 +40,15 @@ pub(super) fn event_root(
 ) -> Option<(f64, bool)> {
     let (mut a, mut b) = (0.0, 1.0);
     let (mut ga, mut gb) = (g_start, g_end);
-    if ga <= 0.0 {
+    let tolerance = 1e-11 * (ga - gb);
+    // An end already within the tolerance is the root (a search would bisect towards it,
+    // regula falsi rounding onto it, until the bracket is below 1e-12: 40 trials).
+    if ga <= tolerance {
         return Some((1e-9, false));
     }
-    let tolerance = 1e-11 * (ga - gb);
+    if -gb <= tolerance {
+        return Some((1.0, false));
+    }
     // The latest point not kept as an end of the bracket (for the parabola).
     let mut older: Option<(f64, f64)> = None;
     let mut last = f64::NAN;
@@ -232,26 +238,66 @@ mod tests {
         }
     }
 
-    /// An event at the step's start takes no trial; one within 1e-9 of it is reported at
-    /// theta = 1e-9 (the least sub-step), which is not the last trial's theta.
+    /// A step that ends with the event function within the tolerance of zero (at either end)
+    /// takes no trial: the event is at theta = 1e-9 (the least sub-step) or at 1, and no trial
+    /// sub-step is there to reuse. Inside the step, a root within 1e-9 of its start is put at
+    /// 1e-9 too, and the trial at the root is then not the sub-step returned.
     #[test]
-    fn an_event_at_the_start_of_the_step_is_put_at_the_least_sub_step() {
-        let mut calls = 0;
-        let at_start = event_root(
-            |_| {
-                calls += 1;
-                Some(-1.0)
-            },
-            0.0,
-            -1.0,
-        );
-        assert_eq!((at_start, calls), (Some((1e-9, false)), 0));
-        let (theta, reused, trials) = search(|t| 1e-12 - t);
+    fn an_event_at_an_end_of_the_step_takes_no_trial() {
+        for (g_start, g_end, theta) in [(0.0, -1.0, 1e-9), (1e-12, -1.0, 1e-9), (1.0, -1e-12, 1.0)]
+        {
+            let mut calls = 0;
+            let found = event_root(
+                |_| {
+                    calls += 1;
+                    Some(-1.0)
+                },
+                g_start,
+                g_end,
+            );
+            assert_eq!(
+                (found, calls),
+                (Some((theta, false)), 0),
+                "g from {g_start} to {g_end}"
+            );
+        }
+        let (theta, reused, trials) = search(|t| 2e-11 - t);
         assert_eq!(
             (theta, reused, trials.len()),
             (1e-9, false, 1),
             "{trials:?}"
         );
+    }
+
+    /// A jump of the event function through zero (a holding torque jumping with a current
+    /// step) and a cliff too steep for the tolerance to be met at any float (slope 1e6 over a
+    /// change of 2: |g| >= 2.5e-11 at both floats beside the root, the tolerance 2e-11) are
+    /// bisected to the noise bracket: theta is past the event, within NOISE_BRACKET of it.
+    #[test]
+    fn discontinuous_event_functions_are_bisected_to_the_noise_bracket() {
+        let cases: [(&str, fn(f64) -> f64, usize); 3] = [
+            (
+                "jump from 2e-11",
+                |t| if t < 0.3 { 2e-11 } else { -1.0 },
+                31,
+            ),
+            ("jump to -2e-11", |t| if t < 0.3 { 1.0 } else { -2e-11 }, 31),
+            ("cliff", |t| (1e6 * (0.3 - t) + 3e-11).clamp(-1.0, 1.0), 23),
+        ];
+        for (name, g, most_trials) in cases {
+            let (theta, reused, trials) = search(g);
+            assert!(g(theta) < 0.0, "{name}: theta {theta} before the event");
+            assert!(
+                (theta - 0.3).abs() <= NOISE_BRACKET,
+                "{name}: theta {theta}"
+            );
+            assert!(
+                trials.len() <= most_trials,
+                "{name}: {} trials, the search takes {most_trials}",
+                trials.len()
+            );
+            assert_eq!(reused, trials.last() == Some(&theta), "{name}");
+        }
     }
 
     /// A failed trial sub-step ends the search with no root.
