@@ -275,7 +275,8 @@ mod tests {
     /// bisected to the noise bracket: theta is past the event, within NOISE_BRACKET of it.
     #[test]
     fn discontinuous_event_functions_are_bisected_to_the_noise_bracket() {
-        let cases: [(&str, fn(f64) -> f64, usize); 3] = [
+        type Shape = (&'static str, fn(f64) -> f64, usize);
+        let cases: [Shape; 3] = [
             (
                 "jump from 2e-11",
                 |t| if t < 0.3 { 2e-11 } else { -1.0 },
