@@ -276,6 +276,31 @@ mod tests {
         assert!(!f.factor_filled(|m| m.copy_from_slice(&nan)));
     }
 
+    /// The refusal is relative: a pivot at most 1e-300 of the largest entry is singular to
+    /// working precision at any scale of the matrix (a step matrix in kg m^2 of a large
+    /// machine or of a micro-drive), and the zero matrix has no pivot at all.
+    #[test]
+    fn ldlt_refuses_a_pivot_below_1e_300_of_the_largest_entry_at_any_scale() {
+        let mut f = Ldlt::new(2);
+        for big in [1e-10, 1.0, 1e200] {
+            // Pivots 1e-290 and 1e-310 of the largest entry (subnormal at 1e-10).
+            let clear = [big, 0.0, 0.0, big * 1e-290];
+            assert!(f.factor_filled(|m| m.copy_from_slice(&clear)), "{clear:?}");
+            let singular = [big, 0.0, 0.0, big * 1e-290 * 1e-20];
+            assert!(
+                !f.factor_filled(|m| m.copy_from_slice(&singular)),
+                "{singular:?}"
+            );
+        }
+        assert!(!f.factor_filled(|m| m.fill(0.0)));
+        let mut one = Ldlt::new(1);
+        assert!(!one.factor_filled(|m| m.fill(0.0)));
+        assert!(one.factor_filled(|m| m.fill(2.0)));
+        let mut x = [0.0];
+        assert!(one.solve_into(&[3.0], &mut x));
+        assert_eq!(x, [1.5]);
+    }
+
     #[test]
     fn lu_solves_a_system_that_needs_pivoting_and_refuses_a_singular_one() {
         // [[0, 2, 1], [1, 1, 0], [4, 0, 2]] x = b for x = (1, -2, 3).
