@@ -318,6 +318,26 @@ mod tests {
             // Reason: a well-conditioned 3 x 3 system solves to rounding.
             assert!((o - e).abs() < 1e-14, "{out:?}");
         }
+        // The interchange at every column, not only the first: after the first elimination
+        // the second column holds 1e-13, 0 and 2 (a solve keeping the 1e-13 pivot errs by 1e-3;
+        // the matrix is well conditioned, the error of a pivoted solve is rounding).
+        let m4 = [
+            [2.0, 1e-13, 1e-13, 2.0],
+            [-1.0, 1e-13, 2.0, -1.0],
+            [-1.0, 0.0, 0.0, 2.0],
+            [-1.0, 2.0, -1.0, 1.0],
+        ];
+        let x4 = [1.0, -2.0, 3.0, 0.5];
+        let mut out4: Vec<f64> = m4
+            .iter()
+            .map(|r| r.iter().zip(&x4).map(|(a, b)| a * b).sum())
+            .collect();
+        let mut piv4 = [0usize; 4];
+        assert!(solve_in_place(&mut m4.concat(), &mut out4, &mut piv4));
+        for (o, e) in out4.iter().zip(&x4) {
+            // Reason: as above, a well-conditioned system solves to rounding.
+            assert!((o - e).abs() < 1e-14, "{out4:?}");
+        }
         let mut singular = [1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0];
         assert!(!solve_in_place(
             &mut singular,
