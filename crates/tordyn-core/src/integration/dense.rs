@@ -338,6 +338,12 @@ mod tests {
             // Reason: as above, a well-conditioned system solves to rounding.
             assert!((o - e).abs() < 1e-14, "{out4:?}");
         }
+        // A pivot at most 1e-300 of the largest entry is refused, also when it is not zero.
+        for (last, solvable) in [(1e-290, true), (1e-305, false)] {
+            let mut tiny_pivot = [1.0, 0.0, 0.0, last];
+            let found = solve_in_place(&mut tiny_pivot, &mut [1.0, 0.0], &mut piv[..2]);
+            assert_eq!(found, solvable, "pivot {last:e}");
+        }
         let mut singular = [1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0];
         assert!(!solve_in_place(
             &mut singular,
