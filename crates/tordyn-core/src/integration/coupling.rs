@@ -64,6 +64,10 @@ pub(super) struct CoupleWork {
     jacobian: Vec<f64>,
     delta: Vec<f64>,
     pivots: Vec<usize>,
+    /// Evaluations of the ports' torque functions so far (each one the electrical step of every
+    /// speed-dependent machine at trial end speeds, and every smooth law's ring step): the
+    /// cost of the monolithic coupling.
+    pub(super) evaluations: usize,
 }
 
 impl CoupleWork {
@@ -89,6 +93,7 @@ impl CoupleWork {
             jacobian: vec![0.0; np * np],
             delta: vec![0.0; np],
             pivots: vec![0; np],
+            evaluations: 0,
         }
     }
 }
@@ -235,6 +240,7 @@ impl Problem<'_> {
             jacobian,
             delta,
             pivots,
+            evaluations,
         } = cw;
         let (fixed, prepared, base, compliance) = (&*fixed, &*prepared, &*base, &*compliance);
         // Residuals u - F(w), slopes F'(w), drive states and z at torques u, into `out`.
@@ -280,6 +286,7 @@ impl Problem<'_> {
             };
         }
         torques[nd..].copy_from_slice(m0);
+        *evaluations += 1;
         evaluate(torques, speeds, current)?;
         for _ in 0..if ns == 0 { 30 } else { 100 } {
             let scale = 1.0 + torques.iter().fold(0.0f64, |m, t| m.max(t.abs()));
@@ -306,6 +313,7 @@ impl Problem<'_> {
                 for (t, d) in torques.iter_mut().zip(delta.iter()) {
                     *t += d;
                 }
+                *evaluations += 1;
                 evaluate(torques, speeds, current)?;
                 continue;
             }
@@ -316,6 +324,7 @@ impl Problem<'_> {
                 for i in 0..np {
                     trial[i] = torques[i] + lambda * delta[i];
                 }
+                *evaluations += 1;
                 evaluate(trial, speeds, next)?;
                 if norm(&next.residual) < before || lambda < 1e-6 {
                     std::mem::swap(torques, trial);

@@ -333,6 +333,7 @@ pub(super) fn run<'m>(
         },
         steps,
         event_trial_steps: 0,
+        coupling_evaluations: 0,
     };
     let mut dissipation_state = vec![0.0; structure.dissipation_state_len()];
     // (The holding torques at x come in `hold`, from [`Problem::holds_at`].)
@@ -461,6 +462,7 @@ pub(super) fn run<'m>(
         }
     }
     history.event_trial_steps = ws.trial_substeps;
+    history.coupling_evaluations = ws.couple.evaluations;
     let e1 = p.energy(&x);
     let structural: Vec<(String, f64)> = structure
         .dissipation_names()

@@ -151,6 +151,12 @@ pub struct TimeHistory {
     /// Trial sub-steps taken to locate the stick-slip events (each one solve of the step's
     /// equations, as a whole step): the cost of event location beside `steps`.
     pub event_trial_steps: usize,
+    /// Evaluations of the drives' (and smooth dampers') end torques in the monolithic coupling
+    /// ([`Coupling::Monolithic`]) over all steps and trial sub-steps: each one every
+    /// speed-dependent machine's electrical step at a trial end speed. A coupled step costs one
+    /// plus its Newton iterations (plus backtracking trials with smooth laws): the cost of the
+    /// coupling beside `steps`.
+    pub coupling_evaluations: usize,
     /// Set when the run looked for a periodic steady state.
     pub steady_state: Option<SteadyOutcome>,
 }
