@@ -160,6 +160,15 @@ mod tests {
                 least_slope: 1e-4,
                 trials: 3,
             },
+            // Linear only within 1e-6 of the root, flat beyond: bisected into the linear part,
+            // where a parabola rounding onto the bracket's end must not be taken (3 trials more).
+            Case {
+                name: "narrow ramp",
+                g: |t| (1e3 * (0.999 - t)).clamp(-1e-3, 1e-3),
+                root: 0.999,
+                least_slope: 1e3,
+                trials: 23,
+            },
             // Linear: the first falsi point is the root.
             Case {
                 name: "linear, late",
@@ -270,13 +279,14 @@ mod tests {
     }
 
     /// A jump of the event function through zero (a holding torque jumping with a current
-    /// step) and a cliff too steep for the tolerance to be met at any float (slope 1e6 over a
+    /// step) and cliffs too steep for the tolerance to be met at any float (slope 1e6 over a
     /// change of 2: |g| >= 2.5e-11 at both floats beside the root, the tolerance 2e-11) are
-    /// bisected to the noise bracket: theta is past the event, within NOISE_BRACKET of it.
+    /// bisected to the noise bracket or below: theta is past the event, within NOISE_BRACKET
+    /// of it.
     #[test]
     fn discontinuous_event_functions_are_bisected_to_the_noise_bracket() {
         type Shape = (&'static str, fn(f64) -> f64, usize);
-        let cases: [Shape; 3] = [
+        let cases: [Shape; 4] = [
             (
                 "jump from 2e-11",
                 |t| if t < 0.3 { 2e-11 } else { -1.0 },
@@ -284,6 +294,14 @@ mod tests {
             ),
             ("jump to -2e-11", |t| if t < 0.3 { 1.0 } else { -2e-11 }, 31),
             ("cliff", |t| (1e6 * (0.3 - t) + 3e-11).clamp(-1.0, 1.0), 23),
+            // Ended by the bracket's width below 1e-12 (a trial next to the root that halved
+            // |g|, 5.5e-13 per float against a tolerance of 2e-14): one trial fewer than by
+            // the noise rule after it.
+            (
+                "low cliff",
+                |t| (1e4 * (0.3 - t) + 1e-13).clamp(-1e-3, 1e-3),
+                26,
+            ),
         ];
         for (name, g, most_trials) in cases {
             let (theta, reused, trials) = search(g);
