@@ -388,5 +388,11 @@ mod tests {
         singular[3] = [0.0, 0.0, 5.0, 1.4];
         singular[2] = [0.0, 0.0, 2.5, 0.7];
         assert!(solve_block_upper_4(&singular, [1.0; 4]).is_none());
+        // Singular to working precision, not exactly: det 2^-50 of the block's scale squared
+        // (a solve would return 1e15-scaled noise, finite).
+        let mut nearly = m;
+        nearly[2] = [0.0, 0.0, 1.0, 1.0];
+        nearly[3] = [0.0, 0.0, 1.0, 1.0 + 2f64.powi(-50)];
+        assert!(solve_block_upper_4(&nearly, [1.0, 1.0, 1.0, 0.0]).is_none());
     }
 }
