@@ -394,5 +394,22 @@ mod tests {
         nearly[2] = [0.0, 0.0, 1.0, 1.0];
         nearly[3] = [0.0, 0.0, 1.0, 1.0 + 2f64.powi(-50)];
         assert!(solve_block_upper_4(&nearly, [1.0, 1.0, 1.0, 0.0]).is_none());
+        // Relative to the block's scale: the same at 1e-3 and 1e3 (a step matrix in other units).
+        for scale in [1e-3, 1e3] {
+            let mut clear = m;
+            clear[2] = [0.0, 0.0, 2.0 * scale, scale];
+            clear[3] = [0.0, 0.0, scale, 3.0 * scale];
+            let x = solve_block_upper_4(&clear, [1.0; 4]).expect("det 5 scale^2");
+            // Reason: the last two unknowns of a well-conditioned block solve to rounding.
+            assert!((x[2] - 0.4 / scale).abs() <= 1e-15 / scale, "{x:?}");
+            let mut singular = nearly;
+            for r in 2..4 {
+                singular[r] = nearly[r].map(|v| v * scale);
+            }
+            assert!(
+                solve_block_upper_4(&singular, [1.0; 4]).is_none(),
+                "{scale}"
+            );
+        }
     }
 }
