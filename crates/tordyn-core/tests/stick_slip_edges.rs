@@ -177,5 +177,9 @@ fn each_stick_slip_event_is_located_in_a_few_trial_substeps() {
         h.event_trial_steps
     );
     assert!(events >= 10, "stick-slip: {events} events");
-    assert!(per_event <= 5.0, "{per_event} trial sub-steps per event");
+    // At least 1: an event inside a step costs at least the trial at its root.
+    assert!(
+        (1.0..=5.0).contains(&per_event),
+        "{per_event} trial sub-steps per event"
+    );
 }
