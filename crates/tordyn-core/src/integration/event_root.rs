@@ -231,20 +231,25 @@ mod tests {
     #[test]
     fn a_noisy_event_function_ends_the_search_at_the_noise_bracket() {
         for (amplitude, most_trials) in [(1e-9, 7), (1e-8, 7), (3e-8, 2), (1e-6, 4)] {
+            let name = format!("noise {amplitude:e}");
             let g = move |t: f64| 0.3 - t + amplitude * noise(t);
-            let (theta, reused, trials) = search(g);
-            assert!(g(theta) < 0.0, "theta {theta} before the event");
-            assert!(
-                (theta - 0.3).abs() <= NOISE_BRACKET + amplitude,
-                "noise {amplitude:e}: theta {theta}"
-            );
-            assert!(
-                trials.len() <= most_trials,
-                "noise {amplitude:e}: {} trials {trials:?}",
-                trials.len()
-            );
-            assert_eq!(reused, trials.last() == Some(&theta), "{trials:?}");
+            stops_past_the_event(&name, g, NOISE_BRACKET + amplitude, most_trials);
         }
+    }
+
+    /// The search on `g` (root 0.3, where the search cannot meet its tolerance) ends past the
+    /// event (g < 0 there: the mode switch is due) within `width` of it, in at most
+    /// `most_trials` trials, and says rightly whether its last trial is the theta it returns.
+    fn stops_past_the_event(name: &str, g: impl Fn(f64) -> f64, width: f64, most_trials: usize) {
+        let (theta, reused, trials) = search(&g);
+        assert!(g(theta) < 0.0, "{name}: theta {theta} before the event");
+        assert!((theta - 0.3).abs() <= width, "{name}: theta {theta}");
+        assert!(
+            trials.len() <= most_trials,
+            "{name}: {} trials {trials:?}, the search takes {most_trials}",
+            trials.len()
+        );
+        assert_eq!(reused, trials.last() == Some(&theta), "{name}: {trials:?}");
     }
 
     /// A step that ends with the event function within the tolerance of zero (at either end)
@@ -304,18 +309,7 @@ mod tests {
             ),
         ];
         for (name, g, most_trials) in cases {
-            let (theta, reused, trials) = search(g);
-            assert!(g(theta) < 0.0, "{name}: theta {theta} before the event");
-            assert!(
-                (theta - 0.3).abs() <= NOISE_BRACKET,
-                "{name}: theta {theta}"
-            );
-            assert!(
-                trials.len() <= most_trials,
-                "{name}: {} trials, the search takes {most_trials}",
-                trials.len()
-            );
-            assert_eq!(reused, trials.last() == Some(&theta), "{name}");
+            stops_past_the_event(name, g, NOISE_BRACKET, most_trials);
         }
     }
 
