@@ -276,7 +276,6 @@ fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_j
                 if i == 0 {
                     return false;
                 }
-                let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
                 // A slipping ring can pass through zero slip inside a step without sticking
                 // (its holding torque beyond M_F there: no event is recorded): the friction
                 // torque flips there, and the step is split at that instant for every ring.
@@ -288,12 +287,9 @@ fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_j
                         || (a.signum() == b.signum() && a.abs().min(b.abs()) > 2.0 * (b - a).abs())
                 };
                 // A step that ends at a jump ran under the old currents, but its end is
-                // recorded under the new ones: left out, as steps split by an event.
+                // recorded under the new ones: left out, as steps split by an event are.
                 let ends_at_jump = h.coil_current_a.iter().any(|c| c[i + 1] != c[i]);
-                if !(0..2).all(calm)
-                    || ends_at_jump
-                    || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1)
-                {
+                if !(0..2).all(calm) || ends_at_jump {
                     return false;
                 }
                 if h.coil_current_a.iter().any(|c| c[i] != c[i - 1]) {

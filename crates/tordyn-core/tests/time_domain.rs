@@ -289,10 +289,8 @@ fn recorded_damper_torque_obeys_the_ring_equation_of_motion_and_events_alternate
                 k,
                 rig.dampers[k].ring_inertia_kg_m2,
                 |i| {
-                    let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
                     let (s0, s1) = (h.slip_rad_s[k][i], h.slip_rad_s[k][i + 1]);
-                    let reversed = s0.signum() != s1.signum() || (s0 == 0.0) != (s1 == 0.0);
-                    !(reversed || h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1))
+                    s0.signum() == s1.signum() && (s0 == 0.0) == (s1 == 0.0)
                 },
             );
             let torque = &h.damper_torque_nm[k];

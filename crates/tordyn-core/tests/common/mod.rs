@@ -122,7 +122,8 @@ pub fn lab_rig() -> Model {
 /// The worst residual, N m, of damper `k`'s ring equation `J_r dw/dt = -T` as the trapezoidal
 /// rule takes it on a step, `J_r (w1 - w0) / h = -(T0 + T1) / 2`, over the recorded steps `i ->
 /// i + 1` that `take(i)` accepts, with the ring speed from its station's speed record
-/// `station_speed` less the recorded slip; and the number of steps checked.
+/// `station_speed` less the recorded slip; and the number of steps checked. Steps split by an
+/// event are never taken: their end points miss the equation.
 pub fn ring_equation_residual(
     h: &tordyn_core::integration::TimeHistory,
     station_speed: &[f64],
@@ -138,10 +139,11 @@ pub fn ring_equation_residual(
     let torque = &h.damper_torque_nm[k];
     let (mut worst, mut checked) = (0.0f64, 0);
     for i in 0..ring.len() - 1 {
-        if !take(i) {
+        let (t0, t1) = (h.time_s[i], h.time_s[i + 1]);
+        if h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1) || !take(i) {
             continue;
         }
-        let lhs = ring_inertia_kg_m2 * (ring[i + 1] - ring[i]) / (h.time_s[i + 1] - h.time_s[i]);
+        let lhs = ring_inertia_kg_m2 * (ring[i + 1] - ring[i]) / (t1 - t0);
         let rhs = -0.5 * (torque[i] + torque[i + 1]);
         worst = worst.max((lhs - rhs).abs());
         checked += 1;
