@@ -3,7 +3,10 @@
 //! with no friction torque) has its slip reversal there handled like any other: eq. (2.1)'s
 //! friction torque always opposes the slip.
 
+mod common;
 mod loop_rig;
+
+use common::{lab_rig, lab_rig_edited};
 
 use loop_rig::{options, F1_HZ as F_HZ};
 use std::f64::consts::PI;
@@ -12,13 +15,7 @@ use tordyn_core::integration::{
     simulate, simulate_with_coils, CoilCurrents, Excitation, SimOptions, Start,
 };
 use tordyn_core::signal::excitation::TimeFunction;
-use tordyn_core::{parse_model, Model};
-
-fn rig(text_edit: impl Fn(String) -> String) -> Model {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml");
-    let text = text_edit(std::fs::read_to_string(path).unwrap());
-    parse_model(&text, "lab-rig.toml").unwrap()
-}
+use tordyn_core::Model;
 
 fn load(model: &Model, phase_rad: f64) -> Vec<Excitation> {
     vec![Excitation {
@@ -38,7 +35,7 @@ fn a_tenth_of_a_microsecond_step_still_advances_the_train() {
     // (rounding of t); a loop that ended "close enough" in absolute time would skip whole
     // short steps. The response to the load from rest after n steps of h, and after n / 2
     // of 2 h, agree at second order (the trapezoidal rule), and neither is zero.
-    let m = rig(|t| {
+    let m = lab_rig_edited(|t| {
         t + "\n[[sensor]]\nname = \"brake-speed\"\nkind = \"speed\"\nstation = \"brake\"\n"
     });
     let s = FemStructure::new(&m, &m.mesh);
@@ -82,7 +79,7 @@ fn a_slip_reversal_in_the_step_where_friction_switches_on_is_located() {
     // rises from 0. The load's phase puts a zero crossing of damper 1's slip in the middle of
     // that step (found from the viscous run, where the current stays at 0).
     let d_nms = 0.3;
-    let mut m = rig(|t| {
+    let mut m = lab_rig_edited(|t| {
         t.replace(
             "friction_torque_nm = [0.02, 0.23, 0.40]",
             "friction_torque_nm = [0.0, 0.23, 0.40]",
@@ -164,7 +161,7 @@ fn each_stick_slip_event_is_located_in_a_few_trial_substeps() {
     // takes about four trials per event (4.27 observed) where regula falsi alone takes eight
     // to ten and bisection ~37 (log2 1e11). Reason for 5: a bisection in place of the first
     // falsi trial costs 5.7 per event, a wrong parabola 7.7 to 8.2 (both measured).
-    let m = rig(|t| t);
+    let m = lab_rig();
     let s = FemStructure::new(&m, &m.mesh);
     let mut held = options(1.0 / (F_HZ * 200.0), 20.0 / F_HZ, Start::Rest);
     held.friction_nm = vec![0.4; 2];

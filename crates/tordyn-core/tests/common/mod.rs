@@ -114,8 +114,13 @@ pub fn roots(f: impl Fn(f64) -> f64, a: f64, b: f64, scan: usize) -> Vec<f64> {
 
 /// The shipped example `examples/lab-rig.toml`.
 pub fn lab_rig() -> Model {
+    lab_rig_edited(|text| text)
+}
+
+/// The shipped example with its text changed by `edit` first (a key replaced, a section added).
+pub fn lab_rig_edited(edit: impl FnOnce(String) -> String) -> Model {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml");
-    let text = std::fs::read_to_string(path).unwrap();
+    let text = edit(std::fs::read_to_string(path).unwrap());
     parse_model(&text, "lab-rig.toml").unwrap()
 }
 
