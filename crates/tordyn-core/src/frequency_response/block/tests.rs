@@ -35,33 +35,6 @@ fn unit(n: usize, i: usize) -> Vec<Complex64> {
         .collect()
 }
 
-/// `a x = b` by Gaussian elimination with partial pivoting (the test's own solver).
-fn solve_dense(a: &Matrix, b: &[Complex64]) -> Vec<Complex64> {
-    let n = b.len();
-    let (mut a, mut b) = (a.clone(), b.to_vec());
-    for col in 0..n {
-        let p = (col..n)
-            .max_by(|&i, &j| a[i][col].norm().total_cmp(&a[j][col].norm()))
-            .unwrap();
-        a.swap(col, p);
-        b.swap(col, p);
-        let (pivot_row, pivot_b) = (a[col].clone(), b[col]);
-        for r in col + 1..n {
-            let f = a[r][col] / pivot_row[col];
-            for (x, &y) in a[r][col..].iter_mut().zip(&pivot_row[col..]) {
-                *x -= f * y;
-            }
-            b[r] -= f * pivot_b;
-        }
-    }
-    let mut x = vec![Complex64::default(); n];
-    for row in (0..n).rev() {
-        let s = (row + 1..n).fold(b[row], |s, j| s - a[row][j] * x[j]);
-        x[row] = s / a[row][row];
-    }
-    x
-}
-
 /// `a + b` as the rounded sum and its exact error (Knuth's TwoSum).
 fn two_sum(a: f64, b: f64) -> (f64, f64) {
     let s = a + b;
@@ -208,7 +181,8 @@ impl Case {
             .iter()
             .enumerate()
             .map(|(j, &s)| {
-                let mut x = exact(solve_dense(&d0, &unit(n, s)));
+                let mut x =
+                    exact(crate::numeric::solve_dense(d0.clone(), unit(n, s), 0.0).unwrap());
                 let largest = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
                 for (i, v) in x.iter_mut().enumerate() {
                     *v += perturbation[j]
