@@ -517,8 +517,8 @@ mod tests {
         // dimensions (curvatures 1 to 1000), to 1e-10 in x. Observed 390 and 1217 evaluations
         // (and 448 on a kinked valley, 788 on a sharp ridge); reason for the bounds, 1.25 times
         // those: the method is deterministic; the mutations of its step rules this catches cost
-        // 1.3 to 9 times as much or end elsewhere (some others cost less, and survive:
-        // docs/mutation-testing.md).
+        // 1.3 to 9 times as much or end elsewhere (some others change only the path, which
+        // tests/simplex_rules.rs checks against the rules themselves).
         let rosenbrock = |x: &[f64]| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2);
         let quadratic = |x: &[f64]| {
             x.iter()
