@@ -459,46 +459,36 @@ fn the_recorded_damper_torque_drives_the_ring_by_its_own_equation_of_motion() {
 }
 
 fn check_ring_equation(name: &str, h: &TimeHistory, dt: f64) {
-    let station = &h.sensors[0].1;
-    let ring: Vec<f64> = station
+    let scale = h.damper_torque_nm[0]
         .iter()
-        .zip(&h.slip_rad_s[0])
-        .map(|(w, s)| w - s)
-        .collect();
-    let torque = &h.damper_torque_nm[0];
-    let scale = torque.iter().fold(0.0f64, |a, t| a.max(t.abs()));
-    let (mut slipping, mut stuck, mut worst) = (0, 0, 0.0f64);
-    for n in 0..h.time_s.len() - 1 {
-        let (t0, t1) = (h.time_s[n], h.time_s[n + 1]);
-        // A step split at an event holds two trapezoids: the recorded ends do not see them.
-        if h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1) {
-            continue;
-        }
-        // J dOmega_r/dt = -M_D at the integrator's order: the trapezoidal rule's difference
-        // J (w1 - w0) / h = -(M_D0 + M_D1) / 2 holds exactly in a slipping step (ring equation)
-        // and in a stuck one (the ring moves with the station, M_D is its holding torque).
-        let residual = JR * (ring[n + 1] - ring[n]) / dt + 0.5 * (torque[n] + torque[n + 1]);
-        // Rounding: ring speeds of ~1 rad/s to 1e-16 differenced over h = 6e-5 s, times J, is
-        // ~1e-14 of the peak torque (4.4e-14 observed; the flipped viscous sign gives 1e-4).
-        assert!(
-            residual.abs() < 4e-12 * scale,
-            "{name}, t = {t0}: residual {residual} N m of {scale}"
-        );
-        worst = worst.max(residual.abs() / scale);
+        .fold(0.0f64, |a, t| a.max(t.abs()));
+    // J dOmega_r/dt = -M_D at the integrator's order: the trapezoidal rule's difference
+    // J (w1 - w0) / h = -(M_D0 + M_D1) / 2 holds exactly in a slipping step (ring equation) and
+    // in a stuck one (the ring moves with the station, M_D is its holding torque); a step split
+    // at an event holds two trapezoids, which the recorded ends do not see (left out).
+    let (mut slipping, mut stuck) = (0, 0);
+    let (worst, _) = common::ring_equation_residual(h, &h.sensors[0].1, 0, JR, dt, |n| {
         if h.slip_rad_s[0][n] == 0.0 && h.slip_rad_s[0][n + 1] == 0.0 {
             stuck += 1;
         } else {
             slipping += 1;
         }
-    }
+        true
+    });
+    // Rounding: ring speeds of ~1 rad/s to 1e-16 differenced over h = 6e-5 s, times J, is
+    // ~1e-14 of the peak torque (4.4e-14 observed; the flipped viscous sign gives 1e-4).
+    assert!(
+        worst < 4e-12 * scale,
+        "{name}: residual {worst} N m of {scale}"
+    );
     eprintln!(
-        "{name}: {slipping} slipping and {stuck} stuck steps checked, {} events, largest residual {worst:.2e} of the peak torque",
-        h.events.len()
+        "{name}: {slipping} slipping and {stuck} stuck steps checked, {} events, largest residual {:.2e} of the peak torque",
+        h.events.len(),
+        worst / scale
     );
     assert!(slipping > 100 && stuck > 100, "{name}: {slipping} {stuck}");
 }
 
-/// The lab rig with every damper under `law` (TOML lines after `characteristic = ..`).
 fn lab_rig_with(law: &str) -> Model {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/lab-rig.toml");
     let text = std::fs::read_to_string(path).unwrap();

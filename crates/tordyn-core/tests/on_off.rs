@@ -270,6 +270,7 @@ fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_j
             station_speed(k),
             k,
             rig.dampers[k].ring_inertia_kg_m2,
+            2e-5,
             |i| {
                 // From the second step on: whether a current jumped is read against the step
                 // before.
@@ -303,7 +304,7 @@ fn the_recorded_damper_torque_obeys_the_ring_equation_across_the_loops_current_j
         );
         eprintln!("damper {k}: ring equation off by {worst:.2e} N m");
         // Reason: as for the uncontrolled run (time_domain.rs): rounding of a difference of
-        // recorded speeds times J_r / h against torques of ~1 N m, observed <= 1.9e-12 N m;
+        // recorded speeds times J_r / h against torques of ~1 N m, observed <= 3.2e-13 N m;
         // a holding torque left from before a jump is off by 2.8e-11 here (the modal
         // coupling of the two stations is weak), so 1e-11.
         assert!(worst < 1e-11, "damper {k}: {worst:e} N m");

@@ -288,6 +288,7 @@ fn recorded_damper_torque_obeys_the_ring_equation_of_motion_and_events_alternate
                 &h.sensors[first + 1 + k].1,
                 k,
                 rig.dampers[k].ring_inertia_kg_m2,
+                1.0 / (54.4 * 200.0),
                 |i| {
                     let (s0, s1) = (h.slip_rad_s[k][i], h.slip_rad_s[k][i + 1]);
                     s0.signum() == s1.signum() && (s0 == 0.0) == (s1 == 0.0)
@@ -296,7 +297,7 @@ fn recorded_damper_torque_obeys_the_ring_equation_of_motion_and_events_alternate
             let torque = &h.damper_torque_nm[k];
             eprintln!("M_F {mf}, d {d}, damper {k}: ring equation off by {worst:.2e} N m on {checked} steps, {} events", h.events.iter().filter(|e| e.damper == k).count());
             // Reason: rounding of the ring speed (a difference of recorded speeds) times J_r / h,
-            // against torques of M_F = 0.4 N m: observed <= 1.04e-12 N m, so 1e-11.
+            // against torques of M_F = 0.4 N m: observed <= 8.1e-13 N m, so 1e-11.
             assert!(worst < 1e-11, "M_F {mf}, d {d}, damper {k}: {worst:e}");
             assert!(checked > h.time_s.len() / 2);
             for (slip, t) in h.slip_rad_s[k].iter().zip(torque) {

@@ -128,12 +128,14 @@ pub fn lab_rig_edited(edit: impl FnOnce(String) -> String) -> Model {
 /// rule takes it on a step, `J_r (w1 - w0) / h = -(T0 + T1) / 2`, over the recorded steps `i ->
 /// i + 1` that `take(i)` accepts, with the ring speed from its station's speed record
 /// `station_speed` less the recorded slip; and the number of steps checked. Steps split by an
-/// event are never taken: their end points miss the equation.
+/// event are never taken: their end points miss the equation. `step_s`: the run's step, every
+/// step recorded (the difference of two time stamps would add their rounding, ulp(t) / h).
 pub fn ring_equation_residual(
     h: &tordyn_core::integration::TimeHistory,
     station_speed: &[f64],
     k: usize,
     ring_inertia_kg_m2: f64,
+    step_s: f64,
     mut take: impl FnMut(usize) -> bool,
 ) -> (f64, usize) {
     let ring: Vec<f64> = station_speed
@@ -148,7 +150,7 @@ pub fn ring_equation_residual(
         if h.events.iter().any(|e| e.time_s > t0 && e.time_s <= t1) || !take(i) {
             continue;
         }
-        let lhs = ring_inertia_kg_m2 * (ring[i + 1] - ring[i]) / (t1 - t0);
+        let lhs = ring_inertia_kg_m2 * (ring[i + 1] - ring[i]) / step_s;
         let rhs = -0.5 * (torque[i] + torque[i + 1]);
         worst = worst.max((lhs - rhs).abs());
         checked += 1;
