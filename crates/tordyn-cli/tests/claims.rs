@@ -69,6 +69,7 @@ fn optimize_variants_equal_the_library_optimizer_and_its_worst_case() {
             dampers: 2,
             per_damper,
             d_range: (1e-3, 1e3),
+            resonances_hz: Vec::new(),
         };
         let lib = optimize(frf.as_ref(), &problem).unwrap();
         let d = numbers(&v["optimal_damping_nms_per_rad"]);

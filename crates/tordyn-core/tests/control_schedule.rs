@@ -329,6 +329,7 @@ fn the_per_frequency_optimum_is_never_above_the_constant_eq_5_1_optimum() {
                     range.d_zero_current_nms_per_rad,
                     range.d_max_current_nms_per_rad,
                 ),
+                resonances_hz: Vec::new(),
             },
         )
         .unwrap();

@@ -41,6 +41,7 @@ fn den_hartog_optimum_through_fem_exact_and_modal_paths() {
             dampers: 1,
             per_damper: false,
             d_range: (1e-3, 1e3),
+            resonances_hz: Vec::new(),
         };
         for path in [Path::Fem, Path::Exact, Path::Modal] {
             let r = evaluator(&m, path, 2.0 * fn_hz).unwrap();
@@ -127,6 +128,7 @@ fn lab_rig_optimum_is_1_0_to_1_5_nms_per_rad_at_about_1_a() {
         dampers: 2,
         per_damper: false,
         d_range: (0.01, 100.0),
+        resonances_hz: Vec::new(),
     };
     let r = evaluator(&rig, Path::Exact, 150.0).unwrap();
     let opt = optimize(r.as_ref(), &problem).unwrap();
@@ -170,6 +172,7 @@ fn den_hartog_optimum_at_the_top_of_the_search_range_is_found() {
         dampers: 1,
         per_damper: false,
         d_range: (d0 / 1e3, 1.05 * d0),
+        resonances_hz: Vec::new(),
     };
     let r = evaluator(&m, Path::Exact, 2.0 * fn_hz).unwrap();
     let opt = optimize(r.as_ref(), &problem).unwrap();

@@ -178,6 +178,7 @@ fn lab_problem(rig: &Model) -> OptimumProblem {
         dampers: 2,
         per_damper: false,
         d_range: (1e-3, 1e3),
+        resonances_hz: Vec::new(),
     }
 }
 

@@ -73,6 +73,7 @@ fn problem(rig: &Model, sensors: &[&str]) -> OptimumProblem {
         dampers: rig.dampers.len(),
         per_damper: false,
         d_range: (1e-3, 1e3),
+        resonances_hz: Vec::new(),
     }
 }
 

@@ -25,6 +25,7 @@ fn verdict(m: &Model, input: &str, sensor: &str, passive: f64) -> (f64, f64, Opt
         dampers: m.dampers.len(),
         per_damper: false,
         d_range: (1e-3, 1e3),
+        resonances_hz: Vec::new(),
     };
     let r = ExactResponse::new(m, hz_to_rad_s(150.0));
     let opt = optimize(&r as &dyn Response, &problem).unwrap();
@@ -131,11 +132,14 @@ fn verdict_thresholds_follow_the_tolerance() {
         dampers: 1,
         per_damper: false,
         d_range: (1e-3, 1e3),
+        resonances_hz: Vec::new(),
     };
     let case = |v: f64| tordyn_core::control::open_loop::WorstCase {
         max_frf: v,
         peak_frequency_hz: 1.0,
         sensor: String::new(),
+        unbounded: false,
+        damping_ratio: None,
     };
     let tol = OPTIMUM_TOLERANCE;
     let judge =

@@ -117,6 +117,7 @@ fn open_loop_optimum_lies_at_1_0_to_1_5_nms_per_rad() {
         dampers: 2,
         per_damper: false,
         d_range: (0.2, 10.0),
+        resonances_hz: Vec::new(),
     };
     let opt = optimize(&frf, &problem).unwrap();
     let lib_passive = worst_case(&frf, &problem, &[0.2, 0.2]).unwrap().max_frf;

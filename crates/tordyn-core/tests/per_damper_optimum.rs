@@ -90,6 +90,7 @@ fn problem(band_hz: (f64, f64), scan_step_hz: f64) -> OptimumProblem {
         dampers: 2,
         per_damper: false,
         d_range: (1e-3, 1e3),
+        resonances_hz: Vec::new(),
     }
 }
 

@@ -8,8 +8,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 use tordyn_core::control::open_loop::{
-    check_worst_case, compare_with_passive, optimize, worst_case, Improvement, OptimumProblem,
-    OPTIMUM_TOLERANCE,
+    check_worst_case, compare_with_passive, design_optimum, worst_case, Improvement,
+    OptimumProblem, OPTIMUM_TOLERANCE,
 };
 use tordyn_core::integration::fem::FemStructure;
 use tordyn_core::integration::modal::ModalStructure;
@@ -148,23 +148,18 @@ impl Model {
                 "the model has no [[damper]]: nothing to optimize",
             ));
         }
-        let (a, b) = match band_hz {
-            Some(band) => band,
-            // The CLI's default: the band of the modes the dampers act on.
-            None => {
-                use tordyn_core::modal::band::BandError;
-                let band = py
-                    .detach(|| tordyn_core::modal::band::band_of_interest(m))
-                    .map_err(|e| match e {
-                        // An input problem, as the CLI's exit 2: the band must then be given.
-                        BandError::NoElasticMode => crate::input_error(format!(
-                            "{e} (the default band is built on the model's modes); give band_hz=(A, B)"
-                        )),
-                        e => numerical_error(e),
-                    })?;
-                (band.band_hz[0], band.band_hz[1])
-            }
-        };
+        use tordyn_core::modal::band::BandError;
+        // The modes set the default band and the resonances on the scan grid, as in the CLI.
+        let modes = py
+            .detach(|| tordyn_core::modal::band::band_of_interest(m))
+            .map_err(|e| match e {
+                // An input problem, as the CLI's exit 2.
+                BandError::NoElasticMode => crate::input_error(format!(
+                    "{e} (the default band and the scan are built on the model's modes)"
+                )),
+                e => numerical_error(e),
+            })?;
+        let (a, b) = band_hz.unwrap_or((modes.band_hz[0], modes.band_hz[1]));
         if !(a >= 0.0 && b > a && b.is_finite() && b - a >= 1e-6 * b.max(1e-3)) {
             return Err(PyValueError::new_err(format!(
                 "band_hz=({a}, {b}): need 0 <= A < B, finite, and wide enough to scan"
@@ -178,20 +173,22 @@ impl Model {
             .iter()
             .map(|n| self.sensor(Some(n)))
             .collect::<PyResult<Vec<_>>>()?;
-        let problem = OptimumProblem {
-            input: self.input_station(input)?,
+        let problem = OptimumProblem::for_model(
+            m,
+            &modes,
+            self.input_station(input)?,
             sensors,
-            band_hz: (a.max(1e-3), b),
-            scan_step_hz: ((b - a) / 1500.0).max(1e-4),
-            dampers: m.dampers.len(),
+            (a.max(1e-3), b),
             per_damper,
-            d_range: (1e-3, 1e3),
-        };
+        );
+        let realizable = tordyn_core::damper::common_damping_range_nms_per_rad(m);
         let passive_d = passive_damping(m)?;
         let path = frf_path(model)?;
-        let (opt, passive, verdict) = py.detach(|| -> PyResult<_> {
+        let (design, passive, verdict) = py.detach(|| -> PyResult<_> {
             let response = response_for(m, path, b, motors)?;
-            let opt = optimize(response.as_ref(), &problem).map_err(numerical_error)?;
+            let design =
+                design_optimum(response.as_ref(), &problem, realizable).map_err(numerical_error)?;
+            let opt = &design.optimum;
             let passive =
                 worst_case(response.as_ref(), &problem, &passive_d).map_err(numerical_error)?;
             for (d, w) in [
@@ -212,8 +209,9 @@ impl Model {
                 &problem,
                 OPTIMUM_TOLERANCE,
             );
-            Ok((opt, passive, verdict))
+            Ok((design.clone(), passive, verdict))
         })?;
+        let opt = &design.optimum;
         let reduction = match verdict {
             Improvement::Reduced { reduction } => Some(reduction),
             Improvement::NoImprovement => None,
@@ -224,16 +222,20 @@ impl Model {
                 )))
             }
         };
-        let currents: Vec<f64> = m
-            .dampers
-            .iter()
-            .zip(&opt.optimal_damping_nms_per_rad)
-            .map(|(damper, &d)| {
-                tordyn_core::damper::Characteristic::new(&m.characteristics[damper.characteristic])
+        let currents_for = |d: &[f64]| -> Vec<f64> {
+            m.dampers
+                .iter()
+                .zip(d)
+                .map(|(damper, &d)| {
+                    tordyn_core::damper::Characteristic::new(
+                        &m.characteristics[damper.characteristic],
+                    )
                     .current_for_damping(d)
                     .map_or(f64::NAN, |i| i.value)
-            })
-            .collect();
+                })
+                .collect()
+        };
+        let currents = currents_for(&opt.optimal_damping_nms_per_rad);
         let out = PyDict::new(py);
         out.set_item(
             "optimal_damping_nms_per_rad",
@@ -246,7 +248,31 @@ impl Model {
         out.set_item("passive_damping_nms_per_rad", passive_d.into_pyarray(py))?;
         out.set_item("passive_max_frf", passive.max_frf)?;
         out.set_item("passive_peak_frequency_hz", passive.peak_frequency_hz)?;
-        out.set_item("reduction", reduction)?;
+        out.set_item("reduction", reduction.filter(|r| r.is_finite()))?;
+        out.set_item("passive_unbounded", passive.unbounded)?;
+        out.set_item("realizable", design.realizable)?;
+        out.set_item(
+            "realizable_damping_nms_per_rad",
+            design.realizable_range_nms_per_rad,
+        )?;
+        if let Some(best) = &design.best_realizable {
+            let b = PyDict::new(py);
+            b.set_item(
+                "damping_nms_per_rad",
+                best.optimal_damping_nms_per_rad.clone().into_pyarray(py),
+            )?;
+            b.set_item(
+                "current_a",
+                currents_for(&best.optimal_damping_nms_per_rad).into_pyarray(py),
+            )?;
+            b.set_item("min_max_frf", best.worst_case.max_frf)?;
+            b.set_item("peak_frequency_hz", best.worst_case.peak_frequency_hz)?;
+            let r = passive.max_frf / best.worst_case.max_frf;
+            b.set_item("reduction", r.is_finite().then_some(r))?;
+            out.set_item("best_realizable", b)?;
+        } else {
+            out.set_item("best_realizable", py.None())?;
+        }
         out.set_item("evaluations", opt.evaluations)?;
         Ok(out)
     }

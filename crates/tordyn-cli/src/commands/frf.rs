@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
+use tordyn_core::frequency_response::peak::{curve_peak, Peak};
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
 use tordyn_core::frequency_response::Path;
 use tordyn_core::integration::steady::damper_parameters;
@@ -54,9 +55,10 @@ pub struct FrfArgs {
     /// "Frequency band"].
     #[arg(long = "f", value_name = "A:B:STEP")]
     pub f: Option<Range>,
-    /// Damper coefficient grid A:B:STEP, N m s/rad (the surface).
-    #[arg(long = "d", default_value = "0:5:0.05")]
-    pub d: Range,
+    /// Damper coefficient grid A:B:STEP, N m s/rad (the surface) [default: the coefficients
+    /// the dampers' characteristics realize, in 100 steps].
+    #[arg(long = "d", value_name = "A:B:STEP")]
+    pub d: Option<Range>,
     /// Excitation station (default: the station of the first load, else the last station).
     #[arg(long)]
     pub input: Option<String>,
@@ -97,8 +99,28 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
     }
     let f_grid = band::grid_or_default(args.f, &model, "frf", band::GridUse::Frf)?;
     f_grid.check_frequency("--f")?;
-    args.d.check_damping("--d")?;
-    let points = f_grid.len() as f64 * (args.d.len() + args.curves.len().max(4)) as f64;
+    let d_axis = match args.d {
+        Some(d) => d,
+        None => {
+            let (start, end, step) =
+                tordyn_core::frequency_response::surface::default_damping_axis_nms_per_rad(&model)
+                    .ok_or_else(|| {
+                        InputError(
+                            "the dampers' characteristics realize d = 0 only: give the \
+                             damping axis, --d A:B:STEP"
+                                .into(),
+                        )
+                    })?;
+            Range {
+                start,
+                end,
+                step,
+                decimals: None,
+            }
+        }
+    };
+    d_axis.check_damping("--d")?;
+    let points = f_grid.len() as f64 * (d_axis.len() + args.curves.len().max(4)) as f64;
     tordyn_core::limits::check(
         "the FRF surface's (frequency, d) points",
         points,
@@ -139,12 +161,12 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
                 curve_d.push(d[0]);
             }
         }
-        curve_d.push(args.d.end);
+        curve_d.push(d_axis.end);
     }
     // One curve per coefficient: d at 1 A may equal the grid end (two columns of one name).
     curve_d.sort_by(f64::total_cmp);
     curve_d.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
-    let d_grid = args.d.values();
+    let d_grid = d_axis.values();
     let (response, truncation) = match args.structure.path() {
         Path::Modal => {
             // The curves' d and up to 11 values spread over the surface's d grid.
@@ -258,11 +280,43 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             model.stations[input].name
         ),
     );
-    let peak = |a: &[f64]| {
-        a.iter()
-            .enumerate()
-            .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+    // Every curve's peak found, not sampled: the grid's maxima and the model's resonances
+    // refined to the resonance (an undamped one is unbounded).
+    let resonances: Vec<f64> = band::of_model(&model, "frf")
+        .map(|b| {
+            b.modes
+                .iter()
+                .flat_map(|m| [m.free_hz, m.locked_hz])
+                .collect()
+        })
+        .unwrap_or_default();
+    let peak_of = |d: f64, a: &[f64]| -> anyhow::Result<Peak> {
+        let c = setting.coefficients(model.dampers.len(), d);
+        let mut at = |f: f64| {
+            response
+                .response(
+                    input,
+                    &sensor,
+                    &c,
+                    2.0 * std::f64::consts::PI * evaluable_hz(f),
+                )
+                .map(|z| z.norm())
+        };
+        curve_peak(&freqs, a, &resonances, &mut at)?
+            .ok_or_else(|| anyhow::anyhow!("an empty frequency grid has no peak"))
     };
+    let curve_peaks: Vec<Peak> = curves
+        .d_nms_per_rad
+        .iter()
+        .zip(&curves.amplitude)
+        .map(|(&d, a)| peak_of(d, a))
+        .collect::<anyhow::Result<_>>()?;
+    let surface_peaks: Vec<Peak> = surface
+        .d_nms_per_rad
+        .par_iter()
+        .zip(&surface.amplitude)
+        .map(|(&d, a)| peak_of(d, a))
+        .collect::<anyhow::Result<_>>()?;
     let mut json = serde_json::json!({
         "model": model.name,
         "structural_model": args.structure.path().as_str(),
@@ -271,20 +325,17 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         "unit": unit,
         "motors": args.motors,
         "frequency_hz": freqs,
-        "curves": curves.d_nms_per_rad.iter().zip(&curves.amplitude).zip(&phases).map(|((d, a), ph)| {
-            let (k, p) = peak(a);
+        "curves": curves.d_nms_per_rad.iter().zip(&curves.amplitude).zip(&phases).zip(&curve_peaks).map(|(((d, a), ph), p)| {
             serde_json::json!({
                 "d_nms_per_rad": d,
                 "amplitude": a,
                 "phase_deg": ph,
                 "peak": p,
-                "peak_frequency_hz": freqs[k],
             })
         }).collect::<Vec<_>>(),
         // The whole surface is in frf_surface.csv; here each d's peak.
-        "surface_peaks": surface.d_nms_per_rad.iter().zip(&surface.amplitude).map(|(d, a)| {
-            let (k, p) = peak(a);
-            serde_json::json!({ "d_nms_per_rad": d, "peak": p, "peak_frequency_hz": freqs[k] })
+        "surface_peaks": surface.d_nms_per_rad.iter().zip(&surface_peaks).map(|(d, p)| {
+            serde_json::json!({ "d_nms_per_rad": d, "peak": p })
         }).collect::<Vec<_>>(),
     });
     // The modal path's truncation estimate; the key is left out for the exact paths (no null).
@@ -329,15 +380,19 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         freqs.len(),
         surface.d_nms_per_rad.len()
     );
-    for (d, a) in curves.d_nms_per_rad.iter().zip(&curves.amplitude) {
-        let (i, peak) = a
-            .iter()
-            .enumerate()
-            .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
-        println!(
-            "  d = {d:>7.3} N m s/rad: peak {peak:.4} {unit} at {:.2} Hz",
-            freqs[i]
-        );
+    for (d, p) in curves.d_nms_per_rad.iter().zip(&curve_peaks) {
+        if p.unbounded {
+            println!(
+                "  d = {d:>7.3} N m s/rad: peak unbounded (an undamped mode at {:.2} Hz)",
+                p.frequency_hz
+            );
+        } else {
+            println!(
+                "  d = {d:>7.3} N m s/rad: peak {} {unit} at {:.2} Hz",
+                tordyn_core::limits::readable(p.amplitude),
+                p.frequency_hz
+            );
+        }
     }
     if let Some(t) = &truncation {
         println!("{}", truncation_line(t));

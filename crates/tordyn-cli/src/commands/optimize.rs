@@ -8,10 +8,11 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 use tordyn_core::control::open_loop::{
-    check_worst_case, compare_with_passive, optimize, scan_grid, worst_case, Improvement,
+    check_worst_case, compare_with_passive, design_optimum, scan_grid, worst_case, Improvement,
     OptimumProblem, OPTIMUM_TOLERANCE,
 };
 use tordyn_core::control::root_locus::root_locus;
+use tordyn_core::damper::common_damping_range_nms_per_rad;
 use tordyn_core::damper::Characteristic;
 use tordyn_core::frequency_response::Path;
 use tordyn_core::modal::reduced::ModalModel;
@@ -23,6 +24,16 @@ use super::grid::{input_station, parse_band, sensor_names, Range};
 use super::load_model;
 use crate::output::{self, OutputFile};
 use crate::InputError;
+use tordyn_core::limits::readable as number;
+
+/// Numbers for a message, comma-separated ([`number`] each).
+fn numbers(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|&v| number(v))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
 
 #[derive(Args)]
 pub struct OptimizeArgs {
@@ -152,10 +163,89 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         problem.band_hz.1,
         sensors.join(", ")
     );
+    let realizable = result["realizable"] == true;
+    let range_note = match result["realizable_damping_nms_per_rad"].as_array() {
+        Some(r) if !realizable => format!(
+            " (unrealizable: the characteristics realize {} to {} N m s/rad)",
+            number(r[0].as_f64().unwrap_or(f64::NAN)),
+            number(r[1].as_f64().unwrap_or(f64::NAN))
+        ),
+        _ => String::new(),
+    };
     for (damper, d) in model.dampers.iter().zip(d0) {
-        println!("  {}: d0 = {d:.4} N m s/rad", damper.name);
+        println!("  {}: d0 = {d:.4} N m s/rad{range_note}", damper.name);
     }
-    for c in &currents {
+    print_currents(&currents);
+    println!(
+        "  worst case at d0: {} at {:.2} Hz ({})",
+        number(opt.worst_case.max_frf),
+        opt.worst_case.peak_frequency_hz,
+        opt.worst_case.sensor
+    );
+    let passive_line = if passive.unbounded {
+        format!(
+            "  passive (0 A, d = {}): unbounded (an undamped mode at {:.2} Hz)",
+            numbers(&passive_d),
+            passive.peak_frequency_hz
+        )
+    } else {
+        format!(
+            "  passive (0 A, d = {}): {} at {:.2} Hz",
+            numbers(&passive_d),
+            number(passive.max_frf),
+            passive.peak_frequency_hz
+        )
+    };
+    match reduction {
+        Some(r) if r.is_finite() => println!("{passive_line}; reduction {r:.2}x"),
+        Some(_) => println!("{passive_line}; the optimum bounds it"),
+        None => println!(
+            "{passive_line}; no improvement over passive: the dampers cannot lower the worst \
+             case by more than the optimizer tolerance ({:.0e} relative), so d0 above is no \
+             better than 0 A",
+            OPTIMUM_TOLERANCE
+        ),
+    }
+    let best = &result["best_realizable"];
+    if best.is_object() {
+        let d = best["damping_nms_per_rad"].clone();
+        let d = d
+            .as_f64()
+            .map(|v| vec![v])
+            .or_else(|| {
+                d.as_array()
+                    .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+            })
+            .unwrap_or_default();
+        println!(
+            "  best realizable: d = {} N m s/rad, worst case {} at {:.2} Hz{}",
+            numbers(&d),
+            number(best["min_max_frf"].as_f64().unwrap_or(f64::NAN)),
+            best["peak_frequency_hz"].as_f64().unwrap_or(f64::NAN),
+            match best["reduction"].as_f64() {
+                Some(r) => format!("; reduction {r:.2}x"),
+                None => String::new(),
+            }
+        );
+        if let Some(c) = best["currents"].as_array() {
+            print_currents(c);
+        }
+    }
+    if let Some(t) = &truncation {
+        println!("{}", super::frf::truncation_line(t));
+    }
+    if let Some(dir) = &args.out {
+        println!(
+            "wrote optimum.json, root_locus.csv, root_locus.svg to {}",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// One line per damper: the current realizing its coefficient, or why none does.
+fn print_currents(currents: &[serde_json::Value]) {
+    for c in currents {
         match c["current_a"].as_f64() {
             Some(i) => println!(
                 "  {}: i0 = {i:.3} A{}",
@@ -173,32 +263,6 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
             ),
         }
     }
-    println!(
-        "  worst case at d0: {:.4} at {:.2} Hz ({})",
-        opt.worst_case.max_frf, opt.worst_case.peak_frequency_hz, opt.worst_case.sensor
-    );
-    match reduction {
-        Some(r) => println!(
-            "  passive (0 A, d = {:?}): {:.4} at {:.2} Hz; reduction {r:.2}x",
-            passive_d, passive.max_frf, passive.peak_frequency_hz
-        ),
-        None => println!(
-            "  passive (0 A, d = {:?}): {:.4} at {:.2} Hz; no improvement over passive: the \
-             dampers cannot lower the worst case by more than the optimizer tolerance ({:.0e} \
-             relative), so d0 above is no better than 0 A",
-            passive_d, passive.max_frf, passive.peak_frequency_hz, OPTIMUM_TOLERANCE
-        ),
-    }
-    if let Some(t) = &truncation {
-        println!("{}", super::frf::truncation_line(t));
-    }
-    if let Some(dir) = &args.out {
-        println!(
-            "wrote optimum.json, root_locus.csv, root_locus.svg to {}",
-            dir.display()
-        );
-    }
-    Ok(())
 }
 
 /// What [`compute`] found: the problem solved, its sensors, the current per damper (JSON
@@ -222,25 +286,25 @@ pub struct OptimumRun {
 /// as `tordyn optimize` checks it; also `tordyn serve`'s `safe_current_a = "open-loop-optimum"`.
 pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Result<OptimumRun> {
     let sensors = sensor_names(model, &args.sensor)?;
+    let modes = band::of_model(model, "optimize")?;
     let band = match args.band {
         Some(b) => b,
         None => {
-            let [f0, f1] = band::default_band_hz(&band::of_model(model, "optimize")?);
+            let [f0, f1] = band::default_band_hz(&modes);
             (f0, f1)
         }
     };
-    let problem = OptimumProblem {
-        input: input_station(model, args.input.as_deref())?,
-        sensors: sensors
+    let problem = OptimumProblem::for_model(
+        model,
+        &modes,
+        input_station(model, args.input.as_deref())?,
+        sensors
             .iter()
             .map(|n| (n.clone(), model.sensor(n).expect("checked").kind))
             .collect(),
-        band_hz: (band.0.max(1e-3), band.1),
-        scan_step_hz: ((band.1 - band.0) / 1500.0).max(1e-4),
-        dampers: model.dampers.len(),
-        per_damper: args.per_damper,
-        d_range: (1e-3, 1e3),
-    };
+        (band.0.max(1e-3), band.1),
+        args.per_damper,
+    );
     let passive_d = damping_at(model, 0.0).ok_or_else(|| {
         InputError("a characteristic does not cover 0 A: no passive reference".into())
     })?;
@@ -262,25 +326,53 @@ pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Resul
             None,
         ),
     };
-    let opt = optimize(response.as_ref(), &problem).context("optimization failed")?;
+    let design = design_optimum(
+        response.as_ref(),
+        &problem,
+        common_damping_range_nms_per_rad(model),
+    )
+    .context("optimization failed")?;
+    let opt = design.optimum.clone();
     let passive = worst_case(response.as_ref(), &problem, &passive_d)?;
-    if !(opt.worst_case.max_frf.is_finite() && passive.max_frf.is_finite()) {
-        anyhow::bail!("the worst-case response is not finite: numerical failure, nothing written");
+    // An unbounded worst case is an undamped mode (an answer); NaN or an infinite optimum is
+    // not: the dampers damp every mode they reach at any d > 0.
+    if opt.worst_case.unbounded || !opt.worst_case.max_frf.is_finite() || passive.max_frf.is_nan() {
+        anyhow::bail!(
+            "the worst-case response at the optimum is not finite{}: numerical failure, nothing written",
+            if opt.worst_case.unbounded {
+                format!(
+                    " (a mode at {} Hz is undamped at every damper coefficient: the dampers \
+                     cannot reach it)",
+                    number(opt.worst_case.peak_frequency_hz)
+                )
+            } else {
+                String::new()
+            }
+        );
     }
     // Each worst case carries its own check before it is compared or written.
-    for (what, d, w) in [
+    let mut checked = vec![
         (
             "the optimum",
             &opt.optimal_damping_nms_per_rad,
             &opt.worst_case,
         ),
         ("the passive setting", &passive_d, &passive),
-    ] {
+    ];
+    if let Some(best) = &design.best_realizable {
+        checked.push((
+            "the best realizable setting",
+            &best.optimal_damping_nms_per_rad,
+            &best.worst_case,
+        ));
+    }
+    for (what, d, w) in checked {
         if let Some(defect) =
             check_worst_case(response.as_ref(), &problem, d, w, OPTIMUM_TOLERANCE)?
         {
             anyhow::bail!(
-                "numerical failure at {what} (d = {d:?} N m s/rad): {defect}; nothing written"
+                "numerical failure at {what} (d = {} N m s/rad): {defect}; nothing written",
+                numbers(d)
             );
         }
     }
@@ -293,27 +385,44 @@ pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Resul
     );
     if let Improvement::Worse { ratio } = verdict {
         anyhow::bail!(
-            "numerical failure: the optimum's worst case {:.6e} at d = {:?} N m s/rad is {ratio:.4}x \
-             the passive {:.6e} at d = {passive_d:?} (inside the search range, so the search or \
+            "numerical failure: the optimum's worst case {:.6e} at d = {} N m s/rad is {ratio:.4}x \
+             the passive {:.6e} at d = {} (inside the search range, so the search or \
              the frequency response is not reliable on this model); nothing written",
             opt.worst_case.max_frf,
-            opt.optimal_damping_nms_per_rad,
-            passive.max_frf
+            numbers(&opt.optimal_damping_nms_per_rad),
+            passive.max_frf,
+            numbers(&passive_d)
         );
     }
     let reduction = match verdict {
         Improvement::Reduced { reduction } => Some(reduction),
         _ => None,
     };
-    let currents: Vec<serde_json::Value> = model
-        .dampers
-        .iter()
-        .zip(&opt.optimal_damping_nms_per_rad)
-        .map(|(damper, &d)| match Characteristic::new(&model.characteristics[damper.characteristic]).current_for_damping(d) {
-            Ok(i) => json!({ "damper": damper.name, "current_a": i.value, "extrapolated": i.extrapolated }),
-            Err(e) => json!({ "damper": damper.name, "current_a": null, "reason": e.to_string() }),
+    let currents_for = |d: &[f64]| -> Vec<serde_json::Value> {
+        model
+            .dampers
+            .iter()
+            .zip(d)
+            .map(|(damper, &d)| match Characteristic::new(&model.characteristics[damper.characteristic]).current_for_damping(d) {
+                Ok(i) => json!({ "damper": damper.name, "current_a": i.value, "extrapolated": i.extrapolated }),
+                Err(e) => json!({ "damper": damper.name, "current_a": null, "reason": e.to_string() }),
+            })
+            .collect()
+    };
+    let currents = currents_for(&opt.optimal_damping_nms_per_rad);
+    let best_realizable = design.best_realizable.as_ref().map(|best| {
+        let currents = currents_for(&best.optimal_damping_nms_per_rad);
+        let reduction = passive.max_frf / best.worst_case.max_frf;
+        json!({
+            "damping_nms_per_rad": if args.per_damper { json!(&best.optimal_damping_nms_per_rad) } else { json!(best.optimal_damping_nms_per_rad[0]) },
+            "current_a": if args.per_damper { json!(currents.iter().map(|c| c["current_a"].clone()).collect::<Vec<_>>()) } else { currents[0]["current_a"].clone() },
+            "currents": currents,
+            "min_max_frf": best.worst_case.max_frf,
+            "peak_frequency_hz": best.worst_case.peak_frequency_hz,
+            "peak_sensor": best.worst_case.sensor,
+            "reduction": reduction.is_finite().then_some(reduction),
         })
-        .collect();
+    });
     let first = &currents[0];
     let d0 = opt.optimal_damping_nms_per_rad.clone();
     let result = json!({
@@ -326,6 +435,10 @@ pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Resul
         "optimal_damping_nms_per_rad": if args.per_damper { json!(&d0) } else { json!(d0[0]) },
         "min_max_frf": opt.worst_case.max_frf,
         "peak_frequency_hz": opt.worst_case.peak_frequency_hz,
+        "realizable": design.realizable,
+        "realizable_damping_nms_per_rad": design.realizable_range_nms_per_rad.map(|(a, b)| [a, b]),
+        "best_realizable": best_realizable,
+        "search_range_nms_per_rad": [problem.d_range.0, problem.d_range.1],
         "peak_sensor": opt.worst_case.sensor,
         "current_a": if args.per_damper { json!(currents.iter().map(|c| c["current_a"].clone()).collect::<Vec<_>>()) } else { first["current_a"].clone() },
         "current_extrapolated": currents.iter().any(|c| c["extrapolated"] == true),
@@ -333,9 +446,11 @@ pub fn compute(args: &OptimizeArgs, model: &tordyn_core::Model) -> anyhow::Resul
         "currents": currents,
         "passive_damping_nms_per_rad": passive_d,
         "passive_max_frf": passive.max_frf,
+        "passive_unbounded": passive.unbounded,
         "passive_peak_frequency_hz": passive.peak_frequency_hz,
         "improvement": reduction.is_some(),
-        "reduction": reduction,
+        // null also where the passive worst case is unbounded (passive_unbounded).
+        "reduction": reduction.filter(|r| r.is_finite()),
         "optimizer_tolerance": OPTIMUM_TOLERANCE,
         "modal_truncation": truncation,
         "evaluations": opt.evaluations,
@@ -377,8 +492,12 @@ pub fn default_optimum_currents(
         path.as_os_str(),
     ])?;
     let run = compute(&d.args, model)?;
-    let currents = run
-        .currents
+    // An optimum beyond the characteristics: the best current any setting realizes.
+    let currents = match run.result["best_realizable"]["currents"].as_array() {
+        Some(best) if run.result["realizable"] == false => best.clone(),
+        _ => run.currents.clone(),
+    };
+    let currents = currents
         .iter()
         .map(|c| {
             c["current_a"].as_f64().ok_or_else(|| {

@@ -64,6 +64,16 @@ impl<'a> Characteristic<'a> {
         }
     }
 
+    /// The viscous coefficients the characteristic realizes, N m s/rad: from d at its lowest
+    /// current to d at [`Self::max_admissible_current_a`] (d(i) is monotone).
+    pub fn damping_range_nms_per_rad(&self) -> (f64, f64) {
+        let ys = &self.table.viscous_damping_nms_per_rad;
+        let top = self
+            .viscous_damping_nms_per_rad(self.max_admissible_current_a())
+            .map_or(ys[ys.len() - 1], |v| v.value);
+        (ys[0], top.max(ys[0]))
+    }
+
     fn eval(&self, ys: &[f64], current_a: f64) -> Result<Interpolated, CharacteristicError> {
         let xs = &self.table.current_a;
         let (lo, hi) = (xs[0], xs[xs.len() - 1]);

@@ -112,6 +112,7 @@ pub fn ring_impedance(omega_rad_s: f64, ring_inertia_kg_m2: f64, d_nms_per_rad: 
 pub mod block;
 pub mod exact;
 pub mod motors;
+pub mod peak;
 
 pub mod surface;
 

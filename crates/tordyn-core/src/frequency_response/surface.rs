@@ -93,3 +93,27 @@ pub fn frf_surface(
         amplitude,
     })
 }
+
+/// Steps of the default damping axis of an FRF surface.
+pub const DEFAULT_DAMPING_STEPS: usize = 100;
+
+/// The default damping axis of an FRF surface for `model`, `(start, end, step)` in N m s/rad:
+/// the coefficients every damper realizes ([`crate::damper::common_damping_range_nms_per_rad`];
+/// where the characteristics do not overlap, from the lowest d(0) to the highest d at full
+/// current) in [`DEFAULT_DAMPING_STEPS`] equal steps; from 0 to twice the value of a
+/// characteristic that realizes one coefficient only. None without dampers, or where every
+/// characteristic realizes d = 0 alone.
+pub fn default_damping_axis_nms_per_rad(model: &crate::Model) -> Option<(f64, f64, f64)> {
+    let (lo, hi) = crate::damper::common_damping_range_nms_per_rad(model).or_else(|| {
+        model
+            .dampers
+            .iter()
+            .map(|d| {
+                crate::damper::Characteristic::new(&model.characteristics[d.characteristic])
+                    .damping_range_nms_per_rad()
+            })
+            .reduce(|(a, b), (c, e)| (a.min(c), b.max(e)))
+    })?;
+    let (lo, hi) = if hi > lo { (lo, hi) } else { (0.0, 2.0 * hi) };
+    (hi > lo).then(|| (lo, hi, (hi - lo) / DEFAULT_DAMPING_STEPS as f64))
+}

@@ -313,13 +313,37 @@ pub fn exact_modes(hybrid: &HybridModel, count: usize) -> Result<ExactModes, Exa
     }
     for (idx, &(omega, _)) in roots.iter().enumerate() {
         // Coincident roots share an eigenspace: deflate against the modes found at this omega.
+        // Every elastic mode is also orthogonal to the rigid-body mode, exactly; deflating
+        // against it keeps a mode of very low frequency (a disk on a very thin shaft, whose
+        // gap to the rigid mode is near the rounding of D) free of it.
         let same: Vec<&ExactMode> = modes
             .iter()
-            .filter(|m| (m.omega_rad_s - omega).abs() <= 1e-10 * omega)
+            .filter(|m| m.rigid || (m.omega_rad_s - omega).abs() <= 1e-10 * omega)
             .collect();
         let theta = node_shape(&refined, omega, &same, idx)
             .ok_or(ExactError::Shape { omega_rad_s: omega })?;
-        modes.push(make_mode(&refined, omega, false, &theta));
+        let mut mode = make_mode(&refined, omega, false, &theta);
+        // The root of det D resolves omega^2 only to the rounding of D's largest entries; a mode
+        // carried by a very soft element beside stiff ones (a disk on a very thin shaft) has
+        // its omega^2 near that rounding. Its Rayleigh quotient, the ratio of the strain and
+        // kinetic energies summed element by element, has no such cancellation and errs only
+        // to second order in the shape: where the two differ by more than 1e-9 the quotient is
+        // the better frequency, and the mode is rebuilt there (twice at most).
+        for _ in 0..2 {
+            let forms = modal_forms(&refined, &mode, &mode);
+            let rayleigh = (forms.stiffness / forms.mass).sqrt();
+            if !(rayleigh.is_finite()
+                && rayleigh > 0.0
+                && (rayleigh - mode.omega_rad_s).abs() > 1e-9 * mode.omega_rad_s)
+            {
+                break;
+            }
+            let theta = node_shape(&refined, rayleigh, &same, idx).ok_or(ExactError::Shape {
+                omega_rad_s: rayleigh,
+            })?;
+            mode = make_mode(&refined, rayleigh, false, &theta);
+        }
+        modes.push(mode);
     }
     Ok(ExactModes {
         modes,
@@ -374,7 +398,7 @@ fn node_shape(
 ) -> Option<Vec<f64>> {
     // The root makes D(omega) singular to rounding; a relative shift keeps the solve defined
     // (a few shifts are tried in case one lands on an exactly singular matrix).
-    [1e-13, 1e-11, 1e-9]
+    [1e-13, 1e-11, 1e-9, 1e-7, 1e-5]
         .iter()
         .find_map(|&shift| inverse_iteration(hybrid, omega, omega * (1.0 + shift), same, seed))
 }
@@ -391,6 +415,18 @@ fn inverse_iteration(
     if !d.diag.iter().chain(&d.off).all(|v| v.is_finite()) {
         return None;
     }
+    // Where the stiffness contrast is extreme (a very thin shaft beside stiff ones), the pivot
+    // of the mode's own freedom is rounding noise of the large entries whatever the shift, and
+    // can come out exactly zero. As in LAPACK's inverse iteration (dstein), a diagonal
+    // perturbation at that rounding level (8 eps of the largest entry) keeps the solve
+    // defined: it moves the shift by less than the rounding of D itself, and the iteration
+    // still converges to the mode nearest it.
+    let scale = d.diag.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let perturbed: Vec<f64> = d
+        .diag
+        .iter()
+        .map(|v| v + 8.0 * f64::EPSILON * scale)
+        .collect();
     let phase = 1.618 + 0.913 * seed as f64;
     let mut x: Vec<f64> = (0..n)
         .map(|i| 1.0 + 0.37 * (i as f64 * phase).sin())
@@ -401,7 +437,8 @@ fn inverse_iteration(
             .collect()
     };
     for _ in 0..4 {
-        x = solve_tridiagonal(&d.off, &d.diag, &d.off, &x)?;
+        x = solve_tridiagonal(&d.off, &d.diag, &d.off, &x)
+            .or_else(|| solve_tridiagonal(&d.off, &perturbed, &d.off, &x))?;
         let norm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if !(norm.is_finite() && norm > 0.0) {
             return None;
