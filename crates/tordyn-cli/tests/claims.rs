@@ -59,18 +59,24 @@ fn optimize_variants_equal_the_library_optimizer_and_its_worst_case() {
         let v = json(&args);
         assert_eq!(v["input"], input);
         // The CLI's problem (commands/optimize.rs): the model's default band, 0.5:150.5 Hz
-        // (as optimum.json says), scan step band / 1500.
+        // (as optimum.json says), and the library's defaults for the model (scan step band /
+        // 1500, the modes on the scan grid, the search range of d from the rings' transition
+        // and the characteristic, as optimum.json's search_range_nms_per_rad says).
         assert_eq!(v["band_hz"], serde_json::json!([0.5, 150.5]));
-        let problem = OptimumProblem {
-            input: rig.station(input).unwrap(),
-            sensors: vec![(sensor.into(), rig.sensor(sensor).unwrap().kind)],
-            band_hz: (0.5, 150.5),
-            scan_step_hz: (150.5 - 0.5) / 1500.0,
-            dampers: 2,
+        let modes = tordyn_core::modal::band::band_of_interest(&rig).unwrap();
+        let problem = OptimumProblem::for_model(
+            &rig,
+            &modes,
+            rig.station(input).unwrap(),
+            vec![(sensor.into(), rig.sensor(sensor).unwrap().kind)],
+            (0.5, 150.5),
             per_damper,
-            d_range: (1e-3, 1e3),
-            resonances_hz: Vec::new(),
-        };
+        );
+        assert_eq!(problem.scan_step_hz, (150.5 - 0.5) / 1500.0);
+        assert_eq!(
+            v["search_range_nms_per_rad"],
+            serde_json::json!([problem.d_range.0, problem.d_range.1])
+        );
         let lib = optimize(frf.as_ref(), &problem).unwrap();
         let d = numbers(&v["optimal_damping_nms_per_rad"]);
         let d_full: Vec<f64> = if d.len() == 1 {

@@ -24,6 +24,8 @@ mod default_band;
 mod files;
 #[path = "fuzz_cli.rs"]
 mod fuzz_cli;
+#[path = "gallery.rs"]
+mod gallery;
 #[path = "input_bounds.rs"]
 mod input_bounds;
 #[path = "loads.rs"]

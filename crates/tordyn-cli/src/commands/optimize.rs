@@ -173,7 +173,11 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<()> {
         _ => String::new(),
     };
     for (damper, d) in model.dampers.iter().zip(d0) {
-        println!("  {}: d0 = {d:.4} N m s/rad{range_note}", damper.name);
+        println!(
+            "  {}: d0 = {} N m s/rad{range_note}",
+            damper.name,
+            number(*d)
+        );
     }
     print_currents(&currents);
     println!(

@@ -1,0 +1,355 @@
+//! The gallery of trains in `examples/` (issue "Your own train (1)"): every design answer of
+//! `optimize` and every peak of `frf` checked against an independent computation written here,
+//! a dense dynamic-stiffness solve of the chain (exact shaft elements, rings as their own
+//! freedoms) with its own brute-force min-max, not tordyn's FEM, hybrid or optimizer code.
+
+use std::f64::consts::PI;
+use std::process::Command;
+
+use num_complex::Complex64;
+use tordyn_core::model::{ElementId, Model, SensorKind};
+
+fn example(name: &str) -> String {
+    format!("{}/../../examples/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn load(name: &str) -> Model {
+    let text = std::fs::read_to_string(example(name)).unwrap();
+    tordyn_core::parse_model(&text, name).unwrap()
+}
+
+fn run(args: &[&str]) -> (String, serde_json::Value) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "tordyn {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let json = serde_json::from_str(&text).unwrap_or(serde_json::Value::Null);
+    (text, json)
+}
+
+/// |sensor / unit torque at `input`| at `f_hz` with every ring on coefficient `d`, by a dense
+/// complex solve: free stations and rings as unknowns, each shaft by its exact dynamic
+/// stiffness `Z (cot bL, -1/sin bL; -1/sin bL, cot bL)`, `Z = G*J b`, Voigt `G* = G (1 + i w tau)`.
+/// None where the system is singular (an undamped resonance exactly at f).
+fn dense_response(model: &Model, input: usize, sensor: &str, d: f64, f_hz: f64) -> Option<f64> {
+    let w = 2.0 * PI * f_hz;
+    let iw = Complex64::new(0.0, w);
+    let n_st = model.stations.len();
+    let n = n_st + model.dampers.len();
+    let mut a = vec![vec![Complex64::new(0.0, 0.0); n]; n];
+    let shaft_ends = |i: usize| {
+        let s = &model.shafts[i];
+        let gj =
+            Complex64::new(s.torsional_rigidity_nm2(), 0.0) * (1.0 + iw * s.retardation_time_s);
+        let beta = ((w * w * s.inertia_per_length_kg_m() - iw * s.external_damping_nms_per_rad_m)
+            / gj)
+            .sqrt();
+        (gj, beta, s.length_m)
+    };
+    for (k, link) in model.links.iter().enumerate() {
+        let (l, r) = (link.left, link.left + 1);
+        let (k11, k12) = match link.element {
+            ElementId::Coupling(i) => {
+                let c = &model.couplings[i];
+                let z = c.stiffness_nm_per_rad + iw * c.damping_nms_per_rad;
+                (z, -z)
+            }
+            ElementId::Shaft(i) => {
+                let (gj, beta, len) = shaft_ends(i);
+                let z = gj * beta;
+                let bl = beta * len;
+                (z * bl.cos() / bl.sin(), -z / bl.sin())
+            }
+        };
+        let _ = k;
+        a[l][l] += k11;
+        a[r][r] += k11;
+        a[l][r] += k12;
+        a[r][l] += k12;
+    }
+    for b in &model.rigid_bodies {
+        a[b.station][b.station] += -w * w * b.inertia_kg_m2 + iw * b.external_damping_nms_per_rad;
+    }
+    for (j, dm) in model.dampers.iter().enumerate() {
+        let (s, r) = (dm.station, n_st + j);
+        let c = iw * d;
+        a[s][s] += c;
+        a[r][r] += c - w * w * dm.ring_inertia_kg_m2;
+        a[s][r] -= c;
+        a[r][s] -= c;
+    }
+    let free: Vec<usize> = (0..n)
+        .filter(|&i| i >= n_st || !model.stations[i].fixed)
+        .collect();
+    let reduced: Vec<Vec<Complex64>> = free
+        .iter()
+        .map(|&i| free.iter().map(|&j| a[i][j]).collect())
+        .collect();
+    let mut rhs = vec![Complex64::new(0.0, 0.0); free.len()];
+    rhs[free.iter().position(|&i| i == input)?] = Complex64::new(1.0, 0.0);
+    let x = tordyn_core::numeric::solve_dense(reduced, rhs, 1e-14)?;
+    let theta = |station: usize| {
+        free.iter()
+            .position(|&i| i == station)
+            .map_or(Complex64::new(0.0, 0.0), |k| x[k])
+    };
+    let kind = model.sensor(sensor).unwrap().kind;
+    Some(match kind {
+        SensorKind::Angle { station } => theta(station).norm(),
+        SensorKind::Speed { station } => (iw * theta(station)).norm(),
+        SensorKind::Torque {
+            element,
+            position_m,
+        } => {
+            let link = model.links.iter().find(|l| l.element == element).unwrap();
+            let (ta, tb) = (theta(link.left), theta(link.left + 1));
+            match element {
+                ElementId::Coupling(i) => {
+                    let c = &model.couplings[i];
+                    ((c.stiffness_nm_per_rad + iw * c.damping_nms_per_rad) * (tb - ta)).norm()
+                }
+                ElementId::Shaft(i) => {
+                    let (gj, beta, len) = shaft_ends(i);
+                    let x = link.from_left_m(len, position_m);
+                    let b = (tb - ta * (beta * len).cos()) / (beta * len).sin();
+                    (gj * (-ta * beta * (beta * x).sin() + b * beta * (beta * x).cos())).norm()
+                }
+            }
+        }
+    })
+}
+
+/// Golden-section maximum of `g` on `[a, b]`.
+fn golden_max(g: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f64, f64) {
+    let r = (5f64.sqrt() - 1.0) / 2.0;
+    while b - a > tol {
+        let (c, e) = (b - r * (b - a), a + r * (b - a));
+        if g(c) > g(e) {
+            b = e;
+        } else {
+            a = c;
+        }
+    }
+    let x = 0.5 * (a + b);
+    (x, g(x))
+}
+
+/// max over the band of the dense response: 4000 points, every local maximum refined.
+fn dense_worst_case(
+    model: &Model,
+    input: usize,
+    sensor: &str,
+    d: f64,
+    band: (f64, f64),
+) -> (f64, f64) {
+    let h = |f: f64| dense_response(model, input, sensor, d, f).unwrap_or(f64::INFINITY);
+    let n = 4000;
+    let grid: Vec<f64> = (0..=n)
+        .map(|k| band.0 + (band.1 - band.0) * k as f64 / n as f64)
+        .collect();
+    let v: Vec<f64> = grid.iter().map(|&f| h(f)).collect();
+    let mut best = (0.0, 0.0);
+    for i in 0..=n {
+        let left = if i > 0 { v[i - 1] } else { f64::NEG_INFINITY };
+        let right = if i < n { v[i + 1] } else { f64::NEG_INFINITY };
+        if v[i] >= left && v[i] >= right {
+            let (a, b) = (grid[i.saturating_sub(1)], grid[(i + 1).min(n)]);
+            let (f, m) = golden_max(&h, a, b, 1e-11 * b);
+            let (f, m) = if m > v[i] { (f, m) } else { (grid[i], v[i]) };
+            if m > best.1 {
+                best = (f, m);
+            }
+        }
+    }
+    best
+}
+
+/// The dense min-max of eq. (5.1) around `start` (within a factor 30 either side): golden
+/// section in ln d of the dense worst case.
+fn dense_optimum(
+    model: &Model,
+    input: usize,
+    sensor: &str,
+    band: (f64, f64),
+    start: f64,
+) -> (f64, f64) {
+    let cost = |ld: f64| -dense_worst_case(model, input, sensor, ld.exp(), band).1;
+    let (ld, neg) = golden_max(&cost, (start / 30.0).ln(), (start * 30.0).ln(), 1e-6);
+    (ld.exp(), -neg)
+}
+
+fn station_of(model: &Model, name: &str) -> usize {
+    model.station(name).unwrap()
+}
+
+/// `optimize` on each gallery train against the dense min-max: d0 and the min-max FRF within
+/// 1 %, the optimum found above 1e3 and below 1e-3 N m s/rad where the trains put it.
+#[test]
+fn gallery_optima_match_a_dense_dynamic_stiffness_min_max() {
+    for (file, expect_d0) in [
+        ("ship-propulsion.toml", Some(1e3..1e6)),
+        ("micro-torsion-rig.toml", Some(1e-7..1e-3)),
+        ("den-hartog.toml", None),
+        ("three-disk.toml", None),
+    ] {
+        let model = load(file);
+        let (_, v) = run(&["optimize", &example(file), "--json"]);
+        let d0 = v["optimal_damping_nms_per_rad"].as_f64().unwrap();
+        let min_max = v["min_max_frf"].as_f64().unwrap();
+        let band = (
+            v["band_hz"][0].as_f64().unwrap(),
+            v["band_hz"][1].as_f64().unwrap(),
+        );
+        let input = station_of(&model, v["input"].as_str().unwrap());
+        let sensor = v["sensors"][0].as_str().unwrap();
+        let (d_ref, m_ref) = dense_optimum(&model, input, sensor, band, d0);
+        eprintln!(
+            "{file}: d0 {d0:.6e} (dense {d_ref:.6e}), min-max {min_max:.6e} (dense {m_ref:.6e})"
+        );
+        assert!(
+            ((d0 - d_ref) / d_ref).abs() < 1e-2,
+            "{file}: d0 {d0} vs {d_ref}"
+        );
+        assert!(
+            ((min_max - m_ref) / m_ref).abs() < 1e-2,
+            "{file}: {min_max} vs {m_ref}"
+        );
+        if let Some(range) = expect_d0 {
+            assert!(range.contains(&d0), "{file}: d0 {d0} outside {range:?}");
+        }
+        assert_eq!(v["realizable"], true, "{file}");
+        // The passive reference against the dense worst case at d(0).
+        let d_passive = v["passive_damping_nms_per_rad"][0].as_f64().unwrap();
+        let (_, p_ref) = dense_worst_case(&model, input, sensor, d_passive, band);
+        if v["passive_unbounded"] == true {
+            assert!(
+                p_ref > 1e6 * min_max,
+                "{file}: the dense passive peak {p_ref} is bounded"
+            );
+        } else {
+            let p = v["passive_max_frf"].as_f64().unwrap();
+            assert!(
+                ((p - p_ref) / p_ref).abs() < 1e-2,
+                "{file}: passive {p} vs {p_ref}"
+            );
+        }
+    }
+}
+
+/// Den Hartog's undamped primary (examples/den-hartog.toml, mu = 0.25): zeta_opt =
+/// 1/sqrt(2(1+mu)(2+mu)) and the min-max 1 + 2/mu to 1e-6, the passive peak unbounded.
+#[test]
+fn den_hartog_undamped_primary_to_the_closed_form() {
+    let (mu, j, k) = (0.25, 0.05, 2.0e4);
+    let jd = mu * j;
+    let wn: f64 = (k / j as f64).sqrt();
+    let (text, v) = {
+        let (_, v) = run(&["optimize", &example("den-hartog.toml"), "--json"]);
+        let (text, _) = run(&["optimize", &example("den-hartog.toml")]);
+        (text, v)
+    };
+    let zeta = v["optimal_damping_nms_per_rad"].as_f64().unwrap() / (2.0 * jd * wn);
+    let zeta_opt = 1.0 / (2.0 * (1.0 + mu) * (2.0 + mu)).sqrt();
+    let peak = v["min_max_frf"].as_f64().unwrap() * k;
+    assert!(
+        ((zeta - zeta_opt) / zeta_opt).abs() < 1e-6,
+        "zeta {zeta} vs {zeta_opt}"
+    );
+    assert!(
+        ((peak - (1.0 + 2.0 / mu)) / (1.0 + 2.0 / mu)).abs() < 1e-6,
+        "peak {peak}"
+    );
+    assert_eq!(v["passive_unbounded"], true);
+    assert!(v["passive_max_frf"].is_null());
+    let f_n = wn / (2.0 * PI);
+    let f = v["passive_peak_frequency_hz"].as_f64().unwrap();
+    assert!(
+        ((f - f_n) / f_n).abs() < 1e-6,
+        "undamped mode at {f} Hz, not {f_n}"
+    );
+    assert!(
+        text.contains("unbounded (an undamped mode at 100.66 Hz)"),
+        "{text}"
+    );
+}
+
+/// `frf`: every curve's `peak` object against the dense solve's refined maximum (1 %), the d = 0
+/// curve of Den Hartog's primary unbounded, and the default damping axis the characteristic's.
+#[test]
+fn frf_peaks_are_refined_to_the_dense_maximum() {
+    for file in [
+        "ship-propulsion.toml",
+        "micro-torsion-rig.toml",
+        "den-hartog.toml",
+    ] {
+        let model = load(file);
+        let dir =
+            std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("gallery-frf-{file}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        run(&["frf", &example(file), "--out", dir.to_str().unwrap()]);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("frf.json")).unwrap()).unwrap();
+        let f: Vec<f64> = v["frequency_hz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let input = station_of(&model, v["input_station"].as_str().unwrap());
+        let sensor = v["sensor"].as_str().unwrap();
+        let (lo, hi) = tordyn_core::damper::Characteristic::new(&model.characteristics[0])
+            .damping_range_nms_per_rad();
+        let ds: Vec<f64> = v["surface_peaks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["d_nms_per_rad"].as_f64().unwrap())
+            .collect();
+        assert!(
+            (ds[0] - lo).abs() <= 1e-12 * hi && (ds[ds.len() - 1] - hi).abs() <= 1e-9 * hi,
+            "{file}: axis {ds:?}"
+        );
+        for c in v["curves"].as_array().unwrap() {
+            let d = c["d_nms_per_rad"].as_f64().unwrap();
+            let p = &c["peak"];
+            assert_eq!(p["refined"], true, "{file} d {d}");
+            let (f_ref, m_ref) =
+                dense_worst_case(&model, input, sensor, d, (f[0].max(1e-3), f[f.len() - 1]));
+            if p["unbounded"] == true {
+                assert!(p["amplitude"].is_null());
+                assert!(
+                    m_ref
+                        > 1e6
+                            * dense_worst_case(
+                                &model,
+                                input,
+                                sensor,
+                                hi,
+                                (f[0].max(1e-3), f[f.len() - 1])
+                            )
+                            .1
+                );
+                continue;
+            }
+            let m = p["amplitude"].as_f64().unwrap();
+            let fp = p["frequency_hz"].as_f64().unwrap();
+            eprintln!(
+                "{file} d {d:.4e}: peak {m:.6e} at {fp:.6} Hz (dense {m_ref:.6e} at {f_ref:.6})"
+            );
+            assert!(
+                ((m - m_ref) / m_ref).abs() < 1e-2,
+                "{file} d {d}: {m} vs {m_ref}"
+            );
+            assert!(
+                ((fp - f_ref) / f_ref).abs() < 1e-2,
+                "{file} d {d}: {fp} vs {f_ref}"
+            );
+        }
+    }
+}
