@@ -353,3 +353,132 @@ fn frf_peaks_are_refined_to_the_dense_maximum() {
         }
     }
 }
+
+/// A scratch copy of an example with `edit` applied (`from` -> `to`, which must occur).
+fn edited(name: &str, from: &str, to: &str) -> (Model, String) {
+    let text = std::fs::read_to_string(example(name)).unwrap();
+    assert!(text.contains(from), "{name} has no `{from}`");
+    let text = text.replace(from, to);
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("gallery-edited-{}-{name}", from.len() + to.len()));
+    std::fs::write(&path, &text).unwrap();
+    (
+        tordyn_core::parse_model(&text, name).unwrap(),
+        path.to_str().unwrap().to_string(),
+    )
+}
+
+/// An optimum beyond what the characteristic realizes (the ship's damper cut to 5e3 N m s/rad,
+/// its optimum 1.44e4): marked unrealizable, with the best realizable setting (the range's end,
+/// where the cost still falls) and its reduction beside it, against the dense solve.
+#[test]
+fn an_unrealizable_optimum_comes_with_the_best_realizable_setting() {
+    let (model, path) = edited(
+        "ship-propulsion.toml",
+        "viscous_damping_nms_per_rad = [500.0, 2.0e4, 5.0e4]",
+        "viscous_damping_nms_per_rad = [500.0, 2.0e3, 5.0e3]",
+    );
+    let (text, v) = run(&["optimize", &path, "--json"]);
+    assert_eq!(v["realizable"], false, "{text}");
+    assert!(v["current_a"].is_null());
+    let best = &v["best_realizable"];
+    let d = best["damping_nms_per_rad"].as_f64().unwrap();
+    assert!((d - 5.0e3).abs() < 1e-3 * 5.0e3, "best realizable d {d}");
+    assert!((best["current_a"].as_f64().unwrap() - 2.0).abs() < 1e-3);
+    let band = (
+        v["band_hz"][0].as_f64().unwrap(),
+        v["band_hz"][1].as_f64().unwrap(),
+    );
+    let input = station_of(&model, v["input"].as_str().unwrap());
+    let (_, at_best) = dense_worst_case(&model, input, "shaft-torque", d, band);
+    let (_, passive) = dense_worst_case(&model, input, "shaft-torque", 500.0, band);
+    let m = best["min_max_frf"].as_f64().unwrap();
+    assert!(((m - at_best) / at_best).abs() < 1e-2, "{m} vs {at_best}");
+    let r = best["reduction"].as_f64().unwrap();
+    assert!(((r - passive / at_best) / r).abs() < 1e-2);
+    // The unconstrained optimum is still reported, beyond the range.
+    assert!(v["optimal_damping_nms_per_rad"].as_f64().unwrap() > 1e4);
+    let (text, _) = run(&["optimize", &path]);
+    assert!(
+        text.contains("unrealizable") && text.contains("best realizable"),
+        "{text}"
+    );
+}
+
+/// A genuine sharp worst case (zeta 1e-6, a mode the tiny ring hardly reaches) passes the
+/// worst-case check (it was refused as "not smooth" with a fixed 1e-7 step), and its passive
+/// peak is the dense solve's.
+#[test]
+fn a_sharp_worst_case_of_zeta_1e_6_is_an_answer() {
+    // c = 2 zeta sqrt(k J) with zeta = 1e-6, k = 2e4, J = 0.05; ring mu = 1e-3.
+    let (model, path) = edited(
+        "den-hartog.toml",
+        "stiffness_nm_per_rad = 2.0e4\n",
+        "stiffness_nm_per_rad = 2.0e4\ndamping_nms_per_rad = 6.324555e-5\n",
+    );
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("ring_inertia_kg_m2 = 0.0125", "ring_inertia_kg_m2 = 5.0e-5");
+    std::fs::write(&path, text).unwrap();
+    let model = {
+        let _ = model;
+        tordyn_core::parse_model(&std::fs::read_to_string(&path).unwrap(), "sharp").unwrap()
+    };
+    let (_, v) = run(&["optimize", &path, "--json"]);
+    assert_eq!(v["passive_unbounded"], false);
+    let band = (
+        v["band_hz"][0].as_f64().unwrap(),
+        v["band_hz"][1].as_f64().unwrap(),
+    );
+    let (_, passive) = dense_worst_case(&model, station_of(&model, "primary"), "angle", 0.0, band);
+    let p = v["passive_max_frf"].as_f64().unwrap();
+    // The closed form of the bare primary: 1 / (2 zeta k) = 25 rad/(N m).
+    assert!(((p - passive) / passive).abs() < 1e-2, "{p} vs {passive}");
+    assert!((p * 2e-6 * 2e4 - 1.0).abs() < 1e-2, "{p}");
+}
+
+/// `../shared/defects/G06`: the hybrid model (the default) answers on a 5e12 N m/rad coupling
+/// and a 1.5e-5 m shaft, as FEM does; the thin shaft's mode against the two-inertia closed form
+/// `omega^2 = k (1/J_L + 1/J_R)` (J_L, J_R from the mode's own orthogonality to the rigid mode).
+#[test]
+fn hybrid_modes_on_a_stiff_coupling_and_a_very_thin_shaft() {
+    let dir = format!("{}/tests/defects/G06", env!("CARGO_MANIFEST_DIR"));
+    for (file, fem_hz) in [
+        ("stiff-coupling.toml", 125.111),
+        ("thin-shaft-1e-4.toml", 0.004084),
+    ] {
+        let path = format!("{dir}/{file}");
+        let (_, hybrid) = run(&["modes", &path, "--count", "3", "--json"]);
+        let (_, fem) = run(&["modes", &path, "--count", "3", "--json", "--model", "fem"]);
+        let h = hybrid["modes"][1]["frequency_hz"].as_f64().unwrap();
+        let f = fem["modes"][1]["frequency_hz"].as_f64().unwrap();
+        assert!(((h - f) / f).abs() < 1e-6, "{file}: hybrid {h} vs FEM {f}");
+        assert!(((h - fem_hz) / fem_hz).abs() < 1e-3, "{file}: {h}");
+        for cmd in [
+            vec!["optimize", path.as_str(), "--json"],
+            vec!["campbell", path.as_str(), "--speed", "1:3000"],
+        ] {
+            run(&cmd);
+        }
+    }
+    let path = format!("{dir}/thin-shaft-1.5e-5.toml");
+    let (_, v) = run(&["modes", &path, "--count", "3", "--json"]);
+    let modes = v["modes"].as_array().unwrap();
+    let shape: Vec<f64> = modes[1]["shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let (a, b) = (shape[0], shape[shape.len() - 1]);
+    let total = modes[0]["modal_inertia_kg_m2"].as_f64().unwrap();
+    let j_left = total * b / (b - a);
+    let j_right = total - j_left;
+    let k = 80.0e9 * PI * 1.5e-5f64.powi(4) / 32.0 / 0.36;
+    let closed = (k * (1.0 / j_left + 1.0 / j_right)).sqrt() / (2.0 * PI);
+    let h = modes[1]["frequency_hz"].as_f64().unwrap();
+    assert!(
+        ((h - closed) / closed).abs() < 1e-9,
+        "{h} vs the closed form {closed}"
+    );
+}
