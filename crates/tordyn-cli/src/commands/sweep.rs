@@ -18,6 +18,8 @@ use tordyn_core::integration::steady::{
     damper_parameters, steady_operating_point, steady_point, SteadyPoint, SteadySettings,
 };
 
+use tordyn_core::integration::sweep_peak::{refine_sweep_peak, SweepPeak};
+
 use super::grid::Range;
 use super::load_model;
 use super::structure::{build, file_load, DriveArgs, TimeModel};
@@ -216,6 +218,32 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         })
         .max_by_key(Vec::len)
         .unwrap_or_default();
+    // Every curve's peak refined between grid points by steady states of its own.
+    let pairs: Vec<(f64, usize)> = currents
+        .iter()
+        .flat_map(|&i| (0..names.len()).map(move |k| (i, k)))
+        .collect();
+    let peaks: Vec<Option<SweepPeak>> = pairs
+        .par_iter()
+        .map(|&(i, k)| {
+            let points: Vec<(f64, f64)> = done
+                .iter()
+                .filter(|p| p.current_a == i)
+                .map(|p| (p.frequency_hz, p.amplitudes[k].fft))
+                .collect();
+            refine_sweep_peak(&model, structure.as_ref(), i, k, &points, &settings)
+                .with_context(|| format!("refining the peak of {} at {i} A", names[k]))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    if peaks.iter().flatten().any(|p| !p.amplitude.is_finite()) {
+        anyhow::bail!("a refined peak is not finite: numerical failure, nothing written");
+    }
+    let peak_of = |i: f64, k: usize| {
+        pairs
+            .iter()
+            .position(|&(c, s)| c == i && s == k)
+            .and_then(|n| peaks[n])
+    };
     let mut curves = Vec::new();
     for &i in &currents {
         let pts: Vec<&SteadyPoint> = done.iter().filter(|p| p.current_a == i).collect();
@@ -223,7 +251,16 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             let unit = model
                 .sensor(name)
                 .map_or("nm", |s| super::grid::unit_suffix(&s.kind));
+            let peak = peak_of(i, k).map(|p| {
+                serde_json::json!({
+                    "frequency_hz": p.frequency_hz,
+                    format!("amplitude_{unit}"): p.amplitude,
+                    "refined": p.refined,
+                    "evaluations": p.evaluations,
+                })
+            });
             curves.push(serde_json::json!({
+                "peak": peak,
                 "current_a": i,
                 "sensor": name,
                 "frequency_hz": pts.iter().map(|p| p.frequency_hz).collect::<Vec<_>>(),
@@ -354,14 +391,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 tordyn_core::model::SensorKind::Torque { .. }
             )
         }) {
-            let best = done
-                .iter()
-                .filter(|p| p.current_a == i)
-                .max_by(|a, b| a.amplitudes[k].fft.total_cmp(&b.amplitudes[k].fft));
-            if let Some(p) = best {
+            if let Some(p) = peak_of(i, k) {
                 println!(
-                    "  i = {i} A, {name}: peak {:.3} N m at {} Hz",
-                    p.amplitudes[k].fft, p.frequency_hz
+                    "  i = {i} A, {name}: peak {:.3} N m at {:.3} Hz{}",
+                    p.amplitude,
+                    p.frequency_hz,
+                    if p.refined { "" } else { " (the band's end)" }
                 );
             }
         }

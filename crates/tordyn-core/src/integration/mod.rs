@@ -37,6 +37,7 @@ mod start;
 pub mod steady;
 mod stepper;
 pub mod structure;
+pub mod sweep_peak;
 mod trapezoid;
 mod types;
 

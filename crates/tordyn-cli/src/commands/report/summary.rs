@@ -104,10 +104,19 @@ fn sweep_peaks(out: &Path) -> anyhow::Result<Vec<SensorPeaks>> {
         let Some((k, &peak)) = a.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1)) else {
             continue;
         };
+        // The refined peak where the sweep found one, else the grid's highest point.
+        let refined = &c["peak"];
+        let (peak, peak_hz) = match (
+            refined[format!("amplitude_{unit}")].as_f64(),
+            refined["frequency_hz"].as_f64(),
+        ) {
+            (Some(a), Some(f)) => (a, f),
+            _ => (peak, f[k]),
+        };
         let peak = Peak {
             current_a: current,
             amplitude: peak,
-            frequency_hz: f[k],
+            frequency_hz: peak_hz,
         };
         match by_sensor.iter_mut().find(|s| s.sensor == sensor) {
             Some(s) => s.peaks.push(peak),
