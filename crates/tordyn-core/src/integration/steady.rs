@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::stepper::simulate;
 use super::structure::LinearStructure;
-use super::types::{Coupling, Excitation, SimError, SimOptions, Start, SteadyState};
+use super::types::{Coupling, Excitation, SimError, SimOptions, Start, SteadyState, TimeHistory};
 use crate::damper::characteristic::CharacteristicError;
 use crate::damper::Characteristic;
 use crate::model::{Model, StationId};
@@ -116,6 +116,43 @@ pub fn damper_parameters(
         d.push(v.value);
     }
     Ok((mf, d, extrapolated))
+}
+
+/// Most refinement of the steps per period a sharp resonance may ask of one steady state: the
+/// work of a point grows with it, so a sweep's work bound ([`steps_per_period`] times this) holds.
+pub const MAX_STEP_REFINEMENT: usize = 16;
+
+/// [`simulate`] with the steps per period refined where the step's frequency warping moves
+/// the linear steady state too far (a lightly damped resonance at the load frequency): the
+/// warping error falls as the step squared, so the steps grow by `sqrt(shift / (bound / 4))`,
+/// up to [`MAX_STEP_REFINEMENT`] times the first choice; beyond, the refusal stands. Returns
+/// the history and the steps per period it used.
+fn simulate_refined(
+    model: &Model,
+    structure: &dyn LinearStructure,
+    excitations: &[Excitation],
+    drives: &[crate::motor::Drive],
+    mut options: SimOptions,
+    steps_per_period: usize,
+) -> Result<(TimeHistory, usize), SimError> {
+    let period_s = options.dt_s * steps_per_period as f64;
+    let mut per = steps_per_period;
+    loop {
+        match simulate(model, structure, excitations, drives, &options) {
+            Err(SimError::StepTooCoarse { shift, bound, .. })
+                if per < MAX_STEP_REFINEMENT * steps_per_period =>
+            {
+                let factor = (shift / (0.25 * bound)).sqrt().max(1.5);
+                per = ((per as f64 * factor).ceil() as usize)
+                    .min(MAX_STEP_REFINEMENT * steps_per_period);
+                options.dt_s = period_s / per as f64;
+                if let Some(steady) = options.steady.as_mut() {
+                    steady.period_steps = per;
+                }
+            }
+            other => return other.map(|h| (h, per)),
+        }
+    }
 }
 
 /// Steps per load period: at least `min`, and 20 per period of `resolve_hz`. (Not rounded to a
@@ -278,7 +315,7 @@ pub fn steady_point(
             SteadyDrive::Ideal => Coupling::Monolithic,
         },
     };
-    let history = simulate(model, structure, &excitations, &drives, &options)?;
+    let (history, per) = simulate_refined(model, structure, &excitations, &drives, options, per)?;
     let outcome = history.steady_state.expect("requested");
     // Amplitudes over the last whole periods (the final sample closes the last period).
     let take = per * settings.analysis_periods.min(outcome.periods.max(1));
