@@ -246,9 +246,9 @@ fn gallery_optima_match_a_dense_dynamic_stiffness_min_max() {
 /// 1/sqrt(2(1+mu)(2+mu)) and the min-max 1 + 2/mu to 1e-6, the passive peak unbounded.
 #[test]
 fn den_hartog_undamped_primary_to_the_closed_form() {
-    let (mu, j, k) = (0.25, 0.05, 2.0e4);
+    let (mu, j, k): (f64, f64, f64) = (0.25, 0.05, 2.0e4);
     let jd = mu * j;
-    let wn: f64 = (k / j as f64).sqrt();
+    let wn = (k / j).sqrt();
     let (text, v) = {
         let (_, v) = run(&["optimize", &example("den-hartog.toml"), "--json"]);
         let (text, _) = run(&["optimize", &example("den-hartog.toml")]);

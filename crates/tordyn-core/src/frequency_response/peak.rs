@@ -152,7 +152,7 @@ pub fn refine_peak(
     if v_grid == f64::INFINITY {
         return Ok(unbounded_at(f_grid));
     }
-    if !(b > a) {
+    if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
         return Ok(Peak {
             frequency_hz: f_grid,
             amplitude: v_grid,
@@ -216,7 +216,7 @@ pub fn refine_peak(
         }
         let (gm, g0, gp) = (g(vm), g(v), g(vp));
         let curvature = gp + gm - 2.0 * g0;
-        if !(curvature > 0.0) {
+        if curvature.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             // Not a resonance shape at this scale (a flat top, or two modes within 1e-6).
             break;
         }
