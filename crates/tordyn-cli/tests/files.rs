@@ -243,10 +243,10 @@ fn f07_runs_shorter_than_one_load_period_are_refused() {
     let cases: [(&[&str], &[&str]); 3] = [
         // 0.03 s < one 30 Hz period: the minimum is 1/30 s rounded up.
         (&["--duration", "0.03"], &["--duration", "0.03334"]),
-        // No whole period of 1e-9 Hz fits into the 60 s limit.
+        // 25 periods of 1e-9 Hz on the step that resolves the band: refused by the step count.
         (
             &["--load-frequency", "1e-9"],
-            &["--load-frequency", "0.01667"],
+            &["the time steps of one run", "1e-9 Hz"],
         ),
         (
             &["--duration", "0.01", "--load-frequency", "54.4"],
@@ -264,21 +264,54 @@ fn f07_runs_shorter_than_one_load_period_are_refused() {
         }
         assert!(!out.exists(), "nothing written");
     }
-    // The sweep chooses its durations (7 periods a point): a band starting so low that 7
-    // periods exceed 60 s is refused instead of running for hours (F08's sweep case).
+    // The sweep counts its work in steps, not simulated seconds: a point at 1e-9 Hz takes a
+    // few hundred steps and gives the quasi-static response, the FRF's there (F08's sweep case
+    // was refused under a 60 s rule of the lab rig's scale).
     let run = tordyn(&[
         "sweep",
         &model,
         "--currents",
         "0",
+        "--no-friction",
         "--f",
         "1e-9:2e-9:1e-9",
         "--out",
         o,
     ]);
-    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
-    assert!(stderr(&run).contains("0.117 Hz"), "{}", stderr(&run));
-    assert!(!out.exists());
+    assert!(run.status.success(), "{}", stderr(&run));
+    let sweep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let curve = &sweep["curves"][0];
+    let frf_dir = dir.join("frf");
+    let d0 = tordyn_core::damper::Characteristic::new(
+        &tordyn_core::parse_model(&std::fs::read_to_string(&model).unwrap(), "m")
+            .unwrap()
+            .characteristics[0],
+    )
+    .table
+    .viscous_damping_nms_per_rad[0];
+    let run = tordyn(&[
+        "frf",
+        &model,
+        "--f",
+        "1e-9:2e-9:1e-9",
+        "--d",
+        &format!("{d0:e}:{:e}:{d0:e}", 2.0 * d0),
+        "--sensor",
+        curve["sensor"].as_str().unwrap(),
+        "--out",
+        frf_dir.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let frf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(frf_dir.join("frf.json")).unwrap()).unwrap();
+    let h = frf["curves"][0]["amplitude"][0].as_f64().unwrap()
+        * sweep["load_amplitude_nm"].as_f64().unwrap();
+    let a = curve["amplitude_nm"][0].as_f64().unwrap();
+    assert!(
+        ((a - h) / h).abs() < 2e-3,
+        "sweep {a} vs FRF {h} at 1e-9 Hz"
+    );
 }
 
 #[test]

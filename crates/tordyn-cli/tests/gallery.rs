@@ -52,7 +52,7 @@ fn dense_response(model: &Model, input: usize, sensor: &str, d: f64, f_hz: f64) 
             .sqrt();
         (gj, beta, s.length_m)
     };
-    for (k, link) in model.links.iter().enumerate() {
+    for link in &model.links {
         let (l, r) = (link.left, link.left + 1);
         let (k11, k12) = match link.element {
             ElementId::Coupling(i) => {
@@ -67,7 +67,6 @@ fn dense_response(model: &Model, input: usize, sensor: &str, d: f64, f_hz: f64) 
                 (z * bl.cos() / bl.sin(), -z / bl.sin())
             }
         };
-        let _ = k;
         a[l][l] += k11;
         a[r][r] += k11;
         a[l][r] += k12;
@@ -184,6 +183,20 @@ fn dense_optimum(
     (ld.exp(), -neg)
 }
 
+/// The gallery of `examples/` (issue "Your own train (1)"): where each train's numbers come from
+/// is in its file's header.
+const GALLERY: [&str; 9] = [
+    "ship-propulsion.toml",
+    "micro-torsion-rig.toml",
+    "den-hartog.toml",
+    "ieee-first-benchmark.toml",
+    "pump-train.toml",
+    "compressor-train.toml",
+    "genset-rubber-coupling.toml",
+    "drill-string.toml",
+    "steel-line-shaft.toml",
+];
+
 fn station_of(model: &Model, name: &str) -> usize {
     model.station(name).unwrap()
 }
@@ -197,6 +210,12 @@ fn gallery_optima_match_a_dense_dynamic_stiffness_min_max() {
         ("micro-torsion-rig.toml", Some(1e-7..1e-3)),
         ("den-hartog.toml", None),
         ("three-disk.toml", None),
+        ("ieee-first-benchmark.toml", Some(1e3..1e6)),
+        ("pump-train.toml", None),
+        ("compressor-train.toml", None),
+        ("genset-rubber-coupling.toml", None),
+        ("drill-string.toml", None),
+        ("steel-line-shaft.toml", None),
     ] {
         let model = load(file);
         let (_, v) = run(&["optimize", &example(file), "--json"]);
@@ -283,11 +302,7 @@ fn den_hartog_undamped_primary_to_the_closed_form() {
 /// curve of Den Hartog's primary unbounded, and the default damping axis the characteristic's.
 #[test]
 fn frf_peaks_are_refined_to_the_dense_maximum() {
-    for file in [
-        "ship-propulsion.toml",
-        "micro-torsion-rig.toml",
-        "den-hartog.toml",
-    ] {
+    for file in GALLERY {
         let model = load(file);
         let dir =
             std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("gallery-frf-{file}"));
@@ -481,4 +496,209 @@ fn hybrid_modes_on_a_stiff_coupling_and_a_very_thin_shaft() {
         ((h - closed) / closed).abs() < 1e-9,
         "{h} vs the closed form {closed}"
     );
+}
+
+/// The IEEE First Benchmark Model converted to SI (examples/ieee-first-benchmark.toml) has the
+/// benchmark's published torsional modes, 15.71, 20.21, 25.55, 32.28 and 47.46 Hz (given to
+/// 0.01 Hz), in both structural models.
+#[test]
+fn the_first_benchmark_model_has_its_published_modes() {
+    let published = [15.71, 20.21, 25.55, 32.28, 47.46];
+    for structure in ["hybrid", "fem"] {
+        let (_, v) = run(&[
+            "modes",
+            &example("ieee-first-benchmark.toml"),
+            "--count",
+            "6",
+            "--model",
+            structure,
+            "--json",
+        ]);
+        let f: Vec<f64> = v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|m| m["rigid"] != true)
+            .map(|m| m["frequency_hz"].as_f64().unwrap())
+            .collect();
+        assert_eq!(f.len(), 5, "{structure}: {f:?}");
+        for (got, want) in f.iter().zip(published) {
+            assert!(
+                (got - want).abs() <= 0.005 + 1e-9,
+                "{structure}: {got} vs {want}"
+            );
+        }
+    }
+}
+
+/// The band follows the train: its lower end is far below the lowest mode (a drill string's
+/// 0.49 Hz mode inside a band from 2 mHz, the lab rig's 0.5 Hz start would have cut it off),
+/// and the optimum's worst case is an interior resonance, not the band's edge.
+#[test]
+fn the_band_starts_below_the_lowest_mode_on_every_train() {
+    for file in GALLERY {
+        let (_, m) = run(&["modes", &example(file), "--count", "3", "--json"]);
+        let lowest = m["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["rigid"] != true)
+            .map(|m| m["frequency_hz"].as_f64().unwrap())
+            .unwrap();
+        let (_, v) = run(&["optimize", &example(file), "--json"]);
+        let band = [
+            v["band_hz"][0].as_f64().unwrap(),
+            v["band_hz"][1].as_f64().unwrap(),
+        ];
+        assert!(
+            band[0] <= lowest / 100.0 * (1.0 + 1e-9),
+            "{file}: {band:?} vs {lowest}"
+        );
+        let f = v["peak_frequency_hz"].as_f64().unwrap();
+        assert!(
+            f > band[0] * 1.5 && f < band[1] * 0.99,
+            "{file}: worst case at the edge, {f} in {band:?}"
+        );
+    }
+}
+
+/// Every command runs on every gallery train (exit 0), and what each writes is checked: the
+/// frictionless sweep through the first resonance against the dense dynamic-stiffness FRF
+/// within the sweep's 2e-3 tolerance at every point (sharp resonances of zeta 1e-3 included),
+/// the study's optimum against `optimize`'s, `compare`'s hybrid and FEM modes against each
+/// other, the state space's size against the model's freedoms.
+#[test]
+fn every_command_runs_on_every_gallery_train() {
+    for file in GALLERY {
+        let model = load(file);
+        let path = example(file);
+        let dir =
+            std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("gallery-all-{file}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = |sub: &str| dir.join(sub).to_str().unwrap().to_string();
+        run(&["check", &path]);
+        run(&["damper", &path, "--out", &out("damper")]);
+        run(&["simulate", &path, "--out", &out("simulate")]);
+        run(&[
+            "campbell",
+            &path,
+            "--speed",
+            "100:3000",
+            "--out",
+            &out("campbell"),
+        ]);
+        run(&["export", &path, "--state-space", "--out", &out("ss.json")]);
+        let ss: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("ss.json")).unwrap()).unwrap();
+        assert!(
+            ss["A"].as_array().is_some_and(|a| !a.is_empty()),
+            "{file}: no A"
+        );
+        // compare: both models' elastic modes agree (the FEM converges to the exact ones).
+        let (_, cmp) = run(&["compare", &path, "--json"]);
+        let (text, _) = run(&["compare", &path]);
+        assert!(!text.contains("order 0.00"), "{file}: {text}");
+        if model.shafts.is_empty() {
+            assert!(text.contains("no continuous shaft"), "{file}: {text}");
+            assert_eq!(cmp["lumped"], true);
+        }
+        let rows = cmp["modes"].as_array().unwrap();
+        for row in rows.iter().take(3) {
+            if let (Some(h), Some(f)) = (row["hybrid_hz"].as_f64(), row["fem_hz"].as_f64()) {
+                assert!(
+                    (h - f).abs() <= 1e-3 * h.max(1e-12),
+                    "{file}: hybrid {h} vs FEM {f}"
+                );
+            }
+        }
+        // optimize and the study agree on the optimum.
+        let (_, opt) = run(&["optimize", &path, "--json"]);
+        run(&["study", &path, "--out", &out("study")]);
+        let study: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("study/optimize/optimum.json")).unwrap(),
+        )
+        .unwrap();
+        let (a, b) = (
+            opt["min_max_frf"].as_f64().unwrap(),
+            study["min_max_frf"].as_f64().unwrap(),
+        );
+        assert!(
+            ((a - b) / a).abs() < 1e-6,
+            "{file}: optimize {a} vs study {b}"
+        );
+        // The frictionless sweep through the passive peak (at the lowest current; not where
+        // the passive peak is unbounded: no steady state there) and through the optimum's worst
+        // case (at i0), against the dense FRF at the same d.
+        let sensor = opt["sensors"][0].as_str().unwrap();
+        let input = station_of(&model, opt["input"].as_str().unwrap());
+        if !model.loads.iter().any(|l| l.station == input) {
+            continue;
+        }
+        let lowest = tordyn_core::damper::Characteristic::new(&model.characteristics[0])
+            .table
+            .current_a[0];
+        let mut cases = vec![(
+            opt["current_a"].as_f64().unwrap(),
+            opt["optimal_damping_nms_per_rad"].as_f64().unwrap(),
+            opt["peak_frequency_hz"].as_f64().unwrap(),
+        )];
+        if opt["passive_unbounded"] != true {
+            cases.push((
+                lowest,
+                opt["passive_damping_nms_per_rad"][0].as_f64().unwrap(),
+                opt["passive_peak_frequency_hz"].as_f64().unwrap(),
+            ));
+        }
+        for (current, d, f_peak) in cases {
+            let grid = format!(
+                "{:.6e}:{:.6e}:{:.6e}",
+                0.98 * f_peak,
+                1.02 * f_peak,
+                0.01 * f_peak
+            );
+            run(&[
+                "sweep",
+                &path,
+                "--no-friction",
+                "--drive",
+                "ideal",
+                "--currents",
+                &format!("{current:.12e}"),
+                "--f",
+                &grid,
+                "--out",
+                &out("sweep"),
+            ]);
+            let sw: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(dir.join("sweep/sweep.json")).unwrap(),
+            )
+            .unwrap();
+            let amplitude = sw["load_amplitude_nm"].as_f64().unwrap();
+            let curve = sw["curves"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|c| c["sensor"] == sensor)
+                .unwrap();
+            for (fr, a) in curve["frequency_hz"].as_array().unwrap().iter().zip(
+                curve
+                    .as_object()
+                    .unwrap()
+                    .iter()
+                    .find(|(k, _)| k.starts_with("amplitude_"))
+                    .unwrap()
+                    .1
+                    .as_array()
+                    .unwrap(),
+            ) {
+                let (fr, a) = (fr.as_f64().unwrap(), a.as_f64().unwrap());
+                let h = dense_response(&model, input, sensor, d, fr).unwrap() * amplitude;
+                eprintln!("{file}: sweep at {fr:.6} Hz {a:.6e} vs dense {h:.6e}");
+                assert!(
+                    ((a - h) / h).abs() < 2e-3,
+                    "{file} at {fr} Hz: sweep {a} vs FRF {h}"
+                );
+            }
+        }
+    }
 }

@@ -218,20 +218,8 @@ fn f08_hangs_and_unbounded_work_are_refused_before_work() {
         &["--load-frequency"],
         Some(&out),
     );
-    refused(
-        &[
-            "sweep",
-            &three,
-            "--currents",
-            "0",
-            "--f",
-            "1e-9:2e-9:1e-9",
-            "--out",
-            o,
-        ],
-        &["--f starts at"],
-        Some(&out),
-    );
+    // (A sweep from 1e-9 Hz is no longer refused: its work is counted in steps, a few hundred
+    // per point there; files::f07 checks it against the FRF.)
     // Within every single limit, but 4 currents x 1.5e4 points of up to ~1e6 steps each.
     refused(
         &[

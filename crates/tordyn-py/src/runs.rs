@@ -415,11 +415,12 @@ impl Model {
             damper_parameters(m, i).map_err(|e| input_error(format!("current {i} A: {e}")))?;
         }
         let (station, file_amplitude, _) = file_load(m)?;
+        let top_hz = frequencies_hz.iter().copied().fold(0.0, f64::max);
         let settings = SteadySettings {
             load: (station, amplitude_nm.unwrap_or(file_amplitude)),
             friction,
             drive,
-            ..SteadySettings::default()
+            ..SteadySettings::resolving(top_hz)
         };
         tordyn_core::integration::steady::check_sweep_work(
             &frequencies_hz,

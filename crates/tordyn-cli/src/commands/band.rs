@@ -3,7 +3,7 @@
 //! modes, [`tordyn_core::modal::band::band_of_interest`], on a step chosen per use. The rule is
 //! described for users in docs/tutorial.md ("Frequency band").
 
-use tordyn_core::modal::band::{band_of_interest, BandError, BandOfInterest, BAND_STEP_HZ};
+use tordyn_core::modal::band::{band_of_interest, BandError, BandOfInterest};
 use tordyn_core::Model;
 
 use super::grid::Range;
@@ -14,9 +14,9 @@ use crate::InputError;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GridUse {
     /// A nonlinear steady state per point (`sweep`, `optimize --per-frequency`, the study's
-    /// sweep and FRF surface): [`BAND_STEP_HZ`], at most [`MAX_SWEEP_POINTS`] points.
+    /// sweep and FRF surface): the band's step, at most [`MAX_SWEEP_POINTS`] points.
     Sweep,
-    /// A linear solve per point (`frf`): a fifth of [`BAND_STEP_HZ`] (the resonance peaks of
+    /// A linear solve per point (`frf`): a fifth of the band's step (the resonance peaks of
     /// lightly damped modes are sharp), at most [`MAX_FRF_POINTS`] points.
     Frf,
 }
@@ -52,12 +52,13 @@ pub fn default_band_hz(band: &BandOfInterest) -> [f64; 2] {
     [f0, f1.min(MAX_FREQUENCY_HZ)]
 }
 
-/// The step of a default grid over `band_hz` for `use_`, Hz: the base step, widened by a
-/// whole factor when the band would have more points than the use admits.
-pub fn default_step_hz(band_hz: [f64; 2], use_: GridUse) -> f64 {
+/// The step of a default grid over `band_hz` for `use_`, Hz: the base step (from the band's
+/// `step_hz`), widened by a whole factor when the band would have more points than the use
+/// admits.
+pub fn default_step_hz(band_hz: [f64; 2], step_hz: f64, use_: GridUse) -> f64 {
     let (base, max_points) = match use_ {
-        GridUse::Sweep => (BAND_STEP_HZ, MAX_SWEEP_POINTS),
-        GridUse::Frf => (BAND_STEP_HZ / 5.0, MAX_FRF_POINTS),
+        GridUse::Sweep => (step_hz, MAX_SWEEP_POINTS),
+        GridUse::Frf => (step_hz / 5.0, MAX_FRF_POINTS),
     };
     let widen = ((band_hz[1] - band_hz[0]) / (max_points * base) - 1e-9)
         .ceil()
@@ -66,18 +67,19 @@ pub fn default_step_hz(band_hz: [f64; 2], use_: GridUse) -> f64 {
 }
 
 /// The default grid `A:B:STEP` of a command: the default band on the step of its use. The
-/// base steps divide the band (its ends are on the 0.5 Hz grid); a widened step may not, and
+/// base steps divide the band (its ends are on the band's grid); a widened step may not, and
 /// then the grid ends at the first point at or above the band's end, so it still covers it.
 pub fn default_grid(band: &BandOfInterest, use_: GridUse) -> Range {
     let [f0, f1] = default_band_hz(band);
-    let step = default_step_hz([f0, f1], use_);
+    let step = default_step_hz([f0, f1], band.step_hz, use_);
     let intervals = ((f1 - f0) / step - 1e-9).ceil();
     Range {
         start: f0,
         end: f0 + step * intervals,
         step,
-        // The band's ends and both base steps have one decimal.
-        decimals: Some(1),
+        // The band's ends are on its grid, round steps of one significant digit: the decimals
+        // of the finer (FRF) step print every point exactly.
+        decimals: Some((-(band.step_hz / 5.0).log10().floor()).max(0.0) as usize),
     }
 }
 
@@ -101,20 +103,20 @@ mod tests {
     #[test]
     fn steps_stay_on_the_base_grid_and_bound_the_points() {
         // The lab rig's band: the study's 0.5 Hz sweep and a 0.1 Hz FRF.
-        assert_eq!(default_step_hz([0.5, 150.5], GridUse::Sweep), 0.5);
-        assert_eq!(default_step_hz([0.5, 150.5], GridUse::Frf), 0.1);
+        assert_eq!(default_step_hz([0.5, 150.5], 0.5, GridUse::Sweep), 0.5);
+        assert_eq!(default_step_hz([0.5, 150.5], 0.5, GridUse::Frf), 0.1);
         // The three-disk train's 291 Hz band keeps both base steps.
-        assert_eq!(default_step_hz([0.5, 291.0], GridUse::Sweep), 0.5);
-        assert_eq!(default_step_hz([0.5, 291.0], GridUse::Frf), 0.1);
+        assert_eq!(default_step_hz([0.5, 291.0], 0.5, GridUse::Sweep), 0.5);
+        assert_eq!(default_step_hz([0.5, 291.0], 0.5, GridUse::Frf), 0.1);
         // Exactly the most points: not widened.
-        assert_eq!(default_step_hz([0.5, 300.0], GridUse::Sweep), 0.5);
+        assert_eq!(default_step_hz([0.5, 300.0], 0.5, GridUse::Sweep), 0.5);
         // A wide band: widened by whole factors, never more points than admitted.
         for (top, use_, base, max) in [
             (2000.5, GridUse::Sweep, 0.5, MAX_SWEEP_POINTS),
             (2000.5, GridUse::Frf, 0.1, MAX_FRF_POINTS),
             (400.0, GridUse::Sweep, 0.5, MAX_SWEEP_POINTS),
         ] {
-            let step = default_step_hz([0.5, top], use_);
+            let step = default_step_hz([0.5, top], 0.5, use_);
             let k = step / base;
             assert!(k > 1.5 && (k - k.round()).abs() < 1e-9, "{step}");
             assert!((top - 0.5) / step <= max, "{step}");
@@ -127,6 +129,7 @@ mod tests {
             top_mode_hz: top_hz * 0.75,
             damper_acts: true,
             band_hz: [0.5, top_hz],
+            step_hz: 0.5,
         }
     }
 

@@ -60,8 +60,12 @@ pub struct Comparison {
     pub fem_nodes: usize,
     pub modes: Vec<ModeComparison>,
     pub refinement: Vec<MeshLevel>,
-    /// Observed convergence order between the two finest meshes, per elastic mode.
-    pub observed_order: Vec<f64>,
+    /// Observed convergence order between the two finest meshes, per elastic mode; None
+    /// (JSON null) where an error is at rounding level (a lumped train's FEM is exact).
+    pub observed_order: Vec<Option<f64>>,
+    /// No continuous shaft: the finite elements and the exact model are the same lumped
+    /// equations, with nothing to converge.
+    pub lumped: bool,
 }
 
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
@@ -140,7 +144,11 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         .relative_errors
         .iter()
         .zip(&fine.relative_errors)
-        .map(|(a, b)| (a / b).abs().log2())
+        .map(|(a, b)| {
+            // Below ~100 ulp the difference is the two eigen-solvers' rounding, not the mesh.
+            let rounding = 100.0 * f64::EPSILON;
+            (a.abs() > rounding && b.abs() > rounding).then(|| (a / b).abs().log2())
+        })
         .collect();
     let result = Comparison {
         model: model.name.clone(),
@@ -149,6 +157,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         modes,
         refinement,
         observed_order,
+        lumped: model.shafts.is_empty(),
     };
     let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &args.out {
@@ -183,15 +192,22 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             m.mode, m.hybrid_hz, m.fem_hz, diff
         );
     }
-    let orders: Vec<String> = result
-        .observed_order
-        .iter()
-        .map(|p| format!("{p:.2}"))
-        .collect();
-    println!(
-        "observed FEM convergence order (16 -> 32 elements per segment): {}",
-        orders.join(", ")
-    );
+    if result.lumped {
+        println!(
+            "no continuous shaft: the FEM and the exact model are the same lumped equations \
+             (differences at rounding), no mesh convergence to observe"
+        );
+    } else {
+        let orders: Vec<String> = result
+            .observed_order
+            .iter()
+            .map(|p| p.map_or("- (at rounding)".into(), |p| format!("{p:.2}")))
+            .collect();
+        println!(
+            "observed FEM convergence order (16 -> 32 elements per segment): {}",
+            orders.join(", ")
+        );
+    }
     if let Some(dir) = &args.out {
         println!(
             "wrote compare.csv, compare.json, compare.svg to {}",

@@ -51,7 +51,7 @@ pub struct FrfArgs {
     #[arg(long = "model", value_enum, default_value_t = FrfModel::Hybrid)]
     pub structure: FrfModel,
     /// Frequency grid A:B:STEP, Hz (0 Hz is evaluated at 1 mHz) [default: the model's band,
-    /// from its modes, step 0.1 Hz, coarser beyond 3000 points; see docs/tutorial.md,
+    /// from its modes, a fifth of its grid step (0.1 Hz for a first mode of 50-100 Hz), coarser beyond 3000 points; see docs/tutorial.md,
     /// "Frequency band"].
     #[arg(long = "f", value_name = "A:B:STEP")]
     pub f: Option<Range>,

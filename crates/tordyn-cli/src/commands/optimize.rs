@@ -52,7 +52,7 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub per_frequency: bool,
     /// Frequency grid A:B:STEP of --per-frequency, Hz (0 Hz is evaluated at 1 mHz) [default:
-    /// the model's band, from its modes, step 0.5 Hz, coarser beyond 600 points; see
+    /// the model's band, from its modes, on its grid step (0.5 Hz for a first mode of 50-100 Hz), coarser beyond 600 points; see
     /// docs/tutorial.md, "Frequency band"].
     #[arg(long = "f", value_name = "A:B:STEP", requires = "per_frequency")]
     pub f: Option<Range>,

@@ -172,7 +172,7 @@ fn header(model: &Model, study: &StudyRun, s: &Summary) -> anyhow::Result<String
             format!("{} Hz", st.frequency_step_hz),
             origin(
                 "frequency_step_hz",
-                "0.5 Hz, widened on its grid to at most 600 frequencies".into(),
+                "the band's grid step (a hundredth of the lowest mode, rounded down to 1, 2 or 5 x 10^k Hz), widened on its grid to at most 600 frequencies".into(),
             ),
         ),
         (

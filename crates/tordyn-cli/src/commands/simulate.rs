@@ -6,8 +6,10 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use rayon::prelude::*;
-use tordyn_core::integration::steady::{damper_parameters, steps_per_period, SteadySettings};
-use tordyn_core::integration::{simulate, SimOptions, Start, TimeHistory};
+use tordyn_core::integration::steady::{
+    damper_parameters, simulate_refined, steps_per_period, SteadySettings,
+};
+use tordyn_core::integration::{SimOptions, Start, TimeHistory};
 use tordyn_core::limits::readable;
 use tordyn_core::motor::{model_drives, operating_point_on};
 use tordyn_core::signal::spectrum::{amplitude_at, half_peak_to_peak};
@@ -24,8 +26,9 @@ use crate::InputError;
 pub struct SimulateArgs {
     /// Model file (TOML).
     pub model: PathBuf,
-    /// Constant coil currents, A (one run each).
-    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1", value_parser = super::values::current_a)]
+    /// Constant coil currents, A (one run each) [default: round steps over the range the
+    /// dampers admit, as the sweep's and the study's; e.g. 0,0.5,1,1.5 up to 1.5 A].
+    #[arg(long, value_delimiter = ',', value_parser = super::values::current_a)]
     pub current: Vec<f64>,
     /// Load frequency, Hz (default: the model's harmonic load). All dynamic loads of the file act
     /// (harmonic, step, chirp, table); constant means are left out (the drive balances them).
@@ -34,7 +37,8 @@ pub struct SimulateArgs {
     /// Load amplitude, N m (default: the model's harmonic load).
     #[arg(long, value_parser = super::values::amplitude_nm)]
     pub amplitude: Option<f64>,
-    /// Simulated time, s (default: 0.5; with --start-up 1).
+    /// Simulated time, s (default: 25 load periods, rounded up to 1, 2 or 5 times a power of
+    /// ten: 0.5 s at 54.4 Hz; with --start-up 1).
     #[arg(long, value_parser = super::values::duration_s)]
     pub duration: Option<f64>,
     /// Structural model (by default the hybrid model in its time-domain form, as in every
@@ -68,7 +72,6 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     if args.start_up {
         return super::startup::run(args, &model);
     }
-    let duration = args.duration.unwrap_or(0.5);
     let (station, file_amplitude, file_frequency) = file_load(&model).ok_or_else(|| {
         InputError(format!(
             "{} has no harmonic [[load]] to excite the train",
@@ -77,21 +80,32 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     })?;
     let f = args.load_frequency.unwrap_or(file_frequency);
     let amplitude = args.amplitude.unwrap_or(file_amplitude);
-    if !(f > 0.0 && f.is_finite() && duration > 0.0 && duration <= 60.0 && amplitude.is_finite()) {
+    let duration = args.duration.unwrap_or_else(|| default_duration_s(f));
+    if !(f > 0.0 && f.is_finite() && duration > 0.0 && amplitude.is_finite()) {
         return Err(InputError(
-            "need --load-frequency > 0, 0 < --duration <= 60 s and a finite --amplitude".into(),
+            "need --load-frequency > 0, --duration > 0 and a finite --amplitude".into(),
         )
         .into());
     }
     check_whole_period(duration, f)?;
-    for &i in &args.current {
+    let currents = if args.current.is_empty() {
+        super::study::default_currents_a(&model)
+    } else {
+        args.current.clone()
+    };
+    for &i in &currents {
         damper_parameters(&model, i).map_err(|e| InputError(format!("--current {i}: {e}")))?;
     }
-    let structure = build(&model, args.structure, 150.0_f64.max(f), 12)?;
+    // The step resolves the model's band (its damper's modes, with margin) and the load.
+    let resolve_hz = super::band::of_model(&model, "simulate")
+        .map_or(f, |b| super::band::default_band_hz(&b)[1])
+        .max(f);
+    let structure = build(&model, args.structure, resolve_hz, 12)?;
     let per = steps_per_period(
         f,
         &SteadySettings {
             min_steps_per_period: 256,
+            resolve_hz,
             ..SteadySettings::default()
         },
     );
@@ -141,37 +155,45 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             &drives,
             start,
             duration,
-            args.current.first().copied().unwrap_or(0.0),
+            currents.first().copied().unwrap_or(0.0),
             &args.out,
         );
     }
-    let runs: Vec<(f64, TimeHistory, bool)> =
-        args.current
-            .par_iter()
-            .map(|&i| {
-                let (mf, d, extrapolated) = damper_parameters(&model, i)?;
-                let options = SimOptions {
-                    steady: None,
-                    dt_s: 1.0 / (f * per as f64),
-                    duration_s: duration,
-                    record_every: 1,
-                    start,
-                    friction_nm: mf,
-                    viscous_nms_per_rad: d,
-                    coupling: args.drive.coupling(),
-                };
-                // Settings the run cannot honour (a tanh band too narrow for the step limit) are the
-                // model's or the command line's fault: exit 2.
-                let h = simulate(&model, structure.as_ref(), &excitation, &drives, &options)
-                    .map_err(|e| match e {
-                        tordyn_core::integration::SimError::Settings(m) => {
-                            anyhow::Error::new(InputError(format!("simulation at {i} A: {m}")))
-                        }
-                        e => anyhow::Error::new(e).context(format!("simulation at {i} A failed")),
-                    })?;
-                Ok((i, h, extrapolated))
-            })
-            .collect::<anyhow::Result<_>>()?;
+    // Each run with the steps per period it needed (refined where a sharp resonance at the load
+    // frequency asks for it: the step's warping must not move the linear steady state).
+    let runs: Vec<(f64, TimeHistory, bool, usize)> = currents
+        .par_iter()
+        .map(|&i| {
+            let (mf, d, extrapolated) = damper_parameters(&model, i)?;
+            let options = SimOptions {
+                steady: None,
+                dt_s: 1.0 / (f * per as f64),
+                duration_s: duration,
+                record_every: 1,
+                start,
+                friction_nm: mf,
+                viscous_nms_per_rad: d,
+                coupling: args.drive.coupling(),
+            };
+            // Settings the run cannot honour (a tanh band too narrow for the step limit) are the
+            // model's or the command line's fault: exit 2.
+            let (h, per_run) = simulate_refined(
+                &model,
+                structure.as_ref(),
+                &excitation,
+                &drives,
+                options,
+                per,
+            )
+            .map_err(|e| match e {
+                tordyn_core::integration::SimError::Settings(m) => {
+                    anyhow::Error::new(InputError(format!("simulation at {i} A: {m}")))
+                }
+                e => anyhow::Error::new(e).context(format!("simulation at {i} A failed")),
+            })?;
+            Ok((i, h, extrapolated, per_run))
+        })
+        .collect::<anyhow::Result<_>>()?;
     let names: Vec<String> = model.sensors.iter().map(|s| s.name.clone()).collect();
     let dampers: Vec<String> = model.dampers.iter().map(|d| d.name.clone()).collect();
     let csv = output::csv_string(|w| {
@@ -182,7 +204,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         header.extend(drives.iter().map(|d| format!("drive_torque_{}_nm", d.name)));
         w.write_record(&header)?;
         let mut f = output::Fields::default();
-        for (i, h, _) in &runs {
+        for (i, h, _, _) in &runs {
             let current = format!("{i}");
             for k in 0..h.time_s.len() {
                 w.write_field(&current)?;
@@ -203,7 +225,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     })?;
     let events = output::csv_string(|w| {
         w.write_record(["current_a", "time_s", "damper", "event"])?;
-        for (i, h, _) in &runs {
+        for (i, h, _, _) in &runs {
             for e in &h.events {
                 w.write_record([
                     format!("{i}"),
@@ -218,9 +240,9 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     // Amplitudes over the last whole load periods, at most 4 (the final sample closes the last
     // period); check_whole_period made sure there is at least one.
     let periods = ((duration * f).floor() as usize).min(4);
-    let take = per * periods;
     let mut amplitudes: Vec<Vec<(f64, f64)>> = Vec::new();
-    for (i, h, _) in &runs {
+    for (i, h, _, per_run) in &runs {
+        let take = per_run * periods;
         let mut per_sensor = Vec::new();
         for (name, y) in &h.sensors {
             let start = y.len().checked_sub(1 + take).with_context(|| {
@@ -240,7 +262,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let summary: Vec<serde_json::Value> = runs
         .iter()
         .zip(&amplitudes)
-        .map(|((i, h, extrapolated), amps)| {
+        .map(|((i, h, extrapolated, per_run), amps)| {
             let amps: Vec<serde_json::Value> = h
                 .sensors
                 .iter()
@@ -252,18 +274,18 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                     serde_json::json!({ "sensor": name, format!("amplitude_{unit}"): a, format!("half_peak_to_peak_{unit}"): hpp })
                 })
                 .collect();
-            serde_json::json!({ "current_a": i, "extrapolated": extrapolated, "events": h.events.len(), "energy": h.energy, "last_periods": periods, "amplitudes": amps })
+            serde_json::json!({ "current_a": i, "extrapolated": extrapolated, "steps_per_period": per_run, "dt_s": 1.0 / (f * *per_run as f64), "events": h.events.len(), "energy": h.energy, "last_periods": periods, "amplitudes": amps })
         })
         .collect();
     let json = serde_json::to_string_pretty(
         &serde_json::json!({ "model": model.name, "structural_model": args.structure.as_str(), "drive": drive.as_str(), "coupling": args.drive.coupling(), "load_station": model.stations[station].name, "load_amplitude_nm": amplitude, "load_frequency_hz": f, "dt_s": 1.0 / (f * per as f64), "runs": summary }),
     )?;
-    // Figs. 8-9: the last 0.2 s (or the whole run) at each torque sensor, currents overlaid;
-    // from rest the whole run from t = 0 (the transient is what that run is for).
+    // Figs. 8-9: the last 10 load periods (or the whole run) at each torque sensor, currents
+    // overlaid; from rest the whole run from t = 0 (the transient is what that run is for).
     let window = if args.from_rest {
         duration
     } else {
-        duration.min(0.2)
+        duration.min(10.0 / f)
     };
     let panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
@@ -277,7 +299,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         .map(|(k, name)| {
             let series = runs
                 .iter()
-                .map(|(i, h, ex)| {
+                .map(|(i, h, ex, _)| {
                     let pts = h
                         .time_s
                         .iter()
@@ -326,14 +348,19 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         duration,
         1.0 / (f * per as f64)
     );
-    for ((i, h, ex), amps) in runs.iter().zip(&amplitudes) {
+    for ((i, h, ex, per_run), amps) in runs.iter().zip(&amplitudes) {
         let amps: Vec<String> = h
             .sensors
             .iter()
             .zip(amps)
             .map(|((n, _), (a, _))| format!("{n} {a:.4}"))
             .collect();
-        println!("  i = {i} A{}: {} stick-slip events, energy residual {:.1e}; amplitude over the last {periods} periods: {}", if *ex { " (extrapolated)" } else { "" }, h.events.len(), h.energy.relative_residual, amps.join(", "));
+        let refined = if *per_run > per {
+            format!(" (step refined to {per_run} per period: a sharp resonance)")
+        } else {
+            String::new()
+        };
+        println!("  i = {i} A{}{refined}: {} stick-slip events, energy residual {:.1e}; amplitude over the last {periods} periods: {}", if *ex { " (extrapolated)" } else { "" }, h.events.len(), h.energy.relative_residual, amps.join(", "));
     }
     println!(
         "wrote simulate.csv, events.csv, simulate.json, simulate.svg to {}",
@@ -345,14 +372,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
 /// The amplitudes are taken over whole load periods: refuse a run shorter than one period
 /// (it would report none) before anything runs, naming the duration it needs.
 fn check_whole_period(duration_s: f64, f_hz: f64) -> Result<(), InputError> {
-    const MAX_DURATION_S: f64 = 60.0;
+    use super::values::MAX_DURATION_S;
     if duration_s * f_hz >= 1.0 {
         return Ok(());
     }
     let period = 1.0 / f_hz;
     if period > MAX_DURATION_S {
         return Err(InputError(format!(
-            "one load period at {f_hz:e} Hz lasts {period:.3e} s, longer than the {MAX_DURATION_S} s \
+            "one load period at {f_hz:e} Hz lasts {period:.3e} s, longer than the {MAX_DURATION_S:e} s \
              limit of --duration (the amplitudes are taken over whole periods): set \
              --load-frequency to at least {} Hz",
             round_up(1.0 / MAX_DURATION_S)
@@ -372,6 +399,18 @@ fn check_whole_period(duration_s: f64, f_hz: f64) -> Result<(), InputError> {
             String::new()
         }
     )))
+}
+
+/// The default duration at load frequency `f_hz`: 25 load periods (amplitudes over the last
+/// 4, the figure over the last ones), rounded up to 1, 2 or 5 times a power of ten, s.
+pub fn default_duration_s(f_hz: f64) -> f64 {
+    let raw = 25.0 / f_hz;
+    let decade = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * decade)
+        .find(|d| *d >= raw * (1.0 - 1e-12))
+        .unwrap_or(10.0 * decade)
 }
 
 /// `x` rounded up to 4 significant digits, so that the printed minimum is enough.

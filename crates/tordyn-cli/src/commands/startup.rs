@@ -24,8 +24,12 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
         .into());
     }
     let duration = args.duration.unwrap_or(1.0);
-    if !(duration > 0.0 && duration <= 60.0) {
-        return Err(InputError("need 0 < --duration <= 60 s".into()).into());
+    if !(duration > 0.0 && duration <= super::values::MAX_DURATION_S) {
+        return Err(InputError(format!(
+            "need 0 < --duration <= {:e} s",
+            super::values::MAX_DURATION_S
+        ))
+        .into());
     }
     let current = args.current.first().copied().unwrap_or(0.0);
     let (mf, d, extrapolated) = damper_parameters(model, current)

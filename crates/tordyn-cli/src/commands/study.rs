@@ -61,7 +61,11 @@ impl StudySettings {
         let band_hz = super::band::default_band_hz(band);
         StudySettings {
             band_hz,
-            frequency_step_hz: super::band::default_step_hz(band_hz, super::band::GridUse::Sweep),
+            frequency_step_hz: super::band::default_step_hz(
+                band_hz,
+                band.step_hz,
+                super::band::GridUse::Sweep,
+            ),
             currents_a: default_currents_a(model),
             sensors: Vec::new(),
             load_amplitude_nm: None,
@@ -402,7 +406,22 @@ fn steps(a: &StudyArgs, model: &Model, study: &mut StudyRun, dir: &Path) -> anyh
     let optimum: serde_json::Value =
         read_json(&crate::output::staged(&dir.join("optimize/optimum.json")))?;
     let i0 = optimum["current_a"].as_f64();
-    let f_res = optimum["passive_peak_frequency_hz"].as_f64().unwrap_or(f0);
+    // The time histories run at the resonance of the drive simulate uses: with the machines in
+    // the loop (its default on a train with an asynchronous motor) the motor's electromagnetic
+    // stiffness and damping move it off the ideal drive's.
+    let resonance_of = |file: &str| -> anyhow::Result<Option<f64>> {
+        Ok(
+            read_json(&crate::output::staged(&dir.join(file)))?["passive_peak_frequency_hz"]
+                .as_f64(),
+        )
+    };
+    let f_res = if study.machines {
+        resonance_of("optimize-motors/optimum.json")?
+    } else {
+        None
+    }
+    .or(optimum["passive_peak_frequency_hz"].as_f64())
+    .unwrap_or(f0);
     progress.next("time histories");
     study.simulated_currents = simulated_currents(&settings, i0);
     let currents = study
@@ -416,9 +435,7 @@ fn steps(a: &StudyArgs, model: &Model, study: &mut StudyRun, dir: &Path) -> anyh
         "--current",
         &currents,
         "--load-frequency",
-        &format!("{f_res:.2}"),
-        "--duration",
-        "0.5",
+        &format!("{f_res:.6e}"),
         "--out",
         &out("simulate"),
     ]);

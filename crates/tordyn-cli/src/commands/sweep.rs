@@ -35,8 +35,8 @@ pub struct SweepArgs {
     /// admit, as the study's; e.g. 0,0.5,1,1.5 up to 1.5 A].
     #[arg(long, value_delimiter = ',', value_name = "A,...", value_parser = super::values::current_a)]
     pub currents: Vec<f64>,
-    /// Load frequencies A:B:STEP, Hz [default: the model's band, from its modes, step 0.5 Hz,
-    /// coarser beyond 600 points; see docs/tutorial.md, "Frequency band"].
+    /// Load frequencies A:B:STEP, Hz [default: the model's band, from its modes, on its grid
+    /// step (0.5 Hz for a first mode of 50-100 Hz), coarser beyond 600 points; see docs/tutorial.md, "Frequency band"].
     #[arg(long = "f", value_name = "A:B:STEP")]
     pub f: Option<Range>,
     /// Load amplitude, N m (default: the model's harmonic load).
@@ -89,7 +89,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         load: (station, amplitude),
         friction: !args.no_friction,
         drive: args.drive.steady(&model)?,
-        ..SteadySettings::default()
+        ..SteadySettings::resolving(freqs[freqs.len() - 1])
     };
     check_work(&freqs, currents.len(), &settings)?;
     let drive_name = args.drive.resolve(&model)?.as_str();
@@ -257,6 +257,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                     format!("amplitude_{unit}"): p.amplitude,
                     "refined": p.refined,
                     "evaluations": p.evaluations,
+                    "unbounded": p.unbounded,
                 })
             });
             curves.push(serde_json::json!({
@@ -392,6 +393,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             )
         }) {
             if let Some(p) = peak_of(i, k) {
+                if p.unbounded {
+                    println!(
+                        "  i = {i} A, {name}: peak unbounded (an undamped resonance near {:.3} Hz; \
+                         at least {:.3} N m there)",
+                        p.frequency_hz, p.amplitude
+                    );
+                    continue;
+                }
                 println!(
                     "  i = {i} A, {name}: peak {:.3} N m at {:.3} Hz{}",
                     p.amplitude,
@@ -413,13 +422,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Every point runs at least `analysis_periods + 3` load periods (two to detect periodicity,
-/// the analysed ones, one more), however low the frequency: refuse a band whose lowest
-/// frequency makes that longer than 60 s of simulated time (the limit of `simulate
-/// --duration`), which would otherwise run for hours.
-/// Refuse, before any run, a sweep whose lowest frequency or total work exceeds the limits.
+/// Refuse, before any run, a sweep whose work exceeds the limits: the steps of its longest
+/// point and of the whole sweep (a low band start costs periods of many steps, not simulated
+/// seconds: a drill string's 0.002 Hz is as cheap as the lab rig's 0.5 Hz on its own grid).
 pub fn check_work(freqs: &[f64], currents: usize, settings: &SteadySettings) -> anyhow::Result<()> {
-    check_lowest_frequency(freqs[0], settings)?;
     tordyn_core::integration::steady::check_sweep_work(
         freqs,
         currents,
@@ -430,21 +436,5 @@ pub fn check_work(freqs: &[f64], currents: usize, settings: &SteadySettings) -> 
         ),
     )
     .map_err(|e| InputError(e.to_string()))?;
-    Ok(())
-}
-
-fn check_lowest_frequency(f_hz: f64, settings: &SteadySettings) -> anyhow::Result<()> {
-    const MAX_SIMULATED_S: f64 = 60.0;
-    let periods = (settings.analysis_periods + 3) as f64;
-    if periods / f_hz > MAX_SIMULATED_S {
-        return Err(InputError(format!(
-            "--f starts at {f_hz:e} Hz: a steady-state point needs {periods} load periods, \
-             {:e} s of simulated time there (at most {MAX_SIMULATED_S} s); start the band at \
-             {:.3} Hz or higher",
-            periods / f_hz,
-            (periods / MAX_SIMULATED_S * 1000.0).ceil() / 1000.0
-        ))
-        .into());
-    }
     Ok(())
 }

@@ -77,12 +77,17 @@ pub fn load_frequency_hz(s: &str) -> Result<f64, String> {
     Ok(x)
 }
 
-/// A simulated time, s: above 0, at most 60 s.
+/// Longest simulated time of one run, s: a drill string's 0.5 Hz mode needs minutes, not the
+/// lab rig's 0.5 s; the work is bounded by the step count, not by this.
+pub const MAX_DURATION_S: f64 = 1.0e4;
+
+/// A simulated time, s: above 0, at most [`MAX_DURATION_S`] (the time steps it takes are
+/// bounded separately, by `tordyn_core::limits::MAX_TIME_STEPS`).
 pub fn duration_s(s: &str) -> Result<f64, String> {
     let x = number(s)?;
-    if !(x > 0.0 && x <= 60.0) {
+    if !(x > 0.0 && x <= MAX_DURATION_S) {
         return Err(format!(
-            "a duration must lie above 0 and at most 60 s, found {} s",
+            "a duration must lie above 0 and at most {MAX_DURATION_S:e} s, found {} s",
             readable(x)
         ));
     }
@@ -125,7 +130,8 @@ mod tests {
         assert!(load_frequency_hz("0").is_err());
         assert!(load_frequency_hz("1e6").is_err());
         assert!(duration_s("1e-300").is_ok());
-        assert!(duration_s("61").is_err());
+        assert!(duration_s("61").is_ok());
+        assert!(duration_s("1.1e4").is_err());
         let message = current_a("1e308").unwrap_err();
         assert!(message.contains("1e308 A"), "{message}");
     }

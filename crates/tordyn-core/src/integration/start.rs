@@ -9,8 +9,23 @@ use super::types::{SimError, Start};
 use crate::model::StationId;
 use crate::signal::excitation::TimeFunction;
 
-/// Set `x` (at rest on entry) to the start `start` asks for.
-pub(super) fn initial_state(p: &Problem, x: &mut State, start: Start) -> Result<(), SimError> {
+/// The warping bound of a run: a steady-state run (a sweep point) accepts half its own
+/// tolerance, so that the step's warping cannot move its amplitudes beyond what it reports;
+/// any other run [`WARPING_SHIFT_BOUND`].
+pub(super) fn warping_bound(steady: Option<&super::types::SteadyState>) -> f64 {
+    steady.map_or(WARPING_SHIFT_BOUND, |s| {
+        (0.5 * s.tolerance).min(WARPING_SHIFT_BOUND)
+    })
+}
+
+/// Set `x` (at rest on entry) to the start `start` asks for; `bound` is the run's
+/// [`warping_bound`].
+pub(super) fn initial_state(
+    p: &Problem,
+    x: &mut State,
+    start: Start,
+    bound: f64,
+) -> Result<(), SimError> {
     let (speed, harmonic_hz) = match start {
         Start::Rest => return Ok(()),
         Start::Harmonic { frequency_hz } => (None, Some(frequency_hz)),
@@ -20,7 +35,7 @@ pub(super) fn initial_state(p: &Problem, x: &mut State, start: Start) -> Result<
         } => (Some(speed_rad_s), frequency_hz),
     };
     let electrical = match harmonic_hz {
-        Some(frequency_hz) => harmonic_state(p, x, frequency_hz, speed)?,
+        Some(frequency_hz) => harmonic_state(p, x, frequency_hz, speed, bound)?,
         None => Vec::new(),
     };
     if let Some(speed) = speed {
@@ -91,9 +106,10 @@ pub(super) fn discrete_frequency(omega_rad_s: f64, h_s: f64) -> f64 {
 }
 
 /// Largest relative change of the linear steady state between the load frequency and its warped
-/// image ([`discrete_frequency`]) that a run accepts: the lab rig at 128 steps per period moves
-/// by at most 6.4e-3 (at its 0 A resonance); an undamped resonance at the load frequency moves
-/// by ~1 (the continuous state is unbounded, the step's is not).
+/// image ([`discrete_frequency`]) that a run which is not a steady-state point accepts: the lab
+/// rig at 128 steps per period moves by at most 6.4e-3 (at its 0 A resonance); an undamped
+/// resonance at the load frequency moves by ~1 (the continuous state is unbounded, the step's
+/// is not). A steady-state point accepts half its tolerance ([`warping_bound`]).
 pub(crate) const WARPING_SHIFT_BOUND: f64 = 0.05;
 
 /// The linear harmonic state at `frequency_hz` of the excitations' harmonic parts: the periodic
@@ -110,6 +126,7 @@ fn harmonic_state(
     x: &mut State,
     frequency_hz: f64,
     speed: Option<f64>,
+    bound: f64,
 ) -> Result<Vec<[f64; 4]>, SimError> {
     let continuous = 2.0 * std::f64::consts::PI * frequency_hz;
     let w = discrete_frequency(continuous, p.nominal_h);
@@ -129,11 +146,11 @@ fn harmonic_state(
         // The continuous solve overflowed: the load frequency is an undamped resonance.
         return Err(SimError::Start);
     }
-    if shift > WARPING_SHIFT_BOUND {
+    if shift > bound {
         return Err(SimError::StepTooCoarse {
             frequency_hz,
             shift,
-            bound: WARPING_SHIFT_BOUND,
+            bound,
         });
     }
     let Linear {

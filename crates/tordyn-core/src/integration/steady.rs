@@ -60,6 +60,17 @@ impl Default for SteadySettings {
     }
 }
 
+impl SteadySettings {
+    /// The defaults with the step resolving `top_hz`, the highest frequency of the sweep (its
+    /// band's top, which follows the model's modes), instead of a fixed frequency.
+    pub fn resolving(top_hz: f64) -> Self {
+        SteadySettings {
+            resolve_hz: top_hz,
+            ..SteadySettings::default()
+        }
+    }
+}
+
 /// Amplitude of one sensor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SensorAmplitude {
@@ -118,16 +129,20 @@ pub fn damper_parameters(
     Ok((mf, d, extrapolated))
 }
 
-/// Most refinement of the steps per period a sharp resonance may ask of one steady state: the
-/// work of a point grows with it, so a sweep's work bound ([`steps_per_period`] times this) holds.
-pub const MAX_STEP_REFINEMENT: usize = 16;
+/// Most refinement of the steps per period a sharp resonance may ask of one steady state. A
+/// point's warping moves its linear steady state by about `(2 pi / N)^2 / (12 zeta)` at
+/// resonance, and it accepts half its tolerance (1e-3): zeta = 1e-3 needs about 1800 steps per
+/// period, 14 times the minimum of 128; 256 reaches zeta = 5e-6 (a train damped by nothing but
+/// a damper ring's fluid). A steady state started in its own linear steady state stops after a
+/// few periods, so the refined steps cost little.
+pub const MAX_STEP_REFINEMENT: usize = 256;
 
 /// [`simulate`] with the steps per period refined where the step's frequency warping moves
 /// the linear steady state too far (a lightly damped resonance at the load frequency): the
 /// warping error falls as the step squared, so the steps grow by `sqrt(shift / (bound / 4))`,
 /// up to [`MAX_STEP_REFINEMENT`] times the first choice; beyond, the refusal stands. Returns
 /// the history and the steps per period it used.
-fn simulate_refined(
+pub fn simulate_refined(
     model: &Model,
     structure: &dyn LinearStructure,
     excitations: &[Excitation],

@@ -279,7 +279,12 @@ pub(super) fn run<'m>(
         command_a: setup.command_a,
         slew_a_per_s: setup.slew_a_per_s,
     };
-    super::start::initial_state(&p, &mut x, options.start)?;
+    super::start::initial_state(
+        &p,
+        &mut x,
+        options.start,
+        super::start::warping_bound(options.steady.as_ref()),
+    )?;
     let mut ws = Work::new(&p);
     for k in 0..nd {
         let slip = structure.at_damper(k, &x.v) - x.w[k];

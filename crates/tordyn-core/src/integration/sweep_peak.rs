@@ -28,6 +28,11 @@ pub struct SweepPeak {
     pub refined: bool,
     /// Steady states run for the refinement.
     pub evaluations: usize,
+    /// The resonance inside the bracket is sharper than any steady state resolves (an undamped
+    /// or nearly undamped mode: the step's warping moves its linear steady state beyond the
+    /// tolerance even at the most refined step): the peak is unbounded for the time domain,
+    /// `amplitude` and `frequency_hz` are then the highest steady state found, a lower bound.
+    pub unbounded: bool,
 }
 
 /// The peak of sensor `sensor` (index into `model.sensors`) at `current_a` over the grid
@@ -51,16 +56,34 @@ pub fn refine_sweep_peak(
             amplitude: a_grid,
             refined: false,
             evaluations: 0,
+            unbounded: false,
         }));
     }
     let (lo, hi) = (points[k - 1].0, points[k + 1].0);
     let mut failure = None;
+    let mut unresolved = false;
+    let mut best = (f_grid, a_grid);
     let mut evaluations = 0;
     let (f, neg) = golden_section_min(
         |f| {
             evaluations += 1;
             match steady_point(model, structure, f, current_a, settings) {
-                Ok(p) => -p.amplitudes[sensor].fft,
+                Ok(p) => {
+                    let a = p.amplitudes[sensor].fft;
+                    if a > best.1 {
+                        best = (f, a);
+                    }
+                    -a
+                }
+                // Approaching an undamped resonance: the response grows beyond what a step
+                // resolves; the golden section goes on towards it, the peak is unbounded.
+                Err(SteadyError::Simulation(
+                    crate::integration::SimError::StepTooCoarse { .. }
+                    | crate::integration::SimError::Start,
+                )) => {
+                    unresolved = true;
+                    f64::NEG_INFINITY
+                }
                 Err(e) => {
                     failure.get_or_insert(e);
                     0.0
@@ -74,6 +97,15 @@ pub fn refine_sweep_peak(
     if let Some(e) = failure {
         return Err(e);
     }
+    if unresolved {
+        return Ok(Some(SweepPeak {
+            frequency_hz: best.0,
+            amplitude: best.1,
+            refined: false,
+            evaluations,
+            unbounded: true,
+        }));
+    }
     let (frequency_hz, amplitude) = if -neg > a_grid {
         (f, -neg)
     } else {
@@ -84,5 +116,6 @@ pub fn refine_sweep_peak(
         amplitude,
         refined: true,
         evaluations,
+        unbounded: false,
     }))
 }

@@ -189,7 +189,7 @@ pub enum SimError {
     EnergyBalance { relative_residual: f64, bound: f64 },
     /// The step's frequency warping moves the linear steady state at the load frequency by more
     /// than `bound`: the periodic solution would be the step's artefact, not the train's.
-    #[error("at {frequency_hz} Hz the time step moves the linear steady state by {shift:.1e} (more than {bound}): the resonance there is too sharp for this step (an undamped resonance at the load frequency?); refine the step")]
+    #[error("at {frequency_hz} Hz the time step moves the linear steady state by {shift:.1e} (more than {bound}): the resonance there is too sharp for the steps per period a run refines to (an undamped or nearly undamped resonance at the load frequency): leave that frequency out, or give the structure its damping in the model (retardation_time_s, damping_nms_per_rad)")]
     StepTooCoarse {
         frequency_hz: f64,
         shift: f64,

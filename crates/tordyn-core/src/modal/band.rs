@@ -8,8 +8,9 @@
 //! a mode that the rings hardly move is out of the damper's reach whatever the current. The
 //! modes of interest are the first run of consecutive modes the rings move by at least
 //! [`MIN_DAMPER_SHIFT`] ([`mark_modes_of_interest`]); the band
-//! runs from [`BAND_START_HZ`] to [`BAND_MARGIN`] times the highest of them (free rings, the
-//! higher frequency), on the [`BAND_STEP_HZ`] grid.
+//! runs from one grid step to [`BAND_MARGIN`] times the highest of them (free rings, the
+//! higher frequency), on a grid whose step follows the lowest elastic mode
+//! ([`band_step_hz`]: 0.5 Hz for a first mode of 50-100 Hz, 2 mHz for a drill string's 0.5 Hz).
 
 use serde::Serialize;
 
@@ -24,10 +25,26 @@ pub const MIN_DAMPER_SHIFT: f64 = 0.05;
 /// resonance's upper flank is inside (a peak with 10 % damping is down to 1/3 of its height
 /// 1/3 above resonance).
 pub const BAND_MARGIN: f64 = 4.0 / 3.0;
-/// The band's lower end, Hz: above 0 (the steady state of a time-domain sweep needs a period).
-pub const BAND_START_HZ: f64 = 0.5;
-/// The grid of the band's upper end and of the default frequency step, Hz.
-pub const BAND_STEP_HZ: f64 = 0.5;
+/// The lowest elastic mode spans at least this many steps of the band's grid: the grid
+/// resolves its lower flank, and the band's lower end (one step, above 0: the steady state of a
+/// time-domain sweep needs a period) lies far below it.
+pub const STEPS_BELOW_LOWEST_MODE: f64 = 100.0;
+
+/// The step of the band's grid, Hz: the largest round step (1, 2 or 5 times a power of ten) at
+/// most `lowest_mode_hz / STEPS_BELOW_LOWEST_MODE`. It follows the train's scale: 0.5 Hz for the
+/// lab rig (54.4 Hz), 0.1 Hz for a turbine-generator (15.7 Hz), 2 mHz for a drill string.
+pub fn band_step_hz(lowest_mode_hz: f64) -> f64 {
+    let raw = lowest_mode_hz / STEPS_BELOW_LOWEST_MODE;
+    if !(raw.is_finite() && raw > 0.0) {
+        return 0.5;
+    }
+    let decade = 10f64.powf(raw.log10().floor());
+    [5.0, 2.0, 1.0]
+        .iter()
+        .map(|m| m * decade)
+        .find(|s| *s <= raw * (1.0 + 1e-9))
+        .unwrap_or(decade)
+}
 
 /// One elastic mode (free rings) and how far locking the rings would move it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -54,8 +71,11 @@ pub struct BandOfInterest {
     pub top_mode_hz: f64,
     /// Whether any mode is of interest (false: the band covers the lowest elastic mode only).
     pub damper_acts: bool,
-    /// `[BAND_START_HZ, top]`, Hz, `top >= BAND_MARGIN * top_mode_hz` on the grid.
+    /// `[step_hz, top]`, Hz, `top >= BAND_MARGIN * top_mode_hz` on the grid.
     pub band_hz: [f64; 2],
+    /// The band's grid step ([`band_step_hz`] of the lowest elastic mode), Hz: the base step
+    /// of every default frequency grid over the band.
+    pub step_hz: f64,
 }
 
 /// Why no band could be chosen.
@@ -67,11 +87,14 @@ pub enum BandError {
     NoElasticMode,
 }
 
-/// The band upper end on the grid: the smallest `BAND_START_HZ + k BAND_STEP_HZ` at or above
-/// `BAND_MARGIN * top_mode_hz`.
-pub fn band_top_hz(top_mode_hz: f64) -> f64 {
-    let k = ((BAND_MARGIN * top_mode_hz - BAND_START_HZ) / BAND_STEP_HZ - 1e-9).ceil();
-    BAND_START_HZ + BAND_STEP_HZ * k.max(1.0)
+/// The band upper end on the grid of `step_hz`: the smallest `step_hz + k step_hz` (k >= 1)
+/// at or above `BAND_MARGIN * top_mode_hz`.
+pub fn band_top_hz(top_mode_hz: f64, step_hz: f64) -> f64 {
+    let k = ((BAND_MARGIN * top_mode_hz - step_hz) / step_hz - 1e-9).ceil();
+    // Rounded to the step's decimals, so that it prints as the grid value it is (25.4, not
+    // 25.400000000000002): the steps are round, of one significant digit.
+    let scale = 10f64.powf((-step_hz.log10().floor()).max(0.0));
+    (step_hz * (1.0 + k.max(1.0)) * scale).round() / scale
 }
 
 /// Mark the modes of interest in `pairs` (lowest first) and return the highest: the first
@@ -134,10 +157,12 @@ pub fn band_of_interest(model: &Model) -> Result<BandOfInterest, BandError> {
     let lowest = pairs.first().ok_or(BandError::NoElasticMode)?.free_hz;
     let top = mark_modes_of_interest(&mut pairs);
     let top_mode_hz = top.unwrap_or(lowest);
+    let step_hz = band_step_hz(lowest);
     Ok(BandOfInterest {
         damper_acts: top.is_some(),
         top_mode_hz,
-        band_hz: [BAND_START_HZ, band_top_hz(top_mode_hz)],
+        band_hz: [step_hz, band_top_hz(top_mode_hz, step_hz)],
+        step_hz,
         modes: pairs,
     })
 }
@@ -231,8 +256,9 @@ characteristic = "c"
         assert!(p.of_interest && b.damper_acts);
         assert_eq!(b.top_mode_hz, p.free_hz);
         let top = b.band_hz[1];
-        assert!(top >= BAND_MARGIN * free && top < BAND_MARGIN * free + BAND_STEP_HZ);
-        assert_eq!(b.band_hz[0], BAND_START_HZ);
+        assert!(top >= BAND_MARGIN * free && top < BAND_MARGIN * free + b.step_hz);
+        // 62.9 Hz: 100 steps of 0.5 Hz fit below it, not of 1 Hz.
+        assert_eq!((b.band_hz[0], b.step_hz), (0.5, 0.5));
     }
 
     #[test]
@@ -277,8 +303,29 @@ characteristic = "c"
     #[test]
     fn the_band_end_is_on_the_grid() {
         // 112.67 x 4/3 = 150.23 -> 150.5; exact grid values stay.
-        assert_eq!(band_top_hz(112.67), 150.5);
-        assert_eq!(band_top_hz(28.125), 37.5);
+        assert_eq!(band_top_hz(112.67, 0.5), 150.5);
+        assert_eq!(band_top_hz(28.125, 0.5), 37.5);
+        assert_eq!(band_top_hz(0.492, 0.002), 0.656);
+        assert_eq!(band_top_hz(0.4925, 0.002), 0.658);
+        assert_eq!(band_top_hz(18.985, 0.1), 25.4);
+    }
+
+    #[test]
+    fn the_step_follows_the_lowest_mode() {
+        for (lowest, step) in [
+            (54.4, 0.5),
+            (66.1, 0.5),
+            (100.0, 1.0),
+            (15.71, 0.1),
+            (41.0, 0.2),
+            (0.492, 0.002),
+            (4500.0, 20.0),
+        ] {
+            let s = band_step_hz(lowest);
+            assert!((s - step).abs() < 1e-12 * step, "{lowest}: {s}");
+            assert!(lowest / s >= STEPS_BELOW_LOWEST_MODE * (1.0 - 1e-9));
+            assert!(lowest / s < 2.5 * STEPS_BELOW_LOWEST_MODE);
+        }
     }
 
     #[test]

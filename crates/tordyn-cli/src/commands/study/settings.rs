@@ -131,6 +131,7 @@ pub fn check_work(s: &StudySettings) -> anyhow::Result<()> {
     let freqs: Vec<f64> = (0..=n)
         .map(|k| f0 + s.frequency_step_hz * k as f64)
         .collect();
-    crate::commands::sweep::check_work(&freqs, s.currents_a.len(), &SteadySettings::default())
+    let top = freqs.last().copied().unwrap_or(f1);
+    crate::commands::sweep::check_work(&freqs, s.currents_a.len(), &SteadySettings::resolving(top))
         .map_err(|e| anyhow::Error::new(InputError(format!("study: {e}"))))
 }
