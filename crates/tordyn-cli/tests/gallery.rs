@@ -338,6 +338,11 @@ fn frf_peaks_are_refined_to_the_dense_maximum() {
                 dense_worst_case(&model, input, sensor, d, (f[0].max(1e-3), f[f.len() - 1]));
             if p["unbounded"] == true {
                 assert!(p["amplitude"].is_null());
+                let svg = std::fs::read_to_string(dir.join("frf_curves.svg")).unwrap();
+                assert!(
+                    svg.contains("unbounded: undamped mode at") && svg.contains("(peak unbounded)"),
+                    "{file}: the figure does not mark the unbounded peak"
+                );
                 assert!(
                     m_ref
                         > 1e6

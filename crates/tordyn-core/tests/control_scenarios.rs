@@ -132,7 +132,7 @@ fn the_resonance_search_finds_the_free_ring_natural_frequency() {
     let f = scenario::first_resonance_hz(&model, brake, reference, &[0.0, 0.0]).unwrap();
     // Reason: undamped but for the Voigt damping (tau = 2e-5 s: zeta = omega tau / 2 = 3.4e-3),
     // which moves the peak of |H| by a few zeta^2 ~ 1e-5 relative (measured 2.2e-5); the
-    // golden section stops at 1e-6 Hz.
+    // refinement stops at 1e-8 relative.
     assert!((f - f1).abs() < 1e-4 * f1, "{f} Hz vs {f1} Hz");
     // The 0 A resonance with d(0) = 0.2 N m s/rad lies near it.
     let f0 = scenario::first_resonance_hz(&model, brake, reference, &[0.2, 0.2]).unwrap();
@@ -158,4 +158,40 @@ fn the_example_control_file_parses() {
     let scenarios: Vec<&str> = c.scenarios.iter().map(|s| s.scenario.kind.name()).collect();
     let all: Vec<&str> = scenario::SCENARIO_KINDS.iter().map(|k| k.0).collect();
     assert_eq!(scenarios, all, "every scenario kind once");
+}
+
+/// The resonance search follows the model's band: a drill string's first resonance at 0.49 Hz
+/// (below the 1 Hz where a fixed scan started) and a micro rig's, against the hybrid model's
+/// first mode (lightly damped: the peak of |H| lies within a few zeta^2 of it).
+#[test]
+fn the_resonance_search_covers_the_models_own_band() {
+    for (file, sensor) in [
+        ("drill-string.toml", "pipe-torque-at-surface"),
+        ("compressor-train.toml", "coupling-torque"),
+    ] {
+        let path = format!("{}/../../examples/{file}", env!("CARGO_MANIFEST_DIR"));
+        let model =
+            tordyn_core::parse_model(&std::fs::read_to_string(&path).unwrap(), file).unwrap();
+        let modes = analyze_modes(
+            &model,
+            &ModeOptions {
+                count: 3,
+                damped: true,
+                ..ModeOptions::default()
+            },
+        )
+        .unwrap();
+        let mode = modes.modes.iter().find(|m| !m.rigid).unwrap();
+        let zeta = mode.damping_ratio.unwrap_or(0.0);
+        let input = model.loads[0].station;
+        let reference = &model.sensor(sensor).unwrap().kind;
+        let d: Vec<f64> = model.dampers.iter().map(|_| 0.0).collect();
+        let f = scenario::first_resonance_hz(&model, input, reference, &d).unwrap();
+        let f1 = mode.frequency_hz;
+        eprintln!("{file}: resonance {f} Hz, first mode {f1} Hz, zeta {zeta}");
+        assert!(
+            (f - f1).abs() < (4.0 * zeta * zeta + 1e-6) * f1,
+            "{file}: {f} Hz vs {f1} Hz"
+        );
+    }
 }

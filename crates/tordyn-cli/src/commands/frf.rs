@@ -9,6 +9,7 @@ use tordyn_core::frequency_response::peak::{curve_peak, Peak};
 use tordyn_core::frequency_response::surface::{frf_surface, DamperSetting, FrfSurface};
 use tordyn_core::frequency_response::Path;
 use tordyn_core::integration::steady::damper_parameters;
+use tordyn_core::limits::readable;
 use tordyn_core::modal::truncation::{Truncation, TruncationCheck};
 use tordyn_core::model::SensorKind;
 use tordyn_core::Model;
@@ -317,6 +318,30 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
         .zip(&surface.amplitude)
         .map(|(&d, a)| peak_of(d, a))
         .collect::<anyhow::Result<_>>()?;
+    // An unbounded peak (an undamped mode) is marked at the top of its curve, where the grid
+    // cannot show it.
+    let mut series = series;
+    for ((p, a), s) in curve_peaks
+        .iter()
+        .zip(&curves.amplitude)
+        .zip(series.iter_mut())
+    {
+        if p.unbounded {
+            let top = a
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
+            s.label.push_str(" (peak unbounded)");
+            axes.notes.push((
+                (p.frequency_hz, top),
+                format!(
+                    "unbounded: undamped mode at {} Hz",
+                    readable(p.frequency_hz)
+                ),
+            ));
+        }
+    }
     let mut json = serde_json::json!({
         "model": model.name,
         "structural_model": args.structure.path().as_str(),

@@ -210,37 +210,55 @@ pub fn resolve_drive(model: &Model, scenario: &Scenario) -> Result<DriveChoice, 
 }
 
 /// The frequency of the first resonance of `sensor` under a unit torque at `input` with the
-/// viscous coefficients `damper_d` (N m s/rad; the 0 A values for "the 0 A resonance"), Hz: the
-/// first local maximum of |H| on a 0.25 Hz scan from 1 to 400 Hz of the FEM response, refined
-/// by golden-section search to 1e-6 Hz.
+/// viscous coefficients `damper_d` (N m s/rad; the 0 A values for "the 0 A resonance"), Hz:
+/// the lowest local maximum of |H| of the FEM response over the model's own band
+/// ([`crate::modal::band::band_of_interest`]: from far below its lowest mode to above the
+/// damper's modes), on a fifth of the band's step with the modes' free- and locked-ring
+/// frequencies added, refined to the peak ([`crate::frequency_response::peak::refine_maxima`]:
+/// a peak narrower than the grid is found from its mode). An undamped mode's resonance is its
+/// natural frequency. None when the model has no band (no elastic mode) or no maximum in it.
 pub fn first_resonance_hz(
     model: &Model,
     input: StationId,
     sensor: &SensorKind,
     damper_d: &[f64],
 ) -> Option<f64> {
+    use crate::frequency_response::{peak, FrfError, Response};
+    let band = crate::modal::band::band_of_interest(model).ok()?;
     let r = FemResponse::new(model, &model.mesh);
-    let mag = |f: f64| {
+    let mut at = |f: f64| -> Result<f64, FrfError> {
         r.response(input, sensor, damper_d, crate::units::hz_to_rad_s(f))
-            .map_or(f64::NAN, |h| h.norm())
+            .map(|h| h.norm())
     };
-    let step = 0.25;
-    let grid: Vec<f64> = (4..=1600).map(|k| k as f64 * step).collect();
-    let values: Vec<f64> = grid.iter().map(|&f| mag(f)).collect();
-    let k =
-        (1..values.len() - 1).find(|&k| values[k] > values[k - 1] && values[k] >= values[k + 1])?;
-    let (mut a, mut b) = (grid[k - 1], grid[k + 1]);
-    // Golden section: |H| is unimodal between the neighbours of a scan maximum.
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    while b - a > 1e-6 {
-        let (c, d) = (b - g * (b - a), a + g * (b - a));
-        if mag(c) >= mag(d) {
-            b = d;
-        } else {
-            a = c;
-        }
+    let [f0, f1] = band.band_hz;
+    let step = band.step_hz / 5.0;
+    let count = ((f1 - f0) / step).ceil() as usize;
+    let mut grid: Vec<f64> = (0..=count).map(|k| f0 + step * k as f64).collect();
+    grid.extend(
+        band.modes
+            .iter()
+            .flat_map(|m| [m.free_hz, m.locked_hz])
+            .filter(|f| (f0..=f1).contains(f)),
+    );
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
+    let values: Vec<f64> = grid
+        .iter()
+        .map(|&f| match at(f) {
+            Ok(v) => v,
+            Err(FrfError::Singular { .. }) => f64::INFINITY,
+            Err(_) => f64::NAN,
+        })
+        .collect();
+    if values.iter().any(|v| v.is_nan()) {
+        return None;
     }
-    Some(0.5 * (a + b))
+    let peaks = peak::refine_maxima(&grid, &values, &mut at).ok()?;
+    // The lowest maximum inside the band (one at the band's ends is no resonance).
+    peaks
+        .into_iter()
+        .find(|p| p.frequency_hz > f0 && p.frequency_hz < f1)
+        .map(|p| p.frequency_hz)
 }
 
 /// Build the run of `scenario` on `model` and `structure` with the drive `drive`
@@ -288,7 +306,10 @@ pub fn setup(
         let (_, d, _) = crate::integration::steady::damper_parameters(model, 0.0)
             .map_err(|e| err(format!("the 0 A damper parameters: {e}")))?;
         first_resonance_hz(model, brake.station, reference, &d).ok_or_else(|| {
-            err("no resonance found between 1 and 400 Hz: give the frequency".into())
+            err(
+                "no resonance found in the model's band (from its modes): give the frequency"
+                    .into(),
+            )
         })
     };
     let mut frequencies = Vec::new();
