@@ -14,7 +14,7 @@ mod operating;
 
 use serde::Serialize;
 
-use crate::frequency_response::{FemResponse, Response};
+use crate::frequency_response::FemResponse;
 use crate::integration::{Drive, Excitation, LinearStructure, Start};
 use crate::model::{Model, MotorKind, SensorKind, StationId};
 use crate::motor::{model_drives, operating_point_on, Supply, TorqueSource};
