@@ -103,3 +103,23 @@ def test_sweep_equals_the_cli_json(rig, cli_json):
         assert list(ours["amplitude"][curve["sensor"]][row]) == curve[f"amplitude_{unit}"]
         assert list(ours["half_peak_to_peak"][curve["sensor"]][row]) == curve[f"half_peak_to_peak_{unit}"]
         assert list(ours["periodic"][row]) == curve["periodic"]
+
+
+@pytest.mark.parametrize("name", ["ship-propulsion.toml", "micro-torsion-rig.toml", "den-hartog.toml"])
+def test_optimize_searches_the_dampers_whole_range_as_the_cli(cli_json, name):
+    # The gallery's optima lie above 1e3 (ship) and below 1e-3 N m s/rad (micro rig); Den
+    # Hartog's passive peak is unbounded. The binding searches the range the characteristic
+    # admits, as the CLI does, not a fixed 1e-3..1e3.
+    import tordyn
+
+    path = RIG.parent / name
+    ours = tordyn.Model.from_toml(path.read_text()).optimize()
+    theirs = cli_json("optimize", path, "--json")
+    assert ours["optimal_damping_nms_per_rad"][0] == theirs["optimal_damping_nms_per_rad"]
+    assert ours["min_max_frf"] == theirs["min_max_frf"]
+    assert ours["realizable"] == theirs["realizable"]
+    assert ours["passive_unbounded"] == theirs["passive_unbounded"]
+    if theirs["passive_unbounded"]:
+        assert theirs["passive_max_frf"] is None and ours["reduction"] is None
+    else:
+        assert ours["passive_max_frf"] == theirs["passive_max_frf"]

@@ -704,6 +704,161 @@ fn every_command_runs_on_every_gallery_train() {
                     "{file} at {fr} Hz: sweep {a} vs FRF {h}"
                 );
             }
+            // The sweep's refined peak against the dense maximum over the same window.
+            let peak = &curve["peak"];
+            if peak["refined"] == true && peak["unbounded"] != true {
+                let got = peak
+                    .as_object()
+                    .unwrap()
+                    .iter()
+                    .find(|(k, _)| k.starts_with("amplitude_"))
+                    .and_then(|(_, v)| v.as_f64())
+                    .unwrap();
+                let (f_ref, m_ref) =
+                    dense_worst_case(&model, input, sensor, d, (0.98 * f_peak, 1.02 * f_peak));
+                let want = m_ref * amplitude;
+                assert!(
+                    ((got - want) / want).abs() < 1e-2,
+                    "{file}: sweep peak {got} vs dense {want} at {f_ref} Hz"
+                );
+            }
+        }
+    }
+}
+
+/// `control` on every gallery train with a control file written from the model (its first
+/// torque sensor, the damper's full current): every strategy runs (a failed design would be
+/// reported, not abort the others), clipped-optimal states the LQR weights it chose from the
+/// train, and the open-loop optimum current cuts the resonant response against passive, as
+/// eq. (5.1) says it does.
+#[test]
+fn control_runs_on_every_gallery_train() {
+    for file in GALLERY {
+        let model = load(file);
+        let path = example(file);
+        let Some(sensor) = model
+            .sensors
+            .iter()
+            .find(|s| matches!(s.kind, SensorKind::Torque { .. }))
+        else {
+            continue;
+        };
+        let (_, opt) = run(&["optimize", &path, "--json"]);
+        let Some(i0) = opt["current_a"].as_f64() else {
+            continue;
+        };
+        let top = tordyn_core::damper::Characteristic::new(&model.characteristics[0])
+            .max_admissible_current_a();
+        let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("gallery-control-{file}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let control = dir.join("control.toml");
+        // Sampled 40 times per period of the band's top (the loop must resolve the modes);
+        // 60 periods of the passive resonance, judged over the second half (the runs start in
+        // the passive steady state: the first half is the controller's transient).
+        let band_top = opt["band_hz"][1].as_f64().unwrap();
+        let duration = 60.0 / opt["passive_peak_frequency_hz"].as_f64().unwrap();
+        // The step: 2000 per period of the resonance (the trapezoidal step's warping of a
+        // lightly damped resonance, (2 pi / N)^2 / (12 zeta), stays below its bound), a whole
+        // number per sampling period. The scenarios' default step, 1/45000 s, is the lab rig's:
+        // 5.5e6 steps for the drill string's 122 s (issue "Your own train (2)", cost).
+        let sampling_period = 1.0 / (40.0 * band_top);
+        let f_res = opt["passive_peak_frequency_hz"].as_f64().unwrap();
+        let per_sample = (sampling_period * 2000.0 * f_res - 1e-9).ceil().max(1.0);
+        let dt = sampling_period / per_sample;
+
+        std::fs::write(
+            &control,
+            format!(
+                r#"[loop]
+sampling_hz = {sampling:e}
+sensors = ["{s}"]
+[[strategy]]
+name = "passive"
+kind = "constant"
+current_a = 0.0
+[[strategy]]
+name = "open-loop-i0"
+kind = "constant"
+current_a = {i0:e}
+[[strategy]]
+name = "clipped-optimal"
+kind = "clipped-optimal"
+variant = "continuous"
+modes = 4
+[[strategy]]
+name = "lyapunov"
+kind = "lyapunov"
+modes = 4
+high_current_a = {top:e}
+[[scenario]]
+name = "resonant"
+kind = "resonant"
+duration_s = {duration:e}
+metrics_from_s = {settle:e}
+dt_s = {dt:e}
+[metrics]
+sensors = ["{s}"]
+reference_sensor = "{s}"
+"#,
+                sampling = 40.0 * band_top,
+                duration = duration,
+                settle = 0.5 * duration,
+                dt = dt,
+                s = sensor.name
+            ),
+        )
+        .unwrap();
+        let out = dir.join("out");
+        let (text, _) = run(&[
+            "control",
+            &path,
+            "--control",
+            control.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            text.contains("clipped-optimal: LQR weights E_ref"),
+            "{file}: {text}"
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("control_runs.json")).unwrap())
+                .unwrap();
+        assert!(
+            v["failed"].as_array().unwrap().is_empty(),
+            "{file}: {}",
+            v["failed"]
+        );
+        let w = &v["lqr_weights"][0];
+        assert!(w["energy_scale_j"].as_f64().unwrap() > 0.0, "{file}: {w}");
+        let ratio = |strategy: &str| {
+            v["runs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|r| r["strategy"] == strategy && r["sensor"] == sensor.name.as_str())
+                .and_then(|r| r["peak_vs_passive"].as_f64())
+                .unwrap()
+        };
+        eprintln!(
+            "{file}: vs passive: i0 {:.3}, clipped-optimal {:.3}, lyapunov {:.3}",
+            ratio("open-loop-i0"),
+            ratio("clipped-optimal"),
+            ratio("lyapunov")
+        );
+        assert!(
+            ratio("open-loop-i0") < 1.0,
+            "{file}: the optimum current does not cut"
+        );
+        // The MW-scale train: clipped-optimal with the weights it chose cuts the resonant peak
+        // (with the lab rig's 1 mJ, 1 N m it gave 1.000 of passive in every scenario).
+        if file == "ieee-first-benchmark.toml" {
+            assert!(
+                ratio("clipped-optimal") < 0.9,
+                "{file}: clipped-optimal does not cut"
+            );
         }
     }
 }

@@ -216,7 +216,7 @@ fn bad_settings_are_clear_errors() {
         ..LoopSettings::default()
     };
     let e = Lyapunov::new(&rig, &only_speed, LyapunovSettings::default()).unwrap_err();
-    assert!(e.0.contains("no torque sensor"), "{e}");
+    assert!(e.message.contains("no torque sensor"), "{e}");
     let settings = loop_settings(0.0);
     let with = |estimator: EstimatorSettings| {
         ClippedOptimal::new(
@@ -228,7 +228,7 @@ fn bad_settings_are_clear_errors() {
             },
         )
         .unwrap_err()
-        .0
+        .message
     };
     let e = with(EstimatorSettings {
         sensors: vec!["mid-train".into()],
@@ -254,5 +254,5 @@ fn bad_settings_are_clear_errors() {
         },
     )
     .unwrap_err();
-    assert!(e.0.contains("LQR"), "{e}");
+    assert!(e.message.contains("LQR"), "{e}");
 }

@@ -47,6 +47,71 @@ pub struct ClippedOptimalSettings {
     pub ring_weight: f64,
     /// Default: continuous.
     pub variant: ClippedVariant,
+    /// Choose `energy_scale_j` at design time ([`auto_energy_scale`]) instead of using it as
+    /// given (false by default; [`ClippedOptimalSettings::for_model`] sets it).
+    pub auto_energy_scale: bool,
+}
+
+/// The damping ratio the unconstrained LQR gives the closed loop's lowest oscillatory pole
+/// when the weights are chosen from the train ([`auto_energy_scale`]): a well damped train,
+/// of the order of Den Hartog's optimum for a ring of a few per cent.
+pub const AUTO_WEIGHT_DAMPING_RATIO: f64 = 0.2;
+
+/// The damping ratio of the lowest oscillatory pole of `poles` (1/s).
+fn lowest_pole_damping(poles: &[num_complex::Complex64]) -> Option<f64> {
+    poles
+        .iter()
+        .filter(|z| z.im > 1e-9 * z.norm())
+        .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+        .map(|z| -z.re / z.norm())
+}
+
+/// The energy scale E_ref, J, the regulator designs with: the largest of `start * 10^-k`
+/// (k = 0..12, a decade at a time, then bisected in log within the decade) whose unconstrained
+/// LQR gives the lowest oscillatory closed-loop pole at least [`AUTO_WEIGHT_DAMPING_RATIO`];
+/// where none does, the one that damps it most. Only `E_ref / M_ref^2` shapes the gain, and
+/// how much damping a given ratio buys depends on the train's modes and the rings' reach, so
+/// it is found on the design model itself rather than from a lab-rig number (1 mJ, 1 N m made
+/// clipped-optimal do nothing on MW trains).
+pub fn auto_energy_scale(
+    sys: &super::state_space::StateSpace,
+    inputs: &[usize],
+    start_j: f64,
+    torque_scale_nm: f64,
+    ring_weight: f64,
+) -> Result<f64, super::lqr::LqrError> {
+    let zeta = |e: f64| -> Option<f64> {
+        let w = LqrWeights::from_energy(sys, inputs.len(), e, torque_scale_nm, ring_weight).ok()?;
+        lqr(sys, inputs, &w)
+            .ok()
+            .and_then(|r| lowest_pole_damping(&r.closed_loop))
+    };
+    let mut best: Option<(f64, f64)> = None;
+    let mut previous = start_j;
+    for k in 0..=12 {
+        let e = start_j * 10f64.powi(-k);
+        let Some(z) = zeta(e) else { continue };
+        if z >= AUTO_WEIGHT_DAMPING_RATIO {
+            if k == 0 {
+                return Ok(e);
+            }
+            // Bisect in log between the last decade short of the target and this one.
+            let (mut lo, mut hi) = (e.ln(), previous.ln());
+            for _ in 0..20 {
+                let mid = 0.5 * (lo + hi);
+                match zeta(mid.exp()) {
+                    Some(z) if z >= AUTO_WEIGHT_DAMPING_RATIO => lo = mid,
+                    _ => hi = mid,
+                }
+            }
+            return Ok(lo.exp());
+        }
+        if best.is_none_or(|(_, zb)| z > zb) {
+            best = Some((e, z));
+        }
+        previous = e;
+    }
+    best.map(|(e, _)| e).ok_or(super::lqr::LqrError::Numerical)
 }
 
 impl Default for ClippedOptimalSettings {
@@ -57,6 +122,56 @@ impl Default for ClippedOptimalSettings {
             torque_scale_nm: 1.0,
             ring_weight: 0.0,
             variant: ClippedVariant::Continuous,
+            auto_energy_scale: false,
+        }
+    }
+}
+
+impl ClippedOptimalSettings {
+    /// The defaults scaled to `model` (the [`Default`] weights are the lab rig's). Only the
+    /// ratio `E_ref / M_ref^2` (a compliance, rad/(N m)) shapes the gain: it is the inverse of
+    /// the rings' inertial stiffness at the lowest mode the dampers act on, `sum J_ring w_1^2`
+    /// (the scale at which a damper torque moves the train: 934.6 N m/rad on the lab rig, whose
+    /// lab-scaled default was 1e3), so that on any train the regulator asks for more torque
+    /// than the damper gives and the clipping, not the weights, sets it. `M_ref` is the largest
+    /// friction torque a damper gives at full current (else 1 N m); the estimator's noise
+    /// follows the model too ([`EstimatorSettings::for_model`]).
+    pub fn for_model(model: &Model) -> Self {
+        let defaults = ClippedOptimalSettings::default();
+        let torque = model
+            .dampers
+            .iter()
+            .filter_map(|d| {
+                let c = Characteristic::new(&model.characteristics[d.characteristic]);
+                c.friction_torque_nm(c.max_admissible_current_a())
+                    .ok()
+                    .map(|v| v.value)
+            })
+            .fold(0.0, f64::max);
+        let torque_scale_nm = if torque > 0.0 { torque } else { 1.0 };
+        let rings: f64 = model.dampers.iter().map(|d| d.ring_inertia_kg_m2).sum();
+        let lowest_acted = crate::modal::band::band_of_interest(model)
+            .ok()
+            .and_then(|b| {
+                b.modes
+                    .iter()
+                    .find(|m| m.of_interest)
+                    .or(b.modes.first())
+                    .map(|m| m.free_hz)
+            });
+        let energy_scale_j = match lowest_acted {
+            Some(f) if rings > 0.0 => {
+                let w = crate::units::hz_to_rad_s(f);
+                torque_scale_nm * torque_scale_nm / (rings * w * w)
+            }
+            _ => defaults.energy_scale_j,
+        };
+        ClippedOptimalSettings {
+            estimator: EstimatorSettings::for_model(model),
+            energy_scale_j,
+            torque_scale_nm,
+            auto_energy_scale: true,
+            ..defaults
         }
     }
 }
@@ -64,6 +179,7 @@ impl Default for ClippedOptimalSettings {
 /// The clipped-optimal strategy (module doc).
 #[derive(Debug, Clone)]
 pub struct ClippedOptimal {
+    energy_scale_j: f64,
     estimator: ModalEstimator,
     regulator: Lqr,
     variant: ClippedVariant,
@@ -75,6 +191,12 @@ pub struct ClippedOptimal {
 }
 
 impl ClippedOptimal {
+    /// The energy scale E_ref the regulator was designed with, J (chosen by
+    /// [`auto_energy_scale`] unless given).
+    pub fn energy_scale_j(&self) -> f64 {
+        self.energy_scale_j
+    }
+
     /// The strategy for the dampers of `model` in the loop `loop_settings`.
     pub fn new(
         model: &Model,
@@ -85,11 +207,28 @@ impl ClippedOptimal {
             ModalEstimator::new(model, loop_settings, &settings.estimator, "clipped-optimal")?;
         let sys = estimator.system();
         let inputs = sys.damper_inputs();
-        let err = |e: super::lqr::LqrError| StrategyError(format!("clipped-optimal: LQR: {e}"));
+        let err = |e: super::lqr::LqrError| match e {
+            super::lqr::LqrError::Scale { .. } => {
+                StrategyError::new(format!("clipped-optimal: LQR: {e}"))
+            }
+            e => StrategyError::design(format!("clipped-optimal: LQR: {e}")),
+        };
+        let energy_scale_j = if settings.auto_energy_scale {
+            auto_energy_scale(
+                sys,
+                &inputs,
+                settings.energy_scale_j,
+                settings.torque_scale_nm,
+                settings.ring_weight,
+            )
+            .map_err(err)?
+        } else {
+            settings.energy_scale_j
+        };
         let weights = LqrWeights::from_energy(
             sys,
             inputs.len(),
-            settings.energy_scale_j,
+            energy_scale_j,
             settings.torque_scale_nm,
             settings.ring_weight,
         )
@@ -116,6 +255,7 @@ impl ClippedOptimal {
             .collect();
         let nd = model.dampers.len();
         Ok(ClippedOptimal {
+            energy_scale_j,
             estimator,
             regulator,
             variant: settings.variant,

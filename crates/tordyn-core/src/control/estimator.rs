@@ -93,6 +93,65 @@ impl Default for EstimatorSettings {
     }
 }
 
+impl EstimatorSettings {
+    /// The defaults scaled to `model` (the [`Default`] values are the lab rig's): the unknown
+    /// excitation of the size of the model's harmonic load (else a quarter of the first
+    /// motor's nominal torque, the paper's excitation; else 2.5 N m), the torque noise floor
+    /// 0.1 % of the nominal torque (else 0.4 % of the excitation), the mean removal's corner
+    /// a fiftieth of the lowest elastic mode rounded down to 1, 2 or 5 times a power of ten
+    /// (1 Hz on the lab rig's 54.4 Hz, 10 mHz on a drill string's 0.49 Hz).
+    pub fn for_model(model: &Model) -> Self {
+        let defaults = EstimatorSettings::default();
+        let nominal = model.motors.iter().find_map(|m| m.nominal_torque_nm);
+        let excitation = reference_torque_nm(model).unwrap_or(defaults.disturbance_torque_nm);
+        let floor = nominal.map_or(4e-3 * excitation, |n| 1e-3 * n);
+        let corner_hz = crate::modal::band::band_of_interest(model)
+            .ok()
+            .and_then(|b| b.modes.first().map(|m| m.free_hz))
+            .map_or(1.0, |f1| round_down_125(f1 / 50.0));
+        EstimatorSettings {
+            disturbance_torque_nm: excitation,
+            torque_noise_floor_nm: floor,
+            mean: MeanRemoval::LowPass { corner_hz },
+            ..defaults
+        }
+    }
+}
+
+/// The model's reference excitation torque, N m: the amplitude of its first harmonic load,
+/// else a quarter of the first motor's nominal torque (the paper's 0.25 x nominal).
+pub fn reference_torque_nm(model: &Model) -> Option<f64> {
+    model
+        .loads
+        .iter()
+        .find_map(|l| match l.kind {
+            crate::model::LoadKind::Harmonic { amplitude_nm, .. } if amplitude_nm > 0.0 => {
+                Some(amplitude_nm)
+            }
+            _ => None,
+        })
+        .or_else(|| {
+            model
+                .motors
+                .iter()
+                .find_map(|m| m.nominal_torque_nm)
+                .map(|n| 0.25 * n)
+        })
+}
+
+/// `x` rounded down to 1, 2 or 5 times a power of ten.
+fn round_down_125(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let decade = 10f64.powf(x.log10().floor());
+    [5.0, 2.0, 1.0]
+        .iter()
+        .map(|m| m * decade)
+        .find(|v| *v <= x * (1.0 + 1e-12))
+        .unwrap_or(decade)
+}
+
 /// The shared Kalman estimator of the modal states and ring slips (module doc).
 #[derive(Debug, Clone)]
 pub struct ModalEstimator {
@@ -142,7 +201,7 @@ impl ModalEstimator {
         settings: &EstimatorSettings,
         who: &str,
     ) -> Result<Self, StrategyError> {
-        let err = |m: String| StrategyError(format!("{who}: {m}"));
+        let err = |m: String| StrategyError::new(format!("{who}: {m}"));
         let nd = model.dampers.len();
         if nd == 0 {
             return Err(err("the model has no damper to control".into()));
@@ -300,8 +359,9 @@ impl ModalEstimator {
             process,
             measurement_std: noise_std,
         };
+        // The filter's numerics failing is a design failure, reported for this strategy only.
         let kd = design(&system, &inputs, &outputs, &noise, period_s)
-            .map_err(|e| err(format!("Kalman filter: {e}")))?;
+            .map_err(|e| StrategyError::design(format!("{who}: Kalman filter: {e}")))?;
         let n = system.order();
         let slip_out: Vec<usize> = (0..nd)
             .map(|j| {

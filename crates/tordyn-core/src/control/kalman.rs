@@ -35,10 +35,14 @@ use super::linalg::{
 };
 use super::state_space::StateSpace;
 
-/// Largest accepted DARE residual, relative to `||P||_F`. The doubling iteration converges
-/// to ~1e-14 on the lab rig's modal model; 1e-9 leaves five orders of magnitude for worse
-/// conditioning before a result is refused.
+/// The DARE residual, relative to `||P||_F`, every solution is held to however well
+/// conditioned: the doubling iteration converges to ~1e-14 on the lab rig's modal model. An
+/// ill-conditioned problem (a MW train's modal states) is held to what its conditioning allows
+/// instead ([`attainable_residual`]), reported beside the residual.
 pub const DARE_RESIDUAL_BOUND: f64 = 1e-9;
+/// Margin of [`attainable_residual`] over the rounding estimate: the estimate is of the
+/// order of the error, not a bound.
+pub const DARE_RESIDUAL_MARGIN: f64 = 1e3;
 
 /// Why a filter could not be designed or run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -61,7 +65,7 @@ pub enum KalmanError {
     NoiseCount { expected: usize, found: usize },
     #[error("the doubling iteration for the DARE did not converge in {0} steps: (Phi, C) not detectable or the noise does not reach an unstable mode")]
     NoConvergence(usize),
-    #[error("the DARE residual {residual:.1e} exceeds {bound:.0e}")]
+    #[error("the DARE residual {residual:.1e} exceeds {bound:.1e}, what the problem's conditioning allows")]
     Residual { residual: f64, bound: f64 },
     #[error("the filter's error dynamics are not stable (spectral radius {0})")]
     Unstable(f64),
@@ -189,11 +193,17 @@ pub struct Dare {
     pub p: Mat<f64>,
     /// `||Phi P Phi' - Phi P C' (C P C' + R)^-1 C P Phi' + Q - P||_F / ||P||_F`.
     pub residual: f64,
+    /// The residual this problem's conditioning allows ([`attainable_residual`]), which
+    /// `residual` is checked against.
+    pub bound: f64,
+    /// Largest condition number of the doubling's inverses.
+    pub conditioning: f64,
     pub iterations: usize,
 }
 
 /// The filter DARE for `(phi, c, q, r)` by doubling (see the module doc), in balanced
-/// coordinates ([`balance`] of `phi`), checked against [`DARE_RESIDUAL_BOUND`].
+/// coordinates ([`balance`] of `phi`), checked against the residual its conditioning allows
+/// ([`attainable_residual`]).
 pub fn solve_filter_dare(
     phi: &Mat<f64>,
     c: &Mat<f64>,
@@ -214,12 +224,16 @@ pub fn solve_filter_dare(
     let id = Mat::<f64>::identity(n, n);
     let max_iterations = 60;
     let mut iterations = 0;
+    // The largest condition number of the doubling's inverses: it bounds the accuracy of P.
+    let mut conditioning = 1.0f64;
     loop {
         iterations += 1;
         if iterations > max_iterations {
             return Err(KalmanError::NoConvergence(max_iterations));
         }
-        let (w_inv, _) = inverse_and_log_det(&(&id + &g * &h)).ok_or(KalmanError::Numerical)?;
+        let w = &id + &g * &h;
+        let (w_inv, _) = inverse_and_log_det(&w).ok_or(KalmanError::Numerical)?;
+        conditioning = conditioning.max(frobenius(&w) * frobenius(&w_inv) / n as f64);
         let a_w = &a * &w_inv;
         let g_next = symmetrized(&(&g + &a_w * &g * a.transpose()));
         let h_next = symmetrized(&(&h + a.transpose() * &h * &w_inv * &a));
@@ -237,32 +251,48 @@ pub fn solve_filter_dare(
         }
     }
     let p = Mat::<f64>::from_fn(n, n, |i, j| h[(i, j)] * t[i] * t[j]);
-    let residual = dare_residual(phi, c, q, r, &p)?;
-    if residual.is_nan() || residual > DARE_RESIDUAL_BOUND {
-        return Err(KalmanError::Residual {
-            residual,
-            bound: DARE_RESIDUAL_BOUND,
-        });
+    let (residual, term_scale) = dare_residual(phi, c, q, r, &p)?;
+    let bound = attainable_residual(n, conditioning, term_scale);
+    if residual.is_nan() || residual > bound {
+        return Err(KalmanError::Residual { residual, bound });
     }
     Ok(Dare {
         p,
         residual,
+        bound,
+        conditioning,
         iterations,
     })
 }
 
+/// The residual `||Phi P Phi' - Phi P C' S^-1 C P Phi' + Q - P||_F / ||P||_F` and the size of
+/// its terms relative to `||P||_F` (the sum of their norms: what rounding acts on).
 fn dare_residual(
     phi: &Mat<f64>,
     c: &Mat<f64>,
     q: &Mat<f64>,
     r: &Mat<f64>,
     p: &Mat<f64>,
-) -> Result<f64, KalmanError> {
+) -> Result<(f64, f64), KalmanError> {
     let s = c * p * c.transpose() + r;
     let (s_inv, _) = inverse_and_log_det(&s).ok_or(KalmanError::Numerical)?;
     let ppc = phi * p * c.transpose();
-    let res = phi * p * phi.transpose() - &ppc * &s_inv * ppc.transpose() + q - p;
-    Ok(frobenius(&res) / frobenius(p).max(f64::MIN_POSITIVE))
+    let propagated = phi * p * phi.transpose();
+    let gain_term = &ppc * &s_inv * ppc.transpose();
+    let res = &propagated - &gain_term + q - p;
+    let norm_p = frobenius(p).max(f64::MIN_POSITIVE);
+    let terms = frobenius(&propagated) + frobenius(&gain_term) + frobenius(q) + frobenius(p);
+    Ok((frobenius(&res) / norm_p, terms / norm_p))
+}
+
+/// The DARE residual a solution of this conditioning can attain, relative to `||P||_F`:
+/// rounding of the terms (`term_scale`, their norms over `||P||`) in `n`-term sums, amplified
+/// by the largest condition number of the doubling's inverses (each step's error carries
+/// into the next), with a margin of [`DARE_RESIDUAL_MARGIN`]. Never below
+/// [`DARE_RESIDUAL_BOUND`]: a well-conditioned problem is held to it.
+pub fn attainable_residual(n: usize, conditioning: f64, term_scale: f64) -> f64 {
+    (DARE_RESIDUAL_MARGIN * n as f64 * f64::EPSILON * conditioning * term_scale)
+        .max(DARE_RESIDUAL_BOUND)
 }
 
 /// Noise of the filter's model.

@@ -70,9 +70,9 @@ impl Lyapunov {
         };
         let low_a = vec![settings.low_current_a; nd];
         check_currents(model, &low_a)
-            .map_err(|e| StrategyError(format!("lyapunov low current: {e}")))?;
+            .map_err(|e| StrategyError::new(format!("lyapunov low current: {e}")))?;
         check_currents(model, &high_a)
-            .map_err(|e| StrategyError(format!("lyapunov high current: {e}")))?;
+            .map_err(|e| StrategyError::new(format!("lyapunov high current: {e}")))?;
         let names = model
             .dampers
             .iter()

@@ -95,7 +95,7 @@ impl OnOff {
     ) -> Result<Self, StrategyError> {
         let nd = model.dampers.len();
         if settings.speed_sensors.len() != nd {
-            return Err(StrategyError(format!(
+            return Err(StrategyError::new(format!(
                 "on-off: {nd} dampers need {nd} speed sensors, found {}",
                 settings.speed_sensors.len()
             )));
@@ -103,7 +103,7 @@ impl OnOff {
         let mut speed_index = Vec::with_capacity(nd);
         for (name, damper) in settings.speed_sensors.iter().zip(&model.dampers) {
             let idx = loop_sensor_index(loop_settings, name)
-                .map_err(|e| StrategyError(format!("on-off: {e}")))?;
+                .map_err(|e| StrategyError::new(format!("on-off: {e}")))?;
             let kind = model
                 .sensors
                 .iter()
@@ -114,7 +114,7 @@ impl OnOff {
                     station: damper.station,
                 })
             {
-                return Err(StrategyError(format!(
+                return Err(StrategyError::new(format!(
                     "on-off: sensor `{name}` must measure the speed at damper `{}`'s station `{}`",
                     damper.name, model.stations[damper.station].name
                 )));
@@ -123,7 +123,7 @@ impl OnOff {
         }
         let fc = settings.high_pass_corner_hz;
         if !(fc.is_finite() && fc > 0.0) {
-            return Err(StrategyError(format!(
+            return Err(StrategyError::new(format!(
                 "on-off: high_pass_corner_hz must be > 0, found {fc}"
             )));
         }
@@ -141,9 +141,9 @@ impl OnOff {
         };
         let low_a = vec![settings.low_current_a; nd];
         check_currents(model, &low_a)
-            .map_err(|e| StrategyError(format!("on-off low current: {e}")))?;
+            .map_err(|e| StrategyError::new(format!("on-off low current: {e}")))?;
         check_currents(model, &high_a)
-            .map_err(|e| StrategyError(format!("on-off high current: {e}")))?;
+            .map_err(|e| StrategyError::new(format!("on-off high current: {e}")))?;
         let names = model
             .dampers
             .iter()

@@ -108,13 +108,14 @@ pub fn build(
             )?)
         }
         "clipped-optimal" => {
-            let defaults = ClippedOptimalSettings::default();
+            let defaults = ClippedOptimalSettings::for_model(model);
             Box::new(ClippedOptimal::new(
                 model,
                 loop_settings,
                 ClippedOptimalSettings {
-                    estimator: estimator_settings(p),
+                    estimator: estimator_settings(p, model),
                     energy_scale_j: p.energy_scale_j.unwrap_or(defaults.energy_scale_j),
+                    auto_energy_scale: p.energy_scale_j.is_none(),
                     torque_scale_nm: p.torque_scale_nm.unwrap_or(defaults.torque_scale_nm),
                     variant: match p.variant.as_deref() {
                         Some("on-off") => ClippedVariant::OnOff,
@@ -130,14 +131,14 @@ pub fn build(
                 model,
                 loop_settings,
                 LyapunovSettings {
-                    estimator: estimator_settings(p),
+                    estimator: estimator_settings(p, model),
                     low_current_a: p.low_current_a.unwrap_or(defaults.low_current_a),
                     high_current_a: p.high_current_a,
                 },
             )?)
         }
         other => {
-            return Err(StrategyError(format!(
+            return Err(StrategyError::new(format!(
                 "strategy kind `{other}` is not implemented in this build (implemented: {})",
                 implemented()
             )))
@@ -146,8 +147,45 @@ pub fn build(
 }
 
 /// The shared Kalman estimator's settings of a model-based strategy entry (defaults otherwise).
-fn estimator_settings(p: &StrategyParams) -> EstimatorSettings {
-    let defaults = EstimatorSettings::default();
+/// The LQR weights a `clipped-optimal` entry designs with on `model` in the loop
+/// `loop_settings`: `(energy_scale_j, torque_scale_nm, from_model)`, the file's values where it
+/// gives them, else those the design chose from the train ([`ClippedOptimalSettings::for_model`],
+/// [`super::clipped_optimal::auto_energy_scale`]); None for other kinds or a design that fails
+/// (its runs report why). What the outputs state.
+pub fn lqr_weights(
+    entry: &StrategyEntry,
+    model: &Model,
+    loop_settings: &LoopSettings,
+) -> Option<(f64, f64, bool)> {
+    if entry.kind != "clipped-optimal" {
+        return None;
+    }
+    let p = &entry.params;
+    let scaled = ClippedOptimalSettings::for_model(model);
+    let torque = p.torque_scale_nm.unwrap_or(scaled.torque_scale_nm);
+    let energy = match p.energy_scale_j {
+        Some(e) => e,
+        None => ClippedOptimal::new(
+            model,
+            loop_settings,
+            ClippedOptimalSettings {
+                estimator: estimator_settings(p, model),
+                torque_scale_nm: torque,
+                ..scaled
+            },
+        )
+        .ok()?
+        .energy_scale_j(),
+    };
+    Some((
+        energy,
+        torque,
+        p.energy_scale_j.is_none() && p.torque_scale_nm.is_none(),
+    ))
+}
+
+fn estimator_settings(p: &StrategyParams, model: &Model) -> EstimatorSettings {
+    let defaults = EstimatorSettings::for_model(model);
     EstimatorSettings {
         modes: p.modes.unwrap_or(defaults.modes),
         design_current_a: p.design_current_a.unwrap_or(defaults.design_current_a),

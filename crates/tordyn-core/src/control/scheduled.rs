@@ -73,7 +73,7 @@ impl Scheduled {
         loop_settings: &LoopSettings,
         settings: ScheduledSettings,
     ) -> Result<Self, StrategyError> {
-        let err = |m: String| StrategyError(format!("scheduled: {m}"));
+        let err = |m: String| StrategyError::new(format!("scheduled: {m}"));
         let is_torque = |name: &str| {
             model
                 .sensors

@@ -58,16 +58,39 @@ pub trait Strategy: Send {
     }
 }
 
-/// Why a strategy could not be built from its parameters.
+/// Why a strategy could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct StrategyError(pub String);
+#[error("{message}")]
+pub struct StrategyError {
+    pub message: String,
+    /// The design's numerics failed (a Riccati solution refused by its check, an unstable
+    /// filter), not its parameters: the strategy is reported failed while the others run.
+    pub design: bool,
+}
+
+impl StrategyError {
+    /// Parameters the strategy cannot be built from (the user's input).
+    pub fn new(message: String) -> Self {
+        StrategyError {
+            message,
+            design: false,
+        }
+    }
+
+    /// A numerical failure of the design.
+    pub fn design(message: String) -> Self {
+        StrategyError {
+            message,
+            design: true,
+        }
+    }
+}
 
 /// Every damper's current checked admissible by its characteristic.
 pub(crate) fn check_currents(model: &Model, currents_a: &[f64]) -> Result<(), StrategyError> {
     let nd = model.dampers.len();
     if currents_a.len() != nd {
-        return Err(StrategyError(format!(
+        return Err(StrategyError::new(format!(
             "{nd} dampers need {nd} currents, found {}",
             currents_a.len()
         )));
@@ -75,7 +98,7 @@ pub(crate) fn check_currents(model: &Model, currents_a: &[f64]) -> Result<(), St
     for (d, &i) in model.dampers.iter().zip(currents_a) {
         let c = Characteristic::new(&model.characteristics[d.characteristic]);
         c.friction_torque_nm(i)
-            .map_err(|e| StrategyError(format!("damper `{}`: {e}", d.name)))?;
+            .map_err(|e| StrategyError::new(format!("damper `{}`: {e}", d.name)))?;
     }
     Ok(())
 }

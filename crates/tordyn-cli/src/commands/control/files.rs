@@ -54,7 +54,34 @@ pub fn summary(
         "faults": control.loop_settings.faults,
         "runs": rows,
         "failed": failed,
+        // The LQR weights each clipped-optimal strategy designed with (scaled to the train
+        // unless the control file set them).
+        "lqr_weights": lqr_weights(model, control),
     })
+}
+
+/// Every clipped-optimal strategy's LQR weights, as the outputs state them.
+pub fn lqr_weights(model: &Model, control: &ControlFile) -> Vec<serde_json::Value> {
+    control
+        .strategies
+        .iter()
+        .filter_map(|e| {
+            let settings = tordyn_core::control::runs::loop_for_strategy(
+                control,
+                e,
+                &control.loop_settings,
+                model.dampers.len(),
+            );
+            tordyn_core::control::registry::lqr_weights(e, model, &settings).map(|(energy, torque, scaled)| {
+                json!({
+                    "strategy": e.name,
+                    "energy_scale_j": energy,
+                    "torque_scale_nm": torque,
+                    "from": if scaled { "the train: M_ref the dampers' full friction torque, E_ref for a closed-loop damping ratio of 0.2 (clipped_optimal::auto_energy_scale)" } else { "the control file" },
+                })
+            })
+        })
+        .collect()
 }
 
 fn rows_csv(rows: &[Row]) -> anyhow::Result<String> {

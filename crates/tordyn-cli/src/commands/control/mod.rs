@@ -259,6 +259,15 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         );
     } else {
         print_table(&rows, &reference_name);
+        for w in files::lqr_weights(&base, &control) {
+            println!(
+                "{}: LQR weights E_ref = {} J, M_ref = {} N m (from {})",
+                w["strategy"].as_str().unwrap_or("?"),
+                readable(w["energy_scale_j"].as_f64().unwrap_or(f64::NAN)),
+                readable(w["torque_scale_nm"].as_f64().unwrap_or(f64::NAN)),
+                w["from"].as_str().unwrap_or("?")
+            );
+        }
         println!("wrote {} to {}", written.join(", "), args.out.display());
     }
     if !failed.is_empty() {

@@ -150,8 +150,14 @@ pub fn run(
             h
         }
         None => {
+            // A design that fails its numerical check fails this strategy's runs only.
             let mut s = registry::build(strategy, case.model, &loop_settings).map_err(|e| {
-                Failure::Input(format!("{}: {label}: {e}", control.at(strategy.place)))
+                let m = format!("{}: {label}: {e}", control.at(strategy.place));
+                if e.design {
+                    Failure::Numerical(m)
+                } else {
+                    Failure::Input(m)
+                }
             })?;
             simulate_controlled(
                 case.model,
