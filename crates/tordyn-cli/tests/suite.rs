@@ -34,6 +34,8 @@ mod loads;
 mod optimize_per_frequency;
 #[path = "optimize_verdict.rs"]
 mod optimize_verdict;
+#[path = "own_train.rs"]
+mod own_train;
 // libtest starts tests in name order: the `a_` prefix starts the Python suite (environment,
 // wheel, pytest: the longest test by far) at once, so the other tests run beside it.
 #[path = "python_package.rs"]

@@ -232,22 +232,18 @@ fn warnings(model: &tordyn_core::Model) -> Vec<String> {
             ));
         }
     }
-    let asynchronous: Vec<_> = model
-        .motors
-        .iter()
-        .filter(|m| matches!(m.kind, MotorKind::Asynchronous { .. }))
-        .collect();
-    if let [m] = asynchronous[..] {
-        if let MotorKind::Asynchronous { machine, supply } = &m.kind {
-            let (u, f) = supply.steady();
-            let (_, breakdown) = machine.breakdown(u, f);
-            let starting = machine.circuit(1.0, u, f).torque_nm;
-            let need = -load_mean;
-            if need > breakdown {
-                out.push(format!("motor `{}` cannot carry the loads' mean torque {} N m: its breakdown torque is {} N m", m.name, readable(need), readable(breakdown)));
-            } else if need > starting {
-                out.push(format!("motor `{}` cannot start against the loads' mean torque {} N m: its starting torque is {} N m (direct on line)", m.name, readable(need), readable(starting)));
-            }
+    if let (Some(c), [m]) = (
+        tordyn_core::motor::start_capability(model),
+        &model
+            .motors
+            .iter()
+            .filter(|m| matches!(m.kind, MotorKind::Asynchronous { .. }))
+            .collect::<Vec<_>>()[..],
+    ) {
+        if c.load_torque_nm > c.breakdown_torque_nm {
+            out.push(format!("motor `{}` cannot carry the loads' mean torque {} N m: its breakdown torque is {} N m", m.name, readable(c.load_torque_nm), readable(c.breakdown_torque_nm)));
+        } else if !c.starts() {
+            out.push(format!("motor `{}` cannot start against the loads' mean torque {} N m: its starting torque is {} N m (direct on line)", m.name, readable(c.load_torque_nm), readable(c.starting_torque_nm)));
         }
     }
     out

@@ -388,7 +388,18 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 0.3em}} .note,.d
     h += &sweep_table(s, study)?;
     if study.machines {
         let st = super::study::read_json(&out.join("startup/startup.json"))?;
-        writeln!(
+        if st["starts"] == false {
+            let c = &st["start_capability"];
+            writeln!(
+                h,
+                "<p><b>The motor does not start</b>: its direct-on-line starting torque of {} N m is below the loads' mean torque of {} N m; after the run the train turns at {} rpm (operating point {} rpm). The start-up figure shows a stall, not a run-up.</p>",
+                json_number(&c["starting_torque_nm"], 1),
+                json_number(&c["load_torque_nm"], 1),
+                json_number(&st["final_speed_rpm"], 1),
+                json_number(&st["operating_point"]["speed_rpm"], 1),
+            )?;
+        } else {
+            writeln!(
             h,
             "<p>Operating point: {} rpm (motor slip {}); direct-on-line start-up reaches 95 % of it in {} s with a peak motor torque of {} N m.</p>",
             json_number(&st["operating_point"]["speed_rpm"], 1),
@@ -396,6 +407,7 @@ svg.figure{{width:100%;height:auto;display:block;margin:0.5em 0 0.3em}} .note,.d
             json_number(&st["time_to_95_percent_speed_s"], 3),
             json_number(&st["peak_motor_torque_nm"], 1),
         )?;
+        }
     }
     for f in figures::figures(model, out, study, s) {
         write!(

@@ -4,6 +4,7 @@
 use anyhow::Context;
 use tordyn_core::integration::steady::damper_parameters;
 use tordyn_core::integration::{simulate, SimOptions, Start};
+use tordyn_core::limits::readable;
 use tordyn_core::model::SensorKind;
 use tordyn_core::motor::{model_drives, operating_point_on};
 use tordyn_core::signal::excitation::TimeFunction;
@@ -113,10 +114,14 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
             serde_json::json!({ "sensor": name, "peak_abs_nm": peak, "final_nm": y.last() })
         })
         .collect();
+    // A motor whose starting torque is below the load's does not start: the run is a stall
+    // (or the train turning backwards), and it is called that, not a run-up.
+    let capability = tordyn_core::motor::start_capability(model);
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "model": model.name, "structural_model": args.structure.as_str(), "coupling": args.drive.coupling(),
         "current_a": current, "extrapolated": extrapolated, "dt_s": dt, "duration_s": duration,
         "operating_point": op, "time_to_95_percent_speed_s": reach,
+        "starts": capability.is_none_or(|c| c.starts()), "start_capability": capability,
         "final_speed_rpm": rpm.last(), "peak_motor_torque_nm": motor.torque_nm.iter().fold(f64::MIN, |m, v| m.max(*v)),
         "peak_stator_current_a": motor.stator_current_a.iter().fold(0.0f64, |m, v| m.max(*v)),
         "sensors": peaks, "stick_slip_events": h.events.len(), "energy": h.energy,
@@ -186,6 +191,16 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
         motor.torque_nm.iter().fold(f64::MIN, |m, v| m.max(*v)),
         motor.stator_current_a.iter().fold(0.0f64, |m, v| m.max(*v)),
     );
+    if let Some(c) = capability.filter(|c| !c.starts()) {
+        println!(
+            "  the motor does not start: its starting torque {} N m is below the loads' mean \
+             torque {} N m (direct on line); the train ends at {:.1} rpm. Lower the load at \
+             standstill or start with a larger starting torque (rotor resistance, V/f ramp)",
+            readable(c.starting_torque_nm),
+            readable(c.load_torque_nm),
+            rpm.last().copied().unwrap_or(0.0)
+        );
+    }
     for &k in &torque_sensors {
         let (name, y) = &h.sensors[k];
         println!(

@@ -260,6 +260,25 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         None => defaults,
     };
     settings::check_work(&settings)?;
+    // The control file beside the model is checked against it before the first step, not
+    // at the closed loop's turn after the sweep.
+    if let Some(control) = control_file_of(&a.model) {
+        super::control::run(&parse(&args(&[
+            &a.model.display().to_string(),
+            "--control",
+            &control.display().to_string(),
+            "--out",
+            &a.out.join("control").display().to_string(),
+            "--check-only",
+        ]))?)
+        .map_err(|e| match e.downcast::<crate::InputError>() {
+            Ok(crate::InputError(m)) => anyhow::Error::new(crate::InputError(format!(
+                "study: the control file {} beside the model: {m}",
+                control.display()
+            ))),
+            Err(e) => e,
+        })?;
+    }
     let mut inputs = vec![provenance::input("model", &a.model)?];
     if let Some(path) = &a.study {
         inputs.push(provenance::input("study settings", path)?);
@@ -477,13 +496,24 @@ fn steps(a: &StudyArgs, model: &Model, study: &mut StudyRun, dir: &Path) -> anyh
     }
     if let Some(control) = control_file_of(&a.model) {
         progress.next("closed loop");
-        super::control::run(&parse(&args(&[
+        // A strategy whose design or run fails is reported (control_runs.json `failed`) while
+        // the others and the rest of the study go on.
+        let (failed, runs) = super::control::run_reporting(&parse(&args(&[
             &m,
             "--control",
             &control.display().to_string(),
             "--out",
             &out("control"),
         ]))?)?;
+        for f in &failed {
+            eprintln!("closed loop: failed: {f}");
+        }
+        if !failed.is_empty() {
+            println!(
+                "closed loop: {} of {runs} runs failed (reported in control/control_runs.json)",
+                failed.len()
+            );
+        }
     }
     progress.next("report");
     let staged = crate::output::staged(dir);

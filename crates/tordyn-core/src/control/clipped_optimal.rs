@@ -129,13 +129,13 @@ impl Default for ClippedOptimalSettings {
 
 impl ClippedOptimalSettings {
     /// The defaults scaled to `model` (the [`Default`] weights are the lab rig's). Only the
-    /// ratio `E_ref / M_ref^2` (a compliance, rad/(N m)) shapes the gain: it is the inverse of
-    /// the rings' inertial stiffness at the lowest mode the dampers act on, `sum J_ring w_1^2`
-    /// (the scale at which a damper torque moves the train: 934.6 N m/rad on the lab rig, whose
-    /// lab-scaled default was 1e3), so that on any train the regulator asks for more torque
-    /// than the damper gives and the clipping, not the weights, sets it. `M_ref` is the largest
-    /// friction torque a damper gives at full current (else 1 N m); the estimator's noise
-    /// follows the model too ([`EstimatorSettings::for_model`]).
+    /// ratio `E_ref / M_ref^2` (a compliance, rad/(N m)) shapes the gain. Its starting value is
+    /// the inverse of the rings' inertial stiffness at the lowest mode the dampers act on,
+    /// `sum J_ring w_1^2` (934.6 N m/rad on the lab rig, whose lab-scaled default was 1e3);
+    /// the design then lowers it until the regulator damps the train ([`auto_energy_scale`]:
+    /// on the lab rig the start already does, on a MW train it takes nine decades). `M_ref` is
+    /// the largest friction torque a damper gives at full current (else 1 N m); the
+    /// estimator's noise follows the model too ([`EstimatorSettings::for_model`]).
     pub fn for_model(model: &Model) -> Self {
         let defaults = ClippedOptimalSettings::default();
         let torque = model

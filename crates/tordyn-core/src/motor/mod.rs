@@ -125,6 +125,52 @@ pub fn machine_impedances(
         .collect())
 }
 
+/// Whether the single asynchronous motor of a model can start direct on line against the
+/// loads' mean torque (the T-circuit at slip 1 on the steady supply), with the numbers.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StartCapability {
+    /// The motor's starting torque, N m.
+    pub starting_torque_nm: f64,
+    /// Its breakdown torque, N m.
+    pub breakdown_torque_nm: f64,
+    /// The torque the loads ask for on average (minus the sum of their means), N m.
+    pub load_torque_nm: f64,
+}
+
+impl StartCapability {
+    /// The starting torque exceeds the load's: the train accelerates from standstill.
+    pub fn starts(&self) -> bool {
+        self.starting_torque_nm > self.load_torque_nm
+    }
+}
+
+/// [`StartCapability`] of `model`'s asynchronous motor; None unless it has exactly one (or a
+/// load without a mean, a table).
+pub fn start_capability(model: &Model) -> Option<StartCapability> {
+    let asynchronous: Vec<_> = model
+        .motors
+        .iter()
+        .filter(|m| matches!(m.kind, MotorKind::Asynchronous { .. }))
+        .collect();
+    let [m] = asynchronous[..] else {
+        return None;
+    };
+    let MotorKind::Asynchronous { machine, supply } = &m.kind else {
+        return None;
+    };
+    let mut load_mean = 0.0;
+    for l in &model.loads {
+        load_mean += l.kind.time_function()?.mean_nm();
+    }
+    let (u, f) = supply.steady();
+    let (_, breakdown) = machine.breakdown(u, f);
+    Some(StartCapability {
+        starting_torque_nm: machine.circuit(1.0, u, f).torque_nm,
+        breakdown_torque_nm: breakdown,
+        load_torque_nm: -load_mean,
+    })
+}
+
 /// Whether the model has a machine whose torque depends on its speed (an asynchronous motor).
 pub fn has_machines(model: &Model) -> bool {
     model

@@ -35,6 +35,10 @@ pub struct ControlArgs {
     /// Print the metrics as JSON to stdout (an object with a `runs` array).
     #[arg(long)]
     pub json: bool,
+    /// Check the control file against the model (every scenario set up, the work bounded) and
+    /// stop before any run, writing nothing: what the study does before its first step.
+    #[arg(long, hide = true)]
+    pub check_only: bool,
     /// Repeat the comparison with every ring inertia scaled by each factor (e.g. 0.5,1,2,4).
     #[arg(long, value_delimiter = ',', value_parser = super::values::inertia_factor)]
     pub ring_inertia: Vec<f64>,
@@ -74,6 +78,23 @@ pub(crate) fn metric_sensors(
 }
 
 pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
+    let (failed, runs) = run_reporting(args)?;
+    if !failed.is_empty() {
+        for f in &failed {
+            eprintln!("failed: {f}");
+        }
+        anyhow::bail!(
+            "{} of {runs} runs failed numerically (reported in control_runs.json, left out of the results)",
+            failed.len(),
+        );
+    }
+    Ok(())
+}
+
+/// [`run`], returning the runs that failed numerically (reported in control_runs.json, the
+/// others written) and the number of runs instead of failing: the study goes on past a failed
+/// strategy.
+pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, usize)> {
     let base = load_model(&args.model)?;
     let control = load_control(&args.control)?;
     let base = control.model_with_sensors(&base).map_err(InputError)?;
@@ -183,6 +204,9 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         "run fewer strategies, scenarios or ring-inertia factors, or shorten the scenarios",
     )
     .map_err(|e| InputError(e.to_string()))?;
+    if args.check_only {
+        return Ok((Vec::new(), 0));
+    }
     let bar = ProgressBar::new(plan.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -259,6 +283,22 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         );
     } else {
         print_table(&rows, &reference_name);
+        // A direct-on-line start-up against more than the starting torque is a stall.
+        if let Some(c) = tordyn_core::motor::start_capability(&base).filter(|c| !c.starts()) {
+            for e in control.scenarios.iter().filter(|e| {
+                matches!(
+                    e.scenario.kind,
+                    tordyn_core::control::scenario::ScenarioKind::StartUp
+                )
+            }) {
+                println!(
+                    "scenario `{}`: the motor does not start (starting torque {} N m below the loads' mean {} N m): its runs are a stall, not a run-up",
+                    e.scenario.name,
+                    readable(c.starting_torque_nm),
+                    readable(c.load_torque_nm)
+                );
+            }
+        }
         for w in files::lqr_weights(&base, &control) {
             println!(
                 "{}: LQR weights E_ref = {} J, M_ref = {} N m (from {})",
@@ -270,17 +310,7 @@ pub fn run(args: &ControlArgs) -> anyhow::Result<()> {
         }
         println!("wrote {} to {}", written.join(", "), args.out.display());
     }
-    if !failed.is_empty() {
-        for f in &failed {
-            eprintln!("failed: {f}");
-        }
-        anyhow::bail!(
-            "{} of {} runs failed numerically (reported in control_runs.json, left out of the results)",
-            failed.len(),
-            plan.len()
-        );
-    }
-    Ok(())
+    Ok((failed, plan.len()))
 }
 
 /// The reference sensor's rows as a short table.

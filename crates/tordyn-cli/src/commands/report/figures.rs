@@ -320,9 +320,15 @@ pub fn figures(model: &Model, out: &Path, study: &StudyRun, s: &Summary) -> Vec<
         "sweep/sweep.svg",
     ));
     if study.machines {
+        let starts = crate::commands::study::read_json(&out.join("startup/startup.json"))
+            .map_or(true, |st| st["starts"] != false);
         out_figs.push(fig(
             "Direct-on-line start-up",
-            "The motor switched on at standstill against the loads' mean torque: speed, electro-magnetic torque (eq. 4.1), stator current, and the torques in the train as the run-up passes the resonances.",
+            if starts {
+                "The motor switched on at standstill against the loads' mean torque: speed, electro-magnetic torque (eq. 4.1), stator current, and the torques in the train as the run-up passes the resonances."
+            } else {
+                "The motor switched on at standstill against the loads' mean torque, which exceeds its starting torque: it does not start (a stall, the train pushed backwards by the load), so no resonance is passed."
+            },
             "startup/startup.svg",
         ));
     }
