@@ -37,25 +37,23 @@ import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-# Where each damper may sit: its own station and the neighbouring ones along the train.
-POSITIONS = {
-    "MR-damper-1": ["tm1", "damper-1", "disk-1"],
-    "MR-damper-2": ["disk-2", "damper-2", "tm2"],
-}
-# Ring inertia range, kg m^2 (log-uniform): half to twice the lab rig's 0.004.
-RING_INERTIA_KG_M2 = (0.002, 0.008)
+# Ring inertia range of each damper (log-uniform): this factor below and above its own.
+RING_INERTIA_FACTOR = 2.0
 # Relative standard deviations of the manufacturing tolerances.
 COUPLING_STIFFNESS_SIGMA = 0.05
 SHEAR_MODULUS_SIGMA = 0.02
 
 
-def draw(seed, index, couplings):
-    """The parameters of sample `index`: a function of (seed, index) only."""
+def draw(seed, index, couplings, lay):
+    """The parameters of sample `index`: a function of (seed, index) and the model only."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
-    lo, hi = (math.log(v) for v in RING_INERTIA_KG_M2)
+    ring = {}
+    for d, v in lay.items():
+        lo, hi = (math.log(x) for x in v["ring_inertia_kg_m2"])
+        ring[d] = float(math.exp(rng.uniform(lo, hi)))
     return {
-        "ring_inertia_kg_m2": {d: float(math.exp(rng.uniform(lo, hi))) for d in POSITIONS},
-        "station": {d: str(rng.choice(s)) for d, s in POSITIONS.items()},
+        "ring_inertia_kg_m2": ring,
+        "station": {d: str(rng.choice(v["stations"])) for d, v in lay.items()},
         "stiffness_factor": {
             c: float(1.0 + COUPLING_STIFFNESS_SIGMA * rng.standard_normal()) for c in couplings
         },
@@ -118,6 +116,33 @@ def variant(base, p):
     return "".join(out)
 
 
+def value_of(lines, key):
+    for line in lines:
+        m = re.match(rf'\s*{re.escape(key)}\s*=\s*("?)([^"#\n]*)\1', line)
+        if m:
+            return m.group(2).strip()
+    return None
+
+
+def layout(base):
+    """What the study varies, taken from the model: per damper, the stations it may sit at
+    (its own and its neighbours in the file's station order, the chain order of the examples)
+    and its ring-inertia range (RING_INERTIA_FACTOR below and above its own)."""
+    stations = [name_of(lines) for header, lines in blocks(base) if header == "[[station]]"]
+    out = {}
+    for header, lines in blocks(base):
+        if header != "[[damper]]":
+            continue
+        name, station = name_of(lines), value_of(lines, "station")
+        ring = float(value_of(lines, "ring_inertia_kg_m2").replace("_", ""))
+        k = stations.index(station)
+        out[name] = {
+            "stations": stations[max(k - 1, 0):k + 2],
+            "ring_inertia_kg_m2": (ring / RING_INERTIA_FACTOR, ring * RING_INERTIA_FACTOR),
+        }
+    return out
+
+
 def couplings_of(base):
     return [name_of(lines) for header, lines in blocks(base) if header == "[[coupling]]"]
 
@@ -127,9 +152,10 @@ def run_partition(base, seed, indices, band_hz):
     import tordyn
 
     couplings = couplings_of(base)
+    lay = layout(base)
     rows = []
     for i in indices:
-        p = draw(seed, i, couplings)
+        p = draw(seed, i, couplings, lay)
         row = {"index": i, **flat(p)}
         try:
             model = tordyn.Model.from_toml(variant(base, p), file=f"sample-{i}.toml")
@@ -156,7 +182,7 @@ RESULTS = ["d0_nms_per_rad", "current_a", "min_max_frf", "peak_frequency_hz",
 
 def flat(p):
     row = {}
-    for d in POSITIONS:
+    for d in p["station"]:
         row[f"ring_inertia_{d}_kg_m2"] = p["ring_inertia_kg_m2"][d]
         row[f"station_{d}"] = p["station"][d]
     for c, f in p["stiffness_factor"].items():
@@ -188,11 +214,11 @@ def quantiles(values):
             [("min", 0.0), ("p10", 0.1), ("median", 0.5), ("p90", 0.9), ("max", 1.0)]}
 
 
-def summary(rows, args):
+def summary(rows, args, lay):
     ok = [r for r in rows if r["status"] == "ok"]
     by_position = {}
     for r in ok:
-        key = " + ".join(r[f"station_{d}"] for d in POSITIONS)
+        key = " + ".join(r[f"station_{d}"] for d in lay)
         by_position.setdefault(key, []).append(r["reduction"])
     return {
         "written_by": "examples/design_study.py",
@@ -200,7 +226,9 @@ def summary(rows, args):
         "samples": len(rows),
         "failed": len(rows) - len(ok),
         "seed": args.seed,
-        "band_hz": list(args.band),
+        "band_hz": None if args.band is None else list(args.band),
+        "varied": {d: {"stations": v["stations"], "ring_inertia_kg_m2": list(v["ring_inertia_kg_m2"])}
+                   for d, v in lay.items()},
         "reduction": quantiles([r["reduction"] for r in ok]),
         "d0_nms_per_rad": quantiles([r["d0_nms_per_rad"] for r in ok]),
         "reduction_by_position": {k: quantiles(v) for k, v in sorted(by_position.items())},
@@ -256,7 +284,7 @@ def y_range(values):
     return lo - pad, hi + pad
 
 
-def figures(out, rows):
+def figures(out, rows, lay):
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
         return
@@ -264,9 +292,11 @@ def figures(out, rows):
     ys = y_range(red)
     yt = nice_ticks(*ys)
     # Reduction against the rings' mean inertia (log axis).
-    inertia = np.array([np.mean([r[f"ring_inertia_{d}_kg_m2"] for d in POSITIONS]) for r in ok])
-    xs = tuple(math.log10(v) for v in RING_INERTIA_KG_M2)
-    xt = [(math.log10(v), f"{v:g}") for v in (0.002, 0.003, 0.004, 0.006, 0.008)]
+    inertia = np.array([np.mean([r[f"ring_inertia_{d}_kg_m2"] for d in lay]) for r in ok])
+    lo = min(v["ring_inertia_kg_m2"][0] for v in lay.values())
+    hi = max(v["ring_inertia_kg_m2"][1] for v in lay.values())
+    xs = (math.log10(lo), math.log10(hi))
+    xt = [(math.log10(v), f"{v:.3g}") for v in np.geomspace(lo, hi, 5)]
     dots = lambda sx, sy: [f'<circle cx="{sx(math.log10(x)):.1f}" cy="{sy(y):.1f}" r="1.6" '
                            f'fill="#1f77b4" fill-opacity="0.5"/>' for x, y in zip(inertia, red)]
     (out / "reduction_vs_ring_inertia.svg").write_text(svg_frame(
@@ -276,7 +306,7 @@ def figures(out, rows):
     # Reduction per damper placement: median and 10-90 % range.
     groups = {}
     for r in ok:
-        groups.setdefault(" + ".join(r[f"station_{d}"] for d in POSITIONS), []).append(r["reduction"])
+        groups.setdefault(" + ".join(r[f"station_{d}"] for d in lay), []).append(r["reduction"])
     keys = sorted(groups)
     xt = [(k + 0.5, name) for k, name in enumerate(keys)]
 
@@ -293,7 +323,7 @@ def figures(out, rows):
     xt = [(x, name.replace(" + ", "\n")) for x, name in xt]
     (out / "reduction_vs_position.svg").write_text(svg_frame(
         "Worst-case reduction by damper placement (median, 10-90 %)",
-        "stations of MR-damper-1 (upper) and MR-damper-2 (lower)", "reduction [-]",
+        "stations of " + ", ".join(lay) + " (top to bottom)", "reduction [-]",
         (0, len(keys)), ys, xt, yt, bars))
     # Spread over the tolerances: histogram of the reduction.
     counts, edges = np.histogram(red, bins=40, range=ys)
@@ -337,7 +367,8 @@ def main(argv=None):
     ap.add_argument("--model", default=str(ROOT / "examples" / "lab-rig.toml"), help="model file")
     ap.add_argument("--samples", type=int, default=10_000, help="trains (default 10^4)")
     ap.add_argument("--seed", type=int, default=2024, help="seed of the whole study")
-    ap.add_argument("--band", type=parse_band, default=(0.0, 150.0), help="worst-case band A:B, Hz")
+    ap.add_argument("--band", type=parse_band, default=None,
+                    help="worst-case band A:B, Hz (default: the model's band, from its modes)")
     ap.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
     ap.add_argument("--partitions", type=int, default=None,
                     help="tasks the samples are cut into (default 8 per worker)")
@@ -351,6 +382,9 @@ def main(argv=None):
     import tordyn
 
     args.model_name = tordyn.Model.from_toml(base, file=args.model).name  # refuse a bad file early
+    lay = layout(base)
+    if not lay:
+        ap.error(f"--model {args.model} has no [[damper]]: there is nothing to place or size")
     out = pathlib.Path(args.out)
     refuse_foreign_output(out, ap)
     out.mkdir(parents=True, exist_ok=True)
@@ -375,9 +409,9 @@ def main(argv=None):
         if cluster is not None:
             cluster.close()
     write_csv(out / "samples.csv", rows)
-    s = summary(rows, args)
+    s = summary(rows, args, lay)
     (out / "summary.json").write_text(json.dumps(s, indent=2, sort_keys=True) + "\n")
-    figures(out, rows)
+    figures(out, rows, lay)
     print(f"{len(rows)} trains ({s['failed']} failed) on {workers} workers, {len(chunks)} partitions; "
           f"median reduction {s['reduction']['median']:.3f}; wrote {out}")
     return 0

@@ -44,3 +44,34 @@ def test_refuses_to_replace_files_it_did_not_write(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 2 and "not written by this study" in done.stderr
     assert (tmp_path / "samples.csv").read_text() == "my data\n"
+
+
+def test_the_varied_parameters_come_from_the_model(tmp_path):
+    # Another train than the lab rig: its own damper, stations and ring inertia are varied
+    # (the script varied the lab rig's names on any --model before, and exited 0).
+    done = subprocess.run(
+        [sys.executable, str(STUDY), "--model", str(ROOT / "examples" / "ship-propulsion.toml"),
+         "--samples", "6", "--workers", "1", "--out", str(tmp_path / "ship")],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    import json
+
+    summary = json.loads((tmp_path / "ship" / "summary.json").read_text())
+    assert summary["varied"] == {
+        "engine-damper": {"stations": ["damper-hub", "engine"], "ring_inertia_kg_m2": [20.0, 80.0]}
+    }
+    assert summary["failed"] == 0 and summary["reduction"]["min"] >= 1.0
+    header = (tmp_path / "ship" / "samples.csv").read_text().splitlines()[0]
+    assert "station_engine-damper" in header and "MR-damper-1" not in header
+    # A model without a damper has nothing to vary: refused.
+    text = (ROOT / "examples" / "den-hartog.toml").read_text()
+    bare = text[: text.index("[[characteristic]]")]
+    (tmp_path / "bare.toml").write_text(bare)
+    done = subprocess.run(
+        [sys.executable, str(STUDY), "--model", str(tmp_path / "bare.toml"), "--samples", "2",
+         "--workers", "1", "--out", str(tmp_path / "bare")],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert done.returncode == 2 and "no [[damper]]" in done.stderr, done.stderr
+    assert not (tmp_path / "bare").exists()
