@@ -35,6 +35,10 @@ use super::state_space::StateSpace;
 /// room for five orders of magnitude of worse conditioning before a result is refused as
 /// not a Riccati solution.
 pub const CARE_RESIDUAL_BOUND: f64 = 1e-8;
+/// Margin over the rounding estimate of the residual (`n eps` times its terms' sizes over
+/// `||Q||`) that a solution whose terms dwarf Q is held to instead of
+/// [`CARE_RESIDUAL_BOUND`]: the estimate is of the order of the error, not a bound.
+pub const CARE_RESIDUAL_MARGIN: f64 = 1e3;
 
 /// Why a regulator could not be designed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -53,7 +57,7 @@ pub enum LqrError {
     UnknownInput(String),
     #[error("the Hamiltonian has eigenvalues on the imaginary axis: some mode with Re(lambda) >= 0 is not controllable by the chosen inputs or not seen by Q (e.g. a rigid-body mode: use the vibratory system)")]
     ImaginaryAxis,
-    #[error("the CARE residual {residual:.1e} exceeds {bound:.0e}: the Riccati solution is not accurate")]
+    #[error("the CARE residual {residual:.1e} exceeds {bound:.1e}, what rounding of its terms allows: the Riccati solution is not accurate")]
     Residual { residual: f64, bound: f64 },
     #[error("the closed loop is not stable (eigenvalue with real part {max_real:e} 1/s >= 0): (A, B) is not stabilizable with these weights")]
     NotStabilizable { max_real: f64 },
@@ -194,7 +198,8 @@ fn residual_matrix(a: &Mat<f64>, g: &Mat<f64>, q: &Mat<f64>, p: &Mat<f64>) -> Ma
 
 /// Stabilizing solution of `A'P + PA - P B R^-1 B' P + Q = 0` (see the module doc for the
 /// method). Errors: bad sizes or weights, a Hamiltonian with imaginary-axis eigenvalues
-/// (not stabilizable or not detectable there), a residual above [`CARE_RESIDUAL_BOUND`].
+/// (not stabilizable or not detectable there), a residual above what rounding of its terms
+/// allows (at least [`CARE_RESIDUAL_BOUND`]).
 pub fn solve_care(
     a: &Mat<f64>,
     b: &Mat<f64>,
@@ -272,13 +277,16 @@ pub fn solve_care(
     // Back to the caller's coordinates; the residual reported there.
     let p = Mat::<f64>::from_fn(n, n, |i, j| p[(i, j)] / (t[i] * t[j]));
     let g_orig = symmetrized(&(b * &r_inv * b.transpose()));
-    let residual =
-        frobenius(&residual_matrix(a, &g_orig, q, &p)) / frobenius(q).max(f64::MIN_POSITIVE);
-    if residual.is_nan() || residual > CARE_RESIDUAL_BOUND {
-        return Err(LqrError::Residual {
-            residual,
-            bound: CARE_RESIDUAL_BOUND,
-        });
+    let q_orig = frobenius(q).max(f64::MIN_POSITIVE);
+    let residual = frobenius(&residual_matrix(a, &g_orig, q, &p)) / q_orig;
+    // What rounding alone leaves in the residual of this solution: its terms' sizes over
+    // ||Q||, in n-term sums, with a margin (the Newton steps refine P down to it).
+    let terms =
+        2.0 * frobenius(&(a.transpose() * &p)) + frobenius(&(&p * &g_orig * &p)) + frobenius(q);
+    let bound =
+        (CARE_RESIDUAL_MARGIN * n as f64 * f64::EPSILON * terms / q_orig).max(CARE_RESIDUAL_BOUND);
+    if residual.is_nan() || residual > bound {
+        return Err(LqrError::Residual { residual, bound });
     }
     Ok(Care {
         p,
