@@ -140,7 +140,8 @@ pub const MAX_STEP_REFINEMENT: usize = 256;
 /// [`simulate`] with the steps per period refined where the step's frequency warping moves
 /// the linear steady state too far (a lightly damped resonance at the load frequency): the
 /// warping error falls as the step squared, so the steps grow by `sqrt(shift / (bound / 4))`,
-/// up to [`MAX_STEP_REFINEMENT`] times the first choice; beyond, the refusal stands. Returns
+/// up to [`MAX_STEP_REFINEMENT`] times the first choice and within
+/// [`crate::limits::MAX_TIME_STEPS`] for the run; beyond, the refusal stands. Returns
 /// the history and the steps per period it used.
 pub fn simulate_refined(
     model: &Model,
@@ -151,15 +152,19 @@ pub fn simulate_refined(
     steps_per_period: usize,
 ) -> Result<(TimeHistory, usize), SimError> {
     let period_s = options.dt_s * steps_per_period as f64;
+    // The refinement stays within the work limit of one run (and so within its memory: a run
+    // records at most every step).
+    let within_limit =
+        (crate::limits::MAX_TIME_STEPS as f64 * period_s / options.duration_s).floor() as usize;
+    let most = (MAX_STEP_REFINEMENT * steps_per_period)
+        .min(within_limit)
+        .max(steps_per_period);
     let mut per = steps_per_period;
     loop {
         match simulate(model, structure, excitations, drives, &options) {
-            Err(SimError::StepTooCoarse { shift, bound, .. })
-                if per < MAX_STEP_REFINEMENT * steps_per_period =>
-            {
+            Err(SimError::StepTooCoarse { shift, bound, .. }) if per < most => {
                 let factor = (shift / (0.25 * bound)).sqrt().max(1.5);
-                per = ((per as f64 * factor).ceil() as usize)
-                    .min(MAX_STEP_REFINEMENT * steps_per_period);
+                per = ((per as f64 * factor).ceil() as usize).min(most);
                 options.dt_s = period_s / per as f64;
                 if let Some(steady) = options.steady.as_mut() {
                     steady.period_steps = per;
