@@ -197,6 +197,16 @@ const GALLERY: [&str; 9] = [
     "steel-line-shaft.toml",
 ];
 
+/// The `amplitude_UNIT` field of a sweep curve or peak (its unit follows the sensor).
+fn amplitude_field(v: &serde_json::Value) -> &serde_json::Value {
+    v.as_object()
+        .unwrap()
+        .iter()
+        .find(|(k, _)| k.starts_with("amplitude_"))
+        .map(|(_, v)| v)
+        .unwrap()
+}
+
 fn station_of(model: &Model, name: &str) -> usize {
     model.station(name).unwrap()
 }
@@ -685,17 +695,12 @@ fn every_command_runs_on_every_gallery_train() {
                 .iter()
                 .find(|c| c["sensor"] == sensor)
                 .unwrap();
-            for (fr, a) in curve["frequency_hz"].as_array().unwrap().iter().zip(
-                curve
-                    .as_object()
-                    .unwrap()
-                    .iter()
-                    .find(|(k, _)| k.starts_with("amplitude_"))
-                    .unwrap()
-                    .1
-                    .as_array()
-                    .unwrap(),
-            ) {
+            for (fr, a) in curve["frequency_hz"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .zip(amplitude_field(curve).as_array().unwrap())
+            {
                 let (fr, a) = (fr.as_f64().unwrap(), a.as_f64().unwrap());
                 let h = dense_response(&model, input, sensor, d, fr).unwrap() * amplitude;
                 eprintln!("{file}: sweep at {fr:.6} Hz {a:.6e} vs dense {h:.6e}");
@@ -707,13 +712,7 @@ fn every_command_runs_on_every_gallery_train() {
             // The sweep's refined peak against the dense maximum over the same window.
             let peak = &curve["peak"];
             if peak["refined"] == true && peak["unbounded"] != true {
-                let got = peak
-                    .as_object()
-                    .unwrap()
-                    .iter()
-                    .find(|(k, _)| k.starts_with("amplitude_"))
-                    .and_then(|(_, v)| v.as_f64())
-                    .unwrap();
+                let got = amplitude_field(peak).as_f64().unwrap();
                 let (f_ref, m_ref) =
                     dense_worst_case(&model, input, sensor, d, (0.98 * f_peak, 1.02 * f_peak));
                 let want = m_ref * amplitude;

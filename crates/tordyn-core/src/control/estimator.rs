@@ -108,7 +108,7 @@ impl EstimatorSettings {
         let corner_hz = crate::modal::band::band_of_interest(model)
             .ok()
             .and_then(|b| b.modes.first().map(|m| m.free_hz))
-            .map_or(1.0, |f1| round_down_125(f1 / 50.0));
+            .map_or(1.0, |f1| crate::modal::band::round_down_125(f1 / 50.0));
         EstimatorSettings {
             disturbance_torque_nm: excitation,
             torque_noise_floor_nm: floor,
@@ -137,19 +137,6 @@ pub fn reference_torque_nm(model: &Model) -> Option<f64> {
                 .find_map(|m| m.nominal_torque_nm)
                 .map(|n| 0.25 * n)
         })
-}
-
-/// `x` rounded down to 1, 2 or 5 times a power of ten.
-fn round_down_125(x: f64) -> f64 {
-    if !(x.is_finite() && x > 0.0) {
-        return x;
-    }
-    let decade = 10f64.powf(x.log10().floor());
-    [5.0, 2.0, 1.0]
-        .iter()
-        .map(|m| m * decade)
-        .find(|v| *v <= x * (1.0 + 1e-12))
-        .unwrap_or(decade)
 }
 
 /// The shared Kalman estimator of the modal states and ring slips (module doc).

@@ -38,11 +38,20 @@ pub fn band_step_hz(lowest_mode_hz: f64) -> f64 {
     if !(raw.is_finite() && raw > 0.0) {
         return 0.5;
     }
-    let decade = 10f64.powf(raw.log10().floor());
+    round_down_125(raw)
+}
+
+/// `x` (> 0) rounded down to 1, 2 or 5 times a power of ten (to within 1e-9 relative, so that
+/// a round value stays itself); other values unchanged.
+pub fn round_down_125(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let decade = 10f64.powf(x.log10().floor());
     [5.0, 2.0, 1.0]
         .iter()
         .map(|m| m * decade)
-        .find(|s| *s <= raw * (1.0 + 1e-9))
+        .find(|s| *s <= x * (1.0 + 1e-9))
         .unwrap_or(decade)
 }
 
