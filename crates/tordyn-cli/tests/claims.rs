@@ -230,9 +230,9 @@ fn no_friction_sweep_points_equal_the_frf() {
         }
     }
     eprintln!("worst relative difference {worst:.2e}");
-    // Reason: steady_point stops at a 2e-3 period-to-period change and the trapezoidal rule
-    // errs by (w h)^2 / 12, resonance-amplified: observed 3.1e-3 (0 A, 60 Hz), so 5e-3.
-    assert!(worst < 5e-3, "{worst:e}");
+    // Reason: the sweep's stated tolerance, 2e-3: its steady state stops when the change still
+    // to come is below half of it, and the step's warping is refined below the other half.
+    assert!(worst < 2e-3, "{worst:e}");
 }
 
 /// The `frf` surface rows (d, f, |H|) of a run with `extra` options.

@@ -111,3 +111,5 @@ fn every_test_file_is_a_module_of_the_suite_or_a_test_target() {
         include_str!("../Cargo.toml"),
     );
 }
+#[path = "steady_settling.rs"]
+mod steady_settling;

@@ -355,10 +355,12 @@ fn steady_point_reaches_a_periodic_state_and_matches_the_frf_without_friction() 
             p.periods
         );
         assert!(p.periodic);
-        // Reason: steady_point stops when one period differs from the last by 2e-3 (its
-        // tolerance), leaving a transient of that order, plus the trapezoidal (w h)^2 / 12 at
-        // >= 128 steps per period (2e-4, resonance-amplified): observed <= 1.0e-3, so 5e-3.
-        assert!(((sim - frf) / frf).abs() < 5e-3, "{sim} vs {frf}");
+        // Reason: steady_point's tolerance, 2e-3: half for the change still to come, half for
+        // the step's warping.
+        assert!(
+            ((sim - frf) / frf).abs() < settings.tolerance,
+            "{sim} vs {frf}"
+        );
     }
     let with_friction = SteadySettings {
         friction: true,

@@ -12,7 +12,7 @@ use tordyn_core::control::{registry, LoopSettings};
 use tordyn_core::integration::{simulate_controlled, ControlledHistory, SimOptions};
 
 use crate::model::Model;
-use crate::runs::{rows, time_structure};
+use crate::runs::{rows, time_domain_top_hz, time_structure};
 use crate::{input_error, model_error, numerical_error};
 
 /// One planned run: scenario index and strategy.
@@ -74,6 +74,7 @@ impl Model {
             }
         }
         let settings: LoopSettings = file.loop_for(&m);
+        let top_hz = time_domain_top_hz(&m)?;
         let mut cases = Vec::new();
         for entry in file
             .scenarios
@@ -86,13 +87,13 @@ impl Model {
                 Some(StructuralChoice::Fem) => "fem",
                 _ => "modal",
             });
-            let structure = time_structure(&m, kind, 150.0)?;
+            let structure = time_structure(&m, kind, top_hz)?;
             let drive =
                 scenario::resolve_drive(&m, sc).map_err(|e| input_error(format!("{at}: {e}")))?;
             let setup = py
                 .detach(|| scenario::setup(&m, structure.as_ref(), sc, drive, &reference))
                 .map_err(|e| input_error(format!("{at}: {e}")))?;
-            let (dt_s, record_every) = steps(sc, &settings, file.metrics.record_hz);
+            let (dt_s, record_every) = steps(sc, &settings, file.metrics.record_hz, top_hz);
             tordyn_core::limits::check(
                 &format!("the time steps of scenario `{}`", sc.name),
                 sc.duration_s / dt_s,

@@ -53,6 +53,16 @@ pub(crate) fn time_structure<'m>(
     })
 }
 
+/// The highest frequency a time-domain run of `model` resolves by default, Hz (the CLI's
+/// `band::time_domain_top_hz`): the model's band top.
+pub(crate) fn time_domain_top_hz(model: &tordyn_core::Model) -> PyResult<f64> {
+    tordyn_core::modal::band::time_domain_top_hz(model).map_err(|e| {
+        input_error(format!(
+            "{e} (the time step and the modal model follow the model's band)"
+        ))
+    })
+}
+
 /// The model file's first harmonic load: (station, amplitude N m, frequency Hz).
 fn file_load(model: &tordyn_core::Model) -> PyResult<(usize, f64, f64)> {
     model
@@ -348,7 +358,7 @@ impl Model {
             Some(_) => Vec::new(),
         };
         let (h, speed) = py.detach(|| -> PyResult<_> {
-            let structure = time_structure(m, model, 150.0_f64.max(f))?;
+            let structure = time_structure(m, model, time_domain_top_hz(m)?.max(f))?;
             let (excitation, drives, speed) = match &loads {
                 None => (excitation, Vec::new(), None),
                 Some(loads) => {

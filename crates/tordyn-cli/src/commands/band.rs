@@ -45,6 +45,19 @@ pub fn of_model(model: &Model, command: &str) -> anyhow::Result<BandOfInterest> 
     })
 }
 
+/// The highest frequency the time-domain runs of a command resolve by default, Hz: the model's
+/// band top ([`tordyn_core::modal::band::time_domain_top_hz`]), capped as [`default_band_hz`].
+pub fn time_domain_top_hz(model: &Model, command: &str) -> anyhow::Result<f64> {
+    match band_of_interest(model) {
+        Ok(band) => Ok(default_band_hz(&band)[1]),
+        Err(BandError::Modal(e)) => Err(super::modal_error(e)),
+        Err(e) => Err(InputError(format!(
+            "{command}: {e} (the time step and the modal model follow the model's band)"
+        ))
+        .into()),
+    }
+}
+
 /// The band a command uses by default, Hz: the band of interest, capped at the highest
 /// frequency any command admits.
 pub fn default_band_hz(band: &BandOfInterest) -> [f64; 2] {

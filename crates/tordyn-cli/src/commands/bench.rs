@@ -329,13 +329,14 @@ fn control_workload(
     let entry = &control.scenarios[sc];
     let strategy = control.strategies[st].clone();
     let loop_settings = control.loop_for(&model);
+    let top_hz = super::band::time_domain_top_hz(&model, "bench control")?;
     let structure = super::structure::build(
         &model,
         match entry.scenario.structure {
             Some(scenario::StructuralChoice::Fem) => super::structure::TimeModel::Fem,
             _ => super::structure::TimeModel::Modal,
         },
-        150.0,
+        top_hz,
         12,
     )?;
     let at = control.at(entry.place);
@@ -353,6 +354,7 @@ fn control_workload(
         &entry.scenario,
         &loop_settings,
         control.metrics.record_hz,
+        top_hz,
     );
     let case = runs::Case {
         factor: 1.0,

@@ -175,7 +175,8 @@ pub fn simulate(
     if settings.initial_current_a.is_empty() {
         settings.initial_current_a = vec![initial_current_a; model.dampers.len()];
     }
-    let dt_s = tordyn_core::control::scenario::default_dt_s(settings.sampling_hz);
+    let top_hz = super::band::time_domain_top_hz(&model, "simulate --controller")?;
+    let dt_s = tordyn_core::control::scenario::default_dt_s(settings.sampling_hz, top_hz);
     let options = SimOptions {
         steady: None,
         dt_s,

@@ -35,7 +35,8 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
     let current = args.current.first().copied().unwrap_or(0.0);
     let (mf, d, extrapolated) = damper_parameters(model, current)
         .map_err(|e| InputError(format!("--current {current}: {e}")))?;
-    let structure = build(model, args.structure, 150.0, 12)?;
+    let top_hz = super::band::time_domain_top_hz(model, "simulate --startup")?;
+    let structure = build(model, args.structure, top_hz, 12)?;
     // The brake holds its programmed mean torque; the harmonic part is left out of a start-up.
     let loads: Vec<TimeFunction> = full_loads(model, &args.model, None)?
         .into_iter()

@@ -268,6 +268,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 format!("amplitude_{unit}"): pts.iter().map(|p| p.amplitudes[k].fft).collect::<Vec<_>>(),
                 format!("half_peak_to_peak_{unit}"): pts.iter().map(|p| p.amplitudes[k].half_peak_to_peak).collect::<Vec<_>>(),
                 "periodic": pts.iter().map(|p| p.periodic).collect::<Vec<_>>(),
+                "periods": pts.iter().map(|p| p.periods).collect::<Vec<_>>(),
+                "steps_per_period": pts.iter().map(|p| p.steps_per_period).collect::<Vec<_>>(),
+                "remaining_change": pts.iter().map(|p| p.remaining_change).collect::<Vec<_>>(),
                 "extrapolated": pts.first().is_some_and(|p| p.extrapolated),
             }));
         }
@@ -283,6 +286,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             "frequency_hz".into(),
             "periodic".into(),
             "periods".into(),
+            "steps_per_period".into(),
+            "remaining_change".into(),
             "events".into(),
             "extrapolated".into(),
         ];
@@ -301,6 +306,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 format!("{}", p.frequency_hz),
                 p.periodic.to_string(),
                 p.periods.to_string(),
+                p.steps_per_period.to_string(),
+                p.remaining_change
+                    .map_or(String::new(), |r| format!("{r:.3e}")),
                 p.events.to_string(),
                 p.extrapolated.to_string(),
             ];

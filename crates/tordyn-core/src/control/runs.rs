@@ -46,11 +46,17 @@ pub fn metric_sensors(model: &Model, control: &ControlFile) -> Result<(Vec<usize
 }
 
 /// The integration step of `scenario` in the loop `settings` (its `dt_s`, else
-/// [`scenario::default_dt_s`]) and the recording stride for `record_hz`, s and steps.
-pub fn steps(scenario: &Scenario, settings: &LoopSettings, record_hz: f64) -> (f64, usize) {
+/// [`scenario::default_dt_s`] of the train's time-domain band top `top_hz`) and the recording
+/// stride for `record_hz`, s and steps.
+pub fn steps(
+    scenario: &Scenario,
+    settings: &LoopSettings,
+    record_hz: f64,
+    top_hz: f64,
+) -> (f64, usize) {
     let dt = scenario
         .dt_s
-        .unwrap_or_else(|| scenario::default_dt_s(settings.sampling_hz));
+        .unwrap_or_else(|| scenario::default_dt_s(settings.sampling_hz, top_hz));
     let every = ((1.0 / (record_hz * dt)) * (1.0 + 1e-9)).floor().max(1.0) as usize;
     (dt, every)
 }

@@ -1,10 +1,9 @@
-//! Event location inside a step (stick and break-away of the rings) and the periodicity test
-//! of steady-state runs.
+//! Event location inside a step (stick and break-away of the rings).
 
 use super::event_root::event_root;
 use super::stepper::{Problem, Ring, State};
 use super::trapezoid::{Step, Work};
-use super::types::{Event, EventKind, SimError, TimeHistory};
+use super::types::{Event, EventKind, SimError};
 
 impl<'a> Problem<'a> {
     /// Event function of ring k at a state: crosses zero where the ring changes mode; `hold`
@@ -156,35 +155,6 @@ pub(super) fn advance<'a>(
         }
     }
     Ok(())
-}
-
-/// Whether the last `period` samples of every watched sensor repeat the `period` before them.
-pub(super) fn periodic(
-    history: &TimeHistory,
-    watched: &[bool],
-    period: usize,
-    tolerance: f64,
-) -> bool {
-    history
-        .sensors
-        .iter()
-        .zip(watched)
-        .filter(|(_, w)| **w)
-        .all(|((_, y), _)| {
-            if y.len() < 2 * period + 1 {
-                return false;
-            }
-            let n = y.len();
-            let last = &y[n - period..];
-            let before = &y[n - 2 * period..n - period];
-            let scale = last
-                .iter()
-                .fold(0.0f64, |a, v| a.max(v.abs()))
-                .max(f64::MIN_POSITIVE);
-            last.iter()
-                .zip(before)
-                .all(|(a, b)| (a - b).abs() <= tolerance * scale)
-        })
 }
 
 /// Fraction theta in (0, 1] of the step h at which ring k's event function reaches zero, and

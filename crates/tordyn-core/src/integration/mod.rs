@@ -33,6 +33,7 @@ mod events;
 pub mod fem;
 mod laws;
 pub mod modal;
+mod settling;
 mod start;
 pub mod steady;
 mod stepper;

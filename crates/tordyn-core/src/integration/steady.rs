@@ -94,6 +94,14 @@ pub struct SteadyPoint {
     /// Whether the periodic steady state was detected before `max_duration_s`.
     pub periodic: bool,
     pub periods: usize,
+    /// Time steps per load period the run used (more than the first choice where a lightly
+    /// damped resonance asked for it, [`simulate_refined`]).
+    #[serde(default)]
+    pub steps_per_period: usize,
+    /// The run's estimate of the relative amplitude change still to come
+    /// ([`crate::integration::SteadyOutcome::remaining_change`]); None before three periods.
+    #[serde(default)]
+    pub remaining_change: Option<f64>,
     /// M_F or d came from extrapolating a characteristic.
     pub extrapolated: bool,
     pub events: usize,
@@ -365,6 +373,8 @@ pub fn steady_point(
         drive_torques,
         periodic: outcome.reached,
         periods: outcome.periods,
+        steps_per_period: per,
+        remaining_change: Some(outcome.remaining_change).filter(|r| r.is_finite()),
         extrapolated,
         events: history.events.len(),
     })

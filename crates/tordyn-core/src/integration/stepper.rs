@@ -3,8 +3,9 @@
 
 use std::sync::{Arc, Mutex};
 
-use super::events::{advance, periodic};
+use super::events::advance;
 use super::laws::Coils;
+use super::settling::Settling;
 use super::structure::{Factored, LinearStructure};
 use super::trapezoid::{Step, Work};
 use super::types::*;
@@ -409,6 +410,7 @@ pub(super) fn run<'m>(
         watched.fill(true);
     }
     let mut calm = 0;
+    let mut settling = Settling::new(model.sensors.len());
     for step_index in 1..=steps {
         step_dissipation_j.fill(0.0);
         for part in 1..=sub {
@@ -445,7 +447,7 @@ pub(super) fn run<'m>(
         if let Some(st) = options.steady {
             if step_index % st.period_steps == 0 {
                 let periods = step_index / st.period_steps;
-                if periodic(
+                if settling.settled(
                     &history,
                     &watched,
                     st.period_steps / options.record_every,
@@ -458,6 +460,7 @@ pub(super) fn run<'m>(
                 history.steady_state = Some(SteadyOutcome {
                     reached: calm >= st.consecutive && periods >= st.min_periods,
                     periods,
+                    remaining_change: settling.remaining,
                 });
                 if calm >= st.consecutive && periods >= st.min_periods {
                     history.steps = step_index;

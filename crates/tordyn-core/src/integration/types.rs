@@ -61,6 +61,10 @@ pub struct SteadyOutcome {
     pub reached: bool,
     /// Periods simulated.
     pub periods: usize,
+    /// Estimated relative change of the load-frequency amplitudes still to come after the last
+    /// period (the geometric tail of the beat of the free modes; NaN before three periods):
+    /// the steady state's own convergence estimate.
+    pub remaining_change: f64,
 }
 
 /// Simulation settings.

@@ -87,6 +87,14 @@ pub struct BandOfInterest {
     pub step_hz: f64,
 }
 
+/// The highest frequency a time-domain run of `model` resolves by default, Hz: the top of its
+/// band of interest (the damper's modes with margin, [`band_of_interest`]), where the lab rig's
+/// 150 Hz was once written for every train. Its modal models keep the modes below 1.5 times it,
+/// and the scenarios' step resolves it ([`crate::control::scenario::default_dt_s`]).
+pub fn time_domain_top_hz(model: &Model) -> Result<f64, BandError> {
+    band_of_interest(model).map(|b| b.band_hz[1])
+}
+
 /// Why no band could be chosen.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BandError {

@@ -11,9 +11,16 @@ const BLOCK: usize = 64;
 /// needed): the twiddles come from a rotation recurrence re-seeded exactly every [`BLOCK`]
 /// samples, so the rounding stays at `O((BLOCK + n / BLOCK) eps) sum |x|`, that of an FFT.
 pub fn amplitude_at(samples: &[f64], periods: usize) -> f64 {
+    phasor_at(samples, periods).norm()
+}
+
+/// The complex amplitude `2 X_k / n` whose modulus is [`amplitude_at`] (NaN where that is): the
+/// fundamental's magnitude and phase (relative to a cosine starting at the first sample), so
+/// that successive periods' phasors show how a transient still decays.
+pub fn phasor_at(samples: &[f64], periods: usize) -> num_complex::Complex64 {
     let n = samples.len();
     if n < 2 || periods == 0 || periods >= n / 2 {
-        return f64::NAN;
+        return num_complex::Complex64::new(f64::NAN, f64::NAN);
     }
     let turn = -std::f64::consts::TAU / n as f64;
     let (step_im, step_re) = (turn * periods as f64).sin_cos();
@@ -32,7 +39,7 @@ pub fn amplitude_at(samples: &[f64], periods: usize) -> f64 {
         total_re += sum_re;
         total_im += sum_im;
     }
-    2.0 * total_re.hypot(total_im) / n as f64
+    num_complex::Complex64::new(total_re, total_im) * (2.0 / n as f64)
 }
 
 /// Half the peak-to-peak value.

@@ -140,6 +140,7 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
     let mut total_steps = 0.0;
     for (model, &factor) in models.iter().zip(&factors) {
         let loop_settings = control.loop_for(model);
+        let top_hz = super::band::time_domain_top_hz(model, "control")?;
         for entry in &control.scenarios {
             let sc = &entry.scenario;
             let at = control.at(entry.place);
@@ -147,7 +148,7 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
                 Some(StructuralChoice::Fem) => TimeModel::Fem,
                 _ => TimeModel::Modal,
             });
-            let structure = build(model, kind, 150.0, 12)?;
+            let structure = build(model, kind, top_hz, 12)?;
             let drive =
                 scenario::resolve_drive(model, sc).map_err(|e| InputError(format!("{at}: {e}")))?;
             let setup = scenario::setup(
@@ -158,8 +159,12 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
                 &model.sensors[sensors[reference]].kind,
             )
             .map_err(|e| InputError(format!("{at}: {e}")))?;
-            let (dt_s, record_every) =
-                tordyn_core::control::runs::steps(sc, &loop_settings, control.metrics.record_hz);
+            let (dt_s, record_every) = tordyn_core::control::runs::steps(
+                sc,
+                &loop_settings,
+                control.metrics.record_hz,
+                top_hz,
+            );
             let steps = sc.duration_s / dt_s;
             limits::check(
                 &format!("the time steps of scenario `{}`", sc.name),

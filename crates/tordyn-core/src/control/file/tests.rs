@@ -148,12 +148,22 @@ fn a_scenario_time_outside_the_run_is_refused() {
 
 #[test]
 fn the_default_step_divides_the_sampling_period() {
-    for f in [1000.0, 2000.0, 5000.0, 13_926.4, 20_000.0, 40_000.0, 333.0] {
-        let dt = crate::control::scenario::default_dt_s(f);
-        let n = 1.0 / (f * dt);
-        // Reason: n is a whole number computed in floating point, to a few ulps.
-        assert!((n - n.round()).abs() < 1e-9, "{f} Hz: {n}");
-        assert!(dt <= crate::control::scenario::DEFAULT_MAX_DT_S * (1.0 + 1e-12));
+    use crate::control::scenario::{default_dt_s, max_dt_s, DEFAULT_MAX_DT_S};
+    // The lab rig's 150 Hz band gives its step of old.
+    assert!((max_dt_s(150.0) - DEFAULT_MAX_DT_S).abs() <= 1e-12 * DEFAULT_MAX_DT_S);
+    for top in [1.5, 150.0, 4000.0] {
+        for f in [1000.0, 2000.0, 5000.0, 13_926.4, 20_000.0, 40_000.0, 333.0] {
+            let dt = default_dt_s(f, top);
+            let n = 1.0 / (f * dt);
+            // Reason: n is a whole number computed in floating point, to a few ulps.
+            assert!((n - n.round()).abs() < 1e-9, "{f} Hz: {n}");
+            assert!(dt <= max_dt_s(top) * (1.0 + 1e-12));
+            // The fewest such steps: one fewer would be longer than the bound.
+            assert!(
+                n < 1.5 || 1.0 / (f * (n - 1.0)) > max_dt_s(top),
+                "{f} Hz, {top} Hz"
+            );
+        }
     }
 }
 

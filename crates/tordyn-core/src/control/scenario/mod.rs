@@ -36,9 +36,20 @@ pub const SCENARIO_KINDS: &[(&str, &[&str])] = &[
     ("resonant", &["frequency_hz", "amplitude_nm"]),
 ];
 
-/// Largest integration step a scenario takes by default, s: 200 steps per period of 225 Hz
-/// (1.5 times the 150 Hz band of the lab rig's modes that matter), the start-up's step.
+/// Largest integration step of a scenario on the lab rig, s: [`max_dt_s`] of its 150 Hz band,
+/// the step of the one-step run that reads the operating values.
 pub const DEFAULT_MAX_DT_S: f64 = 1.0 / 45_000.0;
+
+/// Steps per period of the band's top a scenario takes by default: 200 per period of 1.5 times
+/// the top (the modal model keeps the modes up to there), trapezoidal frequency error
+/// `(2 pi / 200)^2 / 12 = 8e-5` there.
+pub const STEPS_PER_TOP_PERIOD: f64 = 300.0;
+
+/// Largest integration step a scenario takes by default on a train whose time-domain band ends
+/// at `top_hz` ([`crate::modal::band::time_domain_top_hz`]), s.
+pub fn max_dt_s(top_hz: f64) -> f64 {
+    1.0 / (STEPS_PER_TOP_PERIOD * top_hz)
+}
 
 /// What happens in a scenario. Amplitudes left `None` default to the model's harmonic load
 /// amplitude (the paper's 0.25 x nominal torque on the lab rig), or 0.25 x the motor's nominal
@@ -148,11 +159,11 @@ pub struct Scenario {
     pub metrics_from_s: f64,
 }
 
-/// The integration step of a scenario without `dt_s`: the sampling period divided into the
-/// fewest whole steps of at most [`DEFAULT_MAX_DT_S`].
-pub fn default_dt_s(sampling_hz: f64) -> f64 {
+/// The integration step of a scenario without `dt_s` on a train whose band ends at `top_hz`:
+/// the sampling period divided into the fewest whole steps of at most [`max_dt_s`].
+pub fn default_dt_s(sampling_hz: f64, top_hz: f64) -> f64 {
     let period = 1.0 / sampling_hz;
-    period / (period / DEFAULT_MAX_DT_S - 1e-9).ceil().max(1.0)
+    period / (period / max_dt_s(top_hz) - 1e-9).ceil().max(1.0)
 }
 
 /// Excitations, drives and start of one scenario run, and each model sensor's torque at the
