@@ -234,8 +234,9 @@ fn period_repeats(
 #[test]
 fn a_steady_state_run_stops_at_the_first_period_that_repeats_often_enough() {
     // The rule as documented: after each whole period, compare it with the one before; stop
-    // at the first period from `min_periods` on that ends `consecutive` repeating periods.
-    // Recorded every second step, so a period is 100 samples.
+    // at the first period from `min_periods` on that ends `consecutive` repeating periods and
+    // whose estimated change still to come is within half the tolerance. Recorded every
+    // second step, so a period is 100 samples.
     let rig = lab_rig();
     let fem = FemStructure::new(&rig, &rig.mesh);
     let per = 200;
@@ -262,12 +263,23 @@ fn a_steady_state_run_stops_at_the_first_period_that_repeats_often_enough() {
             break;
         }
     }
-    eprintln!("stopped after {} periods", outcome.periods);
+    eprintln!(
+        "stopped after {} periods; repeating from period {expected:?}",
+        outcome.periods
+    );
     assert!(
         outcome.periods > 2 * settings.min_periods,
         "the transient lasts: {outcome:?}"
     );
-    assert_eq!(Some(outcome.periods), expected);
+    // Not before its periods repeat, and only with the change still to come within bounds.
+    assert!(
+        expected.is_some_and(|p| p <= outcome.periods),
+        "{expected:?}"
+    );
+    assert!(
+        outcome.remaining_change <= 0.5 * settings.tolerance,
+        "{outcome:?}"
+    );
 }
 
 #[test]

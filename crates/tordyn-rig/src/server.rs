@@ -3,9 +3,17 @@
 //! monitor clients beside it. Every protocol violation gets an error frame and closes that
 //! connection only; the others go on. Loopback by default; any other address needs a token.
 //!
+//! **Slots.** The rig's controller always gets in (issue 28 item 2): monitors take at most
+//! `max_connections - 2` slots, so the controller and one more connection always have room;
+//! a connection that has not yet sent its hello holds its slot only until a newer connection
+//! needs it (the oldest such is closed then, and the log says so), and at most
+//! [`ServerConfig::hello_limit`] in any case. A client that stops reading its answers is
+//! dropped after [`ServerConfig::send_limit`] (item 3): the controller is free again.
+//!
 //! The per-frame path (read a measurement, run the strategy, write the answer, log it, copy it
 //! to the monitors) allocates nothing: fixed buffers, a bounded channel per monitor.
 
+use std::collections::VecDeque;
 use std::io::Write;
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -39,6 +47,9 @@ pub struct ServerConfig {
     pub frame_limit: Duration,
     /// Longest a new connection may take to send its hello.
     pub hello_limit: Duration,
+    /// Longest one answer (or monitor frame) may take to be sent: a client that stops reading
+    /// fills its socket buffers, and then is dropped after this long.
+    pub send_limit: Duration,
     /// Poll the controlling connection without sleeping (binary frames only): the thread
     /// keeps one core busy while a controller is connected, and in exchange a frame is
     /// answered without the scheduler's wake-up latency (tens of microseconds on this
@@ -51,7 +62,7 @@ pub struct ServerConfig {
 
 impl ServerConfig {
     /// Defaults for `listen`: no token, binary, 8 connections, 10 silent periods, 1 s per
-    /// frame, 5 s for the hello.
+    /// frame, 1 s for the hello, 1 s per send.
     pub fn new(listen: SocketAddr) -> Self {
         ServerConfig {
             listen,
@@ -60,7 +71,8 @@ impl ServerConfig {
             max_connections: 8,
             silent_periods: tordyn_core::control::file::DEFAULT_SILENT_PERIODS,
             frame_limit: Duration::from_secs(1),
-            hello_limit: Duration::from_secs(5),
+            hello_limit: Duration::from_secs(1),
+            send_limit: Duration::from_secs(1),
             busy_poll: false,
             controller_cpu: None,
         }
@@ -90,12 +102,102 @@ pub(crate) struct Shared {
     token: Option<Vec<u8>>,
     controlling: AtomicBool,
     connections: AtomicUsize,
+    slots: Mutex<Slots>,
     next_id: AtomicU64,
     monitors: Mutex<Vec<SyncSender<MonitorFrame>>>,
     pub(crate) log: Option<FrameLog>,
     pub(crate) snapshot: Mutex<Snapshot>,
     config: ServerConfig,
     stop: AtomicBool,
+}
+
+/// A connection still before its hello: its id, a handle to close it, and whether it still
+/// counts in [`Shared::connections`] (whoever clears the flag gives the slot back).
+struct Pending {
+    id: u64,
+    stream: TcpStream,
+    counted: Arc<AtomicBool>,
+}
+
+/// Who holds the slots besides the controller (module doc).
+#[derive(Default)]
+struct Slots {
+    /// Connections before their hello, oldest first.
+    pending: VecDeque<Pending>,
+    monitors: usize,
+}
+
+impl Shared {
+    /// Most monitors at once: two slots stay for the controller and a newcomer.
+    fn max_monitors(&self) -> usize {
+        self.config.max_connections.saturating_sub(2)
+    }
+
+    fn event(&self, id: u64, event: &str, detail: &str) {
+        if let Some(l) = &self.log {
+            l.event(id, event, detail);
+        }
+    }
+
+    /// Give a slot to a new connection `id`: a free one, else the oldest connection still
+    /// before its hello is closed for it; None when every slot is the controller's or a
+    /// monitor's (then the newcomer is refused).
+    fn admit(&self, id: u64, stream: &TcpStream) -> Option<Arc<AtomicBool>> {
+        let mut slots = self.slots.lock().ok()?;
+        if self.connections.load(Ordering::SeqCst) >= self.config.max_connections {
+            let oldest = slots.pending.pop_front()?;
+            let _ = oldest.stream.shutdown(std::net::Shutdown::Both);
+            if oldest.counted.swap(false, Ordering::SeqCst) {
+                self.connections.fetch_sub(1, Ordering::SeqCst);
+            }
+            self.event(
+                oldest.id,
+                "evicted",
+                "closed before its hello: a newer connection needed its slot",
+            );
+        }
+        let counted = Arc::new(AtomicBool::new(true));
+        self.connections.fetch_add(1, Ordering::SeqCst);
+        if let Ok(handle) = stream.try_clone() {
+            slots.pending.push_back(Pending {
+                id,
+                stream: handle,
+                counted: counted.clone(),
+            });
+        }
+        Some(counted)
+    }
+
+    /// The connection `id` has sent its hello (or ended): it no longer waits in line.
+    fn hello_received(&self, id: u64) {
+        if let Ok(mut slots) = self.slots.lock() {
+            slots.pending.retain(|p| p.id != id);
+        }
+    }
+
+    /// Take a monitor's slot, or say why not.
+    fn take_monitor_slot(&self) -> Result<(), String> {
+        let mut slots = self
+            .slots
+            .lock()
+            .map_err(|_| "server state poisoned".to_string())?;
+        if slots.monitors >= self.max_monitors() {
+            return Err(format!(
+                "too many monitors (at most {} with --max-connections {}: two slots stay for \
+                 the controller and a newcomer)",
+                self.max_monitors(),
+                self.config.max_connections
+            ));
+        }
+        slots.monitors += 1;
+        Ok(())
+    }
+
+    fn release_monitor_slot(&self) {
+        if let Ok(mut slots) = self.slots.lock() {
+            slots.monitors = slots.monitors.saturating_sub(1);
+        }
+    }
 }
 
 /// A monitor frame on its way to a monitor's thread.
@@ -131,6 +233,7 @@ impl Server {
                 session: Mutex::new(session),
                 controlling: AtomicBool::new(false),
                 connections: AtomicUsize::new(0),
+                slots: Mutex::new(Slots::default()),
                 next_id: AtomicU64::new(1),
                 monitors: Mutex::new(Vec::new()),
                 log,
@@ -159,25 +262,40 @@ impl Server {
             }
             let Ok(stream) = stream else { continue };
             let shared = self.shared.clone();
-            let n = shared.connections.fetch_add(1, Ordering::SeqCst);
-            if n >= shared.config.max_connections {
-                shared.connections.fetch_sub(1, Ordering::SeqCst);
+            let id = shared.next_id.fetch_add(1, Ordering::SeqCst);
+            let Some(counted) = shared.admit(id, &stream) else {
+                let peer = stream
+                    .peer_addr()
+                    .map_or_else(|_| "?".to_string(), |a| a.to_string());
+                shared.event(
+                    id,
+                    "refuse",
+                    &format!("{peer}: too many connections (the controller and monitors)"),
+                );
                 let mut s = stream;
+                let _ = s.set_write_timeout(Some(shared.config.send_limit));
                 let _ = send_error(
                     &mut s,
                     ErrorCode::TooManyConnections,
                     "too many connections",
                 );
                 continue;
-            }
+            };
+            let release = counted.clone();
             let spawned = std::thread::Builder::new()
                 .name("tordyn-serve-connection".into())
                 .spawn(move || {
-                    connection(&shared, stream);
-                    shared.connections.fetch_sub(1, Ordering::SeqCst);
+                    connection(&shared, stream, id);
+                    shared.hello_received(id);
+                    if counted.swap(false, Ordering::SeqCst) {
+                        shared.connections.fetch_sub(1, Ordering::SeqCst);
+                    }
                 });
             if spawned.is_err() {
-                self.shared.connections.fetch_sub(1, Ordering::SeqCst);
+                self.shared.hello_received(id);
+                if release.swap(false, Ordering::SeqCst) {
+                    self.shared.connections.fetch_sub(1, Ordering::SeqCst);
+                }
             }
         }
     }
@@ -225,6 +343,28 @@ impl ServerHandle {
     }
 }
 
+/// Write all of `frame` to `stream` before `limit` has passed, or fail with `TimedOut`.
+fn send_within(stream: &mut TcpStream, frame: &[u8], limit: Duration) -> std::io::Result<()> {
+    use std::io::ErrorKind;
+    let deadline = Instant::now() + limit;
+    let mut rest = frame;
+    while !rest.is_empty() {
+        match stream.write(rest) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => rest = &rest[n..],
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                if Instant::now() >= deadline {
+                    return Err(ErrorKind::TimedOut.into());
+                }
+                std::thread::yield_now();
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
 fn send_error(stream: &mut TcpStream, code: ErrorCode, text: &str) -> std::io::Result<()> {
     let mut buf = [0u8; PREFIX_BYTES + 1100];
     if let Ok(n) = encode_text(&mut buf, FrameType::Error, code as u16, text) {
@@ -252,9 +392,12 @@ impl Link {
             Link::Json(j) => j.frame(),
         }
     }
-    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+    /// Send a whole frame within `limit` (a nonblocking stream is retried until then; a
+    /// blocking one has the same write timeout): a client that stops reading gets
+    /// `TimedOut` instead of wedging the server.
+    fn send(&mut self, frame: &[u8], limit: Duration) -> std::io::Result<()> {
         match self {
-            Link::Binary(_, s) => s.write_all(frame),
+            Link::Binary(_, s) => send_within(s, frame, limit),
             Link::Json(j) => j.send(frame),
         }
     }
@@ -286,9 +429,9 @@ impl Link {
     }
 }
 
-fn connection(shared: &Shared, stream: TcpStream) {
-    let id = shared.next_id.fetch_add(1, Ordering::SeqCst);
+fn connection(shared: &Shared, stream: TcpStream, id: u64) {
     let _ = stream.set_nodelay(true);
+    let _ = stream.set_write_timeout(Some(shared.config.send_limit));
     let peer = stream
         .peer_addr()
         .map_or_else(|_| "?".to_string(), |a| a.to_string());
@@ -322,12 +465,14 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
             ReadError::Io(_) => (ErrorCode::Malformed, e.to_string()),
         };
         if let Ok(n) = encode_text(out, FrameType::Error, code as u16, &text) {
-            let _ = link.send(&out[..n]);
+            let _ = link.send(&out[..n], cfg.send_limit);
         }
         log("error", &text);
     };
     // The hello.
-    let hello = match link.read(Some(cfg.hello_limit)) {
+    let read = link.read(Some(cfg.hello_limit));
+    shared.hello_received(id);
+    let hello = match read {
         Ok(ReadOutcome::Frame) => match Hello::decode(link.frame()) {
             Ok(h) => h,
             Err(p) => return fail(link, &mut out, &ReadError::Protocol(p)),
@@ -351,13 +496,18 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
     );
     let refuse = |link: &mut Link, out: &mut [u8], code: super::protocol::RefuseCode, why: &str| {
         if let Ok(n) = encode_text(out, FrameType::Refuse, code as u16, why) {
-            let _ = link.send(&out[..n]);
+            let _ = link.send(&out[..n], cfg.send_limit);
         }
         log("refuse", why);
     };
     let accept = &shared.accept;
     if let Some((code, why)) = super::session::judge(accept, shared.token.as_deref(), &hello) {
         return refuse(link, &mut out, code, &why);
+    }
+    if hello.role == Role::Monitor {
+        if let Err(why) = shared.take_monitor_slot() {
+            return refuse(link, &mut out, super::protocol::RefuseCode::Busy, &why);
+        }
     }
     if hello.role == Role::Control
         && shared
@@ -368,20 +518,27 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
         let why = "another client is controlling (one at a time; connect as a monitor to watch)";
         return refuse(link, &mut out, super::protocol::RefuseCode::Busy, why);
     }
+    let give_back = || match hello.role {
+        Role::Control => shared.controlling.store(false, Ordering::SeqCst),
+        Role::Monitor => shared.release_monitor_slot(),
+    };
     match accept.encode(&mut out) {
         Ok(n) => {
-            if link.send(&out[..n]).is_err() {
-                if hello.role == Role::Control {
-                    shared.controlling.store(false, Ordering::SeqCst);
-                }
-                return;
+            if link.send(&out[..n], cfg.send_limit).is_err() {
+                return give_back();
             }
         }
-        Err(e) => return log("error", &e.to_string()),
+        Err(e) => {
+            give_back();
+            return log("error", &e.to_string());
+        }
     }
     log("accept", &format!("{peer} as {:?}", hello.role));
     match hello.role {
-        Role::Monitor => monitor(shared, link, id),
+        Role::Monitor => {
+            monitor(shared, link, id);
+            shared.release_monitor_slot();
+        }
         Role::Control => {
             control(shared, link, &hello, id, &mut out, &fail);
             shared.controlling.store(false, Ordering::SeqCst);
@@ -433,6 +590,14 @@ fn control(
                 Ok(FrameType::Measurement) => match session.measurement(link.frame()) {
                     Ok(r) => {
                         silent = false;
+                        if r.1 == super::protocol::Status::SafeStrategy {
+                            shared.event(
+                                id,
+                                "strategy-reset",
+                                "the strategy's state or set-point was not finite: reset, \
+                                 safe current for this sample",
+                            );
+                        }
                         r
                     }
                     Err(p) => return fail(link, out, &ReadError::Protocol(p)),
@@ -481,13 +646,18 @@ fn control(
             Ok(n) => n,
             Err(p) => return fail(link, out, &ReadError::Protocol(p)),
         };
-        if link.send(&out[..n]).is_err() {
+        if let Err(e) = link.send(&out[..n], shared.config.send_limit) {
+            let why = if e.kind() == std::io::ErrorKind::TimedOut {
+                format!(
+                    "dropped: the client did not take its answer within {} s (it stopped \
+                     reading); the controller is free",
+                    shared.config.send_limit.as_secs_f64()
+                )
+            } else {
+                "the answer could not be sent (connection lost)".to_string()
+            };
             if let Some(l) = &shared.log {
-                l.event(
-                    id,
-                    "close",
-                    "the answer could not be sent (connection lost)",
-                );
+                l.event(id, "close", &why);
             }
             return;
         }
@@ -548,7 +718,7 @@ fn monitor(shared: &Shared, link: &mut Link, id: u64) {
     loop {
         match rx.recv_timeout(Duration::from_millis(200)) {
             Ok((buf, n)) => {
-                if link.send(&buf[..n]).is_err() {
+                if link.send(&buf[..n], shared.config.send_limit).is_err() {
                     break;
                 }
             }

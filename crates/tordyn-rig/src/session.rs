@@ -126,6 +126,8 @@ pub struct Session {
     setpoints_a: Vec<f64>,
     diagnostics: Vec<f64>,
     status: Status,
+    /// Times the strategy was reset for a non-finite state or set-point.
+    strategy_resets: u64,
 }
 
 impl Session {
@@ -158,11 +160,18 @@ impl Session {
         }
         let diagnostics = strategy.diagnostic_names();
         let ns = settings.sensors.len();
-        let ranges = if serve.ranges.len() == ns {
-            serve.ranges.clone()
-        } else {
-            vec![(f64::NEG_INFINITY, f64::INFINITY); ns]
-        };
+        // A sensor without a `[[serve.range]]` gets the physically possible range of its
+        // reading from the model (issue 28 item 1): a +inf or 1e20 N m reading never reaches
+        // the strategy.
+        let plausible = tordyn_core::control::plausible::reading_ranges(model, &settings.sensors);
+        let ranges = plausible
+            .iter()
+            .enumerate()
+            .map(|(k, &from_model)| match serve.ranges.get(k) {
+                Some(&(lo, hi)) if lo.is_finite() || hi.is_finite() => (lo, hi),
+                _ => from_model,
+            })
+            .collect();
         Ok(Session {
             accept: Accept {
                 version: VERSION,
@@ -187,6 +196,7 @@ impl Session {
             setpoints_a: vec![serve.safe_current_a; nd],
             diagnostics: vec![0.0; diagnostics.len()],
             status: Status::Ok,
+            strategy_resets: 0,
         })
     }
 
@@ -254,6 +264,7 @@ impl Session {
         self.period_s = hello.sampling_period_s;
         self.last = None;
         self.status = Status::Ok;
+        self.strategy_resets = 0;
         self.setpoints_a.copy_from_slice(&self.safe_current_a);
         self.diagnostics.fill(0.0);
     }
@@ -280,8 +291,15 @@ impl Session {
             .iter()
             .zip(&self.valid)
             .zip(&self.ranges)
-            .all(|((v, ok), (lo, hi))| !ok || (*v >= *lo && *v <= *hi));
-        if !in_range {
+            .all(|((v, ok), (lo, hi))| !ok || (v.is_finite() && *v >= *lo && *v <= *hi));
+        // A coil current no amplifier can drive (twice the largest admissible, or not finite)
+        // is a broken reading too: it would be the strategy's previous set-point.
+        let coils_possible = self
+            .coil_a
+            .iter()
+            .zip(&self.max_current_a)
+            .all(|(i, max)| i.is_finite() && i.abs() <= 2.0 * max);
+        if !in_range || !coils_possible {
             return Ok((head.seq, self.safe(Status::SafeInvalidMeasurement)));
         }
         self.setpoints_a.copy_from_slice(&self.last_setpoint_a);
@@ -294,7 +312,12 @@ impl Session {
             last_setpoint_a: &self.last_setpoint_a,
         };
         self.strategy.update(&sample, &mut self.setpoints_a);
-        if self.setpoints_a.iter().any(|i| !i.is_finite()) {
+        if self.setpoints_a.iter().any(|i| !i.is_finite()) || !self.strategy.healthy() {
+            // A non-finite state stays so: the strategy starts afresh from the next frame.
+            self.strategy.reset();
+            self.strategy_resets += 1;
+            self.last_setpoint_a.copy_from_slice(&self.safe_current_a);
+            self.diagnostics.fill(0.0);
             return Ok((head.seq, self.safe(Status::SafeStrategy)));
         }
         // The loop's own clamp (integration::controlled), so that a rig gets what the
@@ -340,6 +363,15 @@ impl Session {
     /// The last measurement's coil currents, A.
     pub fn coil_a(&self) -> &[f64] {
         &self.coil_a
+    }
+    /// Times the strategy was reset this run because its state or set-point was not finite.
+    pub fn strategy_resets(&self) -> u64 {
+        self.strategy_resets
+    }
+    /// The range each reading must lie in (`[[serve.range]]`, else the model's physically
+    /// possible one), in the loop's sensor order.
+    pub fn ranges(&self) -> &[(f64, f64)] {
+        &self.ranges
     }
     /// The status of the last answer.
     pub fn status(&self) -> Status {

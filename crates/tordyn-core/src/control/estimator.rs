@@ -440,6 +440,11 @@ impl ModalEstimator {
         self.x.fill(0.0);
     }
 
+    /// Whether the estimate and the mean removal's states are finite ([`super::strategy::Strategy::healthy`]).
+    pub fn is_finite(&self) -> bool {
+        self.x.iter().all(|v| v.is_finite()) && self.means.iter().all(|m| m.value.is_finite())
+    }
+
     /// The present state estimate (vibratory states, [`Self::system`]'s order).
     pub fn estimate(&self) -> &[f64] {
         &self.x

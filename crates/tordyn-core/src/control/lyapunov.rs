@@ -127,6 +127,15 @@ impl Strategy for Lyapunov {
         self.names.clone()
     }
 
+    fn healthy(&self) -> bool {
+        self.estimator.is_finite()
+            && self
+                .slip
+                .iter()
+                .chain(&self.shaft_speed)
+                .all(|v| v.is_finite())
+    }
+
     fn diagnostics(&self, out: &mut [f64]) {
         for j in 0..self.slip.len() {
             out[2 * j] = self.slip[j];

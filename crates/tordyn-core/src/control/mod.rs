@@ -15,6 +15,7 @@ pub mod lqr;
 pub mod lyapunov;
 pub mod on_off;
 pub mod open_loop;
+pub mod plausible;
 pub mod registry;
 pub mod root_locus;
 pub mod runs;

@@ -273,6 +273,20 @@ impl Strategy for OnOff {
         self.names.clone()
     }
 
+    fn healthy(&self) -> bool {
+        self.state.iter().all(|s| {
+            [
+                s.ring_rad_s,
+                s.shaft_rad_s,
+                s.mean.value,
+                s.vibratory_rad_s,
+                s.slip_rad_s,
+            ]
+            .iter()
+            .all(|v| v.is_finite())
+        })
+    }
+
     fn diagnostics(&self, out: &mut [f64]) {
         for (k, st) in self.state.iter().enumerate() {
             out[2 * k] = st.vibratory_rad_s;

@@ -195,6 +195,10 @@ impl Strategy for Scheduled {
         vec!["estimated_frequency_hz".into(), "locked".into()]
     }
 
+    fn healthy(&self) -> bool {
+        self.estimator.is_finite()
+    }
+
     fn diagnostics(&self, out: &mut [f64]) {
         out[0] = self.estimate_hz;
         out[1] = if self.locked { 1.0 } else { 0.0 };

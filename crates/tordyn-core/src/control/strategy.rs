@@ -56,6 +56,14 @@ pub trait Strategy: Send {
     fn diagnostics(&self, out: &mut [f64]) {
         let _ = out;
     }
+
+    /// Whether every internal state (observer, filters) is finite: a state that is not would
+    /// stay so for the rest of the run and freeze the set-points, so the rig's controller
+    /// resets a strategy that fails this and commands the safe current (docs/rig-protocol.md).
+    /// Must not allocate.
+    fn healthy(&self) -> bool {
+        true
+    }
 }
 
 /// Why a strategy could not be built.

@@ -44,8 +44,7 @@ pub(super) struct Settling {
     /// no bound needed beyond the run's own).
     phasors: Vec<Vec<Complex64>>,
     periods_seen: usize,
-    /// Largest relative change still to come found at the last test (NaN before [`KEPT`]
-    /// periods).
+    /// Largest relative change still to come found at the last test (NaN before two periods).
     pub remaining: f64,
 }
 
@@ -78,51 +77,72 @@ impl Settling {
             }
             // The period ends at the last sample; its first sample is the end of the one before.
             let last = &y[y.len() - 1 - period..y.len() - 1];
-            c.push(phasor_at(last, 1));
-            if c.len() < KEPT {
+            // A period of one or two samples has no load-frequency bin: its first sample
+            // stands for it (a train at rest, a test's toy period).
+            c.push(if period >= 3 {
+                phasor_at(last, 1)
+            } else {
+                Complex64::new(last[0], 0.0)
+            });
+            if c.len() < 2 {
+                remaining = f64::NAN;
                 continue;
             }
             let scale = peak(&y[y.len() - period..]);
             let newest = c[c.len() - 1];
-            let kept: &[Complex64; KEPT] = c[c.len() - KEPT..].try_into().expect("KEPT phasors");
+            let kept = &c[c.len().saturating_sub(KEPT)..];
             let half_run = (newest - c[c.len() / 2]).norm();
             let to_come = tail(kept, ROUNDING_FRACTION * tolerance * scale).max(half_run);
             remaining = remaining.max(to_come / scale);
         }
-        self.remaining = if self.periods_seen >= KEPT {
-            remaining
-        } else {
-            f64::NAN
-        };
+        self.remaining = remaining;
         periodic(history, watched, period, tolerance) && self.remaining <= 0.5 * tolerance
     }
 }
 
-/// The change still to come of the newest phasor of `c` (oldest first): the larger of the
-/// one-term and the two-term recurrence's tails; infinite while a fitted recurrence does not
-/// decay (or a phasor is not finite); the last change itself where it is below `rounding`.
-fn tail(c: &[Complex64; KEPT], rounding: f64) -> f64 {
-    let d: Vec<Complex64> = c.windows(2).map(|w| w[1] - w[0]).collect();
-    let last = d[KEPT - 2];
+/// The change still to come of the newest phasor of `c` (oldest first, at least two, at most
+/// [`KEPT`] used): the two-term recurrence's tail where five changes determine and reproduce
+/// it, else the larger of it and the one-term tail (the one-term tail alone from two
+/// changes); infinite while a fitted recurrence does not decay, from a single change, or where
+/// a phasor is not finite; the last change itself where it is below `rounding`.
+fn tail(c: &[Complex64], rounding: f64) -> f64 {
+    let c = &c[c.len().saturating_sub(KEPT)..];
+    let mut d = [Complex64::new(0.0, 0.0); KEPT - 1];
+    let n = c.len().saturating_sub(1);
+    for (k, w) in c.windows(2).enumerate() {
+        d[k] = w[1] - w[0];
+    }
+    let d = &d[..n];
+    let Some(&last) = d.last() else {
+        return f64::INFINITY;
+    };
     if !d.iter().all(|z| z.norm().is_finite()) {
         return f64::INFINITY;
     }
     if last.norm() <= rounding {
         return last.norm();
     }
-    match two_term_tail(&d) {
+    if n < 2 {
+        return f64::INFINITY;
+    }
+    let one = one_term_tail(d[n - 2], last);
+    if n < KEPT - 1 {
+        return one;
+    }
+    match two_term_tail(d) {
         // The two-term recurrence reproduces the changes: its tail is the estimate.
         Some((tail, misfit)) if misfit <= FIT_FRACTION => tail,
         // More than two terms (or noise): the larger of the two models.
-        Some((tail, _)) => tail.max(one_term_tail(d[KEPT - 3], last)),
-        None => one_term_tail(d[KEPT - 3], last),
+        Some((tail, _)) => tail.max(one),
+        None => one,
     }
 }
 
 /// `sum_{m >= 1} last rho^m` for `rho = last / before`.
 fn one_term_tail(before: Complex64, last: Complex64) -> f64 {
     let rho = last / before;
-    if !(rho.norm() < 1.0) {
+    // (NaN, from a zero change before, counts as not decaying.)
+    if rho.norm().is_nan() || rho.norm() >= 1.0 {
         return f64::INFINITY;
     }
     last.norm() * rho.norm() / (1.0 - rho).norm()
@@ -146,7 +166,7 @@ fn two_term_tail(d: &[Complex64]) -> Option<(f64, f64)> {
     }
     let det = g11 * g22 - g12.norm_sqr();
     // Reason: a single geometric term makes the columns parallel, det = 0 up to rounding.
-    if !(det > 1e-8 * g11 * g22) {
+    if det.is_nan() || det <= 1e-8 * g11 * g22 {
         return None;
     }
     let a1 = (r1 * g22 - g12 * r2) / det;
@@ -207,6 +227,7 @@ mod tests {
     use super::*;
 
     fn sequence(at: impl Fn(i32) -> Complex64) -> [Complex64; KEPT] {
+        // (the tail takes any slice; the tests give it the most it uses)
         std::array::from_fn(|k| at(k as i32 + 4))
     }
 

@@ -312,6 +312,16 @@ impl FrequencyEstimator {
         self.spread = (hi - lo) / (span / periods);
     }
 
+    /// Whether the filters' and the amplitude tracker's states are finite (the estimate is NaN
+    /// until the first lock, by design).
+    pub fn is_finite(&self) -> bool {
+        [self.previous, self.filtered, self.mean_square]
+            .iter()
+            .chain(&self.high_pass.s)
+            .chain(&self.low_pass.s)
+            .all(|v| v.is_finite())
+    }
+
     /// The present estimate, Hz (as [`Self::update`] returned it last).
     pub fn estimate_hz(&self) -> f64 {
         self.estimate_hz

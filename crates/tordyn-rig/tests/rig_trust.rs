@@ -1,0 +1,307 @@
+//! A controller a rig can trust (issue 28 items 1-3), over the real TCP server on loopback:
+//! +inf and 1e20 readings get the safe current and never reach any strategy of the shipped
+//! example file (whose `[serve]` has no `[[serve.range]]`: the model's physically possible
+//! ranges apply); a strategy whose state goes non-finite is reset and says so; eight
+//! connections that never send a hello and eight monitors cannot keep the controller out; a
+//! controller that stops reading is dropped within the send limit and the next one is served.
+
+use std::io::Write;
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+use tordyn_core::control::file::{parse_control, ControlFile};
+use tordyn_core::control::registry;
+use tordyn_core::control::strategy::{Sample, Strategy};
+use tordyn_core::Model;
+use tordyn_rig::frames::{decode_setpoint, encode_measurement, Hello, MeasurementHead};
+use tordyn_rig::io::{FrameReader, ReadOutcome};
+use tordyn_rig::protocol::{frame_type, FrameType, Role, Status, VERSION};
+use tordyn_rig::server::{Server, ServerConfig, ServerHandle};
+use tordyn_rig::session::{sensor_decls, Session};
+
+fn example(name: &str) -> String {
+    std::fs::read_to_string(format!(
+        "{}/../../examples/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// The shipped lab rig and its control file, the model with the loop's sensors.
+fn shipped() -> (Model, ControlFile) {
+    let model = tordyn_core::model::parse_model(&example("lab-rig.toml"), "lab-rig.toml").unwrap();
+    let control = parse_control(&example("lab-rig.control.toml"), "lab-rig.control.toml").unwrap();
+    let model = control.model_with_sensors(&model).unwrap();
+    (model, control)
+}
+
+fn server_for(model: &Model, control: &ControlFile, strategy: usize) -> (ServerHandle, Hello) {
+    let settings = control.loop_for(model);
+    let built = registry::build(&control.strategies[strategy], model, &settings).unwrap();
+    let session = Session::new(model, &settings, built, &control.serve, None).unwrap();
+    let config = ServerConfig::new("127.0.0.1:0".parse().unwrap());
+    let hello = Hello {
+        version: VERSION,
+        role: Role::Control,
+        sampling_period_s: 1.0 / settings.sampling_hz,
+        token: Vec::new(),
+        sensors: sensor_decls(model, &settings).unwrap(),
+        dampers: model.dampers.iter().map(|d| d.name.clone()).collect(),
+    };
+    (Server::bind(config, session, None).unwrap().spawn(), hello)
+}
+
+struct Client {
+    s: TcpStream,
+    r: FrameReader,
+    buf: Vec<u8>,
+    sensors: usize,
+    dampers: usize,
+}
+
+impl Client {
+    fn connect(addr: &str, hello: &Hello, role: Role) -> Client {
+        let mut c = Client {
+            s: TcpStream::connect(addr).unwrap(),
+            r: FrameReader::new(Duration::from_secs(2)),
+            buf: vec![0; 9000],
+            sensors: hello.sensors.len(),
+            dampers: hello.dampers.len(),
+        };
+        let h = Hello {
+            role,
+            ..hello.clone()
+        };
+        let n = h.encode(&mut c.buf).unwrap();
+        c.s.write_all(&c.buf[..n]).unwrap();
+        c
+    }
+    fn next(&mut self) -> Option<(FrameType, Vec<u8>)> {
+        match self.r.read(&mut self.s, Some(Duration::from_secs(3))) {
+            Ok(ReadOutcome::Frame) => {
+                Some((frame_type(self.r.frame()).unwrap(), self.r.frame().to_vec()))
+            }
+            _ => None,
+        }
+    }
+    fn send(&mut self, seq: u64, t: f64, value: f64) -> std::io::Result<()> {
+        let values = vec![value; self.sensors];
+        let valid = vec![true; self.sensors];
+        let coil = vec![0.0; self.dampers];
+        let head = MeasurementHead { seq, time_s: t };
+        let n = encode_measurement(&mut self.buf, head, &values, &valid, &coil).unwrap();
+        self.s.write_all(&self.buf[..n])
+    }
+    fn answer(&mut self) -> (Status, Vec<f64>) {
+        let (t, f) = self.next().expect("an answer");
+        assert_eq!(t, FrameType::SetPoint, "{f:?}");
+        let mut sp = vec![0.0; self.dampers];
+        let mut diagnostics = vec![0.0; f[11] as usize];
+        let (_, st) = decode_setpoint(&f, &mut sp, &mut diagnostics).unwrap();
+        (st, sp)
+    }
+}
+
+/// A vibration of the size the rig sees (a few N m at 54 Hz) for sample `k`.
+fn reading(k: u64, period_s: f64) -> f64 {
+    3.0 * (2.0 * std::f64::consts::PI * 54.4 * k as f64 * period_s).sin()
+}
+
+#[test]
+fn absurd_readings_get_the_safe_current_on_every_shipped_strategy() {
+    let (model, control) = shipped();
+    assert!(
+        control.serve.ranges.iter().all(|r| r.0.is_infinite()),
+        "the shipped file sets no [[serve.range]]"
+    );
+    let safe = control.serve.safe_current_a;
+    for (k, entry) in control.strategies.iter().enumerate() {
+        let (server, hello) = server_for(&model, &control, k);
+        let addr = server.addr().to_string();
+        let mut c = Client::connect(&addr, &hello, Role::Control);
+        assert_eq!(c.next().unwrap().0, FrameType::Accept);
+        let h = hello.sampling_period_s;
+        let mut seq = 0;
+        let mut step = |c: &mut Client, value: Option<f64>| {
+            let v = value.unwrap_or_else(|| reading(seq, h));
+            c.send(seq, seq as f64 * h, v).unwrap();
+            seq += 1;
+            c.answer()
+        };
+        for _ in 0..50 {
+            assert_eq!(step(&mut c, None).0, Status::Ok, "{}", entry.name);
+        }
+        for absurd in [f64::INFINITY, 1e20, f64::NEG_INFINITY] {
+            let (st, sp) = step(&mut c, Some(absurd));
+            assert_eq!(
+                st,
+                Status::SafeInvalidMeasurement,
+                "{} {absurd}",
+                entry.name
+            );
+            assert!(
+                sp.iter().all(|i| *i == safe),
+                "{} {absurd}: {sp:?}",
+                entry.name
+            );
+        }
+        // The strategy never saw them: its answers go on, finite and not frozen.
+        for _ in 0..200 {
+            let (st, sp) = step(&mut c, None);
+            assert_eq!(st, Status::Ok, "{}", entry.name);
+            assert!(sp.iter().all(|i| i.is_finite()), "{}: {sp:?}", entry.name);
+        }
+        drop(c);
+        server.stop();
+    }
+}
+
+/// A strategy whose observer overflows on a large reading (as a Kalman filter fed a wild
+/// value does) and then would answer NaN for ever.
+struct Overflowing {
+    state: f64,
+    resets: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Strategy for Overflowing {
+    fn name(&self) -> &'static str {
+        "overflowing"
+    }
+    fn reset(&mut self) {
+        self.state = 0.0;
+        self.resets
+            .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    }
+    fn update(&mut self, sample: &Sample<'_>, setpoints_a: &mut [f64]) {
+        self.state = self.state * 0.5 + sample.measured[0] * 1e300 * 1e300;
+        // Clipped to a current as the clipped strategies do: finite set-points from a NaN
+        // state (a comparison with NaN is false), so only the state shows the failure.
+        let command = if self.state > 0.0 { 1.0 } else { 0.0 };
+        setpoints_a.fill(command);
+    }
+    fn healthy(&self) -> bool {
+        self.state.is_finite()
+    }
+}
+
+/// A strategy whose state goes non-finite while its set-points stay finite: reset, the safe
+/// current with status 3 (safe-strategy), and its answers again after it.
+#[test]
+fn a_strategy_whose_state_goes_non_finite_is_reset() {
+    let (model, control) = shipped();
+    let settings = control.loop_for(&model);
+    let resets = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let strategy = Box::new(Overflowing {
+        state: 0.0,
+        resets: resets.clone(),
+    });
+    let session = Session::new(&model, &settings, strategy, &control.serve, None).unwrap();
+    let server = Server::bind(
+        ServerConfig::new("127.0.0.1:0".parse().unwrap()),
+        session,
+        None,
+    )
+    .unwrap()
+    .spawn();
+    let (_, hello) = server_for(&model, &control, 0);
+    let addr = server.addr().to_string();
+    let mut c = Client::connect(&addr, &hello, Role::Control);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    let after_begin = resets.load(std::sync::atomic::Ordering::SeqCst);
+    let h = hello.sampling_period_s;
+    c.send(0, 0.0, 0.0).unwrap();
+    assert_eq!(c.answer().0, Status::Ok);
+    // 10 N m is a possible reading; the strategy overflows on it (1e601 N m inside).
+    c.send(1, h, 10.0).unwrap();
+    let (st, sp) = c.answer();
+    assert_eq!(st, Status::SafeStrategy);
+    assert!(
+        sp.iter().all(|i| *i == control.serve.safe_current_a),
+        "{sp:?}"
+    );
+    assert_eq!(
+        resets.load(std::sync::atomic::Ordering::SeqCst),
+        after_begin + 1
+    );
+    c.send(2, 2.0 * h, 0.0).unwrap();
+    assert_eq!(c.answer().0, Status::Ok, "the reset strategy answers again");
+    drop(c);
+    server.stop();
+}
+
+#[test]
+fn idle_connections_and_monitors_cannot_keep_the_controller_out() {
+    let (model, control) = shipped();
+    let (server, hello) = server_for(&model, &control, 0);
+    let addr = server.addr().to_string();
+    // Eight connections that never send anything (the default --max-connections 8).
+    let idle: Vec<TcpStream> = (0..8).map(|_| TcpStream::connect(&addr).unwrap()).collect();
+    std::thread::sleep(Duration::from_millis(50));
+    // Eight monitors: six get a slot (two stay for the controller and a newcomer).
+    let mut accepted = Vec::new();
+    let mut refused = 0;
+    for _ in 0..8 {
+        let mut m = Client::connect(&addr, &hello, Role::Monitor);
+        match m.next().map(|f| f.0) {
+            Some(FrameType::Accept) => accepted.push(m),
+            Some(FrameType::Refuse) => refused += 1,
+            other => panic!("a monitor got {other:?}"),
+        }
+    }
+    assert_eq!((accepted.len(), refused), (6, 2));
+    let t0 = Instant::now();
+    let mut c = Client::connect(&addr, &hello, Role::Control);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    c.send(0, 0.0, 1.0).unwrap();
+    assert_eq!(c.answer().0, Status::Ok);
+    eprintln!("controller served after {:?}", t0.elapsed());
+    drop(idle);
+    drop(c);
+    drop(accepted);
+    server.stop();
+}
+
+#[test]
+fn a_controller_that_stops_reading_is_dropped_and_the_next_is_served() {
+    let (model, control) = shipped();
+    let (server, hello) = server_for(&model, &control, 0);
+    let addr = server.addr().to_string();
+    let mut stuck = Client::connect(&addr, &hello, Role::Control);
+    assert_eq!(stuck.next().unwrap().0, FrameType::Accept);
+    // Send and never read: the answers fill the socket buffers, then the server's send waits
+    // at most its send limit (1 s) and drops the client.
+    let t0 = Instant::now();
+    let h = hello.sampling_period_s;
+    let mut seq = 0u64;
+    stuck
+        .s
+        .set_write_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    while stuck.send(seq, seq as f64 * h, 1.0).is_ok() && t0.elapsed() < Duration::from_secs(30) {
+        seq += 1;
+    }
+    let dropped_after = t0.elapsed();
+    // The next controller is served (within the send limit and the linger of the dropped one).
+    let t1 = Instant::now();
+    let served = loop {
+        let mut c = Client::connect(&addr, &hello, Role::Control);
+        match c.next().map(|f| f.0) {
+            Some(FrameType::Accept) => break c,
+            Some(FrameType::Refuse) if t1.elapsed() < Duration::from_secs(3) => {
+                std::thread::sleep(Duration::from_millis(20))
+            }
+            other => panic!("after {:?}: {other:?}", t1.elapsed()),
+        }
+    };
+    let waited = t1.elapsed();
+    eprintln!(
+        "{seq} frames sent unread; the stuck client's writes failed after {dropped_after:?}; \
+         the next controller served after {waited:?}"
+    );
+    assert!(waited < Duration::from_millis(1500), "{waited:?}");
+    let mut c = served;
+    c.send(0, 0.0, 1.0).unwrap();
+    assert_eq!(c.answer().0, Status::Ok);
+    drop(stuck);
+    server.stop();
+}
