@@ -104,6 +104,7 @@ fn steady_options(per_period: usize, periods: usize) -> SimOptions {
             tolerance: 1e-6,
             consecutive: 2,
             min_periods: 5,
+            sensor_warping: false,
         }),
         friction_nm: vec![0.0; 2],
         ..options(1.0 / (54.0 * per_period as f64), periods as f64 / 54.0, 1)
@@ -334,6 +335,7 @@ fn a_train_at_rest_is_periodic_from_the_second_period_for_periods_of_one_or_two_
             tolerance: 1e-6,
             consecutive: 2,
             min_periods: 1,
+            sensor_warping: false,
         });
         let h = simulate(&rig, &fem, &still, &[], &o).unwrap();
         let outcome = h.steady_state.unwrap();

@@ -19,12 +19,14 @@ pub(super) fn warping_bound(steady: Option<&super::types::SteadyState>) -> f64 {
 }
 
 /// Set `x` (at rest on entry) to the start `start` asks for; `bound` is the run's
-/// [`warping_bound`].
+/// [`warping_bound`], held at each of `sensors` too when given
+/// ([`super::types::SteadyState::sensor_warping`]).
 pub(super) fn initial_state(
     p: &Problem,
     x: &mut State,
     start: Start,
     bound: f64,
+    sensors: Option<&[crate::model::SensorKind]>,
 ) -> Result<(), SimError> {
     let (speed, harmonic_hz) = match start {
         Start::Rest => return Ok(()),
@@ -35,7 +37,7 @@ pub(super) fn initial_state(
         } => (Some(speed_rad_s), frequency_hz),
     };
     let electrical = match harmonic_hz {
-        Some(frequency_hz) => harmonic_state(p, x, frequency_hz, speed, bound)?,
+        Some(frequency_hz) => harmonic_state(p, x, frequency_hz, speed, bound, sensors)?,
         None => Vec::new(),
     };
     if let Some(speed) = speed {
@@ -127,6 +129,7 @@ fn harmonic_state(
     frequency_hz: f64,
     speed: Option<f64>,
     bound: f64,
+    sensors: Option<&[crate::model::SensorKind]>,
 ) -> Result<Vec<[f64; 4]>, SimError> {
     let continuous = 2.0 * std::f64::consts::PI * frequency_hz;
     let w = discrete_frequency(continuous, p.nominal_h);
@@ -151,7 +154,19 @@ fn harmonic_state(
             frequency_hz,
             shift,
             bound,
+            at_sensor: false,
         });
+    }
+    if let Some(kinds) = sensors {
+        let at_sensors = sensor_shift(p.s, kinds, (&discrete.qs, w), (&exact.qs, continuous));
+        if at_sensors > bound {
+            return Err(SimError::StepTooCoarse {
+                frequency_hz,
+                shift: at_sensors,
+                bound,
+                at_sensor: true,
+            });
+        }
     }
     let Linear {
         qs,
@@ -189,6 +204,35 @@ fn harmonic_state(
         }
     }
     Ok(electrical)
+}
+
+/// The largest relative difference between two harmonic states `(q, w)` read at `kinds` (angles
+/// left out: a rotating train's angle is no amplitude), each relative to the second's reading.
+fn sensor_shift(
+    s: &dyn LinearStructure,
+    kinds: &[crate::model::SensorKind],
+    discrete: (&[Complex64], f64),
+    exact: (&[Complex64], f64),
+) -> f64 {
+    let read = |kind: &crate::model::SensorKind, (qs, w): (&[Complex64], f64)| {
+        let part = |f: fn(&Complex64) -> f64| -> f64 {
+            let q: Vec<f64> = qs.iter().map(f).collect();
+            let v: Vec<f64> = qs
+                .iter()
+                .map(|z| f(&(Complex64::new(0.0, w) * z)))
+                .collect();
+            s.sensor(kind, &q, &v)
+        };
+        Complex64::new(part(|z| z.re), part(|z| z.im))
+    };
+    kinds
+        .iter()
+        .filter(|k| !matches!(k, crate::model::SensorKind::Angle { .. }))
+        .map(|k| {
+            let (a, b) = (read(k, discrete), read(k, exact));
+            (a - b).norm() / b.norm().max(f64::MIN_POSITIVE)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The linear harmonic state at `w` (the load's harmonic parts at `frequency_hz`), with the

@@ -146,11 +146,12 @@ pub fn damper_parameters(
 pub const MAX_STEP_REFINEMENT: usize = 256;
 
 /// [`simulate`] with the steps per period refined where the step's frequency warping moves
-/// the linear steady state too far (a lightly damped resonance at the load frequency): the
-/// warping error falls as the step squared, so the steps grow by `sqrt(shift / (bound / 4))`,
-/// up to [`MAX_STEP_REFINEMENT`] times the first choice and within
-/// [`crate::limits::MAX_TIME_STEPS`] for the run; beyond, the refusal stands. Returns
-/// the history and the steps per period it used.
+/// the linear steady state too far (a lightly damped resonance at the load frequency), or a
+/// sensor's reading of it (near that sensor's antiresonance): the warping error falls as the
+/// step squared, so the steps grow by `sqrt(shift / (bound / 4))`, up to
+/// [`MAX_STEP_REFINEMENT`] times the first choice and within
+/// [`crate::limits::MAX_TIME_STEPS`] for the run; beyond, the refusal of the state's shift
+/// stands (a sensor's is then let go). Returns the history and the steps per period it used.
 pub fn simulate_refined(
     model: &Model,
     structure: &dyn LinearStructure,
@@ -170,6 +171,16 @@ pub fn simulate_refined(
     let mut per = steps_per_period;
     loop {
         match simulate(model, structure, excitations, drives, &options) {
+            // A sensor's warping is a refinement target, not a refusal: at the limit (a sensor
+            // at its own antiresonance, where no finite step brings it below) only the
+            // state's own shift is held.
+            Err(SimError::StepTooCoarse {
+                at_sensor: true, ..
+            }) if per >= most => {
+                if let Some(steady) = options.steady.as_mut() {
+                    steady.sensor_warping = false;
+                }
+            }
             Err(SimError::StepTooCoarse { shift, bound, .. }) if per < most => {
                 let factor = (shift / (0.25 * bound)).sqrt().max(1.5);
                 per = ((per as f64 * factor).ceil() as usize).min(most);
@@ -327,6 +338,7 @@ pub fn steady_point(
             consecutive: 2,
             // The analysed periods come after the two that showed periodicity.
             min_periods: settings.analysis_periods + 2,
+            sensor_warping: true,
         }),
         dt_s: 1.0 / (frequency_hz * per as f64),
         duration_s: periods_max as f64 / frequency_hz,

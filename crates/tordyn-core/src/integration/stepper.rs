@@ -280,11 +280,16 @@ pub(super) fn run<'m>(
         command_a: setup.command_a,
         slew_a_per_s: setup.slew_a_per_s,
     };
+    let sensor_kinds: Vec<SensorKind> = model.sensors.iter().map(|s| s.kind).collect();
     super::start::initial_state(
         &p,
         &mut x,
         options.start,
         super::start::warping_bound(options.steady.as_ref()),
+        options
+            .steady
+            .filter(|s| s.sensor_warping)
+            .map(|_| sensor_kinds.as_slice()),
     )?;
     let mut ws = Work::new(&p);
     for k in 0..nd {

@@ -53,6 +53,11 @@ pub struct SteadyState {
     pub tolerance: f64,
     pub consecutive: usize,
     pub min_periods: usize,
+    /// Hold the step's warping below the bound at each watched sensor too, not only in the
+    /// state as a whole ([`SimError::StepTooCoarse`] with `at_sensor`): a sensor near its own
+    /// antiresonance moves by more than the state does. A sweep point asks for it as a
+    /// refinement target ([`crate::integration::steady::simulate_refined`]).
+    pub sensor_warping: bool,
 }
 
 /// Whether and when a periodic steady state was reached.
@@ -198,6 +203,9 @@ pub enum SimError {
         frequency_hz: f64,
         shift: f64,
         bound: f64,
+        /// The shift is that of a sensor ([`SteadyState::sensor_warping`]); the state's own is
+        /// within the bound.
+        at_sensor: bool,
     },
     #[error("the operating-point start needs a train free to rotate (no grounded station)")]
     Grounded,
