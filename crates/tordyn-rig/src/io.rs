@@ -36,11 +36,50 @@ pub enum ReadError {
 pub trait TimedRead: Read {
     /// Set the timeout of the next reads (None: block).
     fn set_timeout(&mut self, timeout: Option<Duration>) -> std::io::Result<()>;
+
+    /// Wait until the stream has bytes to read or `limit` (None: no limit) has passed, to
+    /// the timer's precision rather than the kernel tick's; returns whether it is readable.
+    /// None: the stream cannot (the reader then uses [`Self::set_timeout`]).
+    fn wait_readable(&mut self, limit: Option<Duration>) -> Option<std::io::Result<bool>> {
+        let _ = limit;
+        None
+    }
 }
 
 impl TimedRead for std::net::TcpStream {
     fn set_timeout(&mut self, timeout: Option<Duration>) -> std::io::Result<()> {
         self.set_read_timeout(timeout)
+    }
+
+    /// `ppoll` with a nanosecond timeout: a socket's receive timeout counts in kernel ticks
+    /// (4 ms here: 1 ms asked came as 8-12 ms), `ppoll`'s is a high-resolution timer (issue
+    /// 28 item 4, docs/protocol.md "Fail-safe").
+    #[cfg(target_os = "linux")]
+    fn wait_readable(&mut self, limit: Option<Duration>) -> Option<std::io::Result<bool>> {
+        use std::os::fd::AsRawFd;
+        let mut fd = libc::pollfd {
+            fd: self.as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = limit.map(|l| libc::timespec {
+            tv_sec: l.as_secs().min(i32::MAX as u64) as libc::time_t,
+            tv_nsec: l.subsec_nanos() as libc::c_long,
+        });
+        let ts_ptr = ts
+            .as_ref()
+            .map_or(std::ptr::null(), |t| t as *const libc::timespec);
+        // SAFETY: one valid pollfd for the duration of the call, a valid or null timespec, no
+        // signal mask.
+        let r = unsafe { libc::ppoll(&mut fd, 1, ts_ptr, std::ptr::null()) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == ErrorKind::Interrupted {
+                return Some(Ok(false));
+            }
+            return Some(Err(e));
+        }
+        Some(Ok(r > 0))
     }
 }
 
@@ -161,10 +200,24 @@ impl FrameReader {
                 });
             }
             if !self.spin {
-                let limit = limit.map(socket_timeout);
-                if self.timeout != Some(limit) {
-                    stream.set_timeout(limit)?;
-                    self.timeout = Some(limit);
+                match stream.wait_readable(limit) {
+                    // Nothing yet: the loop finds the time up (or waits the rest).
+                    Some(Ok(false)) => continue,
+                    Some(Ok(true)) => {
+                        // Readable: the read returns at once; no socket timeout is needed.
+                        if self.timeout != Some(None) {
+                            stream.set_timeout(None)?;
+                            self.timeout = Some(None);
+                        }
+                    }
+                    Some(Err(e)) => return Err(e.into()),
+                    None => {
+                        let limit = limit.map(socket_timeout);
+                        if self.timeout != Some(limit) {
+                            stream.set_timeout(limit)?;
+                            self.timeout = Some(limit);
+                        }
+                    }
                 }
             }
             // Up to the current frame's largest end (within the buffer: `consume` keeps

@@ -104,7 +104,8 @@ pub(crate) struct Shared {
     connections: AtomicUsize,
     slots: Mutex<Slots>,
     next_id: AtomicU64,
-    monitors: Mutex<Vec<SyncSender<MonitorFrame>>>,
+    /// Each monitor's connection id and channel (removed when it leaves).
+    monitors: Mutex<Vec<(u64, SyncSender<MonitorFrame>)>>,
     pub(crate) log: Option<FrameLog>,
     pub(crate) snapshot: Mutex<Snapshot>,
     config: ServerConfig,
@@ -203,6 +204,8 @@ impl Shared {
 /// A monitor frame on its way to a monitor's thread.
 type MonitorFrame = ([u8; MONITOR_FRAME_BYTES], usize);
 const MONITOR_FRAME_BYTES: usize = 1024;
+/// How often an idle monitor's connection is checked for its peer having left.
+const MONITOR_POLL: Duration = Duration::from_millis(20);
 /// Frames a slow monitor may lag behind before frames are dropped for it.
 const MONITOR_QUEUE: usize = 256;
 
@@ -335,6 +338,11 @@ impl ServerHandle {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+
+    /// The monitors' channels held (one per monitor connected).
+    pub fn monitor_channels(&self) -> usize {
+        self.shared.monitors.lock().map_or(0, |m| m.len())
     }
 
     /// The number of exchanges answered so far.
@@ -706,17 +714,18 @@ fn publish(shared: &Shared, x: &Exchange<'_>, buf: &mut [u8; MONITOR_FRAME_BYTES
     let Ok(n) = encode_monitor(buf, x) else {
         return;
     };
-    monitors.retain(|m| !matches!(m.try_send((*buf, n)), Err(TrySendError::Disconnected(_))));
+    monitors.retain(|(_, m)| !matches!(m.try_send((*buf, n)), Err(TrySendError::Disconnected(_))));
 }
 
 /// Feed a monitor until it closes (anything it sends is a protocol error).
 fn monitor(shared: &Shared, link: &mut Link, id: u64) {
     let (tx, rx): (SyncSender<MonitorFrame>, Receiver<MonitorFrame>) = sync_channel(MONITOR_QUEUE);
     if let Ok(mut m) = shared.monitors.lock() {
-        m.push(tx);
+        m.push((id, tx));
     }
     loop {
-        match rx.recv_timeout(Duration::from_millis(200)) {
+        // A monitor that left is noticed within this long (its slot then frees).
+        match rx.recv_timeout(MONITOR_POLL) {
             Ok((buf, n)) => {
                 if link.send(&buf[..n], shared.config.send_limit).is_err() {
                     break;
@@ -734,6 +743,11 @@ fn monitor(shared: &Shared, link: &mut Link, id: u64) {
             }
             Err(_) => break,
         }
+    }
+    // Its channel goes with it, whether or not an exchange came to find it closed (a
+    // monitor leaving an idle server kept its 256-frame queue, 262 KB, for good).
+    if let Ok(mut m) = shared.monitors.lock() {
+        m.retain(|(other, _)| *other != id);
     }
     if let Some(l) = &shared.log {
         l.event(id, "close", "monitor left");

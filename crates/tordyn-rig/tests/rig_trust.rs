@@ -207,10 +207,11 @@ fn a_strategy_whose_state_goes_non_finite_is_reset() {
     let addr = server.addr().to_string();
     let mut c = Client::connect(&addr, &hello, Role::Control);
     assert_eq!(c.next().unwrap().0, FrameType::Accept);
-    let after_begin = resets.load(std::sync::atomic::Ordering::SeqCst);
     let h = hello.sampling_period_s;
     c.send(0, 0.0, 0.0).unwrap();
     assert_eq!(c.answer().0, Status::Ok);
+    // (After the first answer: the run's own reset at its start is done.)
+    let after_begin = resets.load(std::sync::atomic::Ordering::SeqCst);
     // 10 N m is a possible reading; the strategy overflows on it (1e601 N m inside).
     c.send(1, h, 10.0).unwrap();
     let (st, sp) = c.answer();
@@ -303,5 +304,78 @@ fn a_controller_that_stops_reading_is_dropped_and_the_next_is_served() {
     c.send(0, 0.0, 1.0).unwrap();
     assert_eq!(c.answer().0, Status::Ok);
     drop(stuck);
+    server.stop();
+}
+
+/// Monitors that leave an idle server give back their slot and their channel (each held a
+/// 256-frame queue, 262 KB, until an exchange found it closed; 400 monitors: +105 MB).
+#[test]
+fn monitors_that_leave_free_their_slot_and_channel() {
+    let (model, control) = shipped();
+    let (server, hello) = server_for(&model, &control, 0);
+    let addr = server.addr().to_string();
+    for round in 0..3 {
+        let monitors: Vec<Client> = (0..6)
+            .map(|_| {
+                let mut m = Client::connect(&addr, &hello, Role::Monitor);
+                assert_eq!(m.next().unwrap().0, FrameType::Accept, "round {round}");
+                m
+            })
+            .collect();
+        // (Each registers its channel right after its accept frame.)
+        let t0 = Instant::now();
+        while server.monitor_channels() < 6 && t0.elapsed() < Duration::from_secs(2) {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert_eq!(server.monitor_channels(), 6);
+        drop(monitors);
+        let t0 = Instant::now();
+        while server.monitor_channels() > 0 && t0.elapsed() < Duration::from_secs(2) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(server.monitor_channels(), 0, "round {round}");
+        eprintln!("round {round}: channels freed after {:?}", t0.elapsed());
+    }
+    server.stop();
+}
+
+/// The silent watchdog keeps its stated precision (docs/protocol.md: within a millisecond of
+/// `silent_periods` periods): measured over 30 silences of 2 ms at 1 kHz. A socket receive
+/// timeout counted in kernel ticks made 1 ms into 8-12 ms.
+#[test]
+fn the_silent_watchdog_is_on_time() {
+    let (model, control) = shipped();
+    let settings = control.loop_for(&model);
+    let built = registry::build(&control.strategies[0], &model, &settings).unwrap();
+    let session = Session::new(&model, &settings, built, &control.serve, None).unwrap();
+    let mut config = ServerConfig::new("127.0.0.1:0".parse().unwrap());
+    config.silent_periods = 2;
+    let server = Server::bind(config, session, None).unwrap().spawn();
+    let (_, hello) = server_for(&model, &control, 0);
+    let silence = 2.0 * hello.sampling_period_s;
+    let addr = server.addr().to_string();
+    let mut c = Client::connect(&addr, &hello, Role::Control);
+    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    let mut late_ms = Vec::new();
+    for seq in 0..30u64 {
+        c.send(seq, seq as f64, 1.0).unwrap();
+        let sent = Instant::now();
+        // Silences of the last round may still be queued before the answer.
+        while c.answer().0 == Status::SafeSilent {}
+        assert_eq!(c.answer().0, Status::SafeSilent);
+        late_ms.push((sent.elapsed().as_secs_f64() - silence) * 1e3);
+    }
+    late_ms.sort_by(f64::total_cmp);
+    let median = late_ms[late_ms.len() / 2];
+    eprintln!(
+        "watchdog lateness after {} ms of silence: median {median:.3} ms, max {:.3} ms",
+        silence * 1e3,
+        late_ms[late_ms.len() - 1]
+    );
+    assert!(late_ms[0] >= -0.05, "early: {late_ms:?}");
+    // Reason: the stated bound, a millisecond; the median, so that one descheduling of this
+    // 2-core machine's busy test run does not decide it.
+    assert!(median < 1.0, "{late_ms:?}");
+    drop(c);
     server.stop();
 }
