@@ -8,20 +8,206 @@
 //! of whole rows up to the last exchange, at most followed by one torn row, which
 //! [`read_log`] leaves out and reports. Floats are written in the shortest form that reads
 //! back to the same bits.
+//!
+//! **A failing disk** (issue 28 item 6): a write that fails (a full filesystem) is cut back to
+//! the last whole row, so no row is ever torn or glued to the next; the rows lost are counted
+//! ([`LogHealth`], `/state.json`'s `log`), said on stderr when the losing starts, and said in
+//! the log itself by a `log-lost` event when writing works again. **Size**: at
+//! [`DEFAULT_MAX_LOG_BYTES`] (about an hour at 1 kHz) the file is closed and renamed to the
+//! next free `FILE.1`, `FILE.2`, ... and a new one begun with its own header, so every file
+//! reads on its own. **Sync**: a thread of its own calls `fdatasync` once a second (not the
+//! connection's thread, which must not wait on the disk): a machine that loses power loses at
+//! most the last second.
 
 use std::fmt::Write as _;
 use std::fs::File;
-use std::io::Write as _;
-use std::sync::Mutex;
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::io::{Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use super::frames::Accept;
 use super::protocol::Status;
 
+/// Largest log file before it is rotated, bytes: 1 GiB, about an hour of a 1 kHz loop.
+pub const DEFAULT_MAX_LOG_BYTES: u64 = 1 << 30;
+
+/// Where the log's rows go: a file, or a test's sink that fails on purpose.
+pub trait LogSink: Send {
+    /// Write all of `bytes` (a failure may have written part of them).
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()>;
+    /// Cut back to the first `len` bytes (the whole rows), the next write going there.
+    fn truncate(&mut self, len: u64) -> std::io::Result<()>;
+}
+
+impl LogSink for File {
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        std::io::Write::write_all(self, bytes)
+    }
+    fn truncate(&mut self, len: u64) -> std::io::Result<()> {
+        self.set_len(len)?;
+        self.seek(SeekFrom::Start(len)).map(|_| ())
+    }
+}
+
+/// What the log has lost and done, for the status page and the operator.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct LogHealth {
+    /// Rows written (header rows included).
+    pub rows: u64,
+    /// Rows that could not be written (each cut back: none torn).
+    pub lost_rows: u64,
+    /// The last write error, if any.
+    pub last_error: Option<String>,
+    /// Files closed at the size cap.
+    pub rotations: u64,
+}
+
+struct LogState {
+    sink: Box<dyn LogSink>,
+    buf: String,
+    /// Bytes of whole rows in the current file.
+    len: u64,
+    /// Rows lost since the last one written (said by a `log-lost` event once writing works).
+    losing: u64,
+    health: LogHealth,
+    /// The file (None for a test's sink), its first rows (header, start, units) for each new
+    /// file, and its size cap.
+    path: Option<PathBuf>,
+    preamble: String,
+    max_bytes: u64,
+    /// The file the sync thread syncs (replaced at a rotation).
+    syncing: Arc<Mutex<Option<File>>>,
+}
+
 /// The log file of a server, shared by its connections.
 pub struct FrameLog {
-    file: Mutex<(File, String)>,
+    state: Mutex<LogState>,
     columns: usize,
+    stop_sync: Arc<AtomicBool>,
+}
+
+impl Drop for FrameLog {
+    fn drop(&mut self) {
+        self.stop_sync.store(true, Ordering::SeqCst);
+    }
+}
+
+/// The next free name for a rotated log: `FILE.1`, `FILE.2`, ... (never an existing file).
+fn rotated_name(path: &Path) -> PathBuf {
+    let mut k = 1u64;
+    loop {
+        let mut name = path.as_os_str().to_owned();
+        name.push(format!(".{k}"));
+        let candidate = PathBuf::from(name);
+        if !candidate.exists() {
+            return candidate;
+        }
+        k += 1;
+    }
+}
+
+impl LogState {
+    /// Write the row in `buf`: rotate first at the cap; a failed write is cut back.
+    fn write_row(&mut self) {
+        let n = self.buf.len() as u64;
+        if self.path.is_some() && self.len + n > self.max_bytes && self.len > 0 {
+            self.rotate();
+        }
+        match self.sink.write_all(self.buf.as_bytes()) {
+            Ok(()) => {
+                self.len += n;
+                self.health.rows += 1;
+                if self.losing > 0 {
+                    let lost = std::mem::take(&mut self.losing);
+                    let row = event_row(
+                        self.columns_of_preamble(),
+                        0,
+                        "log-lost",
+                        &format!(
+                            "{lost} rows could not be written (last error: {}); the log goes on",
+                            self.health.last_error.as_deref().unwrap_or("?")
+                        ),
+                    );
+                    if self.sink.write_all(row.as_bytes()).is_ok() {
+                        self.len += row.len() as u64;
+                        self.health.rows += 1;
+                    } else {
+                        let _ = self.sink.truncate(self.len);
+                        self.losing = lost;
+                    }
+                }
+            }
+            Err(e) => {
+                // Nothing torn stays: the next row starts where the last whole one ended.
+                let _ = self.sink.truncate(self.len);
+                if self.losing == 0 {
+                    eprintln!(
+                        "tordyn serve: the log{} cannot be written ({e}): rows are lost from \
+                         now on and counted; the log says how many once it can write again",
+                        self.path
+                            .as_ref()
+                            .map_or(String::new(), |p| format!(" {}", p.display()))
+                    );
+                }
+                self.losing += 1;
+                self.health.lost_rows += 1;
+                self.health.last_error = Some(e.to_string());
+            }
+        }
+    }
+
+    fn columns_of_preamble(&self) -> usize {
+        self.preamble
+            .lines()
+            .next()
+            .map_or(HEAD.len() + 1, |h| h.split(',').count())
+    }
+
+    /// Close the file at its cap, rename it to the next free `FILE.N`, begin a new one.
+    fn rotate(&mut self) {
+        let Some(path) = self.path.clone() else {
+            return;
+        };
+        let target = rotated_name(&path);
+        let fresh = std::fs::rename(&path, &target).and_then(|_| File::create(&path));
+        match fresh {
+            Ok(mut file) => {
+                let ok = std::io::Write::write_all(&mut file, self.preamble.as_bytes()).is_ok();
+                self.len = if ok { self.preamble.len() as u64 } else { 0 };
+                if let Ok(mut s) = self.syncing.lock() {
+                    *s = file.try_clone().ok();
+                }
+                self.sink = Box::new(file);
+                self.health.rotations += 1;
+            }
+            Err(e) => {
+                // Go on in the full file rather than lose rows: said once, counted.
+                self.health.last_error = Some(format!("rotation failed: {e}"));
+                self.max_bytes = u64::MAX;
+                eprintln!(
+                    "tordyn serve: the log {} could not be rotated ({e}); it grows on",
+                    path.display()
+                );
+            }
+        }
+    }
+}
+
+/// An event row for a log of `columns` columns.
+fn event_row(columns: usize, connection: u64, event: &str, detail: &str) -> String {
+    let mut buf = String::new();
+    let _ = write!(buf, "{:.6},{connection},{event},,,,,", wall_s());
+    for _ in HEAD.len()..columns - 1 {
+        buf.push(',');
+    }
+    let _ = writeln!(
+        buf,
+        "\"{}\"",
+        detail.replace('"', "\"\"").replace(['\n', '\r'], " ")
+    );
+    buf
 }
 
 /// An exchange as the log writes it.
@@ -57,9 +243,59 @@ const HEAD: [&str; 7] = [
 ];
 
 impl FrameLog {
-    /// Create (truncate) `file` and write the header for the server's `accept`.
-    pub fn create(path: &std::path::Path, accept: &Accept) -> std::io::Result<Self> {
-        let mut file = File::create(path)?;
+    /// Create (truncate) `file` and write the header for the server's `accept`, rotated at
+    /// [`DEFAULT_MAX_LOG_BYTES`].
+    pub fn create(path: &Path, accept: &Accept) -> std::io::Result<Self> {
+        Self::create_capped(path, accept, DEFAULT_MAX_LOG_BYTES)
+    }
+
+    /// [`Self::create`] rotated at `max_bytes`.
+    pub fn create_capped(path: &Path, accept: &Accept, max_bytes: u64) -> std::io::Result<Self> {
+        let file = File::create(path)?;
+        let syncing = Arc::new(Mutex::new(file.try_clone().ok()));
+        let log = Self::build(
+            Box::new(file),
+            accept,
+            Some(path.to_path_buf()),
+            max_bytes,
+            syncing.clone(),
+        )?;
+        let stop = log.stop_sync.clone();
+        // fdatasync off the connection's thread, once a second (module doc).
+        let _ = std::thread::Builder::new()
+            .name("tordyn-log-sync".into())
+            .spawn(move || {
+                while !stop.load(Ordering::SeqCst) {
+                    for _ in 0..20 {
+                        std::thread::sleep(Duration::from_millis(50));
+                        if stop.load(Ordering::SeqCst) {
+                            return;
+                        }
+                    }
+                    let file = syncing
+                        .lock()
+                        .ok()
+                        .and_then(|f| f.as_ref().and_then(|f| f.try_clone().ok()));
+                    if let Some(f) = file {
+                        let _ = f.sync_data();
+                    }
+                }
+            });
+        Ok(log)
+    }
+
+    /// A log into `sink` (no file: no rotation, no sync), for tests of a failing disk.
+    pub fn with_sink(sink: Box<dyn LogSink>, accept: &Accept) -> std::io::Result<Self> {
+        Self::build(sink, accept, None, u64::MAX, Arc::new(Mutex::new(None)))
+    }
+
+    fn build(
+        mut sink: Box<dyn LogSink>,
+        accept: &Accept,
+        path: Option<PathBuf>,
+        max_bytes: u64,
+        syncing: Arc<Mutex<Option<File>>>,
+    ) -> std::io::Result<Self> {
         let mut header: Vec<String> = HEAD.iter().map(|s| s.to_string()).collect();
         header.extend(
             accept
@@ -74,35 +310,63 @@ impl FrameLog {
         header.push("detail".into());
         let header: Vec<String> = header.iter().map(|h| column_name(h)).collect();
         let columns = header.len();
-        file.write_all(format!("{}\n", header.join(",")).as_bytes())?;
-        let log = FrameLog {
-            file: Mutex::new((file, String::with_capacity(1 << 16))),
+        let mut preamble = format!("{}\n", header.join(","));
+        preamble.push_str(&event_row(
             columns,
-        };
-        log.event(
             0,
             "start",
             &format!(
                 "strategy={} sampling_period_s={:e} version={}",
                 accept.strategy, accept.sampling_period_s, accept.version
             ),
-        );
+        ));
         // Before the first frame, in one whole row like every other: a log cut anywhere
         // after its first rows still says what its numbers measure.
         let units: serde_json::Map<String, serde_json::Value> = column_units(accept)
             .into_iter()
             .filter_map(|(c, u)| Some((c, serde_json::Value::String(u?))))
             .collect();
-        log.event(0, "units", &serde_json::Value::Object(units).to_string());
-        Ok(log)
+        preamble.push_str(&event_row(
+            columns,
+            0,
+            "units",
+            &serde_json::Value::Object(units).to_string(),
+        ));
+        sink.write_all(preamble.as_bytes())?;
+        Ok(FrameLog {
+            state: Mutex::new(LogState {
+                sink,
+                buf: String::with_capacity(1 << 16),
+                len: preamble.len() as u64,
+                losing: 0,
+                health: LogHealth {
+                    rows: 3,
+                    ..LogHealth::default()
+                },
+                path,
+                preamble,
+                max_bytes,
+                syncing,
+            }),
+            columns,
+            stop_sync: Arc::new(AtomicBool::new(false)),
+        })
+    }
+
+    /// What the log has written, lost and rotated so far.
+    pub fn health(&self) -> LogHealth {
+        self.state
+            .lock()
+            .map_or_else(|_| LogHealth::default(), |s| s.health.clone())
     }
 
     /// Write one exchange (no allocation once the buffer has grown to a row).
     pub fn exchange(&self, x: &ExchangeRow<'_>) {
-        let Ok(mut guard) = self.file.lock() else {
+        let Ok(mut guard) = self.state.lock() else {
             return;
         };
-        let (file, buf) = &mut *guard;
+        let state = &mut *guard;
+        let buf = &mut state.buf;
         buf.clear();
         let _ = write!(
             buf,
@@ -124,16 +388,16 @@ impl FrameLog {
             let _ = write!(buf, ",{v:e}");
         }
         buf.push_str(",\n");
-        // A failing disk must not stop the controller; the rows lost show as a gap in `seq`.
-        let _ = file.write_all(buf.as_bytes());
+        state.write_row();
     }
 
     /// Write an event row (`detail`: free text, quoted).
     pub fn event(&self, connection: u64, event: &str, detail: &str) {
-        let Ok(mut guard) = self.file.lock() else {
+        let Ok(mut guard) = self.state.lock() else {
             return;
         };
-        let (file, buf) = &mut *guard;
+        let state = &mut *guard;
+        let buf = &mut state.buf;
         buf.clear();
         let _ = write!(buf, "{:.6},{connection},{event},,,,,", wall_s());
         for _ in HEAD.len()..self.columns - 1 {
@@ -144,7 +408,7 @@ impl FrameLog {
             "\"{}\"",
             detail.replace('"', "\"\"").replace(['\n', '\r'], " ")
         );
-        let _ = file.write_all(buf.as_bytes());
+        state.write_row();
     }
 }
 

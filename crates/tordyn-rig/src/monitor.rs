@@ -130,11 +130,17 @@ impl Snapshot {
 pub struct Live(pub(crate) Arc<Shared>);
 
 impl Live {
-    /// The state as JSON text.
+    /// The state as JSON text, with the log's health (`log`: rows written and lost, the last
+    /// write error, rotations; null without a log).
     pub fn json(&self) -> String {
-        self.0
-            .snapshot
-            .lock()
-            .map_or_else(|_| "{}".to_string(), |s| s.to_json().to_string())
+        let log = self.0.log.as_ref().map(|l| l.health());
+        self.0.snapshot.lock().map_or_else(
+            |_| "{}".to_string(),
+            |s| {
+                let mut v = s.to_json();
+                v["log"] = serde_json::to_value(log).unwrap_or(serde_json::Value::Null);
+                v.to_string()
+            },
+        )
     }
 }

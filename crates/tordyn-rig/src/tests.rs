@@ -427,3 +427,149 @@ fn the_log_records_every_signal_columns_unit_before_the_first_frame() {
     assert_eq!(back.units.len(), 9);
     assert!(back.units.keys().all(|c| header.contains(&c.as_str())));
 }
+
+/// A sink that takes `room` bytes, then fails as a full disk does (writing what fits first),
+/// until `room` is raised again.
+struct FullDisk {
+    bytes: std::sync::Arc<std::sync::Mutex<(Vec<u8>, usize)>>,
+}
+
+impl super::log::LogSink for FullDisk {
+    fn write_all(&mut self, data: &[u8]) -> std::io::Result<()> {
+        let mut g = self.bytes.lock().unwrap();
+        let (buf, room) = &mut *g;
+        let fits = room.saturating_sub(buf.len()).min(data.len());
+        buf.extend_from_slice(&data[..fits]);
+        if fits < data.len() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::StorageFull,
+                "No space left on device",
+            ));
+        }
+        Ok(())
+    }
+    fn truncate(&mut self, len: u64) -> std::io::Result<()> {
+        self.bytes.lock().unwrap().0.truncate(len as usize);
+        Ok(())
+    }
+}
+
+/// A log on a disk that fills up and then has room again: no torn or glued row, every row
+/// read back, the loss counted and said in the log once writing resumes.
+#[test]
+fn a_full_disk_loses_whole_rows_only_and_says_how_many() {
+    use super::log::{read_log, ExchangeRow, FrameLog};
+    let accept = Accept {
+        version: VERSION,
+        strategy: "on-off".into(),
+        sampling_period_s: 1e-3,
+        sensors: hello().sensors,
+        dampers: hello().dampers,
+        diagnostics: vec!["slip, rad/s".into()],
+    };
+    let bytes = std::sync::Arc::new(std::sync::Mutex::new((Vec::new(), 4000usize)));
+    let log = FrameLog::with_sink(
+        Box::new(FullDisk {
+            bytes: bytes.clone(),
+        }),
+        &accept,
+    )
+    .unwrap();
+    let row = |seq: u64| ExchangeRow {
+        connection: 1,
+        seq,
+        time_s: seq as f64 * 1e-3,
+        status: Status::Ok,
+        service_ns: 1500,
+        values: &[1.25, -3.5],
+        valid: &[true, true],
+        coil_a: &[0.5, 0.5],
+        setpoints_a: &[1.0, 0.0],
+        diagnostics: &[0.125],
+    };
+    for seq in 0..200 {
+        if seq == 120 {
+            bytes.lock().unwrap().1 = usize::MAX; // room again
+        }
+        log.exchange(&row(seq));
+    }
+    let health = log.health();
+    let written = bytes.lock().unwrap().0.clone();
+    let contents = read_log(&written).expect("every row whole");
+    assert_eq!(contents.torn_tail_bytes, 0);
+    let seqs: Vec<u64> = contents.exchanges.iter().map(|x| x.seq).collect();
+    let lost = 200 - seqs.len() as u64;
+    assert!(lost > 50, "the disk filled: {lost} lost");
+    assert_eq!(health.lost_rows, lost);
+    // The rows kept are a prefix and the rows after the disk had room: none glued.
+    assert!(seqs.windows(2).all(|w| w[1] > w[0]));
+    assert_eq!(*seqs.last().unwrap(), 199);
+    let said: Vec<&str> = contents
+        .events
+        .iter()
+        .filter(|e| e.event == "log-lost")
+        .map(|e| e.detail.as_str())
+        .collect();
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(said[0].starts_with(&format!("{lost} rows")), "{}", said[0]);
+    assert!(health.last_error.unwrap().contains("No space"));
+}
+
+/// At its size cap the log is renamed to the next free FILE.N and a new file begun with its
+/// own header: every file reads on its own, no row is lost, an existing FILE.1 is left alone.
+#[test]
+fn a_log_rotates_at_its_cap_without_touching_other_files() {
+    use super::log::{read_log, ExchangeRow, FrameLog};
+    let dir = std::env::temp_dir().join(format!("tordyn-log-rotate-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("rig.csv");
+    std::fs::write(dir.join("rig.csv.1"), b"a user's file").unwrap();
+    let accept = Accept {
+        version: VERSION,
+        strategy: "on-off".into(),
+        sampling_period_s: 1e-3,
+        sensors: hello().sensors,
+        dampers: hello().dampers,
+        diagnostics: vec![],
+    };
+    let log = FrameLog::create_capped(&path, &accept, 20_000).unwrap();
+    for seq in 0..1000 {
+        log.exchange(&ExchangeRow {
+            connection: 1,
+            seq,
+            time_s: seq as f64 * 1e-3,
+            status: Status::Ok,
+            service_ns: 1500,
+            values: &[1.25, -3.5],
+            valid: &[true, true],
+            coil_a: &[0.5, 0.5],
+            setpoints_a: &[1.0, 0.0],
+            diagnostics: &[],
+        });
+    }
+    let rotations = log.health().rotations;
+    drop(log);
+    assert!(rotations >= 3, "{rotations}");
+    assert_eq!(
+        std::fs::read(dir.join("rig.csv.1")).unwrap(),
+        b"a user's file"
+    );
+    let mut seqs = Vec::new();
+    let mut files = vec![path.clone()];
+    files.extend((2..=rotations + 1).map(|k| dir.join(format!("rig.csv.{k}"))));
+    for f in &files {
+        let bytes = std::fs::read(f).unwrap();
+        assert!(bytes.len() as u64 <= 20_000, "{}", f.display());
+        let c = read_log(&bytes).unwrap();
+        assert!(
+            c.unit("measured.torque-meter-I").is_some(),
+            "{}",
+            f.display()
+        );
+        seqs.extend(c.exchanges.iter().map(|x| x.seq));
+    }
+    seqs.sort();
+    assert_eq!(seqs, (0..1000).collect::<Vec<u64>>());
+    let _ = std::fs::remove_dir_all(&dir);
+}
