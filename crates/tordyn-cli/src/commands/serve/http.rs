@@ -66,11 +66,12 @@ pub fn spawn(addr: SocketAddr, live: Live) -> anyhow::Result<SocketAddr> {
 pub fn host_allowed(host: &str, bound: SocketAddr) -> bool {
     let host = host.trim().to_ascii_lowercase();
     let port = bound.port();
-    let names = [
-        bound.ip().to_string(),
-        format!("[{}]", bound.ip()),
-        "localhost".to_string(),
-    ];
+    // An IPv6 address is bracketed in a Host header (RFC 3986), an IPv4 one is not.
+    let ip = match bound.ip() {
+        std::net::IpAddr::V4(a) => a.to_string(),
+        std::net::IpAddr::V6(a) => format!("[{a}]"),
+    };
+    let names = [ip, "localhost".to_string()];
     names
         .iter()
         .any(|n| host == format!("{n}:{port}") || (port == 80 && host == *n))
