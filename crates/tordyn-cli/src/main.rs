@@ -1,7 +1,9 @@
 //! `tordyn`: command-line torsional-vibration analysis of drive trains with MR dampers.
 //!
 //! The binary turns commands into `tordyn_core` calls and results into files. Exit codes:
-//! 0 success, 1 numerical or I/O failure, 2 bad input (model file or arguments).
+//! 0 success, 1 numerical or I/O failure, 2 bad input (model file or arguments), 3 the link to
+//! a remote controller was lost during a run (its files are written: the run went on from
+//! there on the safe current; docs/protocol.md).
 
 mod commands;
 mod output;
@@ -120,6 +122,18 @@ impl std::fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
+/// The link to a remote controller was lost during a run: exit code 3.
+#[derive(Debug)]
+pub struct LinkLost(pub String);
+
+impl std::fmt::Display for LinkLost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for LinkLost {}
+
 fn main() -> ExitCode {
     // `tordyn ... | head` closes the pipe early: end quietly as other Unix tools do, instead of
     // panicking in println!.
@@ -157,6 +171,9 @@ fn main() -> ExitCode {
             let input = e.downcast_ref::<tordyn_core::ModelError>().is_some()
                 || e.downcast_ref::<InputError>().is_some();
             eprintln!("error: {e:#}");
+            if e.downcast_ref::<LinkLost>().is_some() {
+                return ExitCode::from(3);
+            }
             ExitCode::from(if input { 2 } else { 1 })
         }
     }

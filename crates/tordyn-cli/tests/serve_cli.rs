@@ -1,7 +1,7 @@
 //! `tordyn serve`, `tordyn log` and `--controller` end to end (issue 14 item 6): `tordyn
 //! control --controller` equals the in-process run byte for byte; a server killed with
 //! SIGKILL mid-run leaves a log that reads back whole up to its last exchange, and the
-//! simulator finishes on the safe current from the sample the link was lost at, one period
+//! simulator finishes on the safe current from the sample the link was lost at (exit 3), one period
 //! after the last answer; a non-loopback bind without a token is refused; a torn last row is
 //! left out and reported.
 
@@ -195,7 +195,10 @@ fn sigkill_mid_run_leaves_a_whole_log_and_the_run_finishes_on_the_safe_current()
     server.kill().unwrap(); // SIGKILL
     let _ = server.wait();
     let o = sim.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Exit 3: the link was lost (the files are written all the same).
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("was lost at t ="), "{err}");
     // The run: lost one period after its last answer, finished on the safe current.
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("simulate.json")).unwrap()).unwrap();

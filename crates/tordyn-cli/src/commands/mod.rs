@@ -24,6 +24,7 @@ pub mod startup;
 pub mod structure;
 pub mod study;
 pub mod sweep;
+pub mod token;
 pub mod tune;
 pub mod values;
 

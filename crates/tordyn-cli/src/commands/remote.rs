@@ -54,9 +54,17 @@ pub struct RemoteArgs {
     /// Current of every damper without an answer (deadline missed, link lost), A.
     #[arg(long, default_value_t = 0.0, value_name = "A", requires = "controller")]
     pub safe_current: f64,
-    /// The server's shared secret.
-    #[arg(long, value_name = "T", requires = "controller")]
+    /// The server's shared secret (shows in `ps`: prefer --token-file or TORDYN_TOKEN).
+    #[arg(
+        long,
+        value_name = "T",
+        requires = "controller",
+        conflicts_with = "token_file"
+    )]
     pub token: Option<String>,
+    /// The server's shared secret from the first line of this file.
+    #[arg(long, value_name = "FILE", requires = "controller")]
+    pub token_file: Option<std::path::PathBuf>,
 }
 
 impl RemoteArgs {
@@ -101,7 +109,8 @@ impl RemoteArgs {
             },
             deadline_s: self.deadline_us.map(|d| d * 1e-6),
             safe_current_a: self.safe_current,
-            token: self.token.clone().unwrap_or_default().into_bytes(),
+            token: super::token::resolve(self.token.as_deref(), self.token_file.as_ref())?
+                .unwrap_or_default(),
             ..RemoteSettings::default()
         })
     }
@@ -224,6 +233,16 @@ pub fn simulate(
         "wrote simulate.csv, simulate.json, simulate.svg to {}",
         out.display()
     );
+    if let Some(t) = report.disconnected_at_s {
+        return Err(crate::LinkLost(format!(
+            "the link to the controller {} was lost at t = {t} s ({}); the run went on from \
+             there on the safe current (written to {})",
+            args.controller.as_deref().unwrap_or("?"),
+            report.disconnect_reason.as_deref().unwrap_or("?"),
+            out.display()
+        ))
+        .into());
+    }
     Ok(())
 }
 

@@ -32,9 +32,13 @@ pub struct ServeArgs {
     /// Address to listen on; anything but loopback needs --token.
     #[arg(long, default_value = "127.0.0.1:7878", value_name = "HOST:PORT")]
     pub listen: String,
-    /// Shared secret every client's hello must carry (compared in constant time).
-    #[arg(long, value_name = "T")]
+    /// Shared secret every client's hello must carry (compared in constant time). Shows in
+    /// `ps`: prefer --token-file or the environment variable TORDYN_TOKEN.
+    #[arg(long, value_name = "T", conflicts_with = "token_file")]
     pub token: Option<String>,
+    /// The shared secret from the first line of this file (not visible to other users).
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
     /// Serve the monitoring page on this address (loopback only), e.g. 127.0.0.1:8080.
     #[arg(long, value_name = "HOST:PORT")]
     pub http: Option<String>,
@@ -90,7 +94,7 @@ pub fn address(flag: &str, text: &str) -> anyhow::Result<SocketAddr> {
 pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     let listen = address("--listen", &args.listen)?;
     let cpu = processor("--cpu", args.cpu)?;
-    let token = args.token.as_ref().map(|t| t.as_bytes().to_vec());
+    let token = super::token::resolve(args.token.as_deref(), args.token_file.as_ref())?;
     check_bind(&listen, token.as_deref()).map_err(InputError)?;
     let http = args
         .http
