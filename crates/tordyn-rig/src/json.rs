@@ -121,49 +121,60 @@ impl JsonLink {
         let out = &mut self.frame;
         match kind {
             "hello" => {
-                let strings = |key: &str| -> Vec<String> {
-                    v.get(key)
-                        .and_then(Value::as_array)
-                        .map(|a| {
-                            a.iter()
-                                .filter_map(|x| x.as_str().map(str::to_string))
-                                .collect()
-                        })
-                        .unwrap_or_default()
+                // Strict (issue 28 item 8): a key of the wrong type, an unknown role or a
+                // sensor without its name and unit is malformed, not a default.
+                let text = |x: &Value, what: &'static str| -> Result<String, ReadError> {
+                    x.as_str().map(str::to_string).ok_or(malformed(what))
                 };
                 let sensors = v
                     .get("sensors")
                     .and_then(Value::as_array)
-                    .ok_or(malformed("a hello needs \"sensors\""))?
+                    .ok_or(malformed("a hello needs \"sensors\" (an array)"))?
                     .iter()
-                    .map(|s| SensorDecl {
-                        name: s.get("name").and_then(Value::as_str).unwrap_or("").into(),
-                        unit: s.get("unit").and_then(Value::as_str).unwrap_or("").into(),
-                    })
                     .take(MAX_SENSORS + 1)
-                    .collect();
+                    .map(|s| {
+                        let need = "each sensor needs \"name\" and \"unit\" (strings)";
+                        Ok(SensorDecl {
+                            name: text(s.get("name").unwrap_or(&Value::Null), need)?,
+                            unit: text(s.get("unit").unwrap_or(&Value::Null), need)?,
+                        })
+                    })
+                    .collect::<Result<Vec<_>, ReadError>>()?;
+                let dampers = v
+                    .get("dampers")
+                    .and_then(Value::as_array)
+                    .ok_or(malformed("a hello needs \"dampers\" (an array of strings)"))?
+                    .iter()
+                    .take(MAX_DAMPERS + 1)
+                    .map(|d| text(d, "a hello's \"dampers\" are strings"))
+                    .collect::<Result<Vec<_>, ReadError>>()?;
                 let hello = Hello {
                     version: v
                         .get("version")
                         .and_then(Value::as_u64)
-                        .unwrap_or(0)
+                        .ok_or(malformed("a hello needs \"version\" (an integer)"))?
                         .min(u16::MAX as u64) as u16,
                     role: match v.get("role").and_then(Value::as_str) {
                         Some("monitor") => Role::Monitor,
-                        _ => Role::Control,
+                        Some("control") => Role::Control,
+                        _ => {
+                            return Err(malformed(
+                                "a hello's \"role\" is \"control\" or \"monitor\"",
+                            ))
+                        }
                     },
-                    sampling_period_s: v
-                        .get("sampling_period_s")
-                        .and_then(Value::as_f64)
-                        .unwrap_or(0.0),
-                    token: v
-                        .get("token")
-                        .and_then(Value::as_str)
-                        .unwrap_or("")
-                        .as_bytes()
-                        .to_vec(),
+                    sampling_period_s: match v.get("sampling_period_s") {
+                        None => 0.0,
+                        Some(p) => p
+                            .as_f64()
+                            .ok_or(malformed("\"sampling_period_s\" is a number"))?,
+                    },
+                    token: match v.get("token") {
+                        None => Vec::new(),
+                        Some(t) => text(t, "\"token\" is a string")?.into_bytes(),
+                    },
                     sensors,
-                    dampers: strings("dampers"),
+                    dampers,
                 };
                 hello.encode(out)?;
             }
@@ -181,16 +192,30 @@ impl JsonLink {
                 };
                 let values = nums("values")?;
                 let coil = nums("coil_a")?;
-                let valid: Vec<bool> = match v.get("valid").and_then(Value::as_array) {
-                    Some(a) => a.iter().map(|x| x.as_bool().unwrap_or(false)).collect(),
+                let valid: Vec<bool> = match v.get("valid") {
                     None => vec![true; values.len()],
+                    Some(Value::Array(a)) if a.len() == values.len() => a
+                        .iter()
+                        .map(|x| {
+                            x.as_bool()
+                                .ok_or(malformed("\"valid\" flags are true or false"))
+                        })
+                        .collect::<Result<_, _>>()?,
+                    Some(_) => {
+                        return Err(malformed(
+                            "\"valid\" is an array of true/false, one per value",
+                        ))
+                    }
                 };
                 let head = MeasurementHead {
                     seq: v
                         .get("seq")
                         .and_then(Value::as_u64)
                         .ok_or(malformed("a measurement needs \"seq\" (an integer >= 0)"))?,
-                    time_s: v.get("time_s").and_then(Value::as_f64).unwrap_or(f64::NAN),
+                    time_s: v
+                        .get("time_s")
+                        .and_then(Value::as_f64)
+                        .ok_or(malformed("a measurement needs \"time_s\" (a number)"))?,
                 };
                 encode_measurement(out, head, &values, &valid, &coil)?;
             }

@@ -486,8 +486,16 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
             Err(p) => return fail(link, &mut out, &ReadError::Protocol(p)),
         },
         Ok(ReadOutcome::Timeout { .. }) => {
-            let e = ReadError::Truncated(0);
-            return fail(link, &mut out, &e);
+            // Error code 8, as documented (it was sent as 2, truncated).
+            let text = format!(
+                "no hello within {} s of the connection",
+                cfg.hello_limit.as_secs_f64()
+            );
+            if let Ok(n) = encode_text(&mut out, FrameType::Error, ErrorCode::Timeout as u16, &text)
+            {
+                let _ = link.send(&out[..n], cfg.send_limit);
+            }
+            return log("error", &text);
         }
         Ok(ReadOutcome::Closed) => return log("close", &format!("{peer} before its hello")),
         Err(e) => return fail(link, &mut out, &e),

@@ -379,3 +379,91 @@ fn the_silent_watchdog_is_on_time() {
     drop(c);
     server.stop();
 }
+
+/// JSON lines are strict: an unknown role, numeric `valid` flags, a `valid` array shorter than
+/// the values, a hello without `version` are malformed (error code 1), not defaults (an
+/// unknown role became control, `valid: [1, 1]` meant "all invalid", a short array was padded).
+#[test]
+fn json_lines_refuse_what_they_used_to_guess() {
+    use std::io::{BufRead, BufReader};
+    let (model, control) = shipped();
+    let settings = control.loop_for(&model);
+    let built = registry::build(&control.strategies[0], &model, &settings).unwrap();
+    let session = Session::new(&model, &settings, built, &control.serve, None).unwrap();
+    let mut config = ServerConfig::new("127.0.0.1:0".parse().unwrap());
+    config.json_lines = true;
+    let server = Server::bind(config, session, None).unwrap().spawn();
+    let sensors: Vec<serde_json::Value> = sensor_decls(&model, &settings)
+        .unwrap()
+        .iter()
+        .map(|d| serde_json::json!({"name": d.name, "unit": d.unit}))
+        .collect();
+    let dampers: Vec<&str> = model.dampers.iter().map(|d| d.name.as_str()).collect();
+    let period = 1.0 / settings.sampling_hz;
+    let hello = |role: &str| {
+        serde_json::json!({"type": "hello", "version": VERSION, "role": role,
+            "sampling_period_s": period, "sensors": sensors, "dampers": dampers})
+    };
+    let n = sensors.len();
+    let exchange = |first: serde_json::Value, second: Option<serde_json::Value>| loop {
+        let mut s = TcpStream::connect(server.addr()).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let mut lines = BufReader::new(s.try_clone().unwrap()).lines();
+        writeln!(s, "{first}").unwrap();
+        let mut last: serde_json::Value =
+            serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+        // The last connection may still hold the controller for a moment: ask again.
+        if last["type"] == "refuse" && last["code"] == 5 {
+            std::thread::sleep(Duration::from_millis(20));
+            continue;
+        }
+        if let Some(m) = &second {
+            writeln!(s, "{m}").unwrap();
+            last = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+        }
+        break last;
+    };
+    let malformed = |v: &serde_json::Value| v["type"] == "error" && v["code"] == 1;
+    assert!(malformed(&exchange(hello("spectator"), None)));
+    let mut no_version = hello("control");
+    no_version.as_object_mut().unwrap().remove("version");
+    assert!(malformed(&exchange(no_version, None)));
+    let measurement = |valid: serde_json::Value| {
+        serde_json::json!({"type": "measurement", "seq": 0, "time_s": 0.0,
+            "values": vec![1.0; n], "valid": valid, "coil_a": vec![0.0; dampers.len()]})
+    };
+    for bad in [serde_json::json!(vec![1; n]), serde_json::json!([true])] {
+        let answer = exchange(hello("control"), Some(measurement(bad.clone())));
+        assert!(malformed(&answer), "valid = {bad}: {answer}");
+    }
+    let answer = exchange(
+        hello("control"),
+        Some(measurement(serde_json::json!(vec![true; n]))),
+    );
+    assert_eq!(answer["type"], "setpoint", "{answer}");
+    server.stop();
+}
+
+/// A connection that sends no hello gets error 8 (timeout) after the hello limit (1 s), as
+/// documented; it used to get 2 (truncated).
+#[test]
+fn no_hello_in_time_is_error_8() {
+    let (model, control) = shipped();
+    let (server, _) = server_for(&model, &control, 0);
+    let mut s = TcpStream::connect(server.addr()).unwrap();
+    let mut r = FrameReader::new(Duration::from_secs(5));
+    let t0 = Instant::now();
+    match r.read(&mut s, Some(Duration::from_secs(5))) {
+        Ok(ReadOutcome::Frame) => {}
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(frame_type(r.frame()).unwrap(), FrameType::Error);
+    let (_, code, text) = tordyn_rig::frames::decode_text(r.frame()).unwrap();
+    assert_eq!(
+        code,
+        tordyn_rig::protocol::ErrorCode::Timeout as u16,
+        "{text}"
+    );
+    eprintln!("error 8 after {:?}: {text}", t0.elapsed());
+    server.stop();
+}
