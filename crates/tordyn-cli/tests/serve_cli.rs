@@ -250,6 +250,50 @@ fn sigkill_mid_run_leaves_a_whole_log_and_the_run_finishes_on_the_safe_current()
         "logged {logged}, answered {answered}"
     );
     assert!(std::fs::metadata(dir.join("log/log.svg")).unwrap().len() > 1000);
+    // A glued row (an old server on a full disk) is skipped and reported, the rest read; a
+    // second connection is drawn as a series of its own (no retrace to t = 0).
+    let text = std::str::from_utf8(&std::fs::read(&log).unwrap())
+        .unwrap()
+        .to_string();
+    let rows: Vec<&str> = text.lines().collect();
+    let exchanges: Vec<&str> = rows
+        .iter()
+        .copied()
+        .filter(|l| l.contains(",exchange,"))
+        .collect();
+    let mut edited: Vec<String> = rows.iter().map(|l| l.to_string()).collect();
+    let second: Vec<String> = exchanges
+        .iter()
+        .map(|l| {
+            let mut f: Vec<&str> = l.splitn(3, ',').collect();
+            f[1] = "99";
+            f.join(",")
+        })
+        .collect();
+    edited.insert(
+        edited.len() / 2,
+        format!("{}{}", &exchanges[3][..20], exchanges[4]),
+    );
+    edited.extend(second);
+    let glued = dir.join("glued.csv");
+    std::fs::write(&glued, edited.join("\n") + "\n").unwrap();
+    let o = tordyn(&[
+        "log",
+        glued.to_str().unwrap(),
+        "--out",
+        dir.join("glued").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("1 malformed row"), "{}", stderr(&o));
+    let g: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("glued/log_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        (g["skipped_rows"].as_i64(), g["connections"].as_i64()),
+        (Some(1), Some(2))
+    );
+    let svg = std::fs::read_to_string(dir.join("glued/log.svg")).unwrap();
+    assert!(svg.contains("(connection 99)"), "one series per connection");
     // A torn last row (the file cut inside it) is left out and reported.
     let bytes = std::fs::read(&log).unwrap();
     let cut = bytes.len() - 7;

@@ -487,6 +487,10 @@ pub struct LogContents {
     pub units: std::collections::BTreeMap<String, String>,
     /// Bytes after the last whole row (a row torn by a kill), left out.
     pub torn_tail_bytes: usize,
+    /// Whole rows that could not be read (a log glued by an old server on a full disk, an
+    /// edited file), left out: how many, and the first ones' line numbers and reasons.
+    pub skipped_rows: usize,
+    pub skipped: Vec<(usize, String)>,
 }
 
 impl LogContents {
@@ -498,7 +502,9 @@ impl LogContents {
 }
 
 /// Read a log: every whole row; a torn last row (no newline) is left out and counted in
-/// [`LogContents::torn_tail_bytes`]. A malformed whole row is an error naming its line.
+/// [`LogContents::torn_tail_bytes`]; a malformed whole row is left out and reported in
+/// [`LogContents::skipped`] with its line (one bad row does not lose the file). A header that
+/// is not a frame log's is an error.
 pub fn read_log(bytes: &[u8]) -> Result<LogContents, String> {
     let end = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |k| k + 1);
     let text =
@@ -527,60 +533,92 @@ pub fn read_log(bytes: &[u8]) -> Result<LogContents, String> {
     }
     for (k, line) in lines.enumerate() {
         let at = k + 2;
-        let bad = |what: &str| format!("line {at}: {what}");
-        let fields: Vec<&str> = line.splitn(cols.len(), ',').collect();
-        if fields.len() != cols.len() {
-            return Err(bad(&format!(
-                "{} fields, the header has {}",
-                fields.len(),
-                cols.len()
-            )));
-        }
-        let num = |s: &str| {
-            s.parse::<f64>()
-                .map_err(|_| bad(&format!("`{s}` is not a number")))
-        };
-        let int = |s: &str| {
-            s.parse::<u64>()
-                .map_err(|_| bad(&format!("`{s}` is not an integer")))
-        };
-        let wall_time_s = num(fields[0])?;
-        let connection = int(fields[1])?;
-        if fields[2] != "exchange" {
-            let d = fields[cols.len() - 1];
-            let detail = d
-                .strip_prefix('"')
-                .and_then(|d| d.strip_suffix('"'))
-                .ok_or_else(|| bad("an event's detail is not quoted"))?
-                .replace("\"\"", "\"");
-            if fields[2] == "units" {
-                let map: std::collections::BTreeMap<String, String> = serde_json::from_str(&detail)
-                    .map_err(|e| bad(&format!("the units are not a JSON object: {e}")))?;
-                c.units.extend(map);
+        match parse_row(line, &cols, (ns, nd)) {
+            Ok(Row::Exchange(x)) => c.exchanges.push(x),
+            Ok(Row::Event(e, units)) => {
+                c.units.extend(units);
+                c.events.push(e);
             }
-            c.events.push(LoggedEvent {
+            Err(what) => {
+                c.skipped_rows += 1;
+                if c.skipped.len() < MAX_SKIPPED_KEPT {
+                    c.skipped.push((at, what));
+                }
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// Skipped rows whose line and reason a log keeps ([`LogContents::skipped`]).
+const MAX_SKIPPED_KEPT: usize = 20;
+
+enum Row {
+    Exchange(LoggedExchange),
+    Event(LoggedEvent, std::collections::BTreeMap<String, String>),
+}
+
+/// One whole row of a log with the header `cols` and `(ns, nd)` sensors and dampers.
+fn parse_row(line: &str, cols: &[&str], (ns, nd): (usize, usize)) -> Result<Row, String> {
+    let fields: Vec<&str> = line.splitn(cols.len(), ',').collect();
+    if fields.len() != cols.len() {
+        return Err(format!(
+            "{} fields, the header has {}",
+            fields.len(),
+            cols.len()
+        ));
+    }
+    let num = |s: &str| {
+        s.parse::<f64>()
+            .map_err(|_| format!("`{s}` is not a number"))
+    };
+    let int = |s: &str| {
+        s.parse::<u64>()
+            .map_err(|_| format!("`{s}` is not an integer"))
+    };
+    let wall_time_s = num(fields[0])?;
+    let connection = int(fields[1])?;
+    if fields[2] != "exchange" {
+        let d = fields[cols.len() - 1];
+        let detail = d
+            .strip_prefix('"')
+            .and_then(|d| d.strip_suffix('"'))
+            .ok_or("an event's detail is not quoted")?
+            .replace("\"\"", "\"");
+        let mut units = std::collections::BTreeMap::new();
+        if fields[2] == "units" {
+            units = serde_json::from_str(&detail)
+                .map_err(|e| format!("the units are not a JSON object: {e}"))?;
+        }
+        return Ok(Row::Event(
+            LoggedEvent {
                 wall_time_s,
                 connection,
                 event: fields[2].to_string(),
                 detail,
-            });
-            continue;
-        }
-        let signals = &fields[HEAD.len()..cols.len() - 1];
-        let nums = |s: &[&str]| s.iter().map(|x| num(x)).collect::<Result<Vec<f64>, _>>();
-        c.exchanges.push(LoggedExchange {
-            wall_time_s,
-            connection,
-            seq: int(fields[3])?,
-            time_s: num(fields[4])?,
-            status: fields[5].to_string(),
-            service_us: num(fields[6])?,
-            values: nums(&signals[..ns])?,
-            valid: signals[ns..2 * ns].iter().map(|v| *v == "1").collect(),
-            coil_a: nums(&signals[2 * ns..2 * ns + nd])?,
-            setpoints_a: nums(&signals[2 * ns + nd..2 * ns + 2 * nd])?,
-            diagnostics: nums(&signals[2 * ns + 2 * nd..])?,
-        });
+            },
+            units,
+        ));
     }
-    Ok(c)
+    let signals = &fields[HEAD.len()..cols.len() - 1];
+    let nums = |s: &[&str]| s.iter().map(|x| num(x)).collect::<Result<Vec<f64>, _>>();
+    if let Some(v) = signals[ns..2 * ns]
+        .iter()
+        .find(|v| **v != "0" && **v != "1")
+    {
+        return Err(format!("a valid flag is `{v}` (allowed: 0, 1)"));
+    }
+    Ok(Row::Exchange(LoggedExchange {
+        wall_time_s,
+        connection,
+        seq: int(fields[3])?,
+        time_s: num(fields[4])?,
+        status: fields[5].to_string(),
+        service_us: num(fields[6])?,
+        values: nums(&signals[..ns])?,
+        valid: signals[ns..2 * ns].iter().map(|v| *v == "1").collect(),
+        coil_a: nums(&signals[2 * ns..2 * ns + nd])?,
+        setpoints_a: nums(&signals[2 * ns + nd..2 * ns + 2 * nd])?,
+        diagnostics: nums(&signals[2 * ns + 2 * nd..])?,
+    }))
 }

@@ -496,7 +496,7 @@ fn a_full_disk_loses_whole_rows_only_and_says_how_many() {
     let health = log.health();
     let written = bytes.lock().unwrap().0.clone();
     let contents = read_log(&written).expect("every row whole");
-    assert_eq!(contents.torn_tail_bytes, 0);
+    assert_eq!((contents.torn_tail_bytes, contents.skipped_rows), (0, 0));
     let seqs: Vec<u64> = contents.exchanges.iter().map(|x| x.seq).collect();
     let lost = 200 - seqs.len() as u64;
     assert!(lost > 50, "the disk filled: {lost} lost");

@@ -52,6 +52,21 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
             log.torn_tail_bytes
         );
     }
+    if log.skipped_rows > 0 {
+        let first: Vec<String> = log
+            .skipped
+            .iter()
+            .take(3)
+            .map(|(line, why)| format!("line {line}: {why}"))
+            .collect();
+        eprintln!(
+            "note: {} has {} malformed row(s), left out ({}{})",
+            args.file.display(),
+            log.skipped_rows,
+            first.join("; "),
+            if log.skipped_rows > 3 { "; ..." } else { "" }
+        );
+    }
     let x = &log.exchanges;
     // Gaps: a sequence number that does not follow its predecessor on the same connection.
     let gaps = x
@@ -106,20 +121,46 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         "time_span_s": x.first().zip(x.last()).map(|(a, b)| [a.time_s, b.time_s]),
         "statuses": statuses, "events": events,
         "torn_tail_bytes": log.torn_tail_bytes,
+        "skipped_rows": log.skipped_rows,
+        "skipped": log.skipped.iter().map(|(line, why)| serde_json::json!({"line": line, "reason": why})).collect::<Vec<_>>(),
         "service_us": { "p50": quantile(&service, 0.5), "p99": quantile(&service, 0.99), "max": service.last() },
         "sensors": log.sensors, "dampers": log.dampers, "diagnostics": log.diagnostics,
         "units": log.units,
     });
-    let t: Vec<f64> = x.iter().map(|e| e.time_s).collect();
-    let line = |label: String, y: Vec<f64>| {
-        Series::line(
-            label,
-            t.iter()
-                .copied()
-                .zip(y)
-                .filter(|p| p.1.is_finite())
-                .collect(),
-        )
+    // One series per connection: each run starts again at rig time 0, and one line through
+    // all of them would retrace to t = 0 at every reconnection. The most exchanged
+    // connections are drawn, at most MAX_DRAWN_CONNECTIONS (the summary counts them all).
+    const MAX_DRAWN_CONNECTIONS: usize = 6;
+    let mut per_connection: Vec<(u64, usize)> = Vec::new();
+    for e in x {
+        match per_connection.iter_mut().find(|(c, _)| *c == e.connection) {
+            Some((_, n)) => *n += 1,
+            None => per_connection.push((e.connection, 1)),
+        }
+    }
+    let all_connections = per_connection.len();
+    per_connection.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    per_connection.truncate(MAX_DRAWN_CONNECTIONS);
+    per_connection.sort();
+    let drawn: Vec<u64> = per_connection.iter().map(|c| c.0).collect();
+    let line_of = |label: String, y: &dyn Fn(&tordyn_rig::log::LoggedExchange) -> f64| {
+        drawn
+            .iter()
+            .map(|&c| {
+                let points: Vec<(f64, f64)> = x
+                    .iter()
+                    .filter(|e| e.connection == c)
+                    .map(|e| (e.time_s, y(e)))
+                    .filter(|p| p.1.is_finite())
+                    .collect();
+                let label = if drawn.len() > 1 {
+                    format!("{label} (connection {c})")
+                } else {
+                    label.clone()
+                };
+                Series::line(label, points)
+            })
+            .collect::<Vec<Series>>()
     };
     // One panel of measured signals per unit (torques and speeds differ by orders of
     // magnitude and cannot share an axis), in the order the units first appear.
@@ -127,29 +168,21 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
     for (k, n) in log.sensors.iter().enumerate() {
         let unit = sensor_unit(n);
         let label = unit.map_or_else(|| n.clone(), |u| format!("{n} [{u}]"));
-        let s = line(label, x.iter().map(|e| e.values[k]).collect());
+        let s = line_of(label, &|e| e.values[k]);
         match by_unit.iter_mut().find(|(u, _)| *u == unit) {
-            Some((_, v)) => v.push(s),
-            None => by_unit.push((unit, vec![s])),
+            Some((_, v)) => v.extend(s),
+            None => by_unit.push((unit, s)),
         }
     }
     let mut currents = Vec::new();
     for (k, d) in log.dampers.iter().enumerate() {
-        currents.push(line(
-            format!("{d} set-point"),
-            x.iter().map(|e| e.setpoints_a[k]).collect(),
-        ));
-        let mut c = line(
-            format!("{d} coil current"),
-            x.iter().map(|e| e.coil_a[k]).collect(),
-        );
-        c.dashed = true;
-        currents.push(c);
+        currents.extend(line_of(format!("{d} set-point"), &|e| e.setpoints_a[k]));
+        for mut c in line_of(format!("{d} coil current"), &|e| e.coil_a[k]) {
+            c.dashed = true;
+            currents.push(c);
+        }
     }
-    let latency = vec![line(
-        "server service time".into(),
-        x.iter().map(|e| e.service_us).collect(),
-    )];
+    let latency = line_of("server service time".into(), &|e| e.service_us);
     let mut panels: Vec<(Axes, Vec<Series>)> = by_unit
         .into_iter()
         .map(|(unit, signals)| {
@@ -157,7 +190,15 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
                 Some(u) => format!("{} [{u}]", quantity(u)),
                 None => "Measured value (no units in the log)".to_string(),
             };
-            let title = format!("{}: measured signals", args.file.display());
+            let title = if all_connections > drawn.len() {
+                format!(
+                    "{}: measured signals ({} of {all_connections} connections, the longest)",
+                    args.file.display(),
+                    drawn.len()
+                )
+            } else {
+                format!("{}: measured signals", args.file.display())
+            };
             (Axes::new(title, "Rig time [s]", y), signals)
         })
         .collect();
