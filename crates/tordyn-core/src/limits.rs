@@ -32,6 +32,62 @@ pub const MAX_TIME_STEPS: u64 = 50_000_000;
 /// Largest number of samples kept in a time history written to a file: 2 x 10^6 per run.
 pub const MAX_OUTPUT_SAMPLES: u64 = 2_000_000;
 
+/// Largest work of one command's time integration: time steps x structural degrees of freedom,
+/// summed over its runs: 3 x 10^8. A step costs up to ~0.6 us per degree of freedom (the lab
+/// rig's 14 take 2 us a step, its modal model for a 54 kHz load 94 and 60 us), so this is a
+/// few minutes; beyond, such a model runs for hours and writes gigabytes.
+pub const MAX_STEP_DOFS: f64 = 3e8;
+
+/// The size of a command's time runs, checked before the first one starts: the steps of one
+/// run ([`MAX_TIME_STEPS`]), of all of them, their work ([`MAX_STEP_DOFS`]) and the samples
+/// written to one file ([`MAX_OUTPUT_SAMPLES`]). `remedy` says what the command can change.
+pub fn check_time_runs(
+    runs: usize,
+    steps_per_run: f64,
+    dofs: usize,
+    samples_written: f64,
+    remedy: &str,
+) -> Result<(), LimitExceeded> {
+    let total = steps_per_run * runs as f64;
+    check(
+        "the time steps of one run",
+        steps_per_run,
+        MAX_TIME_STEPS as f64,
+        remedy,
+    )?;
+    check(
+        &format!("the time steps of all {runs} runs"),
+        total,
+        MAX_TIME_STEPS as f64,
+        remedy,
+    )?;
+    check(
+        &format!(
+            "the work of {runs} runs of {} steps x {dofs} degrees of freedom",
+            readable(steps_per_run)
+        ),
+        total * dofs as f64,
+        MAX_STEP_DOFS,
+        remedy,
+    )?;
+    check(
+        "the samples written (recorded time steps of all runs)",
+        samples_written,
+        MAX_OUTPUT_SAMPLES as f64,
+        remedy,
+    )
+}
+
+/// Largest number of states of an exported (dense) state space: 2000. A is then 32 MB (4 x
+/// 10^6 numbers), its JSON ~80 MB, and the FEM export's assembly a few hundred MB; beyond, the
+/// dense matrices grow as n^2 (3390 states: 1.1 GB, 20,000: aborts).
+pub const MAX_STATE_SPACE_STATES: usize = 2000;
+
+/// Longest name (of a model's station, element, damper, load, sensor...; of a control file's
+/// strategy, scenario or sensor), in characters: 64. Names end up in file names, table
+/// columns, figure labels and messages; a longer one is refused where it is written.
+pub const MAX_NAME_CHARS: usize = 64;
+
 /// A request beyond one of the limits: what, how much it needs, the limit, and how to raise it
 /// or shrink the request.
 #[derive(Debug, Clone, PartialEq)]

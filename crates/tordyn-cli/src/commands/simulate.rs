@@ -110,12 +110,16 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         },
     );
     let steps = duration * f * per as f64;
-    tordyn_core::limits::check(
-        "the time steps of one run",
+    // Every step of every run is recorded into simulate.csv: bounded with the work, before
+    // the first run.
+    tordyn_core::limits::check_time_runs(
+        currents.len(),
         steps,
-        tordyn_core::limits::MAX_TIME_STEPS as f64,
-        format!(
-            "shorten --duration or lower --load-frequency ({per} steps per load period of {} Hz)",
+        structure.dofs(),
+        (steps + 1.0) * currents.len() as f64,
+        &format!(
+            "shorten --duration, give fewer --current values or lower --load-frequency ({per} \
+             steps per load period of {} Hz)",
             tordyn_core::limits::readable(f)
         ),
     )

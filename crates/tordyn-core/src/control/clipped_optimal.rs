@@ -322,6 +322,10 @@ impl Strategy for ClippedOptimal {
         }
     }
 
+    fn check_state(&self) -> Result<(), String> {
+        self.estimator.check_finite()
+    }
+
     fn diagnostic_names(&self) -> Vec<String> {
         self.names.clone()
     }

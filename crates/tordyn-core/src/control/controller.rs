@@ -30,6 +30,12 @@ pub trait Controller {
     /// Forget every internal state before a run.
     fn reset(&mut self);
 
+    /// Whether the controller's state is still finite after the last update
+    /// ([`Strategy::check_state`]; a remote controller's is its own affair).
+    fn check_state(&self) -> Result<(), String> {
+        Ok(())
+    }
+
     /// Answer the sample: on entry `setpoints_a` holds the previous set-points (one per
     /// damper, A); on return the new ones, or the safe current with [`Answer::SafeCurrent`].
     /// `diagnostics` receives the diagnostic signals after the update (left alone without an
@@ -67,5 +73,9 @@ impl Controller for InProcess<'_> {
         self.0.update(sample, setpoints_a);
         self.0.diagnostics(diagnostics);
         Answer::SetPoints
+    }
+
+    fn check_state(&self) -> Result<(), String> {
+        self.0.check_state()
     }
 }

@@ -445,6 +445,21 @@ impl ModalEstimator {
         &self.x
     }
 
+    /// An error naming the first non-finite state of the estimate, if any (a reading that
+    /// overflowed, a diverging filter): what the strategies' `check_state` reports.
+    pub fn check_finite(&self) -> Result<(), String> {
+        match self.x.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(k) => Err(format!(
+                "the Kalman estimate is not finite (state {k} = {}; its last measurement \
+                 vector {:?} of {})",
+                self.x[k],
+                self.y,
+                self.sensor_names.join(", ")
+            )),
+        }
+    }
+
     /// Estimated slip of damper `j`, rad/s.
     pub fn slip_rad_s(&self, j: usize) -> f64 {
         dot(&self.slip_rows[j * self.n..(j + 1) * self.n], &self.x)

@@ -110,6 +110,10 @@ impl Strategy for Lyapunov {
         self.shaft_speed.fill(0.0);
     }
 
+    fn check_state(&self) -> Result<(), String> {
+        self.estimator.check_finite()
+    }
+
     fn update(&mut self, sample: &Sample<'_>, setpoints_a: &mut [f64]) {
         self.estimator.update(sample);
         for (j, out) in setpoints_a.iter_mut().enumerate() {

@@ -31,6 +31,6 @@ pub use estimator::{EstimatorSettings, MeanRemoval, ModalEstimator};
 pub use file::{parse_control, ControlFile};
 pub use lyapunov::{Lyapunov, LyapunovSettings};
 pub use on_off::{OnOff, OnOffSettings};
-pub use sampled::{Fault, FaultKind, LoopSettings, Measurement};
+pub use sampled::{Fault, FaultKind, LoopKey, LoopSettings, Measurement};
 pub use scheduled::{Scheduled, ScheduledSettings};
 pub use strategy::{Constant, Sample, Strategy, StrategyError};

@@ -21,12 +21,15 @@ pub fn metric_sensors(model: &Model, control: &ControlFile) -> Result<(Vec<usize
             .collect(),
     };
     let mut idx = Vec::new();
-    for n in &names {
+    for (i, n) in names.iter().enumerate() {
         let Some(k) = model.sensors.iter().position(|s| &s.name == n) else {
             let known: Vec<&str> = model.sensors.iter().map(|s| s.name.as_str()).collect();
+            let at = match control.places.metrics_sensors.get(i) {
+                Some(&p) => control.at(p),
+                None => control.file.clone(),
+            };
             return Err(format!(
-                "{}: [metrics] names sensor `{n}`, which the model does not have (it has: {})",
-                control.file,
+                "{at}: [metrics] names sensor `{n}`, which the model does not have (it has: {})",
                 known.join(", ")
             ));
         };

@@ -120,6 +120,23 @@ pub(crate) fn loop_sensor_index(settings: &LoopSettings, name: &str) -> Result<u
         })
 }
 
+/// The setting a failed [`LoopSettings::check`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopKey {
+    /// The sampling rate (its period against the integration step).
+    SamplingHz,
+    /// The delay (a whole number of integration steps).
+    DelayS,
+    /// Loop sensor number k.
+    Sensor(usize),
+    /// The initial coil currents.
+    InitialCurrentA,
+    /// Fault number k.
+    Fault(usize),
+    /// A setting a control file bounds where it is written (measurement, slew rate, ...).
+    Other,
+}
+
 /// The number of integration steps `dt_s` in `span_s`, if `span_s` is one (to 1e-9 of a step).
 fn whole_steps(span_s: f64, dt_s: f64) -> Option<usize> {
     let n = span_s / dt_s;
@@ -162,37 +179,61 @@ impl LoopSettings {
 
     /// Check the settings against `model` and the integration step `dt_s`.
     pub(crate) fn resolve(&self, model: &Model, dt_s: f64) -> Result<ResolvedLoop, SimError> {
-        let bad = |m: String| Err(SimError::Settings(m));
+        self.resolve_keyed(model, dt_s)
+            .map_err(|(_, m)| SimError::Settings(m))
+    }
+
+    /// [`Self::resolve`]'s check alone, its error with the setting it is about (so that a
+    /// control file can name the key's place).
+    pub fn check(&self, model: &Model, dt_s: f64) -> Result<(), (LoopKey, String)> {
+        self.resolve_keyed(model, dt_s).map(|_| ())
+    }
+
+    fn resolve_keyed(&self, model: &Model, dt_s: f64) -> Result<ResolvedLoop, (LoopKey, String)> {
+        let bad_at = |k: LoopKey, m: String| Err((k, m));
+        let bad = |m: String| bad_at(LoopKey::Other, m);
         if !(self.sampling_hz > 0.0 && self.sampling_hz <= MAX_SAMPLING_HZ) {
-            return bad(format!(
-                "the sampling rate must lie in (0, {MAX_SAMPLING_HZ}] Hz, found {} Hz",
-                self.sampling_hz
-            ));
+            return bad_at(
+                LoopKey::SamplingHz,
+                format!(
+                    "the sampling rate must lie in (0, {MAX_SAMPLING_HZ}] Hz, found {} Hz",
+                    self.sampling_hz
+                ),
+            );
         }
         let period_s = 1.0 / self.sampling_hz;
         let Some(steps_per_sample) = whole_steps(period_s, dt_s).filter(|&n| n >= 1) else {
             let n = (period_s / dt_s).ceil().max(1.0);
-            return bad(format!(
+            return bad_at(
+                LoopKey::SamplingHz,
+                format!(
                 "the sampling period {period_s:e} s is not a whole number of integration steps \
                  dt_s = {dt_s:e} s: choose dt_s = period / n, e.g. {:e} s (n = {n})",
                 period_s / n
-            ));
+            ),
+            );
         };
         let Some(delay_steps) = whole_steps(self.delay_s, dt_s) else {
-            return bad(format!(
-                "the delay {} s must be >= 0 and a whole number of integration steps \
+            return bad_at(
+                LoopKey::DelayS,
+                format!(
+                    "the delay {} s must be >= 0 and a whole number of integration steps \
                  dt_s = {dt_s:e} s",
-                self.delay_s
-            ));
+                    self.delay_s
+                ),
+            );
         };
         let mut sensors = Vec::with_capacity(self.sensors.len());
-        for name in &self.sensors {
+        for (k, name) in self.sensors.iter().enumerate() {
             let Some(s) = model.sensors.iter().find(|s| &s.name == name) else {
                 let known: Vec<&str> = model.sensors.iter().map(|s| s.name.as_str()).collect();
-                return bad(format!(
+                return bad_at(
+                    LoopKey::Sensor(k),
+                    format!(
                     "the loop reads sensor `{name}`, which the model does not have (it has: {})",
                     known.join(", ")
-                ));
+                ),
+                );
             };
             sensors.push(s.kind);
         }
@@ -241,10 +282,13 @@ impl LoopSettings {
             .zip(&model.dampers)
         {
             if !(*i >= 0.0 && i <= max) {
-                return bad(format!(
-                    "damper `{}`: initial coil current {i} A outside [0, {max}] A",
-                    d.name
-                ));
+                return bad_at(
+                    LoopKey::InitialCurrentA,
+                    format!(
+                        "damper `{}`: initial coil current {i} A outside [0, {max}] A",
+                        d.name
+                    ),
+                );
             }
         }
         if self.slew_rate_a_per_s.is_nan() || self.slew_rate_a_per_s <= 0.0 {
@@ -260,22 +304,28 @@ impl LoopSettings {
             ));
         }
         let mut faults = Vec::with_capacity(self.faults.len());
-        for f in &self.faults {
+        for (n, f) in self.faults.iter().enumerate() {
+            let key = LoopKey::Fault(n);
             if !(f.time_s.is_finite() && f.time_s >= 0.0) {
-                return bad(format!("a fault's time must be >= 0 s, found {}", f.time_s));
+                return bad_at(
+                    key,
+                    format!("a fault's time must be >= 0 s, found {}", f.time_s),
+                );
             }
             let step = (f.time_s / dt_s - 1e-9).ceil().max(0.0) as usize;
             let resolved = match &f.kind {
-                FaultKind::SensorFreeze { sensor } => ResolvedFault::Freeze(
-                    loop_sensor_index(self, sensor).map_err(SimError::Settings)?,
-                ),
-                FaultKind::SensorDropout { sensor } => ResolvedFault::Dropout(
-                    loop_sensor_index(self, sensor).map_err(SimError::Settings)?,
-                ),
+                FaultKind::SensorFreeze { sensor } => {
+                    ResolvedFault::Freeze(loop_sensor_index(self, sensor).map_err(|m| (key, m))?)
+                }
+                FaultKind::SensorDropout { sensor } => {
+                    ResolvedFault::Dropout(loop_sensor_index(self, sensor).map_err(|m| (key, m))?)
+                }
                 FaultKind::AmplifierPowerLoss { damper: None } => ResolvedFault::PowerLoss(None),
                 FaultKind::AmplifierPowerLoss { damper: Some(name) } => {
                     let Some(k) = model.dampers.iter().position(|d| &d.name == name) else {
-                        return bad(format!("a power-loss fault names damper `{name}`, which the model does not have"));
+                        let known: Vec<&str> =
+                            model.dampers.iter().map(|d| d.name.as_str()).collect();
+                        return bad_at(key, format!("a power-loss fault names damper `{name}`, which the model does not have (it has: {})", known.join(", ")));
                     };
                     ResolvedFault::PowerLoss(Some(k))
                 }

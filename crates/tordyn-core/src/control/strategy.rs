@@ -51,8 +51,17 @@ pub trait Strategy: Send {
         Vec::new()
     }
 
+    /// Whether the strategy's internal state (an observer's estimate) is still finite after
+    /// the last [`Self::update`]: an error says what is not. The loop stops the run with it
+    /// rather than let a NaN estimate fall back silently to some current. Must not allocate
+    /// unless it fails.
+    fn check_state(&self) -> Result<(), String> {
+        Ok(())
+    }
+
     /// The diagnostic signals after the last [`Self::update`] into `out`
-    /// (`diagnostic_names().len()` values). Must not allocate.
+    /// (`diagnostic_names().len()` values). NaN means "no value" (e.g. no frequency locked
+    /// yet); writers leave it empty (CSV) or null (JSON). Must not allocate.
     fn diagnostics(&self, out: &mut [f64]) {
         let _ = out;
     }

@@ -321,9 +321,26 @@ impl<'s> Loop<'s> {
                 coil_current_a: &x.i,
                 last_setpoint_a: &self.last_setpoint_a,
             };
+            // A reading that is not finite (a quantizer that overflowed) or a strategy whose
+            // estimate is not: the run stops here instead of commanding some fallback current.
+            if let Some(k) = chain.measured.iter().position(|v| !v.is_finite()) {
+                return Err(SimError::ControllerState {
+                    t_s: x.t,
+                    message: format!(
+                        "loop sensor `{}` reads {}",
+                        self.settings_for_chain.sensors[k], chain.measured[k]
+                    ),
+                });
+            }
             let answer =
                 self.strategy
                     .update(&sample, &mut self.setpoint_buf, &mut self.diagnostic_buf);
+            if let Err(message) = self.strategy.check_state() {
+                return Err(SimError::ControllerState {
+                    t_s: x.t,
+                    message: format!("strategy `{}`: {message}", self.strategy.name()),
+                });
+            }
             for (k, sp) in self.setpoint_buf.iter_mut().enumerate() {
                 if sp.is_nan() {
                     return Err(SimError::Settings(format!(

@@ -489,12 +489,14 @@ pub(super) fn run<'m>(
         .max(dissipated)
         .max(e.stored_change_j.abs())
         .max(f64::MIN_POSITIVE);
-    e.relative_residual = e.residual_j.abs() / scale;
-    balance_verdict(e.residual_j, scale, e0, e1)?;
+    // Reported on the verdict's own scale (the stored energies included): a train turning
+    // steadily without load exchanges rounding noise, and its residual of 4e-13 J is not 27 %
+    // of that noise but 1e-15 of the 1e2 J it stores.
+    e.relative_residual = balance_verdict(e.residual_j, scale, e0, e1)?;
     Ok(history)
 }
 
-/// The verdict on a run's energy balance: its residual `residual_j` against the largest of the
+/// The verdict on a run's energy balance (the relative residual it judged): its residual `residual_j` against the largest of the
 /// exchanged energies `exchanged_j` and the stored energies at the start and the end, J.
 ///
 /// The trapezoidal rule's energy identity is exact, so the balance closes to rounding: a run
@@ -507,7 +509,7 @@ fn balance_verdict(
     exchanged_j: f64,
     stored_start_j: f64,
     stored_end_j: f64,
-) -> Result<(), SimError> {
+) -> Result<f64, SimError> {
     let relative = residual_j.abs()
         / exchanged_j
             .max(stored_start_j.abs())
@@ -518,7 +520,7 @@ fn balance_verdict(
             bound: ENERGY_RESIDUAL_BOUND,
         });
     }
-    Ok(())
+    Ok(relative)
 }
 
 /// Largest accepted relative energy-balance residual of a run (see [`EnergyBalance`]).

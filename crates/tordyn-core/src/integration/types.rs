@@ -131,7 +131,10 @@ pub struct EnergyBalance {
     pub damper_dissipation_j: Vec<f64>,
     pub stored_change_j: f64,
     pub residual_j: f64,
-    /// |residual| / max(|work in|, total dissipation, |stored change|).
+    /// |residual| / max(|work in|, total dissipation, |stored change|, |stored energy| at
+    /// the start and at the end): the scale the run's verdict judges it on, so that a train
+    /// turning steadily without load (exchanging only rounding noise) reports ~1e-15, not the
+    /// residual over that noise.
     pub relative_residual: f64,
 }
 
@@ -186,6 +189,10 @@ pub enum SimError {
     NonFinite { t_s: f64 },
     #[error("invalid settings: {0}")]
     Settings(String),
+    /// A strategy's internal state (an observer's estimate) or a reading it was given is not
+    /// finite: the run is a numerical failure, not a result.
+    #[error("at t = {t_s} s the controller's state is not finite: {message}")]
+    ControllerState { t_s: f64, message: String },
     #[error("the harmonic start could not be computed (no linear steady state: an undamped resonance at the load frequency?)")]
     Start,
     /// The run's energy balance does not close: its histories are not a solution.

@@ -10,8 +10,8 @@ pub mod schema;
 mod validate;
 
 pub use error::{ModelError, ModelErrorKind};
-pub(crate) use validate::toml_error;
 pub use validate::{parse_model, parse_model_bytes};
+pub(crate) use validate::{toml_error, utf8_source};
 
 use crate::element::{Coupling, ShaftSegment};
 

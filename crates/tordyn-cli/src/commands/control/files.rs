@@ -42,12 +42,14 @@ pub fn summary(
     control: &ControlFile,
     rows: &[Row],
     failed: &[String],
+    reference: &str,
 ) -> serde_json::Value {
     json!({
         "model": model.name,
         "control": control.file,
-        // The sensor of the comparison figure (null: the first metrics sensor).
-        "reference_sensor": control.metrics.reference_sensor,
+        // The sensor of the comparison figure: [metrics] reference_sensor, else the first
+        // metrics sensor (the one actually used, never null).
+        "reference_sensor": reference,
         "dynamic_torque": "T - T_op: T_op is the sensor's torque at the operating point under the mean loads (0 with the ideal drive)",
         "sampling_hz": control.loop_settings.sampling_hz,
         "delay_s": control.loop_settings.delay_s,
@@ -161,8 +163,10 @@ fn history_csv(model: &Model, d: &Done) -> anyhow::Result<String> {
                 f.number(w, h.history.coil_current_a[j][k])?;
                 f.number(w, h.history.slip_rad_s[j][k])?;
             }
+            // A diagnostic without a value (NaN: scheduled's frequency before its first lock,
+            // docs/output-files.md) is an empty field, never "NaN".
             for (_, y) in &h.diagnostics {
-                f.optional(w, y.get(sample).copied())?;
+                f.optional(w, y.get(sample).copied().filter(|v| v.is_finite()))?;
             }
             f.end(w)?;
         }
@@ -212,7 +216,7 @@ pub fn write(
         OutputFile::new("control_runs.csv", rows_csv(rows)?),
         OutputFile::new(
             "control_runs.json",
-            serde_json::to_string_pretty(&summary(model, control, rows, failed))?,
+            serde_json::to_string_pretty(&summary(model, control, rows, failed, reference))?,
         ),
     ];
     let reference_name = reference;

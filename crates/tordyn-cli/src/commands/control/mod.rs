@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use tordyn_core::control::file::ControlFile;
+use tordyn_core::control::file::{CaseSteps, ControlFile};
 use tordyn_core::control::scenario::{self, StructuralChoice};
 use tordyn_core::limits::{self, readable};
 use tordyn_core::Model;
@@ -56,14 +56,8 @@ pub struct ControlArgs {
 pub(crate) fn load_control(path: &std::path::Path) -> anyhow::Result<ControlFile> {
     let bytes = std::fs::read(path)
         .map_err(|e| InputError(format!("cannot read control file {}: {e}", path.display())))?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        InputError(format!(
-            "control file {} is not UTF-8 text: {e}",
-            path.display()
-        ))
-    })?;
-    Ok(tordyn_core::control::parse_control(
-        &text,
+    Ok(tordyn_core::control::file::parse_control_bytes(
+        &bytes,
         &path.display().to_string(),
     )?)
 }
@@ -141,6 +135,7 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
     for (model, &factor) in models.iter().zip(&factors) {
         let loop_settings = control.loop_for(model);
         let top_hz = super::band::time_domain_top_hz(model, "control")?;
+        let mut case_steps = Vec::with_capacity(control.scenarios.len());
         for entry in &control.scenarios {
             let sc = &entry.scenario;
             let at = control.at(entry.place);
@@ -166,20 +161,7 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
                 top_hz,
             );
             let steps = sc.duration_s / dt_s;
-            limits::check(
-                &format!("the time steps of scenario `{}`", sc.name),
-                steps,
-                limits::MAX_TIME_STEPS as f64,
-                "shorten its duration_s or lengthen its dt_s",
-            )
-            .map_err(|e| InputError(format!("{at}: {e}")))?;
-            limits::check(
-                &format!("the recorded samples of a run of scenario `{}`", sc.name),
-                steps / record_every as f64,
-                limits::MAX_OUTPUT_SAMPLES as f64,
-                "lower [metrics] record_hz or shorten duration_s",
-            )
-            .map_err(|e| InputError(format!("{at}: {e}")))?;
+            case_steps.push(CaseSteps { dt_s, record_every });
             total_steps += steps * strategies.len() as f64;
             cases.push(Case {
                 factor,
@@ -192,6 +174,10 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
                 record_every,
             });
         }
+        // Everything that needs the model, once and with its place, before any run.
+        control
+            .check_against(model, &case_steps)
+            .map_err(InputError)?;
     }
     let plan: Vec<(usize, usize)> = (0..cases.len())
         .flat_map(|c| (0..strategies.len()).map(move |s| (c, s)))
@@ -284,7 +270,13 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&files::summary(&base, &control, &rows, &failed))?
+            serde_json::to_string_pretty(&files::summary(
+                &base,
+                &control,
+                &rows,
+                &failed,
+                &reference_name
+            ))?
         );
     } else {
         print_table(&rows, &reference_name);

@@ -110,6 +110,7 @@ impl Parser<'_> {
                 metrics_from_s: inside("metrics_from_s", &r.metrics_from_s, 0.0)?,
             },
             place: self.place(r.name.span()),
+            dt_place: r.dt_s.as_ref().map(|v| self.place(v.span())),
         })
     }
 

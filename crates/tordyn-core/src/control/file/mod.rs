@@ -6,6 +6,8 @@
 //! What needs the model (sensor, damper and station names, admissible currents) is checked
 //! when the runs are built; each entry keeps its line and column for those messages.
 
+mod against;
+pub mod bounds;
 mod entries;
 pub mod schema;
 mod serve;
@@ -18,8 +20,10 @@ use serde::Serialize;
 use super::registry::KINDS;
 use super::sampled::{LoopSettings, Measurement};
 use super::scenario::{Scenario, SCENARIO_KINDS};
+use crate::limits::readable;
 use crate::model::schema::S;
 use crate::model::{Model, ModelError, ModelErrorKind as Kind};
+pub use against::{CaseSteps, MIN_RECORDED_SAMPLES, MIN_SCENARIO_STEPS};
 use schema::*;
 pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS, OPEN_LOOP_OPTIMUM};
 
@@ -76,6 +80,8 @@ pub struct StrategyEntry {
 pub struct ScenarioEntry {
     pub scenario: Scenario,
     pub place: Place,
+    /// Place of its `dt_s` (None: the default step).
+    pub dt_place: Option<Place>,
 }
 
 /// A `[[sensor]]` the control file adds to the model's (the rig's extra measurement points).
@@ -103,6 +109,29 @@ pub struct Metrics {
     pub record_hz: f64,
 }
 
+/// Places of the entries that are checked against the model and the scenarios' steps before
+/// the first run ([`ControlFile::check_against`]), so that those messages name them too.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Places {
+    /// `[loop] sampling_hz`.
+    pub sampling_hz: Option<Place>,
+    /// `[loop] delay_s`.
+    pub delay_s: Option<Place>,
+    /// `[loop] initial_current_a`.
+    pub initial_current_a: Option<Place>,
+    /// Each name of `[loop] sensors`.
+    pub loop_sensors: Vec<Place>,
+    /// Each `[[fault]]` (its target, else its kind).
+    pub faults: Vec<Place>,
+    /// Each name of `[metrics] sensors`.
+    pub metrics_sensors: Vec<Place>,
+    /// `[metrics] record_hz`.
+    pub record_hz: Option<Place>,
+    /// The `[loop]` table, `[metrics]` table (for what they leave to the defaults).
+    pub loop_table: Option<Place>,
+    pub metrics_table: Option<Place>,
+}
+
 /// A checked control file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlFile {
@@ -119,6 +148,8 @@ pub struct ControlFile {
     pub metrics: Metrics,
     /// `[serve]`: the fail-safe of `tordyn serve`.
     pub serve: ServeSection,
+    /// Where the entries checked against the model are.
+    pub places: Places,
 }
 
 impl ControlFile {
@@ -136,6 +167,11 @@ impl ControlFile {
     pub fn at(&self, place: Place) -> String {
         format!("{}:{}:{}", self.file, place.line, place.column)
     }
+}
+
+/// [`parse_control`] of the file's bytes: invalid UTF-8 is refused at its line and column.
+pub fn parse_control_bytes(bytes: &[u8], file: &str) -> Result<ControlFile, ModelError> {
+    parse_control(crate::model::utf8_source(bytes, file)?, file)
 }
 
 /// Parse and check a control file. `file` names the source in messages only.
@@ -220,22 +256,24 @@ impl Parser<'_> {
         ))
     }
 
-    /// A number that must be finite and `> 0` (or `>= 0` with `zero_ok`).
+    /// A number that must be finite and `> 0` (or `>= 0` with `zero_ok`), within the key's
+    /// bounds ([`bounds::bounds_for`]).
     pub(super) fn number(&self, key: &str, v: &S<f64>, zero_ok: bool) -> Res<f64> {
         let x = *v.get_ref();
         let ok = x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
-        if ok {
+        if ok && bounds::within(key, x, zero_ok) {
             return Ok(x);
         }
+        let fallback = if zero_ok {
+            "a finite number >= 0"
+        } else {
+            "a finite number > 0"
+        };
         Err(self.err(
             Kind::OutOfRange,
             v.span(),
-            format!("{key} = {x} is out of range"),
-            if zero_ok {
-                "a finite number >= 0"
-            } else {
-                "a finite number > 0"
-            },
+            format!("{key} = {} is out of range", readable(x)),
+            &bounds::allowed(key, fallback, zero_ok, false),
         ))
     }
 
@@ -245,14 +283,15 @@ impl Parser<'_> {
 
     pub(super) fn finite(&self, key: &str, v: &Option<S<f64>>) -> Res<Option<f64>> {
         let Some(v) = v else { return Ok(None) };
-        if v.get_ref().is_finite() {
-            return Ok(Some(*v.get_ref()));
+        let x = *v.get_ref();
+        if x.is_finite() && bounds::within(key, x, true) {
+            return Ok(Some(x));
         }
         Err(self.err(
             Kind::OutOfRange,
             v.span(),
-            format!("{key} must be finite, found {}", v.get_ref()),
-            "a finite number",
+            format!("{key} = {} is out of range", readable(x)),
+            &bounds::allowed(key, "a finite number", true, true),
         ))
     }
 
@@ -265,6 +304,18 @@ impl Parser<'_> {
     ) -> Res<String> {
         let n = name.get_ref();
         let allowed = "a unique name of letters, digits, `.`, `_` and `-`";
+        let max = crate::limits::MAX_NAME_CHARS;
+        if n.chars().count() > max {
+            return Err(self.err(
+                Kind::OutOfRange,
+                name.span(),
+                format!(
+                    "{what} name of {} characters is too long",
+                    n.chars().count()
+                ),
+                &format!("at most {max} characters"),
+            ));
+        }
         if n.is_empty()
             || !n
                 .chars()
@@ -373,6 +424,8 @@ impl Parser<'_> {
             Some(l) => self.opt("initial_current_a", &l.get_ref().initial_current_a, true)?,
             None => None,
         };
+        self.delay_inside_scenarios(raw.sampled_loop.as_ref(), &scenarios)?;
+        let places = self.places(&raw);
         Ok(ControlFile {
             file: self.file.to_string(),
             loop_settings,
@@ -382,6 +435,7 @@ impl Parser<'_> {
             scenarios,
             metrics,
             serve,
+            places,
         })
     }
 
@@ -402,7 +456,7 @@ impl Parser<'_> {
             s.sampling_hz = f;
         }
         if let Some(v) = &r.sensors {
-            s.sensors = v.get_ref().clone();
+            s.sensors = v.get_ref().iter().map(|n| n.get_ref().clone()).collect();
             let mut seen = HashSet::new();
             if let Some(d) = s.sensors.iter().find(|n| !seen.insert(n.as_str())) {
                 return Err(self.err(
@@ -548,7 +602,10 @@ impl Parser<'_> {
         };
         let Some(raw) = raw else { return Ok(m) };
         let r = raw.get_ref();
-        m.sensors = r.sensors.as_ref().map(|v| v.get_ref().clone());
+        m.sensors = r
+            .sensors
+            .as_ref()
+            .map(|v| v.get_ref().iter().map(|n| n.get_ref().clone()).collect());
         m.threshold_nm = self.opt("threshold_nm", &r.threshold_nm, true)?;
         m.reference_sensor = r.reference_sensor.as_ref().map(|v| v.get_ref().clone());
         if let (Some(list), Some(reference)) = (&m.sensors, &r.reference_sensor) {

@@ -103,7 +103,7 @@ pub struct RawRange {
 #[serde(deny_unknown_fields)]
 pub struct RawLoop {
     pub sampling_hz: Option<S<f64>>,
-    pub sensors: Option<S<Vec<String>>>,
+    pub sensors: Option<S<Vec<S<String>>>>,
     pub delay_s: Option<S<f64>>,
     pub slew_rate_a_per_s: Option<S<f64>>,
     pub seed: Option<S<i64>>,
@@ -278,7 +278,7 @@ pub struct RawFault {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawMetrics {
-    pub sensors: Option<S<Vec<String>>>,
+    pub sensors: Option<S<Vec<S<String>>>>,
     pub threshold_nm: Option<S<f64>>,
     pub reference_sensor: Option<S<String>>,
     pub record_hz: Option<S<f64>>,

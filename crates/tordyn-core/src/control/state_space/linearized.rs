@@ -69,6 +69,26 @@ pub enum ExportError {
     NoModes(usize),
     #[error("the FEM mass matrix is singular (a node without inertia): no state space")]
     SingularMass,
+    /// The dense matrices would exceed [`crate::limits::MAX_STATE_SPACE_STATES`].
+    #[error(transparent)]
+    TooLarge(#[from] crate::limits::LimitExceeded),
+}
+
+/// Refuse a state space of `states` states before its dense matrices are built: A alone is
+/// states^2 numbers, and the FEM export's assembly holds several such matrices.
+fn check_states(states: usize, remedy: &str) -> Result<(), ExportError> {
+    use crate::limits::{self, MAX_STATE_SPACE_STATES};
+    let bytes = (states as f64).powi(2) * 8.0;
+    limits::check(
+        &format!(
+            "the states of the dense state space (A alone {} MB)",
+            limits::readable((bytes / 1e6).ceil())
+        ),
+        states as f64,
+        MAX_STATE_SPACE_STATES as f64,
+        remedy,
+    )?;
+    Ok(())
 }
 
 /// The linearized train of `model` as `options` asks.
@@ -83,6 +103,10 @@ pub fn linearized_train(model: &Model, options: &Linearization) -> Result<StateS
             modes,
             static_correction,
         } => {
+            check_states(
+                2 * modes + model.dampers.len(),
+                "export fewer modes (--modes)",
+            )?;
             let modal = ModalModel::with_modes(model, modes)?;
             if static_correction {
                 Ok(StateSpace::from_modal_with_static_correction(
@@ -119,6 +143,16 @@ impl StateSpace {
             dof[i] = Some(n);
             n += 1;
         }
+        let r_free = if rings == RingState::Free {
+            model.dampers.len()
+        } else {
+            0
+        };
+        check_states(
+            2 * n + r_free,
+            "coarsen the mesh ([mesh] max_element_length_m) or export the modal model \
+             (--model modal --modes N)",
+        )?;
         let (k, m, c) = (
             fem.stiffness.restrict(&keep).to_dense(),
             fem.mass.restrict(&keep).to_dense(),

@@ -25,7 +25,13 @@ pub fn parse_model(source: &str, file: &str) -> Result<Model, ModelError> {
 /// Parse and validate a model file given as raw bytes: text that is not UTF-8 is refused with
 /// the line and column of the first invalid byte (a Latin-1 comment, a binary file).
 pub fn parse_model_bytes(bytes: &[u8], file: &str) -> Result<Model, ModelError> {
-    let source = std::str::from_utf8(bytes).map_err(|e| {
+    parse_model(utf8_source(bytes, file)?, file)
+}
+
+/// `bytes` as UTF-8 text, or an error at the line and column of the first invalid byte (the
+/// model and the control file alike).
+pub(crate) fn utf8_source<'a>(bytes: &'a [u8], file: &str) -> Result<&'a str, ModelError> {
+    std::str::from_utf8(bytes).map_err(|e| {
         let valid = &bytes[..e.valid_up_to()];
         let valid = std::str::from_utf8(valid).unwrap_or_default();
         let (line, column) = super::error::line_column(valid, valid.len());
@@ -40,8 +46,7 @@ pub fn parse_model_bytes(bytes: &[u8], file: &str) -> Result<Model, ModelError> 
             ),
             allowed: Some("a UTF-8 text file (TOML)".to_string()),
         }
-    })?;
-    parse_model(source, file)
+    })
 }
 
 pub(crate) fn toml_error(e: &toml::de::Error, file: &str, source: &str) -> ModelError {
@@ -185,7 +190,17 @@ impl Validator<'_> {
         names: impl Iterator<Item = &'n S<String>>,
     ) -> Res<HashMap<String, usize>> {
         let mut map = HashMap::new();
+        let max = crate::limits::MAX_NAME_CHARS;
         for (i, n) in names.enumerate() {
+            let chars = n.get_ref().chars().count();
+            if chars > max {
+                return Err(self.err(
+                    Kind::OutOfRange,
+                    n.span(),
+                    format!("{kind} name of {chars} characters is too long"),
+                    &format!("a name of at most {max} characters"),
+                ));
+            }
             if n.get_ref().trim().is_empty() {
                 return Err(self.err(
                     Kind::Missing,
