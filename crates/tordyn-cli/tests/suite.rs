@@ -16,6 +16,8 @@ mod campbell_help;
 mod claims;
 #[path = "cli.rs"]
 mod cli;
+#[path = "control_bounds.rs"]
+mod control_bounds;
 #[path = "control_cli.rs"]
 mod control_cli;
 #[path = "default_band.rs"]

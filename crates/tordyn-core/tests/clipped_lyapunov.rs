@@ -256,3 +256,63 @@ fn bad_settings_are_clear_errors() {
     .unwrap_err();
     assert!(e.message.contains("LQR"), "{e}");
 }
+
+/// A reading that overflows (a 5e-324 quantizer: y / q is infinite) stops the run as a
+/// numerical failure at its first sample, instead of a NaN estimate silently commanding 0 A
+/// for the whole run (defect G03).
+#[test]
+fn a_non_finite_reading_or_estimate_is_an_error_not_a_passive_run() {
+    use tordyn_core::control::{Measurement, Sample};
+    use tordyn_core::integration::SimError;
+    let rig = rig_with_speeds();
+    let modal = ModalStructure::new(ModalModel::for_band(&rig, 150.0, 1.5, 12).unwrap());
+    let mut settings = loop_settings(0.0);
+    settings.measurement = vec![
+        Measurement {
+            quantization_step: 5e-324,
+            ..Measurement::default()
+        },
+        Measurement::default(),
+    ];
+    let (e, drives, start) = case(&rig, &modal, false, 2.5, F1_HZ);
+    for (label, mut strategy) in LABELS.iter().zip(strategies(&rig, &settings)) {
+        let r = simulate_controlled(
+            &rig,
+            &modal,
+            &e,
+            &drives,
+            &options(1e-4, 0.05, start),
+            &settings,
+            strategy.as_mut(),
+        );
+        match r {
+            Err(SimError::ControllerState { t_s, message }) => {
+                assert_eq!(t_s, 0.0, "{label}: at the first sample");
+                assert!(
+                    message.contains("`torque-meter-I` reads inf"),
+                    "{label}: {message}"
+                );
+            }
+            other => panic!("{label}: {:?}", other.map(|h| h.strategy)),
+        }
+    }
+    // The estimate itself: an infinite reading given to the strategy directly.
+    for (label, mut strategy) in LABELS.iter().zip(strategies(&rig, &loop_settings(0.0))) {
+        strategy.reset();
+        let mut setpoints = vec![0.0; rig.dampers.len()];
+        let sample = Sample {
+            time_s: 0.0,
+            period_s: 1e-3,
+            measured: &[f64::INFINITY, 0.0],
+            valid: &[true, true],
+            coil_current_a: &[0.0, 0.0],
+            last_setpoint_a: &[0.0, 0.0],
+        };
+        strategy.update(&sample, &mut setpoints);
+        let e = strategy.check_state().expect_err(label);
+        assert!(
+            e.contains("the Kalman estimate is not finite"),
+            "{label}: {e}"
+        );
+    }
+}

@@ -572,4 +572,13 @@ mod tests {
             other => panic!("{other:?}"),
         }
     }
+
+    #[test]
+    fn the_reported_residual_is_relative_to_the_verdicts_scale() {
+        // An unloaded train turning at its operating point: 1e2 J stored, 1.5e-12 J of
+        // rounding exchanged, 4e-13 J residual: 4e-15 of its energy, not 0.27 of the noise.
+        let r = balance_verdict(4e-13, 1.5e-12, 100.0, 100.0).unwrap();
+        assert!((r - 4e-15).abs() <= 1e-30, "{r}");
+        assert_eq!(balance_verdict(0.0, 1.0, 0.0, 0.0).unwrap(), 0.0);
+    }
 }

@@ -638,3 +638,5 @@ pub(super) fn quoted<'a>(items: impl Iterator<Item = &'a str>) -> String {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_bounds;
