@@ -5,7 +5,7 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
-use tordyn_core::control::file::StrategyEntry;
+use tordyn_core::control::file::{CaseSteps, StrategyEntry};
 use tordyn_core::control::runs::{loop_for_strategy, metric_sensors, steps};
 use tordyn_core::control::scenario::{self, StructuralChoice};
 use tordyn_core::control::{registry, LoopSettings};
@@ -31,14 +31,15 @@ impl Model {
         scenarios: Option<Vec<String>>,
         model: Option<&str>,
     ) -> PyResult<Bound<'py, PyList>> {
-        let text = std::fs::read_to_string(&control).map_err(|e| {
+        let bytes = std::fs::read(&control).map_err(|e| {
             pyo3::exceptions::PyOSError::new_err(format!(
                 "cannot read control file {}: {e}",
                 control.display()
             ))
         })?;
-        let file = tordyn_core::control::parse_control(&text, &control.display().to_string())
-            .map_err(|e| model_error(py, &e))?;
+        let file =
+            tordyn_core::control::file::parse_control_bytes(&bytes, &control.display().to_string())
+                .map_err(|e| model_error(py, &e))?;
         let m = file.model_with_sensors(&self.inner).map_err(input_error)?;
         let (sensors, reference) = metric_sensors(&m, &file).map_err(input_error)?;
         let reference = m.sensors[sensors[reference]].kind;
@@ -75,6 +76,17 @@ impl Model {
         }
         let settings: LoopSettings = file.loop_for(&m);
         let top_hz = time_domain_top_hz(&m)?;
+        // Everything that needs the model, once and at its key's place, before any run.
+        let all_steps: Vec<CaseSteps> = file
+            .scenarios
+            .iter()
+            .map(|e| {
+                let (dt_s, record_every) =
+                    steps(&e.scenario, &settings, file.metrics.record_hz, top_hz);
+                CaseSteps { dt_s, record_every }
+            })
+            .collect();
+        file.check_against(&m, &all_steps).map_err(input_error)?;
         let mut cases = Vec::new();
         for entry in file
             .scenarios

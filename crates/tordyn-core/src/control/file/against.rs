@@ -5,7 +5,7 @@
 //! run, not after the runs).
 
 use super::schema::{RawControl, RawLoop};
-use super::{ControlFile, Parser, Place, Places, Res, ScenarioEntry};
+use super::{ControlFile, Parser, Place, Res, ScenarioEntry};
 use crate::control::registry;
 use crate::control::runs::loop_for_strategy;
 use crate::control::{LoopKey, LoopSettings};
@@ -18,6 +18,29 @@ pub const MIN_SCENARIO_STEPS: f64 = 10.0;
 
 /// Fewest samples a run must record (its first, at t = 0, and at least one more).
 pub const MIN_RECORDED_SAMPLES: f64 = 2.0;
+
+/// Places of the entries that are checked against the model and the scenarios' steps before
+/// the first run ([`ControlFile::check_against`]), so that those messages name them too.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Places {
+    /// `[loop] sampling_hz`.
+    pub sampling_hz: Option<Place>,
+    /// `[loop] delay_s`.
+    pub delay_s: Option<Place>,
+    /// `[loop] initial_current_a`.
+    pub initial_current_a: Option<Place>,
+    /// Each name of `[loop] sensors`.
+    pub loop_sensors: Vec<Place>,
+    /// Each `[[fault]]` (its target, else its kind).
+    pub faults: Vec<Place>,
+    /// Each name of `[metrics] sensors`.
+    pub metrics_sensors: Vec<Place>,
+    /// `[metrics] record_hz`.
+    pub record_hz: Option<Place>,
+    /// The `[loop]` table, `[metrics]` table (for what they leave to the defaults).
+    pub loop_table: Option<Place>,
+    pub metrics_table: Option<Place>,
+}
 
 impl Parser<'_> {
     /// `[loop] delay_s` below every scenario's duration (the set-point queue is sized from it).

@@ -3,8 +3,8 @@
 
 use std::collections::HashSet;
 
-use super::schema::{RawFault, RawScenario};
-use super::{quoted, Parser, Res, ScenarioEntry};
+use super::schema::{RawFault, RawMetrics, RawScenario};
+use super::{quoted, Metrics, Parser, Res, ScenarioEntry};
 use crate::control::sampled::{Fault, FaultKind};
 use crate::control::scenario::{
     DriveChoice, Scenario, ScenarioKind, StructuralChoice, SCENARIO_KINDS,
@@ -112,6 +112,40 @@ impl Parser<'_> {
             place: self.place(r.name.span()),
             dt_place: r.dt_s.as_ref().map(|v| self.place(v.span())),
         })
+    }
+
+    pub(super) fn metrics(&self, raw: Option<&S<RawMetrics>>) -> Res<Metrics> {
+        let mut m = Metrics {
+            sensors: None,
+            threshold_nm: None,
+            reference_sensor: None,
+            record_hz: 10_000.0,
+        };
+        let Some(raw) = raw else { return Ok(m) };
+        let r = raw.get_ref();
+        m.sensors = r
+            .sensors
+            .as_ref()
+            .map(|v| v.get_ref().iter().map(|n| n.get_ref().clone()).collect());
+        m.threshold_nm = self.opt("threshold_nm", &r.threshold_nm, true)?;
+        m.reference_sensor = r.reference_sensor.as_ref().map(|v| v.get_ref().clone());
+        if let (Some(list), Some(reference)) = (&m.sensors, &r.reference_sensor) {
+            if !list.contains(reference.get_ref()) {
+                return Err(self.err(
+                    Kind::UnknownReference,
+                    reference.span(),
+                    format!(
+                        "reference_sensor `{}` is not one of the metrics sensors",
+                        reference.get_ref()
+                    ),
+                    &quoted(list.iter().map(String::as_str)),
+                ));
+            }
+        }
+        if let Some(v) = self.opt("record_hz", &r.record_hz, false)? {
+            m.record_hz = v;
+        }
+        Ok(m)
     }
 
     pub(super) fn fault(&self, f: &S<RawFault>, loop_sensors: &[String]) -> Res<Fault> {

@@ -23,7 +23,7 @@ use super::scenario::{Scenario, SCENARIO_KINDS};
 use crate::limits::readable;
 use crate::model::schema::S;
 use crate::model::{Model, ModelError, ModelErrorKind as Kind};
-pub use against::{CaseSteps, MIN_RECORDED_SAMPLES, MIN_SCENARIO_STEPS};
+pub use against::{CaseSteps, Places, MIN_RECORDED_SAMPLES, MIN_SCENARIO_STEPS};
 use schema::*;
 pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS, OPEN_LOOP_OPTIMUM};
 
@@ -107,29 +107,6 @@ pub struct Metrics {
     /// Rate at which histories are recorded and the metrics taken, Hz (default 10 kHz; at
     /// most one sample per integration step).
     pub record_hz: f64,
-}
-
-/// Places of the entries that are checked against the model and the scenarios' steps before
-/// the first run ([`ControlFile::check_against`]), so that those messages name them too.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Places {
-    /// `[loop] sampling_hz`.
-    pub sampling_hz: Option<Place>,
-    /// `[loop] delay_s`.
-    pub delay_s: Option<Place>,
-    /// `[loop] initial_current_a`.
-    pub initial_current_a: Option<Place>,
-    /// Each name of `[loop] sensors`.
-    pub loop_sensors: Vec<Place>,
-    /// Each `[[fault]]` (its target, else its kind).
-    pub faults: Vec<Place>,
-    /// Each name of `[metrics] sensors`.
-    pub metrics_sensors: Vec<Place>,
-    /// `[metrics] record_hz`.
-    pub record_hz: Option<Place>,
-    /// The `[loop]` table, `[metrics]` table (for what they leave to the defaults).
-    pub loop_table: Option<Place>,
-    pub metrics_table: Option<Place>,
 }
 
 /// A checked control file.
@@ -591,40 +568,6 @@ impl Parser<'_> {
             params,
             place: self.place(r.name.span()),
         })
-    }
-
-    fn metrics(&self, raw: Option<&S<RawMetrics>>) -> Res<Metrics> {
-        let mut m = Metrics {
-            sensors: None,
-            threshold_nm: None,
-            reference_sensor: None,
-            record_hz: 10_000.0,
-        };
-        let Some(raw) = raw else { return Ok(m) };
-        let r = raw.get_ref();
-        m.sensors = r
-            .sensors
-            .as_ref()
-            .map(|v| v.get_ref().iter().map(|n| n.get_ref().clone()).collect());
-        m.threshold_nm = self.opt("threshold_nm", &r.threshold_nm, true)?;
-        m.reference_sensor = r.reference_sensor.as_ref().map(|v| v.get_ref().clone());
-        if let (Some(list), Some(reference)) = (&m.sensors, &r.reference_sensor) {
-            if !list.contains(reference.get_ref()) {
-                return Err(self.err(
-                    Kind::UnknownReference,
-                    reference.span(),
-                    format!(
-                        "reference_sensor `{}` is not one of the metrics sensors",
-                        reference.get_ref()
-                    ),
-                    &quoted(list.iter().map(String::as_str)),
-                ));
-            }
-        }
-        if let Some(v) = self.opt("record_hz", &r.record_hz, false)? {
-            m.record_hz = v;
-        }
-        Ok(m)
     }
 }
 
