@@ -213,6 +213,15 @@ impl LoopSettings {
             ),
             );
         };
+        // The set-point queue is sized from the delay: bounded before it is (as a control
+        // file's delay_s is where it is written).
+        let max_delay = crate::control::file::bounds::MAX_DELAY_S;
+        if self.delay_s > max_delay {
+            return bad_at(
+                LoopKey::DelayS,
+                format!("the delay {} s is above {max_delay} s", self.delay_s),
+            );
+        }
         let Some(delay_steps) = whole_steps(self.delay_s, dt_s) else {
             return bad_at(
                 LoopKey::DelayS,

@@ -95,3 +95,65 @@ pub(super) fn allowed(key: &str, fallback: &str, zero_ok: bool, signed: bool) ->
     }
     s
 }
+
+impl super::Parser<'_> {
+    /// Every name the file refers to (loop, measurement, metrics, serve and strategy sensors,
+    /// stations, fault targets) within [`crate::limits::MAX_NAME_CHARS`]: a longer one cannot
+    /// be a model's name, and is refused at its place before a message repeats it.
+    pub(super) fn referenced_names(&self, raw: &super::schema::RawControl) -> super::Res<()> {
+        use crate::model::schema::S;
+        use crate::model::ModelErrorKind as Kind;
+        let max = crate::limits::MAX_NAME_CHARS;
+        let mut spans: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
+        let mut one = |s: &S<String>| spans.push((s.get_ref().chars().count(), s.span()));
+        if let Some(l) = &raw.sampled_loop {
+            let l = l.get_ref();
+            l.sensors
+                .iter()
+                .flat_map(|v| v.get_ref())
+                .for_each(&mut one);
+            l.measurement.iter().for_each(|m| one(&m.get_ref().sensor));
+        }
+        for s in &raw.sensor {
+            one(&s.get_ref().station);
+        }
+        for s in &raw.strategy {
+            let s = s.get_ref();
+            s.frequency_sensor.iter().for_each(&mut one);
+            s.map_sensor.iter().for_each(&mut one);
+        }
+        for f in &raw.fault {
+            f.get_ref().target.iter().for_each(&mut one);
+        }
+        if let Some(m) = &raw.metrics {
+            let m = m.get_ref();
+            m.sensors
+                .iter()
+                .flat_map(|v| v.get_ref())
+                .for_each(&mut one);
+            m.reference_sensor.iter().for_each(&mut one);
+        }
+        if let Some(s) = &raw.serve {
+            s.get_ref()
+                .range
+                .iter()
+                .for_each(|r| one(&r.get_ref().sensor));
+        }
+        // A list of plain strings: its longest entry, at the list.
+        for s in &raw.strategy {
+            if let Some(v) = &s.get_ref().speed_sensors {
+                let longest = v.get_ref().iter().map(|n| n.chars().count()).max();
+                spans.push((longest.unwrap_or(0), v.span()));
+            }
+        }
+        match spans.into_iter().find(|(n, _)| *n > max) {
+            None => Ok(()),
+            Some((n, span)) => Err(self.err(
+                Kind::OutOfRange,
+                span,
+                format!("a name of {n} characters is too long"),
+                &format!("a name of at most {max} characters"),
+            )),
+        }
+    }
+}

@@ -342,6 +342,7 @@ impl Parser<'_> {
     }
 
     fn control(&self, raw: RawControl) -> Res<ControlFile> {
+        self.referenced_names(&raw)?;
         let loop_settings = self.sampled_loop(raw.sampled_loop.as_ref())?;
         let mut sensors = Vec::new();
         let mut seen = HashSet::new();

@@ -212,3 +212,26 @@ fn invalid_utf8_is_refused_at_its_line_and_column() {
     let e = parse_control_bytes(&bytes, "c.toml").unwrap_err();
     assert_eq!((e.line, e.column), place_of(FILE, "passive"));
 }
+
+#[test]
+fn referenced_names_are_bounded_in_length() {
+    let long = "m".repeat(crate::limits::MAX_NAME_CHARS + 1);
+    let source = FILE.replace("target = \"MR-damper-1\"", &format!("target = \"{long}\""));
+    let e = error(&source);
+    assert_eq!((e.line, e.column), place_of(&source, &format!("\"{long}")));
+    assert_eq!(e.message, "a name of 65 characters is too long");
+    let source = FILE.replace("station = \"damper-1\"", &format!("station = \"{long}\""));
+    let e = error(&source);
+    assert_eq!((e.line, e.column), place_of(&source, &format!("\"{long}")));
+}
+
+#[test]
+fn a_library_loop_refuses_a_delay_beyond_its_bound() {
+    let settings = LoopSettings {
+        delay_s: 1e6,
+        ..LoopSettings::default()
+    };
+    let e = settings.check(&lab_rig(), 1e-4).unwrap_err();
+    assert_eq!(e.0, crate::control::LoopKey::DelayS);
+    assert!(e.1.contains("above 1 s"), "{}", e.1);
+}
