@@ -288,8 +288,10 @@ fn a_non_finite_reading_or_estimate_is_an_error_not_a_passive_run() {
         match r {
             Err(SimError::ControllerState { t_s, message }) => {
                 assert_eq!(t_s, 0.0, "{label}: at the first sample");
+                // +inf or -inf, by the sign of the torque.
                 assert!(
-                    message.contains("`torque-meter-I` reads inf"),
+                    message == "loop sensor `torque-meter-I` reads inf"
+                        || message == "loop sensor `torque-meter-I` reads -inf",
                     "{label}: {message}"
                 );
             }
