@@ -6,6 +6,8 @@
 //! What needs the model (sensor, damper and station names, admissible currents) is checked
 //! when the runs are built; each entry keeps its line and column for those messages.
 
+mod against;
+pub mod bounds;
 mod entries;
 pub mod schema;
 mod serve;
@@ -18,8 +20,10 @@ use serde::Serialize;
 use super::registry::KINDS;
 use super::sampled::{LoopSettings, Measurement};
 use super::scenario::{Scenario, SCENARIO_KINDS};
+use crate::limits::readable;
 use crate::model::schema::S;
 use crate::model::{Model, ModelError, ModelErrorKind as Kind};
+pub use against::{CaseSteps, Places, MIN_RECORDED_SAMPLES, MIN_SCENARIO_STEPS};
 use schema::*;
 pub use serve::{ServeSection, DEFAULT_SILENT_PERIODS, OPEN_LOOP_OPTIMUM};
 
@@ -76,6 +80,8 @@ pub struct StrategyEntry {
 pub struct ScenarioEntry {
     pub scenario: Scenario,
     pub place: Place,
+    /// Place of its `dt_s` (None: the default step).
+    pub dt_place: Option<Place>,
 }
 
 /// A `[[sensor]]` the control file adds to the model's (the rig's extra measurement points).
@@ -119,6 +125,8 @@ pub struct ControlFile {
     pub metrics: Metrics,
     /// `[serve]`: the fail-safe of `tordyn serve`.
     pub serve: ServeSection,
+    /// Where the entries checked against the model are.
+    pub places: Places,
 }
 
 impl ControlFile {
@@ -136,6 +144,11 @@ impl ControlFile {
     pub fn at(&self, place: Place) -> String {
         format!("{}:{}:{}", self.file, place.line, place.column)
     }
+}
+
+/// [`parse_control`] of the file's bytes: invalid UTF-8 is refused at its line and column.
+pub fn parse_control_bytes(bytes: &[u8], file: &str) -> Result<ControlFile, ModelError> {
+    parse_control(crate::model::utf8_source(bytes, file)?, file)
 }
 
 /// Parse and check a control file. `file` names the source in messages only.
@@ -220,22 +233,24 @@ impl Parser<'_> {
         ))
     }
 
-    /// A number that must be finite and `> 0` (or `>= 0` with `zero_ok`).
+    /// A number that must be finite and `> 0` (or `>= 0` with `zero_ok`), within the key's
+    /// bounds ([`bounds::bounds_for`]).
     pub(super) fn number(&self, key: &str, v: &S<f64>, zero_ok: bool) -> Res<f64> {
         let x = *v.get_ref();
         let ok = x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
-        if ok {
+        if ok && bounds::within(key, x, zero_ok) {
             return Ok(x);
         }
+        let fallback = if zero_ok {
+            "a finite number >= 0"
+        } else {
+            "a finite number > 0"
+        };
         Err(self.err(
             Kind::OutOfRange,
             v.span(),
-            format!("{key} = {x} is out of range"),
-            if zero_ok {
-                "a finite number >= 0"
-            } else {
-                "a finite number > 0"
-            },
+            format!("{key} = {} is out of range", readable(x)),
+            &bounds::allowed(key, fallback, zero_ok, false),
         ))
     }
 
@@ -245,14 +260,15 @@ impl Parser<'_> {
 
     pub(super) fn finite(&self, key: &str, v: &Option<S<f64>>) -> Res<Option<f64>> {
         let Some(v) = v else { return Ok(None) };
-        if v.get_ref().is_finite() {
-            return Ok(Some(*v.get_ref()));
+        let x = *v.get_ref();
+        if x.is_finite() && bounds::within(key, x, true) {
+            return Ok(Some(x));
         }
         Err(self.err(
             Kind::OutOfRange,
             v.span(),
-            format!("{key} must be finite, found {}", v.get_ref()),
-            "a finite number",
+            format!("{key} = {} is out of range", readable(x)),
+            &bounds::allowed(key, "a finite number", true, true),
         ))
     }
 
@@ -265,6 +281,18 @@ impl Parser<'_> {
     ) -> Res<String> {
         let n = name.get_ref();
         let allowed = "a unique name of letters, digits, `.`, `_` and `-`";
+        let max = crate::limits::MAX_NAME_CHARS;
+        if n.chars().count() > max {
+            return Err(self.err(
+                Kind::OutOfRange,
+                name.span(),
+                format!(
+                    "{what} name of {} characters is too long",
+                    n.chars().count()
+                ),
+                &format!("at most {max} characters"),
+            ));
+        }
         if n.is_empty()
             || !n
                 .chars()
@@ -314,6 +342,7 @@ impl Parser<'_> {
     }
 
     fn control(&self, raw: RawControl) -> Res<ControlFile> {
+        self.referenced_names(&raw)?;
         let loop_settings = self.sampled_loop(raw.sampled_loop.as_ref())?;
         let mut sensors = Vec::new();
         let mut seen = HashSet::new();
@@ -373,6 +402,8 @@ impl Parser<'_> {
             Some(l) => self.opt("initial_current_a", &l.get_ref().initial_current_a, true)?,
             None => None,
         };
+        self.delay_inside_scenarios(raw.sampled_loop.as_ref(), &scenarios)?;
+        let places = self.places(&raw);
         Ok(ControlFile {
             file: self.file.to_string(),
             loop_settings,
@@ -382,6 +413,7 @@ impl Parser<'_> {
             scenarios,
             metrics,
             serve,
+            places,
         })
     }
 
@@ -402,7 +434,7 @@ impl Parser<'_> {
             s.sampling_hz = f;
         }
         if let Some(v) = &r.sensors {
-            s.sensors = v.get_ref().clone();
+            s.sensors = v.get_ref().iter().map(|n| n.get_ref().clone()).collect();
             let mut seen = HashSet::new();
             if let Some(d) = s.sensors.iter().find(|n| !seen.insert(n.as_str())) {
                 return Err(self.err(
@@ -538,37 +570,6 @@ impl Parser<'_> {
             place: self.place(r.name.span()),
         })
     }
-
-    fn metrics(&self, raw: Option<&S<RawMetrics>>) -> Res<Metrics> {
-        let mut m = Metrics {
-            sensors: None,
-            threshold_nm: None,
-            reference_sensor: None,
-            record_hz: 10_000.0,
-        };
-        let Some(raw) = raw else { return Ok(m) };
-        let r = raw.get_ref();
-        m.sensors = r.sensors.as_ref().map(|v| v.get_ref().clone());
-        m.threshold_nm = self.opt("threshold_nm", &r.threshold_nm, true)?;
-        m.reference_sensor = r.reference_sensor.as_ref().map(|v| v.get_ref().clone());
-        if let (Some(list), Some(reference)) = (&m.sensors, &r.reference_sensor) {
-            if !list.contains(reference.get_ref()) {
-                return Err(self.err(
-                    Kind::UnknownReference,
-                    reference.span(),
-                    format!(
-                        "reference_sensor `{}` is not one of the metrics sensors",
-                        reference.get_ref()
-                    ),
-                    &quoted(list.iter().map(String::as_str)),
-                ));
-            }
-        }
-        if let Some(v) = self.opt("record_hz", &r.record_hz, false)? {
-            m.record_hz = v;
-        }
-        Ok(m)
-    }
 }
 
 /// "`a`, `b`, `c`".
@@ -581,3 +582,5 @@ pub(super) fn quoted<'a>(items: impl Iterator<Item = &'a str>) -> String {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_bounds;
