@@ -164,6 +164,13 @@ pub struct ModalEstimator {
     predicted: Vec<f64>,
     input_start: Vec<f64>,
     input: Vec<f64>,
+    /// Per damper: its viscous coefficient above the design's at the present current, N m s/rad.
+    extra_d: Vec<f64>,
+    /// `S Gamma` (nd x nd, row-major): the slips a unit torque of each damper makes over a
+    /// period; with the buffers of the implicit viscous step (module doc, [`Self::predict`]).
+    slip_gamma: Vec<f64>,
+    small: Vec<f64>,
+    slips: Vec<f64>,
     y: Vec<f64>,
     means: Vec<FirstOrderLag>,
     started: bool,
@@ -177,6 +184,39 @@ fn row_major(a: &Mat<f64>) -> Vec<f64> {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Solve the `n x n` row-major system `a x = b` in place (`b` becomes `x`) by Gaussian
+/// elimination with partial pivoting: a system of one row per damper, solved every sample
+/// without allocating (faer's solvers allocate their workspace). False if singular.
+fn solve_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&p, &q| a[p * n + col].abs().total_cmp(&a[q * n + col].abs()))
+            .unwrap_or(col);
+        let size = a[pivot * n + col].abs();
+        if size.is_nan() || size == 0.0 {
+            return false;
+        }
+        if pivot != col {
+            for k in 0..n {
+                a.swap(pivot * n + k, col * n + k);
+            }
+            b.swap(pivot, col);
+        }
+        for row in col + 1..n {
+            let f = a[row * n + col] / a[col * n + col];
+            for k in col..n {
+                a[row * n + k] -= f * a[col * n + k];
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    for row in (0..n).rev() {
+        let s: f64 = (row + 1..n).map(|k| a[row * n + k] * b[k]).sum();
+        b[row] = (b[row] - s) / a[row * n + row];
+    }
+    b.iter().all(|v| v.is_finite())
 }
 
 impl ModalEstimator {
@@ -386,9 +426,20 @@ impl ModalEstimator {
             .collect();
         let p = names.len();
         let means = vec![FirstOrderLag::settled(0.0, 0.0); p];
+        let gamma = row_major(&kd.discrete.gamma);
+        let slip_gamma: Vec<f64> = (0..nd)
+            .flat_map(|j| {
+                let (row, g) = (&slip_rows[j * n..(j + 1) * n], &gamma);
+                (0..nd).map(move |k| (0..n).map(|i| row[i] * g[i * nd + k]).sum())
+            })
+            .collect();
         Ok(ModalEstimator {
             phi: row_major(&kd.discrete.phi),
-            gamma: row_major(&kd.discrete.gamma),
+            gamma,
+            slip_gamma,
+            small: vec![0.0; nd * nd],
+            slips: vec![0.0; nd],
+            extra_d: vec![0.0; nd],
             c: row_major(&kd.discrete.c),
             l: row_major(&kd.gain),
             design: kd,
@@ -506,20 +557,54 @@ impl ModalEstimator {
         -(mf * self.friction_sign(j, s) + d * s)
     }
 
-    /// The known inputs at the state `x` into `out` (module doc).
-    fn excess_torques(&self, x: &[f64], currents_a: &[f64], out: &mut [f64]) {
+    /// The friction torques at the state `x` into `out`, and each damper's viscous coefficient
+    /// above the design's into [`Self::extra_d`] (module doc).
+    fn excess_torques(&mut self, x: &[f64], currents_a: &[f64], out: &mut [f64]) {
         for (j, o) in out.iter_mut().enumerate() {
             let s = dot(&self.slip_rows[j * self.n..(j + 1) * self.n], x);
             let (mf, d) = self.friction_and_damping(j, currents_a[j]);
-            *o = -(mf * self.friction_sign(j, s) + (d - self.design_d[j]) * s);
+            *o = -mf * self.friction_sign(j, s);
+            self.extra_d[j] = d - self.design_d[j];
         }
     }
 
+    /// `predicted = Phi x + Gamma u` with `u = input - extra_d * (slip(x) + slip(predicted)) / 2`:
+    /// the viscous torque beyond the design's by the trapezoidal rule, implicit in the
+    /// predicted slips (solved by the Woodbury identity, nd x nd). Explicit, it was unstable
+    /// once the period times the extra damping over the ring's inertia exceeded 2 (a micro
+    /// rig's 0.2 A: 2.15, NaN within a second); implicit, it is A-stable at every current.
     fn predict(&mut self) {
         let (n, m) = (self.n, self.nd);
+        for j in 0..m {
+            self.slips[j] = dot(&self.slip_rows[j * n..(j + 1) * n], &self.x);
+        }
         for i in 0..n {
-            self.predicted[i] = dot(&self.phi[i * n..(i + 1) * n], &self.x)
-                + dot(&self.gamma[i * m..(i + 1) * m], &self.input);
+            let g = &self.gamma[i * m..(i + 1) * m];
+            let u: f64 = (0..m)
+                .map(|k| g[k] * (self.input[k] - 0.5 * self.extra_d[k] * self.slips[k]))
+                .sum();
+            self.predicted[i] = dot(&self.phi[i * n..(i + 1) * n], &self.x) + u;
+        }
+        if self.extra_d.iter().all(|d| *d == 0.0) {
+            return;
+        }
+        // (I + Gamma D S / 2) p = y  <=>  p = y - Gamma D w / 2, (I + S Gamma D / 2) w = S y.
+        for j in 0..m {
+            self.slips[j] = dot(&self.slip_rows[j * n..(j + 1) * n], &self.predicted);
+            for k in 0..m {
+                self.small[j * m + k] = f64::from(u8::from(j == k))
+                    + 0.5 * self.slip_gamma[j * m + k] * self.extra_d[k];
+            }
+        }
+        if !solve_in_place(&mut self.small, &mut self.slips, m) {
+            // A singular step (no physical current makes one): the explicit prediction
+            // stands, and a non-finite result is caught by the strategy's health check.
+            return;
+        }
+        for i in 0..n {
+            let g = &self.gamma[i * m..(i + 1) * m];
+            let c: f64 = (0..m).map(|k| g[k] * self.extra_d[k] * self.slips[k]).sum();
+            self.predicted[i] -= 0.5 * c;
         }
     }
 
@@ -551,13 +636,18 @@ impl ModalEstimator {
             self.y[k] = v - mean;
         }
         if self.started {
-            // Heun: the known input at both ends of the period.
+            // Heun on the friction torques (the known input at both ends of the period), the
+            // trapezoidal rule implicit on the viscous excess (`predict`).
             let mut start = std::mem::take(&mut self.input_start);
-            self.excess_torques(&self.x, sample.coil_current_a, &mut start);
+            let x = std::mem::take(&mut self.x);
+            self.excess_torques(&x, sample.coil_current_a, &mut start);
+            self.x = x;
             self.input.copy_from_slice(&start);
             self.predict();
             let mut end = std::mem::take(&mut self.input);
-            self.excess_torques(&self.predicted, sample.coil_current_a, &mut end);
+            let predicted = std::mem::take(&mut self.predicted);
+            self.excess_torques(&predicted, sample.coil_current_a, &mut end);
+            self.predicted = predicted;
             for (e, s) in end.iter_mut().zip(&start) {
                 *e = 0.5 * (*e + s);
             }
