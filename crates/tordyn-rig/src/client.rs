@@ -36,6 +36,16 @@ pub enum Mode {
     RealTime,
 }
 
+impl Mode {
+    /// The mode as the command line spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::LockStep => "lock-step",
+            Mode::RealTime => "real-time",
+        }
+    }
+}
+
 /// What becomes of an answer that misses its deadline (real time).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]

@@ -70,6 +70,16 @@ pub enum Role {
     Monitor = 1,
 }
 
+impl Role {
+    /// The role as the JSON lines and the log write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Control => "control",
+            Role::Monitor => "monitor",
+        }
+    }
+}
+
 /// The controller's status in a set-point frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]

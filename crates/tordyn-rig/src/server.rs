@@ -503,8 +503,8 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
     log(
         "hello",
         &format!(
-            "{peer} role={:?} sampling_period_s={:e} sensors={} dampers={}",
-            hello.role,
+            "{peer} role={} sampling_period_s={:e} sensors={} dampers={}",
+            hello.role.name(),
             hello.sampling_period_s,
             hello.sensors.len(),
             hello.dampers.len()
@@ -549,7 +549,7 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
             return log("error", &e.to_string());
         }
     }
-    log("accept", &format!("{peer} as {:?}", hello.role));
+    log("accept", &format!("{peer} as {}", hello.role.name()));
     match hello.role {
         Role::Monitor => {
             monitor(shared, link, id);

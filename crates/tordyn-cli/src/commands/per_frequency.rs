@@ -388,11 +388,15 @@ fn print_summary(args: &OptimizeArgs, model: &Model, map: &OptimumMap, sensor: &
         .max_by(|a, b| a.response_zero_current.total_cmp(&b.response_zero_current))
     {
         println!(
-            "  at the largest 0 A response ({:.2} Hz): |H| {:.4} at 0 A -> {:.4} at i0 = {:?} A ({:.2}x)",
+            "  at the largest 0 A response ({:.2} Hz): |H| {:.4} at 0 A -> {:.4} at i0 = {} A ({:.2}x)",
             peak.frequency_hz,
             peak.response_zero_current,
             peak.response_opt,
-            peak.current_a,
+            peak.current_a
+                .iter()
+                .map(|i| format!("{i:.4}"))
+                .collect::<Vec<_>>()
+                .join(", "),
             peak.response_zero_current / peak.response_opt
         );
     }

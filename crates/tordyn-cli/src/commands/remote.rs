@@ -249,8 +249,8 @@ pub fn simulate(
 /// The link's counts on stdout.
 pub fn print_report(r: &RemoteReport) {
     println!(
-        "controller `{}` ({:?}): {} samples, {} on time, {} late ({} applied), {} missed deadlines, {} on the safe current, {} safe answers of the server; round trip p50 {:.1} us, p99 {:.1} us, max {:.1} us{}",
-        r.strategy, r.mode, r.samples, r.on_time, r.late, r.late_applied, r.missed_deadlines, r.safe_samples,
+        "controller `{}` ({}): {} samples, {} on time, {} late ({} applied), {} missed deadlines, {} on the safe current, {} safe answers of the server; round trip p50 {:.1} us, p99 {:.1} us, max {:.1} us{}",
+        r.strategy, r.mode.name(), r.samples, r.on_time, r.late, r.late_applied, r.missed_deadlines, r.safe_samples,
         r.server_safe_answers, r.latency.p50_us, r.latency.p99_us, r.latency.max_us,
         r.disconnected_at_s.map_or(String::new(), |t| format!(
             "; link lost at t = {t} s ({}), finished on the safe current",
@@ -314,8 +314,9 @@ fn figure(model: &str, h: &ControlledHistory, r: &RemoteReport) -> anyhow::Resul
         (
             Axes::new(
                 format!(
-                    "{model}: sensors, strategy `{}` over TCP ({:?})",
-                    h.strategy, r.mode
+                    "{model}: sensors, strategy `{}` over TCP ({})",
+                    h.strategy,
+                    r.mode.name()
                 ),
                 "Time [s]",
                 "Sensor value [N m, rad/s]",

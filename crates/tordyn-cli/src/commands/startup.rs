@@ -182,10 +182,10 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
     ];
     output::write_all(&args.out, &files)?;
     println!(
-        "{} - start-up ({} model, {:?} coupling, {current} A): {:.1} rpm after {duration} s (operating point {:.1} rpm, 95 % at {}), peak motor torque {:.2} N m, peak stator current {:.1} A",
+        "{} - start-up ({} model, {} coupling, {current} A): {:.1} rpm after {duration} s (operating point {:.1} rpm, 95 % at {}), peak motor torque {:.2} N m, peak stator current {:.1} A",
         model.name,
         args.structure.as_str(),
-        args.drive.coupling(),
+        format!("{:?}", args.drive.coupling()).to_lowercase(),
         rpm.last().copied().unwrap_or(0.0),
         op.speed_rpm,
         reach.map_or("-".into(), |t| format!("{t:.3} s")),
