@@ -112,7 +112,12 @@ impl LogState {
     /// Write the row in `buf`: rotate first at the cap; a failed write is cut back.
     fn write_row(&mut self) {
         let n = self.buf.len() as u64;
-        if self.path.is_some() && self.len + n > self.max_bytes && self.len > 0 {
+        // (Only a file with rows beyond its first ones: a cap below the header must not
+        // rotate at every row.)
+        if self.path.is_some()
+            && self.len + n > self.max_bytes
+            && self.len > self.preamble.len() as u64
+        {
             self.rotate();
         }
         match self.sink.write_all(self.buf.as_bytes()) {
