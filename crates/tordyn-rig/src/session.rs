@@ -299,6 +299,10 @@ impl Session {
             .iter()
             .zip(&self.max_current_a)
             .all(|(i, max)| i.is_finite() && i.abs() <= 2.0 * max);
+        if !coils_possible {
+            // Not the strategy's previous set-point either (the first frame copies it).
+            self.last_setpoint_a.copy_from_slice(&self.safe_current_a);
+        }
         if !in_range || !coils_possible {
             return Ok((head.seq, self.safe(Status::SafeInvalidMeasurement)));
         }
