@@ -169,6 +169,13 @@ impl Shared {
         Some(counted)
     }
 
+    /// Give back a connection's slot, once (whoever clears `counted` first).
+    fn release_slot(&self, counted: &AtomicBool) {
+        if counted.swap(false, Ordering::SeqCst) {
+            self.connections.fetch_sub(1, Ordering::SeqCst);
+        }
+    }
+
     /// The connection `id` has sent its hello (or ended): it no longer waits in line.
     fn hello_received(&self, id: u64) {
         if let Ok(mut slots) = self.slots.lock() {
@@ -288,7 +295,7 @@ impl Server {
             let spawned = std::thread::Builder::new()
                 .name("tordyn-serve-connection".into())
                 .spawn(move || {
-                    connection(&shared, stream, id);
+                    connection(&shared, stream, id, &counted);
                     shared.hello_received(id);
                     if counted.swap(false, Ordering::SeqCst) {
                         shared.connections.fetch_sub(1, Ordering::SeqCst);
@@ -437,7 +444,7 @@ impl Link {
     }
 }
 
-fn connection(shared: &Shared, stream: TcpStream, id: u64) {
+fn connection(shared: &Shared, stream: TcpStream, id: u64, counted: &AtomicBool) {
     let _ = stream.set_nodelay(true);
     let _ = stream.set_write_timeout(Some(shared.config.send_limit));
     let peer = stream
@@ -452,13 +459,15 @@ fn connection(shared: &Shared, stream: TcpStream, id: u64) {
     } else {
         Link::Binary(FrameReader::new(cfg.frame_limit), stream)
     };
-    serve(shared, &mut link, id, &peer);
+    serve(shared, &mut link, id, &peer, counted);
+    // The slot is free before the linger: a connection on its way out holds none.
+    shared.release_slot(counted);
     // After the controlling flag is released: a client that saw the close may reconnect.
     link.linger();
 }
 
 /// The exchange of one connection, from its hello to its close.
-fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
+fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str, counted: &AtomicBool) {
     let cfg = &shared.config;
     let log = |event: &str, detail: &str| {
         if let Some(l) = &shared.log {
@@ -467,6 +476,8 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
     };
     let mut out = [0u8; PREFIX_BYTES + MAX_FRAME_BYTES];
     let fail = |link: &mut Link, out: &mut [u8], e: &ReadError| {
+        // Free the slot before the peer can see the error and reconnect.
+        shared.release_slot(counted);
         let (code, text) = match e {
             ReadError::Protocol(p) => (p.code(), p.to_string()),
             ReadError::Truncated(_) => (ErrorCode::Truncated, e.to_string()),
@@ -487,6 +498,7 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
         },
         Ok(ReadOutcome::Timeout { .. }) => {
             // Error code 8, as documented (it was sent as 2, truncated).
+            shared.release_slot(counted);
             let text = format!(
                 "no hello within {} s of the connection",
                 cfg.hello_limit.as_secs_f64()
@@ -511,6 +523,7 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str) {
         ),
     );
     let refuse = |link: &mut Link, out: &mut [u8], code: super::protocol::RefuseCode, why: &str| {
+        shared.release_slot(counted);
         if let Ok(n) = encode_text(out, FrameType::Refuse, code as u16, why) {
             let _ = link.send(&out[..n], cfg.send_limit);
         }
