@@ -194,6 +194,12 @@ pub fn simulate_refined(
     }
 }
 
+/// Load periods a steady-state point may run whatever `max_duration_s` says: below a few Hz
+/// the time cap allowed a handful (a drill string's 0.5 Hz: 2 periods in 4 s, 158 of 1645 points
+/// never periodic), and a transient needs periods, not seconds, to be judged. Cheap where it
+/// matters: a low load frequency has the fewest steps per period (the minimum).
+pub const MIN_PERIODS_ALLOWED: usize = 64;
+
 /// Steps per load period: at least `min`, and 20 per period of `resolve_hz`. (Not rounded to a
 /// power of two: the amplitudes are single-bin DFTs over whole periods, exact for any count;
 /// rounding up cost up to 2x the steps below `resolve_hz / 6.4`.)
@@ -211,7 +217,7 @@ pub fn worst_case_steps(frequency_hz: f64, s: &SteadySettings) -> f64 {
         .max(s.min_steps_per_period as f64);
     let periods = (s.max_duration_s * frequency_hz)
         .ceil()
-        .max((s.analysis_periods + 3) as f64);
+        .max(MIN_PERIODS_ALLOWED.max(s.analysis_periods + 3) as f64);
     per * periods
 }
 
@@ -330,7 +336,7 @@ pub fn steady_point(
         }
     };
     let periods_max = ((settings.max_duration_s * frequency_hz).ceil() as usize)
-        .max(settings.analysis_periods + 3);
+        .max(MIN_PERIODS_ALLOWED.max(settings.analysis_periods + 3));
     let options = SimOptions {
         steady: Some(SteadyState {
             period_steps: per,
