@@ -7,7 +7,7 @@
 
 pub mod error;
 pub mod schema;
-mod validate;
+pub(crate) mod validate;
 
 pub use error::{ModelError, ModelErrorKind};
 pub use validate::{parse_model, parse_model_bytes};

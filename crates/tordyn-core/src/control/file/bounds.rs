@@ -8,18 +8,9 @@
 //! damper's admissible current, whole numbers of steps) are checked before the first run
 //! ([`super::ControlFile::check_against`]).
 
-/// Accepted interval `lo <= x <= hi` of a key, in `unit`. With `lo = 0` for a key that must be
-/// `> 0`, only the sign applies below; a key that may be 0 accepts exactly 0 below `lo`.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct Bounds {
-    pub lo: f64,
-    pub hi: f64,
-    pub unit: &'static str,
-}
-
-const fn b(lo: f64, hi: f64, unit: &'static str) -> Option<Bounds> {
-    Some(Bounds { lo, hi, unit })
-}
+// The model file's interval of a key: with `lo = 0` for a key that must be `> 0`, only the
+// sign applies below; a key that may be 0 accepts exactly 0 below `lo`.
+use crate::model::validate::ranges::{b, Bounds};
 
 /// Largest torque of a control file (an amplitude, a load step), N m: the model file's bound.
 pub const MAX_TORQUE_NM: f64 = 1e9;
@@ -80,13 +71,7 @@ pub(super) fn allowed(key: &str, fallback: &str, zero_ok: bool, signed: bool) ->
     } else if r.lo == 0.0 && !zero_ok {
         format!("0 < {key} <= {} {}", readable(r.hi), r.unit)
     } else {
-        let zero = if zero_ok && r.lo > 0.0 { ", or 0" } else { "" };
-        format!(
-            "{} <= {key} <= {} {}{zero}",
-            readable(r.lo),
-            readable(r.hi),
-            r.unit
-        )
+        r.interval(key, zero_ok)
     };
     let s = s.replace("  ", " ").trim_end().to_string();
     if key == "delay_s" {

@@ -11,7 +11,7 @@ use crate::element::Coupling;
 
 mod items;
 mod machines;
-mod ranges;
+pub(crate) mod ranges;
 mod topology;
 
 use crate::limits::readable;
@@ -167,18 +167,7 @@ impl Validator<'_> {
     /// "lo <= key <= hi unit" for a key with bounds, else `fallback`.
     fn allowed(&self, what: &str, fallback: &str, zero_ok: bool) -> String {
         match ranges::bounds_for(what) {
-            Some(r) => {
-                let key = ranges::key_of(what);
-                let zero = if zero_ok && r.lo > 0.0 { ", or 0" } else { "" };
-                format!(
-                    "{} <= {key} <= {} {}{zero}",
-                    readable(r.lo),
-                    readable(r.hi),
-                    r.unit
-                )
-                .trim_end()
-                .to_string()
-            }
+            Some(r) => r.interval(ranges::key_of(what), zero_ok),
             None => fallback.to_string(),
         }
     }

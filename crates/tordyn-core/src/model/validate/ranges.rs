@@ -14,16 +14,37 @@ use crate::model::MeshSettings;
 
 /// Accepted interval `lo <= x <= hi` of a key, in the key's unit. A key that may be zero (an
 /// optional damping, a coupling's drawing length, a solid shaft's inner diameter) also accepts
-/// exactly 0 below `lo`.
+/// exactly 0 below `lo`. The control file's keys use it too (`control::file::bounds`).
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Bounds {
+pub(crate) struct Bounds {
     pub lo: f64,
     pub hi: f64,
     pub unit: &'static str,
 }
 
-const fn b(lo: f64, hi: f64, unit: &'static str) -> Option<Bounds> {
+pub(crate) const fn b(lo: f64, hi: f64, unit: &'static str) -> Option<Bounds> {
     Some(Bounds { lo, hi, unit })
+}
+
+impl Bounds {
+    /// "lo <= key <= hi unit", with ", or 0" where 0 is allowed below `lo`: what an error
+    /// message says is allowed.
+    pub(crate) fn interval(&self, key: &str, zero_ok: bool) -> String {
+        let zero = if zero_ok && self.lo > 0.0 {
+            ", or 0"
+        } else {
+            ""
+        };
+        format!(
+            "{} <= {key} <= {} {}{zero}",
+            readable(self.lo),
+            readable(self.hi),
+            self.unit
+        )
+        .replace("  ", " ")
+        .trim_end()
+        .to_string()
+    }
 }
 
 /// The bounds of a key (the last word of `what`, e.g. "shaft `s1`: length_m" -> "length_m").
