@@ -43,7 +43,6 @@ pub(super) struct Settling {
     /// Per sensor, the load-frequency phasor of every period so far (a few per second of run:
     /// no bound needed beyond the run's own).
     phasors: Vec<Vec<Complex64>>,
-    periods_seen: usize,
     /// Largest relative change still to come found at the last test (NaN before two periods).
     pub remaining: f64,
 }
@@ -52,7 +51,6 @@ impl Settling {
     pub(super) fn new(sensors: usize) -> Self {
         Settling {
             phasors: vec![Vec::new(); sensors],
-            periods_seen: 0,
             remaining: f64::NAN,
         }
     }
@@ -69,7 +67,6 @@ impl Settling {
         period: usize,
         tolerance: f64,
     ) -> bool {
-        self.periods_seen += 1;
         let mut remaining = 0.0f64;
         for (((_, y), &w), c) in history.sensors.iter().zip(watched).zip(&mut self.phasors) {
             if !w || y.len() < period + 1 {
