@@ -125,6 +125,52 @@ fn control_over_tcp_writes_the_in_process_history_byte_for_byte() {
     assert_eq!(report["runs"][0]["link"]["safe_samples"], 0);
 }
 
+/// Issue 28 item 8: a `constant` strategy at a non-zero current holds it from before t = 0 in
+/// process; over TCP the accept (protocol version 2) carries that initial current, so the
+/// lock-step run is the in-process one bit for bit, the first samples included.
+#[test]
+fn a_constant_strategy_over_tcp_starts_at_its_own_current_bit_for_bit() {
+    let dir = scratch("serve-constant");
+    let control = dir.join("constant.control.toml");
+    let text = CONTROL.replace(
+        "name = \"clipped-optimal\"\nkind = \"clipped-optimal\"",
+        "name = \"held\"\nkind = \"constant\"\ncurrent_a = 0.7",
+    );
+    assert!(text.contains("current_a = 0.7"));
+    std::fs::write(&control, text).unwrap();
+    let (mut server, addr) = serve(&control, None);
+    let c = control.to_str().unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let o = tordyn(&["control", &model(), "--control", c, "--out", a.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let url = format!("tcp://{addr}");
+    let o = tordyn(&[
+        "control",
+        &model(),
+        "--control",
+        c,
+        "--out",
+        b.to_str().unwrap(),
+        "--controller",
+        &url,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    server.kill().unwrap();
+    let _ = server.wait();
+    let x = std::fs::read_to_string(a.join("run--resonant--held.csv")).unwrap();
+    let y = std::fs::read_to_string(b.join("run--resonant--remote.csv")).unwrap();
+    // The coil current is 0.7 A from the first row on (not a rise from 0 A).
+    let header: Vec<&str> = x.lines().next().unwrap().split(',').collect();
+    let coil = header
+        .iter()
+        .position(|h| h.starts_with("coil") || h.contains("current"))
+        .unwrap_or_else(|| panic!("no coil current column in {header:?}"));
+    let first: Vec<&str> = x.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(first[coil].parse::<f64>().unwrap(), 0.7, "{}", header[coil]);
+    assert!(x.len() > 10_000);
+    assert!(x == y, "the histories differ");
+}
+
 #[test]
 fn non_loopback_bind_without_token_is_refused() {
     let dir = scratch("serve-bind");

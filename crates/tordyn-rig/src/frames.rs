@@ -4,7 +4,7 @@
 
 use super::protocol::{
     FrameType, ProtocolError, Reader, RefuseCode, Role, Status, Writer, MAGIC, MAX_DAMPERS,
-    MAX_DIAGNOSTICS, MAX_NAME_BYTES, MAX_SENSORS, VERSION,
+    MAX_DIAGNOSTICS, MAX_NAME_BYTES, MAX_SENSORS, OLDEST_VERSION, VERSION,
 };
 
 /// A sensor as a hello declares it.
@@ -79,7 +79,7 @@ impl Hello {
             ));
         }
         let version = r.u16()?;
-        if version != VERSION {
+        if !(OLDEST_VERSION..=VERSION).contains(&version) {
             return Err(ProtocolError::Version { found: version });
         }
         let role = match r.u8()? {
@@ -146,6 +146,9 @@ pub struct Accept {
     pub dampers: Vec<String>,
     /// Names of the strategy's diagnostic signals, in the set-point frames' order.
     pub diagnostics: Vec<String>,
+    /// The current each damper's amplifier holds before the first set-point, A (version 2;
+    /// empty in a version-1 accept, which has no field for it).
+    pub initial_setpoints_a: Vec<f64>,
 }
 
 impl Accept {
@@ -169,7 +172,28 @@ impl Accept {
         for d in self.dampers.iter().chain(&self.diagnostics) {
             w.name(d)?;
         }
+        if self.version >= 2 {
+            if self.initial_setpoints_a.len() != self.dampers.len() {
+                return Err(ProtocolError::Malformed(
+                    "a version-2 accept carries one initial set-point per damper",
+                ));
+            }
+            for &i in &self.initial_setpoints_a {
+                w.f64(i)?;
+            }
+        }
         Ok(w.finish())
+    }
+
+    /// This accept as a peer speaking `version` reads it (a version-1 accept has no initial
+    /// set-points).
+    pub fn for_version(&self, version: u16) -> Accept {
+        let mut a = self.clone();
+        a.version = version.min(self.version);
+        if a.version < 2 {
+            a.initial_setpoints_a.clear();
+        }
+        a
     }
 
     /// Decode an accept frame.
@@ -177,7 +201,7 @@ impl Accept {
         let mut r = Reader::new(frame);
         expect(&mut r, FrameType::Accept)?;
         let version = r.u16()?;
-        if version != VERSION {
+        if !(OLDEST_VERSION..=VERSION).contains(&version) {
             return Err(ProtocolError::Version { found: version });
         }
         let strategy = r.name()?.to_string();
@@ -199,6 +223,13 @@ impl Accept {
         };
         let dampers = names(nd)?;
         let diagnostics = names(ng)?;
+        let initial_setpoints_a = if version >= 2 {
+            (0..nd)
+                .map(|_| r.finite("an initial set-point is not finite"))
+                .collect::<Result<Vec<_>, _>>()?
+        } else {
+            Vec::new()
+        };
         r.end()?;
         Ok(Accept {
             version,
@@ -207,6 +238,7 @@ impl Accept {
             sensors,
             dampers,
             diagnostics,
+            initial_setpoints_a,
         })
     }
 }

@@ -257,7 +257,8 @@ pub fn to_json(frame: &[u8]) -> Result<Value, ProtocolError> {
             json!({"type": "accept", "version": a.version, "strategy": a.strategy,
                    "sampling_period_s": a.sampling_period_s,
                    "sensors": a.sensors.iter().map(|s| json!({"name": s.name, "unit": s.unit})).collect::<Vec<_>>(),
-                   "dampers": a.dampers, "diagnostics": a.diagnostics})
+                   "dampers": a.dampers, "diagnostics": a.diagnostics,
+                   "initial_setpoints_a": a.initial_setpoints_a})
         }
         FrameType::Refuse | FrameType::Error => {
             let (t, code, text) = decode_text(frame)?;

@@ -7,8 +7,12 @@
 //! Every decoding error is a [`ProtocolError`] (never a panic): the server answers it with an
 //! error frame and closes that connection.
 
-/// Protocol version this build speaks (the hello's and the accept's).
-pub const VERSION: u16 = 1;
+/// Newest protocol version this build speaks (the hello's and the accept's). Version 2's
+/// accept adds the strategy's initial set-points (the current it holds before its first
+/// answer), so that a lock-step run over TCP starts where the in-process one does.
+pub const VERSION: u16 = 2;
+/// Oldest version still served: a version-1 hello gets a version-1 accept.
+pub const OLDEST_VERSION: u16 = 1;
 /// The first four bytes of a hello's body: the stream speaks this protocol.
 pub const MAGIC: [u8; 4] = *b"TDYN";
 /// Largest length prefix accepted (type byte and body), bytes: bounds every buffer.
@@ -154,7 +158,7 @@ pub enum ProtocolError {
     Oversized(usize),
     #[error("out-of-order frame: sequence number {found} after {last}")]
     OutOfOrder { last: u64, found: u64 },
-    #[error("protocol version {found} is not supported (this server speaks {VERSION})")]
+    #[error("protocol version {found} is not supported (this build speaks {OLDEST_VERSION}-{VERSION})")]
     Version { found: u16 },
     #[error("unexpected frame type {0:?} at this point of the exchange")]
     Unexpected(FrameType),

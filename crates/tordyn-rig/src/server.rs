@@ -10,12 +10,18 @@
 //! [`ServerConfig::hello_limit`] in any case. A client that stops reading its answers is
 //! dropped after [`ServerConfig::send_limit`] (item 3): the controller is free again.
 //!
+//! **Per peer** (the peer's IP address): one address holds at most
+//! [`ServerConfig::max_monitors_per_peer`] monitors (by default one fewer than all the monitor
+//! slots, so another host can always watch), and when a newcomer needs a slot held by a
+//! connection before its hello, the victim is the oldest such connection of the address with
+//! the most of them: a host that floods the server with silent connections closes its own.
+//!
 //! The per-frame path (read a measurement, run the strategy, write the answer, log it, copy it
 //! to the monitors) allocates nothing: fixed buffers, a bounded channel per monitor.
 
 use std::collections::VecDeque;
 use std::io::Write;
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
@@ -41,6 +47,9 @@ pub struct ServerConfig {
     pub json_lines: bool,
     /// Most simultaneous connections (controlling and monitors); more are refused.
     pub max_connections: usize,
+    /// Most monitors from one IP address (None: one fewer than the monitor slots,
+    /// `max_connections - 2`, and at least one).
+    pub max_monitors_per_peer: Option<usize>,
     /// Periods of silence after which the controller commands the safe current.
     pub silent_periods: u32,
     /// Longest a frame (the hello included) may take from its first byte to its last.
@@ -69,6 +78,7 @@ impl ServerConfig {
             token: None,
             json_lines: false,
             max_connections: 8,
+            max_monitors_per_peer: None,
             silent_periods: tordyn_core::control::file::DEFAULT_SILENT_PERIODS,
             frame_limit: Duration::from_secs(1),
             hello_limit: Duration::from_secs(1),
@@ -116,6 +126,7 @@ pub(crate) struct Shared {
 /// counts in [`Shared::connections`] (whoever clears the flag gives the slot back).
 struct Pending {
     id: u64,
+    peer: IpAddr,
     stream: TcpStream,
     counted: Arc<AtomicBool>,
 }
@@ -126,12 +137,38 @@ struct Slots {
     /// Connections before their hello, oldest first.
     pending: VecDeque<Pending>,
     monitors: usize,
+    /// Monitors per peer address (few addresses: a short list).
+    monitors_by_peer: Vec<(IpAddr, usize)>,
+}
+
+impl Slots {
+    /// Which pending connection a newcomer's slot is taken from: the oldest of the address
+    /// with the most pending connections (module doc).
+    fn victim(&self) -> Option<usize> {
+        let count = |ip: IpAddr| self.pending.iter().filter(|p| p.peer == ip).count();
+        let mut best: Option<(usize, usize)> = None;
+        for (k, p) in self.pending.iter().enumerate() {
+            let n = count(p.peer);
+            // Oldest first: a later one of the same count does not replace it.
+            if best.is_none_or(|(_, m)| n > m) {
+                best = Some((k, n));
+            }
+        }
+        best.map(|(k, _)| k)
+    }
 }
 
 impl Shared {
     /// Most monitors at once: two slots stay for the controller and a newcomer.
     fn max_monitors(&self) -> usize {
         self.config.max_connections.saturating_sub(2)
+    }
+
+    /// Most monitors from one address ([`ServerConfig::max_monitors_per_peer`]).
+    fn max_monitors_per_peer(&self) -> usize {
+        self.config
+            .max_monitors_per_peer
+            .unwrap_or_else(|| self.max_monitors().saturating_sub(1).max(1))
     }
 
     fn event(&self, id: u64, event: &str, detail: &str) {
@@ -146,7 +183,8 @@ impl Shared {
     fn admit(&self, id: u64, stream: &TcpStream) -> Option<Arc<AtomicBool>> {
         let mut slots = self.slots.lock().ok()?;
         if self.connections.load(Ordering::SeqCst) >= self.config.max_connections {
-            let oldest = slots.pending.pop_front()?;
+            let victim = slots.victim()?;
+            let oldest = slots.pending.remove(victim)?;
             let _ = oldest.stream.shutdown(std::net::Shutdown::Both);
             if oldest.counted.swap(false, Ordering::SeqCst) {
                 self.connections.fetch_sub(1, Ordering::SeqCst);
@@ -162,6 +200,7 @@ impl Shared {
         if let Ok(handle) = stream.try_clone() {
             slots.pending.push_back(Pending {
                 id,
+                peer: peer_ip(stream),
                 stream: handle,
                 counted: counted.clone(),
             });
@@ -184,7 +223,7 @@ impl Shared {
     }
 
     /// Take a monitor's slot, or say why not.
-    fn take_monitor_slot(&self) -> Result<(), String> {
+    fn take_monitor_slot(&self, peer: IpAddr) -> Result<(), String> {
         let mut slots = self
             .slots
             .lock()
@@ -197,13 +236,34 @@ impl Shared {
                 self.config.max_connections
             ));
         }
+        let per_peer = self.max_monitors_per_peer();
+        let k = match slots.monitors_by_peer.iter().position(|(ip, _)| *ip == peer) {
+            Some(k) => k,
+            None => {
+                slots.monitors_by_peer.push((peer, 0));
+                slots.monitors_by_peer.len() - 1
+            }
+        };
+        if slots.monitors_by_peer[k].1 >= per_peer {
+            return Err(format!(
+                "too many monitors from {peer} (at most {per_peer} per address, \
+                 --max-monitors-per-peer: the other monitor slots stay for other hosts)"
+            ));
+        }
+        slots.monitors_by_peer[k].1 += 1;
         slots.monitors += 1;
         Ok(())
     }
 
-    fn release_monitor_slot(&self) {
+    fn release_monitor_slot(&self, peer: IpAddr) {
         if let Ok(mut slots) = self.slots.lock() {
             slots.monitors = slots.monitors.saturating_sub(1);
+            if let Some(k) = slots.monitors_by_peer.iter().position(|(ip, _)| *ip == peer) {
+                slots.monitors_by_peer[k].1 -= 1;
+                if slots.monitors_by_peer[k].1 == 0 {
+                    slots.monitors_by_peer.swap_remove(k);
+                }
+            }
         }
     }
 }
@@ -450,6 +510,7 @@ fn connection(shared: &Shared, stream: TcpStream, id: u64, counted: &AtomicBool)
     let peer = stream
         .peer_addr()
         .map_or_else(|_| "?".to_string(), |a| a.to_string());
+    let ip = peer_ip(&stream);
     let cfg = &shared.config;
     let mut link = if cfg.json_lines {
         match stream.try_clone() {
@@ -459,7 +520,7 @@ fn connection(shared: &Shared, stream: TcpStream, id: u64, counted: &AtomicBool)
     } else {
         Link::Binary(FrameReader::new(cfg.frame_limit), stream)
     };
-    serve(shared, &mut link, id, &peer, counted);
+    serve(shared, &mut link, id, (&peer, ip), counted);
     // The slot is free before the linger: a connection on its way out holds none.
     shared.release_slot(counted);
     // After the controlling flag is released: a client that saw the close may reconnect.
@@ -467,7 +528,14 @@ fn connection(shared: &Shared, stream: TcpStream, id: u64, counted: &AtomicBool)
 }
 
 /// The exchange of one connection, from its hello to its close.
-fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str, counted: &AtomicBool) {
+/// `peer`: the peer's address as the log writes it, and its IP (the per-peer counts').
+fn serve(
+    shared: &Shared,
+    link: &mut Link,
+    id: u64,
+    (peer, peer_ip): (&str, IpAddr),
+    counted: &AtomicBool,
+) {
     let cfg = &shared.config;
     let log = |event: &str, detail: &str| {
         if let Some(l) = &shared.log {
@@ -534,7 +602,7 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str, counted: &Atomic
         return refuse(link, &mut out, code, &why);
     }
     if hello.role == Role::Monitor {
-        if let Err(why) = shared.take_monitor_slot() {
+        if let Err(why) = shared.take_monitor_slot(peer_ip) {
             return refuse(link, &mut out, super::protocol::RefuseCode::Busy, &why);
         }
     }
@@ -549,9 +617,9 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str, counted: &Atomic
     }
     let give_back = || match hello.role {
         Role::Control => shared.controlling.store(false, Ordering::SeqCst),
-        Role::Monitor => shared.release_monitor_slot(),
+        Role::Monitor => shared.release_monitor_slot(peer_ip),
     };
-    match accept.encode(&mut out) {
+    match accept.for_version(hello.version).encode(&mut out) {
         Ok(n) => {
             if link.send(&out[..n], cfg.send_limit).is_err() {
                 return give_back();
@@ -566,7 +634,7 @@ fn serve(shared: &Shared, link: &mut Link, id: u64, peer: &str, counted: &Atomic
     match hello.role {
         Role::Monitor => {
             monitor(shared, link, id);
-            shared.release_monitor_slot();
+            shared.release_monitor_slot(peer_ip);
         }
         Role::Control => {
             control(shared, link, &hello, id, &mut out, &fail);
@@ -773,4 +841,12 @@ fn monitor(shared: &Shared, link: &mut Link, id: u64) {
     if let Some(l) = &shared.log {
         l.event(id, "close", "monitor left");
     }
+}
+
+/// The IP address of a connection's peer (unspecified when the socket cannot say: such
+/// connections share one count).
+fn peer_ip(stream: &TcpStream) -> IpAddr {
+    stream
+        .peer_addr()
+        .map_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED), |a| a.ip())
 }

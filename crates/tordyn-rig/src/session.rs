@@ -180,6 +180,13 @@ impl Session {
                 sensors: sensor_decls(model, settings)?,
                 dampers: model.dampers.iter().map(|d| d.name.clone()).collect(),
                 diagnostics: diagnostics.clone(),
+                // What the simulated loop's amplifier holds before the first answer
+                // (LoopSettings::initial_current_a, empty: 0 A).
+                initial_setpoints_a: if settings.initial_current_a.is_empty() {
+                    vec![0.0; nd]
+                } else {
+                    settings.initial_current_a.clone()
+                },
             },
             strategy,
             token,

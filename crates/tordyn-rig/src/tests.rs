@@ -51,9 +51,27 @@ fn hello_and_accept_round_trip() {
         sensors: h.sensors.clone(),
         dampers: h.dampers.clone(),
         diagnostics: vec!["energy".into()],
+        initial_setpoints_a: vec![0.75, 0.0],
     };
     let n = a.encode(&mut buf).unwrap();
     assert_eq!(Accept::decode(body(&buf, n)).unwrap(), a);
+    // A version-1 peer gets the accept it knows: no initial set-points, 16 bytes shorter.
+    let old = a.for_version(1);
+    let m = old.encode(&mut buf).unwrap();
+    assert_eq!(m + 16, n);
+    let back = Accept::decode(body(&buf, m)).unwrap();
+    assert_eq!((back.version, back.initial_setpoints_a.len()), (1, 0));
+    // A version-1 hello is still served; a version-2 accept without one set-point per
+    // damper cannot be written.
+    let mut h1 = h.clone();
+    h1.version = 1;
+    let k = h1.encode(&mut buf).unwrap();
+    assert_eq!(Hello::decode(body(&buf, k)).unwrap().version, 1);
+    let short = Accept {
+        initial_setpoints_a: vec![0.75],
+        ..a.clone()
+    };
+    assert!(short.encode(&mut buf).is_err());
     let n = encode_text(
         &mut buf,
         FrameType::Refuse,
@@ -393,6 +411,7 @@ fn the_log_records_every_signal_columns_unit_before_the_first_frame() {
             "estimated_frequency_hz".into(),
             "locked".into(),
         ],
+        initial_setpoints_a: vec![0.0],
     };
     let path = std::env::temp_dir().join(format!("tordyn-units-{}.csv", std::process::id()));
     let log = super::log::FrameLog::create(&path, &accept).unwrap();
@@ -466,6 +485,7 @@ fn a_full_disk_loses_whole_rows_only_and_says_how_many() {
         sensors: hello().sensors,
         dampers: hello().dampers,
         diagnostics: vec!["slip, rad/s".into()],
+        initial_setpoints_a: Vec::new(),
     };
     let bytes = std::sync::Arc::new(std::sync::Mutex::new((Vec::new(), 4000usize)));
     let log = FrameLog::with_sink(
@@ -532,6 +552,7 @@ fn a_log_rotates_at_its_cap_without_touching_other_files() {
         sensors: hello().sensors,
         dampers: hello().dampers,
         diagnostics: vec![],
+        initial_setpoints_a: Vec::new(),
     };
     let log = FrameLog::create_capped(&path, &accept, 20_000).unwrap();
     for seq in 0..1000 {

@@ -238,7 +238,8 @@ fn idle_connections_and_monitors_cannot_keep_the_controller_out() {
     // Eight connections that never send anything (the default --max-connections 8).
     let idle: Vec<TcpStream> = (0..8).map(|_| TcpStream::connect(&addr).unwrap()).collect();
     std::thread::sleep(Duration::from_millis(50));
-    // Eight monitors: six get a slot (two stay for the controller and a newcomer).
+    // Eight monitors from one address: five get a slot (two of the eight stay for the
+    // controller and a newcomer, one of the six monitor slots for another host).
     let mut accepted = Vec::new();
     let mut refused = 0;
     for _ in 0..8 {
@@ -249,7 +250,7 @@ fn idle_connections_and_monitors_cannot_keep_the_controller_out() {
             other => panic!("a monitor got {other:?}"),
         }
     }
-    assert_eq!((accepted.len(), refused), (6, 2));
+    assert_eq!((accepted.len(), refused), (5, 3));
     let t0 = Instant::now();
     let mut c = Client::connect(&addr, &hello, Role::Control);
     assert_eq!(c.next().unwrap().0, FrameType::Accept);
@@ -259,6 +260,100 @@ fn idle_connections_and_monitors_cannot_keep_the_controller_out() {
     drop(idle);
     drop(c);
     drop(accepted);
+    server.stop();
+}
+
+/// A TCP connection to `to` from the loopback address `from` (127.0.0.0/8 is all loopback
+/// on Linux: distinct peers on one machine). std cannot bind before connecting, hence libc.
+#[cfg(target_os = "linux")]
+fn connect_from(from: std::net::Ipv4Addr, to: std::net::SocketAddr) -> TcpStream {
+    use std::os::fd::FromRawFd;
+    let std::net::SocketAddr::V4(to) = to else {
+        panic!("IPv4 only")
+    };
+    let addr = |ip: std::net::Ipv4Addr, port: u16| libc::sockaddr_in {
+        sin_family: libc::AF_INET as libc::sa_family_t,
+        sin_port: port.to_be(),
+        sin_addr: libc::in_addr {
+            s_addr: u32::from(ip).to_be(),
+        },
+        sin_zero: [0; 8],
+    };
+    let len = std::mem::size_of::<libc::sockaddr_in>() as libc::socklen_t;
+    // SAFETY: a fresh socket, sockaddr_in values of the stated length; the fd is owned by
+    // the returned stream.
+    unsafe {
+        let fd = libc::socket(libc::AF_INET, libc::SOCK_STREAM, 0);
+        assert!(fd >= 0);
+        let local = addr(from, 0);
+        let remote = addr(*to.ip(), to.port());
+        assert_eq!(libc::bind(fd, (&local as *const libc::sockaddr_in).cast(), len), 0);
+        assert_eq!(libc::connect(fd, (&remote as *const libc::sockaddr_in).cast(), len), 0);
+        TcpStream::from_raw_fd(fd)
+    }
+}
+
+/// Per-peer caps (issue 28): one address cannot take every monitor slot, and a host that
+/// floods the server with silent connections closes its own, not another host's connection
+/// that is about to send its hello.
+#[cfg(target_os = "linux")]
+#[test]
+fn one_address_cannot_crowd_out_another() {
+    let (model, control) = shipped();
+    let (server, hello) = server_for(&model, &control, 0);
+    let addr = server.addr();
+    let (flood, other) = ("127.0.0.2".parse().unwrap(), "127.0.0.3".parse().unwrap());
+    // The other host connects first (its hello comes later), then the flood fills every slot
+    // and keeps connecting: each newcomer takes the slot of the flood's own oldest.
+    let mut waiting = connect_from(other, addr);
+    let silent: Vec<TcpStream> = (0..12).map(|_| connect_from(flood, addr)).collect();
+    std::thread::sleep(Duration::from_millis(50));
+    let mut c = Client {
+        s: waiting.try_clone().unwrap(),
+        r: FrameReader::new(Duration::from_secs(2)),
+        buf: vec![0; 9000],
+        sensors: hello.sensors.len(),
+        dampers: hello.dampers.len(),
+    };
+    let n = hello.encode(&mut c.buf).unwrap();
+    waiting.write_all(&c.buf[..n]).unwrap();
+    assert_eq!(
+        c.next().map(|f| f.0),
+        Some(FrameType::Accept),
+        "the first-come host was closed for the flood"
+    );
+    c.send(0, 0.0, 1.0).unwrap();
+    assert_eq!(c.answer().0, Status::Ok);
+    drop(silent);
+    // Monitors: the flood gets five of the six monitor slots, the other host the sixth.
+    let monitor_from = |ip| {
+        let mut m = Client {
+            s: connect_from(ip, addr),
+            r: FrameReader::new(Duration::from_secs(2)),
+            buf: vec![0; 9000],
+            sensors: hello.sensors.len(),
+            dampers: hello.dampers.len(),
+        };
+        let h = Hello {
+            role: Role::Monitor,
+            ..hello.clone()
+        };
+        let n = h.encode(&mut m.buf).unwrap();
+        m.s.write_all(&m.buf[..n]).unwrap();
+        let kind = m.next().map(|f| f.0);
+        (m, kind)
+    };
+    let mut flooded = Vec::new();
+    for _ in 0..6 {
+        let (m, kind) = monitor_from(flood);
+        if kind == Some(FrameType::Accept) {
+            flooded.push(m);
+        }
+    }
+    assert_eq!(flooded.len(), 5, "monitors from one address");
+    let (_watching, kind) = monitor_from(other);
+    assert_eq!(kind, Some(FrameType::Accept), "the other host's monitor");
+    drop(c);
     server.stop();
 }
 
@@ -315,7 +410,7 @@ fn monitors_that_leave_free_their_slot_and_channel() {
     let (server, hello) = server_for(&model, &control, 0);
     let addr = server.addr().to_string();
     for round in 0..3 {
-        let monitors: Vec<Client> = (0..6)
+        let monitors: Vec<Client> = (0..5)
             .map(|_| {
                 let mut m = Client::connect(&addr, &hello, Role::Monitor);
                 assert_eq!(m.next().unwrap().0, FrameType::Accept, "round {round}");
@@ -324,10 +419,10 @@ fn monitors_that_leave_free_their_slot_and_channel() {
             .collect();
         // (Each registers its channel right after its accept frame.)
         let t0 = Instant::now();
-        while server.monitor_channels() < 6 && t0.elapsed() < Duration::from_secs(2) {
+        while server.monitor_channels() < 5 && t0.elapsed() < Duration::from_secs(2) {
             std::thread::sleep(Duration::from_millis(1));
         }
-        assert_eq!(server.monitor_channels(), 6);
+        assert_eq!(server.monitor_channels(), 5);
         drop(monitors);
         let t0 = Instant::now();
         while server.monitor_channels() > 0 && t0.elapsed() < Duration::from_secs(2) {

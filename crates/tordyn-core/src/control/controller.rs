@@ -30,6 +30,13 @@ pub trait Controller {
     /// Forget every internal state before a run.
     fn reset(&mut self);
 
+    /// The coil current each damper's amplifier holds before the controller's first answer,
+    /// A, when the controller decides it (a remote one: what the server's accept says); None:
+    /// the loop settings' `initial_current_a`. Called once per run.
+    fn initial_current_a(&self) -> Option<Vec<f64>> {
+        None
+    }
+
     /// Whether the controller's state is still finite after the last update
     /// ([`Strategy::check_state`]; a remote controller's is its own affair).
     fn check_state(&self) -> Result<(), String> {

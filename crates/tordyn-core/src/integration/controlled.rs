@@ -109,6 +109,19 @@ pub fn simulate_with_controller(
     if options.dt_s.is_nan() || options.dt_s <= 0.0 {
         return Err(SimError::Settings("dt must be positive".into()));
     }
+    // A controller that decides the current before its first answer (a remote server's
+    // strategy) starts the run there, so that lock-step over TCP is the in-process run.
+    let own_start;
+    let settings = match strategy.initial_current_a() {
+        Some(i) => {
+            own_start = LoopSettings {
+                initial_current_a: i,
+                ..settings.clone()
+            };
+            &own_start
+        }
+        None => settings,
+    };
     let resolved = settings.resolve(model, options.dt_s)?;
     let setup = super::laws::controlled_setup(
         model,

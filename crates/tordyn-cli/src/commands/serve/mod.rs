@@ -51,6 +51,10 @@ pub struct ServeArgs {
     /// Most simultaneous connections (controller and monitors).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub max_connections: u16,
+    /// Most monitors from one IP address [default: one fewer than the monitor slots,
+    /// --max-connections - 2, so that another host can always watch].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub max_monitors_per_peer: Option<u16>,
     /// Poll the controlling connection without sleeping: one core stays busy while a
     /// controller is connected, and frames are answered without the scheduler's wake-up
     /// latency (docs/protocol.md, "Latency").
@@ -114,7 +118,6 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     let model = control
         .model_with_sensors(&file_model)
         .map_err(InputError)?;
-    let settings = control.loop_for(&model);
     let entry = match &args.strategy {
         None => &control.strategies[0],
         Some(name) => control
@@ -130,6 +133,14 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
                 ))
             })?,
     };
+    // The strategy's own loop (a `constant` holds its current from before t = 0), as
+    // `tordyn control` runs it: the accept tells the client that initial current.
+    let settings = tordyn_core::control::runs::loop_for_strategy(
+        &control,
+        entry,
+        &control.loop_for(&model),
+        model.dampers.len(),
+    );
     let strategy = registry::build(entry, &model, &settings)
         .map_err(|e| InputError(format!("{}: {e}", control.at(entry.place))))?;
     let safe_at = control
@@ -182,6 +193,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     config.token = token;
     config.json_lines = args.json_lines;
     config.max_connections = args.max_connections as usize;
+    config.max_monitors_per_peer = args.max_monitors_per_peer.map(usize::from);
     config.busy_poll = args.busy_poll;
     config.controller_cpu = cpu;
     config.silent_periods = control.serve.silent_periods;
