@@ -307,3 +307,45 @@ fn g04_a_runaway_simulation_is_refused_before_it_starts() {
     assert!(started.elapsed().as_secs() < 30, "refused before the runs");
     assert!(!out.exists());
 }
+
+/// The work of `control` is bounded before the first run (issue 28): a minute of the
+/// 200-element line shaft on its finite elements is 7.5e8 step-degrees of freedom (the steps
+/// alone, 1.9e6, are within their limit), refused with the numbers and the remedies, nothing
+/// written.
+#[test]
+fn control_work_is_bounded_by_steps_times_degrees_of_freedom() {
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/line-shaft-200.toml"
+    );
+    let dir = scratch("control-work");
+    let file = dir.join("long.control.toml");
+    std::fs::write(
+        &file,
+        "[loop]\nsampling_hz = 1000.0\nsensors = [\"mid-segment-torque\"]\n\n\
+         [[strategy]]\nname = \"hold\"\nkind = \"constant\"\ncurrent_a = 0.5\n\n\
+         [[scenario]]\nname = \"long\"\nkind = \"resonant\"\nduration_s = 60.0\ndrive = \"ideal\"\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = tordyn(&[
+        "control",
+        model,
+        "--control",
+        file.to_str().unwrap(),
+        "--model",
+        "fem",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "the work of all 2 runs (time steps x structural degrees of freedom) would be"
+        ) && err.contains("above the limit of 3e8")
+            && err.contains("`--model modal`"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written");
+}

@@ -141,7 +141,14 @@ fn a_constant_strategy_over_tcp_starts_at_its_own_current_bit_for_bit() {
     let (mut server, addr) = serve(&control, None);
     let c = control.to_str().unwrap();
     let (a, b) = (dir.join("a"), dir.join("b"));
-    let o = tordyn(&["control", &model(), "--control", c, "--out", a.to_str().unwrap()]);
+    let o = tordyn(&[
+        "control",
+        &model(),
+        "--control",
+        c,
+        "--out",
+        a.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let url = format!("tcp://{addr}");
     let o = tordyn(&[

@@ -351,7 +351,8 @@ impl Controller for RemoteController {
     /// The server's initial set-points (a version-2 accept; a version-1 server's are not
     /// known: the loop settings' then).
     fn initial_current_a(&self) -> Option<Vec<f64>> {
-        (!self.accept.initial_setpoints_a.is_empty()).then(|| self.accept.initial_setpoints_a.clone())
+        (!self.accept.initial_setpoints_a.is_empty())
+            .then(|| self.accept.initial_setpoints_a.clone())
     }
 
     fn update(

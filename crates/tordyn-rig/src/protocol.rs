@@ -158,7 +158,9 @@ pub enum ProtocolError {
     Oversized(usize),
     #[error("out-of-order frame: sequence number {found} after {last}")]
     OutOfOrder { last: u64, found: u64 },
-    #[error("protocol version {found} is not supported (this build speaks {OLDEST_VERSION}-{VERSION})")]
+    #[error(
+        "protocol version {found} is not supported (this build speaks {OLDEST_VERSION}-{VERSION})"
+    )]
     Version { found: u16 },
     #[error("unexpected frame type {0:?} at this point of the exchange")]
     Unexpected(FrameType),

@@ -237,7 +237,11 @@ impl Shared {
             ));
         }
         let per_peer = self.max_monitors_per_peer();
-        let k = match slots.monitors_by_peer.iter().position(|(ip, _)| *ip == peer) {
+        let k = match slots
+            .monitors_by_peer
+            .iter()
+            .position(|(ip, _)| *ip == peer)
+        {
             Some(k) => k,
             None => {
                 slots.monitors_by_peer.push((peer, 0));
@@ -258,7 +262,11 @@ impl Shared {
     fn release_monitor_slot(&self, peer: IpAddr) {
         if let Ok(mut slots) = self.slots.lock() {
             slots.monitors = slots.monitors.saturating_sub(1);
-            if let Some(k) = slots.monitors_by_peer.iter().position(|(ip, _)| *ip == peer) {
+            if let Some(k) = slots
+                .monitors_by_peer
+                .iter()
+                .position(|(ip, _)| *ip == peer)
+            {
                 slots.monitors_by_peer[k].1 -= 1;
                 if slots.monitors_by_peer[k].1 == 0 {
                     slots.monitors_by_peer.swap_remove(k);

@@ -287,8 +287,14 @@ fn connect_from(from: std::net::Ipv4Addr, to: std::net::SocketAddr) -> TcpStream
         assert!(fd >= 0);
         let local = addr(from, 0);
         let remote = addr(*to.ip(), to.port());
-        assert_eq!(libc::bind(fd, (&local as *const libc::sockaddr_in).cast(), len), 0);
-        assert_eq!(libc::connect(fd, (&remote as *const libc::sockaddr_in).cast(), len), 0);
+        assert_eq!(
+            libc::bind(fd, (&local as *const libc::sockaddr_in).cast(), len),
+            0
+        );
+        assert_eq!(
+            libc::connect(fd, (&remote as *const libc::sockaddr_in).cast(), len),
+            0
+        );
         TcpStream::from_raw_fd(fd)
     }
 }

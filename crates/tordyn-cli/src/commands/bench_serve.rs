@@ -149,7 +149,7 @@ pub fn run(args: &BenchArgs, model: &Model) -> anyhow::Result<()> {
         let top_hz = super::band::time_domain_top_hz(&model, "bench serve")?;
         let structure = build(&model, TimeModel::Modal, top_hz, 12)?;
         let excitation = dynamic_loads(&model, &args.model, None)?;
-        let dt_s = tordyn_core::control::scenario::default_dt_s(rate, top_hz);
+        let dt_s = tordyn_core::control::scenario::default_dt_s(rate, settings.delay_s, top_hz);
         settings.initial_current_a = vec![0.0; model.dampers.len()];
         let options = SimOptions {
             steady: None,

@@ -185,7 +185,11 @@ pub fn simulate(
         settings.initial_current_a = vec![initial_current_a; model.dampers.len()];
     }
     let top_hz = super::band::time_domain_top_hz(&model, "simulate --controller")?;
-    let dt_s = tordyn_core::control::scenario::default_dt_s(settings.sampling_hz, top_hz);
+    let dt_s = tordyn_core::control::scenario::default_dt_s(
+        settings.sampling_hz,
+        settings.delay_s,
+        top_hz,
+    );
     let options = SimOptions {
         steady: None,
         dt_s,

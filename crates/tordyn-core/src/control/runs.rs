@@ -59,7 +59,7 @@ pub fn steps(
 ) -> (f64, usize) {
     let dt = scenario
         .dt_s
-        .unwrap_or_else(|| scenario::default_dt_s(settings.sampling_hz, top_hz));
+        .unwrap_or_else(|| scenario::default_dt_s(settings.sampling_hz, settings.delay_s, top_hz));
     let every = ((1.0 / (record_hz * dt)) * (1.0 + 1e-9)).floor().max(1.0) as usize;
     (dt, every)
 }

@@ -223,12 +223,18 @@ impl LoopSettings {
             );
         }
         let Some(delay_steps) = whole_steps(self.delay_s, dt_s) else {
+            let below = (self.delay_s / dt_s).floor().max(0.0);
             return bad_at(
                 LoopKey::DelayS,
                 format!(
                     "the delay {} s must be >= 0 and a whole number of integration steps \
-                 dt_s = {dt_s:e} s",
-                    self.delay_s
+                     dt_s = {} s: the nearest such delays are {} and {} s (or set the \
+                     scenario's dt_s to the period divided by a whole number that also \
+                     divides the delay)",
+                    self.delay_s,
+                    crate::limits::readable(dt_s),
+                    crate::limits::readable(below * dt_s),
+                    crate::limits::readable((below + 1.0) * dt_s),
                 ),
             );
         };

@@ -125,6 +125,7 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
             kind: "remote".into(),
             params: Default::default(),
             place: control.strategies[0].place,
+            key_places: Vec::new(),
         }]
     } else {
         runs::strategies_with_passive(&control)
@@ -132,6 +133,9 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
     // The cases, checked before anything runs.
     let mut cases: Vec<Case> = Vec::new();
     let mut total_steps = 0.0;
+    // Steps x structural degrees of freedom of all runs, and the most samples one run records.
+    let mut total_work = 0.0;
+    let mut most_recorded: f64 = 0.0;
     for (model, &factor) in models.iter().zip(&factors) {
         let loop_settings = control.loop_for(model);
         let top_hz = super::band::time_domain_top_hz(model, "control")?;
@@ -163,6 +167,8 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
             let steps = sc.duration_s / dt_s;
             case_steps.push(CaseSteps { dt_s, record_every });
             total_steps += steps * strategies.len() as f64;
+            total_work += steps * strategies.len() as f64 * structure.dofs() as f64;
+            most_recorded = most_recorded.max(steps / record_every as f64);
             cases.push(Case {
                 factor,
                 model,
@@ -194,6 +200,25 @@ pub(crate) fn run_reporting(args: &ControlArgs) -> anyhow::Result<(Vec<String>, 
         limits::MAX_TIME_STEPS as f64,
         "run fewer strategies, scenarios or ring-inertia factors, or shorten the scenarios",
     )
+    .map_err(|e| InputError(e.to_string()))?;
+    limits::check(
+        &format!(
+            "the work of all {} runs (time steps x structural degrees of freedom)",
+            plan.len()
+        ),
+        total_work,
+        limits::MAX_STEP_DOFS,
+        "run fewer strategies, scenarios or ring-inertia factors, shorten the scenarios, or \
+         take `--model modal` (fewer degrees of freedom)",
+    )
+    .and_then(|()| {
+        limits::check(
+            "the samples one run records",
+            most_recorded,
+            limits::MAX_OUTPUT_SAMPLES as f64,
+            "lower [metrics] record_hz or shorten the scenarios",
+        )
+    })
     .map_err(|e| InputError(e.to_string()))?;
     if args.check_only {
         return Ok((Vec::new(), 0));

@@ -38,6 +38,7 @@ pub fn strategies_with_passive(control: &ControlFile) -> Vec<StrategyEntry> {
                 ..StrategyParams::default()
             },
             place: control.strategies[0].place,
+            key_places: Vec::new(),
         });
     }
     s

@@ -141,7 +141,8 @@ impl ControlFile {
             let own = loop_for_strategy(self, s, &settings, model.dampers.len());
             if let Err(e) = registry::build(s, model, &own) {
                 if !e.design {
-                    return Err(format!("{}: strategy `{}`: {e}", self.at(s.place), s.name));
+                    let at = self.at(s.place_for(&e.message));
+                    return Err(format!("{at}: strategy `{}`: {e}", s.name));
                 }
             }
         }
@@ -174,7 +175,10 @@ impl ControlFile {
                 },
                 LoopKey::DelayS => self.at_or(p.delay_s, entry.place),
                 LoopKey::Sensor(k) => self.at_or(p.loop_sensors.get(k).copied(), entry.place),
-                LoopKey::InitialCurrentA if self.initial_current_a.is_none() => self.at(s.place),
+                // A constant's own current is its initial one (loop_for_strategy).
+                LoopKey::InitialCurrentA if self.initial_current_a.is_none() => {
+                    self.at(s.place_of("current_a"))
+                }
                 LoopKey::InitialCurrentA => self.at_or(p.initial_current_a, s.place),
                 LoopKey::Fault(k) => self.at_or(p.faults.get(k).copied(), entry.place),
                 LoopKey::Other => self.at_or(p.loop_table, entry.place),
@@ -185,6 +189,10 @@ impl ControlFile {
                     "{at}: {m} (scenario `{}` at {here}, dt_s = {} s)",
                     sc.name,
                     readable(st.dt_s)
+                ),
+                LoopKey::InitialCurrentA if self.initial_current_a.is_none() => format!(
+                    "{at}: strategy `{}`: its current_a is the current before t = 0 too: {m}",
+                    s.name
                 ),
                 _ => format!("{at}: {m}"),
             });

@@ -72,7 +72,32 @@ pub struct StrategyEntry {
     pub name: String,
     pub kind: String,
     pub params: StrategyParams,
+    /// Place of its name.
     pub place: Place,
+    /// Place of each parameter key the entry sets (its value).
+    pub key_places: Vec<(&'static str, Place)>,
+}
+
+impl StrategyEntry {
+    /// Where `key`'s value is written, else the entry's name.
+    pub fn place_of(&self, key: &str) -> Place {
+        self.key_places
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map_or(self.place, |(_, p)| *p)
+    }
+
+    /// Where an error `message` about this entry belongs: the first parameter key it names
+    /// (a constant's current is its `current_a`), else the entry's name.
+    pub fn place_for(&self, message: &str) -> Place {
+        if self.kind == "constant" {
+            return self.place_of("current_a");
+        }
+        self.key_places
+            .iter()
+            .find(|(k, _)| message.contains(k))
+            .map_or(self.place, |(_, p)| *p)
+    }
 }
 
 /// A `[[scenario]]` entry.
@@ -568,6 +593,11 @@ impl Parser<'_> {
             kind,
             params,
             place: self.place(r.name.span()),
+            key_places: r
+                .present()
+                .into_iter()
+                .map(|(k, span)| (k, self.place(span)))
+                .collect(),
         })
     }
 }

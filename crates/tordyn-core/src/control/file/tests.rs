@@ -146,6 +146,31 @@ fn a_scenario_time_outside_the_run_is_refused() {
     assert_eq!((e.line, e.column), place_of(&source, "0.5"));
 }
 
+/// A loop delay is a whole number of default steps too: 0.3 ms at 1 kHz on a 150 Hz band
+/// takes 50 steps per sample (45 without the delay), 0.33 ms 100; the step stays within its
+/// bound.
+#[test]
+fn the_default_step_divides_the_delay_too() {
+    use crate::control::scenario::{default_dt_s, max_dt_s};
+    assert!((1e-3 / default_dt_s(1000.0, 0.0, 150.0) - 45.0).abs() < 1e-9);
+    for (delay, per_sample) in [(3e-4, 50.0), (3.3e-4, 100.0), (1e-3, 45.0), (2.5e-4, 48.0)] {
+        let dt = default_dt_s(1000.0, delay, 150.0);
+        assert!(dt <= max_dt_s(150.0) * (1.0 + 1e-12));
+        let (n, m) = (1e-3 / dt, delay / dt);
+        assert!(
+            (n - per_sample).abs() < 1e-9,
+            "{delay}: {n} steps per sample"
+        );
+        assert!(
+            (m - m.round()).abs() < 1e-9 * m,
+            "{delay}: {m} steps of delay"
+        );
+    }
+    // No step within ten times the fewest divides it: the fewest (the loop's check refuses).
+    let dt = default_dt_s(1000.0, 3.3333e-4, 150.0);
+    assert!((1e-3 / dt - 45.0).abs() < 1e-9);
+}
+
 #[test]
 fn the_default_step_divides_the_sampling_period() {
     use crate::control::scenario::{default_dt_s, max_dt_s, DEFAULT_MAX_DT_S};
@@ -153,7 +178,7 @@ fn the_default_step_divides_the_sampling_period() {
     assert!((max_dt_s(150.0) - DEFAULT_MAX_DT_S).abs() <= 1e-12 * DEFAULT_MAX_DT_S);
     for top in [1.5, 150.0, 4000.0] {
         for f in [1000.0, 2000.0, 5000.0, 13_926.4, 20_000.0, 40_000.0, 333.0] {
-            let dt = default_dt_s(f, top);
+            let dt = default_dt_s(f, 0.0, top);
             let n = 1.0 / (f * dt);
             // Reason: n is a whole number computed in floating point, to a few ulps.
             assert!((n - n.round()).abs() < 1e-9, "{f} Hz: {n}");

@@ -151,9 +151,10 @@ fn what_needs_the_model_is_refused_at_its_key() {
             "sensor `no-such`",
         ),
         (
+            // (0.00101 s is now 101 steps of a default step made to divide it.)
             "delay_s = 0.001",
-            "delay_s = 0.00101",
-            "0.00101",
+            "delay_s = 0.0010101",
+            "0.0010101",
             "a whole number of integration steps",
         ),
         (
@@ -162,7 +163,8 @@ fn what_needs_the_model_is_refused_at_its_key() {
             "\"no-damper\"",
             "damper `no-damper`",
         ),
-        ("current_a = 0.0", "current_a = 2.0", "\"passive\"", "2 A"),
+        // At the key itself, not the strategy's name.
+        ("current_a = 0.0", "current_a = 2.0", "2.0", "2 A"),
         (
             "duration_s = 0.2",
             "duration_s = 0.2\ndt_s = 3e-4",

@@ -160,10 +160,27 @@ pub struct Scenario {
 }
 
 /// The integration step of a scenario without `dt_s` on a train whose band ends at `top_hz`:
-/// the sampling period divided into the fewest whole steps of at most [`max_dt_s`].
-pub fn default_dt_s(sampling_hz: f64, top_hz: f64) -> f64 {
+/// the sampling period divided into the fewest whole steps of at most [`max_dt_s`] that also
+/// make the loop's delay `delay_s` a whole number of steps (the loop needs both: a delay of
+/// 0.3 ms at 1 kHz takes 50 steps per sample where 46 would do without it). Among at most
+/// ten times the fewest steps; a delay no such step divides keeps the fewest, and the loop's
+/// check then refuses it with the delays that would do.
+pub fn default_dt_s(sampling_hz: f64, delay_s: f64, top_hz: f64) -> f64 {
     let period = 1.0 / sampling_hz;
-    period / (period / max_dt_s(top_hz) - 1e-9).ceil().max(1.0)
+    let fewest = (period / max_dt_s(top_hz) - 1e-9).ceil().max(1.0);
+    if delay_s > 0.0 && delay_s.is_finite() {
+        let ratio = delay_s / period;
+        let whole = |x: f64| (x - x.round()).abs() <= 1e-9 * x.max(1.0);
+        let most = 10.0 * fewest;
+        let mut n = fewest;
+        while n <= most {
+            if whole(ratio * n) && whole(delay_s / (period / n)) {
+                return period / n;
+            }
+            n += 1.0;
+        }
+    }
+    period / fewest
 }
 
 /// Excitations, drives and start of one scenario run, and each model sensor's torque at the
