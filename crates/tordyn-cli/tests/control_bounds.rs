@@ -84,7 +84,9 @@ fn g08_errors_that_need_the_model_are_reported_once_at_their_key_before_any_run(
     let cases = [
         ("loop-sensor", "11:67", "sensor `no-such-sensor`"),
         ("dt", "129:8", "not a whole number of integration steps"),
-        ("delay", "12:11", "the delay 0.0011 s"),
+        // G08's 0.0011 s is now a whole number of default steps (the step is chosen to
+        // divide the delay, below); one no step within bounds divides is still refused.
+        ("delay", "12:11", "the delay 0.00110101 s"),
         (
             "initial-current",
             "16:21",
@@ -95,10 +97,24 @@ fn g08_errors_that_need_the_model_are_reported_once_at_their_key_before_any_run(
         ("latin1", "40:13", "byte 0xe9 is not valid UTF-8"),
     ];
     for (name, at, needle) in cases {
-        let file = defect("G08", &format!("{name}.control.toml"));
+        let mut file = defect("G08", &format!("{name}.control.toml"));
+        if name == "delay" {
+            let text = std::fs::read_to_string(&file).unwrap();
+            let copy = scratch("g08-delay-text").join("delay.control.toml");
+            std::fs::write(
+                &copy,
+                text.replace("delay_s = 0.0011 ", "delay_s = 0.00110101 "),
+            )
+            .unwrap();
+            file = copy.display().to_string();
+        }
         let (o, out) = control(&format!("g08-{name}"), &file, &[]);
         refused_once_at(&o, &out, &file, at, &[needle]);
     }
+    // The reproducer's own delay passes the check (every key validated, nothing run).
+    let file = defect("G08", "delay.control.toml");
+    let (o, _) = control("g08-delay-ok", &file, &["--check-only"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
 #[test]
