@@ -176,9 +176,34 @@ fn protocol_violations_close_only_their_connection() {
     assert_eq!(c.error_code(), ErrorCode::Truncated as u16);
     // After all that, a controller is served from sequence number 0 again.
     let mut c = Raw::connect(&addr, Role::Control, VERSION);
-    assert_eq!(c.next().unwrap().0, FrameType::Accept);
+    let (t, f) = c.next().unwrap();
+    assert_eq!(t, FrameType::Accept);
+    let accept = tordyn_rig::frames::Accept::decode(&f).unwrap();
+    assert_eq!(accept.version, VERSION);
+    assert_eq!(
+        accept.initial_setpoints_a.len(),
+        2,
+        "one initial set-point per damper"
+    );
     c.send(0, 0.0, [1.0; 4]);
     assert_eq!(c.answer().0, 0);
+    drop(c);
+    // A version-1 rig is still served, with the version-1 accept it can read.
+    // (Until the previous controller's linger has freed the controlling role.)
+    let t0 = std::time::Instant::now();
+    let (mut c, f) = loop {
+        let mut c = Raw::connect(&addr, Role::Control, 1);
+        let (t, f) = c.next().unwrap();
+        if t == FrameType::Accept {
+            break (c, f);
+        }
+        assert!(t0.elapsed().as_secs() < 3, "{t:?}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let accept = tordyn_rig::frames::Accept::decode(&f).unwrap();
+    assert_eq!((accept.version, accept.initial_setpoints_a.len()), (1, 0));
+    c.send(0, 0.0, [1.0; 4]);
+    assert_eq!(c.answer().1, Status::Ok);
     server.stop();
 }
 
