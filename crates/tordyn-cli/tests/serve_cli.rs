@@ -178,6 +178,32 @@ fn a_constant_strategy_over_tcp_starts_at_its_own_current_bit_for_bit() {
     assert!(x == y, "the histories differ");
 }
 
+/// Issue 33 item 3: SIGTERM to `serve` says what happened in the CLI's words and logs a `stop`
+/// event as the log's last row.
+#[test]
+fn sigterm_stops_the_server_with_a_stop_event_in_its_log() {
+    let dir = scratch("serve-sigterm");
+    let control = dir.join("one.control.toml");
+    std::fs::write(&control, CONTROL).unwrap();
+    let log = dir.join("rig.log.csv");
+    let (mut server, _addr) = serve(&control, Some(&log));
+    let pid = server.id().to_string();
+    let killed = Command::new("kill").args(["-TERM", &pid]).status().unwrap();
+    assert!(killed.success());
+    let status = server.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut server.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(128 + 15), "{err}");
+    assert!(err.contains("stopped by SIGTERM"), "{err}");
+    assert!(!err.contains("temporary files"), "{err}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let last = text.lines().last().unwrap();
+    assert!(
+        last.contains(",stop,") && last.contains("stopped by SIGTERM"),
+        "{last}"
+    );
+}
+
 #[test]
 fn non_loopback_bind_without_token_is_refused() {
     let dir = scratch("serve-bind");

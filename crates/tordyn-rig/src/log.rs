@@ -396,6 +396,23 @@ impl FrameLog {
         state.write_row();
     }
 
+    /// Sync the file now (a stopping server's last rows; otherwise the sync thread does it
+    /// once a second).
+    pub fn sync(&self) {
+        let Ok(state) = self.state.lock() else {
+            return;
+        };
+        let syncing = state.syncing.clone();
+        drop(state);
+        let file = syncing
+            .lock()
+            .ok()
+            .and_then(|s| s.as_ref().and_then(|f| f.try_clone().ok()));
+        if let Some(f) = file {
+            let _ = f.sync_data();
+        }
+    }
+
     /// Write an event row (`detail`: free text, quoted).
     pub fn event(&self, connection: u64, event: &str, detail: &str) {
         let Ok(mut guard) = self.state.lock() else {

@@ -130,6 +130,15 @@ impl Snapshot {
 pub struct Live(pub(crate) Arc<Shared>);
 
 impl Live {
+    /// Write an event row to the server's log (connection 0, the server's own) and sync the
+    /// file: the last row of a server that is being stopped (`stop`, with the signal).
+    pub fn log_event(&self, event: &str, detail: &str) {
+        if let Some(l) = &self.0.log {
+            l.event(0, event, detail);
+            l.sync();
+        }
+    }
+
     /// The state as JSON text, with the log's health (`log`: rows written and lost, the last
     /// write error, rotations; null without a log).
     pub fn json(&self) -> String {

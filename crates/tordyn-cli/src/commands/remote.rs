@@ -150,6 +150,7 @@ pub fn run_remote(
 /// from the server; simulate.csv/json/svg in `out`.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
+    load: &str,
     model: &Model,
     args: &RemoteArgs,
     control: Option<&PathBuf>,
@@ -232,6 +233,12 @@ pub fn simulate(
             OutputFile::new("simulate.svg", svg),
         ],
     )?;
+    // The plain run's header, then the link's statistics.
+    println!(
+        "{load}, {duration_s} s, dt {dt_s:.3e} s; set-points from {} ({})",
+        args.controller.as_deref().unwrap_or("?"),
+        remote.mode.name()
+    );
     print_report(&report);
     println!(
         "wrote simulate.csv, simulate.json, simulate.svg to {}",

@@ -150,7 +150,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     };
     if args.remote.controller.is_some() {
         // One run from the first --current, the set-points from the server.
+        let load = format!(
+            "{} - {} model, load {amplitude} N m at {f} Hz on {}",
+            model.name,
+            args.structure.as_str(),
+            model.stations[station].name
+        );
         return super::remote::simulate(
+            &load,
             &model,
             &args.remote,
             args.control.as_ref(),

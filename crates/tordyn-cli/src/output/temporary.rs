@@ -35,9 +35,31 @@ static NEXT_ID: AtomicU64 = AtomicU64::new(0);
 /// What an interrupt should tell the user besides the cleanup (see [`on_interrupt_say`]).
 static NOTE: Mutex<Option<String>> = Mutex::new(None);
 
+/// What runs on an interrupt before the process exits, with the signal's name (see
+/// [`on_interrupt_run`]).
+type Hook = Box<dyn Fn(&str) + Send>;
+static HOOK: Mutex<Option<Hook>> = Mutex::new(None);
+
 /// Print `note` if the run is interrupted (e.g. where the finished work is kept).
 pub fn on_interrupt_say(note: String) {
     *NOTE.lock().unwrap_or_else(|e| e.into_inner()) = Some(note);
+}
+
+/// Run `hook` (given the signal's name, `SIGTERM`) if the process is interrupted, before it
+/// exits: `serve` logs its stop there.
+pub fn on_interrupt_run(hook: impl Fn(&str) + Send + 'static) {
+    *HOOK.lock().unwrap_or_else(|e| e.into_inner()) = Some(Box::new(hook));
+}
+
+/// The name of the signals the cleanup handles.
+#[cfg(unix)]
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGINT => "SIGINT",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGHUP => "SIGHUP",
+        _ => "a signal",
+    }
 }
 
 /// The registry, even if a panicking thread poisoned it (the list stays valid).
@@ -160,7 +182,15 @@ pub fn install_interrupt_cleanup() {
                 for e in reg.iter().rev() {
                     remove(&e.path, e.kind);
                 }
-                eprintln!("\ninterrupted: temporary files removed");
+                let name = signal_name(sig);
+                if let Some(hook) = HOOK.lock().ok().as_ref().and_then(|h| h.as_ref()) {
+                    hook(name);
+                }
+                if reg.is_empty() {
+                    eprintln!("\nstopped by {name}");
+                } else {
+                    eprintln!("\nstopped by {name}: temporary files removed");
+                }
                 if let Some(note) = NOTE.lock().ok().and_then(|n| n.clone()) {
                     eprintln!("{note}");
                 }

@@ -219,6 +219,11 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         let bound_http = http::spawn(h, server.live())?;
         println!("monitoring page: http://{bound_http}/");
     }
+    // A server stopped by a signal says so in its log, as its last row, synced.
+    let live = server.live();
+    crate::output::temporary::on_interrupt_run(move |signal| {
+        live.log_event("stop", &format!("stopped by {signal}"));
+    });
     server.run();
     Ok(())
 }

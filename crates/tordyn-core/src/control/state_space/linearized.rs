@@ -267,7 +267,8 @@ impl StateSpace {
         }
         let node_name = |i: usize| match fem.nodes[i].station {
             Some(s) => model.stations[s].name.clone(),
-            None => format!("x={}", fem.nodes[i].position_m),
+            // Six significant digits: a node at 0.30000000000000004 m is `x=0.3`.
+            None => format!("x={}", crate::limits::readable(fem.nodes[i].position_m)),
         };
         let free: Vec<usize> = (0..fem.len()).filter(|&i| keep[i]).collect();
         let mut states: Vec<String> = free
