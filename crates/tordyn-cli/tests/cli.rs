@@ -651,3 +651,74 @@ fn optimize_with_the_motor_in_the_loop() {
     // that fails if the motor's impedance entered the optimum wrongly.
     assert!((d1 - d0).abs() < 0.02 * d0, "{d1} vs {d0}");
 }
+
+/// Issue 33 item 4: frf, damper and simulate (plain and start-up) take `--json` as the other
+/// commands do: the JSON file's contents on standard output, `--out` optional (nothing
+/// written without it), and with `--out` the same JSON in the file.
+#[test]
+fn frf_damper_and_simulate_print_their_json() {
+    let rig = lab_rig();
+    let cases: [(&str, Vec<&str>, &str, &str); 4] = [
+        ("frf", vec!["frf", &rig], "frf.json", "curves"),
+        (
+            "damper",
+            vec!["damper", &rig],
+            "damper.json",
+            "characteristics",
+        ),
+        (
+            "simulate",
+            vec!["simulate", &rig, "--current", "0.5", "--duration", "0.05"],
+            "simulate.json",
+            "runs",
+        ),
+        (
+            "start-up",
+            vec![
+                "simulate",
+                &rig,
+                "--current",
+                "0.5",
+                "--duration",
+                "0.1",
+                "--start-up",
+            ],
+            "startup.json",
+            "final_speed_rpm",
+        ),
+    ];
+    for (name, args, file, key) in cases {
+        let dir = scratch(&format!("json-{name}"));
+        let mut only = args.clone();
+        only.push("--json");
+        let o = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+            .args(&only)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let printed: serde_json::Value = serde_json::from_slice(&o.stdout)
+            .unwrap_or_else(|e| panic!("{name}: stdout is not JSON: {e}"));
+        assert!(printed.get(key).is_some(), "{name}: no `{key}`");
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "{name} wrote files"
+        );
+        // With --out too: the file holds what was printed.
+        let out = dir.join("out");
+        let mut both = only.clone();
+        let out_s = out.display().to_string();
+        both.extend(["--out", &out_s]);
+        let o = tordyn(&both);
+        assert!(o.status.success(), "{name}");
+        let written: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join(file)).unwrap()).unwrap();
+        let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(written, again, "{name}");
+    }
+}

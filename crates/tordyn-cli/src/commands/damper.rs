@@ -22,10 +22,13 @@ pub struct DamperArgs {
     /// Largest slip speed of Fig. 5, rad/s.
     #[arg(long, default_value_t = 10.0, value_parser = super::values::slip_rad_s)]
     pub max_slip: f64,
+    /// Print damper.json's contents to standard output instead of the summary.
+    #[arg(long)]
+    pub json: bool,
     /// Output directory for damper.json, damper_characteristic.{csv,svg} and
-    /// damper_torque.{csv,svg}.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// damper_torque.{csv,svg} (optional with --json).
+    #[arg(long, value_name = "DIR", required_unless_present = "json")]
+    pub out: Option<PathBuf>,
 }
 
 type Points = Vec<(f64, f64)>;
@@ -246,11 +249,16 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
             )?,
         ),
     ];
-    output::write_all(&args.out, &files)?;
-    println!(
-        "wrote damper.json, damper_characteristic.csv/.svg and damper_torque.csv/.svg to {}",
-        args.out.display()
-    );
+    if output::deliver(
+        args.out.as_deref(),
+        &files,
+        args.json.then_some(json.as_str()),
+    )? {
+        output::say_wrote(
+            "damper.json, damper_characteristic.csv/.svg and damper_torque.csv/.svg",
+            args.out.as_deref(),
+        );
+    }
     Ok(())
 }
 

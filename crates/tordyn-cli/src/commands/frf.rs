@@ -79,9 +79,13 @@ pub struct FrfArgs {
     /// d values of the FRF curves, N m s/rad (default: d at 0, 0.5 and 1 A, and the grid end).
     #[arg(long, value_delimiter = ',', value_parser = super::values::damping_nms_per_rad)]
     pub curves: Vec<f64>,
-    /// Output directory for frf.json, frf_curves.{csv,svg} and frf_surface.{csv,svg}.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// Print frf.json's contents to standard output instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory for frf.json, frf_curves.{csv,svg} and frf_surface.{csv,svg}
+    /// (optional with --json).
+    #[arg(long, value_name = "DIR", required_unless_present = "json")]
+    pub out: Option<PathBuf>,
 }
 
 /// d of each damper's characteristic at `current_a`, if defined.
@@ -396,7 +400,13 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
             )?,
         ),
     ];
-    output::write_all(&args.out, &files)?;
+    if !output::deliver(
+        args.out.as_deref(),
+        &files,
+        args.json.then_some(json.as_str()),
+    )? {
+        return Ok(());
+    }
     println!(
         "{} FRF at {} for a torque at {} ({} frequencies x {} damping values):",
         args.structure.path().as_str(),
@@ -422,9 +432,9 @@ pub fn run(args: &FrfArgs) -> anyhow::Result<()> {
     if let Some(t) = &truncation {
         println!("{}", truncation_line(t));
     }
-    println!(
-        "wrote frf.json, frf_curves.csv/.svg and frf_surface.csv/.svg to {}",
-        args.out.display()
+    output::say_wrote(
+        "frf.json, frf_curves.csv/.svg and frf_surface.csv/.svg",
+        args.out.as_deref(),
     );
     Ok(())
 }

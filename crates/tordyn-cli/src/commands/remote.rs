@@ -160,7 +160,8 @@ pub fn simulate(
     start: Start,
     duration_s: f64,
     initial_current_a: f64,
-    out: &std::path::Path,
+    out: Option<&std::path::Path>,
+    json_only: bool,
 ) -> anyhow::Result<()> {
     let Some(address) = args.address()? else {
         return Ok(());
@@ -225,32 +226,28 @@ pub fn simulate(
         "link": report, "energy": h.history.energy, "switches": h.switches,
     }))?;
     let svg = figure(&model.name, &h, &report)?;
-    output::write_all(
-        out,
-        &[
-            OutputFile::new("simulate.csv", csv),
-            OutputFile::new("simulate.json", json),
-            OutputFile::new("simulate.svg", svg),
-        ],
-    )?;
-    // The plain run's header, then the link's statistics.
-    println!(
-        "{load}, {duration_s} s, dt {dt_s:.3e} s; set-points from {} ({})",
-        args.controller.as_deref().unwrap_or("?"),
-        remote.mode.name()
-    );
-    print_report(&report);
-    println!(
-        "wrote simulate.csv, simulate.json, simulate.svg to {}",
-        out.display()
-    );
+    let files = [
+        OutputFile::new("simulate.csv", csv),
+        OutputFile::new("simulate.json", json.clone()),
+        OutputFile::new("simulate.svg", svg),
+    ];
+    if output::deliver(out, &files, json_only.then_some(json.as_str()))? {
+        // The plain run's header, then the link's statistics.
+        println!(
+            "{load}, {duration_s} s, dt {dt_s:.3e} s; set-points from {} ({})",
+            args.controller.as_deref().unwrap_or("?"),
+            remote.mode.name()
+        );
+        print_report(&report);
+        output::say_wrote("simulate.csv, simulate.json, simulate.svg", out);
+    }
     if let Some(t) = report.disconnected_at_s {
         return Err(crate::LinkLost(format!(
             "the link to the controller {} was lost at t = {t} s ({}); the run went on from \
-             there on the safe current (written to {})",
+             there on the safe current{}",
             args.controller.as_deref().unwrap_or("?"),
             report.disconnect_reason.as_deref().unwrap_or("?"),
-            out.display()
+            out.map_or(String::new(), |o| format!(" (written to {})", o.display()))
         ))
         .into());
     }

@@ -56,9 +56,14 @@ pub struct SimulateArgs {
     /// torque sensors' torques (startup.*).
     #[arg(long)]
     pub start_up: bool,
-    /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// Print simulate.json's (startup.json's) contents to standard output instead of the
+    /// summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory for simulate.csv, events.csv, simulate.json and simulate.svg
+    /// (optional with --json).
+    #[arg(long, value_name = "DIR", required_unless_present = "json")]
+    pub out: Option<PathBuf>,
     /// With --controller: the loop (sampling, sensors, measurement model) of this control
     /// file [default: every model sensor at 1 kHz, ideal measurement].
     #[arg(long, value_name = "FILE", requires = "controller")]
@@ -167,7 +172,8 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             start,
             duration,
             currents.first().copied().unwrap_or(0.0),
-            &args.out,
+            args.out.as_deref(),
+            args.json,
         );
     }
     // Each run with the steps per period it needed (refined where a sharp resonance at the load
@@ -350,7 +356,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         OutputFile::new("simulate.json", json),
         OutputFile::new("simulate.svg", chart::svg((1000, height), 1, &panels)?),
     ];
-    output::write_all(&args.out, &files)?;
+    let json_text = files[2].contents.clone();
+    if !output::deliver(
+        args.out.as_deref(),
+        &files,
+        args.json.then_some(json_text.as_str()),
+    )? {
+        return Ok(());
+    }
     println!(
         "{} - {} model, load {amplitude} N m at {f} Hz on {}, {} s, dt {:.3e} s",
         model.name,
@@ -373,9 +386,9 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         };
         println!("  i = {i} A{}{refined}: {} stick-slip events, energy residual {:.1e}; amplitude over the last {periods} periods: {}", if *ex { " (extrapolated)" } else { "" }, h.events.len(), h.energy.relative_residual, amps.join(", "));
     }
-    println!(
-        "wrote simulate.csv, events.csv, simulate.json, simulate.svg to {}",
-        args.out.display()
+    output::say_wrote(
+        "simulate.csv, events.csv, simulate.json, simulate.svg",
+        args.out.as_deref(),
     );
     Ok(())
 }

@@ -180,12 +180,19 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
         OutputFile::new("startup.json", json),
         OutputFile::new("startup.svg", chart::svg((1000, 4 * 330), 1, &panels)?),
     ];
-    output::write_all(&args.out, &files)?;
+    let json_text = files[1].contents.clone();
+    if !output::deliver(
+        args.out.as_deref(),
+        &files,
+        args.json.then_some(json_text.as_str()),
+    )? {
+        return Ok(());
+    }
     println!(
         "{} - start-up ({} model, {} coupling, {current} A): {:.1} rpm after {duration} s (operating point {:.1} rpm, 95 % at {}), peak motor torque {:.2} N m, peak stator current {:.1} A",
         model.name,
         args.structure.as_str(),
-        format!("{:?}", args.drive.coupling()).to_lowercase(),
+        args.drive.coupling().name(),
         rpm.last().copied().unwrap_or(0.0),
         op.speed_rpm,
         reach.map_or("-".into(), |t| format!("{t:.3} s")),
@@ -210,9 +217,9 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
             y.last().copied().unwrap_or(0.0)
         );
     }
-    println!(
-        "wrote startup.csv, startup.json, startup.svg to {}",
-        args.out.display()
+    output::say_wrote(
+        "startup.csv, startup.json, startup.svg",
+        args.out.as_deref(),
     );
     Ok(())
 }

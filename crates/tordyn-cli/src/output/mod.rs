@@ -111,6 +111,34 @@ fn refuse_directory(target: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The results of a command with `--json` and an optional `--out`: the files go into `out`
+/// when given ([`write_all`]); with `json` (the command's JSON file's contents) that is
+/// printed to standard output. Returns whether the caller prints its text summary (no
+/// `--json`).
+pub fn deliver(
+    out: Option<&Path>,
+    files: &[OutputFile],
+    json: Option<&str>,
+) -> anyhow::Result<bool> {
+    if let Some(dir) = out {
+        write_all(dir, files)?;
+    }
+    match json {
+        Some(j) => {
+            println!("{}", j.trim_end());
+            Ok(false)
+        }
+        None => Ok(true),
+    }
+}
+
+/// "wrote NAMES to DIR" after a command's summary, when it wrote into a directory.
+pub fn say_wrote(what: &str, out: Option<&Path>) {
+    if let Some(dir) = out {
+        println!("wrote {what} to {}", dir.display());
+    }
+}
+
 /// Write all files into `dir` (created if needed): every file goes to a temporary first, and
 /// only when all are written are they renamed into place; on any error every temporary (and
 /// any directory created for them) is removed.

@@ -26,6 +26,16 @@ pub enum Coupling {
     Extrapolated,
 }
 
+impl Coupling {
+    /// The name the command line and the outputs use (`monolithic`, `extrapolated`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Coupling::Monolithic => "monolithic",
+            Coupling::Extrapolated => "extrapolated",
+        }
+    }
+}
+
 /// Initial state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Start {
