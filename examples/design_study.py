@@ -385,10 +385,15 @@ def main(argv=None):
     lay = layout(base)
     if not lay:
         ap.error(f"--model {args.model} has no [[damper]]: there is nothing to place or size")
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        ap.error("the design study runs its samples on Dask: install it with "
+                 "`pip install \"dask[distributed]\"` (python/requirements-test.txt has the "
+                 "tested versions)")
     out = pathlib.Path(args.out)
     refuse_foreign_output(out, ap)
     out.mkdir(parents=True, exist_ok=True)
-    from dask.distributed import Client, LocalCluster
 
     if args.scheduler:
         client, cluster = Client(args.scheduler), None

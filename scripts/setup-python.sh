@@ -11,7 +11,9 @@
 # (faer, ...) are not compiled again. Several test processes may call it at once: flock
 # serializes them.
 #
-# PYTHON names the interpreter (default python3, CPython >= 3.9; the pins need 3.11+).
+# PYTHON names the interpreter (default python3; CPython 3.9 to 3.13, each with its own pins in
+# python/requirements-test.txt). A cold run (venv, pinned tools, the wheel's first build) takes
+# about 7 minutes, most of it compiling the extension: pip and maturin say what they do.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python=${PYTHON:-python3}
@@ -21,8 +23,14 @@ mkdir -p "$dir"
 exec 9>"$dir/setup.lock"
 flock 9
 
-stamp=$(sha256sum python/requirements-test.txt | cut -d' ' -f1)
+# The pins and the interpreter they were chosen for: another of either makes a new venv.
+version=$("$python" -c 'import sys; print("%d.%d" % sys.version_info[:2])') || {
+    echo "no Python interpreter \`$python\` (set PYTHON=python3.X, CPython 3.9 to 3.13)" >&2
+    exit 1
+}
+stamp="$(sha256sum python/requirements-test.txt | cut -d' ' -f1) python$version"
 if [ ! -x "$venv/bin/python" ] || [ "$(cat "$venv/.requirements" 2>/dev/null)" != "$stamp" ]; then
+    echo "setting up the Python test environment (python$version, pinned tools; about a minute) ..." >&2
     rm -rf "$venv"
     "$python" -m venv "$venv"
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
@@ -31,6 +39,7 @@ if [ ! -x "$venv/bin/python" ] || [ "$(cat "$venv/.requirements" 2>/dev/null)" !
 fi
 
 rm -rf "$dir/wheels"
+echo "building the tordyn wheel (a no-op when unchanged; the first build compiles the Rust library, several minutes) ..." >&2
 "$venv/bin/maturin" build --release --quiet -m crates/tordyn-py/Cargo.toml \
     --interpreter "$venv/bin/python" --out "$dir/wheels"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall \

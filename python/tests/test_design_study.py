@@ -75,3 +75,16 @@ def test_the_varied_parameters_come_from_the_model(tmp_path):
     )
     assert done.returncode == 2 and "no [[damper]]" in done.stderr, done.stderr
     assert not (tmp_path / "bare").exists()
+
+
+def test_without_dask_the_study_names_the_install_and_writes_nothing(tmp_path):
+    # Issue 33 item 4: a missing Dask is a usage error naming the install, not a traceback.
+    out = tmp_path / "out"
+    hide = ("import sys, runpy; sys.modules['dask'] = None; sys.modules['dask.distributed'] = None;"
+            f" sys.argv = ['design_study.py', '--samples', '2', '--out', {str(out)!r}];"
+            f" runpy.run_path({str(STUDY)!r}, run_name='__main__')")
+    done = subprocess.run([sys.executable, "-c", hide], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 2, done.stderr
+    assert 'pip install "dask[distributed]"' in done.stderr and "Traceback" not in done.stderr
+    assert not out.exists()

@@ -83,3 +83,10 @@ def test_bad_values_raise_with_what_is_allowed(rig, call, error, words):
     with pytest.raises(error) as caught:
         call(rig)
     assert words in str(caught.value)
+
+
+def test_the_version_is_the_command_lines(cli):
+    # Issue 33 item 4: tordyn.__version__, the same as `tordyn --version`.
+    import tordyn
+
+    assert cli("--version").stdout.split() == ["tordyn", tordyn.__version__]

@@ -25,10 +25,10 @@ fn the_harness_sees_images_console_errors_and_late_text() {
     std::fs::create_dir_all(&dir).unwrap();
     let page = dir.join("page.html");
     std::fs::write(&page, PAGE).unwrap();
-    let mut browser = Browser::launch()
-        .unwrap()
-        .open(&format!("file://{}", page.display()))
-        .unwrap();
+    let Some(browser) = Browser::launch().unwrap() else {
+        return;
+    };
+    let mut browser = browser.open(&format!("file://{}", page.display())).unwrap();
 
     let widths = browser
         .eval("[...document.images].map(i => [i.id, i.naturalWidth])")

@@ -119,7 +119,9 @@ fn the_three_disk_and_lab_rig_reports_render_without_errors_and_show_their_numbe
         (three, lab.join().unwrap())
     });
     let v = read_json(&three.join("study.json"));
-    let browser = Browser::launch().unwrap();
+    let Some(browser) = Browser::launch().unwrap() else {
+        return;
+    };
     let mut page = check_report(browser, &three, 9, &key_numbers(&v));
     let shot = three_dir.join("report.png");
     page.screenshot(&shot).unwrap();
@@ -149,6 +151,33 @@ fn the_three_disk_and_lab_rig_reports_render_without_errors_and_show_their_numbe
     ] {
         numbers.push(heading.to_string());
     }
-    let page = check_report(page, &lab, 13, &numbers);
+    let mut page = check_report(page, &lab, 13, &numbers);
+    // Issue 33 item 2: the screenshot holds the whole page, the closed loop (the last
+    // section) included, and the report states the height the screenshot script reads.
+    let full = page
+        .eval("Number(document.documentElement.dataset.fullHeight)")
+        .unwrap()
+        .as_f64()
+        .unwrap();
+    let closed_loop = page
+        .eval("[...document.querySelectorAll('h2')].find(h => h.textContent.startsWith('Closed-loop')).getBoundingClientRect().bottom + window.scrollY")
+        .unwrap()
+        .as_f64()
+        .unwrap();
+    // Outside the study directory, so that the study re-runs into it.
+    let shot = lab_dir.with_file_name("report-browser-lab-rig-report.png");
+    page.screenshot(&shot).unwrap();
+    let png = std::fs::read(&shot).unwrap();
+    let height = u32::from_be_bytes(png[20..24].try_into().unwrap()) as f64;
+    assert!(
+        full > 16_000.0,
+        "the page is {full} px (the old fixed window was 16000)"
+    );
+    assert!(
+        closed_loop < full && height >= closed_loop,
+        "{height} px, closed loop at {closed_loop}"
+    );
     drop(page);
+    let rerun = study("lab-rig.toml", &lab_dir);
+    assert!(rerun.join("index.html").exists());
 }

@@ -94,6 +94,8 @@ pub(crate) fn check_damping(what: &str, values: &[f64]) -> PyResult<()> {
 #[pymodule]
 fn _tordyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
+    // The Rust crates' version (the workspace's), which is the wheel's.
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TordynError", py.get_type::<TordynError>())?;
     m.add("ModelError", py.get_type::<ModelError>())?;
     m.add("InputError", py.get_type::<InputError>())?;

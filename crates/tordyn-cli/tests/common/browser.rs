@@ -26,19 +26,33 @@ use std::time::{Duration, Instant};
 /// Chromium on a loaded 2-core machine takes a few seconds.
 const COMMAND_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// The path of a headless-capable Chromium, installing Debian's package when there is none.
-pub fn chromium() -> Result<PathBuf, String> {
+/// Where no Chromium can be had on this machine (`scripts/install-chromium.sh` exits 3: no
+/// apt, no registry), a browser test skips with its message, unless
+/// `TORDYN_REQUIRE_BROWSER=1` (CI's `.ci/run` sets it) makes that a failure.
+pub const CANNOT: i32 = 3;
+
+/// The path of a headless-capable Chromium: `$TORDYN_CHROMIUM`, one on PATH, or Debian's package
+/// fetched without root into the project's cache (`scripts/install-chromium.sh`). `Ok(None)`:
+/// none can be had here, and the test should skip (it has printed why).
+pub fn chromium() -> Result<Option<PathBuf>, String> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/install-chromium.sh");
     let out = Command::new("bash")
         .arg(&script)
         .stderr(Stdio::inherit())
         .output()
         .map_err(|e| format!("run {}: {e}", script.display()))?;
+    if out.status.code() == Some(CANNOT) && std::env::var_os("TORDYN_REQUIRE_BROWSER").is_none() {
+        eprintln!(
+            "skipped: no Chromium (see the message above); set TORDYN_CHROMIUM to run the \
+             browser tests"
+        );
+        return Ok(None);
+    }
     if !out.status.success() {
         return Err(format!("{} failed ({})", script.display(), out.status));
     }
     let path = String::from_utf8_lossy(&out.stdout).trim().to_string();
-    Ok(PathBuf::from(path))
+    Ok(Some(PathBuf::from(path)))
 }
 
 /// One headless Chromium with one page attached.
@@ -65,9 +79,16 @@ fn pipe() -> Result<(OwnedFd, OwnedFd), String> {
 }
 
 impl Browser {
-    /// Start Chromium headless with a fresh profile and attach to a blank page.
-    pub fn launch() -> Result<Browser, String> {
-        let exe = chromium()?;
+    /// Start Chromium headless with a fresh profile and attach to a blank page; `Ok(None)`
+    /// where this machine can have no Chromium ([`chromium`]: the test skips).
+    pub fn launch() -> Result<Option<Browser>, String> {
+        let Some(exe) = chromium()? else {
+            return Ok(None);
+        };
+        Self::launch_exe(&exe).map(Some)
+    }
+
+    fn launch_exe(exe: &Path) -> Result<Browser, String> {
         let profile = fresh_profile()?;
         let (to_browser_read, to_browser_write) = pipe()?;
         let (from_browser_read, from_browser_write) = pipe()?;
@@ -75,7 +96,7 @@ impl Browser {
             to_browser_read.into_raw_fd(),
             from_browser_write.into_raw_fd(),
         );
-        let mut command = Command::new(&exe);
+        let mut command = Command::new(exe);
         command
             .args([
                 "--headless",

@@ -10,6 +10,7 @@ command line). SI units throughout (rad, rad/s, N m, kg m^2, N m s/rad), frequen
 """
 
 from ._tordyn import (
+    __version__,
     InputError,
     Model,
     ModelError,
@@ -19,6 +20,7 @@ from ._tordyn import (
 )
 
 __all__ = [
+    "__version__",
     "InputError",
     "Model",
     "ModelError",

@@ -1,4 +1,5 @@
 from ._tordyn import (
+    __version__ as __version__,
     InputError as InputError,
     Model as Model,
     ModelError as ModelError,

@@ -8,6 +8,9 @@ import numpy.typing as npt
 
 DamperValues = Union[float, Sequence[float]]
 
+__version__: str
+"""The version of the Rust crates this wheel was built from (`tordyn --version`)."""
+
 class TordynError(Exception): ...
 
 class ModelError(TordynError):
