@@ -15,7 +15,19 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 /// Torsional-vibration analysis and semi-active control of drive trains with MR dampers.
 #[derive(Parser)]
-#[command(name = "tordyn", version, about, long_about = None)]
+#[command(
+    name = "tordyn",
+    version,
+    about,
+    long_about = None,
+    after_help = "Conventions: the model file (TOML, SI units; docs/model-format.md) is the first \
+argument of every command that reads one. Every default (band, frequency grid, currents, \
+durations, steps) follows the model: its modes, its dampers' current range, its loads; a \
+command's help says how. A `--strategy` or `--scenario` not given is the control file's \
+first. `--json` prints a command's JSON result to standard output (`--out` is then optional). \
+Exit codes: 0 done, 1 numerical failure (reported, nothing written), 2 bad input (file:line:column \
+for a model or control file), 3 the link to a controller was lost."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

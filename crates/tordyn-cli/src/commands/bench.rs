@@ -77,7 +77,7 @@ pub struct BenchArgs {
     /// control: the scenario (default: the control file's first).
     #[arg(long)]
     pub scenario: Option<String>,
-    /// control: the strategy (default: the control file's last).
+    /// control: the strategy (default: the control file's first, as `serve`'s).
     #[arg(long)]
     pub strategy: Option<String>,
     /// control: the loop's sampling rate, Hz (replaces the file's).
@@ -296,10 +296,10 @@ fn control_workload(
     control.loop_settings.sampling_hz = args.sampling_hz;
     let model = control.model_with_sensors(model).map_err(InputError)?;
     let (sensors, reference) = super::control::metric_sensors(&model, &control)?;
-    let pick = |what: &str, names: Vec<&str>, want: &Option<String>, last: bool| {
+    // Without a name, the file's first (as every command that takes one).
+    let pick = |what: &str, names: Vec<&str>, want: &Option<String>| {
         let chosen = match want {
             Some(w) => names.iter().position(|n| n == w),
-            None if last => names.len().checked_sub(1),
             None => Some(0),
         };
         chosen.ok_or_else(|| {
@@ -318,13 +318,11 @@ fn control_workload(
             .map(|s| s.scenario.name.as_str())
             .collect(),
         &args.scenario,
-        false,
     )?;
     let st = pick(
         "strategy",
         control.strategies.iter().map(|s| s.name.as_str()).collect(),
         &args.strategy,
-        true,
     )?;
     let entry = &control.scenarios[sc];
     let strategy = control.strategies[st].clone();

@@ -31,7 +31,8 @@ pub struct SimulateArgs {
     #[arg(long, value_delimiter = ',', value_parser = super::values::current_a)]
     pub current: Vec<f64>,
     /// Load frequency, Hz (default: the model's harmonic load). All dynamic loads of the file act
-    /// (harmonic, step, chirp, table); constant means are left out (the drive balances them).
+    /// (harmonic, step, chirp, table); with `--drive ideal` their constant means are left out
+    /// (the ideal drive balances them), with the machines they act on the motor.
     #[arg(long, value_parser = super::values::load_frequency_hz)]
     pub load_frequency: Option<f64>,
     /// Load amplitude, N m (default: the model's harmonic load).

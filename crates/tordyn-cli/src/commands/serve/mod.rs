@@ -1,4 +1,4 @@
-//! `tordyn serve --control FILE --model MODEL`: the rig's measurement-control system (paper
+//! `tordyn serve MODEL --control FILE`: the rig's measurement-control system (paper
 //! sec. 2; issue 14; docs/protocol.md): a controller process running one strategy of the
 //! control file over TCP, logging every exchange, with an optional monitoring page.
 
@@ -23,9 +23,17 @@ pub struct ServeArgs {
     /// Control file (TOML, docs/control-file.md): the loop, the strategy and `[serve]`.
     #[arg(long, value_name = "FILE")]
     pub control: PathBuf,
-    /// Model file (TOML) the strategy is built for.
-    #[arg(long, value_name = "MODEL")]
-    pub model: PathBuf,
+    /// Model file (TOML) the strategy is built for: the first argument, as in every command.
+    #[arg(value_name = "MODEL", required_unless_present = "model_option")]
+    pub model: Option<PathBuf>,
+    /// The model file as an option (the older spelling, still accepted).
+    #[arg(
+        long = "model",
+        value_name = "MODEL",
+        hide = true,
+        conflicts_with = "model"
+    )]
+    pub model_option: Option<PathBuf>,
     /// The control file's strategy to run (default: its first).
     #[arg(long, value_name = "NAME")]
     pub strategy: Option<String>,
@@ -113,7 +121,14 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
             .into());
         }
     }
-    let file_model = load_model(&args.model)?;
+    let model_path = args
+        .model
+        .as_ref()
+        .or(args.model_option.as_ref())
+        .ok_or_else(|| {
+            InputError("serve needs the model file: tordyn serve MODEL --control FILE".into())
+        })?;
+    let file_model = load_model(model_path)?;
     let control = load_control(&args.control)?;
     let model = control
         .model_with_sensors(&file_model)
@@ -152,7 +167,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     if control.serve.open_loop_optimum {
         // `tordyn optimize MODEL`'s optimum, on the model file as that command reads it (the
         // loop's extra sensors would not change it, but the same input gives the same bits).
-        let (currents, _) = super::optimize::default_optimum_currents(&args.model, &file_model)
+        let (currents, _) = super::optimize::default_optimum_currents(model_path, &file_model)
             .map_err(|e| {
                 InputError(format!(
                     "{safe_at}: safe_current_a = \"{OPEN_LOOP_OPTIMUM}\": {e:#}"
