@@ -85,6 +85,18 @@ pub fn run(path: &Path, json: bool) -> anyhow::Result<()> {
         model.loads.len()
     );
     for m in &model.motors {
+        if let tordyn_core::model::MotorKind::ConstantTorque { torque_nm } = m.kind {
+            println!(
+                "  {:<24} at {:<16} constant torque {} N m (an ideal torque source){}",
+                m.name,
+                model.stations[m.station].name,
+                readable(torque_nm),
+                m.nominal_torque_nm.map_or(String::new(), |t| format!(
+                    ", nominal torque {} N m",
+                    readable(t)
+                ))
+            );
+        }
         if let tordyn_core::model::MotorKind::Asynchronous { machine, supply } = &m.kind {
             let (u, f) = supply.steady();
             let sync_rpm = machine.synchronous_speed_rad_s(f) * 30.0 / std::f64::consts::PI;
@@ -106,6 +118,57 @@ pub fn run(path: &Path, json: bool) -> anyhow::Result<()> {
                 );
             }
         }
+    }
+    for l in &model.loads {
+        use tordyn_core::model::LoadKind as K;
+        let what = match &l.kind {
+            K::Constant { torque_nm } => format!("constant {} N m", readable(*torque_nm)),
+            K::Harmonic {
+                torque_nm,
+                amplitude_nm,
+                frequency_hz,
+            } => format!(
+                "{} N m + {} N m sin(2 pi {} Hz t)",
+                readable(*torque_nm),
+                readable(*amplitude_nm),
+                readable(*frequency_hz)
+            ),
+            K::Step {
+                torque_nm,
+                time_s,
+                after_nm,
+            } => format!(
+                "step from {} to {} N m at {} s",
+                readable(*torque_nm),
+                readable(*after_nm),
+                readable(*time_s)
+            ),
+            K::Chirp {
+                torque_nm,
+                amplitude_nm,
+                f0_hz,
+                f1_hz,
+                duration_s,
+            } => format!(
+                "{} N m + chirp {} N m, {} to {} Hz in {} s",
+                readable(*torque_nm),
+                readable(*amplitude_nm),
+                readable(*f0_hz),
+                readable(*f1_hz),
+                readable(*duration_s)
+            ),
+            K::Table { file } => format!("table {file}"),
+        };
+        println!(
+            "  {:<24} at {:<16} load: {what}{}",
+            l.name,
+            model.stations[l.station].name,
+            if l.machine.is_some() {
+                " (from a field-oriented load machine)"
+            } else {
+                ""
+            }
+        );
     }
     println!("sensors ({}):", model.sensors.len());
     for s in &model.sensors {
