@@ -726,16 +726,24 @@ fn frf_damper_and_simulate_print_their_json() {
 /// Issue 33 item 4: `check` lists every motor (a constant-torque one too) and every load.
 #[test]
 fn check_lists_loads_and_a_constant_torque_motor() {
-    let compressor = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/compressor-train.toml");
+    let compressor = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/compressor-train.toml"
+    );
     let text = String::from_utf8(tordyn(&["check", compressor]).stdout).unwrap();
     assert!(
         text.contains("constant torque 0 N m (an ideal torque source), nominal torque 16000 N m"),
         "{text}"
     );
-    assert!(text.contains("load: 0 N m + 800 N m sin(2 pi 40 Hz t)"), "{text}");
+    assert!(
+        text.contains("load: 0 N m + 800 N m sin(2 pi 40 Hz t)"),
+        "{text}"
+    );
     let text = String::from_utf8(tordyn(&["check", &lab_rig()]).stdout).unwrap();
     assert!(
-        text.contains("load: -10 N m + 2.5 N m sin(2 pi 54.4 Hz t) (from a field-oriented load machine)"),
+        text.contains(
+            "load: -10 N m + 2.5 N m sin(2 pi 54.4 Hz t) (from a field-oriented load machine)"
+        ),
         "{text}"
     );
 }

@@ -48,6 +48,8 @@ mod report_browser;
 mod serve_cli;
 #[path = "serve_monitor.rs"]
 mod serve_monitor;
+#[path = "spellings.rs"]
+mod spellings;
 #[path = "vocabulary.rs"]
 mod vocabulary;
 
