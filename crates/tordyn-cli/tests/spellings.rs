@@ -216,7 +216,28 @@ fn no_command_speaks_in_rust_debug_spellings() {
             found.push(format!("{}: {s}", f.display()));
         }
     }
+    // Figures: no markdown backticks in titles, labels or legends (an SVG has no markdown).
+    let mut svgs = Vec::new();
+    svg_files(&dir, &mut svgs);
+    assert!(svgs.len() >= 8, "{svgs:?}");
+    for f in svgs {
+        let text = std::fs::read_to_string(&f).unwrap();
+        if let Some(line) = text.lines().find(|l| l.contains('`')) {
+            found.push(format!("{}: a backtick in: {line}", f.display()));
+        }
+    }
     assert!(found.is_empty(), "{}", found.join("\n"));
+}
+
+fn svg_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            svg_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "svg") {
+            out.push(p);
+        }
+    }
 }
 
 #[test]

@@ -322,7 +322,7 @@ fn figure(model: &str, h: &ControlledHistory, r: &RemoteReport) -> anyhow::Resul
         (
             Axes::new(
                 format!(
-                    "{model}: sensors, strategy `{}` over TCP ({})",
+                    "{model}: sensors, strategy {} over TCP ({})",
                     h.strategy,
                     r.mode.name()
                 ),

@@ -330,6 +330,16 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
+    // One legend for every panel: a current whose M_F and d come from extrapolating the
+    // characteristic says so, and is drawn dashed, in the sensor panels and the motor's alike.
+    let curve = |i: f64, ex: bool, pts: Vec<(f64, f64)>| {
+        let mut s = Series::line(
+            format!("i = {i} A{}", if ex { " (extrapolated)" } else { "" }),
+            pts,
+        );
+        s.dashed = ex;
+        s
+    };
     let mut panels: Vec<(Axes, Vec<Series>)> = names
         .iter()
         .enumerate()
@@ -340,7 +350,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 .zip(&extrapolated)
                 .map(|(&i, &ex)| {
                     let pts = done.iter().filter(|p| p.current_a == i).map(|p| (p.frequency_hz, p.amplitudes[k].fft)).collect();
-                    Series::line(format!("i = {i} A{}", if ex { " (extrapolated)" } else { "" }), pts)
+                    curve(i, ex, pts)
                 })
                 .collect();
             let mut axes = Axes::new(format!("{}: amplitude characteristic at {name} (paper Figs. 10-11), load {amplitude} N m, {drive_name} drive", model.name), "Load frequency [Hz]", format!("Torque amplitude at {name} [N m]"));
@@ -353,18 +363,19 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         // brake's excitation with a torque component of the same frequency).
         let series = currents
             .iter()
-            .map(|&i| {
+            .zip(&extrapolated)
+            .map(|(&i, &ex)| {
                 let pts = done
                     .iter()
                     .filter(|p| p.current_a == i)
                     .filter_map(|p| Some((p.frequency_hz, p.drive_torques.first()?.fft)))
                     .collect();
-                Series::line(format!("i = {i} A"), pts)
+                curve(i, ex, pts)
             })
             .collect();
         let mut axes = Axes::new(
             format!(
-                "{}: electro-magnetic torque of `{motor}` at the load frequency (eq. 4.1)",
+                "{}: electro-magnetic torque of motor {motor} at the load frequency (eq. 4.1)",
                 model.name
             ),
             "Load frequency [Hz]",

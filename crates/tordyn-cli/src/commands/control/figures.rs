@@ -28,7 +28,7 @@ pub fn history_svg(case: &Case<'_>, d: &Done, reference: &str) -> anyhow::Result
     let h = &d.history;
     let t = &h.history.time_s;
     let title = format!(
-        "{}: strategy `{}` in scenario `{}`{}",
+        "{}: strategy {} in scenario {}{}",
         case.model.name,
         d.strategy,
         case.scenario.name,
@@ -82,7 +82,10 @@ pub fn history_svg(case: &Case<'_>, d: &Done, reference: &str) -> anyhow::Result
     if !h.diagnostics.is_empty() {
         panels.push((
             Axes::new(
-                format!("Diagnostics of `{}` (units in the names)", d.strategy),
+                format!(
+                    "Diagnostics of strategy {} (units in the names)",
+                    d.strategy
+                ),
                 "Time [s]",
                 "Value [unit in the legend]",
             ),
@@ -241,7 +244,7 @@ pub fn ring_inertia_svg(model: &Model, rows: &[&Row], reference: &str) -> anyhow
                 .collect();
             (
                 Axes::new(
-                    format!("{}: scenario `{sc}`, peak at {reference}", model.name),
+                    format!("{}: scenario {sc}, peak at {reference}", model.name),
                     "Ring inertia of each damper [kg m^2]",
                     "Reduction 1 - peak / peak at 0 A [-]",
                 ),
