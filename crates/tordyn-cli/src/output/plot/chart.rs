@@ -80,10 +80,18 @@ fn bounds(series: &[Series], log: bool, pick: impl Fn(&(f64, f64)) -> f64) -> (f
     if log {
         (lo / 1.3, hi * 1.3)
     } else {
-        let pad = 0.05 * (hi - lo).max(1e-12 * hi.abs().max(1.0));
-        (lo - pad, hi + pad)
+        // The span is at least MIN_RELATIVE_SPAN of the values' size: a 0.06 % shift of a
+        // natural frequency is drawn as the near-flat line it is, not as a full swing.
+        let size = hi.abs().max(lo.abs());
+        let span = (hi - lo).max(MIN_RELATIVE_SPAN * size).max(1e-12);
+        let mid = 0.5 * (lo + hi);
+        let pad = 0.05 * span;
+        (mid - 0.5 * span - pad, mid + 0.5 * span + pad)
     }
 }
+
+/// Smallest span of a linear axis relative to the largest magnitude it shows.
+const MIN_RELATIVE_SPAN: f64 = 0.02;
 
 /// One axis' map from data to pixels, in floating point: the curves are written as SVG
 /// polylines with sub-pixel coordinates (plotters rounds to whole pixels: stair-steps when
@@ -429,6 +437,22 @@ pub fn short(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 33 item 5: a mode that moves by 0.06 % (54.40 to 54.43 Hz) spans under 3 % of a
+    /// linear axis, not all of it; a real swing (0 to 1) keeps its 5 % pads.
+    #[test]
+    fn a_tiny_relative_change_is_not_autoscaled_into_a_full_swing() {
+        let flat = [Series::line("mode 1", vec![(0.0, 54.40), (1.0, 54.43)])];
+        let (lo, hi) = bounds(&flat, false, |p| p.1);
+        assert!((0.03 / (hi - lo)) < 0.03, "{lo}..{hi}");
+        assert!(lo < 54.40 && hi > 54.43);
+        let swing = [Series::line("d", vec![(0.0, 0.0), (1.0, 1.0)])];
+        let (lo, hi) = bounds(&swing, false, |p| p.1);
+        assert!(
+            (lo + 0.05).abs() < 1e-12 && (hi - 1.05).abs() < 1e-12,
+            "{lo}..{hi}"
+        );
+    }
 
     #[test]
     fn titles_fit_the_panel_on_one_or_two_lines() {
