@@ -271,14 +271,24 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 "periods": pts.iter().map(|p| p.periods).collect::<Vec<_>>(),
                 "steps_per_period": pts.iter().map(|p| p.steps_per_period).collect::<Vec<_>>(),
                 "remaining_change": pts.iter().map(|p| p.remaining_change).collect::<Vec<_>>(),
+                "amplitude_spread": pts.iter().map(|p| p.amplitude_spread).collect::<Vec<_>>(),
                 "extrapolated": pts.first().is_some_and(|p| p.extrapolated),
             }));
         }
     }
     let not_periodic = done.iter().filter(|p| !p.periodic).count();
+    // Of those, the points whose amplitude is bounded within the sweep's tolerance all the
+    // same: a beat of free modes that neither decays nor grows (an undamped train), whose
+    // excursion about its mean bounds the amplitude's error.
+    let spreads: Vec<f64> = done
+        .iter()
+        .filter(|p| !p.periodic)
+        .filter_map(|p| p.amplitude_spread)
+        .collect();
+    let within = spreads.iter().filter(|&&s| s <= settings.tolerance).count();
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "model": model.name, "structural_model": args.structure.as_str(), "drive": drive_name, "coupling": args.drive.coupling(), "operating_point": operating, "load_station": model.stations[station].name,
-        "load_amplitude_nm": amplitude, "friction": settings.friction, "points": done.len(), "not_periodic": not_periodic, "curves": curves,
+        "load_amplitude_nm": amplitude, "friction": settings.friction, "points": done.len(), "not_periodic": not_periodic, "not_periodic_within_tolerance": within, "tolerance": settings.tolerance, "curves": curves,
     }))?;
     let csv = output::csv_string(|w| {
         let mut header = vec![
@@ -288,6 +298,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             "periods".into(),
             "steps_per_period".into(),
             "remaining_change".into(),
+            "amplitude_spread".into(),
             "events".into(),
             "extrapolated".into(),
         ];
@@ -308,6 +319,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
                 p.periods.to_string(),
                 p.steps_per_period.to_string(),
                 p.remaining_change
+                    .map_or(String::new(), |r| format!("{r:.3e}")),
+                p.amplitude_spread
                     .map_or(String::new(), |r| format!("{r:.3e}")),
                 p.events.to_string(),
                 p.extrapolated.to_string(),
@@ -430,7 +443,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         }
     }
     if not_periodic > 0 {
-        println!("  note: {not_periodic} points did not reach a periodic state within {} s (beating); their amplitudes are over the last periods", settings.max_duration_s);
+        println!(
+            "  note: {not_periodic} points did not reach a periodic state within {} s or {} load periods (beating); their amplitudes are over the last periods, and {within} of them stay within the tolerance {} of their mean over the run's second half (amplitude_spread in sweep.csv/json)",
+            settings.max_duration_s,
+            tordyn_core::integration::steady::MIN_PERIODS_ALLOWED,
+            settings.tolerance
+        );
     }
     if let Some(dir) = &args.out {
         println!(

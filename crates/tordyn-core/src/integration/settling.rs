@@ -45,14 +45,41 @@ pub(super) struct Settling {
     phasors: Vec<Vec<Complex64>>,
     /// Largest relative change still to come found at the last test (NaN before two periods).
     pub remaining: f64,
+    /// Per sensor, the scale of its last period (its peak), for [`Self::spread`].
+    scales: Vec<f64>,
 }
+
+/// Fewest periods [`Settling::spread`] judges a fluctuation over.
+pub(super) const SPREAD_PERIODS: usize = 8;
 
 impl Settling {
     pub(super) fn new(sensors: usize) -> Self {
         Settling {
             phasors: vec![Vec::new(); sensors],
             remaining: f64::NAN,
+            scales: vec![f64::NAN; sensors],
         }
+    }
+
+    /// How far the load-frequency phasor of the watched sensors strayed from its mean over
+    /// the last half of the run (at least [`SPREAD_PERIODS`] periods), relative to each
+    /// sensor's peak: a bound on the error of the amplitude where the response is not
+    /// periodic but its free modes neither decay nor grow (an undamped train's beat, a
+    /// sub-harmonic of the friction), so that such a point still carries its own check.
+    /// NaN before [`SPREAD_PERIODS`] periods.
+    pub(super) fn spread(&self) -> f64 {
+        let mut spread = f64::NAN;
+        for (c, scale) in self.phasors.iter().zip(&self.scales) {
+            let n = c.len();
+            if n < SPREAD_PERIODS || !scale.is_finite() {
+                continue;
+            }
+            let window = &c[n - (n / 2).max(SPREAD_PERIODS)..];
+            let mean = window.iter().sum::<Complex64>() / window.len() as f64;
+            let far = window.iter().fold(0.0f64, |a, z| a.max((z - mean).norm()));
+            spread = (far / scale).max(if spread.is_nan() { 0.0 } else { spread });
+        }
+        spread
     }
 
     /// Whether the period just recorded (its last `period` samples) is steady: it repeats the
@@ -68,7 +95,13 @@ impl Settling {
         tolerance: f64,
     ) -> bool {
         let mut remaining = 0.0f64;
-        for (((_, y), &w), c) in history.sensors.iter().zip(watched).zip(&mut self.phasors) {
+        for ((((_, y), &w), c), s) in history
+            .sensors
+            .iter()
+            .zip(watched)
+            .zip(&mut self.phasors)
+            .zip(&mut self.scales)
+        {
             if !w || y.len() < period + 1 {
                 continue;
             }
@@ -86,6 +119,7 @@ impl Settling {
                 continue;
             }
             let scale = peak(&y[y.len() - period..]);
+            *s = scale;
             let newest = c[c.len() - 1];
             let kept = &c[c.len().saturating_sub(KEPT)..];
             let half_run = (newest - c[c.len() / 2]).norm();

@@ -102,6 +102,11 @@ pub struct SteadyPoint {
     /// ([`crate::integration::SteadyOutcome::remaining_change`]); None before three periods.
     #[serde(default)]
     pub remaining_change: Option<f64>,
+    /// How far the load-frequency amplitude strayed from its mean over the last half of the
+    /// run, relative ([`crate::integration::SteadyOutcome::amplitude_spread`]): the error bound
+    /// of a point that is not periodic (a persisting beat); None before 8 periods.
+    #[serde(default)]
+    pub amplitude_spread: Option<f64>,
     /// M_F or d came from extrapolating a characteristic.
     pub extrapolated: bool,
     pub events: usize,
@@ -393,6 +398,7 @@ pub fn steady_point(
         periods: outcome.periods,
         steps_per_period: per,
         remaining_change: Some(outcome.remaining_change).filter(|r| r.is_finite()),
+        amplitude_spread: Some(outcome.amplitude_spread).filter(|r| r.is_finite()),
         extrapolated,
         events: history.events.len(),
     })

@@ -466,6 +466,7 @@ pub(super) fn run<'m>(
                     reached: calm >= st.consecutive && periods >= st.min_periods,
                     periods,
                     remaining_change: settling.remaining,
+                    amplitude_spread: settling.spread(),
                 });
                 if calm >= st.consecutive && periods >= st.min_periods {
                     history.steps = step_index;

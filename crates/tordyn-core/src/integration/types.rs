@@ -80,6 +80,10 @@ pub struct SteadyOutcome {
     /// period (the geometric tail of the beat of the free modes; NaN before three periods):
     /// the steady state's own convergence estimate.
     pub remaining_change: f64,
+    /// The largest relative excursion of the load-frequency amplitudes from their mean over
+    /// the last half of the run: the error bound of a point that is not periodic but whose
+    /// fluctuation is bounded (NaN before 8 periods).
+    pub amplitude_spread: f64,
 }
 
 /// Simulation settings.
