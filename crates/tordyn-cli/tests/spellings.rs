@@ -135,6 +135,14 @@ fn no_command_speaks_in_rust_debug_spellings() {
         vec!["modes".into(), rig.clone()],
         vec!["frf".into(), rig.clone(), "--out".into(), out("frf")],
         vec![
+            "frf".into(),
+            rig.clone(),
+            "--model".into(),
+            "modal".into(),
+            "--out".into(),
+            out("frf-modal"),
+        ],
+        vec![
             "optimize".into(),
             rig.clone(),
             "--out".into(),

@@ -444,13 +444,17 @@ pub fn truncation_line(t: &Truncation) -> String {
     format!(
         "  modal model: {} modes (rigid included) with the static correction of the rest; \
          estimated truncation error {:.2e} of the peak |H| (target {:.0e}: largest over every \
-         sensor, frequency and d checked against the exact path; worst at {}, {:.2} Hz, d = {:?})",
+         sensor, frequency and d checked against the exact path; worst at {}, {:.2} Hz, d = {} N m s/rad)",
         t.modes,
         t.estimated_error,
         t.target,
         t.worst_sensor,
         t.worst_frequency_hz,
         t.worst_damping_nms_per_rad
+            .iter()
+            .map(|d| tordyn_core::limits::readable(*d))
+            .collect::<Vec<_>>()
+            .join(", ")
     )
 }
 

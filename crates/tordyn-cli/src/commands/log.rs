@@ -226,11 +226,15 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         ],
     )?;
     println!(
-        "{} exchanges on {} connection(s), {} sequence gaps, statuses {:?}; service p50 {:.1} us, p99 {:.1} us; wrote log_summary.json, log_stats.csv, log.svg to {}",
+        "{} exchanges on {} connection(s), {} sequence gaps, statuses {}; service p50 {:.1} us, p99 {:.1} us; wrote log_summary.json, log_stats.csv, log.svg to {}",
         x.len(),
         summary["connections"],
         gaps,
-        statuses,
+        statuses
+            .iter()
+            .map(|(name, n)| format!("{name} {n}"))
+            .collect::<Vec<_>>()
+            .join(", "),
         quantile(&service, 0.5),
         quantile(&service, 0.99),
         args.out.display()

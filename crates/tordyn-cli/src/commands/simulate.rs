@@ -249,7 +249,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                     format!("{i}"),
                     format!("{:.12e}", e.time_s),
                     dampers[e.damper].clone(),
-                    format!("{:?}", e.kind).to_lowercase(),
+                    e.kind.name().to_string(),
                 ])?;
             }
         }

@@ -129,6 +129,16 @@ pub enum EventKind {
     BreakAway,
 }
 
+impl EventKind {
+    /// The event as the outputs write it (`stick`, `break-away`).
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::Stick => "stick",
+            EventKind::BreakAway => "break-away",
+        }
+    }
+}
+
 /// A located transition.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Event {
