@@ -82,38 +82,34 @@ fn serve_with(control: &Path, log: Option<&Path>, extra: &[&str]) -> (Child, Str
     (child, addr, line)
 }
 
-#[test]
-fn control_over_tcp_writes_the_in_process_history_byte_for_byte() {
-    let dir = scratch("serve-control");
+/// `tordyn control` of the control file `text` (in a fresh `name` directory) in process and
+/// through a `tordyn serve` of it: the two output directories.
+fn in_process_and_over_tcp(name: &str, text: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = scratch(name);
     let control = dir.join("one.control.toml");
-    std::fs::write(&control, CONTROL).unwrap();
+    std::fs::write(&control, text).unwrap();
     let (mut server, addr) = serve(&control, None);
     let c = control.to_str().unwrap();
-    let a = dir.join("a");
-    let b = dir.join("b");
-    let o = tordyn(&[
-        "control",
-        &model(),
-        "--control",
-        c,
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (dir.join("a"), dir.join("b"));
     let url = format!("tcp://{addr}");
-    let o = tordyn(&[
-        "control",
-        &model(),
-        "--control",
-        c,
-        "--out",
-        b.to_str().unwrap(),
-        "--controller",
-        &url,
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    for (out, remote) in [(&a, None), (&b, Some(url.as_str()))] {
+        let mut args = vec!["control", "--control", c, "--out", out.to_str().unwrap()];
+        let m = model();
+        args.insert(1, &m);
+        if let Some(u) = remote {
+            args.extend(["--controller", u]);
+        }
+        let o = tordyn(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
     server.kill().unwrap();
     let _ = server.wait();
+    (a, b)
+}
+
+#[test]
+fn control_over_tcp_writes_the_in_process_history_byte_for_byte() {
+    let (a, b) = in_process_and_over_tcp("serve-control", CONTROL);
     let x = std::fs::read(a.join("run--resonant--clipped-optimal.csv")).unwrap();
     let y = std::fs::read(b.join("run--resonant--remote.csv")).unwrap();
     // Every recorded signal in shortest round-trip form: equal text is equal bits.
@@ -130,40 +126,12 @@ fn control_over_tcp_writes_the_in_process_history_byte_for_byte() {
 /// lock-step run is the in-process one bit for bit, the first samples included.
 #[test]
 fn a_constant_strategy_over_tcp_starts_at_its_own_current_bit_for_bit() {
-    let dir = scratch("serve-constant");
-    let control = dir.join("constant.control.toml");
     let text = CONTROL.replace(
         "name = \"clipped-optimal\"\nkind = \"clipped-optimal\"",
         "name = \"held\"\nkind = \"constant\"\ncurrent_a = 0.7",
     );
     assert!(text.contains("current_a = 0.7"));
-    std::fs::write(&control, text).unwrap();
-    let (mut server, addr) = serve(&control, None);
-    let c = control.to_str().unwrap();
-    let (a, b) = (dir.join("a"), dir.join("b"));
-    let o = tordyn(&[
-        "control",
-        &model(),
-        "--control",
-        c,
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let url = format!("tcp://{addr}");
-    let o = tordyn(&[
-        "control",
-        &model(),
-        "--control",
-        c,
-        "--out",
-        b.to_str().unwrap(),
-        "--controller",
-        &url,
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    server.kill().unwrap();
-    let _ = server.wait();
+    let (a, b) = in_process_and_over_tcp("serve-constant", &text);
     let x = std::fs::read_to_string(a.join("run--resonant--held.csv")).unwrap();
     let y = std::fs::read_to_string(b.join("run--resonant--remote.csv")).unwrap();
     // The coil current is 0.7 A from the first row on (not a rise from 0 A).
@@ -178,8 +146,6 @@ fn a_constant_strategy_over_tcp_starts_at_its_own_current_bit_for_bit() {
     assert!(x == y, "the histories differ");
 }
 
-/// Issue 33 item 3: SIGTERM to `serve` says what happened in the CLI's words and logs a `stop`
-/// event as the log's last row.
 #[test]
 fn sigterm_stops_the_server_with_a_stop_event_in_its_log() {
     let dir = scratch("serve-sigterm");

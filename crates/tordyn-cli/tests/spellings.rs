@@ -88,12 +88,13 @@ fn json_strings(v: &serde_json::Value, out: &mut String) {
     }
 }
 
-fn json_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+/// Every file under `dir` whose name ends in `.ext`.
+fn files_with(dir: &Path, ext: &str, out: &mut Vec<std::path::PathBuf>) {
     for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
         let p = e.path();
         if p.is_dir() {
-            json_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "json") {
+            files_with(&p, ext, out);
+        } else if p.extension().is_some_and(|x| x == ext) {
             out.push(p);
         }
     }
@@ -214,7 +215,7 @@ fn no_command_speaks_in_rust_debug_spellings() {
         }
     }
     let mut files = Vec::new();
-    json_files(&dir, &mut files);
+    files_with(&dir, "json", &mut files);
     assert!(files.len() >= 8, "{files:?}");
     for f in files {
         let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();
@@ -226,7 +227,7 @@ fn no_command_speaks_in_rust_debug_spellings() {
     }
     // Figures: no markdown backticks in titles, labels or legends (an SVG has no markdown).
     let mut svgs = Vec::new();
-    svg_files(&dir, &mut svgs);
+    files_with(&dir, "svg", &mut svgs);
     assert!(svgs.len() >= 8, "{svgs:?}");
     for f in svgs {
         let text = std::fs::read_to_string(&f).unwrap();
@@ -235,17 +236,6 @@ fn no_command_speaks_in_rust_debug_spellings() {
         }
     }
     assert!(found.is_empty(), "{}", found.join("\n"));
-}
-
-fn svg_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
-    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            svg_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "svg") {
-            out.push(p);
-        }
-    }
 }
 
 #[test]
