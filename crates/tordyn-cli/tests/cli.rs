@@ -747,3 +747,41 @@ fn check_lists_loads_and_a_constant_torque_motor() {
         "{text}"
     );
 }
+
+/// Issue 33 item 4: the tutorial runs from any directory: `init --example NAME` writes each
+/// shipped train byte for byte, `check` accepts it there, and an existing file is refused.
+#[test]
+fn init_writes_every_shipped_example() {
+    let dir = scratch("init-examples");
+    let names = [
+        "lab-rig",
+        "pump-train",
+        "ieee-first-benchmark",
+        "ship-propulsion",
+        "compressor-train",
+        "genset-rubber-coupling",
+        "drill-string",
+        "steel-line-shaft",
+        "micro-torsion-rig",
+        "den-hartog",
+    ];
+    for name in names {
+        let file = dir.join(format!("{name}.toml"));
+        let f = file.to_str().unwrap();
+        let o = tordyn(&["init", "--example", name, f]);
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let shipped = std::fs::read(format!(
+            "{}/../../examples/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        assert!(std::fs::read(&file).unwrap() == shipped, "{name}");
+        assert!(tordyn(&["check", f]).status.success(), "{name}");
+        let again = tordyn(&["init", "--example", name, f]);
+        assert_eq!(again.status.code(), Some(2), "{name}");
+    }
+}

@@ -1,4 +1,4 @@
-//! `tordyn init FILE`: write a commented starting model (three disks, one MR damper, an ideal
+//! `tordyn init FILE [--example NAME]`: write a commented starting model (three disks, one MR damper, an ideal
 //! drive, a harmonic load: `examples/three-disk.toml`), the first step of docs/tutorial.md.
 
 use std::io::Write;
@@ -11,10 +11,66 @@ use crate::InputError;
 /// The starting model, every section commented.
 pub const TEMPLATE: &str = include_str!("../../templates/three-disk.toml");
 
+/// The shipped example trains (docs/gallery.md), so that the tutorial and the docs run from
+/// any directory, not only from a clone of the repository.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Example {
+    /// Three disks, one MR damper, an ideal drive (the tutorial's model; the default).
+    ThreeDisk,
+    /// The paper's laboratory rig: two MR dampers, the induction motor and the brake machine.
+    LabRig,
+    /// A pump with its 1 MW induction motor.
+    PumpTrain,
+    /// The IEEE First Benchmark turbine-generator, SI units.
+    IeeeFirstBenchmark,
+    /// A ship's propulsion line.
+    ShipPropulsion,
+    /// A compressor train.
+    CompressorTrain,
+    /// A genset with a rubber coupling.
+    GensetRubberCoupling,
+    /// A drill string (first mode below 1 Hz).
+    DrillString,
+    /// A lightly damped steel line shaft.
+    SteelLineShaft,
+    /// A micro torsion rig.
+    MicroTorsionRig,
+    /// Den Hartog's damped absorber as a train.
+    DenHartog,
+}
+
+impl Example {
+    /// The example's model file, as shipped in examples/.
+    fn text(self) -> &'static str {
+        match self {
+            Example::ThreeDisk => TEMPLATE,
+            Example::LabRig => include_str!("../../../../examples/lab-rig.toml"),
+            Example::PumpTrain => include_str!("../../../../examples/pump-train.toml"),
+            Example::IeeeFirstBenchmark => {
+                include_str!("../../../../examples/ieee-first-benchmark.toml")
+            }
+            Example::ShipPropulsion => include_str!("../../../../examples/ship-propulsion.toml"),
+            Example::CompressorTrain => include_str!("../../../../examples/compressor-train.toml"),
+            Example::GensetRubberCoupling => {
+                include_str!("../../../../examples/genset-rubber-coupling.toml")
+            }
+            Example::DrillString => include_str!("../../../../examples/drill-string.toml"),
+            Example::SteelLineShaft => include_str!("../../../../examples/steel-line-shaft.toml"),
+            Example::MicroTorsionRig => {
+                include_str!("../../../../examples/micro-torsion-rig.toml")
+            }
+            Example::DenHartog => include_str!("../../../../examples/den-hartog.toml"),
+        }
+    }
+}
+
 #[derive(Args)]
 pub struct InitArgs {
     /// The model file to write (TOML); refused if it exists.
     pub file: PathBuf,
+    /// Which shipped train to start from.
+    #[arg(long, value_enum, default_value_t = Example::ThreeDisk)]
+    pub example: Example,
 }
 
 pub fn run(args: &InitArgs) -> anyhow::Result<()> {
@@ -33,12 +89,20 @@ pub fn run(args: &InitArgs) -> anyhow::Result<()> {
                 format!("cannot create {}: {e}", args.file.display())
             })
         })?;
-    file.write_all(TEMPLATE.as_bytes())
+    file.write_all(args.example.text().as_bytes())
         .and_then(|()| file.flush())
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", args.file.display()))?;
-    println!(
-        "wrote {}: three disks, one MR damper, an ideal drive; next: tordyn check {0}",
-        args.file.display()
-    );
+    match args.example {
+        Example::ThreeDisk => println!(
+            "wrote {}: three disks, one MR damper, an ideal drive; next: tordyn check {0}",
+            args.file.display()
+        ),
+        e => println!(
+            "wrote {}: the shipped example {}; next: tordyn check {0}",
+            args.file.display(),
+            clap::ValueEnum::to_possible_value(&e)
+                .map_or(String::new(), |v| v.get_name().to_string())
+        ),
+    }
     Ok(())
 }
