@@ -466,4 +466,9 @@ fn the_open_loop_optimum_as_safe_current_is_tordyn_optimizes_and_the_log_has_uni
     ] {
         assert!(svg.contains(label), "log.svg has no {label:?}");
     }
+    // --json: the same summary on standard output, nothing written (issue 33 item 4).
+    let o = tordyn(&["log", log.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(printed, sum);
 }

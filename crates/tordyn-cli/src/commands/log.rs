@@ -16,9 +16,13 @@ use crate::InputError;
 pub struct LogArgs {
     /// The log (CSV) written by `tordyn serve --log`.
     pub file: PathBuf,
-    /// Output directory.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// Print log_summary.json's contents to standard output instead of the summary line.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory for log_summary.json, log_stats.csv and log.svg (optional with
+    /// --json).
+    #[arg(long, value_name = "DIR", required_unless_present = "json")]
+    pub out: Option<PathBuf>,
 }
 
 /// Min, max, mean and RMS of a signal's finite values.
@@ -217,16 +221,21 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
         ),
     ]);
     let height = 1100 + 350 * panels.len().saturating_sub(3) as u32;
-    output::write_all(
-        &args.out,
-        &[
-            OutputFile::new("log_summary.json", serde_json::to_string_pretty(&summary)?),
-            OutputFile::new("log_stats.csv", csv),
-            OutputFile::new("log.svg", chart::svg((1000, height), 1, &panels)?),
-        ],
-    )?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    let files = [
+        OutputFile::new("log_summary.json", json.clone()),
+        OutputFile::new("log_stats.csv", csv),
+        OutputFile::new("log.svg", chart::svg((1000, height), 1, &panels)?),
+    ];
+    if !output::deliver(
+        args.out.as_deref(),
+        &files,
+        args.json.then_some(json.as_str()),
+    )? {
+        return Ok(());
+    }
     println!(
-        "{} exchanges on {} connection(s), {} sequence gaps, statuses {}; service p50 {:.1} us, p99 {:.1} us; wrote log_summary.json, log_stats.csv, log.svg to {}",
+        "{} exchanges on {} connection(s), {} sequence gaps, statuses {}; service p50 {:.1} us, p99 {:.1} us",
         x.len(),
         summary["connections"],
         gaps,
@@ -237,7 +246,10 @@ pub fn run(args: &LogArgs) -> anyhow::Result<()> {
             .join(", "),
         quantile(&service, 0.5),
         quantile(&service, 0.99),
-        args.out.display()
+    );
+    output::say_wrote(
+        "log_summary.json, log_stats.csv, log.svg",
+        args.out.as_deref(),
     );
     Ok(())
 }
