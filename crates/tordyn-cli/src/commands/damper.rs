@@ -189,7 +189,8 @@ pub fn run(args: &DamperArgs) -> anyhow::Result<()> {
                 })
                 .collect();
             let label = format!(
-                "i = {i} A{}",
+                "i = {} A{}",
+                output::current_label(i),
                 if extrapolated { " (extrapolated)" } else { "" }
             );
             series.push(Series {

@@ -326,7 +326,11 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                         .map(|(t, y)| (*t, *y))
                         .collect();
                     Series::line(
-                        format!("i = {i} A{}", if *ex { " (extrapolated)" } else { "" }),
+                        format!(
+                            "i = {} A{}",
+                            output::current_label(*i),
+                            if *ex { " (extrapolated)" } else { "" }
+                        ),
                         pts,
                     )
                 })

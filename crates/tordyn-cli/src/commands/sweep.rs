@@ -347,7 +347,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     // characteristic says so, and is drawn dashed, in the sensor panels and the motor's alike.
     let curve = |i: f64, ex: bool, pts: Vec<(f64, f64)>| {
         let mut s = Series::line(
-            format!("i = {i} A{}", if ex { " (extrapolated)" } else { "" }),
+            format!(
+                "i = {} A{}",
+                output::current_label(i),
+                if ex { " (extrapolated)" } else { "" }
+            ),
             pts,
         );
         s.dashed = ex;

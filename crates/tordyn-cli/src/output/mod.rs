@@ -132,6 +132,14 @@ pub fn deliver(
     }
 }
 
+/// A coil current for a legend or a label, A: at most three decimals, as the report and the
+/// summaries write currents (the optimum's 1.0453175 A is `1.045`; 0.5 stays `0.5`).
+pub fn current_label(i_a: f64) -> String {
+    let rounded = (i_a * 1000.0).round() / 1000.0;
+    // (Adding 0.0 turns a -0 into 0.)
+    format!("{}", rounded + 0.0)
+}
+
 /// "wrote NAMES to DIR" after a command's summary, when it wrote into a directory.
 pub fn say_wrote(what: &str, out: Option<&Path>) {
     if let Some(dir) = out {
@@ -302,4 +310,17 @@ pub fn energies_csv(modal: &ModalAnalysis) -> anyhow::Result<String> {
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    /// Issue 33 item 5: legends write currents as the report does (three decimals at most).
+    #[test]
+    fn currents_in_legends_have_the_reports_decimals() {
+        assert_eq!(super::current_label(1.0453175), "1.045");
+        assert_eq!(super::current_label(0.5), "0.5");
+        assert_eq!(super::current_label(0.0), "0");
+        assert_eq!(super::current_label(1.5), "1.5");
+        assert_eq!(super::current_label(-0.0001), "0");
+    }
 }
