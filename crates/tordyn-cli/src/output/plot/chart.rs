@@ -8,6 +8,7 @@ use super::ticks::{linear_label, log_label, log_ticks};
 use super::{plot_err, register_font, PALETTE};
 
 /// One curve.
+#[derive(Clone)]
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
@@ -410,19 +411,55 @@ pub fn svg(
         root.fill(&WHITE).map_err(plot_err)?;
         let rows = panels.len().div_ceil(columns.max(1));
         let areas = root.split_evenly((rows, columns.max(1)));
+        let noted: Vec<Vec<Series>> = panels
+            .iter()
+            .map(|(axes, series)| note_coinciding(axes, series))
+            .collect();
         // One legend width for every panel: their plot areas line up.
-        let legend = panels
+        let legend = noted
             .iter()
             .zip(&areas)
-            .map(|((_, series), area)| legend_width(series, area.dim_in_pixel().0))
+            .map(|(series, area)| legend_width(series, area.dim_in_pixel().0))
             .max()
             .unwrap_or(0);
-        for (area, (axes, series)) in areas.iter().zip(panels) {
+        for ((area, (axes, _)), series) in areas.iter().zip(panels).zip(&noted) {
             curves += &draw_lines(area, axes, series, legend)?;
         }
         root.present().map_err(plot_err)?;
     }
     Ok(append_svg(out, &curves))
+}
+
+/// The series with a note in the legend of each that lies on an earlier one (within a
+/// thousandth of the axis' span at every point, the same abscissae): drawn later, it hides
+/// that one, and a reader would otherwise look for a missing curve.
+fn note_coinciding(axes: &Axes, series: &[Series]) -> Vec<Series> {
+    let (lo, hi) = bounds(series, axes.y_log, |p| p.1);
+    let close = |a: f64, b: f64| {
+        if axes.y_log {
+            a > 0.0 && b > 0.0 && (a.ln() - b.ln()).abs() <= 1e-3 * (hi.ln() - lo.ln())
+        } else {
+            (a - b).abs() <= 1e-3 * (hi - lo)
+        }
+    };
+    let mut out = series.to_vec();
+    for k in 1..series.len() {
+        let b = &series[k];
+        if b.points.len() < 2 {
+            continue;
+        }
+        let under = series[..k].iter().find(|a| {
+            a.points.len() == b.points.len()
+                && a.points
+                    .iter()
+                    .zip(&b.points)
+                    .all(|(p, q)| p.0 == q.0 && close(p.1, q.1))
+        });
+        if let Some(a) = under {
+            out[k].label = format!("{} (on {})", b.label, a.label);
+        }
+    }
+    out
 }
 
 /// Compact tick labels without axis context (colour bars): 0.5, 12, 1.5e3, 2e-5.
@@ -437,6 +474,20 @@ pub fn short(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 33 item 5: a curve drawn over an equal one says so in the legend; one that
+    /// differs somewhere does not.
+    #[test]
+    fn a_curve_hidden_under_another_is_noted_in_the_legend() {
+        let axes = Axes::new("t", "x", "y");
+        let a = Series::line("i = 0 A", vec![(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)]);
+        let b = Series::line("i = 0.5 A", vec![(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)]);
+        let c = Series::line("i = 1 A", vec![(0.0, 1.0), (1.0, 2.5), (2.0, 3.0)]);
+        let noted = note_coinciding(&axes, &[a, b, c]);
+        assert_eq!(noted[0].label, "i = 0 A");
+        assert_eq!(noted[1].label, "i = 0.5 A (on i = 0 A)");
+        assert_eq!(noted[2].label, "i = 1 A");
+    }
 
     /// Issue 33 item 5: a mode that moves by 0.06 % (54.40 to 54.43 Hz) spans under 3 % of a
     /// linear axis, not all of it; a real swing (0 to 1) keeps its 5 % pads.
