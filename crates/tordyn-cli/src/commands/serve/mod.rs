@@ -219,6 +219,12 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         .map(|s| format!("{} [{}]", s.name, s.unit))
         .collect();
     let server = Server::bind(config, session, log).map_err(|e| anyhow::anyhow!(e))?;
+    // A server stopped by a signal says so in its log, as its last row, synced: registered
+    // before the start-up line, which tells a supervisor that the server is up.
+    let live = server.live();
+    crate::output::temporary::on_interrupt_run(move |signal| {
+        live.log_event("stop", &format!("stopped by {signal}"));
+    });
     let bound = server.local_addr()?;
     println!(
         "tordyn serve: strategy `{}` ({}) at {} Hz on {bound}{}; sensors {}; safe current {} after {} silent periods",
@@ -234,11 +240,6 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         let bound_http = http::spawn(h, server.live())?;
         println!("monitoring page: http://{bound_http}/");
     }
-    // A server stopped by a signal says so in its log, as its last row, synced.
-    let live = server.live();
-    crate::output::temporary::on_interrupt_run(move |signal| {
-        live.log_event("stop", &format!("stopped by {signal}"));
-    });
     server.run();
     Ok(())
 }
