@@ -721,6 +721,24 @@ fn frf_damper_and_simulate_print_their_json() {
         let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         assert_eq!(written, again, "{name}");
     }
+    // export: the state space's JSON on standard output, no file.
+    let dir = scratch("json-export");
+    let o = Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args(["export", &rig, "--state-space", "--json"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ss: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(
+        ss["A"].is_array() && ss["states"].is_array(),
+        "export --json"
+    );
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "export wrote files"
+    );
 }
 
 /// Issue 33 item 4: `check` lists every motor (a constant-torque one too) and every load.

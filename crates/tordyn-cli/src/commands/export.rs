@@ -44,9 +44,14 @@ pub struct ExportArgs {
     /// File format [default: from the --out extension].
     #[arg(long, value_enum)]
     pub format: Option<Format>,
-    /// Output file; an existing file is replaced only when tordyn export wrote it.
-    #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
+    /// Output file; an existing file is replaced only when tordyn export wrote it (optional
+    /// with --json).
+    #[arg(long, value_name = "FILE", required_unless_present = "json")]
+    pub out: Option<PathBuf>,
+    /// Print the state space as JSON (the json format) to standard output instead of the
+    /// summary.
+    #[arg(long)]
+    pub json: bool,
     /// Structural model.
     #[arg(long = "model", value_enum, default_value_t = ExportModel::Fem)]
     pub structure: ExportModel,
@@ -71,18 +76,20 @@ pub struct ExportArgs {
 }
 
 /// The format `--format` names, else the one of the file's extension.
-fn format_of(args: &ExportArgs) -> Result<Format, InputError> {
+fn format_of(args: &ExportArgs, out: &std::path::Path) -> Result<Format, InputError> {
     if let Some(f) = args.format {
         return Ok(f);
     }
-    match args.out.extension().and_then(|e| e.to_str()) {
+    match out.extension().and_then(|e| e.to_str()) {
         Some("npz") => Ok(Format::Npz),
         Some("mat") => Ok(Format::Mat),
         Some("json") => Ok(Format::Json),
         other => Err(InputError(format!(
-            "--out {}: cannot tell the format from the extension {other:?}; give --format \
-             npz, mat or json",
-            args.out.display()
+            "--out {}: cannot tell the format from {}; give --format npz, mat or json",
+            out.display(),
+            other.map_or("a name without an extension".to_string(), |e| format!(
+                "the extension `.{e}`"
+            ))
         ))),
     }
 }
@@ -99,8 +106,13 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         )
         .into());
     }
-    let format = format_of(args)?;
-    refuse_foreign_file(&args.out)?;
+    let format = match &args.out {
+        Some(out) => {
+            refuse_foreign_file(out)?;
+            Some(format_of(args, out)?)
+        }
+        None => None,
+    };
     let model = load_model(&args.model)?;
     let dampers = model.dampers.len();
     let damper_d = match args.d.as_slice() {
@@ -154,15 +166,25 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         rings: rings.as_str(),
         damper_d_nms_per_rad: &damper_d,
     };
-    let bytes = match format {
-        Format::Npz => files::npz(&ss, &about)?,
-        Format::Mat => files::mat(&ss, &about)?,
-        Format::Json => files::json(&ss, &about)?,
+    if let (Some(out), Some(format)) = (&args.out, format) {
+        let bytes = match format {
+            Format::Npz => files::npz(&ss, &about)?,
+            Format::Mat => files::mat(&ss, &about)?,
+            Format::Json => files::json(&ss, &about)?,
+        };
+        output::write_all_to(out, bytes)?;
+    }
+    if args.json {
+        let text = files::json(&ss, &about)?;
+        println!("{}", String::from_utf8_lossy(&text).trim_end());
+        return Ok(());
+    }
+    let Some(out) = &args.out else {
+        return Ok(());
     };
-    output::write_all_to(&args.out, bytes)?;
     println!(
         "wrote {}: {} states, {} inputs, {} outputs ({}, rings {})",
-        args.out.display(),
+        out.display(),
         ss.order(),
         ss.inputs.len(),
         ss.outputs.len(),
