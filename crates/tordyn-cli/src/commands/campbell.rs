@@ -212,11 +212,10 @@ fn figure(
             markers: false,
             color: Some(7),
         });
-        let note_at = if e.slope_hz_per_rpm < 0.0 {
-            0.0
-        } else {
-            end * 0.9
-        };
+        // A falling line is named at its start; a rising or flat one at its right end, where
+        // the note ends at the plot's edge above the line (a note placed along a rising line
+        // sat on it, or beside the next one).
+        let note_at = if e.slope_hz_per_rpm < 0.0 { 0.0 } else { end };
         axes.notes.push(((note_at, e.at(note_at)), e.label.clone()));
     }
     let top = series

@@ -341,13 +341,24 @@ fn draw_lines(
             // A note too close to one already written is left out (no overprinted text).
             let mut placed: Vec<(f64, f64)> = Vec::new();
             for ((x, y), text) in &axes.notes {
-                let (px, py) = (xm.pixel(*x) + 6.0, ym.pixel(*y) - 4.0);
-                if placed.iter().any(|(qx, qy)| (px - qx).abs() < 48.0 && (py - qy).abs() < 13.0) {
+                let (mut px, py) = (xm.pixel(*x) + 6.0, ym.pixel(*y) - 4.0);
+                // A note that would run past the plot's right edge (into the legend) ends at
+                // the edge instead, above its point's line.
+                let width = text.chars().count() as f64 * CHAR_EM * 11.0;
+                let right = xm.p_hi - 4.0;
+                let anchor = if px + width > right {
+                    px = right.min(px.max(xm.p_lo + width));
+                    "end"
+                } else {
+                    "start"
+                };
+                let left = if anchor == "end" { px - width } else { px };
+                if placed.iter().any(|(qx, qy)| (left - qx).abs() < 48.0 && (py - qy).abs() < 13.0) {
                     continue;
                 }
-                placed.push((px, py));
+                placed.push((left, py));
                 curves += &format!(
-                    "<text x=\"{px:.2}\" y=\"{py:.2}\" font-family=\"sans-serif\" font-size=\"11\" fill=\"#444\">{}</text>\n",
+                    "<text x=\"{px:.2}\" y=\"{py:.2}\" text-anchor=\"{anchor}\" font-family=\"sans-serif\" font-size=\"11\" fill=\"#444\">{}</text>\n",
                     escape(text)
                 );
             }
@@ -474,6 +485,25 @@ pub fn short(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 33 item 5: a note at the right end of a line ends at the plot's edge (it ran
+    /// into the legend); one in the middle starts at its point.
+    #[test]
+    fn a_note_at_the_right_edge_ends_there() {
+        let mut axes = Axes::new("t", "x", "y");
+        axes.notes.push(((10.0, 1.0), "supply x2 (100 Hz)".into()));
+        axes.notes.push(((5.0, 0.5), "halfway note".into()));
+        let series = vec![Series::line("a", vec![(0.0, 0.0), (10.0, 1.0)])];
+        let svg = svg((800, 500), 1, &[(axes, series)]).unwrap();
+        let note = |t: &str| {
+            svg.lines()
+                .find(|l| l.contains(t) && l.contains("text-anchor"))
+                .unwrap_or_else(|| panic!("no note {t}"))
+                .to_string()
+        };
+        assert!(note("supply x2").contains("text-anchor=\"end\""));
+        assert!(note("halfway note").contains("text-anchor=\"start\""));
+    }
 
     /// Issue 33 item 5: a curve drawn over an equal one says so in the legend; one that
     /// differs somewhere does not.
