@@ -15,27 +15,27 @@ pub const TEMPLATE: &str = include_str!("../../templates/three-disk.toml");
 /// any directory, not only from a clone of the repository.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Example {
-    /// Three disks, one MR damper, an ideal drive (the tutorial's model; the default).
+    /// Three disks, one MR damper, an ideal drive: the tutorial's model (examples/three-disk.toml).
     ThreeDisk,
-    /// The paper's laboratory rig: two MR dampers, the induction motor and the brake machine.
+    /// The paper's laboratory rig, two MR dampers and two induction machines (examples/lab-rig.toml).
     LabRig,
-    /// A pump with its 1 MW induction motor.
+    /// A pump with its 1 MW induction motor (examples/pump-train.toml).
     PumpTrain,
-    /// The IEEE First Benchmark turbine-generator, SI units.
+    /// The IEEE First Benchmark turbine-generator in SI units (examples/ieee-first-benchmark.toml).
     IeeeFirstBenchmark,
-    /// A ship's propulsion line.
+    /// A ship's propulsion line (examples/ship-propulsion.toml).
     ShipPropulsion,
-    /// A compressor train.
+    /// A compressor train (examples/compressor-train.toml).
     CompressorTrain,
-    /// A genset with a rubber coupling.
+    /// A genset with a rubber coupling (examples/genset-rubber-coupling.toml).
     GensetRubberCoupling,
-    /// A drill string (first mode below 1 Hz).
+    /// A drill string, first mode below 1 Hz (examples/drill-string.toml).
     DrillString,
-    /// A lightly damped steel line shaft.
+    /// A lightly damped steel line shaft (examples/steel-line-shaft.toml).
     SteelLineShaft,
-    /// A micro torsion rig.
+    /// A micro torsion rig (examples/micro-torsion-rig.toml).
     MicroTorsionRig,
-    /// Den Hartog's damped absorber as a train.
+    /// Den Hartog's damped absorber as a train (examples/den-hartog.toml).
     DenHartog,
 }
 
