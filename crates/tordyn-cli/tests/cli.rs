@@ -803,3 +803,37 @@ fn init_writes_every_shipped_example() {
         assert_eq!(again.status.code(), Some(2), "{name}");
     }
 }
+
+/// Issue 33 item 4: `study --json` prints study.json (and nothing else) on standard output; the
+/// steps' progress goes to standard error.
+#[test]
+fn study_json_is_study_json_on_stdout() {
+    let dir = scratch("study-json");
+    let settings = dir.join("study.toml");
+    std::fs::write(
+        &settings,
+        "band_hz = [50.0, 80.0]\nfrequency_step_hz = 10.0\ncurrents_a = [0.0, 1.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("report");
+    let three = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/three-disk.toml"
+    );
+    let run = tordyn(&[
+        "study",
+        three,
+        "--study",
+        settings.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    let printed: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(printed, written);
+    assert!(err.contains("== [1/"), "the progress is on stderr: {err}");
+}

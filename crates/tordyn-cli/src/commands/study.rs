@@ -34,6 +34,10 @@ pub struct StudyArgs {
     /// Output directory: one subdirectory per step, study.json and index.html.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Print study.json's contents to standard output when the study is done (the steps'
+    /// progress then goes to standard error).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The study's settings: each from the study file or, left out there, from the model.
@@ -251,6 +255,20 @@ impl Progress<'_> {
 }
 
 pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
+    if !a.json {
+        return run_study(a);
+    }
+    {
+        let _progress = crate::output::StdoutToStderr::new();
+        run_study(a)?;
+    }
+    let json = std::fs::read_to_string(a.out.join("study.json"))
+        .with_context(|| format!("reading {}", a.out.join("study.json").display()))?;
+    println!("{}", json.trim_end());
+    Ok(())
+}
+
+fn run_study(a: &StudyArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let model = load_model(&a.model)?;
     let band = super::band::of_model(&model, "study")?;

@@ -140,6 +140,54 @@ pub fn current_label(i_a: f64) -> String {
     format!("{}", rounded + 0.0)
 }
 
+/// While alive, what the process writes to standard output goes to standard error: a command
+/// whose standard output is its JSON result (`study --json`) runs steps that print their
+/// progress. Unix only (elsewhere the progress stays on standard output).
+pub struct StdoutToStderr {
+    #[cfg(unix)]
+    saved: Option<i32>,
+}
+
+impl StdoutToStderr {
+    pub fn new() -> Self {
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        #[cfg(unix)]
+        {
+            // SAFETY: dup/dup2 on the process's own standard descriptors; the saved copy is
+            // owned by this guard and closed by its drop.
+            let saved = unsafe {
+                let saved = libc::dup(1);
+                (saved >= 0 && libc::dup2(2, 1) >= 0).then_some(saved)
+            };
+            StdoutToStderr { saved }
+        }
+        #[cfg(not(unix))]
+        StdoutToStderr {}
+    }
+}
+
+impl Default for StdoutToStderr {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for StdoutToStderr {
+    fn drop(&mut self) {
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        #[cfg(unix)]
+        if let Some(saved) = self.saved {
+            // SAFETY: `saved` is the descriptor this guard duplicated from standard output.
+            unsafe {
+                libc::dup2(saved, 1);
+                libc::close(saved);
+            }
+        }
+    }
+}
+
 /// "wrote NAMES to DIR" after a command's summary, when it wrote into a directory.
 pub fn say_wrote(what: &str, out: Option<&Path>) {
     if let Some(dir) = out {
