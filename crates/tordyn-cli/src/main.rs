@@ -24,7 +24,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 argument of every command that reads one. Every default (band, frequency grid, currents, \
 durations, steps) follows the model: its modes, its dampers' current range, its loads; a \
 command's help says how. A `--strategy` or `--scenario` not given is the control file's \
-first. `--json` prints a command's JSON result to standard output (`--out` is then optional). \
+first. `--json` prints a command's JSON result to standard output (`--out` is then optional, \
+except for the study, whose report is its directory). \
 Exit codes: 0 done, 1 numerical failure (reported, nothing written), 2 bad input (file:line:column \
 for a model or control file), 3 the link to a controller was lost."
 )]
