@@ -1,5 +1,7 @@
-//! Output in the CLI's own words (issue 33 item 3): every command's text output and its JSON
-//! files are searched for Rust debug spellings, which must not reach a user: a scalar in
+//! Output in the CLI's own words (issue 33 item 3): the text output and the JSON files of
+//! every command that analyses a model (init, tune, study, check, modes, frf, optimize, damper,
+//! simulate, sweep, campbell, compare, export, control; serve and log are searched by the
+//! serve tests' own assertions) are searched for Rust debug spellings, which must not reach a user: a scalar in
 //! brackets (`i0 = [0.8196501896942633] A`), a CamelCase enum name (`(LockStep)`,
 //! `FieldOriented`), `Some(..)`, and 14 or more digits after a decimal point in prose (float
 //! noise such as `x=0.30000000000000004`; JSON numbers are data and keep every digit).
@@ -130,7 +132,29 @@ fn no_command_speaks_in_rust_debug_spellings() {
     std::fs::write(&control, CONTROL).unwrap();
     let c = control.to_str().unwrap();
     let out = |name: &str| dir.join(name).display().to_string();
+    let study = dir.join("study.toml");
+    std::fs::write(
+        &study,
+        "band_hz = [50.0, 80.0]\nfrequency_step_hz = 10.0\ncurrents_a = [0.0, 1.0]\n",
+    )
+    .unwrap();
+    let three = example("three-disk.toml");
     let runs: Vec<Vec<String>> = vec![
+        vec!["init".into(), out("init.toml")],
+        vec![
+            "tune".into(),
+            rig.clone(),
+            "--target".into(),
+            "54.0,112.0".into(),
+        ],
+        vec![
+            "study".into(),
+            three,
+            "--study".into(),
+            study.display().to_string(),
+            "--out".into(),
+            out("study"),
+        ],
         vec!["check".into(), rig.clone()],
         vec!["check".into(), pump.clone()],
         vec!["modes".into(), rig.clone()],
