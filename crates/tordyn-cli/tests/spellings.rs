@@ -1,7 +1,7 @@
 //! Output in the CLI's own words (issue 33 item 3): the text output and the JSON files of
-//! every command that analyses a model (init, tune, study, check, modes, frf, optimize, damper,
-//! simulate, sweep, campbell, compare, export, control; serve and log are searched by the
-//! serve tests' own assertions) are searched for Rust debug spellings, which must not reach a user: a scalar in
+//! every command (init, tune, study, check, modes, frf, optimize, damper, simulate, sweep,
+//! campbell, compare, export, control, serve, simulate --controller, log, and bench, whose
+//! JSON numbers are data) are searched for Rust debug spellings, which must not reach a user: a scalar in
 //! brackets (`i0 = [0.8196501896942633] A`), a CamelCase enum name (`(LockStep)`,
 //! `FieldOriented`), `Some(..)`, and 14 or more digits after a decimal point in prose (float
 //! noise such as `x=0.30000000000000004`; JSON numbers are data and keep every digit).
@@ -228,7 +228,76 @@ fn no_command_speaks_in_rust_debug_spellings() {
             out("control"),
         ],
     ];
-    let mut found = Vec::new();
+    // serve, simulate --controller and log: a short lock-step run against a server, its log
+    // read back.
+    let log = dir.join("rig.log.csv");
+    let mut server = std::process::Command::new(env!("CARGO_BIN_EXE_tordyn"))
+        .args([
+            "serve",
+            &rig,
+            "--control",
+            c,
+            "--listen",
+            "127.0.0.1:0",
+            "--log",
+        ])
+        .arg(&log)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(server.stdout.take().unwrap()),
+        &mut first,
+    )
+    .unwrap();
+    let addr = first
+        .split(" on ")
+        .nth(1)
+        .and_then(|r| r.split([';', ' ']).next())
+        .unwrap_or_else(|| panic!("no address in {first:?}"))
+        .to_string();
+    let url = format!("tcp://{addr}");
+    let remote: Vec<Vec<String>> = vec![
+        vec![
+            "simulate".into(),
+            rig.clone(),
+            "--duration".into(),
+            "0.05".into(),
+            "--controller".into(),
+            url,
+            "--control".into(),
+            c.into(),
+            "--out".into(),
+            out("remote"),
+        ],
+        vec![
+            "bench".into(),
+            "modes".into(),
+            rig.clone(),
+            "--repeat".into(),
+            "1".into(),
+        ],
+    ];
+    let mut found = debug_spellings(&first, true);
+    for args in &remote {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = tordyn(&a);
+        assert!(o.status.success(), "{}: {}", args[0], stderr(&o));
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+        for f in debug_spellings(&text, args[0] != "bench") {
+            found.push(format!("tordyn {}: {f}", args[0]));
+        }
+    }
+    server.kill().unwrap();
+    let _ = server.wait();
+    let o = tordyn(&["log", log.to_str().unwrap(), "--out", &out("log")]);
+    assert!(o.status.success(), "log: {}", stderr(&o));
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    for f in debug_spellings(&text, true) {
+        found.push(format!("tordyn log: {f}"));
+    }
     for args in &runs {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = tordyn(&a);
