@@ -22,15 +22,18 @@ find_browser() {
         return 0
     fi
     # (TORDYN_CHROMIUM_IGNORE_SYSTEM=1: test the cache path on a machine that has one.)
-    if [ -z "${TORDYN_CHROMIUM_IGNORE_SYSTEM:-}" ]; then
-        command -v chromium || command -v chromium-browser || command -v google-chrome || true
+    # One path at most: the first found.
+    if [ -z "${TORDYN_CHROMIUM_IGNORE_SYSTEM:-}" ] &&
+        { command -v chromium || command -v chromium-browser || command -v google-chrome; }; then
+        return 0
     fi
     if [ -x "$wrapper" ]; then
         echo "$wrapper"
     fi
+    return 0
 }
 
-browser="$(find_browser | head -n 1)"
+browser="$(find_browser)"
 if [ -n "$browser" ]; then
     echo "$browser"
     exit 0
@@ -47,7 +50,7 @@ command -v apt-get > /dev/null && command -v dpkg-deb > /dev/null ||
 mkdir -p "$cache"
 exec 9> "$cache/.lock"
 flock 9
-browser="$(find_browser | head -n 1)"
+browser="$(find_browser)"
 if [ -n "$browser" ]; then
     echo "$browser"
     exit 0
