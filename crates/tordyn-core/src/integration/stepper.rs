@@ -466,7 +466,8 @@ pub(super) fn run<'m>(
                     reached: calm >= st.consecutive && periods >= st.min_periods,
                     periods,
                     remaining_change: settling.remaining,
-                    amplitude_spread: settling.spread(),
+                    // Judged once, when the run is over (below).
+                    amplitude_spread: f64::NAN,
                 });
                 if calm >= st.consecutive && periods >= st.min_periods {
                     history.steps = step_index;
@@ -474,6 +475,11 @@ pub(super) fn run<'m>(
                 }
             }
         }
+    }
+    // The phasors change only at a period's test: the spread of the last test, computed once
+    // instead of at every period (it scans half the run's periods).
+    if let Some(outcome) = history.steady_state.as_mut() {
+        outcome.amplitude_spread = settling.spread();
     }
     history.event_trial_steps = ws.trial_substeps;
     history.coupling_evaluations = ws.couple.evaluations;
