@@ -52,34 +52,14 @@ fn serve(control: &Path, log: Option<&Path>) -> (Child, String) {
 
 /// [`serve`] with `extra` arguments; also its first line.
 fn serve_with(control: &Path, log: Option<&Path>, extra: &[&str]) -> (Child, String, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tordyn"));
-    cmd.args([
-        "serve",
-        "--control",
-        control.to_str().unwrap(),
-        "--model",
-        &model(),
-    ]);
-    cmd.args(["--listen", "127.0.0.1:0"]).args(extra);
+    let m = model();
+    let c = control.to_str().unwrap();
+    let mut args = vec!["--control", c, "--model", &m, "--listen", "127.0.0.1:0"];
+    args.extend(extra);
     if let Some(l) = log {
-        cmd.args(["--log", l.to_str().unwrap()]);
+        args.extend(["--log", l.to_str().unwrap()]);
     }
-    let mut child = cmd
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .split(" on ")
-        .nth(1)
-        .and_then(|r| r.split([';', ' ']).next())
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    (child, addr, line)
+    common::spawn_serve(&args)
 }
 
 /// `tordyn control` of the control file `text` (in a fresh `name` directory) in process and

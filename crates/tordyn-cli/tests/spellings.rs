@@ -231,33 +231,16 @@ fn no_command_speaks_in_rust_debug_spellings() {
     // serve, simulate --controller and log: a short lock-step run against a server, its log
     // read back.
     let log = dir.join("rig.log.csv");
-    let mut server = std::process::Command::new(env!("CARGO_BIN_EXE_tordyn"))
-        .args([
-            "serve",
-            &rig,
-            "--control",
-            c,
-            "--listen",
-            "127.0.0.1:0",
-            "--log",
-        ])
-        .arg(&log)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut first = String::new();
-    std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(server.stdout.take().unwrap()),
-        &mut first,
-    )
-    .unwrap();
-    let addr = first
-        .split(" on ")
-        .nth(1)
-        .and_then(|r| r.split([';', ' ']).next())
-        .unwrap_or_else(|| panic!("no address in {first:?}"))
-        .to_string();
+    let log_s = log.display().to_string();
+    let (mut server, addr, first) = common::spawn_serve(&[
+        &rig,
+        "--control",
+        c,
+        "--listen",
+        "127.0.0.1:0",
+        "--log",
+        &log_s,
+    ]);
     let url = format!("tcp://{addr}");
     let remote: Vec<Vec<String>> = vec![
         vec![

@@ -358,14 +358,13 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let files = vec![
         OutputFile::new("simulate.csv", csv),
         OutputFile::new("events.csv", events),
-        OutputFile::new("simulate.json", json),
+        OutputFile::new("simulate.json", json.clone()),
         OutputFile::new("simulate.svg", chart::svg((1000, height), 1, &panels)?),
     ];
-    let json_text = files[2].contents.clone();
     if !output::deliver(
         args.out.as_deref(),
         &files,
-        args.json.then_some(json_text.as_str()),
+        args.json.then_some(json.as_str()),
     )? {
         return Ok(());
     }

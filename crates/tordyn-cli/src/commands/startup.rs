@@ -177,14 +177,13 @@ pub fn run(args: &SimulateArgs, model: &Model) -> anyhow::Result<()> {
     ));
     let files = vec![
         OutputFile::new("startup.csv", csv),
-        OutputFile::new("startup.json", json),
+        OutputFile::new("startup.json", json.clone()),
         OutputFile::new("startup.svg", chart::svg((1000, 4 * 330), 1, &panels)?),
     ];
-    let json_text = files[1].contents.clone();
     if !output::deliver(
         args.out.as_deref(),
         &files,
-        args.json.then_some(json_text.as_str()),
+        args.json.then_some(json.as_str()),
     )? {
         return Ok(());
     }
