@@ -181,7 +181,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         .par_iter()
         .map(|&(i, f)| {
             let p = steady_point(&model, structure.as_ref(), f, i, &settings)
-                .with_context(|| format!("steady state at {i} A, {f} Hz"))?;
+                .with_context(|| {
+                    // A grid frequency in six digits (60.99749197492645 Hz was float noise).
+                    format!(
+                        "steady state at {} A, {} Hz",
+                        output::current_label(i),
+                        tordyn_core::limits::readable(f)
+                    )
+                })?;
             // One write per line: an interruption can cut only the last line.
             let line = format!("{}\n", serde_json::to_string(&p)?);
             if let (Some(Ok(mut file)), Some(path)) =
