@@ -180,8 +180,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let fresh: Vec<SteadyPoint> = todo
         .par_iter()
         .map(|&(i, f)| {
-            let p = steady_point(&model, structure.as_ref(), f, i, &settings)
-                .with_context(|| {
+            let p =
+                steady_point(&model, structure.as_ref(), f, i, &settings).with_context(|| {
                     // A grid frequency in six digits (60.99749197492645 Hz was float noise).
                     format!(
                         "steady state at {} A, {} Hz",
